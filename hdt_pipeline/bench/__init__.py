@@ -1,0 +1,93 @@
+"""Benchmarks of every stage, time against error: ``hdt bench [STAGE...]``.
+
+Each stage's benchmark is a module registered in :data:`BENCHMARKS` with a
+function ``run(quick: bool, workdir: Path, progress) -> BenchResult``. Speed
+targets are judged as ratios measured in the same run (ours against a
+baseline or a peer), never against wall-clock constants alone: the machines
+are shared and noisy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from pathlib import Path
+from typing import Any
+
+from ..errors import NotImplementedStage, ParameterError
+from ..progress import ProgressFn
+
+#: stage -> module holding its ``run``. The single place benchmarks are registered.
+BENCHMARKS: dict[str, str] = {
+    "store": "hdt_pipeline.bench.store",
+    "capture": "hdt_pipeline.bench.capture",
+    "ingest": "hdt_pipeline.bench.ingest",
+    "analyze": "hdt_pipeline.bench.analyze",
+    "synthesize": "hdt_pipeline.bench.synthesize",
+    "map": "hdt_pipeline.bench.map",
+    "render": "hdt_pipeline.bench.render",
+    "memory": "hdt_pipeline.bench.memory",
+}
+
+
+@dataclasses.dataclass
+class Table:
+    """One result table: ``rows`` are lists aligned with ``columns``."""
+
+    title: str
+    columns: list[str]
+    rows: list[list[Any]]
+    note: str = ""
+
+
+@dataclasses.dataclass
+class BenchResult:
+    """What a stage benchmark returns: tables, target checks, pictures it wrote."""
+
+    stage: str
+    tables: list[Table]
+    checks: dict[str, bool] = dataclasses.field(default_factory=dict)
+    plots: list[str] = dataclasses.field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def run_benchmarks(
+    stages: list[str], quick: bool, workdir: Path, progress: ProgressFn | None = None
+) -> list[BenchResult]:
+    """Run the named stage benchmarks (all when empty) in order."""
+    names = stages or list(BENCHMARKS)
+    for name in names:
+        if name not in BENCHMARKS:
+            raise ParameterError(
+                "STAGE", f"unknown benchmark {name!r}; expected one of {', '.join(BENCHMARKS)}"
+            )
+    results = []
+    for name in names:
+        try:
+            mod = importlib.import_module(BENCHMARKS[name])
+        except ModuleNotFoundError as exc:
+            if exc.name == BENCHMARKS[name]:
+                raise NotImplementedStage(f"hdt bench {name}: no benchmark yet") from None
+            raise
+        stage_dir = workdir / name
+        stage_dir.mkdir(parents=True, exist_ok=True)
+        results.append(mod.run(quick=quick, workdir=stage_dir, progress=progress))
+    return results
+
+
+def format_table(t: Table) -> str:
+    """A Markdown table (used on the terminal and in BENCHMARKS.md)."""
+
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    lines = [f"### {t.title}", "", "| " + " | ".join(t.columns) + " |"]
+    lines.append("|" + "|".join("---" for _ in t.columns) + "|")
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in t.rows]
+    if t.note:
+        lines += ["", t.note]
+    return "\n".join(lines) + "\n"

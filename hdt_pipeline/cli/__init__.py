@@ -1,0 +1,1 @@
+"""The ``hdt`` command line: one module per subcommand, registered in ``main.COMMANDS``."""

@@ -1,0 +1,141 @@
+"""Entry point of the ``hdt`` console script.
+
+Every subcommand is registered once, in :data:`COMMANDS`, as the module that
+implements it. A command module defines ``add_arguments(parser)`` and
+``run(args, ctx) -> dict``; the returned dict is the summary (``--json`` prints
+it on stdout). Modules import their heavy dependencies inside ``run`` so that
+``hdt --help`` stays fast.
+
+Exit codes: 0 success; 2 bad input or usage (one line ``error: <file>: <problem>``,
+no traceback); 1 internal error; 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import sys
+import traceback
+from types import ModuleType
+
+from .. import __version__
+from ..errors import HdtError, InputError, NotImplementedStage
+from .context import Context
+
+#: subcommand -> (module, one-line help). The single place commands are registered.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "capture": (
+        "hdt_pipeline.cli.capture",
+        "render a procedural material under every condition of a grid",
+    ),
+    "ingest": (
+        "hdt_pipeline.cli.ingest",
+        "calibrated captures (any OCIO colour space) into a store",
+    ),
+    "export": (
+        "hdt_pipeline.cli.export",
+        "one condition (captured or synthesized) out as an image",
+    ),
+    "analyze": (
+        "hdt_pipeline.cli.analyze",
+        "rank conditions by importance, build synthesis features",
+    ),
+    "synthesize": ("hdt_pipeline.cli.synthesize", "synthesize a BTF tile of any size (source map)"),
+    "map": ("hdt_pipeline.cli.map", "clean, unwrap and map a mesh; write the OpenUSD asset"),
+    "bake": (
+        "hdt_pipeline.cli.bake",
+        "bake the BTF seen by the asset's camera and light into a texture",
+    ),
+    "package": ("hdt_pipeline.cli.package", "package an asset as .usdz"),
+    "render": ("hdt_pipeline.cli.render", "reference CPU rendering of an asset"),
+    "run": (
+        "hdt_pipeline.cli.run",
+        "run a pipeline file, skipping stages whose inputs did not change",
+    ),
+    "demo": ("hdt_pipeline.cli.demo", "the built-in default end to end"),
+    "bench": ("hdt_pipeline.cli.bench", "benchmarks of every stage: time against error"),
+    "check": ("hdt_pipeline.cli.check", "verify a store's structure and checksums"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"error: {self.prog}: {message}\n")
+        raise SystemExit(2)
+
+
+def _load(name: str) -> ModuleType | None:
+    module = COMMANDS[name][0]
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name == module:
+            return None
+        raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="hdt", description="hdt_pipeline: measured materials from capture to a shaded asset"
+    )
+    parser.add_argument("--version", action="version", version=f"hdt_pipeline {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name, (_, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+        mod = _load(name)
+        if mod is None:
+            p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+        else:
+            mod.add_arguments(p)
+    return parser
+
+
+def _print_summary(summary: dict, as_json: bool) -> None:
+    if as_json:
+        sys.stdout.write(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+        return
+    for key, value in summary.items():
+        if isinstance(value, dict | list):
+            value = json.dumps(value, default=str)
+        sys.stdout.write(f"{key}: {value}\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    ctx = Context(json=args.json)
+    try:
+        mod = _load(args.command)
+        if mod is None:
+            raise NotImplementedStage(f"hdt {args.command}: this stage is not implemented yet")
+        summary = mod.run(args, ctx)
+        _print_summary(summary or {}, args.json)
+        return 0
+    except InputError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return exc.exit_code
+    except HdtError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return exc.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return 130
+    except Exception as exc:  # an internal error: a bug
+        if os.environ.get("HDT_DEBUG"):
+            traceback.print_exc()
+        sys.stderr.write(
+            f"internal error: {type(exc).__name__}: {exc} (set HDT_DEBUG=1 for the traceback)\n"
+        )
+        return 1
+    finally:
+        ctx.close()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

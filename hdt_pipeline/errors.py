@@ -1,0 +1,75 @@
+"""One exception hierarchy for the whole toolkit.
+
+Every error a user can cause is an :class:`InputError` (or a subclass): it names
+the file, the field and what was expected, and the CLI turns it into one line
+``error: <file>: <problem>`` with exit code 2. Anything else that escapes is a
+bug and exits 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class HdtError(Exception):
+    """Base class of every error raised on purpose by hdt_pipeline."""
+
+    exit_code = 1
+
+
+class InputError(HdtError):
+    """Bad input: a file, a field of it, or a parameter the user gave.
+
+    Parameters
+    ----------
+    file : str or None
+        The file (or command-line option, e.g. ``--size``) the problem is in.
+    problem : str
+        What is wrong and what was expected, as one short clause.
+    field : str or None
+        The field, key or attribute inside ``file``.
+    value : object
+        The offending value, kept for callers (not printed unless in ``problem``).
+    """
+
+    exit_code = 2
+
+    def __init__(
+        self, file: str | None, problem: str, *, field: str | None = None, value: Any = None
+    ) -> None:
+        self.file = None if file is None else str(file)
+        self.field = field
+        self.problem = problem
+        self.value = value
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:
+        parts = [p for p in (self.file, self.field) if p]
+        where = ": ".join(parts)
+        return f"{where}: {self.problem}" if where else self.problem
+
+
+class ParameterError(InputError):
+    """A parameter outside its documented range (raised by ``__post_init__``)."""
+
+
+class SchemaError(InputError):
+    """A JSON/TOML document that fails its schema."""
+
+
+class StoreError(InputError):
+    """A store that is missing, incomplete, corrupt or lacks a required group."""
+
+
+class ImageError(InputError):
+    """An image that cannot be read or holds values the pipeline cannot take."""
+
+
+class MeshError(InputError):
+    """A mesh or USD scene that cannot be used."""
+
+
+class NotImplementedStage(HdtError):
+    """A stage or option that exists in the interface but not yet in the code."""
+
+    exit_code = 2

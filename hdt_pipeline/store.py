@@ -1,0 +1,483 @@
+"""The ``.hdt`` store: a zarr 3 directory group holding a measured BTF and what
+the stages derive from it.
+
+Layout
+------
+``STORE.hdt/``
+    ``zarr.json``          root group; attributes validated by ``schemas/store.schema.json``
+    ``texels``             ``[n_conditions, H, W, C]`` float16 (default) or float32,
+                           scene-linear in the working colour space, row 0 = top row
+    ``conditions``         ``[n_conditions, 4]`` float64 radians
+                           ``(theta_view, phi_view, theta_light, phi_light)``
+    ``analysis/``          written by ``hdt analyze``
+    ``synthesis/NAME/``    written by ``hdt synthesize``
+
+Chunking
+--------
+``texels`` is sharded: each shard file holds ``SHARD_CONDITIONS`` (128) whole
+conditions, split into inner chunks of ``(4, 64, 64, C)``. One condition then
+reads 4 x 64 x 64 texel pieces of its shard (a few ms at 128 px) and a block of
+texels across all conditions reads one inner chunk per 4 conditions, never a
+whole image (measured in ``benchmarks/``; see BENCHMARKS.md). No compression:
+half floats of measured data barely compress and decoding would cost more than
+the I/O it saves.
+
+Precision
+---------
+numba cannot take float16 arrays, so every reader here returns float32: the
+store keeps half floats on disk (half the bytes; bit-exact for half EXR
+captures) and decodes per chunk with numpy on read.
+
+Atomicity
+---------
+Every write goes to a hidden temporary sibling which is renamed into place
+when complete; the previous version is moved aside first and deleted after. A
+process killed at any point leaves the previous valid version or none (plus a
+hidden temporary that the next write removes), never half of one. Each group
+records the sha256 of every file it owns in its ``checksums`` attribute;
+:func:`check_store` verifies them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zarr
+
+from . import __version__
+from .errors import StoreError
+from .grids import Grid, grid_from_conditions
+from .hashing import hash_file
+from .schemas import schema_findings, validate
+
+FORMAT = "hdt.store/1"
+SHARD_CONDITIONS = 128
+INNER_CONDITIONS = 4
+INNER_TILE = 64
+DTYPES = ("float16", "float32")
+_TMP_TAG = ".tmp-"
+_OLD_TAG = ".old-"
+
+
+# --------------------------------------------------------------------------- atomic paths
+def _stale_siblings(target: Path) -> list[Path]:
+    prefix = f".{target.name}"
+    return [
+        p
+        for p in target.parent.glob(f"{prefix}*")
+        if p.name.startswith(prefix + _TMP_TAG) or p.name.startswith(prefix + _OLD_TAG)
+    ]
+
+
+def temp_sibling(target: Path) -> Path:
+    """A fresh hidden temporary path beside ``target`` (stale ones are removed first)."""
+    for stale in _stale_siblings(target):
+        shutil.rmtree(stale, ignore_errors=True) if stale.is_dir() else stale.unlink(True)
+    return target.parent / f".{target.name}{_TMP_TAG}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+
+
+def replace_path(tmp: Path, target: Path) -> None:
+    """Move ``tmp`` to ``target``, replacing it; never leaves a half-written target."""
+    old = None
+    if target.exists():
+        old = target.parent / f".{target.name}{_OLD_TAG}{uuid.uuid4().hex[:8]}"
+        os.replace(target, old)
+    os.replace(tmp, target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True) if old.is_dir() else old.unlink(True)
+
+
+def atomic_write_bytes(target: Path, data: bytes) -> None:
+    """Write a file through a temporary sibling and a rename."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_sibling(target)
+    tmp.write_bytes(data)
+    os.replace(tmp, target)
+
+
+# --------------------------------------------------------------------------- checksums
+def _group_files(group_dir: Path) -> list[Path]:
+    """Files a group owns: its arrays' files, not its own zarr.json nor sub-groups."""
+    out = []
+    for child in sorted(group_dir.iterdir()):
+        if child.name.startswith("."):
+            continue
+        meta = child / "zarr.json"
+        if child.is_dir() and meta.exists():
+            if json.loads(meta.read_text()).get("node_type") == "group":
+                continue
+            out.extend(sorted(p for p in child.rglob("*") if p.is_file()))
+    return out
+
+
+def _checksums(group_dir: Path) -> dict[str, str]:
+    return {str(p.relative_to(group_dir)): hash_file(p) for p in _group_files(group_dir)}
+
+
+# --------------------------------------------------------------------------- reading
+@dataclasses.dataclass(frozen=True)
+class Store:
+    """Metadata of an opened store; the texels stay on disk until read.
+
+    Attributes
+    ----------
+    path : Path
+    conditions : (n, 4) float64 radians
+    shape : (H, W, C) of one condition
+    dtype : str, on-disk dtype of ``texels``
+    attrs : dict, the root attributes (format, colour spaces, provenance ...)
+    """
+
+    path: Path
+    conditions: np.ndarray
+    shape: tuple[int, int, int]
+    dtype: str
+    attrs: dict
+
+    @property
+    def n(self) -> int:
+        return int(self.conditions.shape[0])
+
+    @property
+    def grid(self) -> Grid:
+        return grid_from_conditions(self.conditions, name=self.attrs.get("grid", "store"))
+
+    def texels(self) -> zarr.Array:
+        """The lazy on-disk ``texels`` array (for callers that slice it themselves)."""
+        return zarr.open_array(store=str(self.path / "texels"), mode="r")
+
+
+def open_store(path: str | Path) -> Store:
+    """Open a store read-only, validating its root attributes.
+
+    Raises
+    ------
+    StoreError : missing, not a store, or metadata that fails ``schemas/store.schema.json``.
+    """
+    path = Path(path)
+    if not (path / "zarr.json").is_file():
+        raise StoreError(str(path), "not an hdt store (no zarr.json); run `hdt ingest` first")
+    try:
+        root = zarr.open_group(store=str(path), mode="r")
+        attrs = dict(root.attrs)
+        validate(attrs, "store", path)
+        conditions = np.asarray(root["conditions"][:], dtype=np.float64)
+        tex = root["texels"]
+    except StoreError:
+        raise
+    except (KeyError, ValueError, OSError) as exc:
+        raise StoreError(str(path), f"store is incomplete or unreadable: {exc}") from None
+    return Store(
+        path=path,
+        conditions=conditions,
+        shape=tuple(int(s) for s in tex.shape[1:]),
+        dtype=str(tex.dtype),
+        attrs=attrs,
+    )
+
+
+def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.ndarray:
+    """Texels of some conditions.
+
+    Returns
+    -------
+    (k, H, W, C) float32, or (H, W, C) for a scalar index.
+    """
+    arr = store.texels()
+    if np.isscalar(index):
+        return np.asarray(arr[int(index)], dtype=np.float32)
+    idx = np.asarray(index, dtype=np.int64)
+    if idx.size == 0:
+        return np.zeros((0, *store.shape), np.float32)
+    order = np.argsort(idx, kind="stable")
+    got = np.asarray(arr.get_orthogonal_selection((idx[order],)), dtype=np.float32)
+    out = np.empty_like(got)
+    out[order] = got
+    return out
+
+
+def read_block(store: Store, rows: slice, cols: slice) -> np.ndarray:
+    """A block of texels under every condition: (n, h, w, C) float32."""
+    return np.asarray(store.texels()[:, rows, cols, :], dtype=np.float32)
+
+
+def iter_conditions(
+    store: Store, batch: int = SHARD_CONDITIONS
+) -> Iterator[tuple[int, np.ndarray]]:
+    """Stream the texels shard by shard: yields ``(start, (k, H, W, C) float32)``."""
+    arr = store.texels()
+    for start in range(0, store.n, batch):
+        yield start, np.asarray(arr[start : start + batch], dtype=np.float32)
+
+
+# --------------------------------------------------------------------------- writing
+class StoreWriter:
+    """Create a store through a temporary sibling; :meth:`commit` renames it into place.
+
+    Use as a context manager: leaving the block without :meth:`commit` (an
+    exception) removes the temporary and leaves any previous store untouched.
+
+    Parameters
+    ----------
+    path : target ``STORE.hdt``
+    conditions : (n, 4) float radians
+    shape : (H, W, C)
+    attrs : root attributes other than format/image/chunking/checksums
+        (``colorspace``, ``source``, ``provenance``, ``grid`` ...)
+    dtype : "float16" or "float32"
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        conditions: np.ndarray,
+        shape: tuple[int, int, int],
+        attrs: dict[str, Any],
+        dtype: str = "float16",
+    ) -> None:
+        if dtype not in DTYPES:
+            raise StoreError(str(path), f"dtype must be one of {DTYPES}, got {dtype!r}")
+        self.path = Path(path)
+        self.conditions = np.asarray(conditions, dtype=np.float64).reshape(-1, 4)
+        self.shape = tuple(int(s) for s in shape)
+        self.dtype = dtype
+        self.attrs = dict(attrs)
+        self.n = self.conditions.shape[0]
+        h, w, c = self.shape
+        self.chunks = (INNER_CONDITIONS, min(h, INNER_TILE), min(w, INNER_TILE), c)
+        self.shards = (SHARD_CONDITIONS, h, w, c)
+        self.tmp: Path | None = None
+        self._buf = np.zeros((SHARD_CONDITIONS, h, w, c), dtype=dtype)
+        self._buf_start = 0
+        self._filled = 0
+        self._written = 0
+
+    def __enter__(self) -> StoreWriter:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = temp_sibling(self.path)
+        root = zarr.open_group(store=str(self.tmp), mode="w")
+        self._tex = root.create_array(
+            "texels",
+            shape=(self.n, *self.shape),
+            dtype=self.dtype,
+            chunks=self.chunks,
+            shards=self.shards,
+            compressors=None,
+            fill_value=0.0,
+            dimension_names=("condition", "y", "x", "channel"),
+        )
+        cond = root.create_array(
+            "conditions", shape=self.conditions.shape, dtype="float64", compressors=None
+        )
+        cond[:] = self.conditions
+        self._root = root
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self.tmp is not None and self.tmp.exists():
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def write(self, start: int, block: np.ndarray) -> None:
+        """Write conditions ``start .. start+k`` in order: block (k, H, W, C) float.
+
+        Conditions must arrive in increasing order without gaps; they are
+        buffered and flushed a whole shard at a time.
+        """
+        if start != self._written:
+            raise StoreError(str(self.path), f"conditions must be written in order (got {start})")
+        block = np.asarray(block)
+        k = block.shape[0]
+        pos = 0
+        while pos < k:
+            room = SHARD_CONDITIONS - self._filled
+            take = min(room, k - pos)
+            self._buf[self._filled : self._filled + take] = block[pos : pos + take]
+            self._filled += take
+            pos += take
+            if self._filled == SHARD_CONDITIONS or self._buf_start + self._filled == self.n:
+                self._flush()
+        self._written += k
+
+    def _flush(self) -> None:
+        s, f = self._buf_start, self._filled
+        self._tex[s : s + f] = self._buf[:f]
+        self._buf_start += f
+        self._filled = 0
+
+    def commit(self) -> Store:
+        """Finish: attributes, checksums, schema check, rename into place."""
+        if self._written != self.n:
+            raise StoreError(
+                str(self.path), f"only {self._written} of {self.n} conditions were written"
+            )
+        h, w, c = self.shape
+        attrs = {
+            "format": FORMAT,
+            "version": __version__,
+            "image": {"height": h, "width": w, "channels": c, "dtype": self.dtype},
+            "chunking": {"chunks": list(self.chunks), "shards": list(self.shards)},
+            **self.attrs,
+        }
+        attrs["checksums"] = _checksums(self.tmp)
+        validate(attrs, "store", self.path)
+        self._root.attrs.update(attrs)
+        replace_path(self.tmp, self.path)
+        self.tmp = None
+        return open_store(self.path)
+
+
+# --------------------------------------------------------------------------- groups
+def _ensure_parent_groups(store_path: Path, name: str) -> None:
+    parts = name.split("/")[:-1]
+    cur = store_path
+    for p in parts:
+        cur = cur / p
+        meta = cur / "zarr.json"
+        if not meta.exists():
+            cur.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(
+                meta,
+                json.dumps({"zarr_format": 3, "node_type": "group", "attributes": {}}).encode(),
+            )
+
+
+def write_group(
+    store_path: str | Path,
+    name: str,
+    arrays: dict[str, np.ndarray],
+    attrs: dict[str, Any],
+    chunks: dict[str, tuple[int, ...]] | None = None,
+) -> Path:
+    """Write (or replace) a group ``name`` (``"analysis"``, ``"synthesis/towel"``) atomically.
+
+    The group is built in a hidden temporary inside the store and renamed into
+    place; its attributes gain ``checksums`` of its array files.
+
+    Returns
+    -------
+    Path of the group directory.
+    """
+    store_path = Path(store_path)
+    if not (store_path / "zarr.json").is_file():
+        raise StoreError(str(store_path), "not an hdt store (no zarr.json)")
+    _ensure_parent_groups(store_path, name)
+    target = store_path / name
+    tmp = temp_sibling(target)
+    try:
+        g = zarr.open_group(store=str(tmp), mode="w")
+        for key, value in arrays.items():
+            value = np.ascontiguousarray(value)
+            a = g.create_array(
+                key,
+                shape=value.shape,
+                dtype=value.dtype,
+                chunks=(chunks or {}).get(key, "auto"),
+                compressors=None,
+            )
+            a[...] = value
+        full = dict(attrs)
+        full["checksums"] = _checksums(tmp)
+        g.attrs.update(json.loads(json.dumps(full)))
+        replace_path(tmp, target)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return target
+
+
+def has_group(store_path: str | Path, name: str) -> bool:
+    """True when the store holds a complete group ``name``."""
+    return (Path(store_path) / name / "zarr.json").is_file()
+
+
+def read_group(store_path: str | Path, name: str) -> tuple[dict[str, np.ndarray], dict]:
+    """All arrays (read into memory) and attributes of group ``name``.
+
+    Raises
+    ------
+    StoreError : the group does not exist (names the stage that writes it).
+    """
+    store_path = Path(store_path)
+    if not has_group(store_path, name):
+        raise StoreError(str(store_path), f"store has no {name!r} group", field=name)
+    g = zarr.open_group(store=str(store_path / name), mode="r")
+    arrays = {k: np.asarray(v[...]) for k, v in g.arrays()}
+    return arrays, dict(g.attrs)
+
+
+def list_groups(store_path: str | Path, parent: str) -> list[str]:
+    """Names of the complete child groups of ``parent`` (e.g. the syntheses)."""
+    base = Path(store_path) / parent
+    if not base.is_dir():
+        return []
+    return sorted(
+        p.name for p in base.iterdir() if not p.name.startswith(".") and (p / "zarr.json").is_file()
+    )
+
+
+# --------------------------------------------------------------------------- checking
+@dataclasses.dataclass(frozen=True)
+class Finding:
+    """One problem :func:`check_store` found: ``level`` is "error" or "warning"."""
+
+    level: str
+    where: str
+    message: str
+
+
+def check_store(path: str | Path) -> list[Finding]:
+    """Verify a store's structure, schema and every checksum; collect all findings."""
+    path = Path(path)
+    findings: list[Finding] = []
+    if not (path / "zarr.json").is_file():
+        stale = _stale_siblings(path)
+        msg = "no store here"
+        if stale:
+            msg += f" ({len(stale)} unfinished temporary write(s) beside it, from a killed run)"
+        return [Finding("error", str(path), msg)]
+    for stale in _stale_siblings(path):
+        findings.append(Finding("warning", str(stale), "unfinished temporary write (ignored)"))
+    try:
+        root = zarr.open_group(store=str(path), mode="r")
+        attrs = dict(root.attrs)
+    except (ValueError, OSError) as exc:
+        return [Finding("error", str(path), f"unreadable root group: {exc}")]
+    for f in schema_findings(attrs, "store"):
+        findings.append(Finding("error", str(path / "zarr.json"), f))
+    groups = [path] + [
+        p.parent for p in sorted(path.rglob("zarr.json")) if p.parent != path and _is_group(p)
+    ]
+    for gdir in groups:
+        if any(part.startswith(".") for part in gdir.relative_to(path).parts):
+            continue
+        g_attrs = json.loads((gdir / "zarr.json").read_text()).get("attributes", {})
+        expected = g_attrs.get("checksums")
+        if expected is None:
+            if gdir != path and _group_files(gdir):
+                findings.append(Finding("error", str(gdir), "group has no checksums"))
+            continue
+        actual = {str(p.relative_to(gdir)) for p in _group_files(gdir)}
+        for rel in sorted(set(expected) - actual):
+            findings.append(Finding("error", str(gdir / rel), "file missing"))
+        for rel in sorted(actual - set(expected)):
+            findings.append(Finding("error", str(gdir / rel), "file not in checksums"))
+        for rel in sorted(set(expected) & actual):
+            if hash_file(gdir / rel) != expected[rel]:
+                findings.append(Finding("error", str(gdir / rel), "checksum mismatch"))
+    return findings
+
+
+def _is_group(meta: Path) -> bool:
+    try:
+        return json.loads(meta.read_text()).get("node_type") == "group"
+    except (OSError, ValueError):
+        return False
