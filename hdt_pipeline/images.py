@@ -1,0 +1,152 @@
+"""Image files through OpenImageIO: read as float32, write tagged and atomically.
+
+Every image the toolkit writes carries its colour space in ``oiio:ColorSpace``
+and a matching ``colorInteropID`` (or none): OIIO can leave a stale interop
+ID behind that EXR readers prefer over ``oiio:ColorSpace``, so it is always set
+or erased explicitly here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import uuid
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from .colour import DEFAULT_CONFIG, interop_id
+from .errors import ImageError
+
+#: file dtype name -> OIIO type
+FILE_TYPES = {
+    "half": oiio.HALF,
+    "float": oiio.FLOAT,
+    "uint8": oiio.UINT8,
+    "uint16": oiio.UINT16,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class ImageInfo:
+    """What :func:`read_info` reports of a file without decoding its pixels."""
+
+    path: str
+    width: int
+    height: int
+    channels: int
+    format: str  # OIIO format name, e.g. "openexr"
+    dtype: str  # pixel data type in the file, e.g. "half", "uint8"
+    colorspace: str  # the file's oiio:ColorSpace tag, "" if none
+
+
+def read_info(path: str | Path) -> ImageInfo:
+    """Header of an image file.
+
+    Raises
+    ------
+    ImageError : missing or unreadable file.
+    """
+    path = str(path)
+    if not os.path.isfile(path):
+        raise ImageError(path, "file not found")
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise ImageError(path, f"cannot read image: {oiio.geterror().strip() or 'unknown format'}")
+    try:
+        spec = inp.spec()
+        return ImageInfo(
+            path=path,
+            width=spec.width,
+            height=spec.height,
+            channels=spec.nchannels,
+            format=inp.format_name(),
+            dtype=str(spec.format),
+            colorspace=spec.get_string_attribute("oiio:ColorSpace", ""),
+        )
+    finally:
+        inp.close()
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """Pixels of an image file, (H, W, C) float32, row 0 = the top row.
+
+    Integer files are normalised to [0, 1]; no colour conversion is done.
+
+    Raises
+    ------
+    ImageError : missing, unreadable or truncated file.
+    """
+    path = str(path)
+    if not os.path.isfile(path):
+        raise ImageError(path, "file not found")
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise ImageError(path, f"cannot read image: {oiio.geterror().strip() or 'unknown format'}")
+    try:
+        pixels = inp.read_image("float")
+        err = inp.geterror()
+    finally:
+        inp.close()
+    if pixels is None or err:
+        raise ImageError(path, f"cannot decode image (truncated or corrupt): {err.strip()}")
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    return pixels
+
+
+def write_image(
+    path: str | Path,
+    pixels: np.ndarray,
+    colorspace: str,
+    dtype: str = "half",
+    *,
+    config: str = DEFAULT_CONFIG,
+    attributes: dict[str, str] | None = None,
+) -> Path:
+    """Write (H, W, C) pixels, tagged with ``colorspace``, atomically.
+
+    Parameters
+    ----------
+    path : target file; its extension picks the format (.exr, .png, .tif, ...)
+    pixels : (H, W, C) or (H, W) float array, already encoded for ``colorspace``
+        (integer dtypes take values in [0, 1])
+    colorspace : OCIO name written into ``oiio:ColorSpace``
+    dtype : "half", "float", "uint8" or "uint16" (the file's pixel type)
+    attributes : extra string metadata
+    """
+    path = Path(path)
+    px = np.asarray(pixels, dtype=np.float32)
+    if px.ndim == 2:
+        px = px[:, :, None]
+    h, w, c = px.shape
+    if dtype not in FILE_TYPES:
+        raise ImageError(str(path), f"unknown file pixel type {dtype!r}")
+    spec = oiio.ImageSpec(w, h, c, FILE_TYPES[dtype])
+    spec.attribute("oiio:ColorSpace", colorspace)
+    iid = interop_id(colorspace, config)
+    if iid:
+        spec.attribute("colorInteropID", iid)
+    else:
+        spec.erase_attribute("colorInteropID")
+    if path.suffix.lower() == ".exr":
+        spec.attribute("compression", "zip")
+    for k, v in (attributes or {}).items():
+        spec.attribute(k, v)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.stem}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}"
+    out = oiio.ImageOutput.create(str(tmp))
+    if out is None:
+        raise ImageError(str(path), f"cannot write this format: {oiio.geterror().strip()}")
+    try:
+        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(px))
+        err = out.geterror()
+    finally:
+        out.close()
+    if not ok:
+        tmp.unlink(missing_ok=True)
+        raise ImageError(str(path), f"cannot write image: {err.strip()}")
+    os.replace(tmp, path)
+    return path
