@@ -28,4 +28,10 @@ def run(args: argparse.Namespace, ctx: Context) -> dict:
                     sys.stderr.write(format_table(t) + "\n")
                 for k, ok in r.checks.items():
                     sys.stderr.write(f"{'PASS' if ok else 'FAIL'} {r.stage}: {k}\n")
-        return {"quick": args.quick, "results": [r.to_json() for r in results]}
+        if ctx.json:
+            return {"quick": args.quick, "results": [r.to_json() for r in results]}
+        checks = [ok for r in results for ok in r.checks.values()]
+        return {
+            "stages": [r.stage for r in results],
+            "checks_passed": f"{sum(checks)}/{len(checks)}",
+        }

@@ -1,0 +1,89 @@
+"""Store access patterns: our chunking against two alternatives, in the same run.
+
+Three reads matter to the stages: one condition (rendering, export), a block
+of texels under every condition (analysis), and one streaming pass over
+everything (ingest checks, features). Each layout is written with the same
+random half floats and timed on all three; the best of three repeats counts.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from ..progress import ProgressFn, report
+from . import BenchResult, Table
+
+#: name -> (inner chunks, shards) as functions of (n, H, W, C); ours is first.
+LAYOUTS = {
+    "ours: shards of 128 conditions, chunks 4x64x64": lambda n, h, w, c: (
+        (4, min(h, 64), min(w, 64), c),
+        (128, h, w, c),
+    ),
+    "one chunk per condition": lambda n, h, w, c: ((1, h, w, c), None),
+    "chunks 16x32x32, no shards": lambda n, h, w, c: ((16, min(h, 32), min(w, 32), c), None),
+}
+
+
+def _best(fn, repeats: int = 3) -> float:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return min(out)
+
+
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    n, h, w, c = (512, 64, 64, 3) if quick else (4096, 128, 128, 3)
+    rng = np.random.default_rng(0)
+    data = rng.random((128, h, w, c), dtype=np.float32).astype(np.float16)
+    rows = []
+    for i, (name, layout) in enumerate(LAYOUTS.items()):
+        report(progress, i, len(LAYOUTS), name)
+        chunks, shards = layout(n, h, w, c)
+        arr = zarr.open_group(store=str(workdir / f"layout{i}.zarr"), mode="w").create_array(
+            "texels",
+            shape=(n, h, w, c),
+            dtype="float16",
+            chunks=chunks,
+            shards=shards,
+            compressors=None,
+            fill_value=0.0,
+        )
+        t0 = time.perf_counter()
+        for s in range(0, n, 128):
+            arr[s : s + 128] = data
+        t_write = time.perf_counter() - t0
+        idx = rng.integers(0, n, 16)
+        t_one = _best(lambda arr=arr, idx=idx: [arr[int(k)] for k in idx]) / len(idx)
+        t_block = _best(lambda arr=arr: arr[:, 0:32, 0:32, :])
+        t_all = _best(lambda arr=arr: arr[:], repeats=1)
+        files = sum(1 for p in (workdir / f"layout{i}.zarr" / "texels").rglob("*") if p.is_file())
+        rows.append(
+            [name, files, t_write, t_one * 1e3, t_block, t_all, n * h * w * c * 2 / t_all / 1e6]
+        )
+    ours = rows[0]
+    checks = {
+        "one-condition read within 3x of one chunk per condition": ours[3] <= 3 * rows[1][3],
+        "32x32 block read at least 2x faster than one chunk per condition": ours[4] * 2
+        <= rows[1][4],
+    }
+    table = Table(
+        title=f"Store layouts: {n} conditions x {h}x{w}x{c} float16",
+        columns=[
+            "layout",
+            "files",
+            "write s",
+            "one condition ms",
+            "32x32 block, all conditions s",
+            "full read s",
+            "full read MB/s",
+        ],
+        rows=rows,
+        note="best of 3 (full read: 1); the same machine and data in one run",
+    )
+    return BenchResult(stage="store", tables=[table], checks=checks)

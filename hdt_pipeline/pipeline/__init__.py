@@ -1,0 +1,1 @@
+"""The pipeline: pipeline files, stage caching, the demo and its report."""

@@ -1,0 +1,165 @@
+"""Pipeline files (TOML, schema ``hdt.pipeline/1``) and the stage plan built from them.
+
+A pipeline file declares materials (each captured procedurally or read from a
+capture manifest, then ingested, analyzed and synthesized), one scene (a mesh,
+the material bound to it, camera and lights) and the render settings. The
+plan holds only what the scene needs: materials not bound in the scene are
+listed as skipped and never processed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError, SchemaError
+from ..schemas import validate
+
+#: Stage kinds in pipeline order (``--force KIND`` reruns from a kind on).
+STAGE_KINDS = ("capture", "ingest", "analyze", "synthesize", "map", "render")
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One stage of a plan.
+
+    Attributes
+    ----------
+    key : unique name, e.g. ``"towel/ingest"`` or ``"render"``
+    kind : one of :data:`STAGE_KINDS`
+    params : the stage's parameters, paths resolved (JSON-ready)
+    deps : keys of the stages whose outputs this one reads
+    inputs : external files whose content feeds the stage's stamp
+    outputs : paths that must exist for a cached result to count
+    """
+
+    key: str
+    kind: str
+    params: dict[str, Any]
+    deps: tuple[str, ...]
+    inputs: tuple[Path, ...]
+    outputs: tuple[Path, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """Stages in execution order, the work folder, and the materials left out."""
+
+    path: Path
+    workdir: Path
+    stages: tuple[Stage, ...]
+    skipped_materials: tuple[str, ...]
+
+    def stage(self, key: str) -> Stage:
+        return next(s for s in self.stages if s.key == key)
+
+
+def load_pipeline(path: str | Path, workdir: str | Path | None = None) -> Plan:
+    """Read, validate and plan a pipeline file.
+
+    Parameters
+    ----------
+    path : the TOML file
+    workdir : overrides the file's ``workdir`` (default: ``out`` beside the file)
+
+    Raises
+    ------
+    InputError / SchemaError : unreadable TOML, schema violations, unknown bound material,
+        missing input files.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(str(path), "pipeline file not found")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SchemaError(str(path), f"not valid TOML: {exc}") from None
+    validate(doc, "pipeline", path)
+    return plan_pipeline(doc, path, workdir)
+
+
+def _file(base: Path, rel: str, pipeline: Path, field: str) -> Path:
+    p = (base / rel).resolve()
+    if not p.exists():
+        raise InputError(str(pipeline), f"file not found: {rel}", field=field)
+    return p
+
+
+def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> Plan:
+    """The stage plan of a validated pipeline document (see :func:`load_pipeline`)."""
+    base = path.parent.resolve()
+    work = Path(workdir).resolve() if workdir is not None else base / doc.get("workdir", "out")
+    scene = doc["scene"]
+    bound = scene["material"]
+    if bound not in doc["materials"]:
+        raise InputError(
+            str(path),
+            f"material {bound!r} is not defined; defined: {', '.join(doc['materials'])}",
+            field="scene.material",
+        )
+    mat = doc["materials"][bound]
+    mdir = work / "materials" / bound
+    store = mdir / "store.hdt"
+    stages: list[Stage] = []
+    if "capture" in mat:
+        cap_dir = mdir / "capture"
+        stages.append(
+            Stage(f"{bound}/capture", "capture", dict(mat["capture"]), (), (), (cap_dir,))
+        )
+        source, source_inputs, ingest_deps = cap_dir / "capture.json", (), (f"{bound}/capture",)
+    else:
+        source = _file(base, mat["source"], path, f"materials.{bound}.source")
+        source_inputs, ingest_deps = (source,), ()
+    stages.append(
+        Stage(
+            f"{bound}/ingest",
+            "ingest",
+            {"source": str(source), **mat.get("ingest", {})},
+            ingest_deps,
+            source_inputs,
+            (store,),
+        )
+    )
+    stages.append(
+        Stage(
+            f"{bound}/analyze",
+            "analyze",
+            dict(mat.get("analyze", {})),
+            (f"{bound}/ingest",),
+            (),
+            (store / "analysis",),
+        )
+    )
+    synth = dict(mat.get("synthesize", {}))
+    synth.setdefault("name", "tile")
+    stages.append(
+        Stage(
+            f"{bound}/synthesize",
+            "synthesize",
+            synth,
+            (f"{bound}/analyze",),
+            (),
+            (store / "synthesis" / synth["name"],),
+        )
+    )
+    mesh = _file(base, scene["mesh"], path, "scene.mesh")
+    map_inputs = [mesh]
+    map_params = {k: v for k, v in scene.items() if k not in ("mesh", "material", "usd_scene")}
+    if "usd_scene" in scene:
+        usd_scene = _file(base, scene["usd_scene"], path, "scene.usd_scene")
+        map_inputs.append(usd_scene)
+        map_params["usd_scene"] = str(usd_scene)
+    map_params.update(mesh=str(mesh), store=str(store), synthesis=synth["name"])
+    asset = work / "asset.usda"
+    stages.append(
+        Stage("map", "map", map_params, (f"{bound}/synthesize",), tuple(map_inputs), (asset,))
+    )
+    render = dict(doc.get("render", {}))
+    render["asset"] = str(asset)
+    stages.append(
+        Stage("render", "render", render, ("map",), (), (work / "render.exr", work / "render.png"))
+    )
+    skipped = tuple(m for m in doc["materials"] if m != bound)
+    return Plan(path=path, workdir=work, stages=tuple(stages), skipped_materials=skipped)

@@ -1,0 +1,128 @@
+"""``hdt run``: execute a plan, skipping stages whose inputs and parameters did not change.
+
+Each stage gets a *stamp*: the hash of its kind, parameters, the toolkit
+version, the stamps of the stages it depends on, and a fingerprint of its
+external input files. The stamps of the last successful run live in
+``WORKDIR/.hdt-run.json`` (written atomically after each stage). A stage is
+skipped when its stamp is unchanged and its outputs exist; changing one
+parameter changes that stage's stamp and so every stamp downstream of it.
+Planning and stamping import no stage module, so a run with nothing to do
+takes a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..errors import InputError
+from ..hashing import canonical_json, hash_file, hash_json
+from ..progress import ProgressFn
+from ..store import atomic_write_bytes
+from .config import STAGE_KINDS, Plan, Stage
+
+STATE_FILE = ".hdt-run.json"
+
+
+def fingerprint(path: Path) -> dict:
+    """Cheap content fingerprint of an input file or folder: names, sizes, mtimes.
+
+    A capture folder of thousands of images is fingerprinted without reading
+    the images; a small file (a manifest, a mesh) is hashed whole.
+    """
+    if path.is_dir():
+        files = sorted(p for p in path.rglob("*") if p.is_file())
+        return {str(p.relative_to(path)): [p.stat().st_size, p.stat().st_mtime_ns] for p in files}
+    if path.stat().st_size <= 64 << 20:
+        return {"sha256": hash_file(path)}
+    st = path.stat()
+    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
+
+
+def stamps(plan: Plan) -> dict[str, str]:
+    """The stamp of every stage of the plan (see module docstring)."""
+    out: dict[str, str] = {}
+    for s in plan.stages:
+        out[s.key] = hash_json(
+            {
+                "kind": s.kind,
+                "params": s.params,
+                "version": __version__,
+                "deps": [out[d] for d in s.deps],
+                "inputs": {str(p): fingerprint(p) for p in s.inputs},
+            }
+        )
+    return out
+
+
+def _read_state(workdir: Path) -> dict:
+    try:
+        return json.loads((workdir / STATE_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+StageRunner = Callable[[Stage, Plan, ProgressFn | None], dict]
+
+
+def run_plan(
+    plan: Plan,
+    runners: dict[str, StageRunner],
+    force: str | None = None,
+    progress: ProgressFn | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Run the stages that need it.
+
+    Parameters
+    ----------
+    runners : stage kind -> function(stage, plan, progress) returning its summary
+    force : a stage kind; that kind and everything after it in pipeline order rerun
+
+    Returns
+    -------
+    dict: per stage ``{"status": "ran"|"cached", "seconds", "summary"}``, plus totals.
+    """
+    if force is not None and force not in STAGE_KINDS:
+        raise InputError("--force", f"expected one of {', '.join(STAGE_KINDS)}, got {force!r}")
+    forced = set(STAGE_KINDS[STAGE_KINDS.index(force) :]) if force else set()
+    plan.workdir.mkdir(parents=True, exist_ok=True)
+    state = _read_state(plan.workdir)
+    stamp = stamps(plan)
+    result: dict[str, Any] = {"stages": {}, "skipped_materials": list(plan.skipped_materials)}
+    t_all = time.perf_counter()
+    dirty: set[str] = set()
+    for s in plan.stages:
+        prev = state.get(s.key, {})
+        up_to_date = (
+            prev.get("stamp") == stamp[s.key]
+            and all(p.exists() for p in s.outputs)
+            and s.kind not in forced
+            and not dirty.intersection(s.deps)
+        )
+        if up_to_date:
+            result["stages"][s.key] = {
+                "status": "cached",
+                "seconds": 0.0,
+                "summary": prev.get("summary", {}),
+            }
+            if log:
+                log(f"{s.key}: up to date")
+            continue
+        if log:
+            log(f"{s.key}: running")
+        t0 = time.perf_counter()
+        summary = runners[s.kind](s, plan, progress)
+        seconds = time.perf_counter() - t0
+        dirty.add(s.key)
+        state[s.key] = {"stamp": stamp[s.key], "summary": summary, "seconds": seconds}
+        atomic_write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
+        result["stages"][s.key] = {"status": "ran", "seconds": seconds, "summary": summary}
+    result["seconds"] = time.perf_counter() - t_all
+    result["ran"] = [k for k, v in result["stages"].items() if v["status"] == "ran"]
+    result["cached"] = [k for k, v in result["stages"].items() if v["status"] == "cached"]
+    return result

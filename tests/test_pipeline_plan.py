@@ -1,0 +1,163 @@
+"""Pipeline files and stage caching, with stand-in stage runners (no real stage work)."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from hdt_pipeline.errors import InputError, SchemaError
+from hdt_pipeline.pipeline.config import STAGE_KINDS, load_pipeline
+from hdt_pipeline.pipeline.runner import run_plan
+
+PIPELINE = """
+schema = "hdt.pipeline/1"
+workdir = "out"
+
+[materials.towel.capture]
+material = "towel"
+grid = "coarse"
+size = 16
+
+[materials.towel.synthesize]
+size = [32, 32]
+method = "quilt"
+
+[materials.weave.capture]
+material = "weave"
+grid = "coarse"
+size = 16
+
+[scene]
+mesh = "mesh.obj"
+material = "towel"
+"""
+
+
+def write_pipeline(tmp_path: Path, text: str = PIPELINE) -> Path:
+    (tmp_path / "mesh.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    p = tmp_path / "pipe.toml"
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def fake_runners(calls: list[str]):
+    def make(kind):
+        def run(stage, plan, progress):
+            calls.append(stage.key)
+            for out in stage.outputs:
+                out.parent.mkdir(parents=True, exist_ok=True)
+                if out.suffix in (".hdt", "") or kind in ("capture", "analyze", "synthesize"):
+                    out.mkdir(parents=True, exist_ok=True)
+                else:
+                    out.write_text(kind)
+            return {"kind": kind}
+
+        return run
+
+    return {k: make(k) for k in STAGE_KINDS}
+
+
+def test_unbound_material_is_skipped(tmp_path):
+    plan = load_pipeline(write_pipeline(tmp_path))
+    assert plan.skipped_materials == ("weave",)
+    assert [s.key for s in plan.stages] == [
+        "towel/capture",
+        "towel/ingest",
+        "towel/analyze",
+        "towel/synthesize",
+        "map",
+        "render",
+    ]
+
+
+def test_second_run_skips_everything_and_a_param_change_reruns_downstream(tmp_path):
+    path = write_pipeline(tmp_path)
+    calls: list[str] = []
+    first = run_plan(load_pipeline(path), fake_runners(calls))
+    assert len(first["ran"]) == 6
+    calls.clear()
+    second = run_plan(load_pipeline(path), fake_runners(calls))
+    assert calls == [] and len(second["cached"]) == 6
+    path.write_text(path.read_text().replace('method = "quilt"', 'method = "hybrid"'))
+    third = run_plan(load_pipeline(path), fake_runners(calls))
+    assert third["ran"] == ["towel/synthesize", "map", "render"]
+    assert set(third["cached"]) == {"towel/capture", "towel/ingest", "towel/analyze"}
+
+
+def test_force_reruns_from_a_stage(tmp_path):
+    path = write_pipeline(tmp_path)
+    run_plan(load_pipeline(path), fake_runners([]))
+    calls: list[str] = []
+    run_plan(load_pipeline(path), fake_runners(calls), force="analyze")
+    assert calls == ["towel/analyze", "towel/synthesize", "map", "render"]
+    with pytest.raises(InputError, match="--force"):
+        run_plan(load_pipeline(path), fake_runners([]), force="paint")
+
+
+def test_missing_output_reruns_that_stage_and_downstream(tmp_path):
+    path = write_pipeline(tmp_path)
+    run_plan(load_pipeline(path), fake_runners([]))
+    (tmp_path / "out" / "asset.usda").unlink()
+    calls: list[str] = []
+    run_plan(load_pipeline(path), fake_runners(calls))
+    assert calls == ["map", "render"]
+
+
+def test_changed_mesh_reruns_map(tmp_path):
+    path = write_pipeline(tmp_path)
+    run_plan(load_pipeline(path), fake_runners([]))
+    (tmp_path / "mesh.obj").write_text("v 0 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\n")
+    calls: list[str] = []
+    run_plan(load_pipeline(path), fake_runners(calls))
+    assert calls == ["map", "render"]
+
+
+def test_failed_stage_is_not_recorded(tmp_path):
+    path = write_pipeline(tmp_path)
+    runners = fake_runners([])
+
+    def boom(stage, plan, progress):
+        raise RuntimeError("synthesis crashed")
+
+    runners["synthesize"] = boom
+    with pytest.raises(RuntimeError):
+        run_plan(load_pipeline(path), runners)
+    state = json.loads((tmp_path / "out" / ".hdt-run.json").read_text())
+    assert set(state) == {"towel/capture", "towel/ingest", "towel/analyze"}
+
+
+@pytest.mark.parametrize(
+    ("edit", "error", "match"),
+    [
+        (
+            lambda t: t.replace('mesh = "mesh.obj"\nmaterial = "towel"', 'mesh = "mesh.obj"'),
+            SchemaError,
+            "'material' is a required property",
+        ),
+        (lambda t: t.replace("size = 16", "size = 16\ncolour = 1", 1), SchemaError, "colour"),
+        (lambda t: t.replace('mesh = "mesh.obj"', 'mesh = "none.obj"'), InputError, "not found"),
+        (lambda t: t + "\n[render]\ninterp = 'cubic'\n", SchemaError, "cubic"),
+        (lambda t: t.replace("size = 16", "size = 'big'", 1), SchemaError, "'big'"),
+    ],
+)
+def test_bad_pipeline_files(tmp_path, edit, error, match):
+    with pytest.raises(error, match=match):
+        load_pipeline(write_pipeline(tmp_path, edit(PIPELINE)))
+
+
+def test_unknown_bound_material(tmp_path):
+    text = PIPELINE.replace(
+        'mesh = "mesh.obj"\nmaterial = "towel"', 'mesh = "mesh.obj"\nmaterial = "silk"'
+    )
+    with pytest.raises(InputError, match="'silk' is not defined"):
+        load_pipeline(write_pipeline(tmp_path, text))
+
+
+def test_not_toml(tmp_path):
+    p = tmp_path / "p.toml"
+    p.write_text("schema = = 1")
+    with pytest.raises(SchemaError, match="not valid TOML"):
+        load_pipeline(p)

@@ -1,0 +1,179 @@
+"""The .hdt store: lazy reads, atomic writes, schema validation, checksums."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+import zarr
+
+from hdt_pipeline import grids, store
+from hdt_pipeline.errors import SchemaError, StoreError
+
+ATTRS = {
+    "colorspace": {"config": "ocio://default", "input": ["ACEScg"], "working": "ACEScg"},
+    "source": {"kind": "test"},
+    "provenance": {"stage": "ingest", "params": {}, "inputs": {}},
+    "grid": "coarse",
+}
+
+
+def make_store(path, rng, shape=(24, 20, 3), n=None, dtype="float16"):
+    g = grids.grid("coarse")
+    n = n or g.n
+    data = rng.random((n, *shape), dtype=np.float32)
+    with store.StoreWriter(path, g.conditions[:n], shape, ATTRS, dtype=dtype) as w:
+        for s in range(0, n, 50):  # deliberately not shard-aligned
+            w.write(s, data[s : s + 50])
+        st = w.commit()
+    return st, data
+
+
+def test_round_trip_and_lazy_reads(tmp_path, rng):
+    st, data = make_store(tmp_path / "s.hdt", rng)
+    expect = data.astype(np.float16).astype(np.float32)
+    assert st.n == 361 and st.shape == (24, 20, 3) and st.dtype == "float16"
+    np.testing.assert_array_equal(store.read_conditions(st, 200), expect[200])
+    np.testing.assert_array_equal(store.read_conditions(st, [300, 5, 129]), expect[[300, 5, 129]])
+    np.testing.assert_array_equal(
+        store.read_block(st, slice(3, 9), slice(0, 4)), expect[:, 3:9, 0:4]
+    )
+    got = np.concatenate([b for _, b in store.iter_conditions(st)])
+    np.testing.assert_array_equal(got, expect)
+    assert store.read_conditions(st, 0).dtype == np.float32
+
+
+def test_float32_store_is_exact(tmp_path, rng):
+    st, data = make_store(tmp_path / "s.hdt", rng, n=40, dtype="float32")
+    np.testing.assert_array_equal(store.read_conditions(st, list(range(40))), data)
+
+
+def test_reading_one_condition_touches_only_its_shard(tmp_path, rng, monkeypatch):
+    st, _ = make_store(tmp_path / "s.hdt", rng)
+    opened = []
+    real_open = open
+
+    def spy(file, *a, **k):
+        opened.append(str(file))
+        return real_open(file, *a, **k)
+
+    monkeypatch.setattr("builtins.open", spy)
+    import io
+
+    monkeypatch.setattr(io, "open", spy)
+    store.read_conditions(st, 300)  # shard 2 of 3 (128 conditions per shard)
+    chunk_files = [f for f in opened if os.sep + "texels" + os.sep + "c" in f]
+    assert chunk_files, "the read should open chunk files"
+    assert all(f.endswith(os.path.join("c", "2", "0", "0", "0")) for f in chunk_files)
+
+
+def test_chunking_is_recorded_and_sharded(tmp_path, rng):
+    st, _ = make_store(tmp_path / "s.hdt", rng)
+    assert st.attrs["chunking"]["shards"] == [128, 24, 20, 3]
+    assert st.attrs["chunking"]["chunks"] == [4, 24, 20, 3]
+    shard_files = list((tmp_path / "s.hdt" / "texels" / "c").rglob("*"))
+    assert len([f for f in shard_files if f.is_file()]) == 3
+
+
+def test_failed_write_leaves_previous_store(tmp_path, rng):
+    path = tmp_path / "s.hdt"
+    st, _ = make_store(path, rng, n=40)
+    before = store.read_conditions(st, 3)
+    g = grids.grid("coarse")
+    with pytest.raises(RuntimeError):
+        with store.StoreWriter(path, g.conditions[:40], (24, 20, 3), ATTRS) as w:
+            w.write(0, np.zeros((20, 24, 20, 3), np.float32))
+            raise RuntimeError("killed")
+    np.testing.assert_array_equal(store.read_conditions(store.open_store(path), 3), before)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.hdt"]
+
+
+def test_commit_requires_every_condition(tmp_path):
+    g = grids.grid("coarse")
+    with pytest.raises(StoreError, match="only 10 of 20"):
+        with store.StoreWriter(tmp_path / "s.hdt", g.conditions[:20], (4, 4, 1), ATTRS) as w:
+            w.write(0, np.zeros((10, 4, 4, 1)))
+            w.commit()
+    assert not any(tmp_path.iterdir())
+
+
+def test_out_of_order_write_is_refused(tmp_path):
+    g = grids.grid("coarse")
+    with pytest.raises(StoreError, match="in order"):
+        with store.StoreWriter(tmp_path / "s.hdt", g.conditions[:20], (4, 4, 1), ATTRS) as w:
+            w.write(5, np.zeros((10, 4, 4, 1)))
+
+
+def test_schema_rejects_bad_attrs(tmp_path):
+    g = grids.grid("coarse")
+    bad = dict(ATTRS, colorspace={"config": "x", "input": [], "working": "ACEScg"})
+    with pytest.raises(SchemaError, match="colorspace"):
+        with store.StoreWriter(tmp_path / "s.hdt", g.conditions[:4], (4, 4, 1), bad) as w:
+            w.write(0, np.zeros((4, 4, 4, 1)))
+            w.commit()
+    assert not any(tmp_path.iterdir())
+
+
+def test_open_rejects_non_store_and_bad_metadata(tmp_path, rng):
+    with pytest.raises(StoreError, match="not an hdt store"):
+        store.open_store(tmp_path / "nothing.hdt")
+    make_store(tmp_path / "s.hdt", rng, n=8)
+    meta = tmp_path / "s.hdt" / "zarr.json"
+    doc = json.loads(meta.read_text())
+    doc["attributes"]["format"] = "hdt.store/999"
+    meta.write_text(json.dumps(doc))
+    with pytest.raises(SchemaError, match="schema"):
+        store.open_store(tmp_path / "s.hdt")
+
+
+def test_groups_replace_atomically_and_list(tmp_path, rng):
+    make_store(tmp_path / "s.hdt", rng, n=8)
+    path = tmp_path / "s.hdt"
+    store.write_group(path, "synthesis/a", {"m": np.zeros((3, 3), np.int32)}, {"v": 1})
+    store.write_group(path, "synthesis/a", {"m": np.ones((3, 3), np.int32)}, {"v": 2})
+    store.write_group(path, "synthesis/b", {"m": np.ones((2, 2), np.int32)}, {})
+    arrays, attrs = store.read_group(path, "synthesis/a")
+    assert attrs["v"] == 2 and arrays["m"].sum() == 9
+    assert store.list_groups(tmp_path / "s.hdt", "synthesis") == ["a", "b"]
+    assert not [p for p in (tmp_path / "s.hdt" / "synthesis").iterdir() if p.name.startswith(".")]
+    with pytest.raises(StoreError, match="no 'analysis' group"):
+        store.read_group(tmp_path / "s.hdt", "analysis")
+
+
+def test_group_write_failure_keeps_old_group(tmp_path, rng):
+    make_store(tmp_path / "s.hdt", rng, n=8)
+    store.write_group(tmp_path / "s.hdt", "analysis", {"e": np.arange(3.0)}, {"v": 1})
+    with pytest.raises(TypeError):
+        store.write_group(tmp_path / "s.hdt", "analysis", {"e": np.arange(3.0)}, {"v": object()})
+    assert store.read_group(tmp_path / "s.hdt", "analysis")[1]["v"] == 1
+
+
+def test_check_store_finds_corruption_and_leftovers(tmp_path, rng):
+    path = tmp_path / "s.hdt"
+    make_store(path, rng, n=8)
+    store.write_group(path, "analysis", {"e": np.arange(5.0)}, {})
+    assert store.check_store(path) == []
+    chunk = next(p for p in (path / "texels" / "c").rglob("*") if p.is_file())
+    raw = bytearray(chunk.read_bytes())
+    raw[10] ^= 0xFF
+    chunk.write_bytes(bytes(raw))
+    (path / "analysis" / "e" / "c" / "0").unlink()
+    found = store.check_store(path)
+    msgs = sorted(f.message for f in found if f.level == "error")
+    assert msgs == ["checksum mismatch", "file missing"]
+    (tmp_path / ".s.hdt.tmp-1-abc").mkdir()
+    assert any(f.level == "warning" for f in store.check_store(path))
+
+
+def test_check_store_on_missing_store_mentions_killed_run(tmp_path):
+    (tmp_path / ".s.hdt.tmp-1-abc").mkdir()
+    (f,) = store.check_store(tmp_path / "s.hdt")
+    assert f.level == "error" and "unfinished temporary" in f.message
+
+
+def test_texels_array_is_zarr_v3(tmp_path, rng):
+    st, _ = make_store(tmp_path / "s.hdt", rng, n=8)
+    arr = st.texels()
+    assert isinstance(arr, zarr.Array) and arr.metadata.zarr_format == 3
