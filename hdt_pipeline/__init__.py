@@ -5,3 +5,5 @@ analyze, synthesize, map, render; ``hdt run`` chains them from a pipeline file.
 """
 
 __version__ = "0.1.0"
+
+from . import usd_plugin  # noqa: F401  (registers the HdtMaterialAPI USD schema)

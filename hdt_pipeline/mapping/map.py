@@ -1,0 +1,304 @@
+"""``map_mesh``: mesh file + store -> OpenUSD asset with per-vertex BTF angles.
+
+Steps (each timed in the summary): read, cleanup (pymeshlab), UVs (kept or
+xatlas), wedges, normals and tangent frames, scene (camera and lights),
+angles, bake (the texture the preview material shows), USD write.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MeshError, ParameterError
+from ..params import as_dict, check_choice, check_range
+from ..progress import ProgressFn, report
+from ..store import open_store
+from ..tiles import source_map
+from .angles import DirectionAngles, surface_angles
+from .bake import BakeInputs, bake_texture
+from .cleanup import clean_mesh
+from .meshio import read_mesh
+from .scene import Camera, Light, Scene, default_camera, look_at, read_scene
+from .tangents import tangent_frames, vertex_normals
+from .texture import write_texture
+from .unwrap import unwrap, weld_wedges, world_per_uv
+from .usd_writer import AssetGeometry, MaterialInfo, relative_asset_path, write_asset
+
+UNWRAP_MODES = ("auto", "always", "never")
+ASSET_SUFFIXES = (".usda", ".usd", ".usdc")
+#: an unwrapped mesh without --tile-size: the tile is sqrt(surface area) / this
+DEFAULT_TILES_ACROSS = 4.0
+
+
+@dataclasses.dataclass(frozen=True)
+class MapParams:
+    """Parameters of ``hdt map``.
+
+    Attributes
+    ----------
+    synthesis : str, default "none"
+        Synthesis group whose source map is the tile; "none" = the exemplar.
+    scene : str or None
+        USD scene to take the camera and lights from.
+    camera_pos : (3,) float or None
+        Camera position; None = the scene's camera, else the default framing
+        (from +Z, the whole mesh in view).
+    camera_target : (3,) float or None, default: the centre of the mesh's bounding box
+    camera_up : (3,) float, default (0, 1, 0)
+    fov : float in (0, 179], default 40
+        Vertical field of view in degrees of a command-line or default camera.
+    lights : tuple of Light, default ()
+        Replace the scene's lights; none at all = one distant light from the camera.
+    tile_size : float > 0 or None
+        World units one tile covers. None: existing UVs keep [0, 1] = one tile;
+        unwrapped meshes get sqrt(surface area) / 4.
+    unwrap : "auto" | "always" | "never", default "auto"
+        auto: xatlas only when the mesh has no UVs; never: no UVs is an error.
+    bake_size : int in [16, 8192], default 1024
+        Pixels along the longer side of the baked preview texture.
+    meters_per_unit : float > 0 or None
+        Stage metersPerUnit; None = from the input (USD), else 1.0.
+    """
+
+    synthesis: str = "none"
+    scene: str | None = None
+    camera_pos: tuple[float, float, float] | None = None
+    camera_target: tuple[float, float, float] | None = None
+    camera_up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    fov: float = 40.0
+    lights: tuple[Light, ...] = ()
+    tile_size: float | None = None
+    unwrap: str = "auto"
+    bake_size: int = 1024
+    meters_per_unit: float | None = None
+
+    def __post_init__(self) -> None:
+        check_range("--fov", self.fov, 0.0, 179.0, lo_open=True)
+        check_choice("--unwrap", self.unwrap, UNWRAP_MODES)
+        check_range("--bake-size", self.bake_size, 16, 8192, integer=True)
+        if self.tile_size is not None:
+            check_range("--tile-size", self.tile_size, 0.0, lo_open=True)
+        if self.meters_per_unit is not None:
+            check_range("--meters-per-unit", self.meters_per_unit, 0.0, lo_open=True)
+        if (self.camera_target is not None) and self.camera_pos is None:
+            raise ParameterError("--camera-target", "needs --camera-pos")
+        for light in self.lights:
+            if not isinstance(light, Light):
+                raise ParameterError("lights", f"expected Light objects, got {light!r}")
+
+
+@contextlib.contextmanager
+def _timed(timings: dict[str, float], step: str):
+    t0 = time.perf_counter()
+    yield
+    timings[step] = round(time.perf_counter() - t0, 4)
+
+
+def resolve_scene(params: MapParams, points: np.ndarray) -> Scene:
+    """The camera and lights to map for (see :mod:`.scene` for the precedence)."""
+    cam, lights, ignored = (None, [], [])
+    if params.scene:
+        cam, lights, ignored = read_scene(params.scene)
+    if params.camera_pos is not None:
+        target = params.camera_target
+        if target is None:
+            target = 0.5 * (points.min(axis=0) + points.max(axis=0))
+        matrix = look_at(params.camera_pos, target, params.camera_up)
+        camera, camera_source = Camera(matrices=matrix[None], fov_deg=params.fov), "cli"
+    elif cam is not None:
+        camera, camera_source = cam, str(params.scene)
+    else:
+        camera, camera_source = default_camera(points, params.fov), "default"
+    if params.lights:
+        chosen, lights_source = tuple(params.lights), "cli"
+    elif lights:
+        chosen, lights_source = tuple(lights), str(params.scene)
+    else:
+        center = 0.5 * (points.min(axis=0) + points.max(axis=0))
+        towards = camera.positions[0] - center
+        if np.linalg.norm(towards) == 0.0:
+            towards = np.array([0.0, 0.0, 1.0])
+        chosen, lights_source = (Light("distant", tuple(towards)),), "default"
+    return Scene(camera, chosen, camera_source, lights_source, tuple(ignored))
+
+
+def map_mesh(
+    mesh_path: str | Path,
+    store_path: str | Path,
+    params: MapParams,
+    out_path: str | Path,
+    progress: ProgressFn | None = None,
+) -> dict:
+    """Map a mesh: write ``out_path`` (.usda/.usd/.usdc) and its baked texture beside it.
+
+    The baked texture is ``<out stem>.baked.exr`` (tiled, mip-mapped, in the
+    store's working colour space). Both files are written atomically; on an
+    error nothing is left.
+
+    Returns
+    -------
+    dict : JSON-ready summary (counts, unwrap, tile size, below-horizon counts,
+        bake, per-step seconds).
+
+    Raises
+    ------
+    InputError subclasses : bad mesh, store, synthesis, scene or parameters.
+    """
+    out_path = Path(out_path)
+    if out_path.suffix.lower() not in ASSET_SUFFIXES:
+        raise ParameterError("--out", f"expected a {'/'.join(ASSET_SUFFIXES)} path, got {out_path}")
+    timings: dict[str, float] = {}
+    steps = 9
+    report(progress, 0, steps, "read")
+    with _timed(timings, "read"):
+        store = open_store(store_path)
+        source_map(store, params.synthesis)  # fails early on an unknown synthesis
+        mesh = read_mesh(mesh_path)
+    report(progress, 1, steps, "cleanup")
+    with _timed(timings, "cleanup"):
+        mesh, cleanup_counts = clean_mesh(mesh)
+        if mesh.n_faces == 0:
+            raise MeshError(str(mesh_path), "no faces left after cleanup (all degenerate)")
+    report(progress, 2, steps, "uv")
+    with _timed(timings, "uv"):
+        corner_uv, unwrap_info, tile_size = _texture_coordinates(mesh, params, mesh_path)
+        st, wedge_vertex, corner_wedge = weld_wedges(mesh.faces, corner_uv)
+    report(progress, 3, steps, "tangents")
+    with _timed(timings, "tangents"):
+        normals = vertex_normals(mesh.points, mesh.faces)
+        frames = tangent_frames(mesh.points, mesh.faces, normals, st, wedge_vertex, corner_wedge)
+    report(progress, 4, steps, "scene")
+    with _timed(timings, "scene"):
+        scene = resolve_scene(params, mesh.points)
+    report(progress, 5, steps, "angles")
+    with _timed(timings, "angles"):
+
+        def angles_for(dirs: np.ndarray) -> DirectionAngles:
+            return surface_angles(normals, frames.tangents, frames.signs, wedge_vertex, dirs)
+
+        view = [angles_for(pos[None, :] - mesh.points) for pos in scene.camera.positions]
+        lights = [angles_for(light.directions(mesh.points)) for light in scene.lights]
+    report(progress, 6, steps, "bake")
+    with _timed(timings, "bake"):
+        bake_inputs = BakeInputs(
+            points=mesh.points,
+            faces=mesh.faces,
+            st=st,
+            corner_wedge=corner_wedge,
+            wedge_vertex=wedge_vertex,
+            view=view[0],
+            lights=lights,
+            irradiance=[light.irradiance(mesh.points) for light in scene.lights],
+        )
+        pixels, bake_info = bake_texture(bake_inputs, store, params.synthesis, params.bake_size)
+    report(progress, 7, steps, "write")
+    working = store.attrs["colorspace"]["working"]
+    texture_path = out_path.parent / f"{out_path.stem}.baked.exr"
+    mpu = params.meters_per_unit or mesh.meters_per_unit
+    with _timed(timings, "write_texture"):
+        write_texture(texture_path, pixels, working)
+    try:
+        with _timed(timings, "write_usd"):
+            write_asset(
+                out_path,
+                AssetGeometry(
+                    mesh.points,
+                    mesh.faces,
+                    normals,
+                    st,
+                    corner_wedge,
+                    wedge_vertex,
+                    frames.tangents,
+                    frames.signs,
+                ),
+                view,
+                lights,
+                scene.camera,
+                scene.lights,
+                MaterialInfo(
+                    store=relative_asset_path(Path(store_path), out_path.parent),
+                    synthesis=params.synthesis,
+                    tile_size=tile_size,
+                    working_colorspace=working,
+                    texture=relative_asset_path(texture_path, out_path.parent),
+                    st_lo=tuple(bake_info["st_lo"]),
+                    st_hi=tuple(bake_info["st_hi"]),
+                ),
+                meters_per_unit=mpu,
+            )
+    except BaseException:
+        texture_path.unlink(missing_ok=True)
+        raise
+    report(progress, steps, steps, "done")
+    return {
+        "asset": str(out_path),
+        "texture": str(texture_path),
+        "mesh": str(mesh_path),
+        "store": str(store_path),
+        "synthesis": params.synthesis,
+        "vertices": mesh.n_points,
+        "faces": mesh.n_faces,
+        "wedges": int(st.shape[0]),
+        "cleanup": cleanup_counts,
+        "unwrap": unwrap_info,
+        "tile_size": tile_size,
+        "meters_per_unit": mpu,
+        "tangents": {
+            "degenerate_uv_faces": frames.degenerate_uv_faces,
+            "fallback_wedges": frames.fallback_wedges,
+        },
+        "camera": {
+            "source": scene.camera_source,
+            "time_samples": len(scene.camera.times),
+            "fov_deg": scene.camera.fov_deg,
+        },
+        "lights": [
+            {"kind": li.kind, "vector": list(li.vector), "intensity": li.intensity}
+            for li in scene.lights
+        ],
+        "lights_source": scene.lights_source,
+        "ignored_lights": list(scene.ignored_lights),
+        "below_horizon": {
+            "view": [a.below_count for a in view],
+            **{f"light{i}": a.below_count for i, a in enumerate(lights)},
+        },
+        "bake": {k: v for k, v in bake_info.items() if k != "seconds"},
+        "seconds": timings,
+        "params": _params_summary(params),
+    }
+
+
+def _texture_coordinates(mesh, params: MapParams, mesh_path) -> tuple[np.ndarray, dict, float]:
+    """Per-corner st in tile units, the unwrap report, and the tile size in world units."""
+    need = params.unwrap == "always" or (params.unwrap == "auto" and mesh.corner_uv is None)
+    if need:
+        corner_uv, info = unwrap(mesh.points, mesh.faces)
+        info = {"used": "xatlas", **info}
+        per_uv = world_per_uv(mesh.points, mesh.faces, corner_uv)
+        if params.tile_size is not None:
+            tile = params.tile_size
+        else:
+            p = mesh.points[mesh.faces]
+            area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+            tile = float(np.sqrt(area.sum())) / DEFAULT_TILES_ACROSS
+    else:
+        if mesh.corner_uv is None:
+            raise MeshError(str(mesh_path), "mesh has no UVs and --unwrap is never", field="uv")
+        corner_uv = mesh.corner_uv
+        info = {"used": "existing", "charts": None, "seconds": 0.0}
+        per_uv = world_per_uv(mesh.points, mesh.faces, corner_uv)
+        tile = params.tile_size if params.tile_size is not None else per_uv
+    if per_uv <= 0.0 or tile <= 0.0:
+        raise MeshError(str(mesh_path), "the UV layout has no area", field="uv")
+    return corner_uv * (per_uv / tile), info, float(tile)
+
+
+def _params_summary(params: MapParams) -> dict:
+    d = as_dict(params)
+    d["lights"] = [as_dict(li) for li in params.lights]
+    return d

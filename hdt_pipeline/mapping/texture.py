@@ -1,0 +1,50 @@
+"""The baked preview texture on disk: a tiled, mip-mapped, tagged half-float EXR."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from ..colour import interop_id
+from ..errors import ImageError
+from ._files import temp_path
+
+
+def write_texture(path: str | Path, pixels: np.ndarray, colorspace: str) -> Path:
+    """Write a baked texture as a tiled, mip-mapped half-float EXR (OIIO make_texture).
+
+    Tagged with ``colorspace`` (and its interop ID); written through a
+    temporary sibling; a fixed DateTime keeps the bytes reproducible.
+
+    Raises
+    ------
+    ImageError : OIIO cannot write the file.
+    """
+    path = Path(path)
+    px = np.ascontiguousarray(pixels, dtype=np.float32)
+    h, w, c = px.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+    config = oiio.ImageSpec()
+    config.format = oiio.HALF
+    for s in (spec, config):
+        s.attribute("oiio:ColorSpace", colorspace)
+        iid = interop_id(colorspace)
+        if iid:
+            s.attribute("colorInteropID", iid)
+        s.attribute("DateTime", "2000:01:01 00:00:00")
+    config.attribute("compression", "zip")
+    config.attribute("maketx:filtername", "box")
+    buf = oiio.ImageBuf(spec)
+    buf.set_pixels(oiio.ROI(), px)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path(path)
+    try:
+        if not oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, buf, str(tmp), config):
+            raise ImageError(str(path), f"cannot write texture: {oiio.geterror().strip()}")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path

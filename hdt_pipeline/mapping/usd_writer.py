@@ -1,0 +1,261 @@
+"""The OpenUSD asset: layout, mesh with angle primvars, HdtMaterialAPI material, scene.
+
+The layout and every name follow the asset contract in ``schemas/usd/README.md``
+(the rendering stage reads exactly these). The layer is written to a hidden
+temporary sibling and renamed into place.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
+
+from ..colour import interop_id
+from ._files import temp_path
+from .angles import DirectionAngles
+from .scene import Camera, Light, frame_towards
+
+ROOT = "/Asset"
+MESH = "/Asset/geo/mesh"
+MATERIAL = "/Asset/mtl/hdt"
+CAMERA = "/Asset/scene/camera"
+#: film height of the written camera (mm, USD's default); focalLength gives the fov
+VERTICAL_APERTURE = 20.955
+
+
+@dataclasses.dataclass(frozen=True)
+class AssetGeometry:
+    """The mapped mesh.
+
+    Attributes
+    ----------
+    points : (V, 3) float; faces : (F, 3) int; normals : (V, 3) float unit
+    st : (W, 2) float, wedge texture coordinates in tile units
+    corner_wedge : (F * 3,) int, the wedge of each face corner (the primvars' indices)
+    wedge_vertex : (W,) int
+    tangents : (W, 3) float unit; signs : (W,) float +1/-1
+    """
+
+    points: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+    st: np.ndarray
+    corner_wedge: np.ndarray
+    wedge_vertex: np.ndarray
+    tangents: np.ndarray
+    signs: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class MaterialInfo:
+    """What the material records.
+
+    Attributes
+    ----------
+    store : str, the store path relative to the asset's folder
+    synthesis : str, synthesis name or "none"
+    tile_size : float, world units per tile (per unit of st)
+    working_colorspace : str, OCIO name of the texels' colour space
+    texture : str, the baked texture's path relative to the asset's folder
+    st_lo, st_hi : (2,) float, the st rectangle the baked texture covers
+    """
+
+    store: str
+    synthesis: str
+    tile_size: float
+    working_colorspace: str
+    texture: str
+    st_lo: tuple[float, float]
+    st_hi: tuple[float, float]
+
+
+def relative_asset_path(target: Path, layer_dir: Path) -> str:
+    """``target`` relative to ``layer_dir`` as a USD anchored path ("./x" or "../x")."""
+    rel = os.path.relpath(Path(target).resolve(), Path(layer_dir).resolve()).replace(os.sep, "/")
+    return rel if rel.startswith("../") else f"./{rel}"
+
+
+def write_asset(
+    out_path: str | Path,
+    geometry: AssetGeometry,
+    view: list[DirectionAngles],
+    lights: list[DirectionAngles],
+    camera: Camera,
+    scene_lights: tuple[Light, ...],
+    material: MaterialInfo,
+    meters_per_unit: float = 1.0,
+) -> Path:
+    """Write the asset layer atomically.
+
+    Parameters
+    ----------
+    view : one DirectionAngles per camera time sample (one if static)
+    lights : one DirectionAngles per light, in the order of ``scene_lights``
+    """
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path(out_path)
+    try:
+        stage = Usd.Stage.CreateNew(str(tmp))
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, float(meters_per_unit))
+        root = UsdGeom.Xform.Define(stage, ROOT)
+        stage.SetDefaultPrim(root.GetPrim())
+        Usd.ModelAPI(root.GetPrim()).SetKind(Kind.Tokens.component)
+        for scope in ("geo", "mtl", "scene"):
+            UsdGeom.Scope.Define(stage, f"{ROOT}/{scope}")
+        if camera.animated:
+            stage.SetStartTimeCode(camera.times[0])
+            stage.SetEndTimeCode(camera.times[-1])
+        mesh = _write_mesh(stage, geometry)
+        _write_angles(mesh, geometry, view, lights, camera)
+        mat = _write_material(stage, material, len(scene_lights))
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+        _write_camera(stage, camera, geometry.points)
+        _write_lights(stage, scene_lights)
+        stage.GetRootLayer().Save()
+        del stage
+        os.replace(tmp, out_path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out_path
+
+
+def _write_mesh(stage, g: AssetGeometry):
+    mesh = UsdGeom.Mesh.Define(stage, MESH)
+    pts = np.asarray(g.points, dtype=np.float32)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
+    mesh.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(g.faces.shape[0], 3, np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(g.faces.astype(np.int32).ravel()))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+    mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(g.normals, dtype=np.float32)))
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+
+    idx = Vt.IntArray.FromNumpy(np.asarray(g.corner_wedge, dtype=np.int32))
+    api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
+    fv = UsdGeom.Tokens.faceVarying
+    st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, fv)
+    st.Set(Vt.Vec2fArray.FromNumpy(np.asarray(g.st, dtype=np.float32)))
+    st.SetIndices(idx)
+    tan = api.CreatePrimvar("tangents", Sdf.ValueTypeNames.Float3Array, fv)
+    tan.Set(Vt.Vec3fArray.FromNumpy(np.asarray(g.tangents, dtype=np.float32)))
+    tan.SetIndices(idx)
+    sign = api.CreatePrimvar("tangentSigns", Sdf.ValueTypeNames.FloatArray, fv)
+    sign.Set(Vt.FloatArray.FromNumpy(np.asarray(g.signs, dtype=np.float32)))
+    sign.SetIndices(idx)
+    return mesh
+
+
+def _write_angles(mesh, g: AssetGeometry, view, lights, camera: Camera) -> None:
+    """``hdt:theta*`` (vertex), ``hdt:phi*`` and ``hdt:belowHorizon*`` (face-varying)."""
+    api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
+    idx = Vt.IntArray.FromNumpy(np.asarray(g.corner_wedge, dtype=np.int32))
+    fv, vx = UsdGeom.Tokens.faceVarying, UsdGeom.Tokens.vertex
+
+    def write(suffix: str, samples: list[DirectionAngles], times: tuple[float, ...]) -> None:
+        theta = api.CreatePrimvar(f"hdt:theta{suffix}", Sdf.ValueTypeNames.FloatArray, vx)
+        phi = api.CreatePrimvar(f"hdt:phi{suffix}", Sdf.ValueTypeNames.FloatArray, fv)
+        below = api.CreatePrimvar(f"hdt:belowHorizon{suffix}", Sdf.ValueTypeNames.BoolArray, fv)
+        phi.SetIndices(idx)
+        below.SetIndices(idx)
+        codes = [Usd.TimeCode.Default()] + [Usd.TimeCode(t) for t in times]
+        values = [samples[0], *samples] if times else samples
+        for code, a in zip(codes, values, strict=True):
+            theta.Set(Vt.FloatArray.FromNumpy(np.asarray(a.theta, dtype=np.float32)), code)
+            phi.Set(Vt.FloatArray.FromNumpy(np.asarray(a.phi, dtype=np.float32)), code)
+            below.Set(Vt.BoolArray.FromNumpy(np.asarray(a.below)[g.wedge_vertex]), code)
+
+    write("View", view, camera.times if camera.animated else ())
+    for i, a in enumerate(lights):
+        write(f"Light{i}", [a], ())
+
+
+def _write_material(stage, m: MaterialInfo, light_count: int):
+    mat = UsdShade.Material.Define(stage, MATERIAL)
+    prim = mat.GetPrim()
+    prim.ApplyAPI("HdtMaterialAPI")
+    prim.GetAttribute("hdt:store").Set(Sdf.AssetPath(m.store))
+    prim.GetAttribute("hdt:synthesis").Set(m.synthesis)
+    prim.GetAttribute("hdt:tileSize").Set(float(m.tile_size))
+    prim.GetAttribute("hdt:workingColorSpace").Set(m.working_colorspace)
+    prim.GetAttribute("hdt:lightCount").Set(int(light_count))
+
+    f2, f3 = Sdf.ValueTypeNames.Float2, Sdf.ValueTypeNames.Float3
+    reader = UsdShade.Shader.Define(stage, f"{MATERIAL}/stReader")
+    reader.CreateIdAttr("UsdPrimvarReader_float2")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
+    reader.CreateOutput("result", f2)
+
+    lo = np.asarray(m.st_lo, dtype=np.float64)
+    span = np.maximum(np.asarray(m.st_hi, dtype=np.float64) - lo, 1e-12)
+    xform = UsdShade.Shader.Define(stage, f"{MATERIAL}/stToTexture")
+    xform.CreateIdAttr("UsdTransform2d")
+    xform.CreateInput("in", f2).ConnectToSource(reader.ConnectableAPI(), "result")
+    xform.CreateInput("scale", f2).Set(tuple(float(x) for x in 1.0 / span))
+    xform.CreateInput("translation", f2).Set(tuple(float(x) for x in -lo / span))
+    xform.CreateOutput("result", f2)
+
+    tex = UsdShade.Shader.Define(stage, f"{MATERIAL}/baked")
+    tex.CreateIdAttr("UsdUVTexture")
+    file_input = tex.CreateInput("file", Sdf.ValueTypeNames.Asset)
+    file_input.Set(Sdf.AssetPath(m.texture))
+    cs = interop_id(m.working_colorspace)
+    if cs:
+        file_input.GetAttr().SetColorSpace(cs)
+    tex.CreateInput("st", f2).ConnectToSource(xform.ConnectableAPI(), "result")
+    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
+    tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
+    tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
+    tex.CreateOutput("rgb", f3)
+
+    surf = UsdShade.Shader.Define(stage, f"{MATERIAL}/preview")
+    surf.CreateIdAttr("UsdPreviewSurface")
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        tex.ConnectableAPI(), "rgb"
+    )
+    surf.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.8)
+    surf.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(0)
+    surf.CreateOutput("surface", Sdf.ValueTypeNames.Token)
+    mat.CreateSurfaceOutput().ConnectToSource(surf.ConnectableAPI(), "surface")
+    return mat
+
+
+def _write_camera(stage, camera: Camera, points: np.ndarray) -> None:
+    cam = UsdGeom.Camera.Define(stage, CAMERA)
+    op = cam.AddTransformOp()
+    if camera.animated:
+        for t, m in zip(camera.times, camera.matrices, strict=True):
+            op.Set(Gf.Matrix4d(m.tolist()), Usd.TimeCode(t))
+    else:
+        op.Set(Gf.Matrix4d(camera.matrices[0].tolist()))
+    half = np.tan(np.radians(camera.fov_deg) / 2.0)
+    cam.CreateProjectionAttr(UsdGeom.Tokens.perspective)
+    cam.CreateVerticalApertureAttr(VERTICAL_APERTURE)
+    cam.CreateHorizontalApertureAttr(VERTICAL_APERTURE)
+    cam.CreateFocalLengthAttr(float(VERTICAL_APERTURE / (2.0 * half)))
+    center = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    radius = 0.5 * float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    far = float(np.max(np.linalg.norm(camera.positions - center, axis=1))) + 2.0 * radius
+    cam.CreateClippingRangeAttr(Gf.Vec2f(max(far * 1e-4, 1e-6), far * 2.0))
+
+
+def _write_lights(stage, lights: tuple[Light, ...]) -> None:
+    for i, light in enumerate(lights):
+        path = f"{ROOT}/scene/light{i}"
+        if light.kind == "distant":
+            lux = UsdLux.DistantLight.Define(stage, path)
+            lux.AddTransformOp().Set(Gf.Matrix4d(frame_towards(light.vector).tolist()))
+        else:
+            lux = UsdLux.SphereLight.Define(stage, path)
+            lux.AddTranslateOp().Set(Gf.Vec3d(*light.vector))
+            lux.CreateTreatAsPointAttr(True)
+            lux.CreateRadiusAttr(0.0)
+        lux.CreateIntensityAttr(float(light.intensity))
+        attr = lux.GetPrim().CreateAttribute("hdt:lightIndex", Sdf.ValueTypeNames.Int, custom=True)
+        attr.Set(i)
