@@ -48,3 +48,13 @@ def run_hdt(
 def hdt():
     """The CLI runner: ``hdt("ingest", path, "--out", out)`` -> CompletedProcess."""
     return run_hdt
+
+
+def pytest_addoption(parser):
+    """``--regen-golden``: rewrite the golden reference images (tests/golden/) on purpose."""
+    parser.addoption(
+        "--regen-golden",
+        action="store_true",
+        default=False,
+        help="rewrite the golden reference images in tests/golden/ instead of comparing",
+    )

@@ -1,0 +1,217 @@
+"""Numba kernels of the rasterizer: triangle setup (near clipping, culling) and
+the z-buffered scan of image bands.
+
+Conventions
+-----------
+Camera space is USD's: the camera looks along -Z, +Y up; the depth of a point is
+``w = -z``. Screen space is in pixels, x to the right, y *down* (row 0 = top),
+pixel centres at ``+0.5``. Screen vertices are snapped to 1/256 pixel, so the
+edge functions of an edge shared by two triangles are exact negatives of each
+other: no pixel is lost or drawn twice because of rounding along shared edges.
+
+A triangle is clipped against the near plane into at most two sub-triangles;
+each sub-vertex carries its barycentric coordinates in the original triangle,
+so every fragment reports perspective-correct barycentrics of the *original*
+triangle.
+
+Determinism: ``rasterize`` runs bands of rows in parallel, each band visiting
+the triangles in their fixed order and keeping a fragment only if it is
+strictly nearer (larger ``1/w``) than what the band holds: depth ties go to the
+lower triangle index whatever the thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+#: Sub-pixel snapping of screen vertices (1/256 pixel, as GPUs do).
+SUBPIXEL = 256.0
+#: Rows per parallel band.
+BAND_ROWS = 8
+
+
+@njit(cache=True)
+def _clip_near(cam, near, out_pos, out_bary):
+    """Clip one triangle (3, 3) camera space against w >= near.
+
+    Writes the polygon (<= 4 vertices) into ``out_pos`` (4, 3) and ``out_bary``
+    (4, 3); returns its vertex count (0 if fully clipped).
+    """
+    n = 0
+    for i in range(3):
+        j = (i + 1) % 3
+        wi = -cam[i, 2]
+        wj = -cam[j, 2]
+        if wi >= near:
+            for c in range(3):
+                out_pos[n, c] = cam[i, c]
+                out_bary[n, c] = 1.0 if c == i else 0.0
+            n += 1
+        if (wi >= near) != (wj >= near):
+            t = (near - wi) / (wj - wi)
+            for c in range(3):
+                out_pos[n, c] = cam[i, c] + t * (cam[j, c] - cam[i, c])
+                bi = 1.0 if c == i else 0.0
+                bj = 1.0 if c == j else 0.0
+                out_bary[n, c] = bi + t * (bj - bi)
+            n += 1
+    return n
+
+
+@njit(cache=True, parallel=True)
+def setup_triangles(cam, width, height, fx, fy, near, cull):
+    """Project, cull and clip every triangle.
+
+    Parameters
+    ----------
+    cam : (T, 3, 3) float64 camera-space corner positions
+    width, height : image size in pixels
+    fx, fy : focal scales (``x_ndc = fx * x / w``)
+    near : near clipping distance
+    cull : +1 keep counter-clockwise (as seen) faces, -1 clockwise ones, 0 keep all
+
+    Returns
+    -------
+    screen : (T, 2, 3, 3) float64, per sub-triangle and vertex ``(x, y, w)``
+    bary : (T, 2, 3, 3) float64, per sub-vertex its barycentrics in the triangle
+    count : (T,) int64 number of sub-triangles (0 = culled or clipped away)
+    """
+    n = cam.shape[0]
+    screen = np.zeros((n, 2, 3, 3))
+    bary = np.zeros((n, 2, 3, 3))
+    count = np.zeros(n, np.int64)
+    for t in prange(n):
+        p = cam[t]
+        if cull != 0:
+            ax, ay, az = p[1, 0] - p[0, 0], p[1, 1] - p[0, 1], p[1, 2] - p[0, 2]
+            bx, by, bz = p[2, 0] - p[0, 0], p[2, 1] - p[0, 1], p[2, 2] - p[0, 2]
+            nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+            facing = -(nx * p[0, 0] + ny * p[0, 1] + nz * p[0, 2])  # n . (eye - p0)
+            if facing * cull <= 0.0:
+                continue
+        poly = np.empty((4, 3))
+        pbary = np.empty((4, 3))
+        m = _clip_near(p, near, poly, pbary)
+        if m < 3:
+            continue
+        sx = np.empty(4)
+        sy = np.empty(4)
+        for i in range(m):
+            w = -poly[i, 2]
+            x = (0.5 + 0.5 * fx * poly[i, 0] / w) * width
+            y = (0.5 - 0.5 * fy * poly[i, 1] / w) * height
+            sx[i] = np.round(x * SUBPIXEL) / SUBPIXEL
+            sy[i] = np.round(y * SUBPIXEL) / SUBPIXEL
+        k = 0
+        for f in range(1, m - 1):
+            for v, src in enumerate((0, f, f + 1)):
+                screen[t, k, v, 0] = sx[src]
+                screen[t, k, v, 1] = sy[src]
+                screen[t, k, v, 2] = -poly[src, 2]
+                for c in range(3):
+                    bary[t, k, v, c] = pbary[src, c]
+            k += 1
+        count[t] = k
+    return screen, bary, count
+
+
+@njit(cache=True)
+def _edge(ax, ay, bx, by, px, py):
+    return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+
+
+@njit(cache=True)
+def _scan(tri, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_w):
+    """Draw sub-triangle ``k`` of triangle ``tri`` into rows [row0, row1)."""
+    s = screen[tri, k]
+    ax, ay, aw = s[0, 0], s[0, 1], s[0, 2]
+    bx, by, bw = s[1, 0], s[1, 1], s[1, 2]
+    cx, cy, cw = s[2, 0], s[2, 1], s[2, 2]
+    i1, i2 = 1, 2
+    area = _edge(ax, ay, bx, by, cx, cy)
+    if area == 0.0:
+        return
+    if area < 0.0:  # make the winding positive for the edge tests
+        bx, by, bw, cx, cy, cw = cx, cy, cw, bx, by, bw
+        i1, i2 = 2, 1
+        area = -area
+    x0 = max(int(np.floor(min(ax, bx, cx) - 0.5)), 0)
+    x1 = min(int(np.ceil(max(ax, bx, cx) - 0.5)), width - 1)
+    y0 = max(int(np.floor(min(ay, by, cy) - 0.5)), row0)
+    y1 = min(int(np.ceil(max(ay, by, cy) - 0.5)), row1 - 1)
+    for y in range(y0, y1 + 1):
+        py = y + 0.5
+        for x in range(x0, x1 + 1):
+            px = x + 0.5
+            e0 = _edge(bx, by, cx, cy, px, py)
+            e1 = _edge(cx, cy, ax, ay, px, py)
+            e2 = _edge(ax, ay, bx, by, px, py)
+            if e0 < 0.0 or e1 < 0.0 or e2 < 0.0:
+                continue
+            q0 = e0 / (area * aw)
+            q1 = e1 / (area * bw)
+            q2 = e2 / (area * cw)
+            iw = q0 + q1 + q2
+            if iw <= inv_w[y, x] or iw < far_inv:
+                continue
+            inv_w[y, x] = iw
+            face[y, x] = tri
+            for c in range(3):
+                out_bary[y, x, c] = (
+                    q0 * bary[tri, k, 0, c] + q1 * bary[tri, k, i1, c] + q2 * bary[tri, k, i2, c]
+                ) / iw
+
+
+@njit(cache=True, parallel=True)
+def rasterize(screen, bary, count, width, height, far):
+    """Z-buffered rasterization of set-up triangles.
+
+    Returns
+    -------
+    face : (height, width) int32, triangle index per pixel, -1 = background
+    out_bary : (height, width, 3) float64 perspective-correct barycentrics
+    inv_w : (height, width) float64, 1 / depth (0 = background)
+    """
+    face = np.full((height, width), -1, np.int32)
+    out_bary = np.zeros((height, width, 3))
+    inv_w = np.zeros((height, width))
+    n = screen.shape[0]
+    ymin = np.empty(n)
+    ymax = np.empty(n)
+    for t in prange(n):
+        lo, hi = np.inf, -np.inf
+        for k in range(count[t]):
+            for v in range(3):
+                lo = min(lo, screen[t, k, v, 1])
+                hi = max(hi, screen[t, k, v, 1])
+        ymin[t] = lo
+        ymax[t] = hi
+    n_bands = (height + BAND_ROWS - 1) // BAND_ROWS
+    far_inv = 1.0 / far
+    for b in prange(n_bands):
+        row0 = b * BAND_ROWS
+        row1 = min(row0 + BAND_ROWS, height)
+        for t in range(n):
+            if count[t] == 0 or ymax[t] < row0 or ymin[t] > row1:
+                continue
+            for k in range(count[t]):
+                _scan(t, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_w)
+    return face, out_bary, inv_w
+
+
+@njit(cache=True, parallel=True)
+def interpolate_corners(corner, face, bary):
+    """Per-corner values (T, 3, D) at pixels: (m, D) = sum_k bary[:, k] * corner[face, k]."""
+    m = face.shape[0]
+    d = corner.shape[2]
+    out = np.zeros((m, d))
+    for q in prange(m):
+        f = face[q]
+        for c in range(d):
+            out[q, c] = (
+                bary[q, 0] * corner[f, 0, c]
+                + bary[q, 1] * corner[f, 1, c]
+                + bary[q, 2] * corner[f, 2, c]
+            )
+    return out
