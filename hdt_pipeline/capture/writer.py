@@ -1,0 +1,317 @@
+"""Capture files: one image per condition plus the manifest ``capture.json``.
+
+Layout of ``OUT/``
+------------------
+``tl{theta_light}_pl{phi_light}_tv{theta_view}_pv{phi_view}.{exr|png}``
+    one image per condition (Bonn/UTIA naming; angles in degrees, integers
+    when integral, else one decimal). EXR: half float, linear Rec.709
+    (:data:`~hdt_pipeline.colour.LINEAR_REC709`). PNG: 16-bit, sRGB-encoded
+    Rec.709 (:data:`~hdt_pipeline.colour.SRGB_REC709`), values above 1 clipped.
+``capture.json``
+    the manifest (``schemas/capture.schema.json``, ``hdt.capture/1``), in
+    exactly the format users write for real captures, plus ``generator``:
+    the material parameters, seed and radiance convention.
+
+The whole directory is written into a hidden temporary sibling and renamed
+into place at the end: a killed run leaves the previous capture or none.
+Large captures are spread over worker processes (one per CPU), each rendering
+and writing whole batches of views: OpenImageIO's EXR writer does not run
+concurrently in threads, and writing dominates the cost. Each process holds
+one batch (about :data:`~.render.BATCH_BYTES`) plus the shadow maps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing
+import os
+import shutil
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from .. import __version__
+from ..colour import DEFAULT_CONFIG, LINEAR_REC709, SRGB_REC709, convert
+from ..errors import InputError
+from ..grids import Grid
+from ..grids import grid as named_grid
+from ..images import write_image
+from ..params import as_dict, check_choice, check_range
+from ..progress import ProgressFn, report
+from ..schemas import validate
+from ..store import replace_path, temp_sibling
+from .materials import MATERIALS
+from .render import (
+    RADIANCE_CONVENTION,
+    Scene,
+    batches,
+    build_scene,
+    check_conditions,
+    check_seed,
+    check_size,
+    render_batch,
+)
+
+MANIFEST = "capture.json"
+SCHEMA = "hdt.capture/1"
+#: Conditions x pixels from which a capture is spread over worker processes.
+PARALLEL_PIXELS = 2**26
+#: Most worker processes a capture starts by default.
+MAX_WORKERS = 4
+#: Metadata of every image; an empty DateTime keeps OpenEXR from stamping the
+#: time, so the same capture gives the same bytes.
+FILE_METADATA = {"DateTime": "", "Software": f"hdt_pipeline {__version__} capture"}
+
+
+@dataclasses.dataclass(frozen=True)
+class FileFormat:
+    """How one image format is written: extension, file pixel type, colour space."""
+
+    ext: str
+    dtype: str
+    colorspace: str
+
+
+FORMATS = {
+    "exr": FileFormat("exr", "half", LINEAR_REC709),
+    "png": FileFormat("png", "uint16", SRGB_REC709),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class CaptureParams:
+    """What ``hdt capture`` was asked for.
+
+    Attributes
+    ----------
+    material : str, a key of :data:`~hdt_pipeline.capture.MATERIALS`
+    grid : str, name of the grid (see :func:`hdt_pipeline.grids.grid`)
+    size : int, [8, 1024], image width = height in pixels
+    fmt : "exr" (default) or "png"
+    seed : int >= 0, default 0
+    """
+
+    material: str
+    grid: str
+    size: int
+    fmt: str = "exr"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_choice("--material", self.material, MATERIALS)
+        check_size(self.size)
+        check_choice("--format", self.fmt, FORMATS)
+        check_seed(self.seed)
+
+
+def angle_text(degrees: float) -> str:
+    """An angle for a file name: ``"20"`` when integral (to 1e-4), else ``"22.5"``."""
+    rounded = round(float(degrees), 4)
+    if rounded == round(rounded):
+        return str(round(rounded))
+    return f"{degrees:.1f}"
+
+
+def condition_filename(theta_v: float, phi_v: float, theta_l: float, phi_l: float, ext: str) -> str:
+    """Bonn/UTIA style name of a condition given in degrees: ``tl45_pl90_tv0_pv0.exr``."""
+    t = angle_text
+    return f"tl{t(theta_l)}_pl{t(phi_l)}_tv{t(theta_v)}_pv{t(phi_v)}.{ext}"
+
+
+def manifest_entries(grid: Grid, ext: str) -> list[dict]:
+    """The ``images`` list of the manifest, in condition order (angles in degrees).
+
+    Raises
+    ------
+    InputError : two conditions would get the same file name (closer than 0.1 deg).
+    """
+    deg = np.round(np.degrees(grid.conditions), 6)
+    entries = [
+        {
+            "file": condition_filename(tv, pv, tl, pl, ext),
+            "theta_view": float(tv),
+            "phi_view": float(pv),
+            "theta_light": float(tl),
+            "phi_light": float(pl),
+        }
+        for tv, pv, tl, pl in deg
+    ]
+    if len({e["file"] for e in entries}) != len(entries):
+        raise InputError(
+            "--grid", f"grid {grid.name!r} has conditions closer than 0.1 deg (same file names)"
+        )
+    return entries
+
+
+def manifest(params: CaptureParams, grid: Grid) -> dict:
+    """The manifest document of a capture, validated against ``schemas/capture.schema.json``."""
+    fmt = FORMATS[params.fmt]
+    doc = {
+        "schema": SCHEMA,
+        "colorspace": fmt.colorspace,
+        "ocio_config": DEFAULT_CONFIG,
+        "material": params.material,
+        "grid": grid.name,
+        "generator": {
+            "name": "hdt_pipeline.capture",
+            "version": __version__,
+            "material": params.material,
+            "params": as_dict(MATERIALS[params.material]),
+            "seed": params.seed,
+            "size": params.size,
+            "file_dtype": fmt.dtype,
+            "radiance": RADIANCE_CONVENTION,
+        },
+        "images": manifest_entries(grid, fmt.ext),
+    }
+    validate(doc, "capture", MANIFEST)
+    return doc
+
+
+def _check_out(out_dir: Path) -> None:
+    """Refuse to replace anything but an earlier capture."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(str(out_dir), "exists and is not a directory", field="--out")
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / MANIFEST).is_file():
+        raise InputError(
+            str(out_dir),
+            f"exists, is not empty and holds no {MANIFEST}; refusing to replace it",
+            field="--out",
+        )
+
+
+def _write_batch(
+    scene: Scene, index: np.ndarray, names: list[str], tmp: Path, fmt: str
+) -> tuple[int, float, float]:
+    """Render conditions ``index`` and write them as ``tmp / names[k]``.
+
+    Returns (conditions written, render seconds, write seconds).
+    """
+    t0 = time.perf_counter()
+    images = render_batch(scene, index)
+    ff = FORMATS[fmt]
+    if ff.colorspace != LINEAR_REC709:
+        images = convert(images, LINEAR_REC709, ff.colorspace)
+    t1 = time.perf_counter()
+    for name, img in zip(names, images, strict=True):
+        write_image(tmp / name, img, ff.colorspace, ff.dtype, attributes=FILE_METADATA)
+    return index.size, t1 - t0, time.perf_counter() - t1
+
+
+#: the scene of a worker process, set once by :func:`_init_worker`
+_WORKER: dict[str, Scene] = {}
+
+
+def _init_worker(material: str, grid: Grid, size: int, seed: int) -> None:
+    numba.set_num_threads(1)  # one process per core; no oversubscription
+    _WORKER["scene"] = build_scene(material, grid, size, seed)
+
+
+def _pool_task(
+    index: np.ndarray, names: list[str], tmp: Path, fmt: str
+) -> tuple[int, float, float]:
+    return _write_batch(_WORKER["scene"], index, names, tmp, fmt)
+
+
+def _default_workers(n: int, size: int) -> int:
+    if n * size * size < PARALLEL_PIXELS:
+        return 1
+    return max(1, min(MAX_WORKERS, os.cpu_count() or 1))
+
+
+def capture(
+    material: str,
+    grid: str | Grid,
+    size: int,
+    out_dir: str | Path,
+    fmt: str = "exr",
+    seed: int = 0,
+    progress: ProgressFn | None = None,
+    workers: int | None = None,
+) -> dict:
+    """Render ``material`` under every condition of ``grid`` into image files + manifest.
+
+    Parameters
+    ----------
+    material : str, a key of :data:`~hdt_pipeline.capture.MATERIALS`
+    grid : a grid name (``paper127``, ``coarse``, ``ubo81-light`` ...) or a Grid
+    size : int in [8, 1024], pixels per side
+    out_dir : directory to create (an earlier capture there is replaced)
+    fmt : "exr" (half float, linear Rec.709) or "png" (16-bit, sRGB-encoded)
+    seed : int >= 0
+    progress : optional callback ``(done, total, message)``
+    workers : processes that render and write (default: 1 for small jobs, else one
+        per CPU up to :data:`MAX_WORKERS`); the files do not depend on it
+
+    Returns
+    -------
+    dict : the JSON-ready summary (conditions, out, seconds, conditions_per_second,
+    render/write seconds summed over workers ...).
+    """
+    t0 = time.perf_counter()
+    g = grid if isinstance(grid, Grid) else named_grid(grid)
+    params = CaptureParams(material, g.name, size, fmt, seed)
+    if workers is not None:
+        check_range("workers", workers, 1, 64, integer=True)
+    check_conditions(g.conditions, "--grid")
+    out_dir = Path(out_dir)
+    _check_out(out_dir)
+    doc = manifest(params, g)
+    names = [e["file"] for e in doc["images"]]
+    work = batches(g, size)
+    n_workers = workers or _default_workers(g.n, size)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_sibling(out_dir)
+    tmp.mkdir()
+    done, render_s, write_s = 0, 0.0, 0.0
+    report(progress, 0, g.n, "capture")
+    try:
+        if n_workers == 1:
+            scene = build_scene(material, g, size, seed)
+            results = (_write_batch(scene, i, [names[k] for k in i], tmp, fmt) for i in work)
+            for count, r_s, w_s in results:
+                done, render_s, write_s = done + count, render_s + r_s, write_s + w_s
+                report(progress, done, g.n, "capture")
+        else:
+            pool = ProcessPoolExecutor(
+                n_workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(material, g, size, seed),
+            )
+            try:
+                futures = [
+                    pool.submit(_pool_task, i, [names[k] for k in i], tmp, fmt) for i in work
+                ]
+                for f in as_completed(futures):
+                    count, r_s, w_s = f.result()
+                    done, render_s, write_s = done + count, render_s + r_s, write_s + w_s
+                    report(progress, done, g.n, "capture")
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
+        (tmp / MANIFEST).write_text(json.dumps(doc, indent=1) + "\n")
+        replace_path(tmp, out_dir)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    seconds = time.perf_counter() - t0
+    return {
+        "material": material,
+        "grid": g.name,
+        "size": int(size),
+        "format": fmt,
+        "seed": int(seed),
+        "colorspace": FORMATS[fmt].colorspace,
+        "conditions": g.n,
+        "out": str(out_dir),
+        "manifest": str(out_dir / MANIFEST),
+        "workers": n_workers,
+        "seconds": round(seconds, 3),
+        "render_seconds": round(render_s, 3),
+        "write_seconds": round(write_s, 3),
+        "conditions_per_second": round(g.n / seconds, 1),
+    }
