@@ -120,3 +120,31 @@ def to_display(
 ) -> np.ndarray:
     """Scene-linear pixels (..., C) through a display/view transform: float32 in [0, 1]."""
     return np.clip(_apply(_display_cpu(config, src, display, view), pixels), 0.0, 1.0)
+
+
+@cache
+def _cpu_to_half(config: str, src: str, dst: str) -> ocio.CPUProcessor:
+    return (
+        load_config(config)
+        .getProcessor(src, dst)
+        .getOptimizedCPUProcessor(ocio.BIT_DEPTH_F32, ocio.BIT_DEPTH_F16, ocio.OPTIMIZATION_DEFAULT)
+    )
+
+
+def convert_to_half(
+    pixels: np.ndarray, src: str, dst: str, config: str = DEFAULT_CONFIG
+) -> np.ndarray:
+    """(H, W, C) float32 pixels, C 3 or 4 (alpha untouched), from ``src`` to ``dst`` as float16.
+
+    One OCIO pass that writes half floats (round to nearest even, the same bits
+    as ``convert(...).astype(np.float16)``) at about a third of the cost;
+    values beyond the half range become +-inf.
+    """
+    h, w, c = pixels.shape
+    if c not in (3, 4):
+        raise InputError(None, f"convert_to_half takes 3 or 4 channels, got {c}")
+    px = np.ascontiguousarray(pixels, dtype=np.float32)
+    out = np.empty((h, w, c), np.float16)
+    dst_desc = ocio.PackedImageDesc(out, w, h, c, ocio.BIT_DEPTH_F16, 2, 2 * c, 2 * c * w)
+    _cpu_to_half(config, src, dst).apply(ocio.PackedImageDesc(px, w, h, c), dst_desc)
+    return out

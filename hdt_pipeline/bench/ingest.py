@@ -1,0 +1,151 @@
+"""``hdt bench ingest``: ingest throughput against a plain OpenImageIO read loop.
+
+Full run: the towel captured by ``hdt_pipeline.capture`` on ``paper127`` at 128
+px (16,129 half EXR files); ``--quick``: ``coarse`` at 64 px (361 files). The
+files are read once first so both contenders find them in the page cache.
+Then, in the same run and alternating, best of ``REPEATS``:
+
+- baseline: a plain loop that only opens and decodes every file with
+  OpenImageIO (``ImageInput.read_image("float")``), one thread;
+- ours: :func:`hdt_pipeline.ingest.ingest` with default parameters (header
+  checks, decoding in threads, ACEScg conversion, content hashing, the
+  float16 store written and committed).
+
+Target (full run): our images/s at least 0.7 x the baseline's; the quick run
+reports the ratio only, since at 64 px and 361 files the fixed costs of
+creating and committing a store dominate. Also reported: MB/s of
+file bytes, peak RSS during the ingest (sampled from /proc), and what content
+hashing costs compared with the read loop (the reason ``hash_images`` defaults
+to "content").
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import threading
+import time
+from pathlib import Path
+
+import OpenImageIO as oiio
+
+from ..hashing import hash_file
+from ..progress import ProgressFn
+from ..store import check_store
+from . import BenchResult, Table
+
+RATIO_TARGET = 0.7
+REPEATS = {True: 3, False: 2}
+MB = 1024 * 1024
+COLUMNS = ["", "images", "seconds", "CPU s", "images/s", "MB/s", "peak RSS MB", "RSS increase MB"]
+
+
+def _rss_bytes() -> int:
+    """Resident set size of this process (Linux /proc), 0 where unavailable."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        return 0
+
+
+class _PeakRss:
+    """Samples the RSS every few ms in a thread while the block runs."""
+
+    def __enter__(self) -> _PeakRss:
+        self.start = _rss_bytes()
+        self.peak = self.start
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.005):
+            self.peak = max(self.peak, _rss_bytes())
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.peak = max(self.peak, _rss_bytes())
+
+
+def _timed(fn, *args) -> tuple[float, float, object]:
+    """(wall seconds, CPU seconds of the whole process, result) of ``fn(*args)``."""
+    t, c = time.perf_counter(), time.process_time()
+    out = fn(*args)
+    return time.perf_counter() - t, time.process_time() - c, out
+
+
+def _read_loop(files: list[Path]) -> None:
+    """Open and decode every file with OpenImageIO, one after another."""
+    for f in files:
+        inp = oiio.ImageInput.open(str(f))
+        inp.read_image("float")
+        inp.close()
+
+
+def _hash_loop(files: list[Path]) -> None:
+    for f in files:
+        hash_file(f)
+
+
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    from ..capture import capture
+    from ..ingest import IngestParams, ingest
+    from ..ingest.manifest import load_capture
+
+    grid_name, size = ("coarse", 64) if quick else ("paper127", 128)
+    cap_dir = workdir / f"towel-{grid_name}-{size}"
+    if not (cap_dir / "capture.json").is_file():
+        capture("towel", grid_name, size, cap_dir, fmt="exr", seed=0, progress=progress)
+    files = [e.file for e in load_capture(cap_dir).entries]
+    n = len(files)
+    file_mb = sum(f.stat().st_size for f in files) / MB
+    for f in files:  # warm the page cache for both contenders
+        f.read_bytes()
+    store = workdir / "bench.hdt"
+    base: list[tuple[float, float]] = []
+    ours: list[tuple[float, float]] = []
+    peak = growth = 0
+    summary: dict = {}
+    for _ in range(REPEATS[quick]):
+        base.append(_timed(_read_loop, files)[:2])
+        shutil.rmtree(store, ignore_errors=True)  # time the ingest, not removing the last one
+        with _PeakRss() as rss:
+            wall, cpu, summary = _timed(ingest, cap_dir, store, IngestParams(), progress)
+            ours.append((wall, cpu))
+        peak, growth = max(peak, rss.peak), max(growth, rss.peak - rss.start)
+    hash_s = _timed(_hash_loop, files)[0]
+    store_ok = check_store(store) == []
+    shutil.rmtree(store, ignore_errors=True)
+    (base_s, base_cpu), (ours_s, ours_cpu) = min(base), min(ours)
+    ratio = base_s / ours_s
+    decoded_mb = n * size * size * 3 * 4 / MB
+    rss_mb = [round(peak / MB, 1), round(growth / MB, 1)]
+    rows = [
+        ["plain OIIO read loop (1 thread)", n, base_s, base_cpu, n / base_s, file_mb / base_s],
+        [f"hdt ingest ({summary['threads']} threads)", n, ours_s, ours_cpu, n / ours_s],
+    ]
+    rows[0] += ["", ""]
+    rows[1] += [file_mb / ours_s, *rss_mb]
+    table = Table(
+        title=f"ingest throughput: towel {grid_name} at {size} px, half EXR",
+        columns=COLUMNS,
+        rows=rows,
+        note=(
+            f"ratio ours/baseline = {ratio:.2f} (target >= {RATIO_TARGET}); best of "
+            f"{REPEATS[quick]}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
+            f"cores; {file_mb:.1f} MB of files, {decoded_mb:.0f} MB decoded as float32; "
+            f"sha256 of every file alone takes {hash_s:.3f} s "
+            f"({100 * hash_s / base_s:.0f} % of the read loop); checks before writing took "
+            f"{summary['check_seconds']:.3f} s"
+        ),
+    )
+    checks = {"the ingested store passes check_store": store_ok}
+    if not quick:  # at 64 px the fixed costs (store creation and commit) dominate
+        checks[f"ingest throughput >= {RATIO_TARGET} x plain OIIO read loop"] = (
+            ratio >= RATIO_TARGET
+        )
+        checks["peak RSS increase < 10 % of the decoded data"] = growth < 0.1 * decoded_mb * MB
+    return BenchResult(stage="ingest", tables=[table], checks=checks)
