@@ -7,7 +7,10 @@ import json
 from pathlib import Path
 from typing import Any
 
+import google_crc32c
 import numpy as np
+
+_CHUNK = 8 << 20
 
 
 def canonical_json(obj: Any) -> bytes:
@@ -34,6 +37,20 @@ def hash_file(path: str | Path) -> str:
     """sha256 hex digest of a file's bytes."""
     with open(path, "rb") as f:
         return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def file_checksum(path: str | Path) -> str:
+    """Fast integrity checksum of a file: ``"crc32c:<8 hex digits>"``.
+
+    CRC-32C (hardware-accelerated, several GB/s) detects corruption and change
+    of the large data files (store shards, capture images) at a fraction of
+    sha256's cost; sha256 (:func:`hash_file`) stays for small documents.
+    """
+    crc = google_crc32c.Checksum()
+    with open(path, "rb") as f:
+        while chunk := f.read(_CHUNK):
+            crc.update(chunk)
+    return f"crc32c:{crc.hexdigest().decode()}"
 
 
 def hash_array(a: np.ndarray) -> str:

@@ -15,12 +15,15 @@ Layout
 Chunking
 --------
 ``texels`` is sharded: each shard file holds ``SHARD_CONDITIONS`` (128) whole
-conditions, split into inner chunks of ``(4, 64, 64, C)``. One condition then
-reads 4 x 64 x 64 texel pieces of its shard (a few ms at 128 px) and a block of
-texels across all conditions reads one inner chunk per 4 conditions, never a
-whole image (measured in ``benchmarks/``; see BENCHMARKS.md). No compression:
-half floats of measured data barely compress and decoding would cost more than
-the I/O it saves.
+conditions, split into inner chunks of ``(16, 64, 64, C)``. One condition then
+reads the 64 x 64 tiles of its 16-condition inner chunks (a few ms at 128 px)
+and a block of texels across all conditions reads one inner chunk per 16
+conditions, never a whole image; a store of 16,129 conditions is 127 files.
+``hdt bench store`` compares this layout with the alternatives in one run (see
+BENCHMARKS.md). Shards are written by a background thread while the caller
+decodes the next ones (double buffering). No compression: half floats of
+measured data barely compress and decoding would cost more than the I/O it
+saves.
 
 Precision
 ---------
@@ -34,7 +37,7 @@ Every write goes to a hidden temporary sibling which is renamed into place
 when complete; the previous version is moved aside first and deleted after. A
 process killed at any point leaves the previous valid version or none (plus a
 hidden temporary that the next write removes), never half of one. Each group
-records the sha256 of every file it owns in its ``checksums`` attribute;
+records a CRC-32C checksum of every file it owns in its ``checksums`` attribute;
 :func:`check_store` verifies them.
 """
 
@@ -45,7 +48,9 @@ import json
 import os
 import shutil
 import uuid
+import warnings
 from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -55,12 +60,12 @@ import zarr
 from . import __version__
 from .errors import StoreError
 from .grids import Grid, grid_from_conditions
-from .hashing import hash_file
+from .hashing import file_checksum
 from .schemas import schema_findings, validate
 
 FORMAT = "hdt.store/1"
 SHARD_CONDITIONS = 128
-INNER_CONDITIONS = 4
+INNER_CONDITIONS = 16
 INNER_TILE = 64
 DTYPES = ("float16", "float32")
 _TMP_TAG = ".tmp-"
@@ -120,7 +125,7 @@ def _group_files(group_dir: Path) -> list[Path]:
 
 
 def _checksums(group_dir: Path) -> dict[str, str]:
-    return {str(p.relative_to(group_dir)): hash_file(p) for p in _group_files(group_dir)}
+    return {str(p.relative_to(group_dir)): file_checksum(p) for p in _group_files(group_dir)}
 
 
 # --------------------------------------------------------------------------- reading
@@ -257,6 +262,9 @@ class StoreWriter:
         self.shards = (SHARD_CONDITIONS, h, w, c)
         self.tmp: Path | None = None
         self._buf = np.zeros((SHARD_CONDITIONS, h, w, c), dtype=dtype)
+        self._spare = np.zeros_like(self._buf)
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hdt-store")
+        self._pending: Future | None = None
         self._buf_start = 0
         self._filled = 0
         self._written = 0
@@ -283,8 +291,18 @@ class StoreWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if self.tmp is not None and self.tmp.exists():
-            shutil.rmtree(self.tmp, ignore_errors=True)
+        try:
+            self._wait()
+        finally:
+            self._pool.shutdown(wait=True)
+            if self.tmp is not None and self.tmp.exists():
+                shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def _wait(self) -> None:
+        """Wait for the shard being written in the background; re-raise its error."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            pending.result()
 
     def write(self, start: int, block: np.ndarray) -> None:
         """Write conditions ``start .. start+k`` in order: block (k, H, W, C) float.
@@ -309,12 +327,15 @@ class StoreWriter:
 
     def _flush(self) -> None:
         s, f = self._buf_start, self._filled
-        self._tex[s : s + f] = self._buf[:f]
+        self._wait()
+        self._buf, self._spare = self._spare, self._buf
+        self._pending = self._pool.submit(self._tex.__setitem__, slice(s, s + f), self._spare[:f])
         self._buf_start += f
         self._filled = 0
 
     def commit(self) -> Store:
         """Finish: attributes, checksums, schema check, rename into place."""
+        self._wait()
         if self._written != self.n:
             raise StoreError(
                 str(self.path), f"only {self._written} of {self.n} conditions were written"
@@ -410,7 +431,10 @@ def read_group(store_path: str | Path, name: str) -> tuple[dict[str, np.ndarray]
     if not has_group(store_path, name):
         raise StoreError(str(store_path), f"store has no {name!r} group", field=name)
     g = zarr.open_group(store=str(store_path / name), mode="r")
-    arrays = {k: np.asarray(v[...]) for k, v in g.arrays()}
+    with warnings.catch_warnings():
+        # a group may hold plain files beside its arrays (analysis/importance.png)
+        warnings.filterwarnings("ignore", "Object at .* is not recognized", UserWarning)
+        arrays = {k: np.asarray(v[...]) for k, v in g.arrays()}
     return arrays, dict(g.attrs)
 
 
@@ -471,7 +495,7 @@ def check_store(path: str | Path) -> list[Finding]:
         for rel in sorted(actual - set(expected)):
             findings.append(Finding("error", str(gdir / rel), "file not in checksums"))
         for rel in sorted(set(expected) & actual):
-            if hash_file(gdir / rel) != expected[rel]:
+            if file_checksum(gdir / rel) != expected[rel]:
                 findings.append(Finding("error", str(gdir / rel), "checksum mismatch"))
     return findings
 

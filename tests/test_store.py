@@ -72,7 +72,7 @@ def test_reading_one_condition_touches_only_its_shard(tmp_path, rng, monkeypatch
 def test_chunking_is_recorded_and_sharded(tmp_path, rng):
     st, _ = make_store(tmp_path / "s.hdt", rng)
     assert st.attrs["chunking"]["shards"] == [128, 24, 20, 3]
-    assert st.attrs["chunking"]["chunks"] == [4, 24, 20, 3]
+    assert st.attrs["chunking"]["chunks"] == [16, 24, 20, 3]
     shard_files = list((tmp_path / "s.hdt" / "texels" / "c").rglob("*"))
     assert len([f for f in shard_files if f.is_file()]) == 3
 

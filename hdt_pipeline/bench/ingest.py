@@ -29,7 +29,7 @@ from pathlib import Path
 
 import OpenImageIO as oiio
 
-from ..hashing import hash_file
+from ..hashing import file_checksum
 from ..progress import ProgressFn
 from ..store import check_store
 from . import BenchResult, Table
@@ -87,7 +87,7 @@ def _read_loop(files: list[Path]) -> None:
 
 def _hash_loop(files: list[Path]) -> None:
     for f in files:
-        hash_file(f)
+        file_checksum(f)
 
 
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
@@ -137,7 +137,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             f"ratio ours/baseline = {ratio:.2f} (target >= {RATIO_TARGET}); best of "
             f"{REPEATS[quick]}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
             f"cores; {file_mb:.1f} MB of files, {decoded_mb:.0f} MB decoded as float32; "
-            f"sha256 of every file alone takes {hash_s:.3f} s "
+            f"CRC-32C of every file alone takes {hash_s:.3f} s "
             f"({100 * hash_s / base_s:.0f} % of the read loop); checks before writing took "
             f"{summary['check_seconds']:.3f} s"
         ),

@@ -19,11 +19,15 @@ from . import BenchResult, Table
 
 #: name -> (inner chunks, shards) as functions of (n, H, W, C); ours is first.
 LAYOUTS = {
-    "ours: shards of 128 conditions, chunks 4x64x64": lambda n, h, w, c: (
-        (4, min(h, 64), min(w, 64), c),
+    "ours: shards of 128 conditions, chunks 16x64x64": lambda n, h, w, c: (
+        (16, min(h, 64), min(w, 64), c),
         (128, h, w, c),
     ),
     "one chunk per condition": lambda n, h, w, c: ((1, h, w, c), None),
+    "shards of 128 conditions, chunks 4x64x64": lambda n, h, w, c: (
+        (4, min(h, 64), min(w, 64), c),
+        (128, h, w, c),
+    ),
     "chunks 16x32x32, no shards": lambda n, h, w, c: ((16, min(h, 32), min(w, 32), c), None),
 }
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..colour import DEFAULT_CONFIG, DEFAULT_WORKING, convert, convert_to_half
 from ..errors import ImageError
-from ..hashing import hash_file
+from ..hashing import file_checksum
 from ..images import read_image
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn, report
@@ -39,8 +39,8 @@ from .stream import default_threads, ordered_map
 from .validate import Plan, check_decoded, check_storable, plan
 
 #: How the images enter the provenance hash: "content" hashes every file's
-#: bytes (sha256 in the decoding threads; alone it takes about 9 % of the time
-#: of a plain read loop over the same 128 px EXRs, see ``hdt bench ingest``);
+#: bytes (CRC-32C in the decoding threads, several GB/s; ``hdt bench ingest``
+#: reports its cost against a plain read loop over the same files);
 #: "stat" hashes names, sizes and modification times only: cheaper, but a
 #: touched or copied file then looks changed.
 HASH_MODES = ("content", "stat")
@@ -129,9 +129,9 @@ class _Job:
 
 
 def image_digest(path: Path, mode: str) -> str:
-    """sha256 of a file's bytes ("content") or of its size and mtime ("stat")."""
+    """CRC-32C of a file's bytes ("content") or sha256 of its size and mtime ("stat")."""
     if mode == "content":
-        return hash_file(path)
+        return file_checksum(path)
     st = os.stat(path)
     return hashlib.sha256(f"{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()
 
