@@ -1,0 +1,88 @@
+"""``hdt demo``: the built-in default end to end, with its pictures and report.
+
+Runs ``examples/demo.toml`` (a procedural towel with a large floral print on
+the ``medium`` grid, a tileable 512 tile, mapped onto the example cushion) into
+``DIR``, then gathers the pictures a person looks at first: the render, the
+importance plot of the analysis, the exemplar-vs-tile contact sheet, and
+``report.html`` with every stage's time and figures.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+
+from ..progress import ProgressFn
+from .config import load_pipeline
+from .report import write_report
+from .runner import run_plan
+from .stages import STAGE_RUNNERS
+
+DEMO_PIPELINE = "demo.toml"
+
+
+def examples_dir() -> Path:
+    """The examples folder: the packaged copy in a wheel, ``examples/`` in a checkout."""
+    packaged = Path(str(resources.files("hdt_pipeline"))) / "_examples"
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parents[2] / "examples"
+
+
+def run_demo(
+    out: str | Path,
+    progress: ProgressFn | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict:
+    """Run the demo pipeline into ``out``; returns the run summary plus the picture paths."""
+    from ..store import open_store
+    from ..synthesis.sheet import synthesis_sheet
+    from ..tiles import source_map
+
+    plan = load_pipeline(examples_dir() / DEMO_PIPELINE, workdir=out)
+    result = run_plan(plan, STAGE_RUNNERS, None, progress, log)
+    material = plan.stages[0].key.split("/")[0]
+    store_path = plan.workdir / "materials" / material / "store.hdt"
+    synthesis = plan.stage(f"{material}/synthesize").params["name"]
+    shutil.copyfile(store_path / "analysis" / "importance.png", plan.workdir / "importance.png")
+    store = open_store(store_path)
+    synthesis_sheet(
+        store,
+        source_map(store, synthesis),
+        plan.workdir / "contact_sheet.png",
+        f"{material}: exemplar | synthesized tileable tile '{synthesis}'",
+    )
+    render = result["stages"]["render"]["summary"]
+    read, total = render.get("conditions_read"), render.get("conditions_total")
+    notes = [
+        f"Materials defined but not bound in the scene (not processed): "
+        f"{', '.join(plan.skipped_materials) or 'none'}.",
+        f"The frame touched {read} of {total} captured conditions; only those were read.",
+    ]
+    pictures = [
+        ("render.png", "the cushion rendered by the reference CPU evaluator"),
+        ("importance.png", "conditions on the polar plane, coloured by interpolation error"),
+        ("contact_sheet.png", "exemplar and synthesized tile under several conditions"),
+    ]
+    write_report(plan.workdir / "report.html", "hdt_pipeline demo", result, pictures, notes)
+    files = [
+        "asset.usda",
+        "render.exr",
+        "render.png",
+        "importance.png",
+        "contact_sheet.png",
+        "report.html",
+    ]
+    return {
+        "out": str(plan.workdir),
+        "files": files,
+        "conditions_read": read,
+        "conditions_total": total,
+        "skipped_materials": list(plan.skipped_materials),
+        "ran": result["ran"],
+        "cached": result["cached"],
+        "seconds": result["seconds"],
+        "stage_seconds": {k: v["seconds"] for k, v in result["stages"].items()},
+    }

@@ -1,0 +1,84 @@
+"""``report.html``: one page with a run's pictures and each stage's time and figures."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.15em; margin-top: 1.6em; }
+table { border-collapse: collapse; margin: .5em 0; font-size: .9em; }
+td, th { border: 1px solid #ccc; padding: .25em .6em; text-align: left; vertical-align: top; }
+th { background: #f3f3f3; } code { font-size: .9em; }
+figure { display: inline-block; margin: .5em 1em .5em 0; vertical-align: top; }
+figure img { max-width: 520px; border: 1px solid #ddd; }
+figcaption { font-size: .85em; color: #555; max-width: 520px; }
+"""
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, dict | list):
+        text = json.dumps(v, default=str, sort_keys=True)
+        return html.escape(text if len(text) < 300 else text[:297] + "...")
+    return html.escape(str(v))
+
+
+def _figures(summary: dict) -> list[tuple[str, Any]]:
+    """The scalar figures of a stage summary worth a row (no paths, no long lists)."""
+    rows = []
+    for k, v in summary.items():
+        if isinstance(v, int | float | bool) or (isinstance(v, str) and len(v) < 80):
+            rows.append((k, v))
+        elif isinstance(v, dict) and all(isinstance(x, int | float) for x in v.values()):
+            rows.extend((f"{k}.{kk}", vv) for kk, vv in v.items())
+    return rows
+
+
+def write_report(
+    path: Path, title: str, run: dict, pictures: list[tuple[str, str]], notes: list[str]
+) -> Path:
+    """Write the report page.
+
+    Parameters
+    ----------
+    path : the .html file (pictures are linked relative to its folder)
+    run : the result of :func:`hdt_pipeline.pipeline.runner.run_plan`
+    pictures : (file name relative to the page, caption)
+    notes : lines shown under the title (e.g. skipped materials, conditions read)
+    """
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+        f"<p>hdt_pipeline {__version__}; total {run.get('seconds', 0.0):.1f} s</p>",
+    ]
+    parts += [f"<p>{html.escape(n)}</p>" for n in notes]
+    for rel, caption in pictures:
+        parts.append(
+            f"<figure><img src='{html.escape(rel)}' alt='{html.escape(caption)}'>"
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        )
+    parts.append("<h2>Stages</h2><table><tr><th>stage</th><th>status</th><th>seconds</th></tr>")
+    for key, st in run.get("stages", {}).items():
+        parts.append(
+            f"<tr><td>{html.escape(key)}</td><td>{st['status']}</td>"
+            f"<td>{st['seconds']:.2f}</td></tr>"
+        )
+    parts.append("</table>")
+    for key, st in run.get("stages", {}).items():
+        rows = _figures(st.get("summary", {}))
+        if not rows:
+            continue
+        parts.append(f"<h2>{html.escape(key)}</h2><table>")
+        parts += [f"<tr><th>{html.escape(k)}</th><td>{_value(v)}</td></tr>" for k, v in rows]
+        parts.append("</table>")
+    parts.append("</body></html>\n")
+    path.write_text("\n".join(parts))
+    return path
