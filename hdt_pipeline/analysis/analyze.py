@@ -1,0 +1,303 @@
+"""The analysis stage: rank conditions by importance, keep a subset, build features.
+
+:func:`analyze` writes the store's ``analysis`` group:
+
+``error``       (n,) float64  each condition's interpolation error from all its
+                              neighbours (:mod:`.interpolation`): the mean absolute
+                              difference per texel and channel between the real
+                              texture and the interpolated one (the paper's SAD
+                              divided by texels x channels), at the ranking resolution
+``ranking``     (n,) int64    condition indices, most important first
+``kept``        (k,) int64    the kept subset, ascending
+``features``    (H, W, K) float32  per-texel features over the kept conditions at
+                              the store's full resolution (:mod:`.features`)
+``mean``        (k*C,) float32 and ``components`` (K, k*C) float32: the projection,
+                              ``features = (vector - mean) @ components.T``, vector
+                              = a texel's values ordered (kept condition, channel)
+``drop_error``  (n,) float64  greedy only: each condition's error when dropped
+``sad``         (H*W, H*W) float32  with ``exact_sad``: the paper's pairwise table
+
+and ``analysis/importance.png`` (:mod:`.plot`). Attributes follow
+``schemas/analysis.schema.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..hashing import hash_json
+from ..params import as_dict, check_choice, check_range
+from ..progress import ProgressFn
+from ..schemas import validate
+from ..store import Store, atomic_write_bytes, open_store, read_conditions, write_group
+from . import features as feat
+from .interpolation import Neighbourhood
+from .plot import importance_png
+from .ranking import HAS_SCORE, METHODS, NEEDS_TEXELS, MethodInput, Ranking, select
+from .streaming import stream_residuals
+
+SCHEMA = "hdt.analysis/1"
+GROUP = "analysis"
+PICTURE = "importance.png"
+#: Largest in-memory copy of all conditions that ``greedy`` may hold (bytes).
+GREEDY_MAX_BYTES = 4 * 1024**3
+#: Default kept count: half the conditions, at most this many (the paper: 127 -> 64,
+#: 16,129 -> 2,048).
+DEFAULT_KEEP_MAX = 2048
+ERROR_UNIT = "mean absolute difference per texel and channel (SAD / (texels x channels))"
+
+
+@dataclasses.dataclass(frozen=True)
+class AnalysisParams:
+    """Parameters of :func:`analyze`.
+
+    Attributes
+    ----------
+    keep : int >= 1 or None. Conditions kept (at most the store's count). None
+        with ``max_error`` None: ``min(2048, ceil(n / 2))``.
+    max_error : float >= 0 or None. Error budget instead of a count (same unit as
+        ``error``): drop conditions while the dropped one's error is at most this.
+        Not with ``keep``, not with ``uniform``.
+    method : "adaptive" (default, the paper), "greedy" or "uniform"
+    features : int in [1, 256], default 16. Feature components K (capped at
+        kept conditions x channels and at the texel count).
+    resolution : int >= 1 or None (default: full). Rank on textures box-filtered
+        to this height; H / resolution must be an integer dividing W too.
+    exact_sad : bool, default False. Also compute the paper's exact pairwise texel
+        SAD table over the kept conditions (exemplars up to 64 x 64 texels).
+    seed : int in [0, 2**32), default 0. Seeds the randomized SVD and the pairs.
+    pairs : int in [100, 10**7], default 20,000. Random texel pairs on which
+        feature distances are compared with full distances.
+    """
+
+    keep: int | None = None
+    max_error: float | None = None
+    method: str = "adaptive"
+    features: int = 16
+    resolution: int | None = None
+    exact_sad: bool = False
+    seed: int = 0
+    pairs: int = 20_000
+
+    def __post_init__(self) -> None:
+        if self.keep is not None and self.max_error is not None:
+            raise ParameterError("--keep", "give either --keep or --max-error, not both")
+        if self.keep is not None:
+            check_range("--keep", self.keep, 1, integer=True)
+        if self.max_error is not None:
+            check_range("--max-error", self.max_error, 0.0)
+        check_choice("--method", self.method, METHODS)
+        if self.max_error is not None and self.method not in HAS_SCORE:
+            raise ParameterError(
+                "--max-error", f"method {self.method!r} has no error to budget; use --keep"
+            )
+        check_range("--features", self.features, 1, 256, integer=True)
+        if self.resolution is not None:
+            check_range("--resolution", self.resolution, 1, integer=True)
+        check_range("--seed", self.seed, 0, 2**32 - 1, integer=True)
+        check_range("--pairs", self.pairs, 100, 10**7, integer=True)
+
+
+def ranking_factor(shape: tuple[int, int, int], resolution: int | None) -> int:
+    """Box-filter factor for ``resolution`` on an (H, W, C) texture; ParameterError if none."""
+    h, w, _ = shape
+    if resolution is None or resolution == h:
+        return 1
+    ok = [r for r in range(1, h + 1) if h % r == 0 and w % (h // r) == 0]
+    if resolution > h or h % resolution or w % (h // resolution):
+        raise ParameterError(
+            "--resolution",
+            f"expected a height that divides the {h}x{w} texture evenly "
+            f"(one of {', '.join(map(str, ok))}), got {resolution}",
+            value=resolution,
+        )
+    return h // resolution
+
+
+def _resolve_keep(params: AnalysisParams, n: int) -> int | None:
+    if params.max_error is not None:
+        return None
+    if params.keep is None:
+        return min(DEFAULT_KEEP_MAX, math.ceil(n / 2))
+    if params.keep > n:
+        raise ParameterError(
+            "--keep", f"expected at most {n} (the store's conditions), got {params.keep}"
+        )
+    return int(params.keep)
+
+
+def store_hash(store: Store) -> str:
+    """The store's content hash: the hash of its root ``checksums`` attribute."""
+    return hash_json(store.attrs.get("checksums", {}))
+
+
+def _degrees(conditions: np.ndarray) -> list[list[float]]:
+    return np.round(np.degrees(conditions), 3).tolist()
+
+
+def rank_conditions(
+    store: Store, method: str, factor: int = 1, progress: ProgressFn | None = None
+) -> tuple[np.ndarray, Ranking, float, float]:
+    """Every condition's interpolation error and the method's ranking.
+
+    Parameters
+    ----------
+    store : the opened store
+    method : a name of :data:`~.ranking.METHODS`
+    factor : box-filter factor of the ranking resolution (:func:`ranking_factor`)
+
+    Returns
+    -------
+    error : (n,) float64 mean absolute residual per texel and channel
+    ranking : :class:`~.ranking.Ranking`
+    seconds_pass, seconds_rank : wall time of the streaming pass (with the
+        neighbour search) and of the ranking method after it
+    """
+    t0 = time.perf_counter()
+    nb = Neighbourhood.from_grid(store.grid)
+    support = nb.supports(np.ones(store.n, bool))
+    res = stream_residuals(
+        store, support, factor, collect=method in NEEDS_TEXELS, progress=progress
+    )
+    error = res.sad / res.values
+    t1 = time.perf_counter()
+    texels = None if res.texels is None else res.texels.reshape(store.n, -1)
+    ranking = METHODS[method](MethodInput(error, nb, texels))
+    return error, ranking, t1 - t0, time.perf_counter() - t1
+
+
+def analyze(
+    store_path: str | Path, params: AnalysisParams, progress: ProgressFn | None = None
+) -> dict:
+    """Rank the store's conditions, keep a subset, build features; write ``analysis``.
+
+    Parameters
+    ----------
+    store_path : an ``.hdt`` store
+    params : :class:`AnalysisParams`
+    progress : called as ``progress(done, total, message)``
+
+    Returns
+    -------
+    dict, JSON-ready summary: counts, timings (s), explained variance, agreement.
+
+    Raises
+    ------
+    StoreError : not a store; ParameterError : parameters that do not fit this store.
+    Nothing is written unless the whole analysis succeeds.
+    """
+    t_start = time.perf_counter()
+    store = open_store(store_path)
+    n = store.n
+    h, w, c = store.shape
+    keep = _resolve_keep(params, n)
+    factor = ranking_factor(store.shape, params.resolution)
+    need_texels = params.method in NEEDS_TEXELS
+    if need_texels and n * (h // factor) * (w // factor) * c * 4 > GREEDY_MAX_BYTES:
+        raise ParameterError(
+            "--resolution",
+            f"greedy holds every condition in memory: {n} x {h // factor}x{w // factor} "
+            f"exceeds {GREEDY_MAX_BYTES / 1024**3:.0f} GiB; rank at a lower --resolution",
+        )
+    if params.exact_sad and h * w > feat.EXACT_SAD_MAX_TEXELS:
+        raise ParameterError(
+            "--exact-sad",
+            f"the exact table is (H*W)^2; only for exemplars up to "
+            f"{feat.EXACT_SAD_MAX_TEXELS} texels (64x64), this one is {h}x{w}",
+        )
+
+    grid = store.grid
+    error, ranking, t_pass, t_rank = rank_conditions(store, params.method, factor, progress)
+    kept = select(ranking, keep, params.max_error)
+
+    t0 = time.perf_counter()
+    vectors = feat.texel_vectors(read_conditions(store, kept))
+    proj = feat.principal_components(vectors, params.features, params.seed)
+    agreement = feat.distance_agreement(vectors, proj.features, params.pairs, params.seed)
+    t_feat = time.perf_counter() - t0
+    k_eff = proj.components.shape[0]
+
+    arrays = {
+        "error": error,
+        "ranking": ranking.order.astype(np.int64),
+        "kept": kept,
+        "features": proj.features.reshape(h, w, k_eff),
+        "mean": proj.mean,
+        "components": proj.components,
+    }
+    if params.method == "greedy":
+        arrays["drop_error"] = ranking.score
+    t_sad = None
+    sad_agree = None
+    if params.exact_sad:
+        t0 = time.perf_counter()
+        arrays["sad"] = feat.exact_sad(vectors)
+        t_sad = time.perf_counter() - t0
+        sad_agree = feat.sad_agreement(arrays["sad"], proj.features, params.pairs, params.seed)
+    del vectors
+
+    attrs = {
+        "schema": SCHEMA,
+        "method": params.method,
+        "keep": int(kept.size),
+        "kept": kept.tolist(),
+        "max_error": params.max_error,
+        "resolution": h // factor,
+        "error_unit": ERROR_UNIT,
+        "features": k_eff,
+        "projection": proj.method,
+        "explained_variance": proj.explained_variance.tolist(),
+        "explained_variance_total": proj.total_variance,
+        "explained_ratio": proj.explained_ratio,
+        "feature_agreement": agreement,
+        "provenance": {
+            "stage": "analyze",
+            "params": as_dict(params),
+            "inputs": {"store": store_hash(store)},
+        },
+    }
+    if sad_agree is not None:
+        attrs["sad_agreement"] = sad_agree
+    validate(attrs, "analysis", Path(store_path) / GROUP)
+    t0 = time.perf_counter()
+    picture = importance_png(grid, error, kept, f"{Path(store_path).name}: {params.method}")
+    group = write_group(store_path, GROUP, arrays, attrs)
+    atomic_write_bytes(group / PICTURE, picture)
+    t_write = time.perf_counter() - t0
+
+    top = ranking.order[: min(5, n)]
+    return {
+        "store": str(store_path),
+        "method": params.method,
+        "conditions": n,
+        "kept": int(kept.size),
+        "resolution": h // factor,
+        "features": k_eff,
+        "projection": proj.method,
+        "explained_ratio": round(proj.explained_ratio, 6),
+        "explained_variance": [round(v, 8) for v in proj.explained_variance.tolist()],
+        "error": {
+            "unit": ERROR_UNIT,
+            "min": float(error.min()),
+            "median": float(np.median(error)),
+            "max": float(error.max()),
+        },
+        "most_important_deg": _degrees(grid.conditions[top]),
+        "feature_agreement": agreement,
+        **({"sad_agreement": sad_agree} if sad_agree is not None else {}),
+        "seconds": {
+            "errors_pass": round(t_pass, 3),
+            "ranking": round(t_rank, 3),
+            "features": round(t_feat, 3),
+            **({"exact_sad": round(t_sad, 3)} if t_sad is not None else {}),
+            "write": round(t_write, 3),
+            "total": round(time.perf_counter() - t_start, 3),
+        },
+        "picture": str(group / PICTURE),
+    }

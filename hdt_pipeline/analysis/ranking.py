@@ -1,0 +1,122 @@
+"""Ranking the conditions by importance: the METHOD registry and the kept subset.
+
+``adaptive``  the paper: each condition's error is the mean absolute difference
+              between it and its interpolation from all its neighbours
+              (:mod:`.interpolation`); rank by that error, largest first.
+``greedy``    ours: repeatedly drop the condition that the *remaining* ones
+              reproduce best, then re-interpolate only the conditions whose
+              neighbours it was; the ranking is the reverse of the drop order.
+              Unlike
+              ``adaptive`` it sees that dropping two neighbours at once loses
+              both, so what it keeps stays spread where it is needed.
+``uniform``   the baseline: farthest-point order in the product metric of the
+              two polar planes, starting at the condition nearest to
+              (view, light) = (normal, normal); no texels are looked at.
+
+Every method returns a :class:`Ranking`; :func:`select` turns it into the kept
+subset for ``--keep N`` or ``--max-error E``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from ..errors import ParameterError
+from . import _kernels
+from .interpolation import Neighbourhood
+
+
+@dataclasses.dataclass(frozen=True)
+class Ranking:
+    """Conditions ordered by importance.
+
+    Attributes
+    ----------
+    order : (n,) int64, condition indices, most important first
+    score : (n,) float64 or None. The error each condition was judged by, such
+        that walking ``order`` backwards drops conditions in turn: adaptive, its
+        interpolation error; greedy, its error when it was dropped (inf for the
+        survivor); None for uniform (no error budget possible).
+    """
+
+    order: np.ndarray
+    score: np.ndarray | None
+
+
+@dataclasses.dataclass(frozen=True)
+class MethodInput:
+    """What a ranking method may use.
+
+    Attributes
+    ----------
+    error : (n,) float64, each condition's error from all its neighbours
+    neighbourhood : :class:`Neighbourhood` of the grid
+    texels : (n, T) float32 at the ranking resolution, or None if the method
+        does not need them (see :data:`NEEDS_TEXELS`)
+    """
+
+    error: np.ndarray
+    neighbourhood: Neighbourhood
+    texels: np.ndarray | None
+
+
+def rank_adaptive(inp: MethodInput) -> Ranking:
+    """The paper's ranking: error from all neighbours, largest first (ties: lower index)."""
+    order = np.lexsort((np.arange(inp.error.size), -inp.error))
+    return Ranking(order.astype(np.int64), inp.error.astype(np.float64))
+
+
+def rank_greedy(inp: MethodInput) -> Ranking:
+    """Drop the best-reproduced remaining condition until one is left; reverse the order."""
+    if inp.texels is None:
+        raise ValueError("greedy ranking needs the texels")
+    drop, drop_error = _kernels.greedy_order(
+        inp.texels, inp.error.astype(np.float64), *inp.neighbourhood.kernel_args()
+    )
+    return Ranking(drop[::-1].copy(), drop_error)
+
+
+def rank_uniform(inp: MethodInput) -> Ranking:
+    """Evenly spread conditions: farthest-point order from the (normal, normal) condition."""
+    nb = inp.neighbourhood
+    radius = (nb.pv**2).sum(axis=1)[nb.view_index] + (nb.pl**2).sum(axis=1)[nb.light_index]
+    first = int(np.argmin(radius))
+    order = _kernels.farthest_point_order(nb.view_index, nb.light_index, nb.pv, nb.pl, first)
+    return Ranking(order, None)
+
+
+#: method name -> ranking function. The single place methods are registered.
+METHODS: dict[str, Callable[[MethodInput], Ranking]] = {
+    "adaptive": rank_adaptive,
+    "greedy": rank_greedy,
+    "uniform": rank_uniform,
+}
+#: Methods that need every condition's texels in memory.
+NEEDS_TEXELS = frozenset({"greedy"})
+#: Methods whose ranking carries an error score (so ``--max-error`` applies).
+HAS_SCORE = frozenset({"adaptive", "greedy"})
+
+
+def select(ranking: Ranking, keep: int | None, max_error: float | None) -> np.ndarray:
+    """The kept subset, sorted ascending: (k,) int64.
+
+    ``keep`` N: the first N of the order. ``max_error`` E: walking the order
+    backwards, drop conditions while their score is at most E; the rest are
+    kept (at least one). Exactly one of the two must be given.
+    """
+    n = ranking.order.size
+    if (keep is None) == (max_error is None):
+        raise ParameterError("--keep", "give exactly one of --keep and --max-error")
+    if keep is not None:
+        count = int(keep)
+    else:
+        if ranking.score is None:
+            raise ParameterError("--max-error", "this method has no error to budget; use --keep")
+        backwards = ranking.score[ranking.order[::-1]]
+        over = np.flatnonzero(backwards > max_error)
+        dropped = int(over[0]) if over.size else n - 1
+        count = max(1, n - dropped)
+    return np.sort(ranking.order[:count]).astype(np.int64)
