@@ -225,6 +225,14 @@ def iter_conditions(
 
 
 # --------------------------------------------------------------------------- writing
+def _inner_tile(n: int) -> int:
+    """Inner-chunk extent along an image axis of ``n`` texels: ``ceil(n / k)`` for
+    ``k = ceil(n / INNER_TILE)`` equal tiles, so the shard (a whole number of
+    tiles) pads fewer than ``k`` texels (72 -> 2 x 36, 127 -> 2 x 64)."""
+    k = -(-n // INNER_TILE)
+    return -(-n // k)
+
+
 class StoreWriter:
     """Create a store through a temporary sibling; :meth:`commit` renames it into place.
 
@@ -258,8 +266,9 @@ class StoreWriter:
         self.attrs = dict(attrs)
         self.n = self.conditions.shape[0]
         h, w, c = self.shape
-        self.chunks = (INNER_CONDITIONS, min(h, INNER_TILE), min(w, INNER_TILE), c)
-        self.shards = (SHARD_CONDITIONS, h, w, c)
+        th, tw = _inner_tile(h), _inner_tile(w)
+        self.chunks = (INNER_CONDITIONS, th, tw, c)
+        self.shards = (SHARD_CONDITIONS, th * -(-h // th), tw * -(-w // tw), c)
         self.tmp: Path | None = None
         self._buf = np.zeros((SHARD_CONDITIONS, h, w, c), dtype=dtype)
         self._spare = np.zeros_like(self._buf)

@@ -77,6 +77,17 @@ def test_chunking_is_recorded_and_sharded(tmp_path, rng):
     assert len([f for f in shard_files if f.is_file()]) == 3
 
 
+@pytest.mark.parametrize(("side", "tile"), [(72, 36), (127, 64), (130, 44), (64, 64), (5, 5)])
+def test_odd_sizes_store_without_padding_waste(tmp_path, rng, side, tile):
+    st, data = make_store(tmp_path / "s.hdt", rng, shape=(side, side + 1, 1), n=32)
+    assert st.attrs["chunking"]["chunks"][1] == tile
+    np.testing.assert_array_equal(
+        store.read_conditions(st, 7), data[7].astype(np.float16).astype(np.float32)
+    )
+    stored = sum(p.stat().st_size for p in (tmp_path / "s.hdt" / "texels").rglob("*"))
+    assert stored < 1.1 * data.size * 2 + 4096
+
+
 def test_failed_write_leaves_previous_store(tmp_path, rng):
     path = tmp_path / "s.hdt"
     st, _ = make_store(path, rng, n=40)
