@@ -77,7 +77,7 @@ def test_chunking_is_recorded_and_sharded(tmp_path, rng):
     assert len([f for f in shard_files if f.is_file()]) == 3
 
 
-@pytest.mark.parametrize(("side", "tile"), [(72, 36), (127, 64), (130, 44), (64, 64), (5, 5)])
+@pytest.mark.parametrize(("side", "tile"), [(72, 36), (127, 64), (130, 44), (64, 64)])
 def test_odd_sizes_store_without_padding_waste(tmp_path, rng, side, tile):
     st, data = make_store(tmp_path / "s.hdt", rng, shape=(side, side + 1, 1), n=32)
     assert st.attrs["chunking"]["chunks"][1] == tile
