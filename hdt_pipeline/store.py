@@ -191,7 +191,11 @@ def open_store(path: str | Path) -> Store:
 
 
 def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.ndarray:
-    """Texels of some conditions.
+    """Texels of some conditions (any order, repeats allowed).
+
+    The conditions are read per inner chunk of ``INNER_CONDITIONS``: one
+    contiguous slice from the first to the last wanted condition of each chunk
+    touched (zarr's fast path; an orthogonal selection is 4-40x slower here).
 
     Returns
     -------
@@ -200,13 +204,19 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
     arr = store.texels()
     if np.isscalar(index):
         return np.asarray(arr[int(index)], dtype=np.float32)
-    idx = np.asarray(index, dtype=np.int64)
+    idx = np.asarray(index, dtype=np.int64).reshape(-1)
+    out = np.empty((idx.size, *store.shape), np.float32)
     if idx.size == 0:
-        return np.zeros((0, *store.shape), np.float32)
-    order = np.argsort(idx, kind="stable")
-    got = np.asarray(arr.get_orthogonal_selection((idx[order],)), dtype=np.float32)
-    out = np.empty_like(got)
-    out[order] = got
+        return out
+    if idx.min() < 0 or idx.max() >= store.n:
+        raise StoreError(str(store.path), f"condition index out of range [0, {store.n})")
+    per_chunk = int(store.attrs["chunking"]["chunks"][0])
+    chunk_of = idx // per_chunk
+    for c in np.unique(chunk_of):
+        rows = np.flatnonzero(chunk_of == c)
+        lo, hi = int(idx[rows].min()), int(idx[rows].max())
+        block = np.asarray(arr[lo : hi + 1])
+        out[rows] = block[idx[rows] - lo]
     return out
 
 

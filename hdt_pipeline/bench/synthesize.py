@@ -1,0 +1,571 @@
+"""Benchmark of ``hdt synthesize``: quality per method and material, Fig. 10(c), speed, a peer.
+
+Sizes are those of :data:`FULL` (``--quick``: :data:`QUICK`, a smoke run whose
+small exemplars say little about quality).
+
+Methods x materials
+    ``towel`` (macro floral print on terry loops) and ``weave`` (fine regular
+    threads) from the procedural capture, on the ``coarse`` grid (361
+    conditions) at 128 x 128, and the four real single-condition grey
+    exemplars of Portilla & Simoncelli (256 x 256). Each store is analysed with
+    ``hdt analyze`` defaults (16 features); every method synthesizes a 384 x 384
+    tile with three seeds, patch = exemplar / 4; the table gives the mean of the
+    metrics of :mod:`hdt_pipeline.synthesis.metrics` (0 = perfect), plus one row
+    for the strongest pixel configuration found (:data:`PIXEL_PLUS`).
+
+Fig. 10(c)
+    ``towel`` on the paper's full grid (127 x 127 = 16,129 conditions) at
+    64 x 64. Analyses keeping 16,129 / 2,048 / 256 conditions each feed the
+    hybrid synthesis of a 128 x 128 tile with eight seeds; every tile is scored
+    on the full BTF (the same seeded sample of 32 conditions for all). Target:
+    every metric at 256 within 5 % of 16,129.
+
+Speed
+    512 x 512 tiles from a 128 x 128 towel exemplar, 16 features, warm
+    (kernels compiled and cached), best of two. Target: quilt and hybrid at
+    most 2 s. Peers in the same run: Harrison's Resynthesizer (the GIMP texture
+    synthesizer, ``pip install resynthesizer``, C library) and, when cargo can
+    install it, Embark's ``texture-synthesis-cli``, on a single-condition 8-bit
+    RGB job from the same exemplar (condition 0), compared with our quilt and
+    hybrid on the same pixels (3 features). Resynthesizer fills masked pixels
+    from the unmasked ones of one image, so it runs on a canvas with the
+    exemplar in a corner and the rest of it to fill (more pixels than the tile,
+    reported). Its seam error uses the source map recovered from its output (it
+    copies exemplar pixels): for each output pixel the exemplar pixel of the
+    same colour that best agrees with the neighbours, which favours the peer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..colour import DEFAULT_CONFIG, LINEAR_REC709, SRGB_REC709, convert
+from ..grids import grid
+from ..images import read_image, write_image
+from ..progress import ProgressFn, report
+from ..store import StoreWriter, open_store, read_conditions
+from ..synthesis import SynthesisParams
+from ..synthesis.features import load_features
+from ..synthesis.metrics import score, score_vectors
+from ..synthesis.sheet import synthesis_sheet
+from ..synthesis.synthesize import synthesize_map
+from ..tiles import gather
+from . import BenchResult, Table
+
+METHODS = ("pixel", "quilt", "hybrid")
+METRICS = ("patch_coherence", "seam_error", "structure")
+REAL = ("metal", "nuts", "reptil_skin", "text")
+#: Folder of the real exemplars, beside the clone (as the tests' ``shared_data``).
+REAL_DIR = Path(__file__).resolve().parents[2].parent / "shared/data/textures/portilla_simoncelli"
+SPEED_TARGET_S = 2.0
+FIG10_TOLERANCE = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class Sizes:
+    """What a full and a ``--quick`` run synthesize."""
+
+    grid: str  # grid of the towel/weave stores of the methods table
+    exemplar: int  # their size
+    real: int  # crop of the real exemplars
+    tile: int  # tile of the methods table
+    seeds: int  # seeds averaged in the methods table
+    peer_tile: int  # tile of the single-condition job against the peers
+    fig_grid: str  # Fig. 10(c): store grid, exemplar, tile, patch, overlap, seeds
+    fig_exemplar: int
+    fig_tile: int
+    fig_patch: int
+    fig_seeds: int
+
+    @property
+    def patch(self) -> int:
+        """Patch of the methods table: a quarter of the exemplar (32 at 128)."""
+        return self.exemplar // 4
+
+
+FULL = Sizes("coarse", 128, 256, 384, 3, 512, "paper127", 64, 128, 16, 8)
+QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2)
+#: Extra row of the methods table: the strongest pixel configuration we found.
+PIXEL_PLUS = {"levels": 4, "radius": 3}
+
+
+# --------------------------------------------------------------------------- stores
+def _write_store(path: Path, conditions: np.ndarray, texels, shape, source: dict) -> Path:
+    """A store from ``texels``: an iterator of (index, (k, H, W, C) block) in order."""
+    attrs = {
+        "colorspace": {
+            "config": DEFAULT_CONFIG,
+            "input": [LINEAR_REC709],
+            "working": LINEAR_REC709,
+        },
+        "source": source,
+        "provenance": {"stage": "bench synthesize", "params": source, "inputs": {}},
+    }
+    with StoreWriter(path, conditions, shape, attrs) as w:
+        done = 0
+        for index, block in texels:
+            if index[0] != done or not np.all(np.diff(index) == 1):
+                raise RuntimeError("capture batches out of order")
+            w.write(done, block)
+            done += len(index)
+        w.commit()
+    return path
+
+
+def oracle_store(path: Path, material: str, grid_name: str, size: int) -> Path:
+    """The procedural capture of ``material`` on a named grid, as a store."""
+    from ..capture.render import iter_render
+
+    g = grid(grid_name)
+    source = {"kind": "oracle", "material": material, "grid": grid_name, "size": size}
+    return _write_store(path, g.conditions, iter_render(material, g, size), (size, size, 3), source)
+
+
+def image_store(path: Path, image: np.ndarray, name: str) -> Path:
+    """A single-condition store (view and light at the normal) of one image (H, W, C)."""
+    source = {"kind": "image", "name": name}
+    block = [(np.array([0]), image[None].astype(np.float32))]
+    return _write_store(path, np.zeros((1, 4)), block, image.shape, source)
+
+
+def analysed(store: Path, keep: int | None = None) -> Path:
+    """Run ``hdt analyze`` (16 features; ``keep`` conditions or its default) on a store."""
+    from ..analysis import AnalysisParams, analyze
+
+    analyze(store, AnalysisParams(keep=keep, features=16))
+    return store
+
+
+def _real_image(name: str, size: int) -> np.ndarray:
+    return read_image(REAL_DIR / f"{name}.pgm")[:size, :size]
+
+
+# --------------------------------------------------------------------------- helpers
+def _run_methods(
+    store: Path, size: int, seeds: int, patch: int, configs: dict[str, dict]
+) -> dict[str, dict]:
+    """Mean metrics and synthesis time per configuration (label -> params) over seeds."""
+    st = open_store(store)
+    feats, _ = load_features(store, st.shape[:2])
+    out = {}
+    for label, extra in configs.items():
+        rows = []
+        for seed in range(seeds):
+            p = SynthesisParams(
+                width=size, height=size, seed=seed, patch=patch, overlap=patch // 4, **extra
+            )
+            t0 = time.perf_counter()
+            smap = synthesize_map(feats, p)
+            dt = time.perf_counter() - t0
+            rows.append({**score(st, smap, False), "time_s": dt, "smap": smap})
+        out[label] = {k: float(np.mean([r[k] for r in rows])) for k in (*METRICS, "time_s")}
+        for k in METRICS:  # standard error of the mean over the seeds
+            out[label][f"{k}_sem"] = (
+                float(np.std([r[k] for r in rows], ddof=1) / np.sqrt(seeds)) if seeds > 1 else 0.0
+            )
+        out[label]["smap"] = rows[0]["smap"]
+    return out
+
+
+def _configs(*methods: str) -> dict[str, dict]:
+    return {m: {"method": m} for m in methods}
+
+
+def _beats(a: dict, b: dict) -> bool:
+    return all(a[m] < b[m] for m in METRICS)
+
+
+def _not_worse(a: dict, others: list[dict], slack: float = 0.05) -> bool:
+    return all(a[m] <= (1.0 + slack) * min(o[m] for o in others) for m in METRICS)
+
+
+def _row(label: str, method: str, r: dict) -> list:
+    return [label, method, *(round(r[m], 5) for m in METRICS), round(r["time_s"], 3)]
+
+
+# --------------------------------------------------------------------------- tables
+def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
+    """Methods x materials; returns (table, checks, plots, towel store)."""
+    rows, checks, plots = [], {}, []
+    results = {}
+    configs = {**_configs(*METHODS), "pixel, 4 levels, 7x7": {"method": "pixel", **PIXEL_PLUS}}
+    stores = {m: workdir / f"{m}.hdt" for m in ("towel", "weave")}
+    jobs = [*stores, *REAL]
+    for i, name in enumerate(jobs):
+        report(progress, i, len(jobs), f"methods x materials: {name}")
+        if name in stores:
+            store = analysed(oracle_store(stores[name], name, sz.grid, sz.exemplar))
+        elif REAL_DIR.is_dir():
+            image = _real_image(name, sz.real)
+            store = analysed(image_store(workdir / f"{name}.hdt", image, name))
+        else:
+            rows.append([name, "-", "exemplar not found", "", "", ""])
+            continue
+        patch = open_store(store).shape[0] // 4
+        res = _run_methods(store, sz.tile, sz.seeds, patch, configs)
+        results[name] = res
+        rows += [_row(name, label, r) for label, r in res.items()]
+        if name == "towel":
+            for method in METHODS:
+                sheet = workdir / f"towel_{method}.png"
+                title = f"towel: {method} {sz.tile}x{sz.tile} from {sz.exemplar}x{sz.exemplar}"
+                synthesis_sheet(open_store(store), res[method]["smap"], sheet, title)
+                plots.append(str(sheet))
+    towel, weave = results["towel"], results["weave"]
+    checks["towel: quilt beats pixel on (a), (b) and (c)"] = _beats(towel["quilt"], towel["pixel"])
+    checks["towel: hybrid beats pixel on (a), (b) and (c)"] = _beats(
+        towel["hybrid"], towel["pixel"]
+    )
+    checks["weave: pixel not worse than quilt and hybrid (5 % slack) on (a)-(c)"] = _not_worse(
+        weave["pixel"], [weave["quilt"], weave["hybrid"]]
+    )
+    table = Table(
+        title=f"Synthesis quality: methods x materials ({sz.tile}x{sz.tile} tiles, mean of "
+        f"{sz.seeds} seed(s); 0 = perfect)",
+        columns=[
+            "material",
+            "method",
+            "(a) patch coherence",
+            "(b) seam error",
+            "(c) structure",
+            "synthesis s",
+        ],
+        rows=rows,
+        note=f"towel/weave: procedural capture on grid {sz.grid}, {sz.exemplar}x{sz.exemplar}, "
+        f"metrics on up to 32 conditions; real exemplars: single grey condition, "
+        f"{sz.real}x{sz.real}. Default parameters except patch = exemplar / 4, overlap = "
+        "patch / 4. The last pixel row of each material is the strongest pixel configuration "
+        "found (4 pyramid levels, 7x7 neighbourhoods); the checks use the defaults. "
+        "Contact sheets: towel_*.png.",
+    )
+    return table, checks, plots, stores["towel"]
+
+
+def fig10c_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
+    """Hybrid synthesis from analyses keeping fewer and fewer conditions."""
+    store = oracle_store(workdir / "fig10c.hdt", "towel", sz.fig_grid, sz.fig_exemplar)
+    n = open_store(store).n
+    keeps = [n, round(n * 2048 / 16129), round(n * 256 / 16129)]
+    rows, means = [], []
+    for i, keep in enumerate(keeps):
+        report(progress, i, len(keeps), f"fig 10(c): keep {keep}")
+        t0 = time.perf_counter()
+        analysed(store, keep)
+        t_an = time.perf_counter() - t0
+        res = _run_methods(store, sz.fig_tile, sz.fig_seeds, sz.fig_patch, _configs("hybrid"))
+        means.append(res["hybrid"])
+        rows.append([keep, *(round(res["hybrid"][m], 5) for m in METRICS), round(t_an, 1)])
+    signed = {m: (means[2][m] - means[0][m]) / max(means[0][m], 1e-12) for m in METRICS}
+    rel = {m: abs(v) for m, v in signed.items()}
+    noise = {m: means[0][m + "_sem"] / max(means[0][m], 1e-12) for m in METRICS}
+    label = f"{keeps[2]} vs {keeps[0]}: relative difference (+ = worse)"
+    rows.append([label, *(f"{signed[m]:+.1%}" for m in METRICS), ""])
+    label = f"seed noise: standard error of the {keeps[0]} mean"
+    rows.append([label, *(f"{noise[m]:.1%}" for m in METRICS), ""])
+    checks = {
+        f"fig 10(c): {keeps[2]} kept within 5 % of {keeps[0]} on {m}": rel[m] <= FIG10_TOLERANCE
+        for m in METRICS
+    }
+    table = Table(
+        title=f"Fig. 10(c): hybrid synthesis from analyses keeping {keeps[0]:,} / {keeps[1]:,} / "
+        f"{keeps[2]:,} conditions, scored on the full BTF",
+        columns=["kept", "(a) patch coherence", "(b) seam error", "(c) structure", "analysis s"],
+        rows=rows,
+        note=f"towel on grid {sz.fig_grid} ({n} conditions) at {sz.fig_exemplar}x"
+        f"{sz.fig_exemplar}; {sz.fig_tile}x{sz.fig_tile} tiles, patch {sz.fig_patch}, overlap "
+        f"{sz.fig_patch // 4}, mean of {sz.fig_seeds} seeds; every tile scored on the same "
+        "seeded sample of 32 conditions of the full store. Different features change which "
+        "patches are drawn, so the seed noise row tells what size of difference is "
+        "measurable at all.",
+    )
+    return table, checks
+
+
+def speed_table(sz: Sizes, towel: Path, workdir: Path, progress: ProgressFn | None):
+    """512x512 from a 128x128 towel, and the single-condition RGB job against peers."""
+    if open_store(towel).shape[0] != 128:
+        towel = analysed(oracle_store(workdir / "towel128.hdt", "towel", sz.grid, 128))
+    st = open_store(towel)
+    feats, _ = load_features(towel, st.shape[:2])
+    rows, checks = [], {}
+    for method in METHODS:  # load the cached kernels before timing
+        synthesize_map(feats, SynthesisParams(width=40, height=40, method=method, patch=12))
+    repeats = 1 if sz is QUICK else 2
+    for i, method in enumerate(METHODS):
+        report(progress, i, len(METHODS), f"speed: {method}")
+        p = SynthesisParams(width=512, height=512, method=method, seed=0)
+        best = min(_timed(synthesize_map, feats, p)[1] for _ in range(repeats))
+        job = f"BTF, {st.n} conditions, K={feats.shape[2]}"
+        rows.append([f"ours: {method}", job, round(best, 3), "", "", ""])
+        if method != "pixel":
+            checks[f"speed: {method} 512x512 from 128x128 in <= {SPEED_TARGET_S} s"] = (
+                best <= SPEED_TARGET_S
+            )
+    peer_rows, peer_checks, plots = peer_comparison(st, sz, workdir, progress)
+    rows += peer_rows
+    checks.update(peer_checks)
+    t = sz.peer_tile
+    table = Table(
+        title=f"Speed: 512x512 tiles from a 128x128 exemplar (warm, best of {repeats}); "
+        f"single-condition RGB job ({t}x{t}) against peers",
+        columns=[
+            "synthesizer",
+            "job",
+            "seconds",
+            "(a) patch coherence",
+            "(b) seam error",
+            "(c) structure",
+        ],
+        rows=rows,
+        note="Peer rows run the same 128x128 8-bit sRGB exemplar (towel, condition 0); our rows "
+        f"for that job match on its 3 colour channels. Resynthesizer fills a {t}x{t + 128} "
+        f"canvas (the tile plus the rest of the exemplar's band: "
+        f"{(t * (t + 128) - 128**2) / t**2 - 1:.0%} more pixels).",
+    )
+    return table, checks, plots
+
+
+def _timed(fn, *args):
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return out, time.perf_counter() - t0
+
+
+# --------------------------------------------------------------------------- peers
+def _srgb8(linear: np.ndarray) -> np.ndarray:
+    enc = convert(np.ascontiguousarray(linear, np.float32), LINEAR_REC709, SRGB_REC709)
+    return np.clip(np.round(enc * 255.0), 0, 255).astype(np.uint8)
+
+
+def _linear(srgb8: np.ndarray) -> np.ndarray:
+    enc = np.ascontiguousarray(srgb8.astype(np.float32) / 255.0)
+    return convert(enc, SRGB_REC709, LINEAR_REC709)
+
+
+def recover_source_map(exemplar: np.ndarray, tile: np.ndarray) -> tuple[np.ndarray, float]:
+    """Source map of a tile whose pixels are copies of exemplar pixels (8-bit RGB).
+
+    For each tile pixel, among the exemplar pixels of exactly its colour (up to
+    64 are tried), the one whose 4 neighbours in the exemplar have the colours
+    of the tile pixel's 4 neighbours most often; pixels of a colour the
+    exemplar lacks map to (0, 0).
+
+    Returns
+    -------
+    smap : (Ho, Wo, 2) int32
+    exact : fraction of tile pixels whose colour occurs in the exemplar
+    """
+    h, w, _ = exemplar.shape
+    code_ex = (exemplar.astype(np.int64) * [65536, 256, 1]).sum(-1).ravel()
+    code_t = (tile.astype(np.int64) * [65536, 256, 1]).sum(-1)
+    order = np.argsort(code_ex, kind="stable")
+    sorted_codes = code_ex[order]
+    lo = np.searchsorted(sorted_codes, code_t, "left")
+    count = np.searchsorted(sorted_codes, code_t, "right") - lo
+    best = np.zeros(code_t.shape, np.int64)
+    best_score = np.full(code_t.shape, -1)
+    pad_ex = np.pad(code_ex.reshape(h, w), 1, constant_values=-1)
+    for j in range(min(64, int(count.max(initial=0)))):
+        ok = count > j
+        flat = order[np.minimum(lo + j, code_ex.size - 1)]
+        y, x = np.divmod(flat, w)
+        agree = np.zeros(code_t.shape, np.int64)
+        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            neighbour = np.roll(code_t, (-dy, -dx), axis=(0, 1))
+            agree += pad_ex[y + 1 + dy, x + 1 + dx] == neighbour
+        better = ok & (agree > best_score)
+        best = np.where(better, flat, best)
+        best_score = np.where(better, agree, best_score)
+    ys, xs = np.divmod(best, w)
+    return np.stack([ys, xs], -1).astype(np.int32), float(np.mean(count > 0))
+
+
+_RESYNTH = """
+import json, sys, time
+import numpy as np
+from PIL import Image
+from resynthesizer import getDefaultParams, resynthesize
+canvas = np.load(sys.argv[1]); mask = np.load(sys.argv[2])
+p = getDefaultParams()
+p.isMakeSeamlesslyTileableHorizontally = 0
+p.isMakeSeamlesslyTileableVertically = 0
+t0 = time.perf_counter()
+out = resynthesize(Image.fromarray(canvas), Image.fromarray(mask), p)
+dt = time.perf_counter() - t0
+np.save(sys.argv[3], np.asarray(out))
+print(json.dumps({"seconds": dt}))
+"""
+
+
+def _install(cmd: list[str], timeout: float, env: dict | None = None) -> str | None:
+    """Run an install command; None on success, else a one-line reason."""
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    if proc.returncode == 0:
+        return None
+    last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+    return f"exit {proc.returncode}: {last[:160]}"
+
+
+def run_resynthesizer(ex8: np.ndarray, size: int, workdir: Path) -> tuple[np.ndarray, float] | str:
+    """The Resynthesizer peer on an 8-bit exemplar: (tile, seconds) or why it is unavailable."""
+    target = workdir / "peers" / "resynthesizer"
+    if not (target / "resynthesizer").is_dir():
+        why = _install(
+            [
+                sys.executable,
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--no-deps",
+                "--target",
+                str(target),
+                "resynthesizer==1.2",
+            ],
+            timeout=300,
+        )
+        if why:
+            return f"pip install resynthesizer failed ({why})"
+    eh, ew = ex8.shape[:2]
+    h, w = size, size + ew
+    canvas = np.zeros((h, w, 3), np.uint8)
+    canvas[:eh, :ew] = ex8
+    mask = np.full((h, w), 255, np.uint8)
+    mask[:eh, :ew] = 0
+    files = [workdir / f"resynth_{k}.npy" for k in ("canvas", "mask", "out")]
+    np.save(files[0], canvas)
+    np.save(files[1], mask)
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    proc = subprocess.run(
+        [sys.executable, "-c", _RESYNTH, *map(str, files)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
+    if proc.returncode != 0:
+        return f"resynthesizer failed: {(proc.stderr.strip().splitlines() or ['?'])[-1][:160]}"
+    seconds = json.loads(proc.stdout.strip().splitlines()[-1])["seconds"]
+    out = np.load(files[2])
+    return out[:size, w - size :], float(seconds)
+
+
+def run_texture_synthesis(
+    ex8: np.ndarray, size: int, workdir: Path, quick: bool
+) -> tuple[np.ndarray, float] | str:
+    """Embark's texture-synthesis CLI: (tile, seconds) or why it is unavailable."""
+    exe = shutil.which("texture-synthesis")
+    if exe is None and not quick and shutil.which("cargo"):
+        why = _install(
+            ["nice", "-n", "10", "cargo", "install", "--locked", "texture-synthesis-cli"],
+            timeout=3600,
+        )
+        if why:
+            return f"cargo install texture-synthesis-cli failed ({why})"
+        exe = shutil.which("texture-synthesis") or str(Path.home() / ".cargo/bin/texture-synthesis")
+    if exe is None:
+        return "texture-synthesis not installed (cargo install --locked texture-synthesis-cli)"
+    src, dst = workdir / "ts_exemplar.png", workdir / "ts_out.png"
+    write_image(src, ex8.astype(np.float32) / 255.0, SRGB_REC709, "uint8")
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [
+            exe,
+            "--out-size",
+            f"{size}x{size}",
+            "--seed",
+            "0",
+            "--out",
+            str(dst),
+            "generate",
+            str(src),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    seconds = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return f"texture-synthesis failed: {(proc.stderr.strip().splitlines() or ['?'])[-1]}"
+    out = np.round(read_image(dst)[..., :3] * 255.0).astype(np.uint8)
+    return out, seconds
+
+
+def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None):
+    """Our quilt/hybrid and the peers on one 8-bit RGB condition."""
+    size = sz.peer_tile
+    quick = sz is QUICK
+    ex8 = _srgb8(read_conditions(towel, 0))
+    ex_lin = _linear(ex8)
+    store = analysed(image_store(workdir / "peer_rgb.hdt", ex_lin, "towel condition 0"))
+    feats, _ = load_features(store, ex_lin.shape[:2])
+    rows, checks, tiles = [], {}, {"exemplar": ex_lin}
+    ours = {}
+    for method in ("quilt", "hybrid"):
+        report(progress, 0, 1, f"peer job: ours {method}")
+        p = SynthesisParams(width=size, height=size, method=method, seed=0)
+        smap, dt = _timed(synthesize_map, feats, p)
+        m = score_vectors(ex_lin, smap, False)
+        ours[method] = dt
+        tiles[method] = gather(ex_lin, smap)
+        rows.append(
+            [f"ours: {method}", "RGB 1 condition", round(dt, 3), *(round(m[k], 5) for k in METRICS)]
+        )
+    peers = {
+        "Resynthesizer 1.2 (pip)": lambda: run_resynthesizer(ex8, size, workdir),
+        "texture-synthesis-cli (cargo)": lambda: run_texture_synthesis(ex8, size, workdir, quick),
+    }
+    for name, runner in peers.items():
+        report(progress, 0, 1, f"peer job: {name}")
+        got = runner()
+        if isinstance(got, str):
+            rows.append([name, "peer unavailable", "", got, "", ""])
+            continue
+        tile8, seconds = got
+        smap, exact = recover_source_map(ex8, tile8)
+        tile_lin = _linear(tile8)
+        m = score_vectors(ex_lin, smap, False, tile=tile_lin)
+        tiles[name.split()[0]] = tile_lin
+        rows.append(
+            [
+                name,
+                f"RGB 1 condition ({exact:.1%} copied pixels)",
+                round(seconds, 3),
+                *(round(m[k], 5) for k in METRICS),
+            ]
+        )
+        checks[f"speed: our hybrid faster than {name}"] = ours["hybrid"] < seconds
+    sheet = workdir / "peer_rgb.png"
+    from ..contact_sheet import contact_sheet
+
+    contact_sheet(list(tiles.values()), list(tiles), sheet, columns=len(tiles), cell_inches=3.0)
+    return rows, checks, [str(sheet)]
+
+
+# --------------------------------------------------------------------------- entry
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    """All three tables (see the module docstring)."""
+    sz = QUICK if quick else FULL
+    t_methods, checks, plots, towel = methods_table(sz, workdir, progress)
+    t_speed, c_speed, p_speed = speed_table(sz, towel, workdir, progress)
+    t_fig, c_fig = fig10c_table(sz, workdir, progress)
+    checks.update(c_fig)
+    checks.update(c_speed)
+    return BenchResult(
+        stage="synthesize",
+        tables=[t_methods, t_fig, t_speed],
+        checks=checks,
+        plots=plots + p_speed,
+    )

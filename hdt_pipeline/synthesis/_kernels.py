@@ -1,0 +1,409 @@
+"""Numeric kernels of synthesis (numba, compiled once and cached on disk).
+
+Every kernel takes float32/float64/int32 arrays (never float16) and is
+deterministic: loops that run in parallel (``prange``) write independent
+outputs only, and the sequential ones visit pixels in the order they are given.
+Plain-loop references of each kernel live in ``tests/test_synthesis_kernels.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def overlap_errors_direct(feats, values, offsets, ny, nx):
+    """Masked sum of squared differences of a template against every exemplar position.
+
+    Parameters
+    ----------
+    feats : (H, W, K) float32, the exemplar features
+    values : (n, K) float32, the template's known texels
+    offsets : (n, 2) int32, their (row, col) inside the patch window
+    ny, nx : number of candidate positions along rows / columns
+
+    Returns
+    -------
+    (ny, nx) float64 : ``E[y, x] = sum_i ||values[i] - feats[y + oy_i, x + ox_i]||^2``.
+    """
+    n, k = values.shape
+    out = np.zeros((ny, nx), np.float64)
+    for y in range(ny):
+        for x in range(nx):
+            acc = 0.0
+            for i in range(n):
+                fy = y + offsets[i, 0]
+                fx = x + offsets[i, 1]
+                for c in range(k):
+                    d = values[i, c] - feats[fy, fx, c]
+                    acc += d * d
+            out[y, x] = acc
+    return out
+
+
+@njit(cache=True)
+def min_error_path(err):
+    """Minimum-cost 8-connected path from the first row to the last (dynamic programming).
+
+    Parameters
+    ----------
+    err : (R, C) float64, cost of each texel
+
+    Returns
+    -------
+    (R,) int64 : the column of the path in each row; consecutive columns differ
+    by at most 1. Ties prefer the straight step, then left, then right.
+    """
+    rows, cols = err.shape
+    cost = np.empty((rows, cols), np.float64)
+    back = np.zeros((rows, cols), np.int64)
+    for c in range(cols):
+        cost[0, c] = err[0, c]
+    for r in range(1, rows):
+        for c in range(cols):
+            best = cost[r - 1, c]
+            arg = c
+            if c > 0 and cost[r - 1, c - 1] < best:
+                best = cost[r - 1, c - 1]
+                arg = c - 1
+            if c + 1 < cols and cost[r - 1, c + 1] < best:
+                best = cost[r - 1, c + 1]
+                arg = c + 1
+            cost[r, c] = err[r, c] + best
+            back[r, c] = arg
+    path = np.empty(rows, np.int64)
+    end = 0
+    for c in range(1, cols):
+        if cost[rows - 1, c] < cost[rows - 1, end]:
+            end = c
+    path[rows - 1] = end
+    for r in range(rows - 1, 0, -1):
+        path[r - 1] = back[r, path[r]]
+    return path
+
+
+@njit(cache=True)
+def _clamp(v, hi):
+    if v < 0:
+        return 0
+    if v > hi:
+        return hi
+    return v
+
+
+@njit(cache=True)
+def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal):
+    """Re-choose the source of some output texels by neighbourhood matching (in place).
+
+    For each texel of ``pixels`` in the given order (Gauss-Seidel: later texels
+    see earlier updates) the candidates are its current source, the sources of
+    its 8 neighbours shifted back by their offset (Ashikhmin coherence) and the
+    members of each neighbour's k-coherence set, shifted the same way (Tong et
+    al.); candidates outside the exemplar are dropped. The winner minimises the sum
+    of squared feature differences over the ``(2 radius + 1)^2`` neighbourhood
+    (centre excluded; exemplar coordinates clamped at its border); ties keep the
+    earlier candidate, so the current source wins a tie.
+
+    Parameters
+    ----------
+    smap : (Ho, Wo, 2) int32, (row, col) into the exemplar; updated in place
+    feats : (H, W, K) float32
+    kcoh : (H, W, k) int32, flat indices ``row * W + col`` of similar exemplar texels
+    pixels : (n, 2) int32, output texels to visit, in order
+    radius : int >= 1
+    wrap : bool, toroidal output neighbourhoods (tileable output)
+    causal : bool, compare only the neighbours before the texel in raster order
+        (rows above, and to its left in its row): Wei-Levoy scan-line synthesis
+        from a noise start, where the texels after it are still noise
+
+    Returns
+    -------
+    int : number of texels whose source changed.
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    h, w, nf = feats.shape
+    kk = kcoh.shape[2]
+    cand = np.empty((9 * (kk + 1), 2), np.int32)
+    changed = 0
+    for t in range(pixels.shape[0]):
+        y = pixels[t, 0]
+        x = pixels[t, 1]
+        n = 0
+        for j in range(9):
+            # centre first so that it wins ties
+            dy = (j + 4) % 9 // 3 - 1
+            dx = (j + 4) % 9 % 3 - 1
+            py = y + dy
+            px = x + dx
+            if wrap:
+                py %= ho
+                px %= wo
+            elif py < 0 or py >= ho or px < 0 or px >= wo:
+                continue
+            ny = smap[py, px, 0]
+            nx = smap[py, px, 1]
+            for m in range(-1, kk):
+                if m < 0:
+                    cy = ny - dy
+                    cx = nx - dx
+                else:
+                    flat = kcoh[ny, nx, m]
+                    cy = flat // w - dy
+                    cx = flat % w - dx
+                if cy < 0 or cy >= h or cx < 0 or cx >= w:
+                    continue
+                dup = False
+                for i in range(n):
+                    if cand[i, 0] == cy and cand[i, 1] == cx:
+                        dup = True
+                        break
+                if not dup:
+                    cand[n, 0] = cy
+                    cand[n, 1] = cx
+                    n += 1
+        best = np.inf
+        by = smap[y, x, 0]
+        bx = smap[y, x, 1]
+        for i in range(n):
+            cy = cand[i, 0]
+            cx = cand[i, 1]
+            d = 0.0
+            for oy in range(-radius, radius + 1):
+                qy = y + oy
+                if wrap:
+                    qy %= ho
+                elif qy < 0 or qy >= ho:
+                    continue
+                if causal and oy > 0:
+                    break
+                ey = _clamp(cy + oy, h - 1)
+                for ox in range(-radius, radius + 1):
+                    if oy == 0 and ox >= 0 and (causal or ox == 0):
+                        continue
+                    qx = x + ox
+                    if wrap:
+                        qx %= wo
+                    elif qx < 0 or qx >= wo:
+                        continue
+                    ex = _clamp(cx + ox, w - 1)
+                    gy = smap[qy, qx, 0]
+                    gx = smap[qy, qx, 1]
+                    for c in range(nf):
+                        diff = feats[gy, gx, c] - feats[ey, ex, c]
+                        d += diff * diff
+                if d >= best:
+                    break
+            if d < best:
+                best = d
+                by = cy
+                bx = cx
+        if by != smap[y, x, 0] or bx != smap[y, x, 1]:
+            changed += 1
+            smap[y, x, 0] = by
+            smap[y, x, 1] = bx
+    return changed
+
+
+@njit(cache=True, parallel=True)
+def seam_costs(vals, smap, wrap):
+    """Cost of every right and down edge of a source map (0 where it is continuous).
+
+    An edge from output texel p to its neighbour q = p + e is continuous when
+    ``S(q) = S(p) + e``. Otherwise its cost is the mean of
+    ``||V[S(q)] - V[S(p) + e]||^2`` and ``||V[S(p)] - V[S(q) - e]||^2`` over the
+    terms whose exemplar position exists: how far the texel that is there is
+    from the one the exemplar would have put there.
+
+    Parameters
+    ----------
+    vals : (H, W, D) float32, exemplar texel values (e.g. several conditions stacked)
+    smap : (Ho, Wo, 2) int32
+    wrap : bool, include the edges that wrap around the tile
+
+    Returns
+    -------
+    cost : (2, Ho, Wo) float64, [0] right edges, [1] down edges
+    valid : (2, Ho, Wo) bool, edges that exist (the last column/row only when ``wrap``)
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    h, w, nd = vals.shape
+    cost = np.zeros((2, ho, wo), np.float64)
+    valid = np.zeros((2, ho, wo), np.bool_)
+    for y in prange(ho):
+        for x in range(wo):
+            for e in range(2):
+                ey = 1 if e == 1 else 0
+                ex = 1 - ey
+                qy = y + ey
+                qx = x + ex
+                if qy >= ho or qx >= wo:
+                    if not wrap:
+                        continue
+                    qy %= ho
+                    qx %= wo
+                valid[e, y, x] = True
+                ay = smap[y, x, 0]
+                ax = smap[y, x, 1]
+                by = smap[qy, qx, 0]
+                bx = smap[qy, qx, 1]
+                if by == ay + ey and bx == ax + ex:
+                    continue
+                total = 0.0
+                terms = 0
+                if ay + ey < h and ax + ex < w:
+                    for c in range(nd):
+                        d = vals[by, bx, c] - vals[ay + ey, ax + ex, c]
+                        total += d * d
+                    terms += 1
+                if by - ey >= 0 and bx - ex >= 0:
+                    for c in range(nd):
+                        d = vals[ay, ax, c] - vals[by - ey, bx - ex, c]
+                        total += d * d
+                    terms += 1
+                if terms > 0:
+                    cost[e, y, x] = total / terms
+    return cost, valid
+
+
+@njit(cache=True, parallel=True)
+def nearest_patch_ssd(exemplar, queries, start):
+    """Exact nearest exemplar patch of each query patch (sum of squared differences).
+
+    The search starts from the guess ``start`` (e.g. where the source map says
+    the patch came from) and abandons a position as soon as its partial sum
+    reaches the best so far, so coherent patches cost almost nothing.
+
+    Parameters
+    ----------
+    exemplar : (H, W, D) float32
+    queries : (n, P, P, D) float32
+    start : (n, 2) int64, a first position to try per query (clipped into range)
+
+    Returns
+    -------
+    (n,) float64 : the smallest SSD over all (H - P + 1) x (W - P + 1) positions.
+    """
+    h, w, nd = exemplar.shape
+    n, p = queries.shape[0], queries.shape[1]
+    ny = h - p + 1
+    nx = w - p + 1
+    out = np.empty(n, np.float64)
+    for i in prange(n):
+        sy = min(max(start[i, 0], 0), ny - 1)
+        sx = min(max(start[i, 1], 0), nx - 1)
+        best = np.inf
+        for t in range(ny * nx + 1):
+            if t == 0:
+                y = sy
+                x = sx
+            else:
+                y = (t - 1) // nx
+                x = (t - 1) % nx
+            acc = 0.0
+            for r in range(p):
+                for c in range(p):
+                    for d in range(nd):
+                        diff = queries[i, r, c, d] - exemplar[y + r, x + c, d]
+                        acc += diff * diff
+                if acc >= best:
+                    break
+            if acc < best:
+                best = acc
+        out[i] = best
+    return out
+
+
+@njit(cache=True)
+def combine_spectra(s_hat, f_hat, q_hat):
+    """Spectrum of the masked SSD: ``conj(S_K) Q - 2 sum_k conj(S_k) F_k``.
+
+    Parameters
+    ----------
+    s_hat : (K + 1, H, Wf) complex64, spectra of the masked template channels
+        (0..K-1) and of the mask (K)
+    f_hat : (K, H, Wf) complex64, spectra of the exemplar channels
+    q_hat : (H, Wf) complex64, spectrum of the exemplar's squared norm
+
+    Returns
+    -------
+    (H, Wf) complex64.
+    """
+    nk, h, wf = f_hat.shape
+    out = np.empty((h, wf), np.complex64)
+    for y in range(h):
+        for x in range(wf):
+            acc = np.conj(s_hat[nk, y, x]) * q_hat[y, x]
+            cross = np.complex64(0.0)
+            for k in range(nk):
+                cross += np.conj(s_hat[k, y, x]) * f_hat[k, y, x]
+            out[y, x] = acc - np.float32(2.0) * cross
+    return out
+
+
+@njit(cache=True)
+def read_window(canvas, filled, y0, x0, p):
+    """The (p, p) window at (y0, x0) of a canvas, wrapping around its edges.
+
+    Returns
+    -------
+    old : (p, p, K) float32, the canvas features there
+    known : (p, p) bool, which of them are already filled
+    """
+    hc, wc, nk = canvas.shape
+    old = np.empty((p, p, nk), np.float32)
+    known = np.empty((p, p), np.bool_)
+    for r in range(p):
+        y = (y0 + r) % hc
+        for c in range(p):
+            x = (x0 + c) % wc
+            known[r, c] = filled[y, x]
+            for k in range(nk):
+                old[r, c, k] = canvas[y, x, k]
+    return old, known
+
+
+@njit(cache=True)
+def window_error(old, known, feats, qy, qx):
+    """Per-texel squared distance between a window and the exemplar patch at (qy, qx).
+
+    Returns
+    -------
+    (p, p) float64, 0 where ``known`` is False.
+    """
+    p, _, nk = old.shape
+    out = np.zeros((p, p), np.float64)
+    for r in range(p):
+        for c in range(p):
+            if known[r, c]:
+                acc = 0.0
+                for k in range(nk):
+                    d = old[r, c, k] - feats[qy + r, qx + c, k]
+                    acc += d * d
+                out[r, c] = acc
+    return out
+
+
+@njit(cache=True)
+def paste_patch(canvas, smap, filled, over, feats, y0, x0, qy, qx, take, err):
+    """Write the exemplar patch at (qy, qx) into the window at (y0, x0) (wrapping).
+
+    Texels where ``take`` is True get the patch's features and source; every
+    texel of the window becomes filled, and ``over`` keeps the largest
+    ``err / 2`` seen at each texel.
+    """
+    hc, wc, nk = canvas.shape
+    p = take.shape[0]
+    for r in range(p):
+        y = (y0 + r) % hc
+        for c in range(p):
+            x = (x0 + c) % wc
+            if take[r, c]:
+                for k in range(nk):
+                    canvas[y, x, k] = feats[qy + r, qx + c, k]
+                smap[y, x, 0] = qy + r
+                smap[y, x, 1] = qx + c
+            filled[y, x] = True
+            half = 0.5 * err[r, c]
+            if half > over[y, x]:
+                over[y, x] = half

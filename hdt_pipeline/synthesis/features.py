@@ -1,0 +1,121 @@
+"""The features synthesis matches on: read from the analysis group, normalised.
+
+``hdt analyze`` writes ``analysis/features`` (H, W, K) float32: per texel, a
+short vector summarising its appearance over the kept conditions. Synthesis
+compares texels only through these vectors, never through the raw BTF.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from ..errors import StoreError
+from ..hashing import hash_json
+from ..store import has_group
+
+ANALYSIS_GROUP = "analysis"
+
+
+def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and leading principal axes of the rows of ``x``.
+
+    Parameters
+    ----------
+    x : (n, d) float
+    k : int >= 1 (capped at d)
+    max_rows : the covariance is estimated from at most this many rows, taken
+        at a regular stride (deterministic); the axes barely change and the
+        cost drops proportionally on large inputs
+
+    Returns
+    -------
+    mean : (d,) float64
+    axes : (d, min(k, d)) float64, orthonormal columns by decreasing variance;
+        signs fixed so that the largest loading of each axis is positive
+        (deterministic across runs).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    mean = x.mean(axis=0)
+    stride = max(1, -(-x.shape[0] // max_rows))
+    xc = x[::stride] - mean
+    cov = xc.T @ xc / max(1, xc.shape[0] - 1)
+    vals, vecs = np.linalg.eigh(cov)
+    vecs = vecs[:, np.argsort(vals)[::-1][: min(k, x.shape[1])]]
+    flip = np.sign(vecs[np.argmax(np.abs(vecs), axis=0), np.arange(vecs.shape[1])])
+    return mean, vecs * flip
+
+
+def principal_components(x: np.ndarray, k: int) -> np.ndarray:
+    """Rows of ``x`` (n, d) projected onto their ``k`` leading principal axes: (n, k') float32."""
+    mean, axes = pca_basis(x, k)
+    return ((np.asarray(x, dtype=np.float64) - mean) @ axes).astype(np.float32)
+
+
+def normalise(features: np.ndarray, max_features: int) -> np.ndarray:
+    """Centre, reduce to at most ``max_features`` by PCA, and scale to unit mean energy.
+
+    After this, the mean of ``||f - mean||^2`` over texels is 1, so the squared
+    distance of two unrelated texels is 2 on average: thresholds are relative.
+
+    Returns
+    -------
+    (H, W, K') float32, C-contiguous.
+    """
+    h, w, k = features.shape
+    flat = np.asarray(features, dtype=np.float64).reshape(h * w, k)
+    if k > max_features:
+        flat = principal_components(flat, max_features).astype(np.float64)
+    flat = flat - flat.mean(axis=0)
+    energy = float(np.mean(np.sum(flat * flat, axis=1)))
+    if energy > 0:
+        flat = flat / np.sqrt(energy)
+    return np.ascontiguousarray(flat.reshape(h, w, -1), dtype=np.float32)
+
+
+def load_features(store_path: str | Path, shape: tuple[int, int]) -> tuple[np.ndarray, str]:
+    """The analysis features of a store and a hash identifying the analysis.
+
+    Parameters
+    ----------
+    store_path : the .hdt store
+    shape : (H, W) the exemplar size the features must have
+
+    Returns
+    -------
+    features : (H, W, K) float32 as stored
+    analysis_hash : sha256 of the analysis group's attributes (they hold the
+        checksums of its arrays, so this changes whenever the analysis does)
+
+    Raises
+    ------
+    StoreError : no analysis group (run ``hdt analyze`` first), no ``features``
+        array, or one whose shape does not match the texels.
+    """
+    if not has_group(store_path, ANALYSIS_GROUP):
+        raise StoreError(
+            str(store_path),
+            "store has no analysis; run `hdt analyze` on it before `hdt synthesize`",
+            field=ANALYSIS_GROUP,
+        )
+    # only the one array: the group may hold other files (e.g. a picture)
+    group = zarr.open_group(store=str(Path(store_path) / ANALYSIS_GROUP), mode="r")
+    attrs = dict(group.attrs)
+    try:
+        feats = np.asarray(group["features"][...])
+    except KeyError:
+        feats = None
+    if feats is None or feats.ndim != 3 or tuple(feats.shape[:2]) != tuple(shape):
+        got = "none" if feats is None else str(tuple(feats.shape))
+        raise StoreError(
+            str(store_path),
+            f"analysis/features must be (H, W, K) = ({shape[0]}, {shape[1]}, K), got {got}",
+            field="analysis/features",
+        )
+    if not np.all(np.isfinite(feats)):
+        raise StoreError(
+            str(store_path), "analysis/features holds NaN or inf", field="analysis/features"
+        )
+    return np.asarray(feats, dtype=np.float32), hash_json(attrs)

@@ -1,0 +1,270 @@
+"""Synthesis end to end on small stores built here: maps, sizes, tiling, determinism."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hdt_pipeline.colour import DEFAULT_CONFIG, LINEAR_REC709
+from hdt_pipeline.errors import ParameterError, StoreError
+from hdt_pipeline.grids import grid
+from hdt_pipeline.schemas import validate
+from hdt_pipeline.store import StoreWriter, check_store, open_store, read_group, write_group
+from hdt_pipeline.synthesis import METHODS, SYNTHESIS_METHODS, SynthesisParams, synthesize
+from hdt_pipeline.synthesis.features import normalise, principal_components
+from hdt_pipeline.synthesis.metrics import (
+    score_vectors,
+    seam_profile,
+    structure_distance,
+    texel_vectors,
+)
+from hdt_pipeline.synthesis.overlap import OverlapSearch
+from hdt_pipeline.synthesis.quilt import axis_layout
+from hdt_pipeline.synthesis.synthesize import synthesize_map
+from hdt_pipeline.tiles import gather, tile_conditions
+
+SMALL = {"patch": 12, "overlap": 4}
+
+
+def blob_texels(size: int = 32, n: int = 6, seed: int = 3) -> np.ndarray:
+    """A tiny BTF with macro structure: jittered blobs on a grid over fine noise.
+
+    Returns (n, size, size, 3) float32; each condition shades a height field
+    from another light direction.
+    """
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:size, 0:size].astype(np.float64)
+    height = 0.2 * rng.random((size, size))
+    cell = size // 4
+    for cy in range(cell // 2, size, cell):
+        for cx in range(cell // 2, size, cell):
+            jy, jx = rng.uniform(-1.5, 1.5, 2)
+            height += np.exp(-((yy - cy - jy) ** 2 + (xx - cx - jx) ** 2) / (0.1 * cell**2))
+    gy, gx = np.gradient(height)
+    out = []
+    for k in range(n):
+        a = 2 * np.pi * k / n
+        shade = 0.5 + 0.5 * height + 0.8 * (np.cos(a) * gx + np.sin(a) * gy)
+        out.append(np.stack([shade, 0.8 * shade, 0.5 + 0.2 * height], axis=-1))
+    return np.clip(np.asarray(out), 0.0, None).astype(np.float32)
+
+
+def make_store(path: Path, texels: np.ndarray, analysis: bool = True, k: int = 6) -> Path:
+    """A store of these texels (conditions from the coarse light grid) and its analysis group."""
+    n, h, w, c = texels.shape
+    attrs = {
+        "colorspace": {
+            "config": DEFAULT_CONFIG,
+            "input": [LINEAR_REC709],
+            "working": LINEAR_REC709,
+        },
+        "source": {"kind": "test"},
+        "provenance": {"stage": "test", "params": {}, "inputs": {}},
+    }
+    with StoreWriter(path, grid("coarse-light").conditions[:n], (h, w, c), attrs) as sw:
+        sw.write(0, texels)
+        sw.commit()
+    if analysis:
+        rows = texel_vectors(texels).reshape(h * w, n * c)
+        feats = principal_components(rows, k).reshape(h, w, -1)
+        write_group(path, "analysis", {"features": feats}, {"schema": "test"})
+    return path
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory) -> Path:
+    return make_store(tmp_path_factory.mktemp("syn") / "blobs.hdt", blob_texels())
+
+
+@pytest.fixture(scope="module")
+def feats(store) -> np.ndarray:
+    arrays, _ = read_group(store, "analysis")
+    return arrays["features"]
+
+
+def test_registry_holds_every_method():
+    assert tuple(SYNTHESIS_METHODS) == METHODS
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("size", [(37, 29), (12, 12), (61, 50)])
+def test_any_size_gives_an_in_range_map(feats, method, size):
+    w, h = size
+    smap = synthesize_map(feats, SynthesisParams(width=w, height=h, method=method, **SMALL))
+    assert smap.shape == (h, w, 2) and smap.dtype == np.int32
+    assert smap[..., 0].min() >= 0 and smap[..., 0].max() < feats.shape[0]
+    assert smap[..., 1].min() >= 0 and smap[..., 1].max() < feats.shape[1]
+
+
+@pytest.mark.parametrize("length,wrap", [(37, False), (64, False), (12, False), (37, True)])
+def test_axis_layout_covers_the_output(length, wrap):
+    lay = axis_layout(length, 12, 4, wrap)
+    assert lay.canvas >= length
+    assert lay.starts[0] == 0 and lay.starts[-1] + 12 >= (length if not wrap else 0)
+    assert np.all(lay.before[1:] >= 4)
+    if wrap:
+        assert lay.canvas == length and lay.after[-1] >= 4
+        assert lay.before[1:].max() + lay.after[-1] <= 12
+
+
+def test_patch_interiors_are_exemplar_copies(feats):
+    smap = synthesize_map(feats, SynthesisParams(width=40, height=40, method="quilt", **SMALL))
+    # the first patch is copied whole (nothing overlaps its top-left corner)
+    corner = smap[:4, :4].astype(int)
+    np.testing.assert_array_equal(corner - corner[0, 0], np.indices((4, 4)).transpose(1, 2, 0))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_tileable_tile_has_no_wrap_seam(store, method):
+    tex = blob_texels()
+    vals = texel_vectors(tex)
+    arrays, _ = read_group(store, "analysis")
+    base = {"width": 48, "height": 40, "method": method, "seed": 2, **SMALL}
+    plain = synthesize_map(arrays["features"], SynthesisParams(**base))
+    tiled = synthesize_map(arrays["features"], SynthesisParams(**base, tileable=True))
+    for smap, wrap_ok in ((tiled, True), (plain, False)):
+        cols, rows = seam_profile(vals, smap)
+        interior = max(cols[:-1].max(), rows[:-1].max())
+        wrap = max(cols[-1], rows[-1])
+        if wrap_ok:
+            assert wrap <= interior, (method, wrap, interior)
+        else:  # the same check fails on a tile that was not made tileable
+            assert wrap > np.median(np.concatenate([cols[:-1], rows[:-1]])), (method, wrap)
+
+
+def test_quilt_keeps_macro_structure_better_than_noise(feats):
+    tex = blob_texels()
+    vals = texel_vectors(tex)
+    smap = synthesize_map(feats, SynthesisParams(width=64, height=64, method="quilt", **SMALL))
+    rng = np.random.default_rng(0)
+    noise = np.stack([rng.integers(0, 32, (64, 64)), rng.integers(0, 32, (64, 64))], -1)
+    quilt_d = structure_distance(vals, gather(vals, smap), wrap=False)
+    noise_d = structure_distance(vals, gather(vals, noise), wrap=False)
+    assert quilt_d < 0.5 * noise_d
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_seed_changes_the_tile_and_repeats(feats, method):
+    p = {"width": 30, "height": 30, "method": method, **SMALL}
+    a = synthesize_map(feats, SynthesisParams(**p, seed=1))
+    b = synthesize_map(feats, SynthesisParams(**p, seed=1))
+    c = synthesize_map(feats, SynthesisParams(**p, seed=2))
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+_DETERMINISM = """
+import hashlib, sys
+import numpy as np
+from hdt_pipeline.synthesis.synthesize import synthesize_map
+from hdt_pipeline.synthesis import SynthesisParams
+small, big = np.load(sys.argv[1]), np.load(sys.argv[2])
+jobs = [(small, 12, "pixel", False), (small, 12, "pixel", True), (small, 12, "hybrid", True),
+        (big, 16, "quilt", False), (big, 16, "hybrid", True)]
+for feats, patch, method, tileable in jobs:
+    p = SynthesisParams(width=48, height=44, method=method, seed=5, tileable=tileable,
+                        patch=patch, overlap=4)
+    print(method, tileable, hashlib.sha256(synthesize_map(feats, p).tobytes()).hexdigest())
+"""
+
+
+def test_byte_identical_across_thread_counts(feats, tmp_path):
+    # the 64 x 64 exemplar makes the overlap search take its FFT path
+    big = np.tile(feats, (2, 2, 1)) + np.random.default_rng(0).normal(0, 0.1, (64, 64, 1))
+    assert OverlapSearch(big, 16).use_fft(16 * 4 * 2)
+    assert not OverlapSearch(feats, 12).use_fft(12 * 4 * 2)
+    np.save(tmp_path / "f.npy", feats)
+    np.save(tmp_path / "big.npy", big.astype(np.float32))
+    outs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ)
+        for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+            env[var] = threads
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                _DETERMINISM,
+                str(tmp_path / "f.npy"),
+                str(tmp_path / "big.npy"),
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+        )
+        outs.append(proc.stdout)
+    assert len(set(outs[0].splitlines())) == 5
+    assert outs[0] == outs[1]
+
+
+def test_synthesize_writes_a_valid_group(store):
+    p = SynthesisParams(width=45, height=33, method="hybrid", seed=4, **SMALL)
+    summary = synthesize(store, p, name="h1")
+    assert summary["group"] == "synthesis/h1"
+    json.dumps(summary)
+    arrays, attrs = read_group(store, "synthesis/h1")
+    assert arrays["source_map"].shape == (33, 45, 2)
+    validate(attrs, "synthesis", store)
+    assert attrs["provenance"]["stage"] == "synthesize"
+    assert attrs["params"]["method"] == "hybrid"
+    for key in ("patch_coherence", "seam_error", "structure"):
+        assert 0.0 <= attrs["metrics"][key] == summary["metrics"][key]
+    assert check_store(store) == []
+    tile = tile_conditions(open_store(store), "h1", [0, 5])
+    assert tile.shape == (2, 33, 45, 3)
+
+
+def test_missing_analysis_is_a_store_error(tmp_path):
+    bare = make_store(tmp_path / "bare.hdt", blob_texels(n=2), analysis=False)
+    with pytest.raises(StoreError, match="hdt analyze"):
+        synthesize(bare, SynthesisParams(width=16, height=16, **SMALL))
+    assert not (bare / "synthesis").exists()
+
+
+def test_patch_larger_than_exemplar_is_rejected(store):
+    with pytest.raises(ParameterError, match="patch"):
+        synthesize(store, SynthesisParams(width=64, height=64, patch=40, overlap=8))
+
+
+@pytest.mark.parametrize(
+    "kwargs,field",
+    [
+        ({"overlap": 12}, "overlap"),
+        ({"method": "magic"}, "method"),
+        ({"width": 0}, "width"),
+        ({"tileable": True, "width": 14}, "width"),
+        ({"threshold": -1.0}, "threshold"),
+    ],
+)
+def test_bad_parameters_name_their_field(kwargs, field):
+    with pytest.raises(ParameterError) as err:
+        SynthesisParams(**{**SMALL, **kwargs})
+    assert err.value.file == field
+
+
+def test_features_are_normalised_and_reduced(rng):
+    raw = rng.normal(3.0, 5.0, size=(10, 12, 20)).astype(np.float32)
+    f = normalise(raw, 8)
+    assert f.shape == (10, 12, 8) and f.dtype == np.float32
+    flat = f.reshape(-1, 8).astype(np.float64)
+    assert np.mean(np.sum(flat**2, axis=1)) == pytest.approx(1.0, rel=1e-4)
+    np.testing.assert_allclose(flat.mean(axis=0), 0.0, atol=1e-5)
+
+
+def test_metrics_are_zero_for_the_exemplar_and_high_for_noise():
+    vals = texel_vectors(blob_texels())
+    ident = np.stack(np.indices((32, 32)), axis=-1).astype(np.int32)
+    m = score_vectors(vals, ident, wrap=False)
+    assert m["patch_coherence"] == 0.0 and m["seam_error"] == 0.0
+    assert m["structure"] == pytest.approx(0.0, abs=1e-9)
+    rng = np.random.default_rng(1)
+    noise = np.stack([rng.integers(0, 32, (40, 40)), rng.integers(0, 32, (40, 40))], -1)
+    bad = score_vectors(vals, noise.astype(np.int32), wrap=False)
+    assert bad["patch_coherence"] > 0.2 and bad["seam_error"] > 0.2 and bad["structure"] > 0.1

@@ -1,0 +1,232 @@
+"""Each synthesis kernel against a plain-loop reference on a tiny case."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from hdt_pipeline.synthesis import _kernels as K
+from hdt_pipeline.synthesis.mincut import cut_mask
+from hdt_pipeline.synthesis.overlap import OverlapSearch
+
+
+# --------------------------------------------------------------------------- references
+def ref_overlap_errors(feats, template, mask):
+    h, w, _ = feats.shape
+    p = template.shape[0]
+    out = np.zeros((h - p + 1, w - p + 1))
+    for y in range(h - p + 1):
+        for x in range(w - p + 1):
+            for r in range(p):
+                for c in range(p):
+                    if mask[r, c]:
+                        out[y, x] += float(np.sum((template[r, c] - feats[y + r, x + c]) ** 2))
+    return out
+
+
+def ref_paths(rows, cols):
+    """Every 8-connected top-to-bottom path through a (rows, cols) grid."""
+    for start in range(cols):
+        for steps in itertools.product((-1, 0, 1), repeat=rows - 1):
+            path = [start]
+            for s in steps:
+                path.append(path[-1] + s)
+            if all(0 <= c < cols for c in path):
+                yield path
+
+
+def ref_refine(smap, feats, kcoh, pixels, radius, wrap, causal):
+    smap = smap.copy()
+    ho, wo = smap.shape[:2]
+    h, w, _ = feats.shape
+    for y, x in pixels:
+        cands = []
+        for dy, dx in [(0, 0)] + [(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b]:
+            py, px = y + dy, x + dx
+            if wrap:
+                py, px = py % ho, px % wo
+            elif not (0 <= py < ho and 0 <= px < wo):
+                continue
+            ny, nx = smap[py, px]
+            for sy, sx in [(ny, nx)] + [divmod(int(f), w) for f in kcoh[ny, nx]]:
+                c = (sy - dy, sx - dx)
+                if 0 <= c[0] < h and 0 <= c[1] < w and c not in cands:
+                    cands.append(c)
+        best, choice = np.inf, (smap[y, x, 0], smap[y, x, 1])
+        for cy, cx in cands:
+            d = 0.0
+            for oy in range(-radius, radius + 1):
+                for ox in range(-radius, radius + 1):
+                    if (oy, ox) == (0, 0) or (causal and (oy > 0 or (oy == 0 and ox > 0))):
+                        continue
+                    qy, qx = y + oy, x + ox
+                    if wrap:
+                        qy, qx = qy % ho, qx % wo
+                    elif not (0 <= qy < ho and 0 <= qx < wo):
+                        continue
+                    ey = min(max(cy + oy, 0), h - 1)
+                    ex = min(max(cx + ox, 0), w - 1)
+                    g = feats[smap[qy, qx, 0], smap[qy, qx, 1]]
+                    d += float(np.sum((g.astype(np.float64) - feats[ey, ex]) ** 2))
+            if d < best:
+                best, choice = d, (cy, cx)
+        smap[y, x] = choice
+    return smap
+
+
+def ref_seams(vals, smap, wrap):
+    ho, wo = smap.shape[:2]
+    h, w, _ = vals.shape
+    cost = np.zeros((2, ho, wo))
+    valid = np.zeros((2, ho, wo), bool)
+    for e, (ey, ex) in enumerate([(0, 1), (1, 0)]):
+        for y in range(ho):
+            for x in range(wo):
+                qy, qx = y + ey, x + ex
+                if qy >= ho or qx >= wo:
+                    if not wrap:
+                        continue
+                    qy, qx = qy % ho, qx % wo
+                valid[e, y, x] = True
+                a, b = smap[y, x], smap[qy, qx]
+                if b[0] == a[0] + ey and b[1] == a[1] + ex:
+                    continue
+                terms = []
+                if a[0] + ey < h and a[1] + ex < w:
+                    terms.append(np.sum((vals[b[0], b[1]] - vals[a[0] + ey, a[1] + ex]) ** 2))
+                if b[0] - ey >= 0 and b[1] - ex >= 0:
+                    terms.append(np.sum((vals[a[0], a[1]] - vals[b[0] - ey, b[1] - ex]) ** 2))
+                cost[e, y, x] = np.mean(terms) if terms else 0.0
+    return cost, valid
+
+
+# --------------------------------------------------------------------------- tests
+@pytest.mark.parametrize("use_fft", [False, True])
+def test_overlap_errors_match_loops(rng, use_fft, monkeypatch):
+    feats = rng.normal(size=(11, 13, 3)).astype(np.float32)
+    template = rng.normal(size=(5, 5, 3)).astype(np.float32)
+    mask = rng.random((5, 5)) < 0.5
+    search = OverlapSearch(feats, 5)
+    monkeypatch.setattr(search, "use_fft", lambda known: use_fft)
+    got = search.errors(template, mask)
+    np.testing.assert_allclose(got, ref_overlap_errors(feats, template, mask), rtol=1e-4, atol=1e-3)
+
+
+def test_overlap_search_picks_fft_only_when_cheaper():
+    small = OverlapSearch(np.zeros((16, 16, 4), np.float32), 8)
+    large = OverlapSearch(np.zeros((128, 128, 16), np.float32), 32)
+    assert not small.use_fft(known=8 * 2)
+    assert large.use_fft(known=32 * 8 * 2)
+
+
+@pytest.mark.parametrize("shape", [(5, 3), (4, 4), (6, 2), (1, 5)])
+def test_min_error_path_is_the_brute_force_minimum(rng, shape):
+    err = rng.random(shape)
+    path = K.min_error_path(err)
+    assert np.all(np.abs(np.diff(path)) <= 1)
+    assert path.min() >= 0 and path.max() < shape[1]
+    best = min(sum(err[r, c] for r, c in enumerate(p)) for p in ref_paths(*shape))
+    assert err[np.arange(shape[0]), path].sum() == pytest.approx(best)
+
+
+def test_cut_follows_the_cheap_column():
+    err = np.ones((8, 8))
+    err[:, 2] = 0.0  # the left overlap (width 4) agrees perfectly along column 2
+    new = cut_mask(err, (0, 4, 0, 0))
+    assert not new[:, :2].any()
+    assert new[:, 2:].all()
+    # right side: mirror image
+    new_r = cut_mask(err[:, ::-1], (0, 0, 0, 4))
+    np.testing.assert_array_equal(new_r, new[:, ::-1])
+    # top side: transpose
+    np.testing.assert_array_equal(cut_mask(err.T, (4, 0, 0, 0)), new.T)
+
+
+@pytest.mark.parametrize(
+    "wrap,causal", [(False, False), (True, False), (False, True), (True, True)]
+)
+def test_refine_pixels_matches_loops(rng, wrap, causal):
+    feats = rng.normal(size=(8, 9, 2)).astype(np.float32)
+    smap = np.stack([rng.integers(0, 8, (6, 7)), rng.integers(0, 9, (6, 7))], -1).astype(np.int32)
+    kcoh = rng.integers(0, 8 * 9, (8, 9, 2)).astype(np.int32)
+    pixels = np.argwhere(np.ones((6, 7), bool)).astype(np.int32)[::-1].copy()
+    expect = ref_refine(smap, feats, kcoh, pixels, 2, wrap, causal)
+    got = smap.copy()
+    changed = K.refine_pixels(got, feats, kcoh, pixels, 2, wrap, causal)
+    np.testing.assert_array_equal(got, expect)
+    assert changed > 0
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_seam_costs_match_loops(rng, wrap):
+    vals = rng.normal(size=(7, 6, 3)).astype(np.float32)
+    smap = np.stack([rng.integers(0, 7, (5, 4)), rng.integers(0, 6, (5, 4))], -1).astype(np.int32)
+    smap[0, 1] = smap[0, 0] + [0, 1]  # one continuous edge at least
+    cost, valid = K.seam_costs(vals, smap, wrap)
+    ref_cost, ref_valid = ref_seams(vals, smap, wrap)
+    np.testing.assert_array_equal(valid, ref_valid)
+    np.testing.assert_allclose(cost, ref_cost, rtol=1e-5)
+    assert cost[0, 0, 0] == 0.0
+
+
+def test_nearest_patch_matches_brute_force(rng):
+    ex = rng.normal(size=(9, 10, 2)).astype(np.float32)
+    queries = rng.normal(size=(4, 3, 3, 2)).astype(np.float32)
+    queries[1] = ex[2:5, 4:7]  # an exact copy
+    start = np.array([[0, 0], [5, 5], [100, -3], [6, 7]], np.int64)
+    got = K.nearest_patch_ssd(ex, queries, start)
+    ref = [
+        min(
+            float(np.sum((q.astype(np.float64) - ex[y : y + 3, x : x + 3]) ** 2))
+            for y in range(7)
+            for x in range(8)
+        )
+        for q in queries
+    ]
+    np.testing.assert_allclose(got, ref, rtol=1e-5)
+    assert got[1] == 0.0
+
+
+def test_combine_spectra_matches_loops(rng):
+    shape = (4, 5, 3)
+    s_hat = (rng.normal(size=shape) + 1j * rng.normal(size=shape)).astype(np.complex64)
+    f_hat = (rng.normal(size=(3, 5, 3)) + 1j * rng.normal(size=(3, 5, 3))).astype(np.complex64)
+    q_hat = (rng.normal(size=(5, 3)) + 1j * rng.normal(size=(5, 3))).astype(np.complex64)
+    ref = np.zeros((5, 3), complex)
+    for y in range(5):
+        for x in range(3):
+            ref[y, x] = np.conj(s_hat[3, y, x]) * q_hat[y, x]
+            for k in range(3):
+                ref[y, x] -= 2 * np.conj(s_hat[k, y, x]) * f_hat[k, y, x]
+    np.testing.assert_allclose(K.combine_spectra(s_hat, f_hat, q_hat), ref, rtol=1e-5)
+
+
+def test_window_read_error_and_paste_match_loops(rng):
+    canvas = rng.normal(size=(7, 6, 2)).astype(np.float32)
+    filled = rng.random((7, 6)) < 0.5
+    feats = rng.normal(size=(9, 9, 2)).astype(np.float32)
+    y0, x0, p, qy, qx = 5, 4, 4, 2, 3  # the window wraps on both axes
+    old, known = K.read_window(canvas, filled, y0, x0, p)
+    err = K.window_error(old, known, feats, qy, qx)
+    take = rng.random((p, p)) < 0.5
+    smap = np.zeros((7, 6, 2), np.int32)
+    over = np.zeros((7, 6), np.float32)
+    c2, s2, f2, o2 = canvas.copy(), smap.copy(), filled.copy(), over.copy()
+    K.paste_patch(canvas, smap, filled, over, feats, y0, x0, qy, qx, take, err)
+    for r in range(p):
+        for c in range(p):
+            y, x = (y0 + r) % 7, (x0 + c) % 6
+            np.testing.assert_array_equal(old[r, c], c2[y, x])
+            assert known[r, c] == f2[y, x]
+            d = float(np.sum((c2[y, x] - feats[qy + r, qx + c]).astype(np.float64) ** 2))
+            assert err[r, c] == pytest.approx(d if f2[y, x] else 0.0, rel=1e-5)
+            if take[r, c]:
+                c2[y, x], s2[y, x] = feats[qy + r, qx + c], (qy + r, qx + c)
+            f2[y, x] = True
+            o2[y, x] = max(o2[y, x], 0.5 * err[r, c])
+    np.testing.assert_array_equal(canvas, c2)
+    np.testing.assert_array_equal(smap, s2)
+    np.testing.assert_array_equal(filled, f2)
+    np.testing.assert_allclose(over, o2)
