@@ -21,15 +21,17 @@ def sheet_conditions(n: int, count: int = SHEET_CONDITIONS) -> np.ndarray:
 
 
 def _on_canvas(img: np.ndarray, height: int, width: int) -> np.ndarray:
-    """The exemplar at the tile's scale: top-left of a black (height, width) canvas."""
+    """The exemplar at the tile's scale, centred on a dim neutral (height, width) canvas."""
     h, w, c = img.shape
-    out = np.zeros((max(h, height), max(w, width), c), np.float32)
-    out[:h, :w] = img
+    H, W = max(h, height), max(w, width)
+    out = np.full((H, W, c), 0.3 * float(img.mean()), np.float32)
+    y, x = (H - h) // 2, (W - w) // 2
+    out[y : y + h, x : x + w] = img
     return out
 
 
 def synthesis_sheet(store: Store, smap: np.ndarray, path: str | Path, title: str) -> Path:
-    """Write a PNG: one row per condition, exemplar (same scale, on black) then tile.
+    """Write a PNG: one row per condition, exemplar (same scale, centred on grey) then tile.
 
     Parameters
     ----------
