@@ -91,3 +91,39 @@ def format_table(t: Table) -> str:
     if t.note:
         lines += ["", t.note]
     return "\n".join(lines) + "\n"
+
+
+def machine_line() -> str:
+    """One line naming this machine: CPU model, cores, memory, Python (for BENCHMARKS.md)."""
+    import os
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    return f"{cpu}, {os.cpu_count()} cores, {mem:.0f} GiB RAM, Python {platform.python_version()}"
+
+
+def to_markdown(results: list[dict], command: str, machine: str, notes: str = "") -> str:
+    """BENCHMARKS.md text from ``BenchResult.to_json()`` dicts: tables and PASS/FAIL checks."""
+    out = [
+        "# Benchmarks",
+        "",
+        f"Produced by `{command}` on {machine}.",
+        "",
+    ]
+    if notes:
+        out += [notes, ""]
+    for r in results:
+        out += [f"## {r['stage']}", ""]
+        for t in r["tables"]:
+            out.append(format_table(Table(**t)))
+        if r["checks"]:
+            out += [f"- {'PASS' if ok else 'FAIL'}: {name}" for name, ok in r["checks"].items()]
+            out.append("")
+        out += [f"![{r['stage']}]({p})" for p in r.get("plots", [])]
+    return "\n".join(out).rstrip() + "\n"

@@ -65,7 +65,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         idx = rng.integers(0, n, 16)
         t_one = _best(lambda arr=arr, idx=idx: [arr[int(k)] for k in idx]) / len(idx)
         t_block = _best(lambda arr=arr: arr[:, 0:32, 0:32, :])
-        t_all = _best(lambda arr=arr: arr[:], repeats=1)
+        t_all = _best(lambda arr=arr: arr[:])
         files = sum(1 for p in (workdir / f"layout{i}.zarr" / "texels").rglob("*") if p.is_file())
         rows.append(
             [name, files, t_write, t_one * 1e3, t_block, t_all, n * h * w * c * 2 / t_all / 1e6]
@@ -88,6 +88,6 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             "full read MB/s",
         ],
         rows=rows,
-        note="best of 3 (full read: 1); the same machine and data in one run",
+        note="best of 3; the same machine and data in one run",
     )
     return BenchResult(stage="store", tables=[table], checks=checks)
