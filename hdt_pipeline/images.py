@@ -41,6 +41,12 @@ class ImageInfo:
     colorspace: str  # the file's oiio:ColorSpace tag, "" if none
 
 
+def _one_line(text: str) -> str:
+    """OpenImageIO's error text (often several repeated lines) as one line."""
+    lines = dict.fromkeys(line.strip() for line in text.splitlines() if line.strip())
+    return "; ".join(lines)
+
+
 def read_info(path: str | Path) -> ImageInfo:
     """Header of an image file.
 
@@ -53,7 +59,9 @@ def read_info(path: str | Path) -> ImageInfo:
         raise ImageError(path, "file not found")
     inp = oiio.ImageInput.open(path)
     if inp is None:
-        raise ImageError(path, f"cannot read image: {oiio.geterror().strip() or 'unknown format'}")
+        raise ImageError(
+            path, f"cannot read image: {_one_line(oiio.geterror()) or 'unknown format'}"
+        )
     try:
         spec = inp.spec()
         return ImageInfo(
@@ -83,14 +91,16 @@ def read_image(path: str | Path) -> np.ndarray:
         raise ImageError(path, "file not found")
     inp = oiio.ImageInput.open(path)
     if inp is None:
-        raise ImageError(path, f"cannot read image: {oiio.geterror().strip() or 'unknown format'}")
+        raise ImageError(
+            path, f"cannot read image: {_one_line(oiio.geterror()) or 'unknown format'}"
+        )
     try:
         pixels = inp.read_image("float")
         err = inp.geterror()
     finally:
         inp.close()
     if pixels is None or err:
-        raise ImageError(path, f"cannot decode image (truncated or corrupt): {err.strip()}")
+        raise ImageError(path, f"cannot decode image (truncated or corrupt): {_one_line(err)}")
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
@@ -139,7 +149,7 @@ def write_image(
     tmp = path.parent / f".{path.stem}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}"
     out = oiio.ImageOutput.create(str(tmp))
     if out is None:
-        raise ImageError(str(path), f"cannot write this format: {oiio.geterror().strip()}")
+        raise ImageError(str(path), f"cannot write this format: {_one_line(oiio.geterror())}")
     try:
         ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(px))
         err = out.geterror()
@@ -147,6 +157,6 @@ def write_image(
         out.close()
     if not ok:
         tmp.unlink(missing_ok=True)
-        raise ImageError(str(path), f"cannot write image: {err.strip()}")
+        raise ImageError(str(path), f"cannot write image: {_one_line(err)}")
     os.replace(tmp, path)
     return path

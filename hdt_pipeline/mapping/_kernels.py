@@ -149,6 +149,12 @@ def orthonormal_tangents(t_acc, b_acc, wedge_normal):
 
 
 @njit(cache=True)
+def _length(x, y, z):
+    """Euclidean length without overflow or underflow of the squares (|v| up to 1e308)."""
+    return math.hypot(math.hypot(x, y), z)
+
+
+@njit(cache=True)
 def vertex_theta(normals, dirs):
     """Polar angle of each vertex's direction from its normal.
 
@@ -169,8 +175,8 @@ def vertex_theta(normals, dirs):
     for v in range(n_v):
         nx, ny, nz = float(normals[v, 0]), float(normals[v, 1]), float(normals[v, 2])
         dx, dy, dz = float(dirs[v, 0]), float(dirs[v, 1]), float(dirs[v, 2])
-        nl = math.sqrt(nx * nx + ny * ny + nz * nz)
-        dl = math.sqrt(dx * dx + dy * dy + dz * dz)
+        nl = _length(nx, ny, nz)
+        dl = _length(dx, dy, dz)
         if nl <= TINY_LENGTH or dl <= TINY_LENGTH:
             continue
         c = (nx * dx + ny * dy + nz * dz) / (nl * dl)
@@ -215,11 +221,11 @@ def wedge_phi(wedge_vertex, normals, tangents, signs, dirs):
         nx, ny, nz = float(normals[v, 0]), float(normals[v, 1]), float(normals[v, 2])
         tx, ty, tz = float(tangents[w, 0]), float(tangents[w, 1]), float(tangents[w, 2])
         dx, dy, dz = float(dirs[v, 0]), float(dirs[v, 1]), float(dirs[v, 2])
-        dl = math.sqrt(dx * dx + dy * dy + dz * dz)
+        dl = _length(dx, dy, dz)
         if dl <= TINY_LENGTH:
             continue
-        nl = math.sqrt(nx * nx + ny * ny + nz * nz)
-        tl = math.sqrt(tx * tx + ty * ty + tz * tz)
+        nl = _length(nx, ny, nz)
+        tl = _length(tx, ty, tz)
         if nl <= TINY_LENGTH or tl <= TINY_LENGTH:
             continue
         nx, ny, nz = nx / nl, ny / nl, nz / nl

@@ -115,6 +115,12 @@ def _read_meshlab(path: Path) -> MeshData:
     return MeshData(points=points, faces=faces, corner_uv=uv)
 
 
+def usd_error(exc: Exception) -> str:
+    """The last line of a pxr error (its text spans several lines), for a one-line message."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return lines[-1] if lines else "unreadable"
+
+
 def _read_usd(path: Path) -> MeshData:
     """Every UsdGeomMesh of the stage, in world space (Y up), merged into one mesh."""
     from pxr import Gf, Usd, UsdGeom
@@ -122,7 +128,7 @@ def _read_usd(path: Path) -> MeshData:
     try:
         stage = Usd.Stage.Open(str(path))
     except Exception as exc:  # pxr raises Tf.ErrorException for unreadable layers
-        raise MeshError(str(path), f"cannot open USD stage: {str(exc).strip()}") from None
+        raise MeshError(str(path), f"cannot open USD stage: {usd_error(exc)}") from None
     to_y_up = up_axis_matrix(stage)
     all_points, all_faces, all_uv = [], [], []
     offset = 0

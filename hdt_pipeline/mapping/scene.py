@@ -178,7 +178,7 @@ def read_scene(path: str | Path) -> tuple[Camera | None, list[Light], list[str]]
     """
     from pxr import Usd, UsdGeom, UsdLux
 
-    from .meshio import up_axis_matrix
+    from .meshio import up_axis_matrix, usd_error
 
     path = Path(path)
     if not path.is_file():
@@ -186,7 +186,7 @@ def read_scene(path: str | Path) -> tuple[Camera | None, list[Light], list[str]]
     try:
         stage = Usd.Stage.Open(str(path))
     except Exception as exc:  # Tf.ErrorException
-        raise MeshError(str(path), f"cannot open USD scene: {str(exc).strip()}") from None
+        raise MeshError(str(path), f"cannot open USD scene: {usd_error(exc)}") from None
     fix = up_axis_matrix(stage)
     camera = None
     lights: list[Light] = []
@@ -210,6 +210,12 @@ def read_scene(path: str | Path) -> tuple[Camera | None, list[Light], list[str]]
             codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
             focal = float(cam.GetFocalLengthAttr().Get())
             aperture = float(cam.GetVerticalApertureAttr().Get())
+            if not (focal > 0.0 and aperture > 0.0):
+                raise MeshError(
+                    str(path),
+                    f"focalLength ({focal:g}) and verticalAperture ({aperture:g}) must be positive",
+                    field=str(prim.GetPath()),
+                )
             fov = math.degrees(2.0 * math.atan(aperture / (2.0 * focal)))
             camera = Camera(
                 matrices=np.stack([world(prim, c) for c in codes]),

@@ -1,0 +1,135 @@
+"""Determinism: the whole chain's outputs are byte-identical across runs and thread counts.
+
+A small case goes through every stage's CLI (capture coarse 16 px -> ingest
+-> analyze -> synthesize -> map a cushion -> render 48 px) twice, in fresh
+folders, once with ``NUMBA_NUM_THREADS=1`` and once with 2; every file written
+(capture images and manifest, store arrays and attributes, analysis, source
+map, USD asset, baked texture, render EXR and PNG) must be the same bytes.
+Identical results from two runs at different thread counts show both
+properties at once (a run-to-run difference would show up as well).
+
+The stages run one after the other in one subprocess per chain (through
+``hdt_pipeline.cli.main.main``), so the thread count is fixed before numba
+starts and the interpreter starts once per chain.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hdt_pipeline.mapping.cushion import cushion_mesh, write_obj
+
+SYNTHESIZE = ["--size", "24", "--patch", "8", "--overlap", "3", "--metric-conditions", "8"]
+VIEW = ["--camera-pos", "0.5,0.45,0.9", "--light-dir=-0.4,1,0.8", "--bake-size", "16"]
+CHAIN = [
+    ["capture", "--material", "towel", "--grid", "coarse", "--size", "16", "--out", "capture"],
+    ["ingest", "capture", "--out", "towel.hdt"],
+    ["analyze", "towel.hdt"],
+    ["synthesize", "towel.hdt", "--name", "tile", *SYNTHESIZE],
+    ["map", "cushion.obj", "--store", "towel.hdt", "--synthesis", "tile", "--out", "a.usda", *VIEW],
+    [
+        "render",
+        "a.usda",
+        "--out",
+        "render.exr",
+        "--png",
+        "render.png",
+        "--width",
+        "48",
+        "--height",
+        "48",
+    ],
+]
+RUNNER = (
+    "import json, sys\n"
+    "from hdt_pipeline.cli.main import main\n"
+    "for args in json.loads(sys.argv[1]):\n"
+    "    code = main(args)\n"
+    "    if code:\n"
+    "        sys.exit(f'hdt {args[0]} exited {code}')\n"
+)
+
+
+def run_chain(folder: Path, threads: int) -> None:
+    folder.mkdir()
+    write_obj(folder / "cushion.obj", cushion_mesh(segments=8))
+    env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
+    proc = subprocess.run(
+        [sys.executable, "-c", RUNNER, json.dumps(CHAIN)],
+        cwd=folder,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+#: file -> the attribute (of its zarr.json) that records wall-clock time: a known
+#: defect (see the xfail test below), compared without that attribute meanwhile
+TIMED_ATTRS = {"towel.hdt/synthesis/tile/zarr.json": "timings"}
+
+
+def file_digests(folder: Path, raw: bool = False) -> dict[str, str]:
+    """sha256 of every file under ``folder``; :data:`TIMED_ATTRS` dropped unless ``raw``."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if not p.is_file():
+            continue
+        name = str(p.relative_to(folder))
+        data = p.read_bytes()
+        if name in TIMED_ATTRS and not raw:
+            doc = json.loads(data)
+            doc["attributes"].pop(TIMED_ATTRS[name])
+            data = json.dumps(doc, sort_keys=True).encode()
+        out[name] = hashlib.sha256(data).hexdigest()
+    return out
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("determinism")
+    for threads in (1, 2):
+        run_chain(root / f"threads{threads}", threads)
+    return root / "threads1", root / "threads2"
+
+
+def test_every_stage_wrote_its_outputs(two_runs):
+    files = set(file_digests(two_runs[0]))
+    expected = {
+        "capture/capture.json",
+        "towel.hdt/zarr.json",
+        "towel.hdt/texels/zarr.json",
+        "towel.hdt/analysis/zarr.json",
+        "towel.hdt/synthesis/tile/zarr.json",
+        "a.usda",
+        "render.exr",
+        "render.png",
+    }
+    assert expected <= files
+    assert any(f.startswith("towel.hdt/synthesis/tile/source_map/") for f in files)
+    assert sum(f.startswith("capture/") and f.endswith(".exr") for f in files) == 361
+
+
+def test_outputs_are_byte_identical_across_runs_and_thread_counts(two_runs):
+    one, two = (file_digests(folder) for folder in two_runs)
+    assert sorted(one) == sorted(two)
+    differ = sorted(name for name in one if one[name] != two[name])
+    assert differ == [], f"{len(differ)} file(s) differ between the runs: {differ[:10]}"
+
+
+@pytest.mark.xfail(
+    reason="synthesis/NAME/zarr.json records wall-clock 'timings' (required by"
+    " schemas/synthesis.schema.json), so the store is not byte-reproducible",
+    strict=True,
+)
+def test_synthesis_attributes_are_byte_identical(two_runs):
+    one, two = (file_digests(folder, raw=True) for folder in two_runs)
+    assert all(one[name] == two[name] for name in TIMED_ATTRS)
