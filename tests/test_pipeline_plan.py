@@ -11,6 +11,7 @@ import pytest
 from hdt_pipeline.errors import InputError, SchemaError
 from hdt_pipeline.pipeline.config import STAGE_KINDS, load_pipeline
 from hdt_pipeline.pipeline.runner import run_plan
+from hdt_pipeline.pipeline.stages import StageAdapter
 
 PIPELINE = """
 schema = "hdt.pipeline/1"
@@ -44,8 +45,10 @@ def write_pipeline(tmp_path: Path, text: str = PIPELINE) -> Path:
 
 
 def fake_runners(calls: list[str]):
+    """Stand-in adapters: no validation; running writes the stage's outputs."""
+
     def make(kind):
-        def run(stage, plan, progress):
+        def run(stage, plan, params, progress):
             calls.append(stage.key)
             for out in stage.outputs:
                 out.parent.mkdir(parents=True, exist_ok=True)
@@ -55,7 +58,7 @@ def fake_runners(calls: list[str]):
                     out.write_text(kind)
             return {"kind": kind}
 
-        return run
+        return StageAdapter(build=lambda stage, plan: None, run=run)
 
     return {k: make(k) for k in STAGE_KINDS}
 
@@ -119,10 +122,10 @@ def test_failed_stage_is_not_recorded(tmp_path):
     path = write_pipeline(tmp_path)
     runners = fake_runners([])
 
-    def boom(stage, plan, progress):
+    def boom(stage, plan, params, progress):
         raise RuntimeError("synthesis crashed")
 
-    runners["synthesize"] = boom
+    runners["synthesize"] = StageAdapter(build=lambda stage, plan: None, run=boom)
     with pytest.raises(RuntimeError):
         run_plan(load_pipeline(path), runners)
     state = json.loads((tmp_path / "out" / ".hdt-run.json").read_text())
@@ -161,3 +164,17 @@ def test_not_toml(tmp_path):
     p.write_text("schema = = 1")
     with pytest.raises(SchemaError, match="not valid TOML"):
         load_pipeline(p)
+
+
+def test_a_bad_parameter_fails_before_anything_runs(tmp_path):
+    path = write_pipeline(tmp_path)
+    calls: list[str] = []
+    runners = fake_runners(calls)
+
+    def refuse(stage, plan):
+        raise InputError("--method", "expected one of pixel, quilt, hybrid")
+
+    runners["synthesize"] = StageAdapter(build=refuse, run=runners["synthesize"].run)
+    with pytest.raises(InputError, match=r"pipe.toml: stage towel/synthesize: --method: expected"):
+        run_plan(load_pipeline(path), runners)
+    assert calls == [] and not (tmp_path / "out").exists()

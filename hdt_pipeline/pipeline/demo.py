@@ -18,7 +18,7 @@ from ..progress import ProgressFn
 from .config import load_pipeline
 from .report import write_report
 from .runner import run_plan
-from .stages import STAGE_RUNNERS
+from .stages import STAGE_ADAPTERS
 
 DEMO_PIPELINE = "demo.toml"
 
@@ -42,7 +42,7 @@ def run_demo(
     from ..tiles import source_map
 
     plan = load_pipeline(examples_dir() / DEMO_PIPELINE, workdir=out)
-    result = run_plan(plan, STAGE_RUNNERS, None, progress, log)
+    result = run_plan(plan, STAGE_ADAPTERS, None, progress, log)
     material = plan.stages[0].key.split("/")[0]
     store_path = plan.workdir / "materials" / material / "store.hdt"
     synthesis = plan.stage(f"{material}/synthesize").params["name"]

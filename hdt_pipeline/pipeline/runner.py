@@ -23,7 +23,7 @@ from ..errors import InputError
 from ..hashing import canonical_json, hash_file, hash_json
 from ..progress import ProgressFn
 from ..store import atomic_write_bytes
-from .config import STAGE_KINDS, Plan, Stage
+from .config import STAGE_KINDS, Plan
 
 STATE_FILE = ".hdt-run.json"
 
@@ -66,12 +66,42 @@ def _read_state(workdir: Path) -> dict:
         return {}
 
 
-StageRunner = Callable[[Stage, Plan, ProgressFn | None], dict]
+def stale_stages(plan: Plan, force: str | None = None) -> list[str]:
+    """Keys of the stages a run would execute, in order (see module docstring)."""
+    if force is not None and force not in STAGE_KINDS:
+        raise InputError("--force", f"expected one of {', '.join(STAGE_KINDS)}, got {force!r}")
+    forced = set(STAGE_KINDS[STAGE_KINDS.index(force) :]) if force else set()
+    state = _read_state(plan.workdir)
+    stamp = stamps(plan)
+    stale: list[str] = []
+    for s in plan.stages:
+        if not (
+            state.get(s.key, {}).get("stamp") == stamp[s.key]
+            and all(p.exists() for p in s.outputs)
+            and s.kind not in forced
+            and not set(stale).intersection(s.deps)
+        ):
+            stale.append(s.key)
+    return stale
+
+
+def _validated(plan: Plan, adapters: dict, keys: list[str]) -> dict[str, Any]:
+    """Build every stale stage's parameter dataclass; errors name the pipeline file."""
+    built = {}
+    for key in keys:
+        stage = plan.stage(key)
+        try:
+            built[key] = adapters[stage.kind].build(stage, plan)
+        except InputError as exc:
+            raise InputError(
+                str(plan.path), f"stage {key}: {exc}", field=None, value=exc.value
+            ) from None
+    return built
 
 
 def run_plan(
     plan: Plan,
-    runners: dict[str, StageRunner],
+    adapters: dict,
     force: str | None = None,
     progress: ProgressFn | None = None,
     log: Callable[[str], None] | None = None,
@@ -80,31 +110,25 @@ def run_plan(
 
     Parameters
     ----------
-    runners : stage kind -> function(stage, plan, progress) returning its summary
+    adapters : stage kind -> :class:`~hdt_pipeline.pipeline.stages.StageAdapter`
     force : a stage kind; that kind and everything after it in pipeline order rerun
 
     Returns
     -------
     dict: per stage ``{"status": "ran"|"cached", "seconds", "summary"}``, plus totals.
+
+    Every stage that will run is validated first: a bad parameter fails with
+    nothing created or run.
     """
-    if force is not None and force not in STAGE_KINDS:
-        raise InputError("--force", f"expected one of {', '.join(STAGE_KINDS)}, got {force!r}")
-    forced = set(STAGE_KINDS[STAGE_KINDS.index(force) :]) if force else set()
-    plan.workdir.mkdir(parents=True, exist_ok=True)
+    t_all = time.perf_counter()
+    stale = stale_stages(plan, force)
+    params = _validated(plan, adapters, stale)
     state = _read_state(plan.workdir)
     stamp = stamps(plan)
     result: dict[str, Any] = {"stages": {}, "skipped_materials": list(plan.skipped_materials)}
-    t_all = time.perf_counter()
-    dirty: set[str] = set()
     for s in plan.stages:
-        prev = state.get(s.key, {})
-        up_to_date = (
-            prev.get("stamp") == stamp[s.key]
-            and all(p.exists() for p in s.outputs)
-            and s.kind not in forced
-            and not dirty.intersection(s.deps)
-        )
-        if up_to_date:
+        if s.key not in stale:
+            prev = state[s.key]
             result["stages"][s.key] = {
                 "status": "cached",
                 "seconds": 0.0,
@@ -115,10 +139,10 @@ def run_plan(
             continue
         if log:
             log(f"{s.key}: running")
+        plan.workdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
-        summary = runners[s.kind](s, plan, progress)
+        summary = adapters[s.kind].run(s, plan, params[s.key], progress)
         seconds = time.perf_counter() - t0
-        dirty.add(s.key)
         state[s.key] = {"stamp": stamp[s.key], "summary": summary, "seconds": seconds}
         atomic_write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
         result["stages"][s.key] = {"status": "ran", "seconds": seconds, "summary": summary}

@@ -1,10 +1,19 @@
-"""The stage runners ``hdt run`` calls: each turns a planned :class:`Stage` into a call
-of the stage's public function. Imports happen inside, so planning stays cheap.
+"""The stage adapters ``hdt run`` calls.
+
+Each kind has two functions: ``build(stage, plan)`` turns the planned stage's
+parameters into the stage's frozen parameter dataclass (validating them: the
+runner builds every stage that will run before running any, so a bad value
+fails before anything is written), and ``run(stage, plan, params, progress)``
+calls the stage's public function. Imports happen inside, so planning and a
+fully cached rerun stay cheap.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from ..progress import ProgressFn
 from .config import Plan, Stage
@@ -14,50 +23,74 @@ def _store(plan: Plan, stage: Stage) -> Path:
     return plan.workdir / "materials" / stage.key.split("/")[0] / "store.hdt"
 
 
-def run_capture(stage: Stage, plan: Plan, progress: ProgressFn | None) -> dict:
-    from ..capture import capture
+def build_capture(stage: Stage, plan: Plan) -> Any:
+    from ..capture import CaptureParams
+    from ..grids import grid
 
     p = stage.params
+    grid(p["grid"])  # an unknown grid fails here
+    return CaptureParams(
+        p["material"], p["grid"], p["size"], p.get("format", "exr"), p.get("seed", 0)
+    )
+
+
+def run_capture(stage: Stage, plan: Plan, params: Any, progress: ProgressFn | None) -> dict:
+    from ..capture import capture
+
     return capture(
-        p["material"],
-        p["grid"],
-        p["size"],
+        params.material,
+        params.grid,
+        params.size,
         stage.outputs[0],
-        fmt=p.get("format", "exr"),
-        seed=p.get("seed", 0),
+        fmt=params.fmt,
+        seed=params.seed,
         progress=progress,
     )
 
 
-def run_ingest(stage: Stage, plan: Plan, progress: ProgressFn | None) -> dict:
-    from ..ingest import IngestParams, ingest
+def build_ingest(stage: Stage, plan: Plan) -> Any:
+    from ..ingest import IngestParams
 
-    p = dict(stage.params)
-    source = p.pop("source")
-    return ingest(source, stage.outputs[0], IngestParams(**p), progress=progress)
+    return IngestParams(**{k: v for k, v in stage.params.items() if k != "source"})
 
 
-def run_analyze(stage: Stage, plan: Plan, progress: ProgressFn | None) -> dict:
-    from ..analysis import AnalysisParams, analyze
+def run_ingest(stage: Stage, plan: Plan, params: Any, progress: ProgressFn | None) -> dict:
+    from ..ingest import ingest
 
-    return analyze(_store(plan, stage), AnalysisParams(**stage.params), progress=progress)
+    return ingest(stage.params["source"], stage.outputs[0], params, progress=progress)
 
 
-def run_synthesize(stage: Stage, plan: Plan, progress: ProgressFn | None) -> dict:
-    from ..synthesis import SynthesisParams, synthesize
+def build_analyze(stage: Stage, plan: Plan) -> Any:
+    from ..analysis import AnalysisParams
 
-    p = dict(stage.params)
-    name = p.pop("name")
+    return AnalysisParams(**stage.params)
+
+
+def run_analyze(stage: Stage, plan: Plan, params: Any, progress: ProgressFn | None) -> dict:
+    from ..analysis import analyze
+
+    return analyze(_store(plan, stage), params, progress=progress)
+
+
+def build_synthesize(stage: Stage, plan: Plan) -> Any:
+    from ..synthesis import SynthesisParams
+
+    p = {k: v for k, v in stage.params.items() if k != "name"}
     if "size" in p:
         p["width"], p["height"] = p.pop("size")
-    return synthesize(_store(plan, stage), SynthesisParams(**p), name, progress=progress)
+    return SynthesisParams(**p)
 
 
-def run_map(stage: Stage, plan: Plan, progress: ProgressFn | None) -> dict:
-    from ..mapping import Light, MapParams, map_mesh
+def run_synthesize(stage: Stage, plan: Plan, params: Any, progress: ProgressFn | None) -> dict:
+    from ..synthesis import synthesize
 
-    p = dict(stage.params)
-    mesh, store = p.pop("mesh"), p.pop("store")
+    return synthesize(_store(plan, stage), params, stage.params["name"], progress=progress)
+
+
+def build_map(stage: Stage, plan: Plan) -> Any:
+    from ..mapping import Light, MapParams
+
+    p = {k: v for k, v in stage.params.items() if k not in ("mesh", "store")}
     lights = tuple(
         Light("distant", tuple(li["dir"]), li.get("intensity", 1.0))
         if "dir" in li
@@ -69,24 +102,43 @@ def run_map(stage: Stage, plan: Plan, progress: ProgressFn | None) -> dict:
     for key in ("camera_pos", "camera_target", "camera_up"):
         if key in p:
             p[key] = tuple(p[key])
-    return map_mesh(mesh, store, MapParams(lights=lights, **p), stage.outputs[0], progress)
+    return MapParams(lights=lights, **p)
 
 
-def run_render(stage: Stage, plan: Plan, progress: ProgressFn | None) -> dict:
-    from ..render import RenderParams, render
+def run_map(stage: Stage, plan: Plan, params: Any, progress: ProgressFn | None) -> dict:
+    from ..mapping import map_mesh
 
-    p = dict(stage.params)
-    asset = p.pop("asset")
+    p = stage.params
+    return map_mesh(p["mesh"], p["store"], params, stage.outputs[0], progress)
+
+
+def build_render(stage: Stage, plan: Plan) -> Any:
+    from ..render import RenderParams
+
+    return RenderParams(**{k: v for k, v in stage.params.items() if k != "asset"})
+
+
+def run_render(stage: Stage, plan: Plan, params: Any, progress: ProgressFn | None) -> dict:
+    from ..render import render
+
     exr, png = stage.outputs
-    return render(asset, RenderParams(**p), exr, png, progress=progress)
+    return render(stage.params["asset"], params, exr, png, progress=progress)
 
 
-#: stage kind -> runner; the pipeline's single dispatch table.
-STAGE_RUNNERS = {
-    "capture": run_capture,
-    "ingest": run_ingest,
-    "analyze": run_analyze,
-    "synthesize": run_synthesize,
-    "map": run_map,
-    "render": run_render,
+@dataclasses.dataclass(frozen=True)
+class StageAdapter:
+    """How the runner validates (``build``) and executes (``run``) one stage kind."""
+
+    build: Callable[[Stage, Plan], Any]
+    run: Callable[[Stage, Plan, Any, ProgressFn | None], dict]
+
+
+#: stage kind -> adapter; the pipeline's single dispatch table.
+STAGE_ADAPTERS = {
+    "capture": StageAdapter(build_capture, run_capture),
+    "ingest": StageAdapter(build_ingest, run_ingest),
+    "analyze": StageAdapter(build_analyze, run_analyze),
+    "synthesize": StageAdapter(build_synthesize, run_synthesize),
+    "map": StageAdapter(build_map, run_map),
+    "render": StageAdapter(build_render, run_render),
 }

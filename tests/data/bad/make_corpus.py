@@ -290,8 +290,6 @@ def register_cases() -> None:
         "pipeline_unknown_capture_material.toml",
         "velvet",
         "the capture stage names a material that does not exist",
-        known_bug="not checked when the file is loaded: the capture stage fails naming"
-        " `--material`, after a progress line, leaving the empty workdir behind",
     )
     case(
         "capture_unknown_material",
