@@ -47,6 +47,18 @@ def _one_line(text: str) -> str:
     return "; ".join(lines)
 
 
+def _open(path: str) -> oiio.ImageInput:
+    """An open ImageInput, or ImageError for a missing or unreadable file."""
+    if not os.path.isfile(path):
+        raise ImageError(path, "file not found")
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise ImageError(
+            path, f"cannot read image: {_one_line(oiio.geterror()) or 'unknown format'}"
+        )
+    return inp
+
+
 def read_info(path: str | Path) -> ImageInfo:
     """Header of an image file.
 
@@ -55,13 +67,7 @@ def read_info(path: str | Path) -> ImageInfo:
     ImageError : missing or unreadable file.
     """
     path = str(path)
-    if not os.path.isfile(path):
-        raise ImageError(path, "file not found")
-    inp = oiio.ImageInput.open(path)
-    if inp is None:
-        raise ImageError(
-            path, f"cannot read image: {_one_line(oiio.geterror()) or 'unknown format'}"
-        )
+    inp = _open(path)
     try:
         spec = inp.spec()
         return ImageInfo(
@@ -87,13 +93,7 @@ def read_image(path: str | Path) -> np.ndarray:
     ImageError : missing, unreadable or truncated file.
     """
     path = str(path)
-    if not os.path.isfile(path):
-        raise ImageError(path, "file not found")
-    inp = oiio.ImageInput.open(path)
-    if inp is None:
-        raise ImageError(
-            path, f"cannot read image: {_one_line(oiio.geterror()) or 'unknown format'}"
-        )
+    inp = _open(path)
     try:
         pixels = inp.read_image("float")
         err = inp.geterror()

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..errors import MeshError, ParameterError
 from ._files import temp_path
+from .meshio import usd_error
 
 
 def package_asset(asset_path: str | Path, out_path: str | Path) -> dict:
@@ -43,7 +44,7 @@ def package_asset(asset_path: str | Path, out_path: str | Path) -> dict:
             Sdf.AssetPath(str(asset_path))
         )
     except Exception as exc:  # Tf.ErrorException
-        raise MeshError(str(asset_path), f"cannot open USD asset: {str(exc).strip()}") from None
+        raise MeshError(str(asset_path), f"cannot open USD asset: {usd_error(exc)}") from None
     if not layers:
         raise MeshError(str(asset_path), "cannot open USD asset")
     root = asset_path.resolve().parent

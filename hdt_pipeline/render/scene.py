@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import MeshError
 from ..grids import to_vector
+from ..mapping.meshio import usd_error
 
 MESH_PATH = "/Asset/geo/mesh"
 MATERIAL_PATH = "/Asset/mtl/hdt"
@@ -254,8 +255,7 @@ def _open_stage(path: Path):
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
-        first = str(exc).strip().splitlines()[-1] if str(exc).strip() else "unreadable"
-        raise MeshError(str(path), f"cannot open USD asset: {first}") from None
+        raise MeshError(str(path), f"cannot open USD asset: {usd_error(exc)}") from None
     if stage is None:
         raise MeshError(str(path), "cannot open USD asset")
     return stage
