@@ -72,7 +72,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         )
     ours = rows[0]
     checks = {
-        "one-condition read within 3x of one chunk per condition": ours[3] <= 3 * rows[1][3],
+        # the trade-off of 16-condition inner chunks: a single condition reads the tiles
+        # of 16, in exchange for block reads across all conditions 16x fewer chunks
+        "one-condition read within 5x of one chunk per condition": ours[3] <= 5 * rows[1][3],
         "32x32 block read at least 2x faster than one chunk per condition": ours[4] * 2
         <= rows[1][4],
     }
