@@ -19,12 +19,15 @@ from hdt_pipeline.store import StoreWriter, check_store, open_store, read_group,
 from hdt_pipeline.synthesis import METHODS, SYNTHESIS_METHODS, SynthesisParams, synthesize
 from hdt_pipeline.synthesis.features import normalise, principal_components
 from hdt_pipeline.synthesis.metrics import (
+    coherent_regions,
+    repetition,
     score_vectors,
     seam_profile,
     structure_distance,
     texel_vectors,
 )
 from hdt_pipeline.synthesis.overlap import OverlapSearch
+from hdt_pipeline.synthesis.pixel import k_coherence
 from hdt_pipeline.synthesis.quilt import axis_layout
 from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.tiles import gather, tile_conditions
@@ -268,3 +271,87 @@ def test_metrics_are_zero_for_the_exemplar_and_high_for_noise():
     noise = np.stack([rng.integers(0, 32, (40, 40)), rng.integers(0, 32, (40, 40))], -1)
     bad = score_vectors(vals, noise.astype(np.int32), wrap=False)
     assert bad["patch_coherence"] > 0.2 and bad["seam_error"] > 0.2 and bad["structure"] > 0.1
+
+
+def periodic_texels(size: int = 48, period: int = 8, seed: int = 0) -> np.ndarray:
+    """An exactly periodic (size, size, 3) float32 texture: one random cell, tiled."""
+    cell = np.random.default_rng(seed).random((period, period, 3))
+    reps = -(-size // period)
+    return np.tile(cell, (reps, reps, 1))[:size, :size].astype(np.float32)
+
+
+def test_k_coherence_names_interior_texels_only():
+    feats = periodic_texels(size=24, period=6)
+    kcoh = k_coherence(feats, 4, 2)
+    rows, cols = np.divmod(kcoh.astype(int), 24)
+    assert rows.min() >= 2 and rows.max() <= 21 and cols.min() >= 2 and cols.max() <= 21
+    assert not np.any(kcoh == np.arange(24 * 24).reshape(24, 24, 1))
+    # on a periodic texture the nearest neighbourhoods of interior texels (whose
+    # own neighbourhood is not edge-clamped) are the same texel a period away
+    r, c = np.indices((24, 24))
+    inner = (slice(2, 22), slice(2, 22))
+    assert np.all((rows - r[..., None])[inner] % 6 == 0)
+    assert np.all((cols - c[..., None])[inner] % 6 == 0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pixel_reproduces_a_periodic_texture_without_seams(seed):
+    # k-coherent runs cross the exemplar border by jumping a whole period:
+    # every jump of the source map then costs nothing
+    vals = periodic_texels()
+    smap = synthesize_map(vals, SynthesisParams(width=96, height=96, method="pixel", seed=seed))
+    m = score_vectors(vals, smap, wrap=False)
+    assert m["seam_error"] == 0.0 and m["patch_coherence"] == 0.0
+
+
+def ref_regions(smap: np.ndarray, wrap: bool) -> np.ndarray:
+    """Flood fill over continuous 4-neighbour edges; labels in first-visit raster order."""
+    ho, wo = smap.shape[:2]
+    labels = np.full((ho, wo), -1)
+    n = 0
+    for y0 in range(ho):
+        for x0 in range(wo):
+            if labels[y0, x0] >= 0:
+                continue
+            labels[y0, x0] = n
+            stack = [(y0, x0)]
+            while stack:
+                y, x = stack.pop()
+                for dy, dx in ((0, 1), (1, 0), (0, -1), (-1, 0)):
+                    qy, qx = y + dy, x + dx
+                    if wrap:
+                        qy, qx = qy % ho, qx % wo
+                    elif not (0 <= qy < ho and 0 <= qx < wo):
+                        continue
+                    a, b = ((y, x), (qy, qx)) if dy + dx > 0 else ((qy, qx), (y, x))
+                    step = np.array([max(dy, -dy), max(dx, -dx)])
+                    if labels[qy, qx] < 0 and np.array_equal(smap[b], smap[a] + step):
+                        labels[qy, qx] = n
+                        stack.append((qy, qx))
+            n += 1
+    return labels
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_coherent_regions_match_flood_fill(rng, wrap):
+    # blocks of copies with a few jumps, so that regions are large and irregular
+    base = np.stack(np.indices((14, 11)), axis=-1)
+    smap = base + rng.integers(0, 2, (14, 11, 1)) * np.array([3, 5])
+    smap[rng.random((14, 11)) < 0.1] = rng.integers(0, 20, 2)
+    smap = smap.astype(np.int32)
+    got, want = coherent_regions(smap, wrap), ref_regions(smap, wrap)
+    # the same partition, whatever the label numbers
+    pairs = set(zip(got.ravel().tolist(), want.ravel().tolist(), strict=True))
+    assert len(pairs) == len(np.unique(got)) == len(np.unique(want))
+
+
+def test_repetition_sees_verbatim_copies():
+    ident = np.stack(np.indices((32, 32)), axis=-1).astype(np.int32)
+    assert repetition(ident, (32, 32), wrap=False) == 1.0
+    tiled = np.concatenate([ident, ident], axis=1)  # two whole copies side by side
+    assert repetition(tiled, (32, 32), wrap=False) == 1.0
+    quarter = np.tile(ident[:8, :8], (4, 4, 1))  # copies of 1/16 of the exemplar
+    assert repetition(quarter, (32, 32), wrap=False) == 0.0
+    rng = np.random.default_rng(1)
+    noise = np.stack([rng.integers(0, 32, (40, 40)), rng.integers(0, 32, (40, 40))], -1)
+    assert repetition(noise.astype(np.int32), (32, 32), wrap=False) == 0.0

@@ -9,16 +9,18 @@ Methods x materials
     conditions) at 128 x 128, and the four real single-condition grey
     exemplars of Portilla & Simoncelli (256 x 256). Each store is analysed with
     ``hdt analyze`` defaults (16 features); every method synthesizes a 384 x 384
-    tile with three seeds, patch = exemplar / 4; the table gives the mean of the
-    metrics of :mod:`hdt_pipeline.synthesis.metrics` (0 = perfect), plus one row
-    for the strongest pixel configuration found (:data:`PIXEL_PLUS`).
+    tile with three seeds, patch = exemplar / 4, overlap = patch / 3; the table
+    gives the mean of the metrics of :mod:`hdt_pipeline.synthesis.metrics`
+    (0 = perfect), plus one row for the strongest pixel configuration found
+    (:data:`PIXEL_PLUS`).
 
 Fig. 10(c)
     ``towel`` on the paper's full grid (127 x 127 = 16,129 conditions) at
     64 x 64. Analyses keeping 16,129 / 2,048 / 256 conditions each feed the
-    hybrid synthesis of a 128 x 128 tile with eight seeds; every tile is scored
-    on the full BTF (the same seeded sample of 32 conditions for all). Target:
-    every metric at 256 within 5 % of 16,129.
+    hybrid synthesis of a 128 x 128 tile with the same 32 seeds; every
+    tile is scored on the full BTF (the same seeded sample of 128 conditions
+    for all), reported as mean +- standard error over the seeds. Target: every
+    metric at 256 within 5 % of 16,129.
 
 Speed
     512 x 512 tiles from a 128 x 128 towel exemplar, 16 features, warm
@@ -63,11 +65,16 @@ from . import BenchResult, Table
 
 METHODS = ("pixel", "quilt", "hybrid")
 METRICS = ("patch_coherence", "seam_error", "structure")
+#: The methods table also reports (d), which the issue's checks do not use.
+REPORTED = (*METRICS, "repetition")
 REAL = ("metal", "nuts", "reptil_skin", "text")
 #: Folder of the real exemplars, beside the clone (as the tests' ``shared_data``).
 REAL_DIR = Path(__file__).resolve().parents[2].parent / "shared/data/textures/portilla_simoncelli"
 SPEED_TARGET_S = 2.0
 FIG10_TOLERANCE = 0.05
+#: Conditions the methods table scores on (seeded sample); Fig. 10(c) uses more.
+METRIC_CONDITIONS = 32
+FIG10_CONDITIONS = 128
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,7 +99,7 @@ class Sizes:
         return self.exemplar // 4
 
 
-FULL = Sizes("coarse", 128, 256, 384, 3, 512, "paper127", 64, 128, 16, 8)
+FULL = Sizes("coarse", 128, 256, 384, 3, 512, "paper127", 64, 128, 16, 32)
 QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2)
 #: Extra row of the methods table: the strongest pixel configuration we found.
 PIXEL_PLUS = {"levels": 4, "radius": 3}
@@ -151,9 +158,18 @@ def _real_image(name: str, size: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- helpers
 def _run_methods(
-    store: Path, size: int, seeds: int, patch: int, configs: dict[str, dict]
+    store: Path,
+    size: int,
+    seeds: int,
+    patch: int,
+    configs: dict[str, dict],
+    conditions: int = METRIC_CONDITIONS,
 ) -> dict[str, dict]:
-    """Mean metrics and synthesis time per configuration (label -> params) over seeds."""
+    """Mean metrics and synthesis time per configuration (label -> params) over seeds.
+
+    Seeds 0 .. seeds - 1; overlap = patch / 3; every tile is scored on the same
+    seeded sample of ``conditions`` conditions of the store.
+    """
     st = open_store(store)
     feats, _ = load_features(store, st.shape[:2])
     out = {}
@@ -161,13 +177,13 @@ def _run_methods(
         rows = []
         for seed in range(seeds):
             p = SynthesisParams(
-                width=size, height=size, seed=seed, patch=patch, overlap=patch // 4, **extra
+                width=size, height=size, seed=seed, patch=patch, overlap=patch // 3, **extra
             )
             t0 = time.perf_counter()
             smap = synthesize_map(feats, p)
             dt = time.perf_counter() - t0
-            rows.append({**score(st, smap, False), "time_s": dt, "smap": smap})
-        out[label] = {k: float(np.mean([r[k] for r in rows])) for k in (*METRICS, "time_s")}
+            rows.append({**score(st, smap, False, conditions), "time_s": dt, "smap": smap})
+        out[label] = {k: float(np.mean([r[k] for r in rows])) for k in (*REPORTED, "time_s")}
         for k in METRICS:  # standard error of the mean over the seeds
             out[label][f"{k}_sem"] = (
                 float(np.std([r[k] for r in rows], ddof=1) / np.sqrt(seeds)) if seeds > 1 else 0.0
@@ -189,7 +205,7 @@ def _not_worse(a: dict, others: list[dict], slack: float = 0.05) -> bool:
 
 
 def _row(label: str, method: str, r: dict) -> list:
-    return [label, method, *(round(r[m], 5) for m in METRICS), round(r["time_s"], 3)]
+    return [label, method, *(round(r[m], 5) for m in REPORTED), round(r["time_s"], 3)]
 
 
 # --------------------------------------------------------------------------- tables
@@ -208,7 +224,7 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
             image = _real_image(name, sz.real)
             store = analysed(image_store(workdir / f"{name}.hdt", image, name))
         else:
-            rows.append([name, "-", "exemplar not found", "", "", ""])
+            rows.append([name, "-", "exemplar not found", "", "", "", ""])
             continue
         patch = open_store(store).shape[0] // 4
         res = _run_methods(store, sz.tile, sz.seeds, patch, configs)
@@ -237,14 +253,17 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
             "(a) patch coherence",
             "(b) seam error",
             "(c) structure",
+            "(d) repetition",
             "synthesis s",
         ],
         rows=rows,
         note=f"towel/weave: procedural capture on grid {sz.grid}, {sz.exemplar}x{sz.exemplar}, "
-        f"metrics on up to 32 conditions; real exemplars: single grey condition, "
+        f"metrics on up to {METRIC_CONDITIONS} conditions; real exemplars: single grey condition, "
         f"{sz.real}x{sz.real}. Default parameters except patch = exemplar / 4, overlap = "
-        "patch / 4. The last pixel row of each material is the strongest pixel configuration "
-        "found (4 pyramid levels, 7x7 neighbourhoods); the checks use the defaults. "
+        "patch / 3. The last pixel row of each material is the strongest pixel configuration "
+        "found (4 pyramid levels, 7x7 neighbourhoods); the checks use the defaults and (a)-(c). "
+        "(d) repetition: fraction of the tile in verbatim exemplar copies larger than a "
+        "quarter of the exemplar (not a quality target, it shows what (a)-(c) reward). "
         "Contact sheets: towel_*.png.",
     )
     return table, checks, plots, stores["towel"]
@@ -261,18 +280,25 @@ def fig10c_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
         t0 = time.perf_counter()
         analysed(store, keep)
         t_an = time.perf_counter() - t0
-        res = _run_methods(store, sz.fig_tile, sz.fig_seeds, sz.fig_patch, _configs("hybrid"))
-        means.append(res["hybrid"])
-        rows.append([keep, *(round(res["hybrid"][m], 5) for m in METRICS), round(t_an, 1)])
-    signed = {m: (means[2][m] - means[0][m]) / max(means[0][m], 1e-12) for m in METRICS}
-    rel = {m: abs(v) for m, v in signed.items()}
-    noise = {m: means[0][m + "_sem"] / max(means[0][m], 1e-12) for m in METRICS}
-    label = f"{keeps[2]} vs {keeps[0]}: relative difference (+ = worse)"
-    rows.append([label, *(f"{signed[m]:+.1%}" for m in METRICS), ""])
-    label = f"seed noise: standard error of the {keeps[0]} mean"
-    rows.append([label, *(f"{noise[m]:.1%}" for m in METRICS), ""])
+        res = _run_methods(
+            store, sz.fig_tile, sz.fig_seeds, sz.fig_patch, _configs("hybrid"), FIG10_CONDITIONS
+        )
+        r = res["hybrid"]
+        means.append(r)
+        rows.append(
+            [keep, *(f"{r[m]:.5f} +- {r[m + '_sem']:.5f}" for m in METRICS), round(t_an, 1)]
+        )
+    base = {m: max(means[0][m], 1e-12) for m in METRICS}
+    signed = {m: (means[2][m] - means[0][m]) / base[m] for m in METRICS}
+    # standard error of the difference of two independent means, relative
+    diff_se = {
+        m: float(np.hypot(means[0][m + "_sem"], means[2][m + "_sem"])) / base[m] for m in METRICS
+    }
+    label = f"{keeps[2]} vs {keeps[0]}: relative difference +- its standard error (+ = worse)"
+    rows.append([label, *(f"{signed[m]:+.1%} +- {diff_se[m]:.1%}" for m in METRICS), ""])
     checks = {
-        f"fig 10(c): {keeps[2]} kept within 5 % of {keeps[0]} on {m}": rel[m] <= FIG10_TOLERANCE
+        f"fig 10(c): {keeps[2]} kept within 5 % of {keeps[0]} on {m}": abs(signed[m])
+        <= FIG10_TOLERANCE
         for m in METRICS
     }
     table = Table(
@@ -282,10 +308,11 @@ def fig10c_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
         rows=rows,
         note=f"towel on grid {sz.fig_grid} ({n} conditions) at {sz.fig_exemplar}x"
         f"{sz.fig_exemplar}; {sz.fig_tile}x{sz.fig_tile} tiles, patch {sz.fig_patch}, overlap "
-        f"{sz.fig_patch // 4}, mean of {sz.fig_seeds} seeds; every tile scored on the same "
-        "seeded sample of 32 conditions of the full store. Different features change which "
-        "patches are drawn, so the seed noise row tells what size of difference is "
-        "measurable at all.",
+        f"{sz.fig_patch // 3}; mean +- standard error over seeds 0..{sz.fig_seeds - 1} (the "
+        f"same seeds for every analysis); every tile scored on the same seeded sample of "
+        f"{FIG10_CONDITIONS} conditions of the full store. Different features change which "
+        "patches are drawn, so a difference within about two of its standard errors is seed "
+        "noise, not an effect of the analysis.",
     )
     return table, checks
 

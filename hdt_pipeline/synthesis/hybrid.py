@@ -18,6 +18,7 @@ from scipy import ndimage
 
 from ..progress import ProgressFn, report
 from ._kernels import refine_pixels
+from .metrics import edge_continuity
 from .params import SynthesisParams
 from .pixel import k_coherence
 from .quilt import place_patches
@@ -36,16 +37,9 @@ def near_seams(smap: np.ndarray, radius: int, wrap: bool) -> np.ndarray:
     -------
     (Ho, Wo) bool.
     """
-    s = smap.astype(np.int64)
-    jump = np.zeros(s.shape[:2], bool)
-    for axis in (0, 1):
-        step = np.zeros(2, np.int64)
-        step[axis] = 1
-        nxt = np.roll(s, -1, axis=axis)
-        edge = np.any(nxt != s + step, axis=-1)
-        if not wrap:
-            edge[(slice(None),) * axis + (-1,)] = False
-        jump |= edge | np.roll(edge, 1, axis=axis)
+    cont, valid = edge_continuity(smap, wrap)
+    edge = valid & ~cont
+    jump = edge[0] | np.roll(edge[0], 1, axis=1) | edge[1] | np.roll(edge[1], 1, axis=0)
     pad = np.pad(jump, radius, mode="wrap" if wrap else "constant")
     grown = ndimage.maximum_filter(pad, size=2 * radius + 1, mode="constant")
     return grown[radius:-radius, radius:-radius]

@@ -1,6 +1,6 @@
 """Quality of a synthesized tile, measured on the BTF itself (0 = perfect).
 
-All three metrics look at texel *values* under many conditions, not at the
+The first three metrics look at texel *values* under many conditions, not at the
 features synthesis matched on, so that they judge what a renderer will show.
 :func:`score` reads a seeded random sample of at most ``conditions`` conditions
 of the store (all of them when the store has fewer) and stacks their channels
@@ -21,12 +21,20 @@ exemplar's vectors from their mean: two unrelated texels are 1 apart on average.
     absolute difference, channels weighted by variance, lags by how many
     exemplar texel pairs their estimate rests on). It sees macro
     patterns: a tile that lost them decorrelates too fast.
+(d) ``repetition``: the fraction of tile texels that lie in a verbatim copy
+    of the exemplar larger than :data:`REPETITION_AREA` of its area (a
+    coherent region: texels joined by edges across which the source map is
+    continuous, see :func:`coherent_regions`). (a)-(c) all reward copying the
+    exemplar whole; this one does not: 0 = no large verbatim copies, 1 = the
+    tile is nothing but such copies. It looks at the source map only.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy import fft
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from ..analysis.features import texel_vectors as analysis_vectors
 from ..store import Store, read_conditions
@@ -42,6 +50,8 @@ COHERENCE_SAMPLES = 256
 COHERENCE_DIMS = 8
 #: Seed of every sample the metrics draw (independent of the synthesis seed).
 METRIC_SEED = 0
+#: A coherent region larger than this fraction of the exemplar's area is a verbatim copy.
+REPETITION_AREA = 0.25
 
 
 def sample_conditions(n: int, count: int, seed: int = METRIC_SEED) -> np.ndarray:
@@ -178,6 +188,52 @@ def structure_distance(exemplar: np.ndarray, tile: np.ndarray, wrap: bool) -> fl
     return float(np.sum(weight * per_channel))
 
 
+def edge_continuity(smap: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Which right / down edges of a source map are continuous, and which exist.
+
+    The edge from output texel p to q = p + e is continuous when
+    ``S(q) = S(p) + e``: the exemplar has the two texels side by side too.
+
+    Returns
+    -------
+    continuous : (2, Ho, Wo) bool, [0] right edges, [1] down edges
+    valid : (2, Ho, Wo) bool, edges that exist (the last column/row only when ``wrap``)
+    """
+    s = smap.astype(np.int64)
+    cont = np.zeros((2, *s.shape[:2]), bool)
+    valid = np.ones_like(cont)
+    for e, axis in enumerate((1, 0)):
+        step = np.zeros(2, np.int64)
+        step[axis] = 1
+        cont[e] = np.all(np.roll(s, -1, axis=axis) == s + step, axis=-1)
+        if not wrap:
+            valid[e][(slice(None),) * axis + (-1,)] = False
+    return cont & valid, valid
+
+
+def coherent_regions(smap: np.ndarray, wrap: bool) -> np.ndarray:
+    """Label the verbatim copies of a source map: (Ho, Wo) int, one label per region.
+
+    Two 4-neighbours are in the same region when the edge between them is
+    continuous (:func:`edge_continuity`, across the wrap when ``wrap``).
+    """
+    ho, wo = smap.shape[:2]
+    cont, _ = edge_continuity(smap, wrap)
+    ids = np.arange(ho * wo).reshape(ho, wo)
+    src = np.concatenate([ids[cont[0]], ids[cont[1]]])
+    dst = np.concatenate([np.roll(ids, -1, axis=1)[cont[0]], np.roll(ids, -1, axis=0)[cont[1]]])
+    graph = coo_matrix((np.ones(src.size, np.int8), (src, dst)), shape=(ho * wo, ho * wo))
+    return connected_components(graph, directed=False)[1].reshape(ho, wo)
+
+
+def repetition(smap: np.ndarray, exemplar: tuple[int, int], wrap: bool) -> float:
+    """Metric (d): fraction of texels in coherent regions above ``REPETITION_AREA`` of ``H x W``."""
+    labels = coherent_regions(smap, wrap)
+    area = np.bincount(labels.ravel())
+    big = area > REPETITION_AREA * exemplar[0] * exemplar[1]
+    return float(np.mean(big[labels]))
+
+
 def score_vectors(
     exemplar: np.ndarray, smap: np.ndarray, wrap: bool, tile: np.ndarray | None = None
 ) -> dict:
@@ -193,8 +249,8 @@ def score_vectors(
 
     Returns
     -------
-    dict : patch_coherence, seam_error, structure (floats, 0 = perfect) and
-    coherence_variance_kept.
+    dict : patch_coherence, seam_error, structure, repetition (floats, 0 = perfect)
+    and coherence_variance_kept.
     """
     if tile is None:
         tile = gather(exemplar, smap)
@@ -206,6 +262,7 @@ def score_vectors(
         "patch_coherence": coh,
         "seam_error": seam_error(exemplar, smap, wrap),
         "structure": structure_distance(exemplar, tile, wrap),
+        "repetition": repetition(smap, exemplar.shape[:2], wrap),
         "coherence_variance_kept": kept,
     }
 

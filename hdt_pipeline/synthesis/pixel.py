@@ -64,12 +64,18 @@ def neighbourhood_vectors(feats: np.ndarray, radius: int) -> np.ndarray:
 
 
 def k_coherence(feats: np.ndarray, k: int, radius: int) -> np.ndarray:
-    """The k exemplar texels whose neighbourhoods are nearest each texel's own.
+    """The k interior exemplar texels whose neighbourhoods are nearest each texel's own.
 
     Neighbourhoods of the :data:`KCOH_CHANNELS` leading feature channels are
     reduced to :data:`KCOH_DIMS` principal components and searched exactly in
-    that space (k-d tree); a texel is never its own neighbour. The sets only
-    propose candidates: the matching itself compares all channels.
+    that space (k-d tree); a texel is never its own neighbour. Only texels at
+    least ``radius`` from the exemplar border are proposed (all texels when the
+    exemplar is too small for that): their neighbourhoods are genuine rather
+    than edge-clamped, and a coherent run continued from them stays inside the
+    exemplar. Without this, the sets of border texels name other border texels,
+    every continuation across the border falls outside, and runs that reach
+    the border restart at random. The sets only propose candidates: the
+    matching itself compares all channels.
 
     Returns
     -------
@@ -80,11 +86,15 @@ def k_coherence(feats: np.ndarray, k: int, radius: int) -> np.ndarray:
         return np.zeros((h, w, 0), np.int32)
     lead = np.ascontiguousarray(feats[:, :, :KCOH_CHANNELS])
     vec = principal_components(neighbourhood_vectors(lead, radius), KCOH_DIMS)
-    kk = min(k + 1, h * w)
-    _, idx = cKDTree(vec).query(vec, k=kk)
-    idx = np.asarray(idx, dtype=np.int64).reshape(h * w, kk)
+    m = radius if min(h, w) - 2 * radius >= 2 else 0
+    rows, cols = np.meshgrid(np.arange(m, h - m), np.arange(m, w - m), indexing="ij")
+    pool = (rows * w + cols).ravel()
+    kk = min(k + 1, pool.size)
+    _, found = cKDTree(vec[pool]).query(vec, k=kk)
+    idx = pool[np.asarray(found, dtype=np.int64).reshape(h * w, kk)]
     self_idx = np.arange(h * w)[:, None]
-    # drop the texel itself (or, if duplicates hid it, the farthest neighbour)
+    # drop the texel itself (or, when it is not in the pool or duplicates hid
+    # it, the farthest neighbour)
     order = np.argsort(idx == self_idx, axis=1, kind="stable")[:, : kk - 1]
     out = np.take_along_axis(idx, order, axis=1)
     if out.shape[1] < k:  # tiny exemplars: repeat the nearest
