@@ -72,25 +72,13 @@ def run_chain(folder: Path, threads: int) -> None:
     assert proc.returncode == 0, proc.stderr
 
 
-#: file -> the attribute (of its zarr.json) that records wall-clock time: a known
-#: defect (see the xfail test below), compared without that attribute meanwhile
-TIMED_ATTRS = {"towel.hdt/synthesis/tile/zarr.json": "timings"}
-
-
-def file_digests(folder: Path, raw: bool = False) -> dict[str, str]:
-    """sha256 of every file under ``folder``; :data:`TIMED_ATTRS` dropped unless ``raw``."""
-    out = {}
-    for p in sorted(folder.rglob("*")):
-        if not p.is_file():
-            continue
-        name = str(p.relative_to(folder))
-        data = p.read_bytes()
-        if name in TIMED_ATTRS and not raw:
-            doc = json.loads(data)
-            doc["attributes"].pop(TIMED_ATTRS[name])
-            data = json.dumps(doc, sort_keys=True).encode()
-        out[name] = hashlib.sha256(data).hexdigest()
-    return out
+def file_digests(folder: Path) -> dict[str, str]:
+    """sha256 of every file under ``folder``, by relative path."""
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.fixture(scope="module")
@@ -123,13 +111,3 @@ def test_outputs_are_byte_identical_across_runs_and_thread_counts(two_runs):
     assert sorted(one) == sorted(two)
     differ = sorted(name for name in one if one[name] != two[name])
     assert differ == [], f"{len(differ)} file(s) differ between the runs: {differ[:10]}"
-
-
-@pytest.mark.xfail(
-    reason="synthesis/NAME/zarr.json records wall-clock 'timings' (required by"
-    " schemas/synthesis.schema.json), so the store is not byte-reproducible",
-    strict=True,
-)
-def test_synthesis_attributes_are_byte_identical(two_runs):
-    one, two = (file_digests(folder, raw=True) for folder in two_runs)
-    assert all(one[name] == two[name] for name in TIMED_ATTRS)

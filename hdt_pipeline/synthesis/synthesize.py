@@ -2,8 +2,9 @@
 
 The group holds one array, ``source_map`` (Ho, Wo, 2) int32 of (row, col) into
 the exemplar (see :mod:`hdt_pipeline.tiles`), and attributes validated by
-``schemas/synthesis.schema.json``: the parameters, the quality metrics, the
-timings and the provenance (hash of the analysis it was matched on).
+``schemas/synthesis.schema.json``: the parameters, the quality metrics
+and the provenance (hash of the analysis it was matched on); wall-clock timings go
+to the summary only, so the store stays byte-reproducible.
 """
 
 from __future__ import annotations
@@ -89,7 +90,6 @@ def synthesize(
         "params": p,
         "exemplar": {"height": store.shape[0], "width": store.shape[1]},
         "metrics": metrics,
-        "timings": {"synthesis_s": t1 - t0, "metrics_s": t2 - t1},
         "provenance": {
             "stage": "synthesize",
             "params": p,
@@ -110,5 +110,5 @@ def synthesize(
         "size": [params.width, params.height],
         "tileable": params.tileable,
         "metrics": metrics,
-        "timings": attrs["timings"],
+        "timings": {"synthesis_s": t1 - t0, "metrics_s": t2 - t1},
     }
