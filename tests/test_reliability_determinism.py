@@ -111,3 +111,29 @@ def test_outputs_are_byte_identical_across_runs_and_thread_counts(two_runs):
     assert sorted(one) == sorted(two)
     differ = sorted(name for name in one if one[name] != two[name])
     assert differ == [], f"{len(differ)} file(s) differ between the runs: {differ[:10]}"
+
+
+#: What the demo must reproduce byte for byte: the store's arrays, the source map,
+#: the USD asset and the render (the report and the pictures hold timings or fonts).
+DEMO_OUTPUTS = ("materials/towel/store.hdt/", "asset.usda", "render.exr")
+
+
+@pytest.mark.slow
+def test_demo_outputs_are_byte_identical_across_thread_counts(tmp_path):
+    digests = []
+    for threads in (1, 2):
+        out = tmp_path / f"demo{threads}"
+        proc = subprocess.run(
+            [sys.executable, "-m", "hdt_pipeline.cli.main", "demo", "--out", str(out)],
+            env={**os.environ, "NUMBA_NUM_THREADS": str(threads)},
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert proc.returncode == 0, proc.stderr
+        files = file_digests(out)
+        digests.append({k: v for k, v in files.items() if k.startswith(DEMO_OUTPUTS)})
+    one, two = digests
+    assert any(k.startswith("materials/towel/store.hdt/synthesis/tile/source_map") for k in one)
+    assert sorted(one) == sorted(two)
+    assert [k for k in one if one[k] != two[k]] == []
