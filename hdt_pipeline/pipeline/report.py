@@ -30,10 +30,19 @@ def _value(v: Any) -> str:
     return html.escape(str(v))
 
 
-def _figures(summary: dict) -> list[tuple[str, Any]]:
-    """The scalar figures of a stage summary worth a row (no paths, no long lists)."""
+def _relative(v: Any, base: Path) -> Any:
+    """A path string inside ``base`` as a path relative to it (the report moves with it)."""
+    if isinstance(v, str) and v.startswith(str(base) + "/"):
+        return v[len(str(base)) + 1 :]
+    return v
+
+
+def _figures(summary: dict, base: Path) -> list[tuple[str, Any]]:
+    """The scalar figures of a stage summary worth a row (no long lists); paths inside
+    ``base`` relative to it."""
     rows = []
     for k, v in summary.items():
+        v = _relative(v, base)
         if isinstance(v, int | float | bool) or (isinstance(v, str) and len(v) < 80):
             rows.append((k, v))
         elif isinstance(v, dict) and all(isinstance(x, int | float) for x in v.values()):
@@ -73,7 +82,7 @@ def write_report(
         )
     parts.append("</table>")
     for key, st in run.get("stages", {}).items():
-        rows = _figures(st.get("summary", {}))
+        rows = _figures(st.get("summary", {}), path.parent.resolve())
         if not rows:
             continue
         parts.append(f"<h2>{html.escape(key)}</h2><table>")

@@ -1,0 +1,39 @@
+"""report.html: pictures, one row per stage, figures with paths relative to the page."""
+
+from __future__ import annotations
+
+from hdt_pipeline.pipeline.report import write_report
+
+
+def test_report_lists_stages_figures_and_pictures(tmp_path):
+    run = {
+        "seconds": 12.5,
+        "stages": {
+            "towel/ingest": {
+                "status": "ran",
+                "seconds": 4.25,
+                "summary": {
+                    "store": str(tmp_path / "materials" / "towel" / "store.hdt"),
+                    "conditions": 3025,
+                    "colorspace": {"input": ["x"]},
+                },
+            },
+            "render": {
+                "status": "cached",
+                "seconds": 0.0,
+                "summary": {"conditions_read": 385, "seconds": {"raster": 0.5}},
+            },
+        },
+    }
+    page = write_report(
+        tmp_path / "report.html", "demo <1>", run, [("render.png", "the frame")], ["note & co"]
+    ).read_text()
+    assert "<title>demo &lt;1&gt;</title>" in page
+    assert "<td>towel/ingest</td><td>ran</td><td>4.25</td>" in page
+    assert "<td>render</td><td>cached</td>" in page
+    assert "<td>materials/towel/store.hdt</td>" in page and str(tmp_path) not in page
+    assert "<th>conditions_read</th><td>385</td>" in page
+    assert "<th>seconds.raster</th><td>0.5</td>" in page
+    assert "<img src='render.png' alt='the frame'>" in page
+    assert "note &amp; co" in page
+    assert "colorspace" not in page  # nested non-numeric summaries are left out
