@@ -118,7 +118,7 @@ def _group_files(group_dir: Path) -> list[Path]:
             continue
         meta = child / "zarr.json"
         if child.is_dir() and meta.exists():
-            if json.loads(meta.read_text()).get("node_type") == "group":
+            if _is_group(meta):
                 continue
             out.extend(sorted(p for p in child.rglob("*") if p.is_file()))
     return out

@@ -61,7 +61,12 @@ def test_rerun_skips_and_a_synthesis_change_reruns_only_downstream(hdt, tmp_path
 
     first = _run(hdt, pipeline)
     assert first["ran"] == [
-        "towel/capture", "towel/ingest", "towel/analyze", "towel/synthesize", "map", "render"
+        "towel/capture",
+        "towel/ingest",
+        "towel/analyze",
+        "towel/synthesize",
+        "map",
+        "render",
     ]
     assert first["skipped_materials"] == ["weave"]
     assert not (tmp_path / "out" / "materials" / "weave").exists()

@@ -21,7 +21,7 @@ import traceback
 from types import ModuleType
 
 from .. import __version__
-from ..errors import HdtError, InputError, NotImplementedStage
+from ..errors import HdtError, NotImplementedStage
 from .context import Context
 
 #: subcommand -> (module, one-line help). The single place commands are registered.
@@ -117,10 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = mod.run(args, ctx)
         _print_summary(summary or {}, args.json)
         return 0
-    except InputError as exc:
-        sys.stderr.write(f"error: {exc}\n")
-        return exc.exit_code
-    except HdtError as exc:
+    except HdtError as exc:  # InputError (exit 2) and the other deliberate errors
         sys.stderr.write(f"error: {exc}\n")
         return exc.exit_code
     except KeyboardInterrupt:

@@ -56,6 +56,11 @@ class Plan:
         return next(s for s in self.stages if s.key == key)
 
 
+def material_store(workdir: Path, material: str) -> Path:
+    """Where a material's store lives in a run's work folder."""
+    return workdir / "materials" / material / "store.hdt"
+
+
 def load_pipeline(path: str | Path, workdir: str | Path | None = None) -> Plan:
     """Read, validate and plan a pipeline file.
 
@@ -100,8 +105,8 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             field="scene.material",
         )
     mat = doc["materials"][bound]
-    mdir = work / "materials" / bound
-    store = mdir / "store.hdt"
+    store = material_store(work, bound)
+    mdir = store.parent
     stages: list[Stage] = []
     if "capture" in mat:
         cap_dir = mdir / "capture"

@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..progress import ProgressFn
-from .config import load_pipeline
+from .config import load_pipeline, material_store
 from .report import write_report
 from .runner import run_plan
 from .stages import STAGE_ADAPTERS
@@ -44,7 +44,7 @@ def run_demo(
     plan = load_pipeline(examples_dir() / DEMO_PIPELINE, workdir=out)
     result = run_plan(plan, STAGE_ADAPTERS, None, progress, log)
     material = plan.stages[0].key.split("/")[0]
-    store_path = plan.workdir / "materials" / material / "store.hdt"
+    store_path = material_store(plan.workdir, material)
     synthesis = plan.stage(f"{material}/synthesize").params["name"]
     shutil.copyfile(store_path / "analysis" / "importance.png", plan.workdir / "importance.png")
     store = open_store(store_path)

@@ -66,13 +66,19 @@ def _read_state(workdir: Path) -> dict:
         return {}
 
 
-def stale_stages(plan: Plan, force: str | None = None) -> list[str]:
-    """Keys of the stages a run would execute, in order (see module docstring)."""
+def stale_stages(
+    plan: Plan, state: dict, stamp: dict[str, str], force: str | None = None
+) -> list[str]:
+    """Keys of the stages a run would execute, in order (see module docstring).
+
+    Parameters
+    ----------
+    state : the last run's state (``WORKDIR/.hdt-run.json``)
+    stamp : :func:`stamps` of the plan
+    """
     if force is not None and force not in STAGE_KINDS:
         raise InputError("--force", f"expected one of {', '.join(STAGE_KINDS)}, got {force!r}")
     forced = set(STAGE_KINDS[STAGE_KINDS.index(force) :]) if force else set()
-    state = _read_state(plan.workdir)
-    stamp = stamps(plan)
     stale: list[str] = []
     for s in plan.stages:
         if not (
@@ -121,10 +127,10 @@ def run_plan(
     nothing created or run.
     """
     t_all = time.perf_counter()
-    stale = stale_stages(plan, force)
-    params = _validated(plan, adapters, stale)
     state = _read_state(plan.workdir)
     stamp = stamps(plan)
+    stale = stale_stages(plan, state, stamp, force)
+    params = _validated(plan, adapters, stale)
     result: dict[str, Any] = {"stages": {}, "skipped_materials": list(plan.skipped_materials)}
     for s in plan.stages:
         if s.key not in stale:

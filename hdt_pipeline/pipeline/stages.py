@@ -16,11 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from ..progress import ProgressFn
-from .config import Plan, Stage
+from .config import Plan, Stage, material_store
 
 
 def _store(plan: Plan, stage: Stage) -> Path:
-    return plan.workdir / "materials" / stage.key.split("/")[0] / "store.hdt"
+    return material_store(plan.workdir, stage.key.split("/")[0])
 
 
 def build_capture(stage: Stage, plan: Plan) -> Any:
