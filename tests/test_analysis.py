@@ -67,14 +67,15 @@ def test_ranking_finds_the_only_conditions_that_vary(tmp_path, rng):
     for s in special:
         images[s] += rng.random((8, 8, 3), dtype=np.float32)
     store = make_store(tmp_path / "spikes.hdt", "paper127-light", images)
-    analyze(store, AnalysisParams(method="adaptive", keep=4, features=2))
+    analyze(store, AnalysisParams(method="adaptive", keep=4, features=2, refine=0))
     arrays, attrs = read_group(store, "analysis")
+    assert sorted(arrays["ranking"][:4].tolist()) == sorted(special)
     assert sorted(arrays["kept"].tolist()) == sorted(special)
     assert attrs["kept"] == arrays["kept"].tolist()
     # greedy: once only spikes and flat conditions remain, a flat condition and a
     # spike reproduce each other equally badly, so it may keep a flat neighbour in
     # a spike's place; all spikes are still among its first 2 x 4
-    analyze(store, AnalysisParams(method="greedy", keep=8, features=2))
+    analyze(store, AnalysisParams(method="greedy", keep=8, features=2, refine=0))
     assert set(special) <= set(read_group(store, "analysis")[0]["kept"].tolist())
 
 
@@ -107,7 +108,10 @@ def test_group_arrays_attrs_and_picture(tmp_path):
     arrays, attrs = read_group(store, "analysis")
     n = grid("coarse").n
     assert sorted(arrays["ranking"].tolist()) == list(range(n))
-    assert arrays["kept"].tolist() == sorted(arrays["ranking"][:40].tolist())
+    assert arrays["ranked_kept"].tolist() == sorted(arrays["ranking"][:40].tolist())
+    assert arrays["kept"].size == 40 and np.all(np.diff(arrays["kept"]) > 0)
+    assert attrs["refine"]["sweeps"] >= 1
+    assert attrs["refine"]["residual_after"] <= attrs["refine"]["residual_before"]
     assert arrays["error"].dtype == np.float64 and arrays["error"].shape == (n,)
     assert arrays["features"].dtype == np.float32 and arrays["features"].shape == (16, 16, 6)
     assert arrays["components"].shape == (6, 40 * 3) and arrays["mean"].shape == (120,)
@@ -221,6 +225,7 @@ def test_same_bytes_at_any_thread_count(tmp_path, hdt):
         (["--max-error", "0.1", "--method", "uniform"], "--max-error"),
         (["--method", "best"], "invalid choice"),
         (["--features", "0"], "--features"),
+        (["--refine", "-1"], "--refine"),
     ],
 )
 def test_cli_bad_arguments_exit_2_and_write_nothing(light_store, capsys, args, needle):
@@ -250,7 +255,11 @@ def test_cli_missing_store_and_summary(tmp_path, light_store, capsys):
     assert main(["analyze", str(light_store), "--keep", "20", "--features", "3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["kept"] == 20 and out["features"] == 3 and len(out["explained_variance"]) == 3
-    assert set(out["seconds"]) >= {"errors_pass", "ranking", "features", "total"}
+    assert set(out["seconds"]) >= {"errors_pass", "ranking", "refine", "features", "total"}
+    assert main(["analyze", str(light_store), "--keep", "20", "--refine", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["refine"] is None and "refine" not in out["seconds"]
+    assert "ranked_kept" not in read_group(light_store, "analysis")[0]
 
 
 def test_limits_are_parameter_errors(tmp_path, light_store, monkeypatch):

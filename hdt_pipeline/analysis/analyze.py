@@ -15,6 +15,9 @@
                               ``features = (vector - mean) @ components.T``, vector
                               = a texel's values ordered (kept condition, channel)
 ``drop_error``  (n,) float64  greedy only: each condition's error when dropped
+``ranked_kept`` (k,) int64    with the refinement (:mod:`.refine`; adaptive and
+                              greedy, a count, ``refine`` > 0): the ranking's own
+                              kept set, before the exchanges that gave ``kept``
 ``sad``         (H*W, H*W) float32  with ``exact_sad``: the paper's pairwise table
 
 and ``analysis/importance.png`` (:mod:`.plot`). Attributes follow
@@ -40,6 +43,7 @@ from . import features as feat
 from .interpolation import Neighbourhood
 from .plot import importance_png
 from .ranking import HAS_SCORE, METHODS, NEEDS_TEXELS, MethodInput, Ranking, select
+from .refine import refine, refine_factor
 from .streaming import stream_residuals
 
 SCHEMA = "hdt.analysis/1"
@@ -50,6 +54,8 @@ GREEDY_MAX_BYTES = 4 * 1024**3
 #: Default kept count: half the conditions, at most this many (the paper: 127 -> 64,
 #: 16,129 -> 2,048).
 DEFAULT_KEEP_MAX = 2048
+#: Methods whose kept set :mod:`.refine` improves (uniform is the baseline: no texels).
+REFINABLE = frozenset({"adaptive", "greedy"})
 ERROR_UNIT = "mean absolute difference per texel and channel (SAD / (texels x channels))"
 
 
@@ -65,6 +71,11 @@ class AnalysisParams:
         ``error``): drop conditions while the dropped one's error is at most this.
         Not with ``keep``, not with ``uniform``.
     method : "adaptive" (default, the paper), "greedy" or "uniform"
+    refine : int in [0, 100], default 4. Sweeps of the exchange refinement of the
+        kept set (:mod:`.refine`) for adaptive and greedy with a count; 0 keeps
+        the ranking's top N as it is (the paper's method taken literally). Not
+        with ``max_error`` (the budget names the set) nor uniform (the baseline
+        that looks at no texel).
     features : int in [1, 256], default 16. Feature components K (capped at
         kept conditions x channels and at the texel count).
     resolution : int >= 1 or None (default: full). Rank on textures box-filtered
@@ -79,6 +90,7 @@ class AnalysisParams:
     keep: int | None = None
     max_error: float | None = None
     method: str = "adaptive"
+    refine: int = 4
     features: int = 16
     resolution: int | None = None
     exact_sad: bool = False
@@ -93,6 +105,7 @@ class AnalysisParams:
         if self.max_error is not None:
             check_range("--max-error", self.max_error, 0.0)
         check_choice("--method", self.method, METHODS)
+        check_range("--refine", self.refine, 0, 100, integer=True)
         if self.max_error is not None and self.method not in HAS_SCORE:
             raise ParameterError(
                 "--max-error", f"method {self.method!r} has no error to budget; use --keep"
@@ -141,35 +154,59 @@ def _degrees(conditions: np.ndarray) -> list[list[float]]:
     return np.round(np.degrees(conditions), 3).tolist()
 
 
+@dataclasses.dataclass(frozen=True)
+class Ranked:
+    """What :func:`rank_conditions` measured.
+
+    Attributes
+    ----------
+    error : (n,) float64 mean absolute residual per texel and channel
+    ranking : :class:`~.ranking.Ranking`
+    seconds_pass, seconds_rank : wall time of the streaming pass (with the
+        neighbour search) and of the ranking method after it
+    coarse : (n, h, w, C) float32 texels at the refinement resolution, if asked for
+    """
+
+    error: np.ndarray
+    ranking: Ranking
+    seconds_pass: float
+    seconds_rank: float
+    coarse: np.ndarray | None = None
+
+
 def rank_conditions(
-    store: Store, method: str, factor: int = 1, progress: ProgressFn | None = None
-) -> tuple[np.ndarray, Ranking, float, float]:
-    """Every condition's interpolation error and the method's ranking.
+    store: Store,
+    method: str,
+    factor: int = 1,
+    progress: ProgressFn | None = None,
+    coarse_factor: int | None = None,
+) -> Ranked:
+    """Every condition's interpolation error and the method's ranking, in one streaming pass.
 
     Parameters
     ----------
     store : the opened store
     method : a name of :data:`~.ranking.METHODS`
     factor : box-filter factor of the ranking resolution (:func:`ranking_factor`)
-
-    Returns
-    -------
-    error : (n,) float64 mean absolute residual per texel and channel
-    ranking : :class:`~.ranking.Ranking`
-    seconds_pass, seconds_rank : wall time of the streaming pass (with the
-        neighbour search) and of the ranking method after it
+    coarse_factor : also collect the texels box-filtered by this factor
+        (:func:`~.refine.refine_factor`) for the refinement
     """
     t0 = time.perf_counter()
     nb = Neighbourhood.from_grid(store.grid)
     support = nb.supports(np.ones(store.n, bool))
     res = stream_residuals(
-        store, support, factor, collect=method in NEEDS_TEXELS, progress=progress
+        store,
+        support,
+        factor,
+        collect=method in NEEDS_TEXELS,
+        coarse_factor=coarse_factor,
+        progress=progress,
     )
     error = res.sad / res.values
     t1 = time.perf_counter()
     texels = None if res.texels is None else res.texels.reshape(store.n, -1)
     ranking = METHODS[method](MethodInput(error, nb, texels))
-    return error, ranking, t1 - t0, time.perf_counter() - t1
+    return Ranked(error, ranking, t1 - t0, time.perf_counter() - t1, res.coarse)
 
 
 def analyze(
@@ -213,8 +250,19 @@ def analyze(
         )
 
     grid = store.grid
-    error, ranking, t_pass, t_rank = rank_conditions(store, params.method, factor, progress)
-    kept = select(ranking, keep, params.max_error)
+    refining = params.method in REFINABLE and params.refine > 0 and keep is not None
+    coarse_factor = refine_factor(store.shape, factor) if refining else None
+    ranked = rank_conditions(store, params.method, factor, progress, coarse_factor)
+    error, ranking = ranked.error, ranked.ranking
+    ranked_pass, ranked_rank = ranked.seconds_pass, ranked.seconds_rank
+    ranked_kept = select(ranking, keep, params.max_error)
+    nb = Neighbourhood.from_grid(grid)
+    refined = None
+    kept = ranked_kept
+    if refining and ranked.coarse is not None:
+        refined = refine(ranked_kept, ranked.coarse, nb, params.refine)
+        kept = refined.kept
+    del ranked
 
     t0 = time.perf_counter()
     vectors = feat.texel_vectors(read_conditions(store, kept))
@@ -233,6 +281,8 @@ def analyze(
     }
     if params.method == "greedy":
         arrays["drop_error"] = ranking.score
+    if refined is not None:
+        arrays["ranked_kept"] = ranked_kept
     t_sad = None
     sad_agree = None
     if params.exact_sad:
@@ -256,6 +306,7 @@ def analyze(
         "explained_variance_total": proj.total_variance,
         "explained_ratio": proj.explained_ratio,
         "feature_agreement": agreement,
+        "refine": refined.summary() if refined is not None else None,
         "provenance": {
             "stage": "analyze",
             "params": as_dict(params),
@@ -291,9 +342,11 @@ def analyze(
         "most_important_deg": _degrees(grid.conditions[top]),
         "feature_agreement": agreement,
         **({"sad_agreement": sad_agree} if sad_agree is not None else {}),
+        "refine": refined.summary() if refined is not None else None,
         "seconds": {
-            "errors_pass": round(t_pass, 3),
-            "ranking": round(t_rank, 3),
+            "errors_pass": round(ranked_pass, 3),
+            "ranking": round(ranked_rank, 3),
+            **({"refine": round(refined.seconds, 3)} if refined is not None else {}),
             "features": round(t_feat, 3),
             **({"exact_sad": round(t_sad, 3)} if t_sad is not None else {}),
             "write": round(t_write, 3),

@@ -14,7 +14,8 @@
               (view, light) = (normal, normal); no texels are looked at.
 
 Every method returns a :class:`Ranking`; :func:`select` turns it into the kept
-subset for ``--keep N`` or ``--max-error E``.
+subset for ``--keep N`` or ``--max-error E``. With a count, the stage then
+refines the kept set of adaptive and greedy by exchanges (:mod:`.refine`).
 """
 
 from __future__ import annotations

@@ -36,6 +36,7 @@ class Residuals:
     energy : float, sum of x^2 over every texel, channel and condition
     values : int, texel values per condition (texels x channels at the pass's resolution)
     texels : (n, Hr, Wr, C) float32 at the pass's resolution, if collected
+    coarse : (n, Hc, Wc, C) float32 box-filtered by ``coarse_factor``, if asked for
     seconds : float, wall time of the pass
     """
 
@@ -44,6 +45,7 @@ class Residuals:
     energy: float
     values: int
     texels: np.ndarray | None
+    coarse: np.ndarray | None
     seconds: float
 
 
@@ -112,6 +114,7 @@ def stream_residuals(
     support: Support,
     factor: int = 1,
     collect: bool = False,
+    coarse_factor: int | None = None,
     progress: ProgressFn | None = None,
 ) -> Residuals:
     """Residual of every condition against its support, over all texels, in one pass.
@@ -122,6 +125,8 @@ def stream_residuals(
     support : interpolation supports of the conditions (empty = residual 0)
     factor : box-filter factor of the ranking resolution (divides H and W)
     collect : also return every condition's texels at that resolution
+    coarse_factor : also return every condition's texels box-filtered by this
+        factor of the full resolution (a multiple of ``factor`` dividing H and W)
 
     Returns
     -------
@@ -133,7 +138,7 @@ def stream_residuals(
     sad = np.zeros(n, np.float64)
     sq = np.zeros(n, np.float64)
     energy = np.zeros(n, np.float64)
-    tiles = blocks(h, w, factor)
+    tiles = blocks(h, w, coarse_factor or factor)
     th, tw = tiles[0][0].stop, tiles[0][1].stop
     size = n * th * tw * c
     buffers = [large_buffer(size) for _ in range(min(2, len(tiles)))]
@@ -142,6 +147,12 @@ def stream_residuals(
     if collect:
         kept = large_buffer(n * (h // factor) * (w // factor) * c).reshape(
             n, h // factor, w // factor, c
+        )
+    coarse = None
+    if coarse_factor is not None:
+        cf = coarse_factor // factor
+        coarse = large_buffer(n * (h // coarse_factor) * (w // coarse_factor) * c).reshape(
+            n, h // coarse_factor, w // coarse_factor, c
         )
     with ThreadPoolExecutor(max_workers=1) as pool:
         pending = pool.submit(read_tile, store, *tiles[0], buffers[0])
@@ -161,6 +172,10 @@ def stream_residuals(
             if kept is not None:
                 r0, c0 = rows.start // factor, cols.start // factor
                 kept[:, r0 : r0 + block.shape[1], c0 : c0 + block.shape[2]] = block
+            if coarse is not None:
+                small = downsample(block, cf)
+                r0, c0 = rows.start // coarse_factor, cols.start // coarse_factor
+                coarse[:, r0 : r0 + small.shape[1], c0 : c0 + small.shape[2]] = small
             report(progress, i + 1, len(tiles), "texel blocks")
     return Residuals(
         sad=sad,
@@ -168,5 +183,6 @@ def stream_residuals(
         energy=float(energy.sum()),
         values=(h // factor) * (w // factor) * c,
         texels=kept,
+        coarse=coarse,
         seconds=time.perf_counter() - t0,
     )

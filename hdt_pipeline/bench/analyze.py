@@ -71,7 +71,23 @@ def towel_store(workdir: Path, grid_name: str, size: int) -> Path:
     return path
 
 
+def _recon_row(store, keep: int, label: str, kept, seconds, summary: dict) -> tuple[list, float]:
+    rec = reconstruction_error(store, kept)
+    row = [
+        f"{store.n} x {store.shape[0]}px",
+        keep,
+        label,
+        rec["rel_rmse"],
+        rec["rel_mae"],
+        rec["fallback"],
+        seconds,
+        summary["explained_ratio"],
+    ]
+    return row, rec["rel_rmse"]
+
+
 def _reconstruction(stores: list[tuple[Path, list[int]]], progress) -> tuple[Table, dict, dict]:
+    """Each method's kept set, and for adaptive / greedy also the unrefined top N."""
     rows = []
     wins = {"adaptive": True, "greedy": True}
     agreement = {}
@@ -81,21 +97,25 @@ def _reconstruction(stores: list[tuple[Path, list[int]]], progress) -> tuple[Tab
             got = {}
             for method in METHOD_ORDER:
                 summary = analyze(path, AnalysisParams(method=method, keep=keep))
-                kept = read_group(path, "analysis")[0]["kept"]
-                rec = reconstruction_error(store, kept)
-                got[method] = rec["rel_rmse"]
-                rows.append(
-                    [
-                        f"{store.n} x {store.shape[0]}px",
+                arrays = read_group(path, "analysis")[0]
+                sec = summary["seconds"]
+                ranked_s = sec["errors_pass"] + sec["ranking"]
+                if "ranked_kept" in arrays:
+                    literal = "the paper, literally" if method == "adaptive" else "unrefined"
+                    row, _ = _recon_row(
+                        store,
                         keep,
-                        method,
-                        rec["rel_rmse"],
-                        rec["rel_mae"],
-                        rec["fallback"],
-                        summary["seconds"]["errors_pass"] + summary["seconds"]["ranking"],
-                        summary["explained_ratio"],
-                    ]
-                )
+                        f"{method}: top N ({literal})",
+                        arrays["ranked_kept"],
+                        ranked_s,
+                        summary,
+                    )
+                    rows.append(row)
+                    label, seconds = f"{method} + refine", ranked_s + sec["refine"]
+                else:
+                    label, seconds = method, ranked_s
+                row, got[method] = _recon_row(store, keep, label, arrays["kept"], seconds, summary)
+                rows.append(row)
                 agreement[f"{store.n}/{keep}/{method}"] = summary["feature_agreement"]
                 report(progress, len(rows), 0, f"reconstruction {store.n}/{keep}/{method}")
             for m in wins:
@@ -109,20 +129,23 @@ def _reconstruction(stores: list[tuple[Path, list[int]]], progress) -> tuple[Tab
             "rel RMSE",
             "rel MAE",
             "no kept neighbour",
-            "rank s",
+            "select s",
             "features explain",
         ],
         rows,
         "rel RMSE = sqrt(sum (x - x_hat)^2 / sum x^2) over every texel, channel and "
         "condition; dropped conditions are interpolated from their kept neighbours "
-        "(nearest kept condition when none).",
+        "(nearest kept condition when none). 'top N' rows are the ranking's own first N "
+        "(--refine 0), '+ refine' rows the default 4 sweeps of exchanges "
+        "(hdt_pipeline/analysis/refine.py) that start from it; select s = ranking pass "
+        "+ method (+ refinement). The checks compare the defaults with uniform.",
     )
     return table, wins, agreement
 
 
 def _time_vs_kept(path: Path, counts: list[int], workdir: Path) -> tuple[Table, str]:
     store = open_store(path)
-    _, ranking, _, _ = rank_conditions(store, "adaptive")
+    ranking = rank_conditions(store, "adaptive").ranking
     rows = []
     for keep in counts:
         kept = select(ranking, keep, None)
@@ -170,7 +193,8 @@ def _time_vs_size(paths: list[Path], workdir: Path) -> tuple[Table, str]:
     rows = []
     for path in paths:
         store = open_store(path)
-        _, ranking, t_pass, t_rank = rank_conditions(store, "adaptive")
+        ranked = rank_conditions(store, "adaptive")
+        ranking, t_pass, t_rank = ranked.ranking, ranked.seconds_pass, ranked.seconds_rank
         kept = select(ranking, min(64, store.n), None)
         t0 = time.perf_counter()
         principal_components(texel_vectors(read_conditions(store, kept)), 16, 0)
@@ -212,7 +236,8 @@ def _speed(path: Path) -> tuple[Table, float]:
     ranks = []
     for _ in range(2):  # interleaved, the best of two of each: the machine is shared
         reads.append(_read_seconds(path))
-        _, _, t_pass, t_rank = rank_conditions(store, "adaptive")
+        ranked = rank_conditions(store, "adaptive")
+        t_pass, t_rank = ranked.seconds_pass, ranked.seconds_rank
         ranks.append(t_pass + t_rank)
     ratio = min(ranks) / min(reads)
     table = Table(
@@ -239,12 +264,14 @@ def _resolution(path: Path) -> tuple[Table, float]:
     store = open_store(path)
     h = store.shape[0]
     keep = min(2048, (store.n + 1) // 2)
-    full_err, full_rank, p, r = rank_conditions(store, "adaptive")
+    full = rank_conditions(store, "adaptive")
+    full_err, full_rank, p, r = full.error, full.ranking, full.seconds_pass, full.seconds_rank
     full_kept = set(select(full_rank, keep, None).tolist())
     rows = [[h, 1.0, 1.0, p + r]]
     worst = 1.0
     for res in (h // 2, h // 4, h // 8):
-        err, ranking, p, r = rank_conditions(store, "adaptive", ranking_factor(store.shape, res))
+        low = rank_conditions(store, "adaptive", ranking_factor(store.shape, res))
+        err, ranking, p, r = low.error, low.ranking, low.seconds_pass, low.seconds_rank
         overlap = len(full_kept & set(select(ranking, keep, None).tolist())) / keep
         rho = float(stats.spearmanr(err, full_err).statistic)
         rows.append([res, rho, overlap, p + r])
@@ -259,7 +286,7 @@ def _resolution(path: Path) -> tuple[Table, float]:
 
 def _edge_share(path: Path) -> float:
     store = open_store(path)
-    _, ranking, _, _ = rank_conditions(store, "adaptive")
+    ranking = rank_conditions(store, "adaptive").ranking
     theta = store.conditions[:, 2]
     edge = int(np.sum(np.isclose(theta, theta.max())))
     return float(np.mean(np.isclose(theta[ranking.order[:edge]], theta.max())))

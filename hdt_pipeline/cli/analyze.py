@@ -1,4 +1,4 @@
-"""``hdt analyze STORE [--keep N | --max-error E] [--method M] [--features K] [--resolution R]``.
+"""``hdt analyze STORE [--keep N | --max-error E] [--method M] [--refine S] [--features K] ...``.
 
 Ranks the store's conditions by importance, keeps a subset and writes the
 features synthesis matches on, into ``STORE/analysis`` (see
@@ -38,6 +38,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "repeatedly; uniform: evenly spread baseline (default: adaptive)",
     )
     p.add_argument(
+        "--refine",
+        type=int,
+        default=4,
+        metavar="S",
+        help="sweeps of exchanges that move kept conditions to where the dropped ones "
+        "are reproduced worst (adaptive, greedy; 0: the ranking's top N as is; default: 4)",
+    )
+    p.add_argument(
         "--features",
         type=int,
         default=16,
@@ -65,6 +73,7 @@ def run(args: argparse.Namespace, ctx: Context) -> dict:
         keep=args.keep,
         max_error=args.max_error,
         method=args.method,
+        refine=args.refine,
         features=args.features,
         resolution=args.resolution,
         exact_sad=args.exact_sad,
