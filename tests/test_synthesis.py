@@ -20,6 +20,7 @@ from hdt_pipeline.synthesis import METHODS, SYNTHESIS_METHODS, SynthesisParams, 
 from hdt_pipeline.synthesis.features import normalise, principal_components
 from hdt_pipeline.synthesis.metrics import (
     coherent_regions,
+    edge_continuity,
     repetition,
     score_vectors,
     seam_profile,
@@ -244,6 +245,8 @@ def test_patch_larger_than_exemplar_is_rejected(store):
         ({"width": 0}, "width"),
         ({"tileable": True, "width": 14}, "width"),
         ({"threshold": -1.0}, "threshold"),
+        ({"coherence": -0.1}, "coherence"),
+        ({"coherence": 5.0}, "coherence"),
     ],
 )
 def test_bad_parameters_name_their_field(kwargs, field):
@@ -302,6 +305,28 @@ def test_pixel_reproduces_a_periodic_texture_without_seams(seed):
     smap = synthesize_map(vals, SynthesisParams(width=96, height=96, method="pixel", seed=seed))
     m = score_vectors(vals, smap, wrap=False)
     assert m["seam_error"] == 0.0 and m["patch_coherence"] == 0.0
+
+
+def test_coherence_preference_grows_longer_runs():
+    # a periodic texture with noise: look-alike texels a period away are never
+    # exact copies, so every jump costs; the preference must cut the jumps
+    # (longer verbatim runs) and with them the seam error
+    default = SynthesisParams().coherence
+    out = {}
+    for c in (0.0, default):
+        jumps, seams = [], []
+        for seed in range(3):
+            noise = np.random.default_rng(seed).normal(0.0, 0.05, (48, 48, 3))
+            vals = (periodic_texels() + noise).astype(np.float32)
+            p = SynthesisParams(width=96, height=96, method="pixel", seed=seed, coherence=c)
+            smap = synthesize_map(vals, p)
+            cont, valid = edge_continuity(smap, wrap=False)
+            jumps.append(1.0 - cont[valid].mean())
+            seams.append(score_vectors(vals, smap, wrap=False)["seam_error"])
+        out[c] = np.array(jumps), np.mean(seams)
+    assert default > 0.0
+    assert np.all(out[default][0] < 0.85 * out[0.0][0])
+    assert out[default][1] < out[0.0][1]
 
 
 def ref_regions(smap: np.ndarray, wrap: bool) -> np.ndarray:

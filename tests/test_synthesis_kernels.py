@@ -37,7 +37,34 @@ def ref_paths(rows, cols):
                 yield path
 
 
-def ref_refine(smap, feats, kcoh, pixels, radius, wrap, causal):
+def ref_window(y, x, radius, shape, wrap, causal):
+    """(oy, ox, qy, qx) of the output texels a neighbourhood of (y, x) compares.
+
+    Causal: only texels visited before (y, x) in raster order, where they are
+    once wrapped (across the wrap, the first rows follow the last).
+    """
+    ho, wo = shape
+    for oy in range(-radius, radius + 1):
+        for ox in range(-radius, radius + 1):
+            qy, qx = y + oy, x + ox
+            if wrap:
+                qy, qx = qy % ho, qx % wo
+            elif not (0 <= qy < ho and 0 <= qx < wo):
+                continue
+            if (oy, ox) == (0, 0) or (causal and (qy, qx) >= (y, x)):
+                continue
+            yield oy, ox, qy, qx
+
+
+def ref_broken(smap, y, x, cy, cx, wrap, causal):
+    """Neighbours of output (y, x) whose source is not (cy, cx) + their offset."""
+    return sum(
+        (smap[qy, qx, 0], smap[qy, qx, 1]) != (cy + dy, cx + dx)
+        for dy, dx, qy, qx in ref_window(y, x, 1, smap.shape[:2], wrap, causal)
+    )
+
+
+def ref_refine(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
     smap = smap.copy()
     ho, wo = smap.shape[:2]
     h, w, _ = feats.shape
@@ -56,20 +83,12 @@ def ref_refine(smap, feats, kcoh, pixels, radius, wrap, causal):
                     cands.append(c)
         best, choice = np.inf, (smap[y, x, 0], smap[y, x, 1])
         for cy, cx in cands:
-            d = 0.0
-            for oy in range(-radius, radius + 1):
-                for ox in range(-radius, radius + 1):
-                    if (oy, ox) == (0, 0) or (causal and (oy > 0 or (oy == 0 and ox > 0))):
-                        continue
-                    qy, qx = y + oy, x + ox
-                    if wrap:
-                        qy, qx = qy % ho, qx % wo
-                    elif not (0 <= qy < ho and 0 <= qx < wo):
-                        continue
-                    ey = min(max(cy + oy, 0), h - 1)
-                    ex = min(max(cx + ox, 0), w - 1)
-                    g = feats[smap[qy, qx, 0], smap[qy, qx, 1]]
-                    d += float(np.sum((g.astype(np.float64) - feats[ey, ex]) ** 2))
+            d = penalty * ref_broken(smap, y, x, cy, cx, wrap, causal)
+            for oy, ox, qy, qx in ref_window(y, x, radius, (ho, wo), wrap, causal):
+                ey = min(max(cy + oy, 0), h - 1)
+                ex = min(max(cx + ox, 0), w - 1)
+                g = feats[smap[qy, qx, 0], smap[qy, qx, 1]]
+                d += float(np.sum((g.astype(np.float64) - feats[ey, ex]) ** 2))
             if d < best:
                 best, choice = d, (cy, cx)
         smap[y, x] = choice
@@ -144,19 +163,49 @@ def test_cut_follows_the_cheap_column():
     np.testing.assert_array_equal(cut_mask(err.T, (4, 0, 0, 0)), new.T)
 
 
+@pytest.mark.parametrize("penalty", [0.0, 1.5])
 @pytest.mark.parametrize(
     "wrap,causal", [(False, False), (True, False), (False, True), (True, True)]
 )
-def test_refine_pixels_matches_loops(rng, wrap, causal):
+def test_refine_pixels_matches_loops(rng, wrap, causal, penalty):
     feats = rng.normal(size=(8, 9, 2)).astype(np.float32)
     smap = np.stack([rng.integers(0, 8, (6, 7)), rng.integers(0, 9, (6, 7))], -1).astype(np.int32)
+    smap[2:5, 1:5] = np.stack(np.indices((3, 4)), -1) + np.array([3, 2])  # a coherent block to keep
     kcoh = rng.integers(0, 8 * 9, (8, 9, 2)).astype(np.int32)
     pixels = np.argwhere(np.ones((6, 7), bool)).astype(np.int32)[::-1].copy()
-    expect = ref_refine(smap, feats, kcoh, pixels, 2, wrap, causal)
+    expect = ref_refine(smap, feats, kcoh, pixels, 2, wrap, causal, penalty)
     got = smap.copy()
-    changed = K.refine_pixels(got, feats, kcoh, pixels, 2, wrap, causal)
+    changed = K.refine_pixels(got, feats, kcoh, pixels, 2, wrap, causal, penalty)
     np.testing.assert_array_equal(got, expect)
     assert changed > 0
+
+
+def test_coherence_penalty_changes_the_choice(rng):
+    # the same case with and without the penalty: it must matter somewhere
+    feats = rng.normal(size=(8, 9, 2)).astype(np.float32)
+    smap = np.stack([rng.integers(0, 8, (6, 7)), rng.integers(0, 9, (6, 7))], -1).astype(np.int32)
+    smap[1:5, 1:6] = np.stack(np.indices((4, 5)), -1) + np.array([2, 2])
+    kcoh = rng.integers(0, 8 * 9, (8, 9, 4)).astype(np.int32)
+    pixels = np.argwhere(np.ones((6, 7), bool)).astype(np.int32)
+    plain, kept = smap.copy(), smap.copy()
+    K.refine_pixels(plain, feats, kcoh, pixels, 2, False, False, 0.0)
+    K.refine_pixels(kept, feats, kcoh, pixels, 2, False, False, 50.0)
+    jumps = [1.0 - float(np.mean(np.all(np.diff(m, axis=1) == [0, 1], -1))) for m in (plain, kept)]
+    assert jumps[1] < jumps[0]
+
+
+def test_broken_neighbours_matches_loops(rng):
+    smap = np.stack([rng.integers(0, 3, (5, 6)), rng.integers(0, 3, (5, 6))], -1).astype(np.int32)
+    for y, x, cy, cx in rng.integers(0, 5, (40, 4)):
+        for wrap in (False, True):
+            for causal in (False, True):
+                got = K.broken_neighbours(smap, y, x, cy, cx, wrap, causal)
+                assert got == ref_broken(smap, y, x, cy, cx, wrap, causal)
+    ident = np.stack(np.indices((5, 6)), -1).astype(np.int32)
+    assert K.broken_neighbours(ident, 2, 3, 2, 3, False, False) == 0
+    assert K.broken_neighbours(ident, 0, 0, 0, 0, False, False) == 0
+    assert K.broken_neighbours(ident, 0, 0, 0, 0, True, False) == 5  # the wrapped ones jump
+    assert K.broken_neighbours(ident, 2, 3, 0, 0, False, True) == 4
 
 
 @pytest.mark.parametrize("wrap", [False, True])

@@ -146,6 +146,9 @@ def _reconstruction(stores: list[tuple[Path, list[int]]], progress) -> tuple[Tab
 def _time_vs_kept(path: Path, counts: list[int], workdir: Path) -> tuple[Table, str]:
     store = open_store(path)
     ranking = rank_conditions(store, "adaptive").ranking
+    warm = texel_vectors(read_conditions(store, [0]))  # load the cached kernels before timing
+    exact_sad(warm)
+    principal_components(warm, 1, 0)
     rows = []
     for keep in counts:
         kept = select(ranking, keep, None)

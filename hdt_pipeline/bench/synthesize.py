@@ -11,8 +11,8 @@ Methods x materials
     ``hdt analyze`` defaults (16 features); every method synthesizes a 384 x 384
     tile with three seeds, patch = exemplar / 4, overlap = patch / 3; the table
     gives the mean of the metrics of :mod:`hdt_pipeline.synthesis.metrics`
-    (0 = perfect), plus one row for the strongest pixel configuration found
-    (:data:`PIXEL_PLUS`).
+    (0 = perfect), plus one row for a pixel configuration with a deeper pyramid
+    and larger neighbourhoods (:data:`PIXEL_PLUS`).
 
 Fig. 10(c)
     ``towel`` on the paper's full grid (127 x 127 = 16,129 conditions) at
@@ -101,7 +101,7 @@ class Sizes:
 
 FULL = Sizes("coarse", 128, 256, 384, 3, 512, "paper127", 64, 128, 16, 32)
 QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2)
-#: Extra row of the methods table: the strongest pixel configuration we found.
+#: Extra row of the methods table: pixel with a deeper pyramid and larger neighbourhoods.
 PIXEL_PLUS = {"levels": 4, "radius": 3}
 
 
@@ -260,8 +260,8 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
         note=f"towel/weave: procedural capture on grid {sz.grid}, {sz.exemplar}x{sz.exemplar}, "
         f"metrics on up to {METRIC_CONDITIONS} conditions; real exemplars: single grey condition, "
         f"{sz.real}x{sz.real}. Default parameters except patch = exemplar / 4, overlap = "
-        "patch / 3. The last pixel row of each material is the strongest pixel configuration "
-        "found (4 pyramid levels, 7x7 neighbourhoods); the checks use the defaults and (a)-(c). "
+        "patch / 3. The last pixel row of each material has a deeper pyramid and larger "
+        "neighbourhoods (4 levels, 7x7); the checks use the defaults and (a)-(c). "
         "(d) repetition: fraction of the tile in verbatim exemplar copies larger than a "
         "quarter of the exemplar (not a quality target, it shows what (a)-(c) reward). "
         "Contact sheets: towel_*.png.",

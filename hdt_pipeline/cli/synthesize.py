@@ -24,6 +24,7 @@ TUNING = (
     ("--levels", "levels", int, "pixel: pyramid levels (default 3)"),
     ("--passes", "passes", int, "correction passes, pixel/hybrid (default 2)"),
     ("--radius", "radius", int, "neighbourhood radius, pixel/hybrid (default 2)"),
+    ("--coherence", "coherence", float, "pixel: cost of leaving a neighbour's run (0.2)"),
     ("--max-features", "max_features", int, "features kept for matching (default 16)"),
     ("--metric-conditions", "metric_conditions", int, "conditions the metrics use (32)"),
 )

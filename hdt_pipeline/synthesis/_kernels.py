@@ -93,7 +93,50 @@ def _clamp(v, hi):
 
 
 @njit(cache=True)
-def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal):
+def _neighbour(smap, py, px, wrap):
+    """Output texel (py, px) wrapped into the tile when ``wrap``; and whether it is inside."""
+    ho, wo = smap.shape[0], smap.shape[1]
+    if wrap:
+        return py % ho, px % wo, True
+    return py, px, 0 <= py < ho and 0 <= px < wo
+
+
+@njit(cache=True)
+def _after(smap, qy, qx, y, x):
+    """Whether output texel (qy, qx) comes at or after (y, x) in raster order."""
+    wo = smap.shape[1]
+    return qy * wo + qx >= y * wo + x
+
+
+@njit(cache=True)
+def broken_neighbours(smap, y, x, cy, cx, wrap, causal):
+    """How many of the 8 neighbours of output texel (y, x) source (cy, cx) would not continue.
+
+    A neighbour at offset (dy, dx) is continued when its source is
+    ``(cy + dy, cx + dx)``. Neighbours outside the tile (unless ``wrap``) do not
+    count, nor, when ``causal``, those at or after (y, x) in raster order (once
+    wrapped: across the wrap, the rows below the last one are the first rows,
+    already synthesized).
+
+    Returns
+    -------
+    int in [0, 8].
+    """
+    n = 0
+    for dy in range(-1, 2):
+        for dx in range(-1, 2):
+            if dy == 0 and dx == 0:
+                continue
+            py, px, inside = _neighbour(smap, y + dy, x + dx, wrap)
+            if not inside or (causal and _after(smap, py, px, y, x)):
+                continue
+            if smap[py, px, 0] != cy + dy or smap[py, px, 1] != cx + dx:
+                n += 1
+    return n
+
+
+@njit(cache=True)
+def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
     """Re-choose the source of some output texels by neighbourhood matching (in place).
 
     For each texel of ``pixels`` in the given order (Gauss-Seidel: later texels
@@ -102,8 +145,11 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal):
     members of each neighbour's k-coherence set, shifted the same way (Tong et
     al.); candidates outside the exemplar are dropped. The winner minimises the sum
     of squared feature differences over the ``(2 radius + 1)^2`` neighbourhood
-    (centre excluded; exemplar coordinates clamped at its border); ties keep the
-    earlier candidate, so the current source wins a tie.
+    (centre excluded; exemplar coordinates clamped at its border) plus
+    ``penalty`` for each of the texel's 8 neighbours (those the neighbourhood
+    compares) whose source is not the candidate's exemplar neighbour at the
+    same offset (Ashikhmin-style coherence preference); ties keep the earlier
+    candidate, so the current source wins a tie.
 
     Parameters
     ----------
@@ -114,8 +160,12 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal):
     radius : int >= 1
     wrap : bool, toroidal output neighbourhoods (tileable output)
     causal : bool, compare only the neighbours before the texel in raster order
-        (rows above, and to its left in its row): Wei-Levoy scan-line synthesis
-        from a noise start, where the texels after it are still noise
+        (rows above, and to its left in its row; with ``wrap``, the wrapped
+        position counts, so that the first rows are neighbours of the last):
+        Wei-Levoy scan-line synthesis from a noise start, where the texels after
+        it are still noise
+    penalty : float >= 0, cost of each neighbour a candidate does not continue
+        (0 = plain neighbourhood matching)
 
     Returns
     -------
@@ -134,12 +184,8 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal):
             # centre first so that it wins ties
             dy = (j + 4) % 9 // 3 - 1
             dx = (j + 4) % 9 % 3 - 1
-            py = y + dy
-            px = x + dx
-            if wrap:
-                py %= ho
-                px %= wo
-            elif py < 0 or py >= ho or px < 0 or px >= wo:
+            py, px, inside = _neighbour(smap, y + dy, x + dx, wrap)
+            if not inside:
                 continue
             ny = smap[py, px, 0]
             nx = smap[py, px, 1]
@@ -169,22 +215,26 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal):
             cy = cand[i, 0]
             cx = cand[i, 1]
             d = 0.0
+            if penalty > 0.0:
+                d = penalty * broken_neighbours(smap, y, x, cy, cx, wrap, causal)
             for oy in range(-radius, radius + 1):
                 qy = y + oy
                 if wrap:
                     qy %= ho
                 elif qy < 0 or qy >= ho:
                     continue
-                if causal and oy > 0:
+                if causal and oy > 0 and not wrap:
                     break
                 ey = _clamp(cy + oy, h - 1)
                 for ox in range(-radius, radius + 1):
-                    if oy == 0 and ox >= 0 and (causal or ox == 0):
+                    if oy == 0 and ox == 0:
                         continue
                     qx = x + ox
                     if wrap:
                         qx %= wo
                     elif qx < 0 or qx >= wo:
+                        continue
+                    if causal and _after(smap, qy, qx, y, x):
                         continue
                     ex = _clamp(cx + ox, w - 1)
                     gy = smap[qy, qx, 0]

@@ -44,6 +44,13 @@ class SynthesisParams:
         Correction passes per level (pixel) or over the marked texels (hybrid).
     radius : int in [1, 4], default 2
         Neighbourhood radius of pixel matching: (2 radius + 1)^2 texels.
+    coherence : float in [0, 4], default 0.2
+        Pixel: preference for coherent runs (Ashikhmin). A candidate pays this
+        much for each of the texel's 8 neighbours it does not continue (whose
+        source is not the candidate's exemplar neighbour), in units of the mean
+        distance of two unrelated finest-level texels; 0 = plain neighbourhood
+        matching. The same cost at every level weighs most at the coarse
+        levels, whose box-filtered features hold the least detail to match.
     max_features : int in [1, 64], default 16
         Features beyond this many are reduced by PCA before matching.
     metric_conditions : int in [1, 100000], default 32
@@ -63,6 +70,7 @@ class SynthesisParams:
     levels: int = 3
     passes: int = 2
     radius: int = 2
+    coherence: float = 0.2
     max_features: int = 16
     metric_conditions: int = 32
 
@@ -81,6 +89,7 @@ class SynthesisParams:
         check_range("levels", self.levels, 1, 8, integer=True)
         check_range("passes", self.passes, 1, 16, integer=True)
         check_range("radius", self.radius, 1, 4, integer=True)
+        check_range("coherence", self.coherence, 0.0, 4.0)
         check_range("max_features", self.max_features, 1, 64, integer=True)
         check_range("metric_conditions", self.metric_conditions, 1, 100000, integer=True)
         if self.tileable and self.method != "pixel":

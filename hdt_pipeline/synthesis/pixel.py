@@ -13,6 +13,14 @@ and every level is corrected by sweeps of :func:`refine_pixels` with full
 neighbourhoods over all output texels in raster order (``passes`` sweeps in
 all, the causal one included). Everything after the seeded initialisation is
 deterministic and sequential.
+
+Every candidate pays ``coherence`` (times the distance of two unrelated texels)
+for each neighbour it does not continue, so that a texel leaves the run of its
+neighbours only for a clearly better match (Ashikhmin's coherence preference;
+Hertzmann et al.'s kappa). Without it, near-ties on a regular texture are won
+by jumps to look-alike texels (a neighbourhood far smaller than the period
+cannot tell them apart), and the tile fragments into small copies with a seam
+between each.
 """
 
 from __future__ import annotations
@@ -142,6 +150,8 @@ def pixel(
         np.int32
     )
     total = len(levels) * params.passes
+    # the features have unit mean energy: two unrelated texels are 2 apart on average
+    penalty = 2.0 * params.coherence
     for lvl in range(top, -1, -1):
         f = levels[lvl]
         if lvl < top:
@@ -150,6 +160,6 @@ def pixel(
         order = raster(*shape[lvl])
         for it in range(params.passes):
             causal = lvl == top and it == 0
-            refine_pixels(smap, f, kcoh, order, params.radius, params.tileable, causal)
+            refine_pixels(smap, f, kcoh, order, params.radius, params.tileable, causal, penalty)
             report(progress, (top - lvl) * params.passes + it + 1, total, f"level {lvl}")
     return smap
