@@ -83,10 +83,16 @@ def read_info(path: str | Path) -> ImageInfo:
         inp.close()
 
 
-def read_image(path: str | Path) -> np.ndarray:
+def _all_half(spec: oiio.ImageSpec) -> bool:
+    return spec.format == oiio.HALF and all(f == oiio.HALF for f in spec.channelformats)
+
+
+def read_image(path: str | Path, keep_half: bool = False) -> np.ndarray:
     """Pixels of an image file, (H, W, C) float32, row 0 = the top row.
 
     Integer files are normalised to [0, 1]; no colour conversion is done.
+    ``keep_half``: a file whose every channel is half comes back as float16,
+    undecoded (cheaper than float32 when the caller stays in half).
 
     Raises
     ------
@@ -95,13 +101,14 @@ def read_image(path: str | Path) -> np.ndarray:
     path = str(path)
     inp = _open(path)
     try:
-        pixels = inp.read_image("float")
+        dtype = np.float16 if keep_half and _all_half(inp.spec()) else np.float32
+        pixels = inp.read_image("half" if dtype == np.float16 else "float")
         err = inp.geterror()
     finally:
         inp.close()
     if pixels is None or err:
         raise ImageError(path, f"cannot decode image (truncated or corrupt): {_one_line(err)}")
-    pixels = np.asarray(pixels, dtype=np.float32)
+    pixels = np.asarray(pixels, dtype=dtype)
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
     return pixels

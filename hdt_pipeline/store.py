@@ -21,7 +21,9 @@ and a block of texels across all conditions reads one inner chunk per 16
 conditions, never a whole image; a store of 16,129 conditions is 127 files.
 ``hdt bench store`` compares this layout with the alternatives in one run (see
 BENCHMARKS.md). Shards are written by a background thread while the caller
-decodes the next ones (double buffering). No compression: half floats of
+decodes the next ones (double buffering); ``StoreWriter(encode_shards=True)``
+(ingest) encodes each shard's file itself, byte for byte as zarr would, and
+writes it past the page cache (O_DIRECT where available). No compression: half floats of
 measured data barely compress and decoding would cost more than the I/O it
 saves.
 
@@ -44,7 +46,9 @@ records a CRC-32C checksum of every file it owns in its ``checksums`` attribute;
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
+import mmap
 import os
 import shutil
 import uuid
@@ -54,6 +58,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import google_crc32c
 import numpy as np
 import zarr
 
@@ -124,8 +129,11 @@ def _group_files(group_dir: Path) -> list[Path]:
     return out
 
 
-def _checksums(group_dir: Path) -> dict[str, str]:
-    return {str(p.relative_to(group_dir)): file_checksum(p) for p in _group_files(group_dir)}
+def _checksums(group_dir: Path, known: dict[str, str] | None = None) -> dict[str, str]:
+    """CRC-32C of every file the group owns; ``known`` ones (by relative path) are not re-read."""
+    known = known or {}
+    rels = [str(p.relative_to(group_dir)) for p in _group_files(group_dir)]
+    return {r: known.get(r) or file_checksum(group_dir / r) for r in rels}
 
 
 # --------------------------------------------------------------------------- reading
@@ -243,6 +251,118 @@ def _inner_tile(n: int) -> int:
     return -(-n // k)
 
 
+_NO_CHUNK = np.uint64(2**64 - 1)
+
+
+def _morton_order(grid: tuple[int, ...]) -> list[tuple[int, ...]]:
+    """Inner-chunk coordinates of a shard in the order zarr stores them.
+
+    The sharding codec's compressed Morton order: coordinate bits interleaved
+    dimension by dimension, least significant first, a dimension dropping out
+    once its bits are used up; coordinates sorted by that code.
+    """
+    coords = np.stack(
+        [g.ravel() for g in np.meshgrid(*[np.arange(c) for c in grid], indexing="ij")], axis=1
+    )
+    bits = [(c - 1).bit_length() for c in grid]
+    code = np.zeros(len(coords), np.int64)
+    out_bit = 0
+    for bit in range(max(bits, default=0)):
+        for dim, width in enumerate(bits):
+            if bit < width:
+                code |= ((coords[:, dim] >> bit) & 1) << out_bit
+                out_bit += 1
+    return [tuple(int(v) for v in row) for row in coords[np.argsort(code, kind="stable")]]
+
+
+#: O_DIRECT writes need buffer address, length and file offset in multiples of this.
+_DIRECT_ALIGN = 4096
+
+
+def shard_nbytes(shape: tuple[int, ...], chunks: tuple[int, ...], itemsize: int) -> int:
+    """Largest file :func:`encode_shard` writes for a shard of ``shape``."""
+    n_chunks = int(np.prod([s // c for s, c in zip(shape, chunks, strict=True)]))
+    return int(np.prod(shape)) * itemsize + 16 * n_chunks + 4
+
+
+def encode_shard(
+    block: np.ndarray, chunks: tuple[int, ...], out: np.ndarray | None = None
+) -> np.ndarray | None:
+    """The file zarr writes for one shard of an uncompressed ``sharding_indexed`` array.
+
+    ``block`` is the shard's whole extent (positions outside the array hold +0):
+    the inner chunks that hold any non-zero bit, in Morton order, little-endian,
+    then the index (offset, length) uint64 per chunk (absent: 2**64 - 1) and its
+    CRC-32C: zarr's layout with ``write_empty_chunks=False``, byte for byte.
+    ``out``: a uint8 buffer of at least :func:`shard_nbytes` to encode into
+    (default: a new one).
+
+    Returns
+    -------
+    The file's bytes as a (nbytes,) uint8 array (a view of ``out``), or None
+    when every chunk is empty (zarr writes no file).
+    """
+    grid = tuple(s // c for s, c in zip(block.shape, chunks, strict=True))
+    split = block.reshape([v for pair in zip(grid, chunks, strict=True) for v in pair])
+    tiles = split.transpose([*range(0, 2 * len(grid), 2), *range(1, 2 * len(grid), 2)])
+    size = int(np.prod(chunks)) * block.itemsize
+    if out is None:
+        out = np.empty(shard_nbytes(block.shape, chunks, block.itemsize), np.uint8)
+    index = np.full((*grid, 2), _NO_CHUNK, dtype="<u8")
+    little = block.dtype.newbyteorder("<")
+    end = 0
+    for coords in _morton_order(grid):
+        tile = out[end : end + size]
+        tile.view(little).reshape(chunks)[...] = tiles[coords]
+        if np.count_nonzero(tile.view(np.uint32 if size % 4 == 0 else np.uint8)):
+            index[coords] = (end, size)
+            end += size
+    if end == 0:
+        return None
+    raw = index.tobytes()
+    out[end : end + len(raw)] = np.frombuffer(raw, np.uint8)
+    out[end + len(raw) : end + len(raw) + 4] = np.frombuffer(
+        google_crc32c.value(raw).to_bytes(4, "little"), np.uint8
+    )
+    return out[: end + len(raw) + 4]
+
+
+def _write_uncached(path: Path, buf: np.ndarray, n: int) -> None:
+    """Write the first ``n`` bytes of ``buf`` as a new file, past the page cache if possible.
+
+    ``buf`` is a uint8 view whose address is ``_DIRECT_ALIGN``-aligned and
+    whose length is ``n`` rounded up to it: O_DIRECT writes it whole and the
+    file is cut back to ``n`` bytes. Without O_DIRECT (other systems, or a file
+    system that refuses it: EINVAL) the bytes go through the page cache.
+    Written once and read by later stages, the shards gain nothing from the
+    cache, and filling it with fresh pages costs more CPU than writing them.
+    """
+    direct = getattr(os, "O_DIRECT", 0)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
+    if direct:
+        try:
+            fd = os.open(path, flags | direct, 0o644)
+            try:
+                _write_all(fd, memoryview(buf))
+                os.ftruncate(fd, n)
+                return
+            finally:
+                os.close(fd)
+        except OSError as exc:
+            if exc.errno != errno.EINVAL:
+                raise
+    fd = os.open(path, flags, 0o644)
+    try:
+        _write_all(fd, memoryview(buf[:n]))
+    finally:
+        os.close(fd)
+
+
+def _write_all(fd: int, data: memoryview) -> None:
+    while data:
+        data = data[os.write(fd, data) :]
+
+
 class StoreWriter:
     """Create a store through a temporary sibling; :meth:`commit` renames it into place.
 
@@ -257,6 +377,9 @@ class StoreWriter:
     attrs : root attributes other than format/image/chunking/checksums
         (``colorspace``, ``source``, ``provenance``, ``grid`` ...)
     dtype : "float16" or "float32"
+    encode_shards : write each shard's file with :func:`encode_shard` (the same
+        bytes, a fraction of the CPU) instead of through zarr's codec pipeline;
+        its CRC-32C is then computed from those bytes, not by re-reading the file
     """
 
     def __init__(
@@ -266,6 +389,7 @@ class StoreWriter:
         shape: tuple[int, int, int],
         attrs: dict[str, Any],
         dtype: str = "float16",
+        encode_shards: bool = False,
     ) -> None:
         if dtype not in DTYPES:
             raise StoreError(str(path), f"dtype must be one of {DTYPES}, got {dtype!r}")
@@ -287,6 +411,14 @@ class StoreWriter:
         self._buf_start = 0
         self._filled = 0
         self._written = 0
+        self._encode = encode_shards
+        self._crcs: dict[str, str] = {}
+        if encode_shards:  # reused for every shard: fresh pages cost more than a copy
+            self._padded = np.zeros(self.shards, dtype=dtype)
+            room = -(
+                -shard_nbytes(self.shards, self.chunks, self._padded.itemsize) // _DIRECT_ALIGN
+            )
+            self._file = mmap.mmap(-1, room * _DIRECT_ALIGN)  # page-aligned, for O_DIRECT
 
     def __enter__(self) -> StoreWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -348,9 +480,29 @@ class StoreWriter:
         s, f = self._buf_start, self._filled
         self._wait()
         self._buf, self._spare = self._spare, self._buf
-        self._pending = self._pool.submit(self._tex.__setitem__, slice(s, s + f), self._spare[:f])
+        write = self._write_shard if self._encode else self._tex.__setitem__
+        self._pending = self._pool.submit(write, slice(s, s + f), self._spare[:f])
         self._buf_start += f
         self._filled = 0
+
+    def _write_shard(self, rows: slice, block: np.ndarray) -> None:
+        """Write conditions ``rows`` (one whole shard's worth) as the shard's file."""
+        full = block
+        if block.shape != self.shards:  # pad with +0 (the margins of _padded stay 0)
+            h, w, _ = self.shape
+            full = self._padded
+            full[: block.shape[0], :h, :w] = block
+            full[block.shape[0] :] = 0
+        buf = np.frombuffer(self._file, np.uint8)
+        data = encode_shard(full, self.chunks, buf)
+        if data is None:
+            return
+        rel = Path("texels", "c", str(rows.start // SHARD_CONDITIONS), "0", "0", "0")
+        (self.tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+        _write_uncached(
+            self.tmp / rel, buf[: -(-data.size // _DIRECT_ALIGN) * _DIRECT_ALIGN], data.size
+        )
+        self._crcs[str(rel)] = f"crc32c:{google_crc32c.value(data):08x}"
 
     def commit(self) -> Store:
         """Finish: attributes, checksums, schema check, rename into place."""
@@ -367,7 +519,7 @@ class StoreWriter:
             "chunking": {"chunks": list(self.chunks), "shards": list(self.shards)},
             **self.attrs,
         }
-        attrs["checksums"] = _checksums(self.tmp)
+        attrs["checksums"] = _checksums(self.tmp, self._crcs)
         validate(attrs, "store", self.path)
         self._root.attrs.update(attrs)
         replace_path(self.tmp, self.path)

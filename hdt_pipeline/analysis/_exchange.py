@@ -9,6 +9,13 @@ State shared by the helpers below, over all ``n`` conditions:
 ``err``    (n,) float64, each dropped condition's sum of squared residuals
     against its support over the texels of ``X``; 0 for kept conditions
 
+passed around as ``state = (alive, sup, supw, cnt, fb, err)``, with the grid as
+``nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)`` (see
+:mod:`._kernels`) and ``secs = (vsec, lsec)`` (:func:`sector_of` of the view
+and light tables). ``work = (out, saved, dist, tmp)`` is scratch space: a
+condition list, :func:`_saved` room, and the buffers of the support search and
+the residual.
+
 Every loop runs in an order fixed by the data alone, so the result does not
 depend on the thread count.
 """
@@ -18,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import SUB_BLOCK, _fill_supports, _residual_row, supports_padded
+from ._kernels import SUB_BLOCK, _residual_row, refill_supports, supports_padded
 
 #: A swap is taken only if it lowers the total by more than this fraction.
 MIN_GAIN = 1e-9
@@ -80,7 +87,7 @@ def _can_enter(c, b, own, other, pos, sector, sup, cnt):
 
 
 @njit(cache=True)
-def _users(a, adding, vi, li, cond_index, pv, pl, vsec, lsec, alive, sup, cnt, fb, out):
+def _users(a, adding, nbargs, secs, state, out):
     """Dropped conditions whose support may change when ``a`` leaves or joins the kept set.
 
     Leaving: those whose support holds ``a``. Joining: the dropped conditions
@@ -88,6 +95,9 @@ def _users(a, adding, vi, li, cond_index, pv, pl, vsec, lsec, alive, sup, cnt, f
     fallback users among them), and every other fallback user at least as near
     to ``a`` as to its current source. Written to ``out``; returns the count.
     """
+    vi, li, cond_index, _, _, _, _, pv, pl = nbargs
+    vsec, lsec = secs
+    alive, sup, _, cnt, fb, _ = state
     nv, nl = cond_index.shape
     m = 0
     v = vi[a]
@@ -132,14 +142,14 @@ def _sq_error(X, c, sup, supw, cnt, tmp):
 
 
 @njit(cache=True)
-def _update(X, targets, m, force, nbargs, alive, sup, supw, cnt, fb, err, saved, dist, tmp):
+def _update(X, targets, m, force, nbargs, state, saved, dist, tmp):
     """New supports and errors of ``targets[:m]``; their old state is saved first.
 
     A target's error is recomputed when its support changed, and always for
     ``targets[:force]`` (rows that held no valid support). Returns the change
     of the total error.
     """
-    vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, _, _ = nbargs
+    alive, sup, supw, cnt, fb, err = state
     s_sup, s_w, s_cnt, s_fb, s_err = saved
     delta = 0.0
     for i in range(m):
@@ -149,26 +159,7 @@ def _update(X, targets, m, force, nbargs, alive, sup, supw, cnt, fb, err, saved,
         s_cnt[i] = cnt[c]
         s_fb[i] = fb[c]
         s_err[i] = err[c]
-    _fill_supports(
-        targets,
-        m,
-        targets,
-        vi,
-        li,
-        cond_index,
-        vcand,
-        vdist,
-        lcand,
-        ldist,
-        pv,
-        pl,
-        alive,
-        sup,
-        supw,
-        cnt,
-        fb,
-        dist,
-    )
+    refill_supports(targets, m, nbargs, alive, sup, supw, cnt, fb, dist)
     for i in range(m):
         c = targets[i]
         same = i >= force and cnt[c] == s_cnt[i]
@@ -184,7 +175,9 @@ def _update(X, targets, m, force, nbargs, alive, sup, supw, cnt, fb, err, saved,
 
 
 @njit(cache=True)
-def _restore(targets, m, sup, supw, cnt, fb, err, saved):
+def _restore(targets, m, state, saved):
+    """Put back the state :func:`_update` saved for ``targets[:m]``."""
+    _, sup, supw, cnt, fb, err = state
     s_sup, s_w, s_cnt, s_fb, s_err = saved
     for i in range(m):
         c = targets[i]
@@ -225,16 +218,17 @@ def _worst(err, alive, k, out):
 
 
 @njit(cache=True)
-def _join_delta(X, b, nbargs, alive, sup, supw, cnt, fb, err, out, saved, dist, tmp, keep):
+def _join_delta(X, b, nbargs, secs, state, work, keep):
     """Change of the total when dropped ``b`` joins the kept set; undone unless ``keep``."""
-    vi, li, cond_index, _, _, _, _, pv, pl, vsec, lsec = nbargs
+    alive, _, _, _, _, err = state
+    out, saved, dist, tmp = work
     alive[b] = True
     err_b = err[b]
     err[b] = 0.0
-    m = _users(b, True, vi, li, cond_index, pv, pl, vsec, lsec, alive, sup, cnt, fb, out)
-    delta = _update(X, out, m, 0, nbargs, alive, sup, supw, cnt, fb, err, saved, dist, tmp) - err_b
+    m = _users(b, True, nbargs, secs, state, out)
+    delta = _update(X, out, m, 0, nbargs, state, saved, dist, tmp) - err_b
     if not keep:
-        _restore(out, m, sup, supw, cnt, fb, err, saved)
+        _restore(out, m, state, saved)
         err[b] = err_b
         alive[b] = False
     return delta
@@ -264,9 +258,8 @@ def exchange(X, kept, sweeps, candidates, vi, li, cond_index, vcand, vdist, lcan
     swaps : int, swaps taken
     """
     n = X.shape[0]
-    vsec = sector_of(vcand)
-    lsec = sector_of(lcand)
-    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, vsec, lsec)
+    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)
+    secs = (sector_of(vcand), sector_of(lcand))
     alive = np.zeros(n, np.bool_)
     for i in range(kept.shape[0]):
         alive[kept[i]] = True
@@ -283,9 +276,9 @@ def exchange(X, kept, sweeps, candidates, vi, li, cond_index, vcand, vdist, lcan
     width = sup.shape[1]
     dist = np.empty(width, np.float64)
     out_a = np.empty(n, np.int64)
-    out_b = np.empty(n, np.int64)
     saved_a = _saved(n, width)
-    saved_b = _saved(n, width)
+    state = (alive, sup, supw, cnt, fb, err)
+    work_b = (np.empty(n, np.int64), _saved(n, width), dist, tmp)
     cand = np.empty(candidates, np.int64)
     history = np.empty(sweeps + 1, np.float64)
     history[0] = total
@@ -298,12 +291,8 @@ def exchange(X, kept, sweeps, candidates, vi, li, cond_index, vcand, vdist, lcan
             # a leaves: it and the users of its support are interpolated anew
             alive[a] = False
             out_a[0] = a
-            m_a = 1 + _users(
-                a, False, vi, li, cond_index, pv, pl, vsec, lsec, alive, sup, cnt, fb, out_a[1:]
-            )
-            d_a = _update(
-                X, out_a, m_a, 1, nbargs, alive, sup, supw, cnt, fb, err, saved_a, dist, tmp
-            )
+            m_a = 1 + _users(a, False, nbargs, secs, state, out_a[1:])
+            d_a = _update(X, out_a, m_a, 1, nbargs, state, saved_a, dist, tmp)
             _worst(err, alive, candidates, cand)
             best_b = -1
             best_total = total * (1.0 - MIN_GAIN)
@@ -311,49 +300,15 @@ def exchange(X, kept, sweeps, candidates, vi, li, cond_index, vcand, vdist, lcan
                 b = cand[i]
                 if b < 0 or b == a:
                     continue
-                t_b = (
-                    total
-                    + d_a
-                    + _join_delta(
-                        X,
-                        b,
-                        nbargs,
-                        alive,
-                        sup,
-                        supw,
-                        cnt,
-                        fb,
-                        err,
-                        out_b,
-                        saved_b,
-                        dist,
-                        tmp,
-                        False,
-                    )
-                )
+                t_b = total + d_a + _join_delta(X, b, nbargs, secs, state, work_b, False)
                 if t_b < best_total:
                     best_total = t_b
                     best_b = b
             if best_b >= 0:
-                total += d_a + _join_delta(
-                    X,
-                    best_b,
-                    nbargs,
-                    alive,
-                    sup,
-                    supw,
-                    cnt,
-                    fb,
-                    err,
-                    out_b,
-                    saved_b,
-                    dist,
-                    tmp,
-                    True,
-                )
+                total += d_a + _join_delta(X, best_b, nbargs, secs, state, work_b, True)
                 moved += 1
                 continue
-            _restore(out_a, m_a, sup, supw, cnt, fb, err, saved_a)
+            _restore(out_a, m_a, state, saved_a)
             alive[a] = True
         swaps += moved
         done = sweep + 1

@@ -245,6 +245,35 @@ def _fill_supports(
 
 
 @njit(cache=True)
+def refill_supports(targets, count, nbargs, alive, idx, wts, cnt, fb, dist):
+    """:func:`_fill_supports` of ``targets[:count]`` into their own rows.
+
+    ``nbargs`` is the tuple ``(vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)``.
+    """
+    vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl = nbargs
+    _fill_supports(
+        targets,
+        count,
+        targets,
+        vi,
+        li,
+        cond_index,
+        vcand,
+        vdist,
+        lcand,
+        ldist,
+        pv,
+        pl,
+        alive,
+        idx,
+        wts,
+        cnt,
+        fb,
+        dist,
+    )
+
+
+@njit(cache=True)
 def supports_padded(targets, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, alive):
     """Supports of several conditions: (len, S) padded index / weight, counts, fallback flags."""
     width = vcand.shape[0] + lcand.shape[0]
@@ -324,6 +353,7 @@ def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl
     dist = np.empty(width, np.float64)
     tmp = np.empty(SUB_BLOCK, np.float32)
     nv, nl = cond_index.shape
+    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)
     for step in range(n - 1):
         best = -1
         best_e = np.inf
@@ -350,26 +380,7 @@ def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl
             if alive[c2] and fb[c2] and sup[c2, 0] == best:
                 affected[n_aff] = c2
                 n_aff += 1
-        _fill_supports(
-            affected,
-            n_aff,
-            affected,
-            vi,
-            li,
-            cond_index,
-            vcand,
-            vdist,
-            lcand,
-            ldist,
-            pv,
-            pl,
-            alive,
-            sup,
-            supw,
-            cnt,
-            fb,
-            dist,
-        )
+        refill_supports(affected, n_aff, nbargs, alive, sup, supw, cnt, fb, dist)
         _refresh_errors(X, affected, n_aff, sup, supw, cnt, err, tmp)
     for c in range(n):
         if alive[c]:

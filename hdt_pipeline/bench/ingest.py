@@ -7,16 +7,17 @@ Then, in the same run and alternating, best of ``REPEATS``:
 
 - baseline: a plain loop that only opens and decodes every file with
   OpenImageIO (``ImageInput.read_image("float")``), one thread;
-- ours: :func:`hdt_pipeline.ingest.ingest` with default parameters (header
-  checks, decoding in threads, ACEScg conversion, content hashing, the
+- ours: :func:`hdt_pipeline.ingest.ingest` with default parameters (every
+  check, decoding in threads, ACEScg conversion, content hashing, the
   float16 store written and committed).
 
 Target (full run): our images/s at least 0.7 x the baseline's; the quick run
 reports the ratio only, since at 64 px and 361 files the fixed costs of
 creating and committing a store dominate. Also reported: MB/s of
-file bytes, peak RSS during the ingest (sampled from /proc), and what content
+file bytes, peak RSS during the ingest (sampled from /proc), what content
 hashing costs compared with the read loop (the reason ``hash_images`` defaults
-to "content").
+to "content"), and what each step of ours costs per 1,000 images on one
+thread (:func:`_step_costs`): decode, convert + checks, CRC, store write.
 """
 
 from __future__ import annotations
@@ -25,16 +26,23 @@ import os
 import shutil
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import OpenImageIO as oiio
 
+from ..colour import DEFAULT_WORKING
 from ..hashing import file_checksum
+from ..images import read_image
 from ..progress import ProgressFn
-from ..store import check_store
+from ..store import StoreWriter, check_store
 from . import BenchResult, Table
 
 RATIO_TARGET = 0.7
+#: Images timed step by step for the note (see :func:`_step_costs`).
+COST_IMAGES = 512
 REPEATS = {True: 3, False: 2}
 MB = 1024 * 1024
 COLUMNS = ["", "images", "seconds", "CPU s", "images/s", "MB/s", "peak RSS MB", "RSS increase MB"]
@@ -90,6 +98,62 @@ def _hash_loop(files: list[Path]) -> None:
         file_checksum(f)
 
 
+@contextmanager
+def _oiio_threads(n: int) -> Iterator[None]:
+    """OpenImageIO's global ``threads`` attribute set to ``n`` in the block, restored after."""
+    old = oiio.get_int_attribute("threads")
+    oiio.attribute("threads", n)
+    try:
+        yield
+    finally:
+        oiio.attribute("threads", old)
+
+
+def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
+    """CPU seconds per 1,000 images of each step of our ingest, one thread, first COST_IMAGES.
+
+    The steps of the half fast path as :mod:`hdt_pipeline.ingest.stage` runs them:
+    decode (OpenImageIO, as half; one OIIO thread, so that this thread's clock
+    holds all of its CPU), convert + checks
+    (:func:`halfpath.half_to_half`: NaN/Inf, matrix, half range), CRC-32C of the
+    file; then, in wall seconds, the store (shard buffers, encode, write, commit).
+    """
+    from ..ingest.halfpath import half_to_half
+    from ..ingest.manifest import load_capture
+    from ..ingest.stage import IngestParams, _config
+    from ..ingest.validate import plan
+
+    capture = load_capture(cap_dir)
+    entries = capture.entries[:COST_IMAGES]
+    checked = plan(capture, _config(capture, IngestParams()), DEFAULT_WORKING)
+    src, config = checked.colorspaces[0], checked.config
+    cost = dict.fromkeys(("decode", "convert + checks", "CRC-32C", "store write"), 0.0)
+    block = np.zeros((len(entries), *checked.shape), np.float16)
+    block.fill(0)  # fault the pages in before timing
+    with _oiio_threads(1):  # the decode's CPU all in this thread's clock
+        for e, out in zip(entries, block, strict=True):
+            t0 = time.thread_time()
+            pixels = read_image(e.file, keep_half=True)
+            t1 = time.thread_time()
+            half_to_half(pixels, config, src, checked.working, out)
+            t2 = time.thread_time()
+            file_checksum(e.file)
+            for key, dt in zip(cost, (t1 - t0, t2 - t1, time.thread_time() - t2), strict=False):
+                cost[key] += dt
+    path = workdir / "costs.hdt"
+    attrs = {"colorspace": {"config": config, "input": [src], "working": checked.working}}
+    attrs |= {"source": {}, "grid": "manifest"}
+    attrs["provenance"] = {"stage": "ingest", "params": {}, "inputs": {}}
+    conditions = checked.conditions[: len(entries)]
+    with StoreWriter(path, conditions, checked.shape, attrs, "float16", True) as writer:
+        t = time.perf_counter()
+        writer.write(0, block)
+        writer.commit()
+        cost["store write"] = time.perf_counter() - t
+    shutil.rmtree(path, ignore_errors=True)
+    return {k: v * 1000 / len(entries) for k, v in cost.items()}
+
+
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
     from ..capture import capture
     from ..ingest import IngestParams, ingest
@@ -117,6 +181,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             ours.append((wall, cpu))
         peak, growth = max(peak, rss.peak), max(growth, rss.peak - rss.start)
     hash_s = _timed(_hash_loop, files)[0]
+    steps = _step_costs(cap_dir, workdir)
     store_ok = check_store(store) == []
     shutil.rmtree(store, ignore_errors=True)
     (base_s, base_cpu), (ours_s, ours_cpu) = min(base), min(ours)
@@ -139,7 +204,10 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             f"cores; {file_mb:.1f} MB of files, {decoded_mb:.0f} MB decoded as float32; "
             f"CRC-32C of every file alone takes {hash_s:.3f} s "
             f"({100 * hash_s / base_s:.0f} % of the read loop); checks before writing took "
-            f"{summary['check_seconds']:.3f} s"
+            f"{summary['check_seconds']:.3f} s; our steps per 1,000 images on one thread "
+            f"(first {min(n, COST_IMAGES)}): "
+            + ", ".join(f"{k} {v:.3f} s" for k, v in steps.items())
+            + f" (the read loop: {1000 * base_s / n:.3f} s)"
         ),
     )
     checks = {"the ingested store passes check_store": store_ok}

@@ -1,19 +1,25 @@
 """Ingest: calibrated captures in any OCIO colour space into an ``.hdt`` store.
 
-Per image, in worker threads: decode (OpenImageIO, float32) -> NaN/Inf check
--> convert from its declared colour space to the working space (PyOpenColorIO)
--> multiply by its exposure -> resample (``--size``) -> check that the store's
-dtype holds it. When nothing but the conversion is needed and the store is
-float16 (the common case), one OCIO pass writes the half floats directly
-(:func:`colour.convert_to_half`, the same bits at a third of the cost); a value
-it overflows sends the image down the general path, which names it.
+Per image, in worker threads: decode (OpenImageIO) -> check its size and
+channels against the first image's -> NaN/Inf check -> convert from its
+declared colour space to the working space (PyOpenColorIO) -> multiply by its
+exposure -> resample (``--size``) -> check that the store's dtype holds it.
+Two shortcuts give the same bits for a float16 store when there is no exposure
+or resampling: half files are decoded as half and converted by
+:mod:`.halfpath` (no conversion at all in the same space, one numba pass for a
+matrix), and other 3- or 4-channel images by one OCIO pass that writes half
+floats (:func:`colour.convert_to_half`). A value out of the half range sends
+the image down the general path, which names it.
 
-The main thread writes the images in the capture's order into a temporary
-store that is renamed into place only when every image passed. Memory stays
-bounded, whatever the number of images: at most 64 MB of decoded images in
-flight (:data:`WINDOW_BYTES`) plus the store writer's one-shard buffer. The
-cast to the store's dtype happens in the workers, so the main thread only
-copies and writes.
+Workers take batches of consecutive images (:data:`MAX_BATCH`); the main
+thread writes them in the capture's order into a temporary store, whose shards
+it encodes itself (``StoreWriter(encode_shards=True)``), renamed into place
+only when every image passed. Memory stays bounded, whatever the number of
+images: at most 64 MB of decoded images in flight (:data:`WINDOW_BYTES`) plus
+the store writer's two one-shard buffers. OpenImageIO keeps its own threads
+(each decode spreads over its pool): capping them at one per decode saves
+about 5 % of the CPU but measured slower whenever other processes compete for
+the cores (``hdt bench ingest``, 2 cores: ratio 0.58-0.69 against 0.71-0.77).
 """
 
 from __future__ import annotations
@@ -33,10 +39,11 @@ from ..images import read_image
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn, report
 from ..store import DTYPES, StoreWriter
+from .halfpath import half_to_half
 from .manifest import Capture, Entry, load_capture
 from .resample import DEFAULT_FILTER, FILTERS, resample, target_shape
 from .stream import default_threads, ordered_map
-from .validate import Plan, check_decoded, check_storable, plan
+from .validate import Plan, check_decoded, check_shape, check_storable, header, plan
 
 #: How the images enter the provenance hash: "content" hashes every file's
 #: bytes (CRC-32C in the decoding threads, several GB/s; ``hdt bench ingest``
@@ -45,10 +52,13 @@ from .validate import Plan, check_decoded, check_storable, plan
 #: touched or copied file then looks changed.
 HASH_MODES = ("content", "stat")
 MAX_SIZE = 16384
-#: Decoded images in flight: enough (by bytes, at most MAX_WINDOW) that the
-#: decoding threads keep working while the main thread flushes a store shard.
+#: Decoded images in flight: enough (by bytes, as float32) that the decoding
+#: threads keep working while the main thread flushes a store shard.
 WINDOW_BYTES = 64 * 1024 * 1024
-MAX_WINDOW = 256
+#: A worker task decodes a batch of consecutive images (at most MAX_BATCH and,
+#: as float32, BATCH_BYTES), which cuts the per-image cost of the thread pool.
+MAX_BATCH = 16
+BATCH_BYTES = 4 * 1024 * 1024
 #: Progress callbacks per ingest, at most (about).
 PROGRESS_UPDATES = 200
 
@@ -92,39 +102,57 @@ class IngestParams:
 
 @dataclasses.dataclass(frozen=True)
 class _Job:
-    """What a worker needs to turn one entry into stored texels."""
+    """What a worker needs to turn a batch of entries into stored texels."""
 
     plan: Plan
     shape: tuple[int, int]
     params: IngestParams
 
-    def __call__(self, item: tuple[int, Entry]) -> tuple[np.ndarray, str]:
-        i, entry = item
-        digest = image_digest(entry.file, self.params.hash_images)
+    def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[np.ndarray, list[str]]:
+        """Texels (k, H', W', C) in the store's dtype and the digests of entries start..start+k."""
+        start, entries = batch
+        block = np.empty((len(entries), *self.shape, self.plan.shape[2]), self.params.dtype)
+        digests = []
+        for j, entry in enumerate(entries):
+            digests.append(image_digest(entry.file, self.params.hash_images))
+            self._texels(start + j, entry, block[j])
+        return block, digests
+
+    def _texels(self, i: int, entry: Entry, out: np.ndarray) -> None:
+        """Decode, check and convert entry i into ``out`` (H', W', C) of the store's dtype."""
+        direct = self._direct(entry)
         try:
-            pixels = read_image(entry.file)
+            pixels = read_image(entry.file, keep_half=direct)
         except ImageError as exc:
+            info = header(entry)  # an unreadable header is the file's problem, else the pixels'
+            if isinstance(info, ImageError):
+                raise info from None
             raise ImageError(exc.file, exc.problem, field="pixels") from None
-        check_decoded(entry, pixels)
+        check_shape(entry, pixels.shape, self.plan)
         src, dst, config = self.plan.colorspaces[i], self.plan.working, self.plan.config
-        if self._direct(entry, pixels):
+        if pixels.dtype == np.float16:
+            if half_to_half(pixels, config, src, dst, out):
+                return
+            pixels = pixels.astype(np.float32)
+        check_decoded(entry, pixels)
+        if direct and pixels.shape[2] in (3, 4):
             half = convert_to_half(pixels, src, dst, config)
             if np.isfinite(half).all():
-                return half, digest
+                out[...] = half
+                return
         pixels = convert(pixels, src, dst, config)
         if entry.exposure != 1.0:
             pixels *= np.float32(entry.exposure)
         pixels = resample(pixels, self.shape, self.params.filter)
         check_storable(entry, pixels, self.params.dtype)
-        return pixels.astype(self.params.dtype, copy=False), digest
+        out[...] = pixels
 
-    def _direct(self, entry: Entry, pixels: np.ndarray) -> bool:
-        """True when one OCIO pass can write the store's float16 values directly."""
+    def _direct(self, entry: Entry) -> bool:
+        """True when the float16 store values need no float32 step (no exposure, resampling)."""
         return (
             self.params.dtype == "float16"
             and entry.exposure == 1.0
-            and pixels.shape[:2] == self.shape
-            and pixels.shape[2] in (3, 4)
+            and self.shape == self.plan.shape[:2]
         )
 
 
@@ -197,7 +225,7 @@ def ingest(
     capture = load_capture(source, params.colorspace)
     config = _config(capture, params)
     threads = params.threads or default_threads()
-    checked = plan(capture, config, params.working_space, threads)
+    checked = plan(capture, config, params.working_space)
     h, w, c = checked.shape
     oh, ow = target_shape(h, w, params.size)
     n = len(capture.entries)
@@ -226,16 +254,19 @@ def ingest(
     }
     t_checked = time.perf_counter()
     job = _Job(plan=checked, shape=(oh, ow), params=params)
+    image_bytes = oh * ow * c * 4
+    size = max(1, min(MAX_BATCH, BATCH_BYTES // image_bytes))
+    batches = [(s, capture.entries[s : s + size]) for s in range(0, n, size)]
+    window = max(2 * threads, WINDOW_BYTES // (size * image_bytes))
     digests: list[str] = []
     step = max(1, n // PROGRESS_UPDATES)
-    with StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype) as writer:
-        window = max(2 * threads, min(MAX_WINDOW, WINDOW_BYTES // (oh * ow * c * 4)))
-        results = ordered_map(job, enumerate(capture.entries), threads, window)
-        for i, (pixels, digest) in enumerate(results):
-            writer.write(i, pixels[None])
-            digests.append(digest)
-            if (i + 1) % step == 0 or i + 1 == n:
-                report(progress, i + 1, n, capture.entries[i].file.name)
+    with StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype, True) as writer:
+        for block, batch_digests in ordered_map(job, batches, threads, window):
+            writer.write(len(digests), block)
+            done = len(digests) + len(block)
+            if done // step != len(digests) // step or done == n:
+                report(progress, done, n, capture.entries[done - 1].file.name)
+            digests += batch_digests
         writer.attrs["provenance"]["inputs"]["images"] = combine_digests(capture, digests)
         store = writer.commit()
     seconds = time.perf_counter() - t0

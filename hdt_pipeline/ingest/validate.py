@@ -1,11 +1,14 @@
 """Checks of a capture before and while it is ingested.
 
-:func:`plan` runs every check that needs no pixel data (angles, duplicate
-conditions, colour-space names, each file's header: present, readable, same
-size and channel count) and collects all problems; the first is raised with a
-count of the others, before anything is written. :func:`check_decoded` and
-:func:`check_storable` check pixels while they stream into the temporary store,
-so a failure there aborts and removes it.
+:func:`plan` runs every check that needs no image decoded (angles, duplicate
+conditions, colour-space names, every file present, the first file's header)
+and collects all problems; the first is raised with a count of the others,
+before anything is written. Every other file is opened once, by the decoding
+pass: :func:`check_shape` (same size and channel count as the first),
+:func:`check_decoded` and :func:`check_storable` check it while the images
+stream into the temporary store, so a failure there aborts and removes it
+(nothing is left on disk either way). Reading every header in a pass of its
+own cost as much as a fifth of the ingest.
 """
 
 from __future__ import annotations
@@ -20,7 +23,6 @@ from ..errors import ImageError, InputError, ParameterError
 from ..grids import grid_from_conditions
 from ..images import ImageInfo, read_info
 from .manifest import ANGLE_KEYS, OPTION, Capture, Entry
-from .stream import ordered_map
 
 #: Largest finite half float, and the smallest magnitude that rounds to inf.
 FLOAT16_MAX = 65504.0
@@ -39,6 +41,7 @@ class Plan:
     colorspaces : (n,) canonical OCIO name of each entry's encoding
     working : canonical name of the working space
     config : the OCIO config used
+    reference : the image whose header gave ``shape`` (the first one)
     """
 
     conditions: np.ndarray
@@ -46,6 +49,7 @@ class Plan:
     colorspaces: tuple[str, ...]
     working: str
     config: str
+    reference: str
 
 
 def _at(capture: Capture, entry: Entry, field: str) -> tuple[str, str]:
@@ -65,15 +69,14 @@ def _value_problems(capture: Capture) -> list[InputError]:
                 InputError(file, f"expected a finite exposure, got {e.exposure!r}", field=field)
             )
         for key, value in zip(ANGLE_KEYS, e.angles_deg, strict=True):
-            file, field = _at(capture, e, key)
             if not math.isfinite(value):
-                out.append(InputError(file, f"expected a finite angle, got {value!r}", field=field))
+                problem = f"expected a finite angle, got {value!r}"
             elif key.startswith("theta") and not 0.0 <= value < 90.0:
-                out.append(
-                    InputError(
-                        file, f"theta must be in [0, 90) degrees, got {value:g}", field=field
-                    )
-                )
+                problem = f"theta must be in [0, 90) degrees, got {value:g}"
+            else:
+                continue
+            file, field = _at(capture, e, key)
+            out.append(InputError(file, problem, field=field))
     return out
 
 
@@ -140,60 +143,51 @@ def _colour_problems(
     return problems, working_name, tuple(canonical[e.colorspace] for e in capture.entries)
 
 
-def _header(entry: Entry) -> ImageInfo | InputError:
+def header(entry: Entry) -> ImageInfo | InputError:
+    """An entry's image header, or the problem of reading it (field "file")."""
     try:
         return read_info(entry.file)
     except ImageError as exc:
         return ImageError(exc.file, exc.problem, field="file")
 
 
-def _file_problems(
-    capture: Capture, threads: int
-) -> tuple[list[InputError], tuple[int, int, int] | None]:
+def _file_problems(capture: Capture) -> tuple[list[InputError], ImageInfo | None]:
+    """Missing files (all of them), then the first file's header: the reference."""
     problems: list[InputError] = []
-    ref: ImageInfo | None = None
-    for e, info in zip(
-        capture.entries, ordered_map(_header, capture.entries, threads), strict=True
-    ):
-        if isinstance(info, InputError):
-            if capture.kind == "manifest" and info.problem == "file not found":
-                info = ImageError(
-                    info.file,
-                    f"file not found (listed in {capture.source.name} as {e.where})",
+    for e in capture.entries:
+        if not e.file.is_file():
+            where = f" (listed in {capture.source.name} as {e.where})"
+            problems.append(
+                ImageError(
+                    str(e.file),
+                    "file not found" + (where if capture.kind == "manifest" else ""),
                     field="file",
                 )
-            problems.append(info)
-            continue
-        if not 1 <= info.channels <= MAX_CHANNELS:
-            problems.append(
-                ImageError(
-                    info.path,
-                    f"expected 1 to {MAX_CHANNELS} channels, got {info.channels}",
-                    field="channels",
-                )
             )
-            continue
-        if ref is None:
-            ref = info
-        elif (info.width, info.height) != (ref.width, ref.height):
-            problems.append(
-                ImageError(
-                    info.path,
-                    f"size {info.width}x{info.height} differs from {ref.width}x{ref.height}"
-                    f" of {ref.path}",
-                    field="size",
-                )
-            )
-        elif info.channels != ref.channels:
-            problems.append(
-                ImageError(
-                    info.path,
-                    f"{info.channels} channels differ from {ref.channels} of {ref.path}",
-                    field="channels",
-                )
-            )
-    shape = None if ref is None else (ref.height, ref.width, ref.channels)
-    return problems, shape
+    if problems:
+        return problems, None
+    ref = header(capture.entries[0])
+    if isinstance(ref, InputError):
+        return [ref], None
+    return [], ref
+
+
+def check_shape(entry: Entry, shape: tuple[int, ...], plan: Plan) -> None:
+    """Raise :class:`ImageError` unless decoded pixels of ``shape`` (H, W, C) match the plan's.
+
+    The plan's shape is the first image's; its channel count is in [1, MAX_CHANNELS].
+    """
+    h, w, c = shape
+    ref_h, ref_w, ref_c = plan.shape
+    problem = field = None
+    if not 1 <= c <= MAX_CHANNELS:
+        problem, field = f"expected 1 to {MAX_CHANNELS} channels, got {c}", "channels"
+    elif (w, h) != (ref_w, ref_h):
+        problem, field = f"size {w}x{h} differs from {ref_w}x{ref_h} of {plan.reference}", "size"
+    elif c != ref_c:
+        problem, field = f"{c} channels differ from {ref_c} of {plan.reference}", "channels"
+    if problem:
+        raise ImageError(str(entry.file), problem, field=field)
 
 
 def raise_first(problems: list[InputError]) -> None:
@@ -206,7 +200,7 @@ def raise_first(problems: list[InputError]) -> None:
     raise type(first)(first.file, first.problem + suffix, field=first.field, value=first.value)
 
 
-def plan(capture: Capture, config: str, working: str, threads: int) -> Plan:
+def plan(capture: Capture, config: str, working: str) -> Plan:
     """Run every check that needs no pixels; raise the first problem found.
 
     Parameters
@@ -214,7 +208,6 @@ def plan(capture: Capture, config: str, working: str, threads: int) -> Plan:
     capture : the parsed source
     config : OCIO config (URI or file)
     working : working colour space name (or alias)
-    threads : threads reading the image headers
 
     Raises
     ------
@@ -226,16 +219,25 @@ def plan(capture: Capture, config: str, working: str, threads: int) -> Plan:
         problems += _duplicate_problems(capture, conditions)
     colour, working_name, colorspaces = _colour_problems(capture, config, working)
     problems += colour
-    files, shape = _file_problems(capture, threads)
+    files, ref = _file_problems(capture)
     problems += files
+    if ref is not None and not 1 <= ref.channels <= MAX_CHANNELS:
+        problems.append(
+            ImageError(
+                ref.path,
+                f"expected 1 to {MAX_CHANNELS} channels, got {ref.channels}",
+                field="channels",
+            )
+        )
     raise_first(problems)
-    assert shape is not None  # every entry has a readable header once no problem was found
+    assert ref is not None  # the first file has a readable header once no problem was found
     return Plan(
         conditions=conditions,
-        shape=shape,
+        shape=(ref.height, ref.width, ref.channels),
         colorspaces=colorspaces,
         working=working_name,
         config=config,
+        reference=ref.path,
     )
 
 

@@ -1,0 +1,93 @@
+"""Ingest writes its store's shards itself (``StoreWriter(encode_shards=True)``):
+the files must be zarr's, byte for byte, and the recorded checksums theirs."""
+
+from __future__ import annotations
+
+import errno
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hdt_pipeline import store
+from hdt_pipeline.hashing import file_checksum
+
+ATTRS = {
+    "colorspace": {"config": "ocio://default", "input": ["ACEScg"], "working": "ACEScg"},
+    "source": {"kind": "test"},
+    "provenance": {"stage": "ingest", "params": {}, "inputs": {}},
+    "grid": "manifest",
+}
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.name != "zarr.json"
+    }
+
+
+def _write(path: Path, data: np.ndarray, encode: bool) -> store.Store:
+    n = data.shape[0]
+    cond = np.stack([np.linspace(0, 1.5, n), np.linspace(0, 6, n), np.zeros(n), np.zeros(n)], 1)
+    with store.StoreWriter(path, cond, data.shape[1:], ATTRS, str(data.dtype), encode) as w:
+        for s in range(0, n, 37):  # not shard-aligned
+            w.write(s, data[s : s + 37])
+        return w.commit()
+
+
+@pytest.mark.parametrize(
+    ("shape", "dtype"),
+    [((300, 127, 72, 3), "float16"), ((129, 20, 30, 1), "float32"), ((256, 64, 64, 4), "float16")],
+)
+def test_encoded_shards_are_zarrs_bytes(tmp_path, rng, shape, dtype):
+    data = rng.standard_normal(shape).astype(dtype)
+    data[5:40] = 0.0  # whole empty inner chunks: zarr leaves them out
+    data[50, :10] = -0.0  # a negative zero is not empty
+    data[60:77] = -0.0
+    ours = _write(tmp_path / "ours.hdt", data, True)
+    theirs = _write(tmp_path / "zarr.hdt", data, False)
+    assert _files(ours.path) == _files(theirs.path)
+    assert ours.attrs["checksums"] == theirs.attrs["checksums"]
+    assert store.check_store(ours.path) == []
+    got = store.read_conditions(ours, range(shape[0]))
+    np.testing.assert_array_equal(got.view(np.uint32), data.astype(np.float32).view(np.uint32))
+
+
+def test_encode_shard_layout_by_hand():
+    block = np.zeros((2, 2, 2, 1), np.float16)
+    block[1, 1, 1, 0] = 1.0  # only inner chunk (1, 1, 1, 0) of (1, 1, 1, 1) holds data
+    data = store.encode_shard(block, (1, 1, 1, 1)).tobytes()
+    index = np.frombuffer(data[2:-4], "<u8").reshape(2, 2, 2, 1, 2)
+    assert data[:2] == np.float16(1.0).tobytes()
+    assert index[1, 1, 1, 0].tolist() == [0, 2]
+    assert (index[0] == 2**64 - 1).all()
+    assert store.encode_shard(np.zeros((2, 2, 2, 1), np.float16), (1, 1, 1, 1)) is None
+
+
+def test_checksum_of_an_encoded_shard_is_the_files(tmp_path, rng):
+    data = rng.random((130, 8, 8, 3)).astype(np.float16)
+    st = _write(tmp_path / "s.hdt", data, True)
+    for rel, crc in st.attrs["checksums"].items():
+        assert file_checksum(st.path / rel) == crc
+
+
+@pytest.mark.parametrize("refuse", ["no O_DIRECT", "EINVAL"])
+def test_shards_written_through_the_page_cache_where_o_direct_fails(
+    tmp_path, rng, monkeypatch, refuse
+):
+    data = rng.random((140, 9, 7, 3)).astype(np.float16)
+    want = _files(_write(tmp_path / "zarr.hdt", data, False).path)
+    if refuse == "no O_DIRECT":
+        monkeypatch.delattr(store.os, "O_DIRECT", raising=False)
+    else:
+        real_open = store.os.open
+
+        def fake_open(path, flags, *args, **kw):
+            if flags & store.os.O_DIRECT:
+                raise OSError(errno.EINVAL, "Invalid argument")
+            return real_open(path, flags, *args, **kw)
+
+        monkeypatch.setattr(store.os, "open", fake_open)
+    assert _files(_write(tmp_path / "ours.hdt", data, True).path) == want
