@@ -17,7 +17,8 @@ Methods x materials
 Fig. 10(c)
     ``towel`` on the paper's full grid (127 x 127 = 16,129 conditions) at
     64 x 64. Analyses keeping 16,129 / 2,048 / 256 conditions each feed the
-    hybrid synthesis of a 128 x 128 tile with the same 32 seeds; every
+    hybrid synthesis of a 128 x 128 tile with the same 96 seeds (32 left the
+    standard error of a difference at ~3 %, too close to the 5 % tolerance); every
     tile is scored on the full BTF (the same seeded sample of 128 conditions
     for all), reported as mean +- standard error over the seeds. Target: every
     metric at 256 within 5 % of 16,129.
@@ -99,7 +100,7 @@ class Sizes:
         return self.exemplar // 4
 
 
-FULL = Sizes("coarse", 128, 256, 384, 3, 512, "paper127", 64, 128, 16, 32)
+FULL = Sizes("coarse", 128, 256, 384, 3, 512, "paper127", 64, 128, 16, 96)
 QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2)
 #: Extra row of the methods table: pixel with a deeper pyramid and larger neighbourhoods.
 PIXEL_PLUS = {"levels": 4, "radius": 3}
