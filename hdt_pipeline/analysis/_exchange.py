@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import SUB_BLOCK, _residual_row, refill_supports, supports_padded
+from ._kernels import SUB_BLOCK, _residual_row, fill_supports, supports_padded
 
 #: A swap is taken only if it lowers the total by more than this fraction.
 MIN_GAIN = 1e-9
@@ -159,7 +159,7 @@ def _update(X, targets, m, force, nbargs, state, saved, dist, tmp):
         s_cnt[i] = cnt[c]
         s_fb[i] = fb[c]
         s_err[i] = err[c]
-    refill_supports(targets, m, nbargs, alive, sup, supw, cnt, fb, dist)
+    fill_supports(targets, m, targets, nbargs, alive, sup, supw, cnt, fb, dist)
     for i in range(m):
         c = targets[i]
         same = i >= force and cnt[c] == s_cnt[i]

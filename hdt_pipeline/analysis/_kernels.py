@@ -201,27 +201,13 @@ def condition_support(
 
 
 @njit(cache=True)
-def _fill_supports(
-    targets,
-    count,
-    rows,
-    vi,
-    li,
-    cond_index,
-    vcand,
-    vdist,
-    lcand,
-    ldist,
-    pv,
-    pl,
-    alive,
-    idx,
-    wts,
-    cnt,
-    fb,
-    dist,
-):
-    """Support of ``targets[i]`` into row ``rows[i]`` of idx / wts / cnt / fb, i < count."""
+def fill_supports(targets, count, rows, nbargs, alive, idx, wts, cnt, fb, dist):
+    """Support of ``targets[i]`` into row ``rows[i]`` of idx / wts / cnt / fb, i < count.
+
+    ``nbargs`` is the grid's tuple ``(vi, li, cond_index, vcand, vdist, lcand,
+    ldist, pv, pl)`` (:meth:`.interpolation.Neighbourhood.kernel_args`).
+    """
+    vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl = nbargs
     for i in range(count):
         r = rows[i]
         k, f = condition_support(
@@ -245,35 +231,6 @@ def _fill_supports(
 
 
 @njit(cache=True)
-def refill_supports(targets, count, nbargs, alive, idx, wts, cnt, fb, dist):
-    """:func:`_fill_supports` of ``targets[:count]`` into their own rows.
-
-    ``nbargs`` is the tuple ``(vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)``.
-    """
-    vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl = nbargs
-    _fill_supports(
-        targets,
-        count,
-        targets,
-        vi,
-        li,
-        cond_index,
-        vcand,
-        vdist,
-        lcand,
-        ldist,
-        pv,
-        pl,
-        alive,
-        idx,
-        wts,
-        cnt,
-        fb,
-        dist,
-    )
-
-
-@njit(cache=True)
 def supports_padded(targets, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, alive):
     """Supports of several conditions: (len, S) padded index / weight, counts, fallback flags."""
     width = vcand.shape[0] + lcand.shape[0]
@@ -283,27 +240,8 @@ def supports_padded(targets, vi, li, cond_index, vcand, vdist, lcand, ldist, pv,
     cnt = np.zeros(nt, np.int64)
     fb = np.zeros(nt, np.bool_)
     dist = np.empty(width, np.float64)
-    rows = np.arange(nt)
-    _fill_supports(
-        targets,
-        nt,
-        rows,
-        vi,
-        li,
-        cond_index,
-        vcand,
-        vdist,
-        lcand,
-        ldist,
-        pv,
-        pl,
-        alive,
-        idx,
-        wts,
-        cnt,
-        fb,
-        dist,
-    )
+    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)
+    fill_supports(targets, nt, np.arange(nt), nbargs, alive, idx, wts, cnt, fb, dist)
     return idx, wts, cnt, fb
 
 
@@ -380,7 +318,7 @@ def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl
             if alive[c2] and fb[c2] and sup[c2, 0] == best:
                 affected[n_aff] = c2
                 n_aff += 1
-        refill_supports(affected, n_aff, nbargs, alive, sup, supw, cnt, fb, dist)
+        fill_supports(affected, n_aff, affected, nbargs, alive, sup, supw, cnt, fb, dist)
         _refresh_errors(X, affected, n_aff, sup, supw, cnt, err, tmp)
     for c in range(n):
         if alive[c]:
