@@ -8,10 +8,10 @@ import pytest
 from test_ingest_support import random_images, write_capture
 
 from hdt_pipeline import colour, images
-from hdt_pipeline.bench.ingest import _oiio_threads
 from hdt_pipeline.ingest import IngestParams, ingest, stage
 from hdt_pipeline.ingest import _kernels as k
 from hdt_pipeline.ingest.halfpath import half_to_half, is_identity, rgb_matrix
+from hdt_pipeline.ingest.stream import one_oiio_thread
 from hdt_pipeline.store import open_store, read_conditions
 
 LINEAR, SRGB, CFG = colour.LINEAR_REC709, colour.SRGB_REC709, colour.DEFAULT_CONFIG
@@ -135,11 +135,30 @@ def test_read_image_keeps_half_only_for_half_files(tmp_path, rng):
     assert images.read_image(tmp_path / "f.exr", keep_half=True).dtype == np.float32
 
 
-def test_bench_restores_oiio_threads():
+def test_one_oiio_thread_restores_the_attribute_after_the_last_block():
     before = oiio.get_int_attribute("threads")
-    with pytest.raises(RuntimeError), _oiio_threads(1):
+    with pytest.raises(RuntimeError), one_oiio_thread():
         assert oiio.get_int_attribute("threads") == 1
+        with one_oiio_thread():
+            assert oiio.get_int_attribute("threads") == 1
+        assert oiio.get_int_attribute("threads") == 1  # the outer block still holds it
         raise RuntimeError
+    assert oiio.get_int_attribute("threads") == before
+
+
+def test_ingest_decodes_on_one_oiio_thread_and_restores_it(tmp_path, rng, monkeypatch):
+    src = write_capture(tmp_path / "cap", random_images(rng, 3))
+    before = oiio.get_int_attribute("threads")
+    seen = []
+    real_read = stage.read_image
+
+    def read(path, keep_half):
+        seen.append(oiio.get_int_attribute("threads"))
+        return real_read(path, keep_half=keep_half)
+
+    monkeypatch.setattr(stage, "read_image", read)
+    ingest(src, tmp_path / "s.hdt")
+    assert seen == [1, 1, 1]
     assert oiio.get_int_attribute("threads") == before
 
 

@@ -26,8 +26,6 @@ import os
 import shutil
 import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +34,7 @@ import OpenImageIO as oiio
 from ..colour import DEFAULT_WORKING
 from ..hashing import file_checksum
 from ..images import read_image
+from ..ingest.stream import one_oiio_thread
 from ..progress import ProgressFn
 from ..store import StoreWriter, check_store
 from . import BenchResult, Table
@@ -98,17 +97,6 @@ def _hash_loop(files: list[Path]) -> None:
         file_checksum(f)
 
 
-@contextmanager
-def _oiio_threads(n: int) -> Iterator[None]:
-    """OpenImageIO's global ``threads`` attribute set to ``n`` in the block, restored after."""
-    old = oiio.get_int_attribute("threads")
-    oiio.attribute("threads", n)
-    try:
-        yield
-    finally:
-        oiio.attribute("threads", old)
-
-
 def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
     """CPU seconds per 1,000 images of each step of our ingest, one thread, first COST_IMAGES.
 
@@ -130,7 +118,7 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
     cost = dict.fromkeys(("decode", "convert + checks", "CRC-32C", "store write"), 0.0)
     block = np.zeros((len(entries), *checked.shape), np.float16)
     block.fill(0)  # fault the pages in before timing
-    with _oiio_threads(1):  # the decode's CPU all in this thread's clock
+    with one_oiio_thread():  # the decode's CPU all in this thread's clock
         for e, out in zip(entries, block, strict=True):
             t0 = time.thread_time()
             pixels = read_image(e.file, keep_half=True)

@@ -16,10 +16,12 @@ thread writes them in the capture's order into a temporary store, whose shards
 it encodes itself (``StoreWriter(encode_shards=True)``), renamed into place
 only when every image passed. Memory stays bounded, whatever the number of
 images: at most 64 MB of decoded images in flight (:data:`WINDOW_BYTES`) plus
-the store writer's two one-shard buffers. OpenImageIO keeps its own threads
-(each decode spreads over its pool): capping them at one per decode saves
-about 5 % of the CPU but measured slower whenever other processes compete for
-the cores (``hdt bench ingest``, 2 cores: ratio 0.58-0.69 against 0.71-0.77).
+the store writer's two one-shard buffers. Each decode stays in its worker
+thread (:func:`.stream.one_oiio_thread`): OpenImageIO's own pool split every
+small file over threads that the workers already keep busy, and its hand-offs
+cost a quarter of the ingest's CPU (``hdt bench ingest``, 2 cores, quiet:
+13.6 -> 9.9 CPU s, ratio 0.60 -> 0.82; with a busy loop on one core 0.63
+either way).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ from ..store import DTYPES, StoreWriter
 from .halfpath import half_to_half
 from .manifest import Capture, Entry, load_capture
 from .resample import DEFAULT_FILTER, FILTERS, resample, target_shape
-from .stream import default_threads, ordered_map
+from .stream import default_threads, one_oiio_thread, ordered_map
 from .validate import Plan, check_decoded, check_shape, check_storable, header, plan
 
 #: How the images enter the provenance hash: "content" hashes every file's
@@ -260,7 +262,10 @@ def ingest(
     window = max(2 * threads, WINDOW_BYTES // (size * image_bytes))
     digests: list[str] = []
     step = max(1, n // PROGRESS_UPDATES)
-    with StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype, True) as writer:
+    with (
+        StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype, True) as writer,
+        one_oiio_thread(),
+    ):
         for block, batch_digests in ordered_map(job, batches, threads, window):
             writer.write(len(digests), block)
             done = len(digests) + len(block)

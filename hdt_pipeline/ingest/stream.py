@@ -8,10 +8,14 @@ waiting, whatever the number of items, and they come back in input order.
 from __future__ import annotations
 
 import os
+import threading
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from typing import TypeVar
+
+import OpenImageIO as oiio
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -20,6 +24,35 @@ R = TypeVar("R")
 def default_threads() -> int:
     """One thread per core this process may use."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+_oiio_lock = threading.Lock()
+_oiio_holders = 0
+_oiio_saved = 0
+
+
+@contextmanager
+def one_oiio_thread() -> Iterator[None]:
+    """OpenImageIO's global ``threads`` attribute set to 1 in the block, restored after.
+
+    Each decode then stays in its calling thread: with our own decoding threads
+    (one per core), OIIO's pool only adds hand-offs (``hdt bench ingest``). The
+    attribute is process-wide; overlapping blocks (threads, nesting) restore
+    it when the last one ends.
+    """
+    global _oiio_holders, _oiio_saved
+    with _oiio_lock:
+        if _oiio_holders == 0:
+            _oiio_saved = oiio.get_int_attribute("threads")
+            oiio.attribute("threads", 1)
+        _oiio_holders += 1
+    try:
+        yield
+    finally:
+        with _oiio_lock:
+            _oiio_holders -= 1
+            if _oiio_holders == 0:
+                oiio.attribute("threads", _oiio_saved)
 
 
 def ordered_map(
