@@ -3,7 +3,7 @@
 Full run: the towel captured by ``hdt_pipeline.capture`` on ``paper127`` at 128
 px (16,129 half EXR files); ``--quick``: ``coarse`` at 64 px (361 files). The
 files are read once first so both contenders find them in the page cache.
-Then, in the same run and alternating, best of ``REPEATS``:
+Then, in the same run and alternating, best of ``REPEATS`` (3):
 
 - baseline: a plain loop that only opens and decodes every file with
   OpenImageIO (``ImageInput.read_image("float")``), one thread;
@@ -42,7 +42,7 @@ from . import BenchResult, Table
 RATIO_TARGET = 0.7
 #: Images timed step by step for the note (see :func:`_step_costs`).
 COST_IMAGES = 512
-REPEATS = {True: 3, False: 2}
+REPEATS = {True: 3, False: 3}
 MB = 1024 * 1024
 COLUMNS = ["", "images", "seconds", "CPU s", "images/s", "MB/s", "peak RSS MB", "RSS increase MB"]
 
