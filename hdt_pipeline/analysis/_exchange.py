@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import SUB_BLOCK, _residual_row, fill_supports, supports_padded
+from ._kernels import SUB_BLOCK, _residual_row, fill_supports, product_dist2, supports_padded
 
 #: A swap is taken only if it lowers the total by more than this fraction.
 MIN_GAIN = 1e-9
@@ -40,15 +40,6 @@ def _has(sup, cnt, c, a):
         if sup[c, j] == a:
             return True
     return False
-
-
-@njit(cache=True)
-def _dist2(vi, li, pv, pl, a, b):
-    dv0 = pv[vi[a], 0] - pv[vi[b], 0]
-    dv1 = pv[vi[a], 1] - pv[vi[b], 1]
-    dl0 = pl[li[a], 0] - pl[li[b], 0]
-    dl1 = pl[li[a], 1] - pl[li[b], 1]
-    return dv0 * dv0 + dv1 * dv1 + dl0 * dl0 + dl1 * dl1
 
 
 @njit(cache=True)
@@ -124,7 +115,9 @@ def _users(a, adding, nbargs, secs, state, out):
         if adding:
             if vi[c] == v or li[c] == l:
                 continue  # taken above
-            if cnt[c] == 0 or _dist2(vi, li, pv, pl, c, a) <= _dist2(vi, li, pv, pl, c, sup[c, 0]):
+            if cnt[c] == 0 or product_dist2(vi, li, pv, pl, c, a) <= product_dist2(
+                vi, li, pv, pl, c, sup[c, 0]
+            ):
                 out[m] = c
                 m += 1
         elif cnt[c] > 0 and sup[c, 0] == a:

@@ -118,6 +118,16 @@ def box_filter(src, factor, out):
 
 
 @njit(cache=True)
+def product_dist2(vi, li, pv, pl, a, b):
+    """Squared distance of conditions a and b: view plane plus light plane (float64)."""
+    dv0 = pv[vi[a], 0] - pv[vi[b], 0]
+    dv1 = pv[vi[a], 1] - pv[vi[b], 1]
+    dl0 = pl[li[a], 0] - pl[li[b], 0]
+    dl1 = pl[li[a], 1] - pl[li[b], 1]
+    return dv0 * dv0 + dv1 * dv1 + dl0 * dl0 + dl1 * dl1
+
+
+@njit(cache=True)
 def _side_pick(cand, cdist, a, lookup, alive, out_idx, out_d, k):
     """Append the nearest available direction of each sector of direction ``a``.
 
@@ -185,11 +195,7 @@ def condition_support(
     for j in range(alive.shape[0]):
         if j == c or not alive[j]:
             continue
-        dv0 = pv[vi[j], 0] - pv[v, 0]
-        dv1 = pv[vi[j], 1] - pv[v, 1]
-        dl0 = pl[li[j], 0] - pl[l, 0]
-        dl1 = pl[li[j], 1] - pl[l, 1]
-        d = dv0 * dv0 + dv1 * dv1 + dl0 * dl0 + dl1 * dl1
+        d = product_dist2(vi, li, pv, pl, j, c)
         if d < best_d:
             best_d = d
             best = j
@@ -341,18 +347,12 @@ def farthest_point_order(vi, li, pv, pl, first):
     for k in range(n):
         order[k] = cur
         chosen[cur] = True
-        a = vi[cur]
-        b = li[cur]
         nxt = -1
         far = -1.0
         for j in range(n):
             if chosen[j]:
                 continue
-            dv0 = pv[vi[j], 0] - pv[a, 0]
-            dv1 = pv[vi[j], 1] - pv[a, 1]
-            dl0 = pl[li[j], 0] - pl[b, 0]
-            dl1 = pl[li[j], 1] - pl[b, 1]
-            d = dv0 * dv0 + dv1 * dv1 + dl0 * dl0 + dl1 * dl1
+            d = product_dist2(vi, li, pv, pl, j, cur)
             if d < dmin[j]:
                 dmin[j] = d
             if dmin[j] > far:
