@@ -23,7 +23,10 @@ conditions, never a whole image; a store of 16,129 conditions is 127 files.
 BENCHMARKS.md). Shards are written by a background thread while the caller
 decodes the next ones (double buffering); ``StoreWriter(encode_shards=True)``
 (ingest) encodes each shard's file itself, byte for byte as zarr would, and
-writes it past the page cache (O_DIRECT where available). No compression: half floats of
+writes it past the page cache (O_DIRECT where available). Its callers hand it
+conditions already laid out tile by tile (:func:`tile_block`, done by the
+thread that decoded them), which it keeps uncopied until their shard's file
+is gathered from them. No compression: half floats of
 measured data barely compress and decoding would cost more than the I/O it
 saves.
 
@@ -285,16 +288,49 @@ def shard_nbytes(shape: tuple[int, ...], chunks: tuple[int, ...], itemsize: int)
     return int(np.prod(shape)) * itemsize + 16 * n_chunks + 4
 
 
+def tile_block(block: np.ndarray, tile: tuple[int, int], dtype: str) -> np.ndarray:
+    """Conditions laid out inner tile by inner tile, as :func:`encode_shard` takes them.
+
+    Parameters
+    ----------
+    block : (k, H, W, C) texels
+    tile : (th, tw), the inner chunk's image extent (``StoreWriter.chunks[1:3]``)
+    dtype : the store's dtype
+
+    Returns
+    -------
+    (gy, gx, k, th, tw, C) array of ``dtype`` with ``gy = ceil(H / th)``,
+    ``gx = ceil(W / tw)``; +0 past the image's edges. One tile's conditions are
+    then one contiguous run: copied by the thread that decoded them, while they
+    are in its cache, instead of by the store's writing thread.
+    """
+    k, h, w, c = block.shape
+    th, tw = tile
+    gy, gx = -(-h // th), -(-w // tw)
+    out = np.empty((gy, gx, k, th, tw, c), dtype)
+    for yi in range(gy):
+        for xi in range(gx):
+            y0, x0 = yi * th, xi * tw
+            hh, ww = min(th, h - y0), min(tw, w - x0)
+            if (hh, ww) != (th, tw):
+                out[yi, xi] = 0
+            out[yi, xi, :, :hh, :ww] = block[:, y0 : y0 + hh, x0 : x0 + ww]
+    return out
+
+
 def encode_shard(
-    block: np.ndarray, chunks: tuple[int, ...], out: np.ndarray | None = None
+    parts: list[np.ndarray], chunks: tuple[int, ...], out: np.ndarray | None = None
 ) -> np.ndarray | None:
     """The file zarr writes for one shard of an uncompressed ``sharding_indexed`` array.
 
-    ``block`` is the shard's whole extent (positions outside the array hold +0):
-    the inner chunks that hold any non-zero bit, in Morton order, little-endian,
-    then the index (offset, length) uint64 per chunk (absent: 2**64 - 1) and its
-    CRC-32C: zarr's layout with ``write_empty_chunks=False``, byte for byte.
-    ``out``: a uint8 buffer of at least :func:`shard_nbytes` to encode into
+    ``parts`` are :func:`tile_block` layouts (gy, gx, k_i, th, tw, C) of
+    consecutive conditions from the shard's first; conditions past the last
+    part (the array's end) and texels past the image's edges hold +0. The file
+    is the inner chunks that hold any non-zero bit, in Morton order,
+    little-endian, then the index (offset, length) uint64 per chunk (absent:
+    2**64 - 1) and its CRC-32C: zarr's layout with ``write_empty_chunks=False``,
+    byte for byte. ``chunks``: (conditions per shard... no: per inner chunk,
+    th, tw, C); ``out``: a uint8 buffer of at least :func:`shard_nbytes`
     (default: a new one).
 
     Returns
@@ -302,20 +338,28 @@ def encode_shard(
     The file's bytes as a (nbytes,) uint8 array (a view of ``out``), or None
     when every chunk is empty (zarr writes no file).
     """
-    grid = tuple(s // c for s, c in zip(block.shape, chunks, strict=True))
-    split = block.reshape([v for pair in zip(grid, chunks, strict=True) for v in pair])
-    tiles = split.transpose([*range(0, 2 * len(grid), 2), *range(1, 2 * len(grid), 2)])
-    size = int(np.prod(chunks)) * block.itemsize
+    gy, gx = parts[0].shape[:2]
+    grid = (SHARD_CONDITIONS // chunks[0], gy, gx, 1)
+    dtype = parts[0].dtype
+    size = int(np.prod(chunks)) * dtype.itemsize
     if out is None:
-        out = np.empty(shard_nbytes(block.shape, chunks, block.itemsize), np.uint8)
+        shape = (SHARD_CONDITIONS, gy * chunks[1], gx * chunks[2], chunks[3])
+        out = np.empty(shard_nbytes(shape, chunks, dtype.itemsize), np.uint8)
+    starts = np.cumsum([0] + [p.shape[2] for p in parts])
     index = np.full((*grid, 2), _NO_CHUNK, dtype="<u8")
-    little = block.dtype.newbyteorder("<")
+    little = dtype.newbyteorder("<")
     end = 0
-    for coords in _morton_order(grid):
-        tile = out[end : end + size]
-        tile.view(little).reshape(chunks)[...] = tiles[coords]
-        if np.count_nonzero(tile.view(np.uint32 if size % 4 == 0 else np.uint8)):
-            index[coords] = (end, size)
+    for ci, yi, xi, zi in _morton_order(grid):
+        raw_tile = out[end : end + size]
+        tile = raw_tile.view(little).reshape(chunks)
+        first, last = ci * chunks[0], (ci + 1) * chunks[0]
+        for part, s0 in zip(parts, starts[:-1], strict=True):
+            a, b = max(first, s0), min(last, s0 + part.shape[2])
+            if a < b:
+                tile[a - first : b - first] = part[yi, xi, a - s0 : b - s0]
+        tile[max(0, starts[-1] - first) :] = 0
+        if np.count_nonzero(raw_tile.view(np.uint32 if size % 4 == 0 else np.uint8)):
+            index[ci, yi, xi, zi] = (end, size)
             end += size
     if end == 0:
         return None
@@ -379,7 +423,9 @@ class StoreWriter:
     dtype : "float16" or "float32"
     encode_shards : write each shard's file with :func:`encode_shard` (the same
         bytes, a fraction of the CPU) instead of through zarr's codec pipeline;
-        its CRC-32C is then computed from those bytes, not by re-reading the file
+        its CRC-32C is then computed from those bytes, not by re-reading the
+        file. :meth:`write` then keeps the blocks it is given, uncopied, until
+        their shard is written: a caller must not modify a block it passed.
     """
 
     def __init__(
@@ -404,8 +450,6 @@ class StoreWriter:
         self.chunks = (INNER_CONDITIONS, th, tw, c)
         self.shards = (SHARD_CONDITIONS, th * -(-h // th), tw * -(-w // tw), c)
         self.tmp: Path | None = None
-        self._buf = np.zeros((SHARD_CONDITIONS, h, w, c), dtype=dtype)
-        self._spare = np.zeros_like(self._buf)
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hdt-store")
         self._pending: Future | None = None
         self._buf_start = 0
@@ -413,12 +457,16 @@ class StoreWriter:
         self._written = 0
         self._encode = encode_shards
         self._crcs: dict[str, str] = {}
-        if encode_shards:  # reused for every shard: fresh pages cost more than a copy
-            self._padded = np.zeros(self.shards, dtype=dtype)
+        if encode_shards:
+            self._parts: list[np.ndarray] = []  # the blocks of the shard being filled
             room = -(
-                -shard_nbytes(self.shards, self.chunks, self._padded.itemsize) // _DIRECT_ALIGN
+                -shard_nbytes(self.shards, self.chunks, np.dtype(dtype).itemsize) // _DIRECT_ALIGN
             )
+            # reused for every shard: fresh pages cost more than the copy into them
             self._file = mmap.mmap(-1, room * _DIRECT_ALIGN)  # page-aligned, for O_DIRECT
+        else:
+            self._buf = np.zeros((SHARD_CONDITIONS, h, w, c), dtype=dtype)
+            self._spare = np.zeros_like(self._buf)
 
     def __enter__(self) -> StoreWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -463,41 +511,71 @@ class StoreWriter:
         """
         if start != self._written:
             raise StoreError(str(self.path), f"conditions must be written in order (got {start})")
+        if np.shape(block)[1:] != self.shape:
+            raise StoreError(
+                str(self.path), f"blocks must be (k, *{self.shape}), got {np.shape(block)}"
+            )
+        if self._encode:
+            self.write_tiles(start, tile_block(np.asarray(block), self.chunks[1:3], self.dtype))
+            return
         block = np.asarray(block)
         k = block.shape[0]
         pos = 0
         while pos < k:
-            room = SHARD_CONDITIONS - self._filled
-            take = min(room, k - pos)
+            take = min(SHARD_CONDITIONS - self._filled, k - pos)
             self._buf[self._filled : self._filled + take] = block[pos : pos + take]
-            self._filled += take
             pos += take
-            if self._filled == SHARD_CONDITIONS or self._buf_start + self._filled == self.n:
-                self._flush()
+            self._advance(take)
+
+    def write_tiles(self, start: int, tiles: np.ndarray) -> None:
+        """:meth:`write` with ``encode_shards``, of conditions already laid out by
+        :func:`tile_block` (``tile_block(block, writer.chunks[1:3], writer.dtype)``,
+        callable in any thread). The tiles are kept, not copied, until their
+        shard is written.
+        """
+        if start != self._written:
+            raise StoreError(str(self.path), f"conditions must be written in order (got {start})")
+        grid = (self.shards[1] // self.chunks[1], self.shards[2] // self.chunks[2])
+        if not self._encode or tiles.shape[:2] != grid or tiles.shape[3:] != self.chunks[1:]:
+            raise StoreError(
+                str(self.path), f"tiles must be (*{grid}, k, *{self.chunks[1:]}) with encode_shards"
+            )
+        k = tiles.shape[2]
+        pos = 0
+        while pos < k:
+            take = min(SHARD_CONDITIONS - self._filled, k - pos)
+            self._parts.append(tiles[:, :, pos : pos + take])
+            pos += take
+            self._advance(take)
+
+    def _advance(self, k: int) -> None:
+        """Count k more conditions buffered; flush the shard once it is complete."""
+        self._filled += k
         self._written += k
+        if self._filled == SHARD_CONDITIONS or self._written == self.n:
+            self._flush()
 
     def _flush(self) -> None:
         s, f = self._buf_start, self._filled
         self._wait()
-        self._buf, self._spare = self._spare, self._buf
-        write = self._write_shard if self._encode else self._tex.__setitem__
-        self._pending = self._pool.submit(write, slice(s, s + f), self._spare[:f])
+        if self._encode:
+            parts, self._parts = self._parts, []
+            self._pending = self._pool.submit(self._write_shard, s, parts)
+        else:
+            self._buf, self._spare = self._spare, self._buf
+            self._pending = self._pool.submit(
+                self._tex.__setitem__, slice(s, s + f), self._spare[:f]
+            )
         self._buf_start += f
         self._filled = 0
 
-    def _write_shard(self, rows: slice, block: np.ndarray) -> None:
-        """Write conditions ``rows`` (one whole shard's worth) as the shard's file."""
-        full = block
-        if block.shape != self.shards:  # pad with +0 (the margins of _padded stay 0)
-            h, w, _ = self.shape
-            full = self._padded
-            full[: block.shape[0], :h, :w] = block
-            full[block.shape[0] :] = 0
+    def _write_shard(self, start: int, parts: list[np.ndarray]) -> None:
+        """Write the shard of conditions ``start ..`` (its blocks, in order) as the shard's file."""
         buf = np.frombuffer(self._file, np.uint8)
-        data = encode_shard(full, self.chunks, buf)
+        data = encode_shard(parts, self.chunks, buf)
         if data is None:
             return
-        rel = Path("texels", "c", str(rows.start // SHARD_CONDITIONS), "0", "0", "0")
+        rel = Path("texels", "c", str(start // SHARD_CONDITIONS), "0", "0", "0")
         (self.tmp / rel).parent.mkdir(parents=True, exist_ok=True)
         _write_uncached(
             self.tmp / rel, buf[: -(-data.size // _DIRECT_ALIGN) * _DIRECT_ALIGN], data.size

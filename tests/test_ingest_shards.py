@@ -58,12 +58,25 @@ def test_encoded_shards_are_zarrs_bytes(tmp_path, rng, shape, dtype):
 def test_encode_shard_layout_by_hand():
     block = np.zeros((2, 2, 2, 1), np.float16)
     block[1, 1, 1, 0] = 1.0  # only inner chunk (1, 1, 1, 0) of (1, 1, 1, 1) holds data
-    data = store.encode_shard(block, (1, 1, 1, 1)).tobytes()
-    index = np.frombuffer(data[2:-4], "<u8").reshape(2, 2, 2, 1, 2)
+    tiles = store.tile_block(block, (1, 1), "float16")
+    assert tiles.shape == (2, 2, 2, 1, 1, 1)
+    data = store.encode_shard([tiles], (1, 1, 1, 1)).tobytes()
+    index = np.frombuffer(data[2:-4], "<u8").reshape(store.SHARD_CONDITIONS, 2, 2, 1, 2)
     assert data[:2] == np.float16(1.0).tobytes()
     assert index[1, 1, 1, 0].tolist() == [0, 2]
-    assert (index[0] == 2**64 - 1).all()
-    assert store.encode_shard(np.zeros((2, 2, 2, 1), np.float16), (1, 1, 1, 1)) is None
+    assert (np.delete(index.reshape(-1, 2), 1 * 4 + 1 * 2 + 1, axis=0) == 2**64 - 1).all()
+    assert store.encode_shard([tiles * 0], (1, 1, 1, 1)) is None
+
+
+def test_tile_block_pads_with_positive_zeros():
+    block = np.full((3, 5, 7, 2), -1.0, np.float32)
+    tiles = store.tile_block(block, (3, 4), "float16")
+    assert tiles.shape == (2, 2, 3, 3, 4, 2) and tiles.dtype == np.float16
+    whole = tiles.transpose(2, 0, 3, 1, 4, 5).reshape(3, 6, 8, 2)
+    assert (whole[:, :5, :7] == -1).all()
+    assert (whole[:, 5:].view(np.uint16) == 0).all() and (
+        whole[:, :, 7:].view(np.uint16) == 0
+    ).all()
 
 
 def test_checksum_of_an_encoded_shard_is_the_files(tmp_path, rng):

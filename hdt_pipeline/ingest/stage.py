@@ -11,12 +11,14 @@ matrix), and other 3- or 4-channel images by one OCIO pass that writes half
 floats (:func:`colour.convert_to_half`). A value out of the half range sends
 the image down the general path, which names it.
 
-Workers take batches of consecutive images (:data:`MAX_BATCH`); the main
-thread writes them in the capture's order into a temporary store, whose shards
-it encodes itself (``StoreWriter(encode_shards=True)``), renamed into place
-only when every image passed. Memory stays bounded, whatever the number of
-images: at most 64 MB of decoded images in flight (:data:`WINDOW_BYTES`) plus
-the store writer's two one-shard buffers. Each decode stays in its worker
+Workers take batches of consecutive images (:data:`MAX_BATCH`) and lay each
+batch out tile by tile for the store (:func:`store.tile_block`) while it is in
+their cache; the main thread passes them in the capture's order to a
+temporary store, whose shards it encodes itself
+(``StoreWriter(encode_shards=True)``), renamed into place only when every image
+passed. Memory stays bounded, whatever the number of images: at most 64 MB of
+decoded images in flight (:data:`WINDOW_BYTES`) plus two shards' worth held by
+the store writer (the one filling, the one being written). Each decode stays in its worker
 thread (:func:`.stream.one_oiio_thread`): OpenImageIO's own pool split every
 small file over threads that the workers already keep busy, and its hand-offs
 cost a quarter of the ingest's CPU (``hdt bench ingest``, 2 cores, quiet:
@@ -40,7 +42,7 @@ from ..hashing import file_checksum
 from ..images import read_image
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn, report
-from ..store import DTYPES, StoreWriter
+from ..store import DTYPES, StoreWriter, tile_block
 from .halfpath import half_to_half
 from .manifest import Capture, Entry, load_capture
 from .resample import DEFAULT_FILTER, FILTERS, resample, target_shape
@@ -109,16 +111,18 @@ class _Job:
     plan: Plan
     shape: tuple[int, int]
     params: IngestParams
+    tile: tuple[int, int]
 
     def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[np.ndarray, list[str]]:
-        """Texels (k, H', W', C) in the store's dtype and the digests of entries start..start+k."""
+        """Texels of entries start..start+k laid out for the store (:func:`store.tile_block`
+        of (k, H', W', C) in its dtype, with the store's inner ``tile``) and their digests."""
         start, entries = batch
         block = np.empty((len(entries), *self.shape, self.plan.shape[2]), self.params.dtype)
         digests = []
         for j, entry in enumerate(entries):
             digests.append(image_digest(entry.file, self.params.hash_images))
             self._texels(start + j, entry, block[j])
-        return block, digests
+        return tile_block(block, self.tile, self.params.dtype), digests
 
     def _texels(self, i: int, entry: Entry, out: np.ndarray) -> None:
         """Decode, check and convert entry i into ``out`` (H', W', C) of the store's dtype."""
@@ -255,7 +259,6 @@ def ingest(
         },
     }
     t_checked = time.perf_counter()
-    job = _Job(plan=checked, shape=(oh, ow), params=params)
     image_bytes = oh * ow * c * 4
     size = max(1, min(MAX_BATCH, BATCH_BYTES // image_bytes))
     batches = [(s, capture.entries[s : s + size]) for s in range(0, n, size)]
@@ -266,9 +269,10 @@ def ingest(
         StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype, True) as writer,
         one_oiio_thread(),
     ):
-        for block, batch_digests in ordered_map(job, batches, threads, window):
-            writer.write(len(digests), block)
-            done = len(digests) + len(block)
+        job = _Job(plan=checked, shape=(oh, ow), params=params, tile=writer.chunks[1:3])
+        for tiles, batch_digests in ordered_map(job, batches, threads, window):
+            writer.write_tiles(len(digests), tiles)
+            done = len(digests) + len(batch_digests)
             if done // step != len(digests) // step or done == n:
                 report(progress, done, n, capture.entries[done - 1].file.name)
             digests += batch_digests
