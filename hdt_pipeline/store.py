@@ -329,9 +329,9 @@ def encode_shard(
     is the inner chunks that hold any non-zero bit, in Morton order,
     little-endian, then the index (offset, length) uint64 per chunk (absent:
     2**64 - 1) and its CRC-32C: zarr's layout with ``write_empty_chunks=False``,
-    byte for byte. ``chunks``: (conditions per shard... no: per inner chunk,
-    th, tw, C); ``out``: a uint8 buffer of at least :func:`shard_nbytes`
-    (default: a new one).
+    byte for byte. ``chunks``: the inner chunk (conditions, th, tw, C);
+    ``out``: a uint8 buffer of at least :func:`shard_nbytes` (default: a new
+    one).
 
     Returns
     -------
@@ -424,8 +424,9 @@ class StoreWriter:
     encode_shards : write each shard's file with :func:`encode_shard` (the same
         bytes, a fraction of the CPU) instead of through zarr's codec pipeline;
         its CRC-32C is then computed from those bytes, not by re-reading the
-        file. :meth:`write` then keeps the blocks it is given, uncopied, until
-        their shard is written: a caller must not modify a block it passed.
+        file. Callers may then hand over conditions already laid out by
+        :func:`tile_block` with :meth:`write_tiles`, kept uncopied until their
+        shard is written (a caller must not modify them after).
     """
 
     def __init__(

@@ -13,5 +13,7 @@ def test_quick_ingest_benchmark(tmp_path):
     assert baseline[1] == ours[1] == 361  # coarse: 19 x 19 conditions
     assert ours[4] > 0 and ours[6] > 0  # images/s and peak RSS measured
     assert "ratio ours/baseline" in table.note
+    for step in ("decode", "convert + checks", "CRC-32C", "tile layout", "store write"):
+        assert f"{step} " in table.note
     assert result.checks == {"the ingested store passes check_store": True}
     assert not (tmp_path / "ingest" / "bench.hdt").exists()

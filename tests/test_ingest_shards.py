@@ -104,3 +104,20 @@ def test_shards_written_through_the_page_cache_where_o_direct_fails(
 
         monkeypatch.setattr(store.os, "open", fake_open)
     assert _files(_write(tmp_path / "ours.hdt", data, True).path) == want
+
+
+def test_write_tiles_checks_the_layout(tmp_path, rng):
+    data = rng.random((20, 9, 7, 3)).astype(np.float16)
+    cond = np.zeros((20, 4))
+    with store.StoreWriter(tmp_path / "a.hdt", cond, (9, 7, 3), ATTRS, "float16", True) as w:
+        with pytest.raises(store.StoreError, match="tiles must be"):
+            w.write_tiles(0, store.tile_block(data, (3, 7), "float16"))  # not its inner tile
+        with pytest.raises(store.StoreError, match="blocks must be"):
+            w.write(0, data[:, :8])
+        w.write_tiles(0, store.tile_block(data[:12], w.chunks[1:3], w.dtype))
+        w.write(12, data[12:])  # both entry points feed the same shard
+        got = store.read_conditions(w.commit(), range(20))
+    np.testing.assert_array_equal(got, data.astype(np.float32))
+    with store.StoreWriter(tmp_path / "b.hdt", cond, (9, 7, 3), ATTRS) as w:
+        with pytest.raises(store.StoreError, match="encode_shards"):
+            w.write_tiles(0, store.tile_block(data, w.chunks[1:3], w.dtype))

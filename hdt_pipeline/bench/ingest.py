@@ -17,7 +17,8 @@ creating and committing a store dominate. Also reported: MB/s of
 file bytes, peak RSS during the ingest (sampled from /proc), what content
 hashing costs compared with the read loop (the reason ``hash_images`` defaults
 to "content"), and what each step of ours costs per 1,000 images on one
-thread (:func:`_step_costs`): decode, convert + checks, CRC, store write.
+thread (:func:`_step_costs`): decode, convert + checks, CRC, tile layout,
+store write.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from ..hashing import file_checksum
 from ..images import read_image
 from ..ingest.stream import one_oiio_thread
 from ..progress import ProgressFn
-from ..store import StoreWriter, check_store
+from ..store import StoreWriter, check_store, tile_block
 from . import BenchResult, Table
 
 RATIO_TARGET = 0.7
@@ -104,18 +105,20 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
     decode (OpenImageIO, as half; one OIIO thread, so that this thread's clock
     holds all of its CPU), convert + checks
     (:func:`halfpath.half_to_half`: NaN/Inf, matrix, half range), CRC-32C of the
-    file; then, in wall seconds, the store (shard buffers, encode, write, commit).
+    file, the tile layout of each batch (:func:`store.tile_block`); then, in wall
+    seconds, the store (gathering the shards, writing, committing).
     """
     from ..ingest.halfpath import half_to_half
     from ..ingest.manifest import load_capture
-    from ..ingest.stage import IngestParams, _config
+    from ..ingest.stage import MAX_BATCH, IngestParams, _config
     from ..ingest.validate import plan
 
     capture = load_capture(cap_dir)
     entries = capture.entries[:COST_IMAGES]
     checked = plan(capture, _config(capture, IngestParams()), DEFAULT_WORKING)
     src, config = checked.colorspaces[0], checked.config
-    cost = dict.fromkeys(("decode", "convert + checks", "CRC-32C", "store write"), 0.0)
+    steps = ("decode", "convert + checks", "CRC-32C", "tile layout", "store write")
+    cost = dict.fromkeys(steps, 0.0)
     block = np.zeros((len(entries), *checked.shape), np.float16)
     block.fill(0)  # fault the pages in before timing
     with one_oiio_thread():  # the decode's CPU all in this thread's clock
@@ -134,8 +137,15 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
     attrs["provenance"] = {"stage": "ingest", "params": {}, "inputs": {}}
     conditions = checked.conditions[: len(entries)]
     with StoreWriter(path, conditions, checked.shape, attrs, "float16", True) as writer:
+        t = time.thread_time()
+        tiles = [
+            tile_block(block[s : s + MAX_BATCH], writer.chunks[1:3], writer.dtype)
+            for s in range(0, len(entries), MAX_BATCH)
+        ]
+        cost["tile layout"] = time.thread_time() - t
         t = time.perf_counter()
-        writer.write(0, block)
+        for s, part in zip(range(0, len(entries), MAX_BATCH), tiles, strict=True):
+            writer.write_tiles(s, part)
         writer.commit()
         cost["store write"] = time.perf_counter() - t
     shutil.rmtree(path, ignore_errors=True)

@@ -205,8 +205,10 @@ def _not_worse(a: dict, others: list[dict], slack: float = 0.05) -> bool:
     return all(a[m] <= (1.0 + slack) * min(o[m] for o in others) for m in METRICS)
 
 
-def _row(label: str, method: str, r: dict) -> list:
-    return [label, method, *(round(r[m], 5) for m in REPORTED), round(r["time_s"], 3)]
+def _row(label: str, method: str, r: dict, seeds: int) -> list:
+    """A methods-table row: (a)-(c) as mean +- standard error over the seeds, (d), time."""
+    spread = [f"{r[m]:.5f}" + (f" +- {r[m + '_sem']:.5f}" if seeds > 1 else "") for m in METRICS]
+    return [label, method, *spread, round(r["repetition"], 4), round(r["time_s"], 3)]
 
 
 # --------------------------------------------------------------------------- tables
@@ -230,7 +232,7 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
         patch = open_store(store).shape[0] // 4
         res = _run_methods(store, sz.tile, sz.seeds, patch, configs)
         results[name] = res
-        rows += [_row(name, label, r) for label, r in res.items()]
+        rows += [_row(name, label, r, sz.seeds) for label, r in res.items()]
         if name == "towel":
             for method in METHODS:
                 sheet = workdir / f"towel_{method}.png"
@@ -246,8 +248,9 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
         weave["pixel"], [weave["quilt"], weave["hybrid"]]
     )
     table = Table(
-        title=f"Synthesis quality: methods x materials ({sz.tile}x{sz.tile} tiles, mean of "
-        f"{sz.seeds} seed(s); 0 = perfect)",
+        title=f"Synthesis quality: methods x materials ({sz.tile}x{sz.tile} tiles, mean "
+        + (f"+- standard error over {sz.seeds} seeds" if sz.seeds > 1 else "of 1 seed")
+        + "; 0 = perfect)",
         columns=[
             "material",
             "method",

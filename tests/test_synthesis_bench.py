@@ -1,0 +1,23 @@
+"""``hdt bench synthesize --quick`` runs and reports what the issue asks for."""
+
+from __future__ import annotations
+
+import pytest
+
+from hdt_pipeline.bench import run_benchmarks
+from hdt_pipeline.bench.synthesize import QUICK
+
+
+@pytest.mark.slow
+def test_quick_synthesis_benchmark(tmp_path):
+    (result,) = run_benchmarks(["synthesize"], True, tmp_path)
+    methods = result.tables[0]
+    assert methods.title.startswith("Synthesis quality: methods x materials")
+    assert "of 1 seed" in methods.title and QUICK.seeds == 1
+    towel = [row for row in methods.rows if row[0] == "towel"]
+    assert [row[1] for row in towel[:3]] == ["pixel", "quilt", "hybrid"]
+    for row in towel:  # (a)-(c) are scores >= 0, (d) a fraction
+        assert all(float(cell) >= 0 for cell in row[2:5]) and 0 <= row[5] <= 1
+    names = " ".join(result.checks)
+    for claim in ("towel: quilt beats pixel", "weave: pixel not worse", "fig 10(c)", "speed"):
+        assert claim in names
