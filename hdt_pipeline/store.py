@@ -25,10 +25,10 @@ decodes the next ones (double buffering); ``StoreWriter(encode_shards=True)``
 (ingest) encodes each shard's file itself, byte for byte as zarr would, and
 writes it past the page cache (O_DIRECT where available). Its callers hand it
 conditions already laid out tile by tile (:func:`tile_block`, done by the
-thread that decoded them), which it keeps uncopied until their shard's file
-is gathered from them. No compression: half floats of
-measured data barely compress and decoding would cost more than the I/O it
-saves.
+thread that decoded them), which it keeps uncopied and writes the shard's
+file from (with O_DIRECT straight from them when their sizes allow). No
+compression: half floats of measured data barely compress and decoding would
+cost more than the I/O it saves.
 
 Precision
 ---------
@@ -288,8 +288,40 @@ def shard_nbytes(shape: tuple[int, ...], chunks: tuple[int, ...], itemsize: int)
     return int(np.prod(shape)) * itemsize + 16 * n_chunks + 4
 
 
-def tile_block(block: np.ndarray, tile: tuple[int, int], dtype: str) -> np.ndarray:
-    """Conditions laid out inner tile by inner tile, as :func:`encode_shard` takes them.
+def aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """An uninitialised C-contiguous array whose data starts on a ``_DIRECT_ALIGN`` boundary."""
+    dtype = np.dtype(dtype)
+    n = int(np.prod(shape)) * dtype.itemsize
+    raw = np.empty(n + _DIRECT_ALIGN, np.uint8)
+    off = -raw.ctypes.data % _DIRECT_ALIGN
+    return raw[off : off + n].view(dtype).reshape(shape)
+
+
+@dataclasses.dataclass(frozen=True)
+class Tiles:
+    """Conditions laid out inner tile by inner tile (:func:`tile_block`), as shards take them.
+
+    Attributes
+    ----------
+    data : (gy, gx, k, th, tw, C) little-endian store dtype; +0 past the image's
+        edges; its first byte on a ``_DIRECT_ALIGN`` boundary
+    nonzero : (gy, gx, k) bool, the condition's tile holds a non-zero bit
+    """
+
+    data: np.ndarray
+    nonzero: np.ndarray
+
+    @property
+    def conditions(self) -> int:
+        return self.data.shape[2]
+
+    def take(self, start: int, stop: int) -> Tiles:
+        """Conditions start..stop of these, as views."""
+        return Tiles(self.data[:, :, start:stop], self.nonzero[:, :, start:stop])
+
+
+def tile_block(block: np.ndarray, tile: tuple[int, int], dtype: str) -> Tiles:
+    """Conditions laid out inner tile by inner tile, as :func:`shard_pieces` takes them.
 
     Parameters
     ----------
@@ -299,15 +331,15 @@ def tile_block(block: np.ndarray, tile: tuple[int, int], dtype: str) -> np.ndarr
 
     Returns
     -------
-    (gy, gx, k, th, tw, C) array of ``dtype`` with ``gy = ceil(H / th)``,
-    ``gx = ceil(W / tw)``; +0 past the image's edges. One tile's conditions are
-    then one contiguous run: copied by the thread that decoded them, while they
-    are in its cache, instead of by the store's writing thread.
+    :class:`Tiles` with ``gy = ceil(H / th)``, ``gx = ceil(W / tw)``. One inner
+    chunk's conditions are then contiguous runs that a shard's file is written
+    from directly; the layout, and which tiles are empty, are worked out by
+    the thread that decoded the texels, while they are in its cache.
     """
     k, h, w, c = block.shape
     th, tw = tile
     gy, gx = -(-h // th), -(-w // tw)
-    out = np.empty((gy, gx, k, th, tw, c), dtype)
+    out = aligned_empty((gy, gx, k, th, tw, c), np.dtype(dtype).newbyteorder("<"))
     for yi in range(gy):
         for xi in range(gx):
             y0, x0 = yi * th, xi * tw
@@ -315,80 +347,106 @@ def tile_block(block: np.ndarray, tile: tuple[int, int], dtype: str) -> np.ndarr
             if (hh, ww) != (th, tw):
                 out[yi, xi] = 0
             out[yi, xi, :, :hh, :ww] = block[:, y0 : y0 + hh, x0 : x0 + ww]
-    return out
+    bits = out.view(f"u{out.itemsize}").reshape(gy, gx, k, -1)
+    return Tiles(out, bits.any(axis=3))
 
 
-def encode_shard(
-    parts: list[np.ndarray], chunks: tuple[int, ...], out: np.ndarray | None = None
-) -> np.ndarray | None:
-    """The file zarr writes for one shard of an uncompressed ``sharding_indexed`` array.
+def shard_pieces(
+    parts: list[Tiles], chunks: tuple[int, ...]
+) -> tuple[list[np.ndarray], bytes] | None:
+    """The file zarr writes for one shard of an uncompressed ``sharding_indexed`` array, in pieces.
 
-    ``parts`` are :func:`tile_block` layouts (gy, gx, k_i, th, tw, C) of
-    consecutive conditions from the shard's first; conditions past the last
-    part (the array's end) and texels past the image's edges hold +0. The file
-    is the inner chunks that hold any non-zero bit, in Morton order,
-    little-endian, then the index (offset, length) uint64 per chunk (absent:
-    2**64 - 1) and its CRC-32C: zarr's layout with ``write_empty_chunks=False``,
-    byte for byte. ``chunks``: the inner chunk (conditions, th, tw, C);
-    ``out``: a uint8 buffer of at least :func:`shard_nbytes` (default: a new
-    one).
+    ``parts`` hold consecutive conditions from the shard's first; conditions
+    past the last part (the array's end) hold +0. The file is the inner chunks
+    that hold any non-zero bit, in Morton order, little-endian, then the index
+    (offset, length) uint64 per chunk (absent: 2**64 - 1) and its CRC-32C:
+    zarr's layout with ``write_empty_chunks=False``, byte for byte.
+    ``chunks``: the inner chunk (conditions, th, tw, C).
 
     Returns
     -------
-    The file's bytes as a (nbytes,) uint8 array (a view of ``out``), or None
-    when every chunk is empty (zarr writes no file).
+    (pieces, trailer): the chunks' bytes as (n,) uint8 views of the parts (and
+    zeros for absent conditions) in file order, then the index and its
+    CRC-32C; None when every chunk is empty (zarr writes no file).
     """
-    gy, gx = parts[0].shape[:2]
+    gy, gx = parts[0].data.shape[:2]
     grid = (SHARD_CONDITIONS // chunks[0], gy, gx, 1)
-    dtype = parts[0].dtype
-    size = int(np.prod(chunks)) * dtype.itemsize
-    if out is None:
-        shape = (SHARD_CONDITIONS, gy * chunks[1], gx * chunks[2], chunks[3])
-        out = np.empty(shard_nbytes(shape, chunks, dtype.itemsize), np.uint8)
-    starts = np.cumsum([0] + [p.shape[2] for p in parts])
+    per_condition = int(np.prod(chunks[1:])) * parts[0].data.itemsize
+    starts = np.cumsum([0] + [p.conditions for p in parts])
     index = np.full((*grid, 2), _NO_CHUNK, dtype="<u8")
-    little = dtype.newbyteorder("<")
+    pieces: list[np.ndarray] = []
     end = 0
     for ci, yi, xi, zi in _morton_order(grid):
-        raw_tile = out[end : end + size]
-        tile = raw_tile.view(little).reshape(chunks)
         first, last = ci * chunks[0], (ci + 1) * chunks[0]
+        run, nonzero = [], False
         for part, s0 in zip(parts, starts[:-1], strict=True):
-            a, b = max(first, s0), min(last, s0 + part.shape[2])
+            a, b = max(first, s0), min(last, s0 + part.conditions)
             if a < b:
-                tile[a - first : b - first] = part[yi, xi, a - s0 : b - s0]
-        tile[max(0, starts[-1] - first) :] = 0
-        if np.count_nonzero(raw_tile.view(np.uint32 if size % 4 == 0 else np.uint8)):
-            index[ci, yi, xi, zi] = (end, size)
-            end += size
+                run.append(part.data[yi, xi, a - s0 : b - s0].reshape(-1).view(np.uint8))
+                nonzero = nonzero or bool(part.nonzero[yi, xi, a - s0 : b - s0].any())
+        if not nonzero:
+            continue
+        missing = last - max(first, int(starts[-1]))
+        if missing > 0:
+            zeros = aligned_empty((missing * per_condition,), np.uint8)
+            zeros.fill(0)
+            run.append(zeros)
+        pieces += run
+        index[ci, yi, xi, zi] = (end, chunks[0] * per_condition)
+        end += chunks[0] * per_condition
     if end == 0:
         return None
     raw = index.tobytes()
-    out[end : end + len(raw)] = np.frombuffer(raw, np.uint8)
-    out[end + len(raw) : end + len(raw) + 4] = np.frombuffer(
-        google_crc32c.value(raw).to_bytes(4, "little"), np.uint8
-    )
-    return out[: end + len(raw) + 4]
+    return pieces, raw + google_crc32c.value(raw).to_bytes(4, "little")
 
 
-def _write_uncached(path: Path, buf: np.ndarray, n: int) -> None:
-    """Write the first ``n`` bytes of ``buf`` as a new file, past the page cache if possible.
+def encode_shard(parts: list[Tiles], chunks: tuple[int, ...]) -> bytes | None:
+    """The bytes of :func:`shard_pieces` as one file's content (None: no file)."""
+    found = shard_pieces(parts, chunks)
+    if found is None:
+        return None
+    pieces, trailer = found
+    return b"".join(p.tobytes() for p in pieces) + trailer
 
-    ``buf`` is a uint8 view whose address is ``_DIRECT_ALIGN``-aligned and
-    whose length is ``n`` rounded up to it: O_DIRECT writes it whole and the
-    file is cut back to ``n`` bytes. Without O_DIRECT (other systems, or a file
-    system that refuses it: EINVAL) the bytes go through the page cache.
+
+def _write_pieces(
+    path: Path, pieces: list[np.ndarray], trailer: bytes, staging: np.ndarray | None
+) -> None:
+    """Write a new file of the pieces' bytes then the trailer's, past the page cache if possible.
+
     Written once and read by later stages, the shards gain nothing from the
-    cache, and filling it with fresh pages costs more CPU than writing them.
+    page cache, and filling it with fresh pages costs more CPU than writing
+    them: with O_DIRECT the pieces go to the disk from where they lie when
+    their addresses and lengths are multiples of ``_DIRECT_ALIGN`` (the
+    trailer padded to that, the file cut back after); otherwise they are
+    gathered into ``staging`` (aligned, at least :func:`shard_nbytes` rounded
+    up to ``_DIRECT_ALIGN``; None: a new buffer) first. Without O_DIRECT (other
+    systems, or a file system that refuses it: EINVAL) the bytes go through
+    the page cache.
     """
+    size = sum(p.size for p in pieces) + len(trailer)
     direct = getattr(os, "O_DIRECT", 0)
     flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
     if direct:
+        room = -(-size // _DIRECT_ALIGN) * _DIRECT_ALIGN
+        if all(p.ctypes.data % _DIRECT_ALIGN == 0 == p.size % _DIRECT_ALIGN for p in pieces):
+            tail = aligned_empty((room - size + len(trailer),), np.uint8)
+            views = [*pieces, tail]
+            start = 0
+        else:
+            tail = staging[:room] if staging is not None else aligned_empty((room,), np.uint8)
+            views = [tail]
+            start = 0
+            for p in pieces:
+                tail[start : start + p.size] = p
+                start += p.size
+        tail[start : start + len(trailer)] = np.frombuffer(trailer, np.uint8)
+        tail[start + len(trailer) :] = 0
         try:
             fd = os.open(path, flags | direct, 0o644)
             try:
-                _write_all(fd, memoryview(buf))
-                os.ftruncate(fd, n)
+                _write_all(fd, [memoryview(v) for v in views])
+                os.ftruncate(fd, size)
                 return
             finally:
                 os.close(fd)
@@ -397,14 +455,22 @@ def _write_uncached(path: Path, buf: np.ndarray, n: int) -> None:
                 raise
     fd = os.open(path, flags, 0o644)
     try:
-        _write_all(fd, memoryview(buf[:n]))
+        _write_all(fd, [memoryview(p) for p in pieces] + [memoryview(trailer)])
     finally:
         os.close(fd)
 
 
-def _write_all(fd: int, data: memoryview) -> None:
-    while data:
-        data = data[os.write(fd, data) :]
+def _write_all(fd: int, views: list[memoryview]) -> None:
+    """Write every view in order (``writev`` in groups of at most IOV_MAX; short writes resumed)."""
+    views = [v.cast("B") for v in views if v.nbytes]
+    limit = os.sysconf("SC_IOV_MAX") if hasattr(os, "sysconf") else 1024
+    while views:
+        done = os.writev(fd, views[:limit])
+        while views and done >= views[0].nbytes:
+            done -= views[0].nbytes
+            views.pop(0)
+        if done:
+            views[0] = views[0][done:]
 
 
 class StoreWriter:
@@ -459,12 +525,14 @@ class StoreWriter:
         self._encode = encode_shards
         self._crcs: dict[str, str] = {}
         if encode_shards:
-            self._parts: list[np.ndarray] = []  # the blocks of the shard being filled
-            room = -(
-                -shard_nbytes(self.shards, self.chunks, np.dtype(dtype).itemsize) // _DIRECT_ALIGN
-            )
-            # reused for every shard: fresh pages cost more than the copy into them
-            self._file = mmap.mmap(-1, room * _DIRECT_ALIGN)  # page-aligned, for O_DIRECT
+            self._parts: list[Tiles] = []  # the conditions of the shard being filled
+            itemsize = np.dtype(dtype).itemsize
+            self._staging = None
+            if int(np.prod(self.chunks[1:])) * itemsize % _DIRECT_ALIGN:
+                # pieces O_DIRECT cannot take are gathered here, reused for every
+                # shard: fresh pages cost more than the copy into them
+                room = -(-shard_nbytes(self.shards, self.chunks, itemsize) // _DIRECT_ALIGN)
+                self._staging = np.frombuffer(mmap.mmap(-1, room * _DIRECT_ALIGN), np.uint8)
         else:
             self._buf = np.zeros((SHARD_CONDITIONS, h, w, c), dtype=dtype)
             self._spare = np.zeros_like(self._buf)
@@ -528,7 +596,7 @@ class StoreWriter:
             pos += take
             self._advance(take)
 
-    def write_tiles(self, start: int, tiles: np.ndarray) -> None:
+    def write_tiles(self, start: int, tiles: Tiles) -> None:
         """:meth:`write` with ``encode_shards``, of conditions already laid out by
         :func:`tile_block` (``tile_block(block, writer.chunks[1:3], writer.dtype)``,
         callable in any thread). The tiles are kept, not copied, until their
@@ -537,15 +605,16 @@ class StoreWriter:
         if start != self._written:
             raise StoreError(str(self.path), f"conditions must be written in order (got {start})")
         grid = (self.shards[1] // self.chunks[1], self.shards[2] // self.chunks[2])
-        if not self._encode or tiles.shape[:2] != grid or tiles.shape[3:] != self.chunks[1:]:
+        shape = tiles.data.shape
+        if not self._encode or shape[:2] != grid or shape[3:] != self.chunks[1:]:
             raise StoreError(
                 str(self.path), f"tiles must be (*{grid}, k, *{self.chunks[1:]}) with encode_shards"
             )
-        k = tiles.shape[2]
+        k = tiles.conditions
         pos = 0
         while pos < k:
             take = min(SHARD_CONDITIONS - self._filled, k - pos)
-            self._parts.append(tiles[:, :, pos : pos + take])
+            self._parts.append(tiles.take(pos, pos + take))
             pos += take
             self._advance(take)
 
@@ -570,18 +639,20 @@ class StoreWriter:
         self._buf_start += f
         self._filled = 0
 
-    def _write_shard(self, start: int, parts: list[np.ndarray]) -> None:
-        """Write the shard of conditions ``start ..`` (its blocks, in order) as the shard's file."""
-        buf = np.frombuffer(self._file, np.uint8)
-        data = encode_shard(parts, self.chunks, buf)
-        if data is None:
+    def _write_shard(self, start: int, parts: list[Tiles]) -> None:
+        """Write the shard of conditions ``start ..`` (its parts, in order) as the shard's file."""
+        found = shard_pieces(parts, self.chunks)
+        if found is None:
             return
+        pieces, trailer = found
+        crc = 0
+        for piece in pieces:
+            crc = google_crc32c.extend(crc, piece)
+        crc = google_crc32c.extend(crc, trailer)
         rel = Path("texels", "c", str(start // SHARD_CONDITIONS), "0", "0", "0")
         (self.tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-        _write_uncached(
-            self.tmp / rel, buf[: -(-data.size // _DIRECT_ALIGN) * _DIRECT_ALIGN], data.size
-        )
-        self._crcs[str(rel)] = f"crc32c:{google_crc32c.value(data):08x}"
+        _write_pieces(self.tmp / rel, pieces, trailer, self._staging)
+        self._crcs[str(rel)] = f"crc32c:{crc:08x}"
 
     def commit(self) -> Store:
         """Finish: attributes, checksums, schema check, rename into place."""

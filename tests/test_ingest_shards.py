@@ -59,24 +59,48 @@ def test_encode_shard_layout_by_hand():
     block = np.zeros((2, 2, 2, 1), np.float16)
     block[1, 1, 1, 0] = 1.0  # only inner chunk (1, 1, 1, 0) of (1, 1, 1, 1) holds data
     tiles = store.tile_block(block, (1, 1), "float16")
-    assert tiles.shape == (2, 2, 2, 1, 1, 1)
-    data = store.encode_shard([tiles], (1, 1, 1, 1)).tobytes()
+    assert tiles.data.shape == (2, 2, 2, 1, 1, 1)
+    assert tiles.nonzero.tolist() == [
+        [[False, False], [False, False]],
+        [[False, False], [False, True]],
+    ]
+    data = store.encode_shard([tiles], (1, 1, 1, 1))
     index = np.frombuffer(data[2:-4], "<u8").reshape(store.SHARD_CONDITIONS, 2, 2, 1, 2)
     assert data[:2] == np.float16(1.0).tobytes()
     assert index[1, 1, 1, 0].tolist() == [0, 2]
     assert (np.delete(index.reshape(-1, 2), 1 * 4 + 1 * 2 + 1, axis=0) == 2**64 - 1).all()
-    assert store.encode_shard([tiles * 0], (1, 1, 1, 1)) is None
+    empty = store.tile_block(np.zeros_like(block), (1, 1), "float16")
+    assert store.encode_shard([empty], (1, 1, 1, 1)) is None
 
 
-def test_tile_block_pads_with_positive_zeros():
+def test_tile_block_pads_with_positive_zeros_and_aligns():
     block = np.full((3, 5, 7, 2), -1.0, np.float32)
+    block[1] = -0.0  # a negative zero is not empty
     tiles = store.tile_block(block, (3, 4), "float16")
-    assert tiles.shape == (2, 2, 3, 3, 4, 2) and tiles.dtype == np.float16
-    whole = tiles.transpose(2, 0, 3, 1, 4, 5).reshape(3, 6, 8, 2)
-    assert (whole[:, :5, :7] == -1).all()
+    assert tiles.data.shape == (2, 2, 3, 3, 4, 2) and tiles.data.dtype == np.float16
+    assert tiles.data.ctypes.data % 4096 == 0 and tiles.nonzero.all()
+    whole = tiles.data.transpose(2, 0, 3, 1, 4, 5).reshape(3, 6, 8, 2)
+    assert (whole[[0, 2], :5, :7] == -1).all()
     assert (whole[:, 5:].view(np.uint16) == 0).all() and (
         whole[:, :, 7:].view(np.uint16) == 0
     ).all()
+
+
+def test_aligned_shards_are_written_from_the_tiles_themselves(tmp_path, rng, monkeypatch):
+    data = rng.standard_normal((150, 64, 64, 3)).astype(np.float16)  # 24,576 B per tile
+    written = []
+    real = store._write_pieces
+
+    def spy(path, pieces, trailer, staging):
+        written.append((len(pieces), staging))
+        real(path, pieces, trailer, staging)
+
+    monkeypatch.setattr(store, "_write_pieces", spy)
+    ours = _write(tmp_path / "ours.hdt", data, True)
+    # no staging copy: each inner chunk is its runs in the blocks of 37 written
+    # (8 chunks, 3 of them split) and, past the array's end, zeros
+    assert written == [(11, None), (4, None)]
+    assert _files(ours.path) == _files(_write(tmp_path / "zarr.hdt", data, False).path)
 
 
 def test_checksum_of_an_encoded_shard_is_the_files(tmp_path, rng):

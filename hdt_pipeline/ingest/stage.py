@@ -12,11 +12,11 @@ floats (:func:`colour.convert_to_half`). A value out of the half range sends
 the image down the general path, which names it.
 
 Workers take batches of consecutive images (:data:`MAX_BATCH`) and lay each
-batch out tile by tile for the store (:func:`store.tile_block`) while it is in
-their cache; the main thread passes them in the capture's order to a
-temporary store, whose shards it encodes itself
-(``StoreWriter(encode_shards=True)``), renamed into place only when every image
-passed. Memory stays bounded, whatever the number of images: at most 64 MB of
+batch out tile by tile for the store, noting the empty tiles
+(:func:`store.tile_block`), while it is in their cache; the main thread
+passes them in the capture's order to a temporary store, whose shards it
+encodes itself (``StoreWriter(encode_shards=True)``), renamed into place only
+when every image passed. Memory stays bounded, whatever the number of images: at most 64 MB of
 decoded images in flight (:data:`WINDOW_BYTES`) plus two shards' worth held by
 the store writer (the one filling, the one being written). Each decode stays in its worker
 thread (:func:`.stream.one_oiio_thread`): OpenImageIO's own pool split every
@@ -42,7 +42,7 @@ from ..hashing import file_checksum
 from ..images import read_image
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn, report
-from ..store import DTYPES, StoreWriter, tile_block
+from ..store import DTYPES, StoreWriter, Tiles, tile_block
 from .halfpath import half_to_half
 from .manifest import Capture, Entry, load_capture
 from .resample import DEFAULT_FILTER, FILTERS, resample, target_shape
@@ -113,7 +113,7 @@ class _Job:
     params: IngestParams
     tile: tuple[int, int]
 
-    def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[np.ndarray, list[str]]:
+    def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[Tiles, list[str]]:
         """Texels of entries start..start+k laid out for the store (:func:`store.tile_block`
         of (k, H', W', C) in its dtype, with the store's inner ``tile``) and their digests."""
         start, entries = batch
