@@ -13,17 +13,17 @@ the image down the general path, which names it.
 
 Workers take batches of consecutive images (:data:`MAX_BATCH`) and lay each
 batch out tile by tile for the store, noting the empty tiles
-(:func:`store.tile_block`), while it is in their cache; the main thread
-passes them in the capture's order to a temporary store, whose shards it
-encodes itself (``StoreWriter(encode_shards=True)``), renamed into place only
-when every image passed. Memory stays bounded, whatever the number of images: at most 64 MB of
-decoded images in flight (:data:`WINDOW_BYTES`) plus two shards' worth held by
-the store writer (the one filling, the one being written). Each decode stays in its worker
-thread (:func:`.stream.one_oiio_thread`): OpenImageIO's own pool split every
-small file over threads that the workers already keep busy, and its hand-offs
-cost a quarter of the ingest's CPU (``hdt bench ingest``, 2 cores, quiet:
-13.6 -> 9.9 CPU s, ratio 0.60 -> 0.82; with a busy loop on one core 0.63
-either way).
+(:func:`store.tile_block`), while it is in their cache; the main thread passes
+them in the capture's order to a temporary store, whose shards it encodes
+itself (``StoreWriter(encode_shards=True)``), renamed into place only when
+every image passed. Memory stays bounded, whatever the number of images: at
+most 64 MB of decoded images in flight (:data:`WINDOW_BYTES`) plus two shards'
+worth held by the store writer (the one filling, the one being written). Each
+decode stays in its worker thread (:func:`.stream.one_oiio_thread`):
+OpenImageIO's own pool split every small file over threads that the workers
+already keep busy, and its hand-offs cost a quarter of the ingest's CPU (``hdt
+bench ingest``, 2 cores, quiet: 13.6 -> 9.9 CPU s, ratio 0.60 -> 0.82; with a
+busy loop on one core 0.63 either way).
 """
 
 from __future__ import annotations
