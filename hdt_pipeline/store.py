@@ -283,7 +283,7 @@ _DIRECT_ALIGN = 4096
 
 
 def shard_nbytes(shape: tuple[int, ...], chunks: tuple[int, ...], itemsize: int) -> int:
-    """Largest file :func:`encode_shard` writes for a shard of ``shape``."""
+    """Largest file :func:`shard_pieces` describes for a shard of ``shape``."""
     n_chunks = int(np.prod([s // c for s, c in zip(shape, chunks, strict=True)]))
     return int(np.prod(shape)) * itemsize + 16 * n_chunks + 4
 
@@ -400,15 +400,6 @@ def shard_pieces(
     return pieces, raw + google_crc32c.value(raw).to_bytes(4, "little")
 
 
-def encode_shard(parts: list[Tiles], chunks: tuple[int, ...]) -> bytes | None:
-    """The bytes of :func:`shard_pieces` as one file's content (None: no file)."""
-    found = shard_pieces(parts, chunks)
-    if found is None:
-        return None
-    pieces, trailer = found
-    return b"".join(p.tobytes() for p in pieces) + trailer
-
-
 def _write_pieces(
     path: Path, pieces: list[np.ndarray], trailer: bytes, staging: np.ndarray | None
 ) -> None:
@@ -429,14 +420,13 @@ def _write_pieces(
     flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
     if direct:
         room = -(-size // _DIRECT_ALIGN) * _DIRECT_ALIGN
+        start = 0  # where the trailer goes in ``tail``
         if all(p.ctypes.data % _DIRECT_ALIGN == 0 == p.size % _DIRECT_ALIGN for p in pieces):
             tail = aligned_empty((room - size + len(trailer),), np.uint8)
             views = [*pieces, tail]
-            start = 0
         else:
             tail = staging[:room] if staging is not None else aligned_empty((room,), np.uint8)
             views = [tail]
-            start = 0
             for p in pieces:
                 tail[start : start + p.size] = p
                 start += p.size
@@ -487,7 +477,7 @@ class StoreWriter:
     attrs : root attributes other than format/image/chunking/checksums
         (``colorspace``, ``source``, ``provenance``, ``grid`` ...)
     dtype : "float16" or "float32"
-    encode_shards : write each shard's file with :func:`encode_shard` (the same
+    encode_shards : write each shard's file with :func:`shard_pieces` (the same
         bytes, a fraction of the CPU) instead of through zarr's codec pipeline;
         its CRC-32C is then computed from those bytes, not by re-reading the
         file. Callers may then hand over conditions already laid out by

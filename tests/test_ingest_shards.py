@@ -55,7 +55,15 @@ def test_encoded_shards_are_zarrs_bytes(tmp_path, rng, shape, dtype):
     np.testing.assert_array_equal(got.view(np.uint32), data.astype(np.float32).view(np.uint32))
 
 
-def test_encode_shard_layout_by_hand():
+def _file_bytes(parts: list[store.Tiles], chunks: tuple[int, ...]) -> bytes | None:
+    found = store.shard_pieces(parts, chunks)
+    if found is None:
+        return None
+    pieces, trailer = found
+    return b"".join(p.tobytes() for p in pieces) + trailer
+
+
+def test_shard_layout_by_hand():
     block = np.zeros((2, 2, 2, 1), np.float16)
     block[1, 1, 1, 0] = 1.0  # only inner chunk (1, 1, 1, 0) of (1, 1, 1, 1) holds data
     tiles = store.tile_block(block, (1, 1), "float16")
@@ -64,13 +72,13 @@ def test_encode_shard_layout_by_hand():
         [[False, False], [False, False]],
         [[False, False], [False, True]],
     ]
-    data = store.encode_shard([tiles], (1, 1, 1, 1))
+    data = _file_bytes([tiles], (1, 1, 1, 1))
     index = np.frombuffer(data[2:-4], "<u8").reshape(store.SHARD_CONDITIONS, 2, 2, 1, 2)
     assert data[:2] == np.float16(1.0).tobytes()
     assert index[1, 1, 1, 0].tolist() == [0, 2]
     assert (np.delete(index.reshape(-1, 2), 1 * 4 + 1 * 2 + 1, axis=0) == 2**64 - 1).all()
     empty = store.tile_block(np.zeros_like(block), (1, 1), "float16")
-    assert store.encode_shard([empty], (1, 1, 1, 1)) is None
+    assert _file_bytes([empty], (1, 1, 1, 1)) is None
 
 
 def test_tile_block_pads_with_positive_zeros_and_aligns():
