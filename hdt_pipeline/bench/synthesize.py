@@ -9,8 +9,9 @@ Methods x materials
     conditions) at 128 x 128, and the four real single-condition grey
     exemplars of Portilla & Simoncelli (256 x 256). Each store is analysed with
     ``hdt analyze`` defaults (16 features); every method synthesizes a 384 x 384
-    tile with three seeds, patch = exemplar / 4, overlap = patch / 3; the table
-    gives the mean of the metrics of :mod:`hdt_pipeline.synthesis.metrics`
+    tile with six seeds (three left pixel against quilting on the weave's seam
+    error to the luck of the draw), patch = exemplar / 4, overlap = patch / 3;
+    the table gives the mean of the metrics of :mod:`hdt_pipeline.synthesis.metrics`
     (0 = perfect), plus one row for a pixel configuration with a deeper pyramid
     and larger neighbourhoods (:data:`PIXEL_PLUS`).
 
@@ -100,7 +101,7 @@ class Sizes:
         return self.exemplar // 4
 
 
-FULL = Sizes("coarse", 128, 256, 384, 3, 512, "paper127", 64, 128, 16, 96)
+FULL = Sizes("coarse", 128, 256, 384, 6, 512, "paper127", 64, 128, 16, 96)
 QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2)
 #: Extra row of the methods table: pixel with a deeper pyramid and larger neighbourhoods.
 PIXEL_PLUS = {"levels": 4, "radius": 3}
