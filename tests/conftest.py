@@ -1,4 +1,4 @@
-"""Shared fixtures: the real test data beside the clone, seeded RNGs, the CLI runner."""
+"""Shared fixtures: the real test data in ``tests/data``, seeded RNGs, the CLI runner."""
 
 from __future__ import annotations
 
@@ -11,16 +11,14 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-#: ``../shared/data`` beside the clone (the same copy exists beside CI's clone).
-SHARED_DATA = REPO.parent / "shared" / "data"
+#: Real test data copied into the repo, with its sources and licences (``tests/data/README.md``).
+TEST_DATA = REPO / "tests" / "data"
 
 
 @pytest.fixture(scope="session")
-def shared_data() -> Path:
-    """The real test data folder; a missing copy is an error, never a skip."""
-    if not SHARED_DATA.is_dir():
-        raise FileNotFoundError(f"shared test data not found beside the clone: {SHARED_DATA}")
-    return SHARED_DATA
+def test_data() -> Path:
+    """The real test data folder (meshes, the UBO2014 sampling) inside the repo."""
+    return TEST_DATA
 
 
 @pytest.fixture

@@ -39,12 +39,12 @@ def test_ubo81_layout():
     assert counts.tolist() == [1, 6, 12, 18, 20, 24]
 
 
-def test_ubo151_matches_shared_table(shared_data):
-    raw = np.fromfile(shared_data / "sampling/ubo2014/bonn_angles.bin", "<f8").reshape(3, 151)
+def test_ubo151_matches_the_bonn_table(test_data):
+    raw = np.fromfile(test_data / "sampling/ubo2014/bonn_angles.bin", "<f8").reshape(3, 151)
     d = grids.directions("ubo151")
     np.testing.assert_allclose(d[:, 0], np.clip(np.pi / 2 - raw[1], 0, None), atol=1e-9)
     v_ours = grids.to_vector(d[:, 0], d[:, 1])
-    xyz = np.fromfile(shared_data / "sampling/ubo2014/xyz_loc.bin", "<f8").reshape(4, 151)[:3].T
+    xyz = np.fromfile(test_data / "sampling/ubo2014/xyz_loc.bin", "<f8").reshape(4, 151)[:3].T
     np.testing.assert_allclose(v_ours, xyz / np.linalg.norm(xyz, axis=1, keepdims=True), atol=1e-6)
 
 

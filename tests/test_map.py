@@ -202,8 +202,8 @@ def test_cushion_seam_corners_keep_their_own_chart(rng):
         assert np.max(phi_err(a.phi[cw[sel]], expect)) < 0.05
 
 
-def test_spot_seam_corners_are_closer_to_their_own_chart(shared_data):
-    mesh, _ = clean_mesh(read_mesh(shared_data / "meshes/spot/spot_triangulated.obj"))
+def test_spot_seam_corners_are_closer_to_their_own_chart(test_data):
+    mesh, _ = clean_mesh(read_mesh(test_data / "meshes/spot/spot_triangulated.obj"))
     st, wv, cw, normals, fr = frames_of(mesh)
     d = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
     a = surface_angles(normals, fr.tangents, fr.signs, wv, np.tile(d, (mesh.n_points, 1)))
@@ -239,8 +239,8 @@ def test_spot_seam_corners_are_closer_to_their_own_chart(shared_data):
 
 
 # --------------------------------------------------------------------------- real meshes
-def test_spot_quads_keep_their_uvs(shared_data, store, tmp_path):
-    src = shared_data / "meshes/spot/spot_quadrangulated.obj"
+def test_spot_quads_keep_their_uvs(test_data, store, tmp_path):
+    src = test_data / "meshes/spot/spot_quadrangulated.obj"
     vt = np.array(
         [
             [float(x) for x in line.split()[1:3]]
@@ -262,9 +262,9 @@ def test_spot_quads_keep_their_uvs(shared_data, store, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["trimesh/bunny.ply", "trimesh/teapot.stl", "trimesh/fandisk.obj"])
-def test_meshes_without_uvs_are_unwrapped(shared_data, store, tmp_path, name):
+def test_meshes_without_uvs_are_unwrapped(test_data, store, tmp_path, name):
     summary = map_mesh(
-        shared_data / "meshes" / name, store, MapParams(bake_size=64), tmp_path / "m.usda"
+        test_data / "meshes" / name, store, MapParams(bake_size=64), tmp_path / "m.usda"
     )
     assert summary["unwrap"]["used"] == "xatlas" and summary["unwrap"]["charts"] >= 1
     stage = Usd.Stage.Open(str(tmp_path / "m.usda"))

@@ -70,8 +70,8 @@ METRICS = ("patch_coherence", "seam_error", "structure")
 #: The methods table also reports (d), which the issue's checks do not use.
 REPORTED = (*METRICS, "repetition")
 REAL = ("metal", "nuts", "reptil_skin", "text")
-#: Folder of the real exemplars, beside the clone (as the tests' ``shared_data``).
-REAL_DIR = Path(__file__).resolve().parents[2].parent / "shared/data/textures/portilla_simoncelli"
+#: Folder of the real exemplars, in the repo (``benchmarks/data/``, with sources and licence).
+REAL_DIR = Path(__file__).resolve().parents[2] / "benchmarks/data/portilla_simoncelli"
 SPEED_TARGET_S = 2.0
 FIG10_TOLERANCE = 0.05
 #: Conditions the methods table scores on (seeded sample); Fig. 10(c) uses more.
