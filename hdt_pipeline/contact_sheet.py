@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import atomic
 from .colour import DEFAULT_CONFIG, DEFAULT_DISPLAY, DEFAULT_VIEW, LINEAR_REC709, to_display
 from .errors import InputError
-from .store import atomic_write_bytes
 
 
 def contact_sheet(
@@ -81,7 +81,7 @@ def contact_sheet(
     buf = io.BytesIO()
     meta = {"Description": f"display-referred: {DEFAULT_DISPLAY} / {DEFAULT_VIEW}"}
     fig.savefig(buf, format="png", metadata=meta)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic.write_bytes(path, buf.getvalue())
     return path
 
 

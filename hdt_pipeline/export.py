@@ -27,13 +27,12 @@ otherwise the export fails naming a format that can hold it.
 from __future__ import annotations
 
 import dataclasses
-import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
 
+from . import atomic
 from .colour import (
     LINEAR_REC709,
     SRGB_REC709,
@@ -169,8 +168,7 @@ def write_tagged(out: Path, pixels: np.ndarray, colorspace: str, depth: str, con
     ------
     InputError : the format cannot declare ``colorspace`` (nothing is left on disk).
     """
-    tmp = out.parent / f".{out.stem}.export-{uuid.uuid4().hex[:8]}{out.suffix}"
-    try:
+    with atomic.writing(out) as tmp:
         write_image(tmp, pixels, colorspace, depth, config=config)
         tag, iid = recorded_colorspace(tmp)
         read_back = load_config(config).getColorSpace(tag) if tag else None
@@ -184,9 +182,6 @@ def write_tagged(out: Path, pixels: np.ndarray, colorspace: str, depth: str, con
                 " write .exr, or pick a --colorspace the format declares",
                 field="colorspace",
             )
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def export(

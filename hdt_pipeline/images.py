@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
 
+from . import atomic
 from .colour import DEFAULT_CONFIG, interop_id
 from .errors import ImageError
 
@@ -152,18 +152,15 @@ def write_image(
         spec.attribute("compression", "zip")
     for k, v in (attributes or {}).items():
         spec.attribute(k, v)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.stem}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}"
-    out = oiio.ImageOutput.create(str(tmp))
-    if out is None:
-        raise ImageError(str(path), f"cannot write this format: {_one_line(oiio.geterror())}")
-    try:
-        ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(px))
-        err = out.geterror()
-    finally:
-        out.close()
-    if not ok:
-        tmp.unlink(missing_ok=True)
-        raise ImageError(str(path), f"cannot write image: {_one_line(err)}")
-    os.replace(tmp, path)
+    with atomic.writing(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise ImageError(str(path), f"cannot write this format: {_one_line(oiio.geterror())}")
+        try:
+            ok = out.open(str(tmp), spec) and out.write_image(np.ascontiguousarray(px))
+            err = out.geterror()
+        finally:
+            out.close()
+        if not ok:
+            raise ImageError(str(path), f"cannot write image: {_one_line(err)}")
     return path

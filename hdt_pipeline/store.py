@@ -53,8 +53,6 @@ import errno
 import json
 import mmap
 import os
-import shutil
-import uuid
 import warnings
 from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -65,7 +63,7 @@ import google_crc32c
 import numpy as np
 import zarr
 
-from . import __version__
+from . import __version__, atomic
 from .errors import StoreError
 from .grids import Grid, grid_from_conditions
 from .hashing import file_checksum
@@ -76,45 +74,6 @@ SHARD_CONDITIONS = 128
 INNER_CONDITIONS = 16
 INNER_TILE = 64
 DTYPES = ("float16", "float32")
-_TMP_TAG = ".tmp-"
-_OLD_TAG = ".old-"
-
-
-# --------------------------------------------------------------------------- atomic paths
-def _stale_siblings(target: Path) -> list[Path]:
-    prefix = f".{target.name}"
-    return [
-        p
-        for p in target.parent.glob(f"{prefix}*")
-        if p.name.startswith(prefix + _TMP_TAG) or p.name.startswith(prefix + _OLD_TAG)
-    ]
-
-
-def temp_sibling(target: Path) -> Path:
-    """A fresh hidden temporary path beside ``target`` (stale ones are removed first)."""
-    for stale in _stale_siblings(target):
-        shutil.rmtree(stale, ignore_errors=True) if stale.is_dir() else stale.unlink(True)
-    return target.parent / f".{target.name}{_TMP_TAG}{os.getpid()}-{uuid.uuid4().hex[:8]}"
-
-
-def replace_path(tmp: Path, target: Path) -> None:
-    """Move ``tmp`` to ``target``, replacing it; never leaves a half-written target."""
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}{_OLD_TAG}{uuid.uuid4().hex[:8]}"
-        os.replace(target, old)
-    os.replace(tmp, target)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True) if old.is_dir() else old.unlink(True)
-
-
-def atomic_write_bytes(target: Path, data: bytes) -> None:
-    """Write a file through a temporary sibling and a rename."""
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_sibling(target)
-    tmp.write_bytes(data)
-    os.replace(tmp, target)
 
 
 # --------------------------------------------------------------------------- checksums
@@ -529,7 +488,7 @@ class StoreWriter:
 
     def __enter__(self) -> StoreWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = temp_sibling(self.path)
+        self.tmp = atomic.temp_sibling(self.path)
         root = zarr.open_group(store=str(self.tmp), mode="w")
         self._tex = root.create_array(
             "texels",
@@ -553,8 +512,8 @@ class StoreWriter:
             self._wait()
         finally:
             self._pool.shutdown(wait=True)
-            if self.tmp is not None and self.tmp.exists():
-                shutil.rmtree(self.tmp, ignore_errors=True)
+            if self.tmp is not None:
+                atomic.remove(self.tmp)
 
     def _wait(self) -> None:
         """Wait for the shard being written in the background; re-raise its error."""
@@ -662,7 +621,7 @@ class StoreWriter:
         attrs["checksums"] = _checksums(self.tmp, self._crcs)
         validate(attrs, "store", self.path)
         self._root.attrs.update(attrs)
-        replace_path(self.tmp, self.path)
+        atomic.replace(self.tmp, self.path)
         self.tmp = None
         return open_store(self.path)
 
@@ -676,7 +635,7 @@ def _ensure_parent_groups(store_path: Path, name: str) -> None:
         meta = cur / "zarr.json"
         if not meta.exists():
             cur.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(
+            atomic.write_bytes(
                 meta,
                 json.dumps({"zarr_format": 3, "node_type": "group", "attributes": {}}).encode(),
             )
@@ -703,7 +662,7 @@ def write_group(
         raise StoreError(str(store_path), "not an hdt store (no zarr.json)")
     _ensure_parent_groups(store_path, name)
     target = store_path / name
-    tmp = temp_sibling(target)
+    tmp = atomic.temp_sibling(target)
     try:
         g = zarr.open_group(store=str(tmp), mode="w")
         for key, value in arrays.items():
@@ -719,10 +678,9 @@ def write_group(
         full = dict(attrs)
         full["checksums"] = _checksums(tmp)
         g.attrs.update(json.loads(json.dumps(full)))
-        replace_path(tmp, target)
+        atomic.replace(tmp, target)
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        atomic.remove(tmp)
     return target
 
 
@@ -774,12 +732,12 @@ def check_store(path: str | Path) -> list[Finding]:
     path = Path(path)
     findings: list[Finding] = []
     if not (path / "zarr.json").is_file():
-        stale = _stale_siblings(path)
+        stale = atomic.stale_siblings(path)
         msg = "no store here"
         if stale:
             msg += f" ({len(stale)} unfinished temporary write(s) beside it, from a killed run)"
         return [Finding("error", str(path), msg)]
-    for stale in _stale_siblings(path):
+    for stale in atomic.stale_siblings(path):
         findings.append(Finding("warning", str(stale), "unfinished temporary write (ignored)"))
     try:
         root = zarr.open_group(store=str(path), mode="r")

@@ -33,12 +33,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import atomic
 from ..errors import ParameterError
 from ..hashing import hash_json
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn
 from ..schemas import validate
-from ..store import Store, atomic_write_bytes, open_store, read_conditions, write_group
+from ..store import Store, open_store, read_conditions, write_group
 from . import features as feat
 from .interpolation import Neighbourhood
 from .plot import importance_png
@@ -319,7 +320,7 @@ def analyze(
     t0 = time.perf_counter()
     picture = importance_png(grid, error, kept, f"{Path(store_path).name}: {params.method}")
     group = write_group(store_path, GROUP, arrays, attrs)
-    atomic_write_bytes(group / PICTURE, picture)
+    atomic.write_bytes(group / PICTURE, picture)
     t_write = time.perf_counter() - t0
 
     top = ranking.order[: min(5, n)]

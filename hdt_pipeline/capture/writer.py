@@ -26,7 +26,6 @@ import dataclasses
 import json
 import multiprocessing
 import os
-import shutil
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -34,7 +33,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from .. import __version__
+from .. import __version__, atomic
 from ..colour import DEFAULT_CONFIG, LINEAR_REC709, SRGB_REC709, convert
 from ..errors import InputError
 from ..grids import Grid
@@ -43,7 +42,6 @@ from ..images import write_image
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn, report
 from ..schemas import validate
-from ..store import replace_path, temp_sibling
 from .materials import MATERIALS
 from .render import (
     RADIANCE_CONVENTION,
@@ -264,12 +262,9 @@ def capture(
     names = [e["file"] for e in doc["images"]]
     work = batches(g, size)
     n_workers = workers or _default_workers(g.n, size)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_sibling(out_dir)
-    tmp.mkdir()
     done, render_s, write_s = 0, 0.0, 0.0
     report(progress, 0, g.n, "capture")
-    try:
+    with atomic.writing(out_dir, folder=True) as tmp:
         if n_workers == 1:
             scene = build_scene(material, g, size, seed)
             results = (_write_batch(scene, i, [names[k] for k in i], tmp, fmt) for i in work)
@@ -294,10 +289,6 @@ def capture(
             finally:
                 pool.shutdown(wait=True, cancel_futures=True)
         (tmp / MANIFEST).write_text(json.dumps(doc, indent=1) + "\n")
-        replace_path(tmp, out_dir)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
     seconds = time.perf_counter() - t0
     return {
         "material": material,

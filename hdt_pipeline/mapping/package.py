@@ -15,8 +15,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from .. import atomic
 from ..errors import MeshError, ParameterError
-from ._files import temp_path
 from .meshio import usd_error
 
 
@@ -60,16 +60,11 @@ def package_asset(asset_path: str | Path, out_path: str | Path) -> dict:
             raise MeshError(str(asset_path), f"references a file outside its folder: {p}")
         if rel not in (m[1] for m in members):
             members.append((p, rel))
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path(out_path)
-    try:
+    with atomic.writing(out_path) as tmp:
         writer = Sdf.ZipFileWriter.CreateNew(str(tmp))
         for src, name in members:
             writer.AddFile(str(src), name)
         writer.Save()
-        os.replace(tmp, out_path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return {
         "asset": str(asset_path),
         "usdz": str(out_path),

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
 
+from .. import atomic
 from ..colour import interop_id
 from ..errors import ImageError
-from ._files import temp_path
 
 
 def write_texture(path: str | Path, pixels: np.ndarray, colorspace: str) -> Path:
@@ -39,12 +38,7 @@ def write_texture(path: str | Path, pixels: np.ndarray, colorspace: str) -> Path
     config.attribute("maketx:filtername", "box")
     buf = oiio.ImageBuf(spec)
     buf.set_pixels(oiio.ROI(), px)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path(path)
-    try:
+    with atomic.writing(path) as tmp:
         if not oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, buf, str(tmp), config):
             raise ImageError(str(path), f"cannot write texture: {oiio.geterror().strip()}")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path

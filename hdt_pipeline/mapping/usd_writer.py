@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
 
+from .. import atomic
 from ..colour import interop_id
-from ._files import temp_path
 from .angles import DirectionAngles
 from .scene import Camera, Light, frame_towards
 
@@ -97,9 +97,7 @@ def write_asset(
     lights : one DirectionAngles per light, in the order of ``scene_lights``
     """
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path(out_path)
-    try:
+    with atomic.writing(out_path) as tmp:
         stage = Usd.Stage.CreateNew(str(tmp))
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, float(meters_per_unit))
@@ -119,9 +117,6 @@ def write_asset(
         _write_lights(stage, scene_lights)
         stage.GetRootLayer().Save()
         del stage
-        os.replace(tmp, out_path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return out_path
 
 

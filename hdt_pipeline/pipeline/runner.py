@@ -18,11 +18,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from .. import __version__, atomic
 from ..errors import InputError
 from ..hashing import canonical_json, hash_file, hash_json
 from ..progress import ProgressFn
-from ..store import atomic_write_bytes
 from .config import STAGE_KINDS, Plan
 
 STATE_FILE = ".hdt-run.json"
@@ -150,7 +149,7 @@ def run_plan(
         summary = adapters[s.kind].run(s, plan, params[s.key], progress)
         seconds = time.perf_counter() - t0
         state[s.key] = {"stamp": stamp[s.key], "summary": summary, "seconds": seconds}
-        atomic_write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
+        atomic.write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
         result["stages"][s.key] = {"status": "ran", "seconds": seconds, "summary": summary}
     result["seconds"] = time.perf_counter() - t_all
     result["ran"] = [k for k, v in result["stages"].items() if v["status"] == "ran"]
