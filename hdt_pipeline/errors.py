@@ -23,7 +23,7 @@ class InputError(HdtError):
     Parameters
     ----------
     file : str or None
-        The file (or command-line option, e.g. ``--size``) the problem is in.
+        The file (or command-line option, e.g. ``--condition``) the problem is in.
     problem : str
         What is wrong and what was expected, as one short clause.
     field : str or None
@@ -50,7 +50,16 @@ class InputError(HdtError):
 
 
 class ParameterError(InputError):
-    """A parameter outside its documented range (raised by ``__post_init__``)."""
+    """A parameter outside its documented range (raised by ``__post_init__`` and the stages).
+
+    It names the parameter dataclass's field (``keep``, ``bake_size``), never a
+    command-line flag or a pipeline key: the CLI shows the field as its flag
+    (``error: --keep: ...``) and ``hdt run`` as the pipeline file's key
+    (``error: demo.toml: materials.towel.analyze.keep: ...``).
+    """
+
+    def __init__(self, field: str, problem: str, *, value: Any = None) -> None:
+        super().__init__(None, problem, field=field, value=value)
 
 
 class SchemaError(InputError):

@@ -26,7 +26,7 @@ otherwise the export fails naming a format that can hold it.
 
 from __future__ import annotations
 
-import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -41,10 +41,10 @@ from .colour import (
     interop_id,
     load_config,
 )
-from .errors import ImageError, InputError
+from .errors import ImageError, InputError, ParameterError
 from .grids import angular_distance, to_vector
 from .images import FILE_TYPES, write_image
-from .params import check_choice
+from .params import check_range, param, parameters, validate_fields
 from .progress import ProgressFn, report
 from .store import Store, open_store
 from .tiles import tile_conditions
@@ -72,27 +72,41 @@ ALLOWED_BIT_DEPTHS = {
 }
 
 
-@dataclasses.dataclass(frozen=True)
+@parameters
 class ExportParams:
-    """Parameters of :func:`export`.
+    """Parameters of :func:`export`; the defaults by file type are in the module docstring."""
 
-    Attributes
-    ----------
-    colorspace : OCIO colour space of the file (default None: by extension, see
-        the module docstring)
-    synthesis : name of a synthesis whose tile to export (default None: the
-        captured exemplar)
-    bit_depth : "half", "float", "uint8" or "uint16" (default None: by extension,
-        see the module docstring)
-    """
-
-    colorspace: str | None = None
-    synthesis: str | None = None
-    bit_depth: str | None = None
+    condition: int | tuple[float, float, float, float] = param(
+        help="condition index, or theta_v,phi_v,theta_l,phi_l in degrees (exact match)",
+        cli=False,
+    )
+    colorspace: str | None = param(
+        None,
+        "OCIO colour space of the file (default: the working space for float files, "
+        "sRGB Encoded Rec.709 (sRGB) for 8/16-bit files)",
+    )
+    synthesis: str | None = param(None, "export the tile of this synthesis (default: the exemplar)")
+    bit_depth: str | None = param(
+        None,
+        "file pixel type (default: by extension; exr half, hdr float, png/tif uint16, jpg uint8)",
+        choices=tuple(FILE_TYPES),
+    )
 
     def __post_init__(self) -> None:
-        if self.bit_depth is not None:
-            check_choice("bit_depth", self.bit_depth, tuple(FILE_TYPES))
+        validate_fields(self)
+        c = self.condition
+        if isinstance(c, int) and not isinstance(c, bool):
+            check_range("condition", c, 0, integer=True)
+        elif not (
+            isinstance(c, tuple)
+            and len(c) == 4
+            and all(isinstance(v, int | float) and math.isfinite(v) for v in c)
+        ):
+            raise ParameterError(
+                "condition",
+                f"expected an index or 4 angles theta_v, phi_v, theta_l, phi_l, got {c!r}",
+                value=c,
+            )
 
 
 def _degrees(row: np.ndarray) -> str:
@@ -107,8 +121,8 @@ def find_condition(store: Store, angles_deg: tuple[float, float, float, float]) 
 
     Raises
     ------
-    InputError : no such condition; the message names the nearest one (smallest
-        sum of the view and light angular distances).
+    ParameterError : no such condition (on ``condition``); the message names the
+        nearest one (smallest sum of the view and light angular distances).
     """
     rad = np.radians(np.asarray(angles_deg, dtype=np.float64))
     grid = store.grid
@@ -120,8 +134,8 @@ def find_condition(store: Store, angles_deg: tuple[float, float, float, float]) 
         to_vector(c[:, 0], c[:, 1]), to_vector(rad[0], rad[1])
     ) + angular_distance(to_vector(c[:, 2], c[:, 3]), to_vector(rad[2], rad[3]))
     near = int(np.argmin(dist))
-    raise InputError(
-        "--condition",
+    raise ParameterError(
+        "condition",
         f"no condition at {','.join(f'{a:g}' for a in angles_deg)} deg in {store.path}; "
         f"nearest is {near} ({_degrees(c[near])})",
     )
@@ -186,9 +200,8 @@ def write_tagged(out: Path, pixels: np.ndarray, colorspace: str, depth: str, con
 
 def export(
     store_path: str | Path,
-    condition: int | tuple[float, float, float, float],
+    params: ExportParams,
     out: str | Path,
-    params: ExportParams | None = None,
     progress: ProgressFn | None = None,
 ) -> dict:
     """Write one condition of a store as an image tagged with its colour space.
@@ -196,9 +209,9 @@ def export(
     Parameters
     ----------
     store_path : the ``STORE.hdt``
-    condition : index, or (theta_v, phi_v, theta_l, phi_l) degrees (exact match)
+    params : :class:`ExportParams`: the condition (index, or (theta_v, phi_v,
+        theta_l, phi_l) degrees, exact match), colour space, synthesis, pixel type
     out : image file; the extension picks the format (.exr .hdr .png .tif .jpg)
-    params : :class:`ExportParams`
     progress : called once the image is written
 
     Returns
@@ -210,7 +223,6 @@ def export(
     InputError (or a subclass) : missing store or synthesis, unknown condition,
         colour space or format.
     """
-    params = params or ExportParams()
     out = Path(out)
     store = open_store(store_path)
     config = store.attrs["colorspace"]["config"]
@@ -220,12 +232,14 @@ def export(
         colorspace = {".exr": working, ".hdr": LINEAR_REC709}.get(out.suffix.lower(), SRGB_REC709)
     else:
         colorspace = canonical_colorspace(params.colorspace, config, where="--colorspace")
-    if isinstance(condition, int):
-        if not 0 <= condition < store.n:
-            raise InputError("--condition", f"index {condition} out of range [0, {store.n})")
-        index = condition
+    if isinstance(params.condition, int):
+        if params.condition >= store.n:
+            raise ParameterError(
+                "condition", f"index {params.condition} out of range [0, {store.n})"
+            )
+        index = params.condition
     else:
-        index = find_condition(store, condition)
+        index = find_condition(store, params.condition)
     pixels = convert(tile_conditions(store, params.synthesis, index), working, colorspace, config)
     clipped = 0.0
     if depth not in FLOAT_TYPES:

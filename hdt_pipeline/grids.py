@@ -163,7 +163,7 @@ def directions(name: str) -> np.ndarray:
     """The named direction set, (n, 2) float64 ``(theta, phi)`` radians, read-only."""
     if name not in DIRECTION_SETS:
         raise ParameterError(
-            "--grid", f"unknown direction set {name!r}; expected one of {', '.join(DIRECTION_SETS)}"
+            "grid", f"unknown direction set {name!r}; expected one of {', '.join(DIRECTION_SETS)}"
         )
     return _directions_cached(name)
 
@@ -268,7 +268,7 @@ def grid(name: str) -> Grid:
     base, _, suffix = name.partition("-")
     if base not in DIRECTION_SETS or suffix not in ("", "light"):
         raise ParameterError(
-            "--grid", f"unknown grid {name!r}; expected one of {', '.join(GRID_NAMES)}"
+            "grid", f"unknown grid {name!r}; expected one of {', '.join(GRID_NAMES)}"
         )
     dirs = directions(base)
     views = np.zeros((1, 2)) if suffix == "light" else dirs

@@ -267,6 +267,6 @@ def test_limits_are_parameter_errors(tmp_path, light_store, monkeypatch):
     with pytest.raises(ParameterError, match="64x64"):
         analyze(big, AnalysisParams(exact_sad=True))
     monkeypatch.setattr(stage, "GREEDY_MAX_BYTES", 1000)
-    with pytest.raises(ParameterError, match="--resolution"):
+    with pytest.raises(ParameterError, match=r"^resolution: "):
         analyze(light_store, AnalysisParams(method="greedy"))
     assert not has_group(light_store, "analysis") and not has_group(big, "analysis")

@@ -11,7 +11,7 @@ from hdt_pipeline.analysis.interpolation import (
     idw_weights,
     interpolate_direction,
 )
-from hdt_pipeline.analysis.ranking import METHODS, MethodInput
+from hdt_pipeline.analysis.ranking import ANALYSIS_METHODS, MethodInput
 from hdt_pipeline.grids import grid
 
 
@@ -176,14 +176,14 @@ def test_incremental_greedy_equals_brute_force(name, rng):
     sup = nb.supports(np.ones(g.n, bool))
     sad = np.zeros(g.n)
     _kernels.residual_sums(X, sup.indptr, sup.nbr, sup.weight, sad, np.zeros(g.n), np.zeros(g.n))
-    ranking = METHODS["greedy"](MethodInput(sad / X.shape[1], nb, X))
+    ranking = ANALYSIS_METHODS["greedy"].run(MethodInput(sad / X.shape[1], nb, X))
     assert np.array_equal(ranking.order[::-1], _greedy_reference(X, nb))
 
 
 def test_farthest_point_order_equals_plain_loops():
     g = grid("coarse")
     nb = Neighbourhood.from_grid(g)
-    order = METHODS["uniform"](MethodInput(np.zeros(g.n), nb, None)).order
+    order = ANALYSIS_METHODS["uniform"].run(MethodInput(np.zeros(g.n), nb, None)).order
     pos = np.concatenate([nb.pv[g.view_index], nb.pl[g.light_index]], axis=1)
     ref = [0]
     assert np.allclose(pos[0], 0)  # (normal, normal) is condition 0 on named grids

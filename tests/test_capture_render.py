@@ -162,7 +162,7 @@ def test_bad_material_size_and_params():
     with pytest.raises(ParameterError, match="towel"):
         render_conditions("velvet", deg([0, 0, 0, 0]), 16)
     for size in (4, 2000, 16.5):
-        with pytest.raises(ParameterError, match="--size"):
+        with pytest.raises(ParameterError, match="size"):
             render_conditions("towel", deg([0, 0, 0, 0]), size)
     with pytest.raises(ParameterError, match="loops"):
         TowelParams(loops=2)

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from hdt_pipeline import colour, images
-from hdt_pipeline.capture import MANIFEST, capture, condition_filename, render_conditions
+from hdt_pipeline.capture import (
+    MANIFEST,
+    CaptureParams,
+    capture,
+    condition_filename,
+    render_conditions,
+)
 from hdt_pipeline.capture import writer as writer_mod
 from hdt_pipeline.cli.main import main
 from hdt_pipeline.errors import InputError, ParameterError
@@ -22,7 +28,7 @@ def _siblings(path):
 
 def test_exr_capture_files_manifest_and_oracle(tmp_path):
     out = tmp_path / "towel"
-    s = capture("towel", "coarse-light", 24, out, seed=2)
+    s = capture(CaptureParams("towel", "coarse-light", 24, seed=2), out)
     g = grid("coarse-light")
     assert s["conditions"] == g.n == 19
     files = sorted(p.name for p in out.iterdir())
@@ -56,7 +62,7 @@ def test_exr_capture_files_manifest_and_oracle(tmp_path):
 
 def test_png_capture_is_srgb_encoded_16_bit(tmp_path):
     out = tmp_path / "weave"
-    capture("weave", "coarse-light", 16, out, fmt="png")
+    capture(CaptureParams("weave", "coarse-light", 16, format="png"), out)
     doc = json.loads((out / MANIFEST).read_text())
     assert doc["colorspace"] == colour.SRGB_REC709
     entry = doc["images"][5]
@@ -75,8 +81,8 @@ def test_png_capture_is_srgb_encoded_16_bit(tmp_path):
 
 def test_worker_processes_write_the_same_files(tmp_path):
     """Same bytes whatever the number of processes (and the time of day)."""
-    one = capture("leather", "coarse-light", 16, tmp_path / "one", workers=1)
-    two = capture("leather", "coarse-light", 16, tmp_path / "two", workers=2)
+    one = capture(CaptureParams("leather", "coarse-light", 16, workers=1), tmp_path / "one")
+    two = capture(CaptureParams("leather", "coarse-light", 16, workers=2), tmp_path / "two")
     assert (one["workers"], two["workers"]) == (1, 2)
     names = sorted(p.name for p in (tmp_path / "one").iterdir())
     assert names == sorted(p.name for p in (tmp_path / "two").iterdir())
@@ -86,7 +92,7 @@ def test_worker_processes_write_the_same_files(tmp_path):
 
 def test_a_failed_run_leaves_nothing_and_keeps_the_old_capture(tmp_path, monkeypatch):
     out = tmp_path / "cap"
-    capture("towel", "coarse-light", 16, out)
+    capture(CaptureParams("towel", "coarse-light", 16), out)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     calls = {"n": 0}
     real = writer_mod.write_image
@@ -99,11 +105,11 @@ def test_a_failed_run_leaves_nothing_and_keeps_the_old_capture(tmp_path, monkeyp
 
     monkeypatch.setattr(writer_mod, "write_image", flaky)
     with pytest.raises(OSError, match="disk full"):
-        capture("towel", "coarse-light", 16, out, seed=9)
+        capture(CaptureParams("towel", "coarse-light", 16, seed=9), out)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert _siblings(out) == []
     with pytest.raises(OSError):
-        capture("towel", "coarse-light", 16, tmp_path / "new")
+        capture(CaptureParams("towel", "coarse-light", 16), tmp_path / "new")
     assert not (tmp_path / "new").exists() and _siblings(out) == []
 
 
@@ -112,25 +118,27 @@ def test_refuses_to_replace_a_directory_that_is_not_a_capture(tmp_path):
     keep.mkdir()
     (keep / "thesis.txt").write_text("precious")
     with pytest.raises(InputError, match="refusing"):
-        capture("towel", "coarse-light", 16, keep)
+        capture(CaptureParams("towel", "coarse-light", 16), keep)
     assert (keep / "thesis.txt").read_text() == "precious"
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    "kwargs, field",
     [
-        ({"material": "velvet"}, "--material"),
-        ({"grid": "nope"}, "--grid"),
-        ({"size": 3}, "--size"),
-        ({"fmt": "jpg"}, "--format"),
-        ({"seed": -1}, "--seed"),
+        ({"material": "velvet"}, "material"),
+        ({"grid": "nope"}, "grid"),
+        ({"size": 3}, "size"),
+        ({"format": "jpg"}, "format"),
+        ({"seed": -1}, "seed"),
+        ({"workers": 0}, "workers"),
     ],
 )
-def test_bad_parameters_write_nothing(tmp_path, kwargs, match):
-    args = {"material": "towel", "grid": "coarse-light", "size": 16, "fmt": "exr", "seed": 0}
+def test_bad_parameters_write_nothing(tmp_path, kwargs, field):
+    args = {"material": "towel", "grid": "coarse-light", "size": 16, "format": "exr", "seed": 0}
     args.update(kwargs)
-    with pytest.raises(ParameterError, match=match):
-        capture(out_dir=tmp_path / "x", **args)
+    with pytest.raises(ParameterError) as err:
+        capture(CaptureParams(**args), tmp_path / "x")
+    assert err.value.field == field and err.value.file is None
     assert list(tmp_path.iterdir()) == []
 
 

@@ -49,7 +49,7 @@ def test_linear_half_exr_round_trip_is_bit_exact(tmp_path, rng):
     ingest(src, tmp_path / "s.hdt", IngestParams(working_space=LINEAR))
     for i in range(5):
         out = tmp_path / f"out{i}.exr"
-        export(tmp_path / "s.hdt", i, out)
+        export(tmp_path / "s.hdt", ExportParams(i), out)
         original = images.read_image(src.parent / bonn(CONDITIONS_DEG[i], "exr"))
         back = images.read_image(out)
         assert images.read_info(out).dtype == "half"
@@ -65,7 +65,7 @@ def _png_round_trip(tmp_path, rng, dtype):
     pairs = []
     for i in range(3):
         out = tmp_path / f"out{i}.png"
-        summary = export(tmp_path / "s.hdt", i, out)
+        summary = export(tmp_path / "s.hdt", ExportParams(i), out)
         assert summary["colorspace"] == SRGB and summary["bit_depth"] == "uint16"
         _assert_tagged(out, SRGB)
         original = images.read_image(src.parent / bonn(CONDITIONS_DEG[i], "png"))
@@ -99,7 +99,7 @@ def test_default_spaces_and_tags_by_format(tmp_path, acescg_store):
         ("a.tif", SRGB, "uint16"),
         ("a.jpg", SRGB, "uint8"),
     ]:
-        s = export(acescg_store.path, 1, tmp_path / name)
+        s = export(acescg_store.path, ExportParams(1), tmp_path / name)
         assert (s["colorspace"], s["bit_depth"]) == (space, depth), name
         assert images.read_info(tmp_path / name).dtype == depth
         _assert_tagged(tmp_path / name, space)
@@ -108,7 +108,7 @@ def test_default_spaces_and_tags_by_format(tmp_path, acescg_store):
 def test_exported_values_are_converted(tmp_path, acescg_store):
     out = tmp_path / "lin.exr"
     summary = export(
-        acescg_store.path, 2, out, ExportParams(colorspace="lin_rec709", bit_depth="float")
+        acescg_store.path, ExportParams(2, colorspace="lin_rec709", bit_depth="float"), out
     )
     assert summary["colorspace"] == LINEAR
     want = colour.convert(read_conditions(acescg_store, 2), "ACEScg", LINEAR)
@@ -120,7 +120,7 @@ def test_integer_output_clips_and_reports(tmp_path, rng):
     src = write_capture(tmp_path / "cap", random_images(rng, 2, hi=2.0))
     store = open_store(ingest(src, tmp_path / "s.hdt", IngestParams(working_space=LINEAR))["store"])
     out = tmp_path / "a.png"
-    summary = export(store.path, 1, out, ExportParams(colorspace=LINEAR, bit_depth="uint8"))
+    summary = export(store.path, ExportParams(1, colorspace=LINEAR, bit_depth="uint8"), out)
     texels = read_conditions(store, 1)
     assert summary["clipped_fraction"] == pytest.approx(float((texels > 1.0).mean()), abs=1e-6)
     assert 0.3 < summary["clipped_fraction"] < 0.7
@@ -134,7 +134,7 @@ def test_condition_by_angles_exact_and_nearest(tmp_path, acescg_store):
     assert find_condition(acescg_store, (0.0, 123.0, 30.0, 0.0)) == 1  # phi free at theta 0
     with pytest.raises(InputError) as exc:
         find_condition(acescg_store, (30.0, 60.0, 60.0, 290.0))
-    assert exc.value.file == "--condition"
+    assert exc.value.field == "condition"
     assert "nearest is 4 (30,60,60,300)" in exc.value.problem
 
 
@@ -144,7 +144,7 @@ def test_synthesis_tile_is_the_gathered_exemplar(tmp_path, acescg_store, rng):
     )
     write_group(acescg_store.path, "synthesis/towel", {"source_map": smap}, {"method": "test"})
     out = tmp_path / "tile.exr"
-    summary = export(acescg_store.path, 3, out, ExportParams(synthesis="towel"))
+    summary = export(acescg_store.path, ExportParams(3, synthesis="towel"), out)
     assert summary["shape"] == [20, 30, 3] and summary["synthesis"] == "towel"
     exemplar = read_conditions(acescg_store, 3)
     np.testing.assert_array_equal(images.read_image(out), exemplar[smap[..., 0], smap[..., 1]])
@@ -177,7 +177,7 @@ def test_cli_export(tmp_path, acescg_store, capsys):
             ["--condition", "0", "--out", "x.jpg", "--bit-depth", "half"],
             "x.jpg: bit_depth: .jpg cannot hold half pixels",
         ),
-        (["--condition", "0", "--out", "x.exr", "--bit-depth", "int8"], "error: bit_depth:"),
+        (["--condition", "0", "--out", "x.exr", "--bit-depth", "int8"], "error: --bit-depth:"),
         (["--condition", "0", "--out", "x.exr", "--colorspace", "ACEScgg"], "unknown colour space"),
         (
             ["--condition", "0", "--out", "x.png", "--colorspace", "ACEScg"],
@@ -203,6 +203,6 @@ def test_cli_export_errors(tmp_path, acescg_store, capsys, args, message):
 
 def test_export_from_missing_store(tmp_path):
     with pytest.raises(StoreError):
-        export(tmp_path / "none.hdt", 0, tmp_path / "a.exr")
+        export(tmp_path / "none.hdt", ExportParams(0), tmp_path / "a.exr")
     with pytest.raises(ParameterError):
-        ExportParams(bit_depth="uint32")
+        ExportParams(0, bit_depth="uint32")

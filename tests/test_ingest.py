@@ -252,7 +252,7 @@ def test_ocio_environment_is_ignored(tmp_path, rng, hdt):
 def test_params_are_validated(field, value):
     with pytest.raises(ParameterError) as exc:
         IngestParams(**{field: value})
-    assert exc.value.file == field
+    assert exc.value.field == field and exc.value.file is None
 
 
 def test_ordered_map_keeps_order_and_bounds_the_window():

@@ -469,9 +469,9 @@ def test_bad_input_raises_and_writes_nothing(store, tmp_path, content, params, n
 
 
 def test_bad_parameters_are_refused(store):
-    with pytest.raises(ParameterError, match="--fov"):
+    with pytest.raises(ParameterError, match=r"^fov: "):
         MapParams(fov=0)
-    with pytest.raises(ParameterError, match="--tile-size"):
+    with pytest.raises(ParameterError, match=r"^tile_size: "):
         MapParams(tile_size=-1.0)
     with pytest.raises(ParameterError, match="--light-dir"):
         Light("distant", (0.0, 0.0, 0.0))

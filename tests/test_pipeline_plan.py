@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from hdt_pipeline.errors import InputError, SchemaError
+from hdt_pipeline.errors import InputError, ParameterError, SchemaError
 from hdt_pipeline.pipeline.config import STAGE_KINDS, load_pipeline
 from hdt_pipeline.pipeline.runner import run_plan
 from hdt_pipeline.pipeline.stages import StageAdapter
@@ -172,9 +172,9 @@ def test_a_bad_parameter_fails_before_anything_runs(tmp_path):
     runners = fake_runners(calls)
 
     def refuse(stage, plan):
-        raise InputError("--method", "expected one of pixel, quilt, hybrid")
+        raise ParameterError("method", "expected one of pixel, quilt, hybrid")
 
     runners["synthesize"] = StageAdapter(build=refuse, run=runners["synthesize"].run)
-    with pytest.raises(InputError, match=r"pipe.toml: stage towel/synthesize: --method: expected"):
+    with pytest.raises(InputError, match=r"pipe.toml: materials.towel.synthesize.method: expected"):
         run_plan(load_pipeline(path), runners)
     assert calls == [] and not (tmp_path / "out").exists()

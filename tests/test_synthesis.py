@@ -16,7 +16,7 @@ from hdt_pipeline.errors import ParameterError, StoreError
 from hdt_pipeline.grids import grid
 from hdt_pipeline.schemas import validate
 from hdt_pipeline.store import StoreWriter, check_store, open_store, read_group, write_group
-from hdt_pipeline.synthesis import METHODS, SYNTHESIS_METHODS, SynthesisParams, synthesize
+from hdt_pipeline.synthesis import SYNTHESIS_METHODS, SynthesisParams, synthesize
 from hdt_pipeline.synthesis.features import normalise, principal_components
 from hdt_pipeline.synthesis.metrics import (
     coherent_regions,
@@ -92,8 +92,12 @@ def feats(store) -> np.ndarray:
     return arrays["features"]
 
 
+METHODS = ("pixel", "quilt", "hybrid")
+
+
 def test_registry_holds_every_method():
-    assert tuple(SYNTHESIS_METHODS) == METHODS
+    assert SYNTHESIS_METHODS.names == METHODS
+    assert SYNTHESIS_METHODS.with_capability("patches") == ("quilt", "hybrid")
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -252,7 +256,7 @@ def test_patch_larger_than_exemplar_is_rejected(store):
 def test_bad_parameters_name_their_field(kwargs, field):
     with pytest.raises(ParameterError) as err:
         SynthesisParams(**{**SMALL, **kwargs})
-    assert err.value.file == field
+    assert err.value.field == field and err.value.file is None
 
 
 def test_features_are_normalised_and_reduced(rng):

@@ -1,10 +1,11 @@
 """Importance analysis: which conditions matter, and the features synthesis matches on.
 
 Public entry point :func:`analyze` (and its :class:`AnalysisParams`); the
-ranking methods are registered in :data:`METHODS`.
+ranking methods are registered in :data:`ANALYSIS_METHODS`.
 """
 
-from .analyze import AnalysisParams, analyze
-from .ranking import METHODS
+from .analyze import analyze
+from .params import AnalysisParams
+from .ranking import ANALYSIS_METHODS
 
-__all__ = ["METHODS", "AnalysisParams", "analyze"]
+__all__ = ["ANALYSIS_METHODS", "AnalysisParams", "analyze"]

@@ -36,14 +36,15 @@ import numpy as np
 from .. import atomic
 from ..errors import ParameterError
 from ..hashing import hash_json
-from ..params import as_dict, check_choice, check_range
+from ..params import as_dict
 from ..progress import ProgressFn
 from ..schemas import validate
 from ..store import Store, open_store, read_conditions, write_group
 from . import features as feat
 from .interpolation import Neighbourhood
+from .params import DEFAULT_KEEP_MAX, AnalysisParams
 from .plot import importance_png
-from .ranking import HAS_SCORE, METHODS, NEEDS_TEXELS, MethodInput, Ranking, select
+from .ranking import ANALYSIS_METHODS, REFINE, TEXELS, MethodInput, Ranking, select
 from .refine import refine, refine_factor
 from .streaming import stream_residuals
 
@@ -52,70 +53,7 @@ GROUP = "analysis"
 PICTURE = "importance.png"
 #: Largest in-memory copy of all conditions that ``greedy`` may hold (bytes).
 GREEDY_MAX_BYTES = 4 * 1024**3
-#: Default kept count: half the conditions, at most this many (the paper: 127 -> 64,
-#: 16,129 -> 2,048).
-DEFAULT_KEEP_MAX = 2048
-#: Methods whose kept set :mod:`.refine` improves (uniform is the baseline: no texels).
-REFINABLE = frozenset({"adaptive", "greedy"})
 ERROR_UNIT = "mean absolute difference per texel and channel (SAD / (texels x channels))"
-
-
-@dataclasses.dataclass(frozen=True)
-class AnalysisParams:
-    """Parameters of :func:`analyze`.
-
-    Attributes
-    ----------
-    keep : int >= 1 or None. Conditions kept (at most the store's count). None
-        with ``max_error`` None: ``min(2048, ceil(n / 2))``.
-    max_error : float >= 0 or None. Error budget instead of a count (same unit as
-        ``error``): drop conditions while the dropped one's error is at most this.
-        Not with ``keep``, not with ``uniform``.
-    method : "adaptive" (default, the paper), "greedy" or "uniform"
-    refine : int in [0, 100], default 4. Sweeps of the exchange refinement of the
-        kept set (:mod:`.refine`) for adaptive and greedy with a count; 0 keeps
-        the ranking's top N as it is (the paper's method taken literally). Not
-        with ``max_error`` (the budget names the set) nor uniform (the baseline
-        that looks at no texel).
-    features : int in [1, 256], default 16. Feature components K (capped at
-        kept conditions x channels and at the texel count).
-    resolution : int >= 1 or None (default: full). Rank on textures box-filtered
-        to this height; H / resolution must be an integer dividing W too.
-    exact_sad : bool, default False. Also compute the paper's exact pairwise texel
-        SAD table over the kept conditions (exemplars up to 64 x 64 texels).
-    seed : int in [0, 2**32), default 0. Seeds the randomized SVD and the pairs.
-    pairs : int in [100, 10**7], default 20,000. Random texel pairs on which
-        feature distances are compared with full distances.
-    """
-
-    keep: int | None = None
-    max_error: float | None = None
-    method: str = "adaptive"
-    refine: int = 4
-    features: int = 16
-    resolution: int | None = None
-    exact_sad: bool = False
-    seed: int = 0
-    pairs: int = 20_000
-
-    def __post_init__(self) -> None:
-        if self.keep is not None and self.max_error is not None:
-            raise ParameterError("--keep", "give either --keep or --max-error, not both")
-        if self.keep is not None:
-            check_range("--keep", self.keep, 1, integer=True)
-        if self.max_error is not None:
-            check_range("--max-error", self.max_error, 0.0)
-        check_choice("--method", self.method, METHODS)
-        check_range("--refine", self.refine, 0, 100, integer=True)
-        if self.max_error is not None and self.method not in HAS_SCORE:
-            raise ParameterError(
-                "--max-error", f"method {self.method!r} has no error to budget; use --keep"
-            )
-        check_range("--features", self.features, 1, 256, integer=True)
-        if self.resolution is not None:
-            check_range("--resolution", self.resolution, 1, integer=True)
-        check_range("--seed", self.seed, 0, 2**32 - 1, integer=True)
-        check_range("--pairs", self.pairs, 100, 10**7, integer=True)
 
 
 def ranking_factor(shape: tuple[int, int, int], resolution: int | None) -> int:
@@ -126,7 +64,7 @@ def ranking_factor(shape: tuple[int, int, int], resolution: int | None) -> int:
     ok = [r for r in range(1, h + 1) if h % r == 0 and w % (h // r) == 0]
     if resolution > h or h % resolution or w % (h // resolution):
         raise ParameterError(
-            "--resolution",
+            "resolution",
             f"expected a height that divides the {h}x{w} texture evenly "
             f"(one of {', '.join(map(str, ok))}), got {resolution}",
             value=resolution,
@@ -141,7 +79,7 @@ def _resolve_keep(params: AnalysisParams, n: int) -> int | None:
         return min(DEFAULT_KEEP_MAX, math.ceil(n / 2))
     if params.keep > n:
         raise ParameterError(
-            "--keep", f"expected at most {n} (the store's conditions), got {params.keep}"
+            "keep", f"expected at most {n} (the store's conditions), got {params.keep}"
         )
     return int(params.keep)
 
@@ -187,26 +125,27 @@ def rank_conditions(
     Parameters
     ----------
     store : the opened store
-    method : a name of :data:`~.ranking.METHODS`
+    method : a name of :data:`~.ranking.ANALYSIS_METHODS`
     factor : box-filter factor of the ranking resolution (:func:`ranking_factor`)
     coarse_factor : also collect the texels box-filtered by this factor
         (:func:`~.refine.refine_factor`) for the refinement
     """
     t0 = time.perf_counter()
+    spec = ANALYSIS_METHODS.spec(method)
     nb = Neighbourhood.from_grid(store.grid)
     support = nb.supports(np.ones(store.n, bool))
     res = stream_residuals(
         store,
         support,
         factor,
-        collect=method in NEEDS_TEXELS,
+        collect=spec.can(TEXELS),
         coarse_factor=coarse_factor,
         progress=progress,
     )
     error = res.sad / res.values
     t1 = time.perf_counter()
     texels = None if res.texels is None else res.texels.reshape(store.n, -1)
-    ranking = METHODS[method](MethodInput(error, nb, texels))
+    ranking = spec.run(MethodInput(error, nb, texels))
     return Ranked(error, ranking, t1 - t0, time.perf_counter() - t1, res.coarse)
 
 
@@ -236,22 +175,22 @@ def analyze(
     h, w, c = store.shape
     keep = _resolve_keep(params, n)
     factor = ranking_factor(store.shape, params.resolution)
-    need_texels = params.method in NEEDS_TEXELS
-    if need_texels and n * (h // factor) * (w // factor) * c * 4 > GREEDY_MAX_BYTES:
+    spec = ANALYSIS_METHODS.spec(params.method)
+    if spec.can(TEXELS) and n * (h // factor) * (w // factor) * c * 4 > GREEDY_MAX_BYTES:
         raise ParameterError(
-            "--resolution",
-            f"greedy holds every condition in memory: {n} x {h // factor}x{w // factor} "
-            f"exceeds {GREEDY_MAX_BYTES / 1024**3:.0f} GiB; rank at a lower --resolution",
+            "resolution",
+            f"{params.method} holds every condition in memory: {n} x {h // factor}x{w // factor} "
+            f"exceeds {GREEDY_MAX_BYTES / 1024**3:.0f} GiB; rank at a lower resolution",
         )
     if params.exact_sad and h * w > feat.EXACT_SAD_MAX_TEXELS:
         raise ParameterError(
-            "--exact-sad",
+            "exact_sad",
             f"the exact table is (H*W)^2; only for exemplars up to "
             f"{feat.EXACT_SAD_MAX_TEXELS} texels (64x64), this one is {h}x{w}",
         )
 
     grid = store.grid
-    refining = params.method in REFINABLE and params.refine > 0 and keep is not None
+    refining = spec.can(REFINE) and params.refine > 0 and keep is not None
     coarse_factor = refine_factor(store.shape, factor) if refining else None
     ranked = rank_conditions(store, params.method, factor, progress, coarse_factor)
     error, ranking = ranked.error, ranked.ranking

@@ -1,4 +1,4 @@
-"""Ranking the conditions by importance: the METHOD registry and the kept subset.
+"""Ranking the conditions by importance: the method registry and the kept subset.
 
 ``adaptive``  the paper: each condition's error is the mean absolute difference
               between it and its interpolation from all its neighbours
@@ -14,18 +14,24 @@
               (view, light) = (normal, normal); no texels are looked at.
 
 Every method returns a :class:`Ranking`; :func:`select` turns it into the kept
-subset for ``--keep N`` or ``--max-error E``. With a count, the stage then
-refines the kept set of adaptive and greedy by exchanges (:mod:`.refine`).
+subset for ``keep`` N or ``max_error`` E. With a count, the stage then refines
+the kept set of the methods that can (adaptive and greedy) by exchanges
+(:mod:`.refine`).
+
+:data:`ANALYSIS_METHODS` registers them once, with their capabilities:
+``"score"`` the ranking carries an error score (so ``max_error`` applies),
+``"texels"`` the method needs every condition's texels in memory, ``"refine"``
+the stage refines its kept set (uniform is the baseline that looks at no texel).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 
 import numpy as np
 
 from ..errors import ParameterError
+from ..registry import MethodSpec, Registry
 from . import _kernels
 from .interpolation import Neighbourhood
 
@@ -56,7 +62,7 @@ class MethodInput:
     error : (n,) float64, each condition's error from all its neighbours
     neighbourhood : :class:`Neighbourhood` of the grid
     texels : (n, T) float32 at the ranking resolution, or None if the method
-        does not need them (see :data:`NEEDS_TEXELS`)
+        does not need them (capability ``"texels"``)
     """
 
     error: np.ndarray
@@ -89,16 +95,25 @@ def rank_uniform(inp: MethodInput) -> Ranking:
     return Ranking(order, None)
 
 
-#: method name -> ranking function. The single place methods are registered.
-METHODS: dict[str, Callable[[MethodInput], Ranking]] = {
-    "adaptive": rank_adaptive,
-    "greedy": rank_greedy,
-    "uniform": rank_uniform,
-}
-#: Methods that need every condition's texels in memory.
-NEEDS_TEXELS = frozenset({"greedy"})
-#: Methods whose ranking carries an error score (so ``--max-error`` applies).
-HAS_SCORE = frozenset({"adaptive", "greedy"})
+SCORE, TEXELS, REFINE = "score", "texels", "refine"
+
+#: The ranking methods: ``run(MethodInput) -> Ranking``. The single place they are registered.
+ANALYSIS_METHODS = Registry(
+    "analysis method",
+    MethodSpec(
+        "adaptive",
+        rank_adaptive,
+        "the paper's ranking: each condition's error from all its neighbours",
+        frozenset({SCORE, REFINE}),
+    ),
+    MethodSpec(
+        "greedy",
+        rank_greedy,
+        "drop the best-reproduced remaining condition, repeatedly",
+        frozenset({SCORE, TEXELS, REFINE}),
+    ),
+    MethodSpec("uniform", rank_uniform, "evenly spread baseline (looks at no texel)"),
+)
 
 
 def select(ranking: Ranking, keep: int | None, max_error: float | None) -> np.ndarray:
@@ -110,12 +125,12 @@ def select(ranking: Ranking, keep: int | None, max_error: float | None) -> np.nd
     """
     n = ranking.order.size
     if (keep is None) == (max_error is None):
-        raise ParameterError("--keep", "give exactly one of --keep and --max-error")
+        raise ParameterError("keep", "give exactly one of keep and max_error")
     if keep is not None:
         count = int(keep)
     else:
         if ranking.score is None:
-            raise ParameterError("--max-error", "this method has no error to budget; use --keep")
+            raise ParameterError("max_error", "this method has no error to budget; use keep")
         backwards = ranking.score[ranking.order[::-1]]
         over = np.flatnonzero(backwards > max_error)
         dropped = int(over[0]) if over.size else n - 1

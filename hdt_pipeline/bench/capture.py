@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from ..capture import capture, preview_sheet, render_conditions
+from ..capture import CaptureParams, capture, preview_sheet, render_conditions
 from ..capture.render import iter_render
 from ..grids import grid
 from ..progress import ProgressFn
@@ -63,7 +63,8 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     repeats = 3 if quick else 1  # the quick run is short enough to take the best of three
     out = workdir / f"towel-{grid_name}-{size}"
     render_conditions("towel", np.zeros((1, 4)), 16)  # load the compiled kernels
-    runs = [capture("towel", grid_name, size, out, progress=progress) for _ in range(repeats)]
+    params = CaptureParams("towel", grid_name, size)
+    runs = [capture(params, out, progress) for _ in range(repeats)]
     s = min(runs, key=lambda r: r["seconds"])
     n = s["conditions"]
     render_s, image = min(

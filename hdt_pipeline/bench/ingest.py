@@ -110,7 +110,8 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
     """
     from ..ingest.halfpath import half_to_half
     from ..ingest.manifest import load_capture
-    from ..ingest.stage import MAX_BATCH, IngestParams, _config
+    from ..ingest.params import IngestParams
+    from ..ingest.stage import MAX_BATCH, _config
     from ..ingest.validate import plan
 
     capture = load_capture(cap_dir)
@@ -153,14 +154,14 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
 
 
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    from ..capture import capture
+    from ..capture import CaptureParams, capture
     from ..ingest import IngestParams, ingest
     from ..ingest.manifest import load_capture
 
     grid_name, size = ("coarse", 64) if quick else ("paper127", 128)
     cap_dir = workdir / f"towel-{grid_name}-{size}"
     if not (cap_dir / "capture.json").is_file():
-        capture("towel", grid_name, size, cap_dir, fmt="exr", seed=0, progress=progress)
+        capture(CaptureParams("towel", grid_name, size, "exr", 0), cap_dir, progress)
     files = [e.file for e in load_capture(cap_dir).entries]
     n = len(files)
     file_mb = sum(f.stat().st_size for f in files) / MB

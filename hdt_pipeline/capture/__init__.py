@@ -4,7 +4,8 @@ Public API
 ----------
 :data:`MATERIALS`            name -> default parameters (``towel``, ``weave``, ``leather``)
 :func:`render_conditions`    the oracle: images under any conditions, on or off a grid
-:func:`capture`              image files + ``capture.json`` manifest (``hdt capture``)
+:func:`capture`              image files + ``capture.json`` manifest (``hdt capture``),
+                             with :class:`CaptureParams`
 :func:`preview_sheet`        a contact sheet of materials under a few telling conditions
 
 Pixels are linear Rec.709 radiance under a distant light of unit irradiance at
@@ -12,9 +13,10 @@ normal incidence, so they include ``cos(theta_light)``; see :mod:`.render`.
 """
 
 from .materials import MATERIALS, MaterialParams, Surface
+from .params import FORMATS, CaptureParams
 from .preview import preview_sheet
 from .render import RADIANCE_CONVENTION, render_conditions
-from .writer import FORMATS, MANIFEST, CaptureParams, capture, condition_filename
+from .writer import MANIFEST, capture, condition_filename
 
 __all__ = [
     "FORMATS",

@@ -319,5 +319,5 @@ def material_params(name: str | MaterialParams) -> MaterialParams:
     """Parameters of a material given by name (defaults) or as parameters already."""
     if isinstance(name, MaterialParams):
         return name
-    check_choice("--material", name, MATERIALS)
+    check_choice("material", name, MATERIALS)
     return MATERIALS[name]

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, to_vector
-from ..params import check_range
+from ..params import MAX_SEED, check_range
 from ..progress import ProgressFn, report
 from . import _kernels
 from .materials import MaterialParams, material_params
@@ -83,12 +83,12 @@ class Prepared:
 
 def check_size(size: int) -> None:
     """Raise :class:`ParameterError` unless ``size`` is an integer in [MIN_SIZE, MAX_SIZE]."""
-    check_range("--size", size, MIN_SIZE, MAX_SIZE, integer=True)
+    check_range("size", size, MIN_SIZE, MAX_SIZE, integer=True)
 
 
 def check_seed(seed: int) -> None:
     """Raise :class:`ParameterError` unless ``seed`` is a non-negative integer."""
-    check_range("--seed", seed, 0, 2**63 - 1, integer=True)
+    check_range("seed", seed, 0, MAX_SEED, integer=True)
 
 
 def normals_from_height(height: np.ndarray) -> np.ndarray:

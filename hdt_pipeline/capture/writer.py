@@ -22,7 +22,6 @@ one batch (about :data:`~.render.BATCH_BYTES`) plus the shadow maps.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import multiprocessing
 import os
@@ -34,76 +33,25 @@ import numba
 import numpy as np
 
 from .. import __version__, atomic
-from ..colour import DEFAULT_CONFIG, LINEAR_REC709, SRGB_REC709, convert
-from ..errors import InputError
+from ..colour import DEFAULT_CONFIG, LINEAR_REC709, convert
+from ..errors import InputError, ParameterError
 from ..grids import Grid
 from ..grids import grid as named_grid
 from ..images import write_image
-from ..params import as_dict, check_choice, check_range
+from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..schemas import validate
 from .materials import MATERIALS
-from .render import (
-    RADIANCE_CONVENTION,
-    Scene,
-    batches,
-    build_scene,
-    check_conditions,
-    check_seed,
-    check_size,
-    render_batch,
-)
+from .params import FORMATS, MAX_WORKERS, CaptureParams
+from .render import RADIANCE_CONVENTION, Scene, batches, build_scene, check_conditions, render_batch
 
 MANIFEST = "capture.json"
 SCHEMA = "hdt.capture/1"
 #: Conditions x pixels from which a capture is spread over worker processes.
 PARALLEL_PIXELS = 2**26
-#: Most worker processes a capture starts by default.
-MAX_WORKERS = 4
 #: Metadata of every image; an empty DateTime keeps OpenEXR from stamping the
 #: time, so the same capture gives the same bytes.
 FILE_METADATA = {"DateTime": "", "Software": f"hdt_pipeline {__version__} capture"}
-
-
-@dataclasses.dataclass(frozen=True)
-class FileFormat:
-    """How one image format is written: extension, file pixel type, colour space."""
-
-    ext: str
-    dtype: str
-    colorspace: str
-
-
-FORMATS = {
-    "exr": FileFormat("exr", "half", LINEAR_REC709),
-    "png": FileFormat("png", "uint16", SRGB_REC709),
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class CaptureParams:
-    """What ``hdt capture`` was asked for.
-
-    Attributes
-    ----------
-    material : str, a key of :data:`~hdt_pipeline.capture.MATERIALS`
-    grid : str, name of the grid (see :func:`hdt_pipeline.grids.grid`)
-    size : int, [8, 1024], image width = height in pixels
-    fmt : "exr" (default) or "png"
-    seed : int >= 0, default 0
-    """
-
-    material: str
-    grid: str
-    size: int
-    fmt: str = "exr"
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        check_choice("--material", self.material, MATERIALS)
-        check_size(self.size)
-        check_choice("--format", self.fmt, FORMATS)
-        check_seed(self.seed)
 
 
 def angle_text(degrees: float) -> str:
@@ -139,15 +87,15 @@ def manifest_entries(grid: Grid, ext: str) -> list[dict]:
         for tv, pv, tl, pl in deg
     ]
     if len({e["file"] for e in entries}) != len(entries):
-        raise InputError(
-            "--grid", f"grid {grid.name!r} has conditions closer than 0.1 deg (same file names)"
+        raise ParameterError(
+            "grid", f"grid {grid.name!r} has conditions closer than 0.1 deg (same file names)"
         )
     return entries
 
 
 def manifest(params: CaptureParams, grid: Grid) -> dict:
     """The manifest document of a capture, validated against ``schemas/capture.schema.json``."""
-    fmt = FORMATS[params.fmt]
+    fmt = FORMATS[params.format]
     doc = {
         "schema": SCHEMA,
         "colorspace": fmt.colorspace,
@@ -221,29 +169,17 @@ def _default_workers(n: int, size: int) -> int:
     return max(1, min(MAX_WORKERS, os.cpu_count() or 1))
 
 
-def capture(
-    material: str,
-    grid: str | Grid,
-    size: int,
-    out_dir: str | Path,
-    fmt: str = "exr",
-    seed: int = 0,
-    progress: ProgressFn | None = None,
-    workers: int | None = None,
-) -> dict:
-    """Render ``material`` under every condition of ``grid`` into image files + manifest.
+def capture(params: CaptureParams, out_dir: str | Path, progress: ProgressFn | None = None) -> dict:
+    """Render ``params.material`` under every condition of ``params.grid``: images + manifest.
+
+    A procedural capture has no input: the material, grid, size, format and seed
+    are all parameters (:class:`~.params.CaptureParams`).
 
     Parameters
     ----------
-    material : str, a key of :data:`~hdt_pipeline.capture.MATERIALS`
-    grid : a grid name (``paper127``, ``coarse``, ``ubo81-light`` ...) or a Grid
-    size : int in [8, 1024], pixels per side
+    params : what to render and how (``workers``: processes, the files do not depend on it)
     out_dir : directory to create (an earlier capture there is replaced)
-    fmt : "exr" (half float, linear Rec.709) or "png" (16-bit, sRGB-encoded)
-    seed : int >= 0
     progress : optional callback ``(done, total, message)``
-    workers : processes that render and write (default: 1 for small jobs, else one
-        per CPU up to :data:`MAX_WORKERS`); the files do not depend on it
 
     Returns
     -------
@@ -251,17 +187,15 @@ def capture(
     render/write seconds summed over workers ...).
     """
     t0 = time.perf_counter()
-    g = grid if isinstance(grid, Grid) else named_grid(grid)
-    params = CaptureParams(material, g.name, size, fmt, seed)
-    if workers is not None:
-        check_range("workers", workers, 1, 64, integer=True)
-    check_conditions(g.conditions, "--grid")
+    g = named_grid(params.grid)
+    material, size, fmt, seed = params.material, params.size, params.format, params.seed
+    check_conditions(g.conditions, "grid")
     out_dir = Path(out_dir)
     _check_out(out_dir)
     doc = manifest(params, g)
     names = [e["file"] for e in doc["images"]]
     work = batches(g, size)
-    n_workers = workers or _default_workers(g.n, size)
+    n_workers = params.workers or _default_workers(g.n, size)
     done, render_s, write_s = 0, 0.0, 0.0
     report(progress, 0, g.n, "capture")
     with atomic.writing(out_dir, folder=True) as tmp:

@@ -32,16 +32,16 @@ def size(option: str, text: str) -> tuple[int, int]:
     return vals[0], vals[1]
 
 
-def condition(option: str, text: str, n_conditions: int) -> int | tuple[float, float, float, float]:
-    """``"INDEX"`` -> int in range, or ``"tv,pv,tl,pl"`` (degrees) -> 4 floats in degrees."""
+def condition(option: str, text: str) -> int | tuple[float, float, float, float]:
+    """``"INDEX"`` -> int, or ``"tv,pv,tl,pl"`` (degrees) -> 4 floats in degrees.
+
+    The index's range is the store's, checked by :func:`hdt_pipeline.export.export`.
+    """
     if "," not in text:
         try:
-            idx = int(text)
+            return int(text)
         except ValueError:
             raise InputError(
                 option, f"expected an index or theta_v,phi_v,theta_l,phi_l, got {text!r}"
             ) from None
-        if not 0 <= idx < n_conditions:
-            raise InputError(option, f"index {idx} out of range [0, {n_conditions})")
-        return idx
     return floats(option, text, 4)  # type: ignore[return-value]

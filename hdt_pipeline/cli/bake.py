@@ -5,18 +5,20 @@ from __future__ import annotations
 import argparse
 
 from .context import Context
+from .options import add_options, build
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..mapping.params import BakeParams
+
     p.add_argument("asset", help="an asset written by `hdt map`")
     p.add_argument("--out", required=True, help="the texture to write (.exr or .tif)")
-    p.add_argument("--size", type=int, default=1024, help="pixels along the longer side")
-    p.add_argument("--time", type=float, help="camera time code (default: the first sample)")
+    add_options(p, BakeParams)
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
-    from ..mapping import bake_asset
+    from ..mapping import BakeParams, bake_asset
 
-    summary = bake_asset(args.asset, args.out, args.size, args.time, ctx.progress("bake"))
+    summary = bake_asset(args.asset, build(BakeParams, args), args.out, ctx.progress("bake"))
     ctx.info(f"wrote {summary['texture']} ({summary['width']}x{summary['height']})")
     return summary

@@ -1,4 +1,8 @@
-"""``hdt capture --material NAME --grid GRID --size N --out DIR [--format exr|png] [--seed S]``."""
+"""``hdt capture --material NAME --grid GRID --size N --out DIR [--format exr|png] [--seed S]``.
+
+The options besides ``--out`` are the fields of
+:class:`~hdt_pipeline.capture.CaptureParams`.
+"""
 
 from __future__ import annotations
 
@@ -6,33 +10,20 @@ import argparse
 from pathlib import Path
 
 from .context import Context
+from .options import add_options, build
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--material", required=True, help="towel, weave or leather")
-    p.add_argument(
-        "--grid", default="paper127", help="grid name, e.g. paper127, coarse, ubo81-light"
-    )
-    p.add_argument("--size", type=int, default=128, help="image size in pixels (8..1024)")
+    from ..capture.params import CaptureParams
+
+    add_options(p, CaptureParams)
     p.add_argument("--out", type=Path, required=True, help="capture directory to create")
-    p.add_argument(
-        "--format", dest="fmt", default="exr", help="exr (half, linear) or png (16-bit sRGB)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="varies the pattern's random details")
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
-    from ..capture import capture
+    from ..capture import CaptureParams, capture
 
-    summary = capture(
-        args.material,
-        args.grid,
-        args.size,
-        args.out,
-        fmt=args.fmt,
-        seed=args.seed,
-        progress=ctx.progress("capture"),
-    )
+    summary = capture(build(CaptureParams, args), args.out, ctx.progress("capture"))
     ctx.info(
         f"wrote {summary['conditions']} images of {summary['material']} to {summary['out']} "
         f"in {summary['seconds']:.1f} s ({summary['conditions_per_second']:.0f} conditions/s)"

@@ -3,11 +3,13 @@
 Every subcommand is registered once, in :data:`COMMANDS`, as the module that
 implements it. A command module defines ``add_arguments(parser)`` and
 ``run(args, ctx) -> dict``; the returned dict is the summary (``--json`` prints
-it on stdout). Modules import their heavy dependencies inside ``run`` so that
-``hdt --help`` stays fast.
+it on stdout). Only the invoked command's options are built (they come from
+its parameter dataclass, whose module may be heavy), so ``hdt --help`` loads
+no stage; modules import their heavy dependencies inside functions.
 
 Exit codes: 0 success; 2 bad input or usage (one line ``error: <file>: <problem>``,
-no traceback); 1 internal error; 130 interrupted.
+a parameter shown as its flag ``error: --keep: <problem>``, no traceback);
+1 internal error; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -18,10 +20,12 @@ import json
 import os
 import sys
 import traceback
+from collections.abc import Iterable
 from types import ModuleType
 
 from .. import __version__
 from ..errors import HdtError, NotImplementedStage
+from . import options
 from .context import Context
 
 #: subcommand -> (module, one-line help). The single place commands are registered.
@@ -78,7 +82,9 @@ def _load(name: str) -> ModuleType | None:
         raise
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentParser:
+    """The ``hdt`` parser; only ``commands`` (default: all) get their options."""
+    populate = set(COMMANDS if commands is None else commands)
     parser = _Parser(
         prog="hdt", description="hdt_pipeline: measured materials from capture to a shaded asset"
     )
@@ -88,11 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
-        mod = _load(name)
+        mod = _load(name) if name in populate else None
         if mod is None:
             p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
         else:
             mod.add_arguments(p)
+            options.record_flags(p)
     return parser
 
 
@@ -107,7 +114,9 @@ def _print_summary(summary: dict, as_json: bool) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser([command] if command in COMMANDS else [])
     args = parser.parse_args(argv)
     ctx = Context(json=args.json)
     try:
@@ -118,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         _print_summary(summary or {}, args.json)
         return 0
     except HdtError as exc:  # InputError (exit 2) and the other deliberate errors
-        sys.stderr.write(f"error: {exc}\n")
+        sys.stderr.write(f"error: {options.describe(exc, args)}\n")
         return exc.exit_code
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")

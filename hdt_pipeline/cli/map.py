@@ -7,6 +7,7 @@ import argparse
 from ..errors import InputError
 from .args import floats
 from .context import Context
+from .options import add_options, build
 
 
 class _LightAction(argparse.Action):
@@ -30,15 +31,12 @@ class _LightAction(argparse.Action):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..mapping.params import MapParams
+
     p.add_argument("mesh", help="OBJ, PLY, STL, OFF or USD mesh")
     p.add_argument("--store", required=True, help="the .hdt store whose BTF is mapped")
-    p.add_argument("--synthesis", default="none", help='synthesis name, or "none" (the exemplar)')
     p.add_argument("--out", required=True, help="the asset to write (.usda, .usd, .usdc)")
-    p.add_argument("--scene", help="USD scene with a camera and/or lights to map for")
-    p.add_argument("--camera-pos", help="X,Y,Z camera position (replaces the scene's camera)")
-    p.add_argument("--camera-target", help="X,Y,Z the camera looks at (default: mesh centre)")
-    p.add_argument("--camera-up", default="0,1,0", help="X,Y,Z up direction (default 0,1,0)")
-    p.add_argument("--fov", type=float, default=40.0, help="vertical field of view, degrees")
+    add_options(p, MapParams)
     light = dict(action=_LightAction, dest="lights", default=[])
     p.add_argument(
         "--light-dir",
@@ -59,15 +57,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="intensity of the light just given (default 1)",
         **light,
     )
-    p.add_argument("--tile-size", type=float, help="world units one tile covers")
-    p.add_argument(
-        "--unwrap",
-        default="auto",
-        choices=("auto", "always", "never"),
-        help="auto: xatlas only when the mesh has no UVs",
-    )
-    p.add_argument("--bake-size", type=int, default=1024, help="baked texture size (longer side)")
-    p.add_argument("--meters-per-unit", type=float, help="stage metersPerUnit (default: input's)")
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
@@ -77,21 +66,7 @@ def run(args: argparse.Namespace, ctx: Context) -> dict:
         Light(kind, vec, 1.0 if intensity is None else intensity)
         for kind, vec, intensity in args.lights
     )
-    params = MapParams(
-        synthesis=args.synthesis,
-        scene=args.scene,
-        camera_pos=floats("--camera-pos", args.camera_pos, 3) if args.camera_pos else None,
-        camera_target=floats("--camera-target", args.camera_target, 3)
-        if args.camera_target
-        else None,
-        camera_up=floats("--camera-up", args.camera_up, 3),
-        fov=args.fov,
-        lights=lights,
-        tile_size=args.tile_size,
-        unwrap=args.unwrap,
-        bake_size=args.bake_size,
-        meters_per_unit=args.meters_per_unit,
-    )
+    params = build(MapParams, args, lights=lights)
     summary = map_mesh(args.mesh, args.store, params, args.out, ctx.progress("map"))
     ctx.info(
         f"wrote {summary['asset']} ({summary['faces']} faces, {summary['wedges']} wedges, "

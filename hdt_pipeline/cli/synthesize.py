@@ -1,7 +1,7 @@
 """``hdt synthesize STORE --size W[xH] --method pixel|quilt|hybrid ...``: a tile of any size.
 
-Options left out take the defaults of
-:class:`hdt_pipeline.synthesis.params.SynthesisParams` (one place for them).
+The options are the fields of :class:`hdt_pipeline.synthesis.params.SynthesisParams`
+(options left out take its defaults); ``--size`` gives its width and height.
 """
 
 from __future__ import annotations
@@ -11,32 +11,16 @@ from pathlib import Path
 
 from .args import size
 from .context import Context
-
-#: (flag, SynthesisParams field, type, help)
-TUNING = (
-    ("--method", "method", str, "pixel, quilt or hybrid (default hybrid)"),
-    ("--seed", "seed", int, "random seed (default 0)"),
-    ("--patch", "patch", int, "patch side, quilt/hybrid (default 32)"),
-    ("--overlap", "overlap", int, "patch overlap, below the patch (default 8)"),
-    ("--tolerance", "tolerance", float, "quilt: candidates within (1 + t) of the best (0.1)"),
-    ("--threshold", "threshold", float, "hybrid: overlap error to re-synthesize above (0.15)"),
-    ("--k", "k", int, "k-coherence set size, pixel/hybrid (default 4)"),
-    ("--levels", "levels", int, "pixel: pyramid levels (default 3)"),
-    ("--passes", "passes", int, "correction passes, pixel/hybrid (default 2)"),
-    ("--radius", "radius", int, "neighbourhood radius, pixel/hybrid (default 2)"),
-    ("--coherence", "coherence", float, "pixel: cost of leaving a neighbour's run (0.2)"),
-    ("--max-features", "max_features", int, "features kept for matching (default 16)"),
-    ("--metric-conditions", "metric_conditions", int, "conditions the metrics use (32)"),
-)
+from .options import add_options, build
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..synthesis.params import SynthesisParams
+
     p.add_argument("store", type=Path, help="the STORE.hdt (analysed: run `hdt analyze` first)")
     p.add_argument("--size", required=True, help="tile size, N or WxH texels (any value)")
-    p.add_argument("--tileable", action="store_true", help="the tile wraps around seamlessly")
     p.add_argument("--name", help="group name synthesis/NAME (default: the method)")
-    for flag, field, kind, text in TUNING:
-        p.add_argument(flag, dest=field, type=kind, default=None, help=text)
+    add_options(p, SynthesisParams)
     p.add_argument("--contact-sheet", type=Path, help="also write exemplar | tile as a PNG")
 
 
@@ -46,8 +30,7 @@ def run(args: argparse.Namespace, ctx: Context) -> dict:
     from ..tiles import source_map
 
     width, height = size("--size", args.size)
-    given = {f: getattr(args, f) for _, f, _, _ in TUNING if getattr(args, f) is not None}
-    params = SynthesisParams(width=width, height=height, tileable=args.tileable, **given)
+    params = build(SynthesisParams, args, width=width, height=height)
     summary = synthesize(args.store, params, args.name, ctx.progress("synthesize"))
     m = summary["metrics"]
     ctx.info(

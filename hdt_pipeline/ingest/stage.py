@@ -36,26 +36,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..colour import DEFAULT_CONFIG, DEFAULT_WORKING, convert, convert_to_half
+from ..colour import DEFAULT_CONFIG, convert, convert_to_half
 from ..errors import ImageError
 from ..hashing import file_checksum
 from ..images import read_image
-from ..params import as_dict, check_choice, check_range
+from ..params import as_dict
 from ..progress import ProgressFn, report
-from ..store import DTYPES, StoreWriter, Tiles, tile_block
+from ..store import StoreWriter, Tiles, tile_block
 from .halfpath import half_to_half
 from .manifest import Capture, Entry, load_capture
-from .resample import DEFAULT_FILTER, FILTERS, resample, target_shape
+from .params import IngestParams
+from .resample import resample, target_shape
 from .stream import default_threads, one_oiio_thread, ordered_map
 from .validate import Plan, check_decoded, check_shape, check_storable, header, plan
 
-#: How the images enter the provenance hash: "content" hashes every file's
-#: bytes (CRC-32C in the decoding threads, several GB/s; ``hdt bench ingest``
-#: reports its cost against a plain read loop over the same files);
-#: "stat" hashes names, sizes and modification times only: cheaper, but a
-#: touched or copied file then looks changed.
-HASH_MODES = ("content", "stat")
-MAX_SIZE = 16384
 #: Decoded images in flight: enough (by bytes, as float32) that the decoding
 #: threads keep working while the main thread flushes a store shard.
 WINDOW_BYTES = 64 * 1024 * 1024
@@ -65,43 +59,6 @@ MAX_BATCH = 16
 BATCH_BYTES = 4 * 1024 * 1024
 #: Progress callbacks per ingest, at most (about).
 PROGRESS_UPDATES = 200
-
-
-@dataclasses.dataclass(frozen=True)
-class IngestParams:
-    """Parameters of :func:`ingest`.
-
-    Attributes
-    ----------
-    working_space : OCIO colour space of the store, scene-linear (default "ACEScg")
-    colorspace : capture-wide colour space of the images; overrides the
-        manifest's top-level one (per-image ones still win); required for a
-        folder of Bonn-named images (default None)
-    ocio_config : OCIO config URI or file (default None: the manifest's
-        ``ocio_config``, else ``colour.DEFAULT_CONFIG``; never ``$OCIO``)
-    size : 0 keeps the capture's resolution; N in [1, 16384] scales the longer
-        side to N (default 0)
-    filter : resampling filter, one of ``resample.FILTERS`` (default "blackman-harris")
-    dtype : "float16" (default) or "float32" texels
-    threads : decoding threads, 0 = one per core (default 0), at most 64
-    hash_images : "content" (default) or "stat", see :data:`HASH_MODES`
-    """
-
-    working_space: str = DEFAULT_WORKING
-    colorspace: str | None = None
-    ocio_config: str | None = None
-    size: int = 0
-    filter: str = DEFAULT_FILTER
-    dtype: str = "float16"
-    threads: int = 0
-    hash_images: str = "content"
-
-    def __post_init__(self) -> None:
-        check_range("size", self.size, 0, MAX_SIZE, integer=True)
-        check_choice("filter", self.filter, FILTERS)
-        check_choice("dtype", self.dtype, DTYPES)
-        check_range("threads", self.threads, 0, 64, integer=True)
-        check_choice("hash_images", self.hash_images, HASH_MODES)
 
 
 @dataclasses.dataclass(frozen=True)

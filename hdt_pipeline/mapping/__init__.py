@@ -1,12 +1,14 @@
 """Mapping: mesh cleanup, UV unwrap, tangent frames, per-vertex BTF angles, the USD asset.
 
 Public entry points: :func:`map_mesh` with :class:`MapParams` (``hdt map``),
-:func:`bake_asset` (``hdt bake``) and :func:`package_asset` (``hdt package``).
+:func:`bake_asset` with :class:`BakeParams` (``hdt bake``) and
+:func:`package_asset` (``hdt package``).
 """
 
 from .bake_asset import bake_asset
-from .map import MapParams, map_mesh
+from .map import map_mesh
 from .package import package_asset
+from .params import BakeParams, MapParams
 from .scene import Light
 
-__all__ = ["Light", "MapParams", "bake_asset", "map_mesh", "package_asset"]
+__all__ = ["BakeParams", "Light", "MapParams", "bake_asset", "map_mesh", "package_asset"]

@@ -6,10 +6,10 @@ from pathlib import Path
 
 from ..errors import ParameterError
 from ..images import write_image
-from ..params import check_range
 from ..progress import ProgressFn
 from ..store import open_store
 from .bake import bake_texture, read_bake_inputs
+from .params import BakeParams
 
 #: scene-linear formats the bake is written in, with their pixel types
 FORMATS = {".exr": "half", ".tif": "float", ".tiff": "float"}
@@ -17,17 +17,17 @@ FORMATS = {".exr": "half", ".tif": "float", ".tiff": "float"}
 
 def bake_asset(
     asset_path: str | Path,
+    params: BakeParams,
     out_path: str | Path,
-    size: int = 1024,
-    time_code: float | None = None,
     progress: ProgressFn | None = None,
 ) -> dict:
-    """Bake what the asset's camera (at ``time_code``) and lights see into ``out_path``.
+    """Bake what the asset's camera (at ``params.time``) and lights see into ``out_path``.
 
     Parameters
     ----------
-    size : int in [16, 8192], pixels along the longer side
-    time_code : camera time (None: the default value = the first sample)
+    asset_path : an asset written by :func:`~.map.map_mesh`
+    params : :class:`~.params.BakeParams` (size, camera time)
+    out_path : the texture to write (.exr, .tif)
 
     The image (.exr half or .tif float, scene-linear) is tagged with the store's
     working colour space and written atomically.
@@ -36,13 +36,12 @@ def bake_asset(
     -------
     dict : ``asset``, ``texture``, ``store``, ``synthesis``, ``colorspace``, and the bake info.
     """
-    check_range("--size", size, 16, 8192, integer=True)
     suffix = Path(out_path).suffix.lower()
     if suffix not in FORMATS:
-        raise ParameterError("--out", f"expected one of {', '.join(FORMATS)}, got {out_path}")
-    inputs, material = read_bake_inputs(asset_path, time_code)
+        raise ParameterError("out", f"expected one of {', '.join(FORMATS)}, got {out_path}")
+    inputs, material = read_bake_inputs(asset_path, params.time)
     store = open_store(material["store"])
-    pixels, info = bake_texture(inputs, store, material["synthesis"], int(size), progress)
+    pixels, info = bake_texture(inputs, store, material["synthesis"], params.size, progress)
     write_image(out_path, pixels, material["working"], FORMATS[suffix])
     return {
         "asset": str(asset_path),

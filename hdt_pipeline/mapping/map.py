@@ -8,14 +8,13 @@ angles, bake (the texture the preview material shows), USD write.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import MeshError, ParameterError
-from ..params import as_dict, check_choice, check_range
+from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..store import open_store
 from ..tiles import source_map
@@ -23,73 +22,16 @@ from .angles import DirectionAngles, surface_angles
 from .bake import BakeInputs, bake_texture
 from .cleanup import clean_mesh
 from .meshio import read_mesh
+from .params import MapParams
 from .scene import Camera, Light, Scene, default_camera, look_at, read_scene
 from .tangents import tangent_frames, vertex_normals
 from .texture import write_texture
 from .unwrap import unwrap, weld_wedges, world_per_uv
 from .usd_writer import AssetGeometry, MaterialInfo, relative_asset_path, write_asset
 
-UNWRAP_MODES = ("auto", "always", "never")
 ASSET_SUFFIXES = (".usda", ".usd", ".usdc")
 #: an unwrapped mesh without --tile-size: the tile is sqrt(surface area) / this
 DEFAULT_TILES_ACROSS = 4.0
-
-
-@dataclasses.dataclass(frozen=True)
-class MapParams:
-    """Parameters of ``hdt map``.
-
-    Attributes
-    ----------
-    synthesis : str, default "none"
-        Synthesis group whose source map is the tile; "none" = the exemplar.
-    scene : str or None
-        USD scene to take the camera and lights from.
-    camera_pos : (3,) float or None
-        Camera position; None = the scene's camera, else the default framing
-        (from +Z, the whole mesh in view).
-    camera_target : (3,) float or None, default: the centre of the mesh's bounding box
-    camera_up : (3,) float, default (0, 1, 0)
-    fov : float in (0, 179], default 40
-        Vertical field of view in degrees of a command-line or default camera.
-    lights : tuple of Light, default ()
-        Replace the scene's lights; none at all = one distant light from the camera.
-    tile_size : float > 0 or None
-        World units one tile covers. None: existing UVs keep [0, 1] = one tile;
-        unwrapped meshes get sqrt(surface area) / 4.
-    unwrap : "auto" | "always" | "never", default "auto"
-        auto: xatlas only when the mesh has no UVs; never: no UVs is an error.
-    bake_size : int in [16, 8192], default 1024
-        Pixels along the longer side of the baked preview texture.
-    meters_per_unit : float > 0 or None
-        Stage metersPerUnit; None = from the input (USD), else 1.0.
-    """
-
-    synthesis: str = "none"
-    scene: str | None = None
-    camera_pos: tuple[float, float, float] | None = None
-    camera_target: tuple[float, float, float] | None = None
-    camera_up: tuple[float, float, float] = (0.0, 1.0, 0.0)
-    fov: float = 40.0
-    lights: tuple[Light, ...] = ()
-    tile_size: float | None = None
-    unwrap: str = "auto"
-    bake_size: int = 1024
-    meters_per_unit: float | None = None
-
-    def __post_init__(self) -> None:
-        check_range("--fov", self.fov, 0.0, 179.0, lo_open=True)
-        check_choice("--unwrap", self.unwrap, UNWRAP_MODES)
-        check_range("--bake-size", self.bake_size, 16, 8192, integer=True)
-        if self.tile_size is not None:
-            check_range("--tile-size", self.tile_size, 0.0, lo_open=True)
-        if self.meters_per_unit is not None:
-            check_range("--meters-per-unit", self.meters_per_unit, 0.0, lo_open=True)
-        if (self.camera_target is not None) and self.camera_pos is None:
-            raise ParameterError("--camera-target", "needs --camera-pos")
-        for light in self.lights:
-            if not isinstance(light, Light):
-                raise ParameterError("lights", f"expected Light objects, got {light!r}")
 
 
 @contextlib.contextmanager
@@ -151,7 +93,7 @@ def map_mesh(
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in ASSET_SUFFIXES:
-        raise ParameterError("--out", f"expected a {'/'.join(ASSET_SUFFIXES)} path, got {out_path}")
+        raise ParameterError("out", f"expected a {'/'.join(ASSET_SUFFIXES)} path, got {out_path}")
     timings: dict[str, float] = {}
     steps = 9
     report(progress, 0, steps, "read")
@@ -288,7 +230,7 @@ def _texture_coordinates(mesh, params: MapParams, mesh_path) -> tuple[np.ndarray
             tile = float(np.sqrt(area.sum())) / DEFAULT_TILES_ACROSS
     else:
         if mesh.corner_uv is None:
-            raise MeshError(str(mesh_path), "mesh has no UVs and --unwrap is never", field="uv")
+            raise MeshError(str(mesh_path), "mesh has no UVs and unwrap is never", field="uv")
         corner_uv = mesh.corner_uv
         info = {"used": "existing", "charts": None, "seconds": 0.0}
         per_uv = world_per_uv(mesh.points, mesh.faces, corner_uv)

@@ -33,6 +33,8 @@ class Stage:
     deps : keys of the stages whose outputs this one reads
     inputs : external files whose content feeds the stage's stamp
     outputs : paths that must exist for a cached result to count
+    section : the table of the pipeline file the parameters come from, e.g.
+        ``"materials.towel.analyze"`` (errors name its keys)
     """
 
     key: str
@@ -41,6 +43,7 @@ class Stage:
     deps: tuple[str, ...]
     inputs: tuple[Path, ...]
     outputs: tuple[Path, ...]
+    section: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,7 +114,15 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
     if "capture" in mat:
         cap_dir = mdir / "capture"
         stages.append(
-            Stage(f"{bound}/capture", "capture", dict(mat["capture"]), (), (), (cap_dir,))
+            Stage(
+                f"{bound}/capture",
+                "capture",
+                dict(mat["capture"]),
+                (),
+                (),
+                (cap_dir,),
+                f"materials.{bound}.capture",
+            )
         )
         source, source_inputs, ingest_deps = cap_dir / "capture.json", (), (f"{bound}/capture",)
     else:
@@ -125,6 +136,7 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             ingest_deps,
             source_inputs,
             (store,),
+            f"materials.{bound}.ingest",
         )
     )
     stages.append(
@@ -135,6 +147,7 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             (f"{bound}/ingest",),
             (),
             (store / "analysis",),
+            f"materials.{bound}.analyze",
         )
     )
     synth = dict(mat.get("synthesize", {}))
@@ -147,6 +160,7 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             (f"{bound}/analyze",),
             (),
             (store / "synthesis" / synth["name"],),
+            f"materials.{bound}.synthesize",
         )
     )
     mesh = _file(base, scene["mesh"], path, "scene.mesh")
@@ -159,12 +173,28 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
     map_params.update(mesh=str(mesh), store=str(store), synthesis=synth["name"])
     asset = work / "asset.usda"
     stages.append(
-        Stage("map", "map", map_params, (f"{bound}/synthesize",), tuple(map_inputs), (asset,))
+        Stage(
+            "map",
+            "map",
+            map_params,
+            (f"{bound}/synthesize",),
+            tuple(map_inputs),
+            (asset,),
+            "scene",
+        )
     )
     render = dict(doc.get("render", {}))
     render["asset"] = str(asset)
     stages.append(
-        Stage("render", "render", render, ("map",), (), (work / "render.exr", work / "render.png"))
+        Stage(
+            "render",
+            "render",
+            render,
+            ("map",),
+            (),
+            (work / "render.exr", work / "render.png"),
+            "render",
+        )
     )
     skipped = tuple(m for m in doc["materials"] if m != bound)
     return Plan(path=path, workdir=work, stages=tuple(stages), skipped_materials=skipped)

@@ -12,9 +12,10 @@ takes a fraction of a second.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,7 @@ from .. import __version__, atomic
 from ..errors import InputError
 from ..hashing import canonical_json, hash_file, hash_json
 from ..progress import ProgressFn
-from .config import STAGE_KINDS, Plan
+from .config import STAGE_KINDS, Plan, Stage
 
 STATE_FILE = ".hdt-run.json"
 
@@ -90,17 +91,37 @@ def stale_stages(
     return stale
 
 
+@contextlib.contextmanager
+def _reported(plan: Plan, stage: Stage, adapter: Any, building: bool) -> Iterator[None]:
+    """Errors of a stage named in the pipeline file's terms.
+
+    A parameter's error (a field, no file) becomes the file and the key it came
+    from (``demo.toml: materials.towel.analyze.keep: ...``); while ``building``
+    the parameters, any other input error is prefixed with the file and the
+    stage (a running stage's own errors name their files already).
+    """
+    try:
+        yield
+    except InputError as exc:
+        if exc.file is None and exc.field is not None:
+            key = adapter.keys.get(exc.field, exc.field)
+            raise InputError(
+                str(plan.path), exc.problem, field=f"{stage.section}.{key}", value=exc.value
+            ) from None
+        if not building:
+            raise
+        raise InputError(
+            str(plan.path), f"stage {stage.key}: {exc}", field=None, value=exc.value
+        ) from None
+
+
 def _validated(plan: Plan, adapters: dict, keys: list[str]) -> dict[str, Any]:
     """Build every stale stage's parameter dataclass; errors name the pipeline file."""
     built = {}
     for key in keys:
         stage = plan.stage(key)
-        try:
+        with _reported(plan, stage, adapters[stage.kind], building=True):
             built[key] = adapters[stage.kind].build(stage, plan)
-        except InputError as exc:
-            raise InputError(
-                str(plan.path), f"stage {key}: {exc}", field=None, value=exc.value
-            ) from None
     return built
 
 
@@ -146,7 +167,8 @@ def run_plan(
             log(f"{s.key}: running")
         plan.workdir.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
-        summary = adapters[s.kind].run(s, plan, params[s.key], progress)
+        with _reported(plan, s, adapters[s.kind], building=False):
+            summary = adapters[s.kind].run(s, plan, params[s.key], progress)
         seconds = time.perf_counter() - t0
         state[s.key] = {"stamp": stamp[s.key], "summary": summary, "seconds": seconds}
         atomic.write_bytes(plan.workdir / STATE_FILE, canonical_json(state))

@@ -4,8 +4,10 @@ Each kind has two functions: ``build(stage, plan)`` turns the planned stage's
 parameters into the stage's frozen parameter dataclass (validating them: the
 runner builds every stage that will run before running any, so a bad value
 fails before anything is written), and ``run(stage, plan, params, progress)``
-calls the stage's public function. Imports happen inside, so planning and a
-fully cached rerun stay cheap.
+calls the stage's public function; ``keys`` names the pipeline keys that
+``build`` renames to a differently named field (so an error on the field is
+reported on the file's key). Imports happen inside, so planning and a fully
+cached rerun stay cheap.
 """
 
 from __future__ import annotations
@@ -25,27 +27,14 @@ def _store(plan: Plan, stage: Stage) -> Path:
 
 def build_capture(stage: Stage, plan: Plan) -> Any:
     from ..capture import CaptureParams
-    from ..grids import grid
 
-    p = stage.params
-    grid(p["grid"])  # an unknown grid fails here
-    return CaptureParams(
-        p["material"], p["grid"], p["size"], p.get("format", "exr"), p.get("seed", 0)
-    )
+    return CaptureParams(**stage.params)
 
 
 def run_capture(stage: Stage, plan: Plan, params: Any, progress: ProgressFn | None) -> dict:
     from ..capture import capture
 
-    return capture(
-        params.material,
-        params.grid,
-        params.size,
-        stage.outputs[0],
-        fmt=params.fmt,
-        seed=params.seed,
-        progress=progress,
-    )
+    return capture(params, stage.outputs[0], progress)
 
 
 def build_ingest(stage: Stage, plan: Plan) -> Any:
@@ -131,6 +120,7 @@ class StageAdapter:
 
     build: Callable[[Stage, Plan], Any]
     run: Callable[[Stage, Plan, Any, ProgressFn | None], dict]
+    keys: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 #: stage kind -> adapter; the pipeline's single dispatch table.
@@ -138,7 +128,9 @@ STAGE_ADAPTERS = {
     "capture": StageAdapter(build_capture, run_capture),
     "ingest": StageAdapter(build_ingest, run_ingest),
     "analyze": StageAdapter(build_analyze, run_analyze),
-    "synthesize": StageAdapter(build_synthesize, run_synthesize),
-    "map": StageAdapter(build_map, run_map),
+    "synthesize": StageAdapter(
+        build_synthesize, run_synthesize, {"width": "size", "height": "size"}
+    ),
+    "map": StageAdapter(build_map, run_map, {"scene": "usd_scene", "lights": "lights"}),
     "render": StageAdapter(build_render, run_render),
 }

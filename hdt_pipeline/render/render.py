@@ -31,50 +31,19 @@ from pathlib import Path
 
 import numpy as np
 
-from ..colour import DEFAULT_DISPLAY, DEFAULT_VIEW, canonical_colorspace
+from ..colour import canonical_colorspace
 from ..errors import StoreError
-from ..params import as_dict, check_choice, check_range
+from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..store import Store, open_store, read_conditions
 from ..tiles import source_map
 from . import _lookup
 from .angles import local_frame, to_local, unit
-from .interpolation import INTERPOLATIONS, build_interpolation
+from .interpolation import build_interpolation
 from .output import write_outputs
+from .params import RenderParams
 from .raster import interpolate, rasterize
 from .scene import Scene, read_scene
-
-ANGLE_MODES = ("vertex", "pixel")
-MAX_SIZE = 16384
-
-
-@dataclasses.dataclass(frozen=True)
-class RenderParams:
-    """Parameters of :func:`render`.
-
-    width, height : int in [1, 16384], default 512 x 512 (pixels)
-    interp : "nearest" | "idw" | "barycentric" (default), see :mod:`.interpolation`
-    angles : "vertex" (default: the asset's per-vertex angle primvars) or "pixel"
-        (computed per pixel from geometry, camera and lights)
-    time : USD time code, or None (default) for the earliest time sample
-    display, view : OCIO display and view of the PNG (defaults of :mod:`hdt_pipeline.colour`)
-    """
-
-    width: int = 512
-    height: int = 512
-    interp: str = "barycentric"
-    angles: str = "vertex"
-    time: float | None = None
-    display: str = DEFAULT_DISPLAY
-    view: str = DEFAULT_VIEW
-
-    def __post_init__(self) -> None:
-        check_range("--width", self.width, 1, MAX_SIZE, integer=True)
-        check_range("--height", self.height, 1, MAX_SIZE, integer=True)
-        check_choice("--interp", self.interp, INTERPOLATIONS)
-        check_choice("--angles", self.angles, ANGLE_MODES)
-        if self.time is not None:
-            check_range("--time", self.time)
 
 
 @dataclasses.dataclass(frozen=True)

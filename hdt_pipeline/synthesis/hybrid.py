@@ -13,15 +13,19 @@ both sides.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy import ndimage
 
 from ..progress import ProgressFn, report
 from ._kernels import refine_pixels
 from .metrics import edge_continuity
-from .params import SynthesisParams
 from .pixel import k_coherence
 from .quilt import place_patches
+
+if TYPE_CHECKING:
+    from .params import SynthesisParams
 
 #: Re-synthesized texels lie at most this far from a jump of the source map.
 SEAM_BAND = 1

@@ -26,6 +26,7 @@ between each.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -33,7 +34,9 @@ from scipy.spatial import cKDTree
 from ..progress import ProgressFn, report
 from ._kernels import refine_pixels
 from .features import principal_components
-from .params import SynthesisParams
+
+if TYPE_CHECKING:
+    from .params import SynthesisParams
 
 #: Leading feature channels the k-coherence neighbourhoods are built from
 #: (analysis features come strongest first).

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,7 +26,9 @@ from ..progress import ProgressFn, report
 from ._kernels import paste_patch, read_window, window_error
 from .mincut import cut_mask
 from .overlap import OverlapSearch
-from .params import SynthesisParams
+
+if TYPE_CHECKING:
+    from .params import SynthesisParams
 
 
 @dataclasses.dataclass(frozen=True)

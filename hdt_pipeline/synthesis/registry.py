@@ -1,22 +1,36 @@
-"""The synthesis methods, registered once: name -> function.
+"""The synthesis methods, registered once: name -> :class:`~hdt_pipeline.registry.MethodSpec`.
 
-Each method takes ``(features (H, W, K) float32, params, progress)`` and returns
-the source map ``(params.height, params.width, 2)`` int32 of (row, col) into
-the exemplar; :func:`~.synthesize.synthesize` dispatches on ``params.method``.
+Each method's ``run`` takes ``(features (H, W, K) float32, params, progress)``
+and returns the source map ``(params.height, params.width, 2)`` int32 of
+(row, col) into the exemplar; :func:`~.synthesize.synthesize_map` dispatches on
+``params.method``. Capability ``"patches"``: the method places patches (it uses
+``patch`` and ``overlap``, and a tileable tile must hold ``patch + overlap``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
-import numpy as np
-
-from ..progress import ProgressFn
+from ..registry import MethodSpec, Registry
 from .hybrid import hybrid
-from .params import SynthesisParams
 from .pixel import pixel
 from .quilt import quilt
 
-Method = Callable[[np.ndarray, SynthesisParams, ProgressFn | None], np.ndarray]
+PATCHES = "patches"
 
-SYNTHESIS_METHODS: dict[str, Method] = {"pixel": pixel, "quilt": quilt, "hybrid": hybrid}
+SYNTHESIS_METHODS = Registry(
+    "synthesis method",
+    MethodSpec(
+        "pixel", pixel, "texel by texel: k-coherence search over a pyramid (Ashikhmin runs)"
+    ),
+    MethodSpec(
+        "quilt",
+        quilt,
+        "image quilting: patches joined along minimum-error cuts (Efros-Freeman)",
+        frozenset({PATCHES}),
+    ),
+    MethodSpec(
+        "hybrid",
+        hybrid,
+        "quilting, then the overlap texels above the threshold re-synthesized by pixel",
+        frozenset({PATCHES}),
+    ),
+)

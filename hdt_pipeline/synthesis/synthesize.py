@@ -46,7 +46,7 @@ def synthesize_map(
     (params.height, params.width, 2) int32 source map, every entry inside the exemplar.
     """
     feats = normalise(features, params.max_features)
-    return SYNTHESIS_METHODS[params.method](feats, params, progress)
+    return SYNTHESIS_METHODS.spec(params.method).run(feats, params, progress)
 
 
 def synthesize(
