@@ -223,17 +223,13 @@ def test_same_bytes_at_any_thread_count(tmp_path, hdt):
         (["--keep", "4", "--max-error", "0.1"], "not allowed with"),
         (["--resolution", "5"], "--resolution"),
         (["--max-error", "0.1", "--method", "uniform"], "--max-error"),
-        (["--method", "best"], "invalid choice"),
+        (["--method", "best"], "--method: expected one of adaptive, greedy, uniform"),
         (["--features", "0"], "--features"),
         (["--refine", "-1"], "--refine"),
     ],
 )
 def test_cli_bad_arguments_exit_2_and_write_nothing(light_store, capsys, args, needle):
-    with (
-        pytest.raises(SystemExit)
-        if needle in ("not allowed with", "invalid choice")
-        else _no_exit()
-    ):
+    with pytest.raises(SystemExit) if needle == "not allowed with" else _no_exit():
         assert main(["analyze", str(light_store), *args]) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err

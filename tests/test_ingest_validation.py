@@ -221,7 +221,7 @@ def test_missing_source_and_bad_options(tmp_path, capsys):
     assert cli.main(["ingest", str(manifest), "--out", out, "--ocio-config", "x.ocio"]) == 2
     assert capsys.readouterr().err == "error: x.ocio: ocio_config: OCIO config file not found\n"
     assert cli.main(["ingest", str(manifest), "--out", out, "--size", "-3"]) == 2
-    assert capsys.readouterr().err.startswith("error: size: expected a value in [0, 16384]")
+    assert capsys.readouterr().err.startswith("error: --size: expected a value in [0, 16384]")
     assert nothing_written(tmp_path / "s.hdt")
 
 

@@ -6,7 +6,9 @@ type, choices and metavar, booleans as flags, and a help line with the
 default and range, all from the field's metadata. An option not given stays
 None, so :func:`build` passes only what the user typed and the dataclass's own
 default applies: no default is written twice. Vector fields
-(``tuple[float, float, float]``) take ``X,Y,Z``.
+(``tuple[float, float, float]``) take ``X,Y,Z``. Choices are shown, not
+enforced by argparse: the dataclass checks them, so a bad name gets the same
+``error: --method: expected one of ...`` line as any other bad value.
 
 A :class:`~hdt_pipeline.errors.ParameterError` names a field; :func:`describe`
 shows it as the command's flag (``error: --keep: ...``). The field -> flag map
@@ -53,6 +55,13 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
+def _metavar(choices: Any, length: int | None) -> str | None:
+    """``{a,b,c}`` for a choice (the dataclass checks it: one message everywhere), ``X,Y,Z``."""
+    if choices is not None:
+        return "{" + ",".join(str(c) for c in choices) + "}"
+    return "X,Y,Z" if length == 3 else None
+
+
 def _help(f: dataclasses.Field) -> str:
     spec = spec_of(f)
     parts = [spec.help]
@@ -92,8 +101,7 @@ def add_options(
         else:
             length = _vector_length(kind)
             kw["type"] = str if length else kind
-            kw["metavar"] = spec.metavar or ("X,Y,Z" if length == 3 else None)
-            kw["choices"] = spec.choices
+            kw["metavar"] = spec.metavar or _metavar(spec.choices, length)
             kw["required"] = f.default is dataclasses.MISSING
         groups.get(f.name, p).add_argument(option, **kw)
     p.set_defaults(**{FLAGS: flags})

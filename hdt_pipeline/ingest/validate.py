@@ -120,7 +120,7 @@ def _colour_problems(
         if encoding not in ("", "scene-linear"):
             problems.append(
                 ParameterError(
-                    "--working-space",
+                    "working_space",
                     f"{working_name!r} is not scene-linear (encoding {encoding!r})",
                 )
             )
@@ -197,7 +197,9 @@ def raise_first(problems: list[InputError]) -> None:
     first = problems[0]
     more = len(problems) - 1
     suffix = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
-    raise type(first)(first.file, first.problem + suffix, field=first.field, value=first.value)
+    first.problem += suffix  # in place: the classes' constructors differ (ParameterError)
+    first.args = (str(first),)
+    raise first
 
 
 def plan(capture: Capture, config: str, working: str) -> Plan:
