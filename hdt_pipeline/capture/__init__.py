@@ -6,6 +6,8 @@ Public API
 :func:`render_conditions`    the oracle: images under any conditions, on or off a grid
 :func:`capture`              image files + ``capture.json`` manifest (``hdt capture``)
 :func:`preview_sheet`        a contact sheet of materials under a few telling conditions
+:func:`capture_store`        a material rendered straight into a store (no image files)
+:func:`store_from_texels`    a store of texels computed elsewhere (tests, benchmarks)
 
 Pixels are linear Rec.709 radiance under a distant light of unit irradiance at
 normal incidence, so they include ``cos(theta_light)``; see :mod:`.render`.
@@ -14,6 +16,7 @@ normal incidence, so they include ``cos(theta_light)``; see :mod:`.render`.
 from .materials import MATERIALS, MaterialParams, Surface
 from .preview import preview_sheet
 from .render import RADIANCE_CONVENTION, render_conditions
+from .stores import capture_store, store_from_texels
 from .writer import FORMATS, MANIFEST, CaptureParams, capture, condition_filename
 
 __all__ = [
@@ -25,7 +28,9 @@ __all__ = [
     "MaterialParams",
     "Surface",
     "capture",
+    "capture_store",
     "condition_filename",
     "preview_sheet",
     "render_conditions",
+    "store_from_texels",
 ]
