@@ -11,28 +11,14 @@ import pytest
 from hdt_pipeline.analysis import AnalysisParams, analyze
 from hdt_pipeline.analysis.features import distance_agreement, principal_components
 from hdt_pipeline.analysis.reconstruction import reconstruction_error
+from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.cli.main import main
 from hdt_pipeline.errors import ParameterError
 from hdt_pipeline.grids import grid, to_vector
 from hdt_pipeline.schemas import validate
-from hdt_pipeline.store import StoreWriter, check_store, has_group, open_store, read_group
+from hdt_pipeline.store import check_store, has_group, open_store, read_group
 
 stage = importlib.import_module("hdt_pipeline.analysis.analyze")
-
-ATTRS = {
-    "colorspace": {"config": "test", "input": ["ACEScg"], "working": "ACEScg"},
-    "source": {"kind": "synthetic"},
-    "provenance": {"stage": "test", "params": {}, "inputs": {}},
-}
-
-
-def make_store(path, grid_name, images):
-    """A store of ``images`` (n, H, W, C) on the named grid."""
-    g = grid(grid_name)
-    with StoreWriter(path, g.conditions, images.shape[1:], {**ATTRS, "grid": grid_name}) as w:
-        w.write(0, images)
-        w.commit()
-    return path
 
 
 def shaded(grid_name, size, seed=0, channels=3):
@@ -53,7 +39,7 @@ def shaded(grid_name, size, seed=0, channels=3):
 
 @pytest.fixture
 def light_store(tmp_path):
-    return make_store(tmp_path / "light.hdt", "paper127-light", shaded("paper127-light", 16))
+    return store_from_texels(tmp_path / "light.hdt", "paper127-light", shaded("paper127-light", 16))
 
 
 # --------------------------------------------------------------------------- what the ranking finds
@@ -66,7 +52,7 @@ def test_ranking_finds_the_only_conditions_that_vary(tmp_path, rng):
     ]
     for s in special:
         images[s] += rng.random((8, 8, 3), dtype=np.float32)
-    store = make_store(tmp_path / "spikes.hdt", "paper127-light", images)
+    store = store_from_texels(tmp_path / "spikes.hdt", "paper127-light", images)
     analyze(store, AnalysisParams(method="adaptive", keep=4, features=2, refine=0))
     arrays, attrs = read_group(store, "analysis")
     assert sorted(arrays["ranking"][:4].tolist()) == sorted(special)
@@ -103,7 +89,7 @@ def test_greedy_beats_uniform_on_a_smooth_btf(light_store):
 
 # --------------------------------------------------------------------------- the written group
 def test_group_arrays_attrs_and_picture(tmp_path):
-    store = make_store(tmp_path / "s.hdt", "coarse", shaded("coarse", 16))
+    store = store_from_texels(tmp_path / "s.hdt", "coarse", shaded("coarse", 16))
     summary = analyze(store, AnalysisParams(method="greedy", keep=40, features=6))
     arrays, attrs = read_group(store, "analysis")
     n = grid("coarse").n
@@ -141,7 +127,7 @@ def test_max_error_budget(light_store):
 def test_resolution_ranks_like_full_when_the_texture_is_blocky(tmp_path):
     coarse = shaded("paper127-light", 4)
     blocky = np.repeat(np.repeat(coarse, 4, axis=1), 4, axis=2)  # 16x16, constant 4x4 boxes
-    store = make_store(tmp_path / "b.hdt", "paper127-light", blocky)
+    store = store_from_texels(tmp_path / "b.hdt", "paper127-light", blocky)
     analyze(store, AnalysisParams(keep=20))
     full = read_group(store, "analysis")[0]
     analyze(store, AnalysisParams(keep=20, resolution=4))
@@ -191,7 +177,7 @@ def test_same_bytes_at_any_thread_count(tmp_path, hdt):
     outputs = []
     for threads in ("1", "2"):
         (tmp_path / threads).mkdir()
-        store = make_store(tmp_path / threads / "s.hdt", "coarse", images)
+        store = store_from_texels(tmp_path / threads / "s.hdt", "coarse", images)
         proc = hdt(
             "analyze",
             store,
@@ -263,7 +249,7 @@ def test_cli_missing_store_and_summary(tmp_path, light_store, capsys):
 
 
 def test_limits_are_parameter_errors(tmp_path, light_store, monkeypatch):
-    big = make_store(tmp_path / "big.hdt", "coarse-light", shaded("coarse-light", 128))
+    big = store_from_texels(tmp_path / "big.hdt", "coarse-light", shaded("coarse-light", 128))
     with pytest.raises(ParameterError, match="64x64"):
         analyze(big, AnalysisParams(exact_sad=True))
     monkeypatch.setattr(stage, "GREEDY_MAX_BYTES", 1000)

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_analysis import make_store, shaded
+from test_analysis import shaded
 
 from hdt_pipeline.analysis import AnalysisParams, analyze
 from hdt_pipeline.analysis._exchange import MIN_GAIN
 from hdt_pipeline.analysis.interpolation import Neighbourhood
 from hdt_pipeline.analysis.reconstruction import reconstruction_error
 from hdt_pipeline.analysis.refine import CANDIDATES, REFINE_SIDE, refine, refine_factor
+from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.grids import grid
 from hdt_pipeline.store import open_store, read_group
 
@@ -93,7 +94,7 @@ def test_refinement_resolution():
 
 
 def test_refined_sets_reproduce_the_btf_better(tmp_path):
-    path = make_store(tmp_path / "s.hdt", "paper127-light", shaded("paper127-light", 16))
+    path = store_from_texels(tmp_path / "s.hdt", "paper127-light", shaded("paper127-light", 16))
     store = open_store(path)
     got = {}
     for method in ("adaptive", "greedy", "uniform"):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hdt_pipeline.bench import run_benchmarks
+from benchmarks import run_benchmarks
 
 
 def test_quick_ingest_benchmark(tmp_path):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdValidation
 
+from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.errors import InputError, ParameterError
 from hdt_pipeline.grids import grid
 from hdt_pipeline.images import read_image, read_info
@@ -19,7 +20,7 @@ from hdt_pipeline.mapping.cushion import cushion_mesh, write_obj
 from hdt_pipeline.mapping.meshio import MeshData, read_mesh
 from hdt_pipeline.mapping.tangents import tangent_frames, vertex_normals
 from hdt_pipeline.mapping.unwrap import weld_wedges, world_per_uv
-from hdt_pipeline.store import StoreWriter, write_group
+from hdt_pipeline.store import write_group
 
 REPO = Path(__file__).resolve().parents[1]
 CUSHION = REPO / "examples" / "meshes" / "cushion.obj"
@@ -34,16 +35,8 @@ def make_store(path: Path, size: int = 16) -> Path:
     base = np.stack([weave, 0.6 * weave + 0.1 * (r / size), 0.3 + 0.2 * (c / size)], -1)
     tl, tv = g.conditions[:, 2], g.conditions[:, 0]
     scale = (np.cos(tl) * (1.0 + 0.2 * np.cos(tv)))[:, None, None, None]
-    attrs = {
-        "grid": "coarse",
-        "colorspace": {"config": "ocio://test", "input": ["ACEScg"], "working": "ACEScg"},
-        "source": {"kind": "test"},
-        "provenance": {"stage": "test", "params": {}, "inputs": {}},
-    }
-    with StoreWriter(path, g.conditions, (size, size, 3), attrs) as w:
-        w.write(0, (base[None] * scale).astype(np.float32))
-        w.commit()
-    return path
+    texels = (base[None] * scale).astype(np.float32)
+    return store_from_texels(path, "coarse", texels, colorspace="ACEScg")
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from hdt_pipeline.bench.render import capture_store
+from hdt_pipeline.capture import capture_store
 from hdt_pipeline.cli.main import main
 from hdt_pipeline.errors import InputError
 
@@ -71,7 +71,7 @@ def test_corpus_is_big_and_small_enough():
 @pytest.fixture(scope="module")
 def valid_store(tmp_path_factory) -> Path:
     """A valid 8 px store on the coarse grid, for the cases whose store is fine."""
-    return capture_store(tmp_path_factory.mktemp("valid") / "store.hdt", "coarse", 8)
+    return capture_store(tmp_path_factory.mktemp("valid") / "store.hdt", "towel", "coarse", 8)
 
 
 def _workspace(tmp_path: Path, case: dict, valid_store: Path) -> tuple[list[str], Path]:

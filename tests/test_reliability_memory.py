@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hdt_pipeline.bench.memory import MB, measure, slope, worst_step
+from benchmarks.memory import MB, measure, slope, worst_step
 from hdt_pipeline.errors import HdtError
 
 

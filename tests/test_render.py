@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from test_render_support import analytic_btf, make_store, quad, write_asset
 
-from hdt_pipeline.bench.render import uv_sphere
+from benchmarks.render import uv_sphere
 from hdt_pipeline.colour import canonical_colorspace
 from hdt_pipeline.errors import MeshError, ParameterError
 from hdt_pipeline.grids import grid, to_vector

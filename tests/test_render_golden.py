@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from test_render_support import drape_obj
 
-from hdt_pipeline.bench.render import capture_store, uv_sphere, write_obj
+from benchmarks.render import uv_sphere, write_obj
+from hdt_pipeline.capture import capture_store
 from hdt_pipeline.colour import LINEAR_REC709
 from hdt_pipeline.images import read_image, write_image
 from hdt_pipeline.mapping import Light, MapParams, map_mesh
@@ -74,7 +75,7 @@ SCENES = {
 @pytest.fixture(scope="module")
 def golden_store(tmp_path_factory):
     """The oracle's towel on the coarse grid (361 conditions, 32 px)."""
-    return capture_store(tmp_path_factory.mktemp("golden") / "towel.hdt", "coarse", 32)
+    return capture_store(tmp_path_factory.mktemp("golden") / "towel.hdt", "towel", "coarse", 32)
 
 
 def compare(image: np.ndarray, reference: np.ndarray) -> dict:

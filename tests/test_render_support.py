@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hdt_pipeline.bench.render import write_obj
+from benchmarks.render import write_obj
+from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.colour import LINEAR_REC709
 from hdt_pipeline.grids import grid, to_vector
 from hdt_pipeline.render.angles import local_angles, local_frame, unit
-from hdt_pipeline.store import StoreWriter
 
 #: The analytic test BTF's spatial pattern frequencies (cycles per tile).
 PATTERN = ((1, 0), (0, 2), (1, 1))
@@ -44,20 +44,7 @@ def make_store(
 ) -> Path:
     """A store holding ``btf(conditions, size)``; ``conditions`` a grid name or (n, 4)."""
     cond = grid(conditions).conditions if isinstance(conditions, str) else conditions
-    texels = btf(np.asarray(cond), size)
-    attrs = {
-        "colorspace": {
-            "config": "ocio://cg-config-v4.0.0_aces-v2.0_ocio-v2.5",
-            "input": [LINEAR_REC709],
-            "working": LINEAR_REC709,
-        },
-        "source": {"kind": "test"},
-        "provenance": {"stage": "test", "params": {}, "inputs": {}},
-    }
-    with StoreWriter(path, cond, (size, size, texels.shape[3]), attrs, dtype=dtype) as w:
-        w.write(0, texels)
-        w.commit()
-    return path
+    return store_from_texels(path, conditions, btf(np.asarray(cond), size), dtype=dtype)
 
 
 # --------------------------------------------------------------------------- meshes

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hdt_pipeline.colour import DEFAULT_CONFIG, LINEAR_REC709
+from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.errors import ParameterError, StoreError
 from hdt_pipeline.grids import grid
 from hdt_pipeline.schemas import validate
-from hdt_pipeline.store import StoreWriter, check_store, open_store, read_group, write_group
+from hdt_pipeline.store import check_store, open_store, read_group, write_group
 from hdt_pipeline.synthesis import METHODS, SYNTHESIS_METHODS, SynthesisParams, synthesize
 from hdt_pipeline.synthesis.features import normalise, principal_components
 from hdt_pipeline.synthesis.metrics import (
@@ -62,18 +62,7 @@ def blob_texels(size: int = 32, n: int = 6, seed: int = 3) -> np.ndarray:
 def make_store(path: Path, texels: np.ndarray, analysis: bool = True, k: int = 6) -> Path:
     """A store of these texels (conditions from the coarse light grid) and its analysis group."""
     n, h, w, c = texels.shape
-    attrs = {
-        "colorspace": {
-            "config": DEFAULT_CONFIG,
-            "input": [LINEAR_REC709],
-            "working": LINEAR_REC709,
-        },
-        "source": {"kind": "test"},
-        "provenance": {"stage": "test", "params": {}, "inputs": {}},
-    }
-    with StoreWriter(path, grid("coarse-light").conditions[:n], (h, w, c), attrs) as sw:
-        sw.write(0, texels)
-        sw.commit()
+    store_from_texels(path, grid("coarse-light").conditions[:n], texels)
     if analysis:
         rows = texel_vectors(texels).reshape(h * w, n * c)
         feats = principal_components(rows, k).reshape(h, w, -1)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from hdt_pipeline.bench import run_benchmarks
-from hdt_pipeline.bench.synthesize import QUICK
+from benchmarks import run_benchmarks
+from benchmarks.synthesize import QUICK
 
 
 @pytest.mark.slow

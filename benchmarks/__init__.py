@@ -14,19 +14,19 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-from ..errors import NotImplementedStage, ParameterError
-from ..progress import ProgressFn
+from hdt_pipeline.errors import NotImplementedStage, ParameterError
+from hdt_pipeline.progress import ProgressFn
 
 #: stage -> module holding its ``run``. The single place benchmarks are registered.
 BENCHMARKS: dict[str, str] = {
-    "store": "hdt_pipeline.bench.store",
-    "capture": "hdt_pipeline.bench.capture",
-    "ingest": "hdt_pipeline.bench.ingest",
-    "analyze": "hdt_pipeline.bench.analyze",
-    "synthesize": "hdt_pipeline.bench.synthesize",
-    "map": "hdt_pipeline.bench.map",
-    "render": "hdt_pipeline.bench.render",
-    "memory": "hdt_pipeline.bench.memory",
+    "store": "benchmarks.store",
+    "capture": "benchmarks.capture",
+    "ingest": "benchmarks.ingest",
+    "analyze": "benchmarks.analyze",
+    "synthesize": "benchmarks.synthesize",
+    "map": "benchmarks.map",
+    "render": "benchmarks.render",
+    "memory": "benchmarks.memory",
 }
 
 

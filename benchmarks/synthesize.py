@@ -28,8 +28,8 @@ Speed
     512 x 512 tiles from a 128 x 128 towel exemplar, 16 features, warm
     (kernels compiled and cached), best of two. Target: quilt and hybrid at
     most 2 s. Peers in the same run: Harrison's Resynthesizer (the GIMP texture
-    synthesizer, ``pip install resynthesizer``, C library) and, when cargo can
-    install it, Embark's ``texture-synthesis-cli``, on a single-condition 8-bit
+    synthesizer, C library; ``resynthesizer`` on PyPI, in the ``bench`` extra) and,
+    when it is on ``PATH``, Embark's ``texture-synthesis-cli``, on a single-condition 8-bit
     RGB job from the same exemplar (condition 0), compared with our quilt and
     hybrid on the same pixels (3 features). Resynthesizer fills masked pixels
     from the unmasked ones of one image, so it runs on a canvas with the
@@ -42,27 +42,25 @@ Speed
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from ..colour import DEFAULT_CONFIG, LINEAR_REC709, SRGB_REC709, convert
-from ..grids import grid
-from ..images import read_image, write_image
-from ..progress import ProgressFn, report
-from ..store import StoreWriter, open_store, read_conditions
-from ..synthesis import SynthesisParams
-from ..synthesis.features import load_features
-from ..synthesis.metrics import score, score_vectors
-from ..synthesis.sheet import synthesis_sheet
-from ..synthesis.synthesize import synthesize_map
-from ..tiles import gather
+from hdt_pipeline.capture import capture_store, store_from_texels
+from hdt_pipeline.colour import LINEAR_REC709, SRGB_REC709, convert
+from hdt_pipeline.images import read_image, write_image
+from hdt_pipeline.progress import ProgressFn, report
+from hdt_pipeline.store import open_store, read_conditions
+from hdt_pipeline.synthesis import SynthesisParams
+from hdt_pipeline.synthesis.features import load_features
+from hdt_pipeline.synthesis.metrics import score, score_vectors
+from hdt_pipeline.synthesis.sheet import synthesis_sheet
+from hdt_pipeline.synthesis.synthesize import synthesize_map
+from hdt_pipeline.tiles import gather
+
 from . import BenchResult, Table
 
 METHODS = ("pixel", "quilt", "hybrid")
@@ -71,7 +69,7 @@ METRICS = ("patch_coherence", "seam_error", "structure")
 REPORTED = (*METRICS, "repetition")
 REAL = ("metal", "nuts", "reptil_skin", "text")
 #: Folder of the real exemplars, in the repo (``benchmarks/data/``, with sources and licence).
-REAL_DIR = Path(__file__).resolve().parents[2] / "benchmarks/data/portilla_simoncelli"
+REAL_DIR = Path(__file__).resolve().parent / "data" / "portilla_simoncelli"
 SPEED_TARGET_S = 2.0
 FIG10_TOLERANCE = 0.05
 #: Conditions the methods table scores on (seeded sample); Fig. 10(c) uses more.
@@ -108,47 +106,16 @@ PIXEL_PLUS = {"levels": 4, "radius": 3}
 
 
 # --------------------------------------------------------------------------- stores
-def _write_store(path: Path, conditions: np.ndarray, texels, shape, source: dict) -> Path:
-    """A store from ``texels``: an iterator of (index, (k, H, W, C) block) in order."""
-    attrs = {
-        "colorspace": {
-            "config": DEFAULT_CONFIG,
-            "input": [LINEAR_REC709],
-            "working": LINEAR_REC709,
-        },
-        "source": source,
-        "provenance": {"stage": "bench synthesize", "params": source, "inputs": {}},
-    }
-    with StoreWriter(path, conditions, shape, attrs) as w:
-        done = 0
-        for index, block in texels:
-            if index[0] != done or not np.all(np.diff(index) == 1):
-                raise RuntimeError("capture batches out of order")
-            w.write(done, block)
-            done += len(index)
-        w.commit()
-    return path
-
-
-def oracle_store(path: Path, material: str, grid_name: str, size: int) -> Path:
-    """The procedural capture of ``material`` on a named grid, as a store."""
-    from ..capture.render import iter_render
-
-    g = grid(grid_name)
-    source = {"kind": "oracle", "material": material, "grid": grid_name, "size": size}
-    return _write_store(path, g.conditions, iter_render(material, g, size), (size, size, 3), source)
-
-
 def image_store(path: Path, image: np.ndarray, name: str) -> Path:
     """A single-condition store (view and light at the normal) of one image (H, W, C)."""
-    source = {"kind": "image", "name": name}
-    block = [(np.array([0]), image[None].astype(np.float32))]
-    return _write_store(path, np.zeros((1, 4)), block, image.shape, source)
+    return store_from_texels(
+        path, np.zeros((1, 4)), image[None], source={"kind": "image", "name": name}
+    )
 
 
 def analysed(store: Path, keep: int | None = None) -> Path:
     """Run ``hdt analyze`` (16 features; ``keep`` conditions or its default) on a store."""
-    from ..analysis import AnalysisParams, analyze
+    from hdt_pipeline.analysis import AnalysisParams, analyze
 
     analyze(store, AnalysisParams(keep=keep, features=16))
     return store
@@ -223,7 +190,7 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
     for i, name in enumerate(jobs):
         report(progress, i, len(jobs), f"methods x materials: {name}")
         if name in stores:
-            store = analysed(oracle_store(stores[name], name, sz.grid, sz.exemplar))
+            store = analysed(capture_store(stores[name], name, sz.grid, sz.exemplar))
         elif REAL_DIR.is_dir():
             image = _real_image(name, sz.real)
             store = analysed(image_store(workdir / f"{name}.hdt", image, name))
@@ -276,7 +243,7 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
 
 def fig10c_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
     """Hybrid synthesis from analyses keeping fewer and fewer conditions."""
-    store = oracle_store(workdir / "fig10c.hdt", "towel", sz.fig_grid, sz.fig_exemplar)
+    store = capture_store(workdir / "fig10c.hdt", "towel", sz.fig_grid, sz.fig_exemplar)
     n = open_store(store).n
     keeps = [n, round(n * 2048 / 16129), round(n * 256 / 16129)]
     rows, means = [], []
@@ -325,7 +292,7 @@ def fig10c_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
 def speed_table(sz: Sizes, towel: Path, workdir: Path, progress: ProgressFn | None):
     """512x512 from a 128x128 towel, and the single-condition RGB job against peers."""
     if open_store(towel).shape[0] != 128:
-        towel = analysed(oracle_store(workdir / "towel128.hdt", "towel", sz.grid, 128))
+        towel = analysed(capture_store(workdir / "towel128.hdt", "towel", sz.grid, 128))
     st = open_store(towel)
     feats, _ = load_features(towel, st.shape[:2])
     rows, checks = [], {}
@@ -421,94 +388,45 @@ def recover_source_map(exemplar: np.ndarray, tile: np.ndarray) -> tuple[np.ndarr
     return np.stack([ys, xs], -1).astype(np.int32), float(np.mean(count > 0))
 
 
-_RESYNTH = """
-import json, sys, time
-import numpy as np
-from PIL import Image
-from resynthesizer import getDefaultParams, resynthesize
-canvas = np.load(sys.argv[1]); mask = np.load(sys.argv[2])
-p = getDefaultParams()
-p.isMakeSeamlesslyTileableHorizontally = 0
-p.isMakeSeamlesslyTileableVertically = 0
-t0 = time.perf_counter()
-out = resynthesize(Image.fromarray(canvas), Image.fromarray(mask), p)
-dt = time.perf_counter() - t0
-np.save(sys.argv[3], np.asarray(out))
-print(json.dumps({"seconds": dt}))
-"""
+def run_resynthesizer(ex8: np.ndarray, size: int) -> tuple[np.ndarray, float] | str:
+    """The Resynthesizer peer on an 8-bit exemplar: (tile, seconds) or why it is unavailable.
 
-
-def _install(cmd: list[str], timeout: float, env: dict | None = None) -> str | None:
-    """Run an install command; None on success, else a one-line reason."""
+    Resynthesizer (``resynthesizer`` on PyPI, a dependency of the ``bench``
+    extra) fills the masked pixels of one image from its unmasked ones: the
+    canvas holds the exemplar in its top-left corner and ``size`` x ``size``
+    pixels to fill on its right; the tile is those pixels.
+    """
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"{type(exc).__name__}: {exc}"
-    if proc.returncode == 0:
-        return None
-    last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-    return f"exit {proc.returncode}: {last[:160]}"
-
-
-def run_resynthesizer(ex8: np.ndarray, size: int, workdir: Path) -> tuple[np.ndarray, float] | str:
-    """The Resynthesizer peer on an 8-bit exemplar: (tile, seconds) or why it is unavailable."""
-    target = workdir / "peers" / "resynthesizer"
-    if not (target / "resynthesizer").is_dir():
-        why = _install(
-            [
-                sys.executable,
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--no-deps",
-                "--target",
-                str(target),
-                "resynthesizer==1.2",
-            ],
-            timeout=300,
-        )
-        if why:
-            return f"pip install resynthesizer failed ({why})"
+        from PIL import Image
+        from resynthesizer import getDefaultParams, resynthesize
+    except ImportError as exc:
+        return f"{exc.name} not installed (pip install -e '.[bench]')"
     eh, ew = ex8.shape[:2]
     h, w = size, size + ew
     canvas = np.zeros((h, w, 3), np.uint8)
     canvas[:eh, :ew] = ex8
     mask = np.full((h, w), 255, np.uint8)
     mask[:eh, :ew] = 0
-    files = [workdir / f"resynth_{k}.npy" for k in ("canvas", "mask", "out")]
-    np.save(files[0], canvas)
-    np.save(files[1], mask)
-    env = {**os.environ, "PYTHONPATH": str(target)}
-    proc = subprocess.run(
-        [sys.executable, "-c", _RESYNTH, *map(str, files)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=900,
-    )
-    if proc.returncode != 0:
-        return f"resynthesizer failed: {(proc.stderr.strip().splitlines() or ['?'])[-1][:160]}"
-    seconds = json.loads(proc.stdout.strip().splitlines()[-1])["seconds"]
-    out = np.load(files[2])
-    return out[:size, w - size :], float(seconds)
+    params = getDefaultParams()
+    params.isMakeSeamlesslyTileableHorizontally = 0
+    params.isMakeSeamlesslyTileableVertically = 0
+    t0 = time.perf_counter()
+    out = resynthesize(Image.fromarray(canvas), Image.fromarray(mask), params)
+    seconds = time.perf_counter() - t0
+    return np.asarray(out)[:size, w - size :], seconds
 
 
 def run_texture_synthesis(
-    ex8: np.ndarray, size: int, workdir: Path, quick: bool
+    ex8: np.ndarray, size: int, workdir: Path
 ) -> tuple[np.ndarray, float] | str:
-    """Embark's texture-synthesis CLI: (tile, seconds) or why it is unavailable."""
+    """Embark's texture-synthesis CLI: (tile, seconds) or why it is unavailable.
+
+    A Rust program, so no Python extra can declare it: it runs when
+    ``texture-synthesis`` is on ``PATH`` (``cargo install --locked texture-synthesis-cli``).
+    """
     exe = shutil.which("texture-synthesis")
-    if exe is None and not quick and shutil.which("cargo"):
-        why = _install(
-            ["nice", "-n", "10", "cargo", "install", "--locked", "texture-synthesis-cli"],
-            timeout=3600,
-        )
-        if why:
-            return f"cargo install texture-synthesis-cli failed ({why})"
-        exe = shutil.which("texture-synthesis") or str(Path.home() / ".cargo/bin/texture-synthesis")
     if exe is None:
-        return "texture-synthesis not installed (cargo install --locked texture-synthesis-cli)"
+        return "texture-synthesis not on PATH (cargo install --locked texture-synthesis-cli)"
     src, dst = workdir / "ts_exemplar.png", workdir / "ts_out.png"
     write_image(src, ex8.astype(np.float32) / 255.0, SRGB_REC709, "uint8")
     t0 = time.perf_counter()
@@ -538,7 +456,6 @@ def run_texture_synthesis(
 def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None):
     """Our quilt/hybrid and the peers on one 8-bit RGB condition."""
     size = sz.peer_tile
-    quick = sz is QUICK
     ex8 = _srgb8(read_conditions(towel, 0))
     ex_lin = _linear(ex8)
     store = analysed(image_store(workdir / "peer_rgb.hdt", ex_lin, "towel condition 0"))
@@ -556,8 +473,8 @@ def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None
             [f"ours: {method}", "RGB 1 condition", round(dt, 3), *(round(m[k], 5) for k in METRICS)]
         )
     peers = {
-        "Resynthesizer 1.2 (pip)": lambda: run_resynthesizer(ex8, size, workdir),
-        "texture-synthesis-cli (cargo)": lambda: run_texture_synthesis(ex8, size, workdir, quick),
+        "Resynthesizer 1.2 (pip)": lambda: run_resynthesizer(ex8, size),
+        "texture-synthesis-cli (cargo)": lambda: run_texture_synthesis(ex8, size, workdir),
     }
     for name, runner in peers.items():
         report(progress, 0, 1, f"peer job: {name}")
@@ -580,7 +497,7 @@ def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None
         )
         checks[f"speed: our hybrid faster than {name}"] = ours["hybrid"] < seconds
     sheet = workdir / "peer_rgb.png"
-    from ..contact_sheet import contact_sheet
+    from hdt_pipeline.contact_sheet import contact_sheet
 
     contact_sheet(list(tiles.values()), list(tiles), sheet, columns=len(tiles), cell_inches=3.0)
     return rows, checks, [str(sheet)]

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import zarr
 
-from ..progress import ProgressFn, report
+from hdt_pipeline.progress import ProgressFn, report
+
 from . import BenchResult, Table
 
 #: name -> (inner chunks, shards) as functions of (n, H, W, C); ours is first.

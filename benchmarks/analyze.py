@@ -32,14 +32,15 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
-from ..analysis import AnalysisParams, analyze
-from ..analysis.analyze import rank_conditions, ranking_factor
-from ..analysis.features import exact_sad, principal_components, texel_vectors
-from ..analysis.ranking import select
-from ..analysis.reconstruction import reconstruction_error
-from ..grids import grid
-from ..progress import ProgressFn, report
-from ..store import StoreWriter, iter_conditions, open_store, read_conditions, read_group
+from hdt_pipeline.analysis import AnalysisParams, analyze
+from hdt_pipeline.analysis.analyze import rank_conditions, ranking_factor
+from hdt_pipeline.analysis.features import exact_sad, principal_components, texel_vectors
+from hdt_pipeline.analysis.ranking import select
+from hdt_pipeline.analysis.reconstruction import reconstruction_error
+from hdt_pipeline.capture import capture_store
+from hdt_pipeline.progress import ProgressFn, report
+from hdt_pipeline.store import iter_conditions, open_store, read_conditions, read_group
+
 from . import BenchResult, Table
 
 MATERIAL = "towel"
@@ -48,27 +49,10 @@ METHOD_ORDER = ("adaptive", "greedy", "uniform")
 
 def towel_store(workdir: Path, grid_name: str, size: int) -> Path:
     """The towel rendered on a grid into ``workdir`` (reused when already there)."""
-    from ..capture.render import iter_render
-
     path = workdir / f"{MATERIAL}-{grid_name}-{size}.hdt"
     if (path / "zarr.json").is_file():
         return path
-    g = grid(grid_name)
-    attrs = {
-        "colorspace": {"config": "procedural", "input": ["lin_rec709"], "working": "lin_rec709"},
-        "source": {"material": MATERIAL, "size": size},
-        "provenance": {"stage": "bench", "params": {"grid": grid_name}, "inputs": {}},
-        "grid": grid_name,
-    }
-    with StoreWriter(path, g.conditions, (size, size, 3), attrs) as writer:
-        done = 0
-        for index, images in iter_render(MATERIAL, g, size):
-            if int(index[0]) != done or np.any(np.diff(index) != 1):
-                raise RuntimeError("the renderer did not yield conditions in order")
-            writer.write(done, images)
-            done += images.shape[0]
-        writer.commit()
-    return path
+    return capture_store(path, MATERIAL, grid_name, size)
 
 
 def _recon_row(store, keep: int, label: str, kept, seconds, summary: dict) -> tuple[list, float]:

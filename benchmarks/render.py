@@ -25,38 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..colour import DEFAULT_CONFIG, LINEAR_REC709
-from ..grids import grid, to_vector
-from ..progress import ProgressFn, report
-from ..store import StoreWriter, open_store
+from hdt_pipeline.capture import capture_store, render_conditions
+from hdt_pipeline.grids import to_vector
+from hdt_pipeline.progress import ProgressFn, report
+from hdt_pipeline.store import open_store
+
 from . import BenchResult, Table
 
 MATERIAL = "towel"
 MODES = ("nearest", "idw", "barycentric")
 #: Frame-time target of the issue, seconds, warm, for the full-size frame.
 TARGET_SECONDS = 1.0
-
-
-def capture_store(path: Path, grid_name: str, size: int) -> Path:
-    """A store holding the oracle on a named grid (linear Rec.709, float16 on disk)."""
-    from ..capture import render_conditions
-
-    g = grid(grid_name)
-    attrs = {
-        "colorspace": {
-            "config": DEFAULT_CONFIG,
-            "input": [LINEAR_REC709],
-            "working": LINEAR_REC709,
-        },
-        "source": {"kind": "oracle", "material": MATERIAL},
-        "provenance": {"stage": "bench", "params": {"size": size}, "inputs": {}},
-        "grid": grid_name,
-    }
-    texels = render_conditions(MATERIAL, g.conditions, size)
-    with StoreWriter(path, g.conditions, texels.shape[1:], attrs) as w:
-        w.write(0, texels)
-        w.commit()
-    return path
 
 
 def _off_grid_queries(n: int, light_only: bool, rng: np.random.Generator) -> np.ndarray:
@@ -69,10 +48,9 @@ def _off_grid_queries(n: int, light_only: bool, rng: np.random.Generator) -> np.
 
 def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
     """Relative error vs interpolation mode vs grid density."""
-    from ..capture import render_conditions
-    from ..render.interpolation import build_interpolation
-    from ..render.render import evaluate
-    from ..tiles import identity_map
+    from hdt_pipeline.render.interpolation import build_interpolation
+    from hdt_pipeline.render.render import evaluate
+    from hdt_pipeline.tiles import identity_map
 
     size = 16 if quick else 32
     n_queries = 24 if quick else 96
@@ -97,7 +75,7 @@ def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> t
     st = np.stack([ss.ravel(), tt.ravel()], axis=1)
     for i, name in enumerate(grids):
         report(progress, i, len(grids), f"accuracy {name}")
-        store = open_store(capture_store(workdir / f"{name}.hdt", name, size))
+        store = open_store(capture_store(workdir / f"{name}.hdt", MATERIAL, name, size))
         queries = _off_grid_queries(n_queries, name.endswith("-light"), rng)
         truth = render_conditions(MATERIAL, queries, size)
         errors = {}
@@ -156,12 +134,12 @@ def write_obj(path: Path, points: np.ndarray, faces: np.ndarray, st: np.ndarray)
 
 def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
     """Frame times of a >= 100k-triangle sphere per interpolation mode."""
-    from ..mapping import Light, MapParams, map_mesh
-    from ..render import RenderParams, render_scene
-    from ..render.scene import read_scene
+    from hdt_pipeline.mapping import Light, MapParams, map_mesh
+    from hdt_pipeline.render import RenderParams, render_scene
+    from hdt_pipeline.render.scene import read_scene
 
     size = 512 if quick else 1024
-    store_path = capture_store(workdir / "speed.hdt", "medium", 32)
+    store_path = capture_store(workdir / "speed.hdt", MATERIAL, "medium", 32)
     points, faces, st = uv_sphere(200, 256, 4.0)
     n_tri = int(faces.shape[0])
     write_obj(workdir / "sphere.obj", points, faces, st)

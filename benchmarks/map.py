@@ -26,36 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..colour import DEFAULT_CONFIG, LINEAR_REC709, to_display
-from ..grids import grid
-from ..images import read_image, write_image
-from ..progress import ProgressFn, report
-from ..store import StoreWriter
+from hdt_pipeline.capture import capture_store
+from hdt_pipeline.colour import LINEAR_REC709, to_display
+from hdt_pipeline.images import read_image, write_image
+from hdt_pipeline.progress import ProgressFn, report
+
 from . import BenchResult, Table
 
 MATERIAL = "weave"
 TILE_PX = 32
-
-
-def _store(path: Path) -> Path:
-    from ..capture import render_conditions
-
-    g = grid("coarse")
-    texels = render_conditions(MATERIAL, g.conditions, TILE_PX, seed=0)
-    attrs = {
-        "grid": "coarse",
-        "colorspace": {
-            "config": DEFAULT_CONFIG,
-            "input": [LINEAR_REC709],
-            "working": LINEAR_REC709,
-        },
-        "source": {"kind": "procedural", "material": MATERIAL},
-        "provenance": {"stage": "bench", "params": {}, "inputs": {}},
-    }
-    with StoreWriter(path, g.conditions, texels.shape[1:], attrs) as w:
-        w.write(0, texels)
-        w.commit()
-    return path
 
 
 def _numpy_angles(n, t, sign, d):
@@ -71,7 +50,7 @@ def _numpy_angles(n, t, sign, d):
 
 
 def _angle_kernel_table(rng: np.random.Generator, count: int) -> tuple[Table, dict[str, bool]]:
-    from ..mapping.angles import surface_angles
+    from hdt_pipeline.mapping.angles import surface_angles
 
     n = rng.normal(size=(count, 3))
     n /= np.linalg.norm(n, axis=1, keepdims=True)
@@ -112,12 +91,12 @@ def _angle_kernel_table(rng: np.random.Generator, count: int) -> tuple[Table, di
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
     from pxr import Usd, UsdValidation
 
-    from ..mapping import Light, MapParams, map_mesh
-    from ..mapping.cushion import cushion_mesh, write_obj
+    from hdt_pipeline.mapping import Light, MapParams, map_mesh
+    from hdt_pipeline.mapping.cushion import cushion_mesh, write_obj
 
     segments = 24 if quick else 160
     report(progress, 0, 4, "map: store")
-    store = _store(workdir / "weave.hdt")
+    store = capture_store(workdir / "weave.hdt", MATERIAL, "coarse", TILE_PX)
     mesh = cushion_mesh(segments=segments)
     mesh_path = workdir / f"cushion{segments}.obj"
     write_obj(mesh_path, mesh)

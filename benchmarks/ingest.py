@@ -32,12 +32,13 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from ..colour import DEFAULT_WORKING
-from ..hashing import file_checksum
-from ..images import read_image
-from ..ingest.stream import one_oiio_thread
-from ..progress import ProgressFn
-from ..store import StoreWriter, check_store, tile_block
+from hdt_pipeline.colour import DEFAULT_WORKING
+from hdt_pipeline.hashing import file_checksum
+from hdt_pipeline.images import read_image
+from hdt_pipeline.ingest.stream import one_oiio_thread
+from hdt_pipeline.progress import ProgressFn
+from hdt_pipeline.store import StoreWriter, check_store, tile_block
+
 from . import BenchResult, Table
 
 RATIO_TARGET = 0.7
@@ -108,10 +109,10 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
     file, the tile layout of each batch (:func:`store.tile_block`); then, in wall
     seconds, the store (gathering the shards, writing, committing).
     """
-    from ..ingest.halfpath import half_to_half
-    from ..ingest.manifest import load_capture
-    from ..ingest.stage import MAX_BATCH, IngestParams, _config
-    from ..ingest.validate import plan
+    from hdt_pipeline.ingest.halfpath import half_to_half
+    from hdt_pipeline.ingest.manifest import load_capture
+    from hdt_pipeline.ingest.stage import MAX_BATCH, IngestParams, _config
+    from hdt_pipeline.ingest.validate import plan
 
     capture = load_capture(cap_dir)
     entries = capture.entries[:COST_IMAGES]
@@ -153,9 +154,9 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
 
 
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    from ..capture import capture
-    from ..ingest import IngestParams, ingest
-    from ..ingest.manifest import load_capture
+    from hdt_pipeline.capture import capture
+    from hdt_pipeline.ingest import IngestParams, ingest
+    from hdt_pipeline.ingest.manifest import load_capture
 
     grid_name, size = ("coarse", 64) if quick else ("paper127", 128)
     cap_dir = workdir / f"towel-{grid_name}-{size}"

@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from ..capture import capture, preview_sheet, render_conditions
-from ..capture.render import iter_render
-from ..grids import grid
-from ..progress import ProgressFn
+from hdt_pipeline.capture import capture, preview_sheet, render_conditions
+from hdt_pipeline.capture.render import iter_render
+from hdt_pipeline.grids import grid
+from hdt_pipeline.progress import ProgressFn
+
 from . import BenchResult, Table
 
 #: capture total / (render only + plain write loop) must stay under this; the

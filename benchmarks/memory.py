@@ -32,8 +32,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-from ..errors import HdtError
-from ..progress import ProgressFn, report
+from hdt_pipeline.errors import HdtError
+from hdt_pipeline.progress import ProgressFn, report
+
 from . import BenchResult, Table
 
 #: (grid, image size) of each run, smallest first.
@@ -71,7 +72,7 @@ def peak_rss_self() -> int:
 
 def child_main() -> None:
     """Run ``hdt`` with ``sys.argv[1:]``, then write the peak RSS to ``$HDT_MEMORY_REPORT``."""
-    from ..cli.main import main
+    from hdt_pipeline.cli.main import main
 
     try:
         code = main(sys.argv[1:])
@@ -89,7 +90,7 @@ def measure(args: list, log: Path) -> Measured:
     HdtError : the command failed (its output is in ``log``).
     """
     peak_file = log.with_suffix(".peak")
-    code = "from hdt_pipeline.bench.memory import child_main; child_main()"
+    code = "from benchmarks.memory import child_main; child_main()"
     env = {**os.environ, REPORT_ENV: str(peak_file)}
     t0 = time.perf_counter()
     with open(log, "w") as out:
@@ -119,8 +120,8 @@ def run_one(grid_name: str, size: int, workdir: Path) -> dict:
     -------
     dict : conditions, data_bytes (the store's texels), and a :class:`Measured` per stage.
     """
-    from ..mapping.cushion import cushion_mesh, write_obj
-    from ..store import open_store
+    from hdt_pipeline.mapping.cushion import cushion_mesh, write_obj
+    from hdt_pipeline.store import open_store
 
     capture, store, asset = workdir / "capture", workdir / "store.hdt", workdir / "asset.usda"
     shutil.rmtree(capture, ignore_errors=True)
