@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdValidation
 
+from hdt_pipeline.asset import Light
 from hdt_pipeline.errors import InputError, ParameterError
 from hdt_pipeline.grids import grid
 from hdt_pipeline.images import read_image, read_info
-from hdt_pipeline.mapping import Light, MapParams, map_mesh, package_asset
+from hdt_pipeline.mapping import MapParams, map_mesh, package_asset
 from hdt_pipeline.mapping.angles import surface_angles
 from hdt_pipeline.mapping.cleanup import clean_mesh
 from hdt_pipeline.mapping.cushion import cushion_mesh, write_obj

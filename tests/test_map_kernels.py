@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from hdt_pipeline.grids import to_vector
-from hdt_pipeline.mapping import _kernels
 from hdt_pipeline.mapping.angles import surface_angles
 from hdt_pipeline.mapping.tangents import tangent_frames, vertex_normals
 from hdt_pipeline.mapping.unwrap import weld_wedges
@@ -242,30 +241,3 @@ def test_degenerate_uv_triangles_give_finite_frames(rng):
     assert np.max(np.abs(np.sum(frames.tangents * normals[wv], axis=1))) < 1e-12
     a = surface_angles(normals, frames.tangents, frames.signs, wv, np.ones_like(points))
     assert np.isfinite(a.phi).all() and np.isfinite(a.theta).all()
-
-
-# --------------------------------------------------------------------------- rasterizer
-def ref_raster(corner_xy, width, height):
-    face = -np.ones((height, width), dtype=np.int64)
-    for f, tri in enumerate(corner_xy):
-        (x0, y0), (x1, y1), (x2, y2) = tri
-        area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-        if area == 0:
-            continue
-        for r in range(height):
-            for c in range(width):
-                px, py = c + 0.5, r + 0.5
-                w0 = ((x1 - px) * (y2 - py) - (x2 - px) * (y1 - py)) / area
-                w1 = ((x2 - px) * (y0 - py) - (x0 - px) * (y2 - py)) / area
-                if min(w0, w1, 1 - w0 - w1) >= -1e-9:
-                    face[r, c] = f
-    return face
-
-
-def test_rasterize_matches_reference(rng):
-    corner_xy = rng.uniform(-3, 27, size=(12, 3, 2))
-    face, bary = _kernels.rasterize(corner_xy, 24, 20)
-    np.testing.assert_array_equal(face, ref_raster(corner_xy, 24, 20))
-    r, c = np.nonzero(face >= 0)
-    rebuilt = np.einsum("pk,pkj->pj", bary[r, c].astype(np.float64), corner_xy[face[r, c]])
-    np.testing.assert_allclose(rebuilt, np.stack([c + 0.5, r + 0.5], 1), atol=1e-4)

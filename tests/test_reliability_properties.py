@@ -34,10 +34,10 @@ from hdt_pipeline.errors import ImageError
 from hdt_pipeline.grids import TWO_PI, directions, from_vector, grid, to_vector
 from hdt_pipeline.images import write_image
 from hdt_pipeline.ingest import IngestParams, ingest
+from hdt_pipeline.lookup.conditions import INTERPOLATIONS, build_interpolation
 from hdt_pipeline.mapping.angles import surface_angles
 from hdt_pipeline.mapping.tangents import tangent_frames, vertex_normals
 from hdt_pipeline.mapping.unwrap import weld_wedges
-from hdt_pipeline.render.interpolation import INTERPOLATIONS, build_interpolation
 from hdt_pipeline.store import open_store, read_conditions
 
 BOUNDED = settings(

@@ -9,18 +9,19 @@ import numpy as np
 import pytest
 from test_render_support import analytic_btf, make_store, quad, write_asset
 
+from hdt_pipeline.asset import Camera, read_asset
 from hdt_pipeline.bench.render import uv_sphere
 from hdt_pipeline.colour import canonical_colorspace
 from hdt_pipeline.errors import MeshError, ParameterError
 from hdt_pipeline.grids import grid, to_vector
 from hdt_pipeline.images import read_image, read_info
-from hdt_pipeline.render import RenderParams, _lookup, render, render_scene
-from hdt_pipeline.render.interpolation import (
+from hdt_pipeline.lookup import _kernels as lookup_kernels
+from hdt_pipeline.lookup.conditions import (
     DirectionTriangulation,
     build_interpolation,
 )
-from hdt_pipeline.render.raster import focal_scales, interpolate, rasterize
-from hdt_pipeline.render.scene import Camera, read_scene
+from hdt_pipeline.raster import focal_scales, interpolate, rasterize
+from hdt_pipeline.render import RenderParams, render, render_scene
 from hdt_pipeline.store import open_store
 from hdt_pipeline.tiles import identity_map
 
@@ -74,7 +75,7 @@ def raycast_reference(points, camera: Camera, width, height, cull):
 def camera_at(eye, target, vfov_deg=40.0, near=0.05, far=100.0) -> Camera:
     from test_render_support import look_at
 
-    return Camera(look_at(eye, target), np.radians(vfov_deg), near, far)
+    return Camera(look_at(eye, target).T[None], np.radians(vfov_deg), near=near, far=far)
 
 
 # --------------------------------------------------------------------------- rasterizer
@@ -118,7 +119,7 @@ def test_perspective_correct_interpolation_on_a_slanted_quad():
     d = np.stack(
         [(2 * (xs + 0.5) / w - 1) / fx, (1 - 2 * (ys + 0.5) / h) / fy, -np.ones(xs.size)], 1
     )
-    d = d @ cam.to_world[:3, :3].T
+    d = d @ cam.matrices[0, :3, :3]  # row-vector convention
     origin = cam.position
     normal = rot @ np.array([0.0, 0.0, 1.0])
     t = -(origin @ normal) / (d @ normal)
@@ -312,7 +313,7 @@ def test_shade_kernel_matches_the_loop_reference(rng):
     # the kernel reads texels through row_of: store rows 10..14 are texel rows 0..4
     row_of = np.zeros(15, np.int64)
     row_of[10:] = np.arange(5)
-    got = _lookup.shade(st, taps + 10, w, scale, row_of, texels, smap)
+    got = lookup_kernels.shade(st, taps + 10, w, scale, row_of, texels, smap)
     np.testing.assert_allclose(got, shade_reference(st, taps, w, scale, texels, smap), rtol=1e-5)
 
 
@@ -322,7 +323,7 @@ def test_bilinear_lookup_is_exact_at_texel_centres():
     st = np.stack([(cols.ravel() + 0.5) / 4 + 2, 1 - (rows.ravel() + 0.5) / 4 - 1], 1)
     one = np.ones((16, 1, 1))
     zeros = np.zeros((16, 1, 1), np.int64)
-    got = _lookup.shade(
+    got = lookup_kernels.shade(
         st, zeros, one, np.ones((16, 1, 3)), np.zeros(1, np.int64), texels, identity_map(4, 4)
     )
     np.testing.assert_allclose(got, texels[0].reshape(16, 3), atol=1e-4)
@@ -360,7 +361,7 @@ def test_flat_quad_matches_the_btf_at_the_exact_angles(flat_scene, tmp_path, int
     )
     img = read_image(tmp_path / "f.exr")
     assert s["pixels_covered"] >= 30 * 30
-    scene = read_scene(asset, angles=False)
+    scene = read_asset(asset, angles=False)
     theta_l, phi_l = np.radians(33.0), np.radians(47.0)
     # the view is the normal to within 0.02 degrees here: compare with theta_v = 0
     truth = analytic_btf(np.array([[0.0, 0.0, theta_l, phi_l]]), 32)[0]
@@ -411,17 +412,17 @@ def test_sphere_light_falls_off_with_distance_squared(tmp_path):
 
 
 def test_only_the_conditions_used_are_read(flat_scene, tmp_path, monkeypatch):
-    render_module = importlib.import_module("hdt_pipeline.render.render")
+    shading_module = importlib.import_module("hdt_pipeline.lookup.shading")
     asset, store_path, _ = flat_scene
     asked = []
-    real = render_module.read_conditions
+    real = shading_module.read_conditions
 
     def spy(store, index):
         asked.append(np.asarray(index).copy())
         return real(store, index)
 
-    monkeypatch.setattr(render_module, "read_conditions", spy)
-    scene = read_scene(asset)
+    monkeypatch.setattr(shading_module, "read_conditions", spy)
+    scene = read_asset(asset)
     store = open_store(store_path)
     _, stats = render_scene(scene, store, RenderParams(24, 24, interp="barycentric"))
     assert len(asked) == 1
@@ -535,8 +536,8 @@ def test_missing_angle_primvars_name_the_primvar(tmp_path):
     stage.GetPrimAtPath("/Asset/geo/mesh").RemoveProperty("primvars:hdt:thetaLight0")
     stage.Save()
     with pytest.raises(MeshError, match="thetaLight0"):
-        read_scene(asset)
-    read_scene(asset, angles=False)  # per-pixel angles do not need it
+        read_asset(asset)
+    read_asset(asset, angles=False)  # per-pixel angles do not need it
 
 
 def test_same_image_at_one_and_two_threads(tmp_path, hdt):

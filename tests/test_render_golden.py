@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 from test_render_support import drape_obj
 
+from hdt_pipeline.asset import Light
 from hdt_pipeline.bench.render import capture_store, uv_sphere, write_obj
 from hdt_pipeline.colour import LINEAR_REC709
 from hdt_pipeline.images import read_image, write_image
-from hdt_pipeline.mapping import Light, MapParams, map_mesh
+from hdt_pipeline.mapping import MapParams, map_mesh
 from hdt_pipeline.render import RenderParams, render
 
 GOLDEN = Path(__file__).resolve().parent / "golden"

@@ -11,7 +11,7 @@ import numpy as np
 from hdt_pipeline.bench.render import write_obj
 from hdt_pipeline.colour import LINEAR_REC709
 from hdt_pipeline.grids import grid, to_vector
-from hdt_pipeline.render.angles import local_angles, local_frame, unit
+from hdt_pipeline.lookup.local_frame import local_angles, local_frame, unit
 from hdt_pipeline.store import StoreWriter
 
 #: The analytic test BTF's spatial pattern frequencies (cycles per tile).

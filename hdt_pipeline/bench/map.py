@@ -112,7 +112,8 @@ def _angle_kernel_table(rng: np.random.Generator, count: int) -> tuple[Table, di
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
     from pxr import Usd, UsdValidation
 
-    from ..mapping import Light, MapParams, map_mesh
+    from ..asset import Light
+    from ..mapping import MapParams, map_mesh
     from ..mapping.cushion import cushion_mesh, write_obj
 
     segments = 24 if quick else 160

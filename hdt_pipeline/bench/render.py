@@ -70,8 +70,8 @@ def _off_grid_queries(n: int, light_only: bool, rng: np.random.Generator) -> np.
 def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
     """Relative error vs interpolation mode vs grid density."""
     from ..capture import render_conditions
-    from ..render.interpolation import build_interpolation
-    from ..render.render import evaluate
+    from ..lookup.conditions import build_interpolation
+    from ..lookup.shading import evaluate
     from ..tiles import identity_map
 
     size = 16 if quick else 32
@@ -156,9 +156,9 @@ def write_obj(path: Path, points: np.ndarray, faces: np.ndarray, st: np.ndarray)
 
 def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
     """Frame times of a >= 100k-triangle sphere per interpolation mode."""
-    from ..mapping import Light, MapParams, map_mesh
+    from ..asset import Light, read_asset
+    from ..mapping import MapParams, map_mesh
     from ..render import RenderParams, render_scene
-    from ..render.scene import read_scene
 
     size = 512 if quick else 1024
     store_path = capture_store(workdir / "speed.hdt", "medium", 32)
@@ -177,7 +177,7 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
         ),
         asset,
     )
-    scene = read_scene(asset)
+    scene = read_asset(asset)
     store = open_store(store_path)
     rows, times = [], {}
     for i, mode in enumerate(MODES):

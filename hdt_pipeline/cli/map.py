@@ -71,7 +71,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
-    from ..mapping import Light, MapParams, map_mesh
+    from ..asset import Light
+    from ..mapping import MapParams, map_mesh
 
     lights = tuple(
         Light(kind, vec, 1.0 if intensity is None else intensity)

@@ -7,6 +7,5 @@ Public entry points: :func:`map_mesh` with :class:`MapParams` (``hdt map``),
 from .bake_asset import bake_asset
 from .map import MapParams, map_mesh
 from .package import package_asset
-from .scene import Light
 
-__all__ = ["Light", "MapParams", "bake_asset", "map_mesh", "package_asset"]
+__all__ = ["MapParams", "bake_asset", "map_mesh", "package_asset"]

@@ -19,31 +19,10 @@ meeting at a UV seam, so each chart's corners get their own phi.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
+from ..asset import DirectionAngles
 from . import _kernels
-
-
-@dataclasses.dataclass(frozen=True)
-class DirectionAngles:
-    """Angles of one direction field over a mesh.
-
-    Attributes
-    ----------
-    theta : (V,) float32 radians, per vertex
-    phi : (W,) float32 radians, per wedge
-    below : (V,) bool, the direction was below the horizon at the vertex
-    """
-
-    theta: np.ndarray
-    phi: np.ndarray
-    below: np.ndarray
-
-    @property
-    def below_count(self) -> int:
-        return int(self.below.sum())
 
 
 def surface_angles(

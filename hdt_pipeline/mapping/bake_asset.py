@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..asset import read_asset
 from ..errors import ParameterError
 from ..images import write_image
 from ..params import check_range
 from ..progress import ProgressFn
 from ..store import open_store
-from .bake import bake_texture, read_bake_inputs
+from .bake import bake_texture
 
 #: scene-linear formats the bake is written in, with their pixel types
 FORMATS = {".exr": "half", ".tif": "float", ".tiff": "float"}
@@ -27,7 +28,7 @@ def bake_asset(
     Parameters
     ----------
     size : int in [16, 8192], pixels along the longer side
-    time_code : camera time (None: the default value = the first sample)
+    time_code : camera time (None: the earliest sample)
 
     The image (.exr half or .tif float, scene-linear) is tagged with the store's
     working colour space and written atomically.
@@ -40,15 +41,16 @@ def bake_asset(
     suffix = Path(out_path).suffix.lower()
     if suffix not in FORMATS:
         raise ParameterError("--out", f"expected one of {', '.join(FORMATS)}, got {out_path}")
-    inputs, material = read_bake_inputs(asset_path, time_code)
-    store = open_store(material["store"])
-    pixels, info = bake_texture(inputs, store, material["synthesis"], int(size), progress)
-    write_image(out_path, pixels, material["working"], FORMATS[suffix])
+    scene = read_asset(asset_path, time_code)
+    material = scene.material
+    store = open_store(material.store)
+    pixels, info = bake_texture(scene, store, int(size), progress=progress)
+    write_image(out_path, pixels, material.working_colorspace, FORMATS[suffix])
     return {
         "asset": str(asset_path),
         "texture": str(out_path),
-        "store": str(material["store"]),
-        "synthesis": material["synthesis"],
-        "colorspace": material["working"],
+        "store": str(material.store),
+        "synthesis": material.synthesis,
+        "colorspace": material.working_colorspace,
         **info,
     }

@@ -14,20 +14,31 @@ from pathlib import Path
 
 import numpy as np
 
+from ..asset import (
+    AssetGeometry,
+    Camera,
+    DirectionAngles,
+    Light,
+    Material,
+    MaterialInfo,
+    corner_scene,
+    look_at,
+    relative_asset_path,
+    write_asset,
+)
 from ..errors import MeshError, ParameterError
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn, report
 from ..store import open_store
 from ..tiles import source_map
-from .angles import DirectionAngles, surface_angles
-from .bake import BakeInputs, bake_texture
+from .angles import surface_angles
+from .bake import bake_texture
 from .cleanup import clean_mesh
 from .meshio import read_mesh
-from .scene import Camera, Light, Scene, default_camera, look_at, read_scene
+from .scene import SceneChoice, default_camera, read_scene
 from .tangents import tangent_frames, vertex_normals
 from .texture import write_texture
 from .unwrap import unwrap, weld_wedges, world_per_uv
-from .usd_writer import AssetGeometry, MaterialInfo, relative_asset_path, write_asset
 
 UNWRAP_MODES = ("auto", "always", "never")
 ASSET_SUFFIXES = (".usda", ".usd", ".usdc")
@@ -99,7 +110,7 @@ def _timed(timings: dict[str, float], step: str):
     timings[step] = round(time.perf_counter() - t0, 4)
 
 
-def resolve_scene(params: MapParams, points: np.ndarray) -> Scene:
+def resolve_scene(params: MapParams, points: np.ndarray) -> SceneChoice:
     """The camera and lights to map for (see :mod:`.scene` for the precedence)."""
     cam, lights, ignored = (None, [], [])
     if params.scene:
@@ -109,7 +120,7 @@ def resolve_scene(params: MapParams, points: np.ndarray) -> Scene:
         if target is None:
             target = 0.5 * (points.min(axis=0) + points.max(axis=0))
         matrix = look_at(params.camera_pos, target, params.camera_up)
-        camera, camera_source = Camera(matrices=matrix[None], fov_deg=params.fov), "cli"
+        camera, camera_source = Camera(matrix[None], np.radians(params.fov)), "cli"
     elif cam is not None:
         camera, camera_source = cam, str(params.scene)
     else:
@@ -124,7 +135,7 @@ def resolve_scene(params: MapParams, points: np.ndarray) -> Scene:
         if np.linalg.norm(towards) == 0.0:
             towards = np.array([0.0, 0.0, 1.0])
         chosen, lights_source = (Light("distant", tuple(towards)),), "default"
-    return Scene(camera, chosen, camera_source, lights_source, tuple(ignored))
+    return SceneChoice(camera, chosen, camera_source, lights_source, tuple(ignored))
 
 
 def map_mesh(
@@ -184,20 +195,33 @@ def map_mesh(
         view = [angles_for(pos[None, :] - mesh.points) for pos in scene.camera.positions]
         lights = [angles_for(light.directions(mesh.points)) for light in scene.lights]
     report(progress, 6, steps, "bake")
-    with _timed(timings, "bake"):
-        bake_inputs = BakeInputs(
-            points=mesh.points,
-            faces=mesh.faces,
-            st=st,
-            corner_wedge=corner_wedge,
-            wedge_vertex=wedge_vertex,
-            view=view[0],
-            lights=lights,
-            irradiance=[light.irradiance(mesh.points) for light in scene.lights],
-        )
-        pixels, bake_info = bake_texture(bake_inputs, store, params.synthesis, params.bake_size)
-    report(progress, 7, steps, "write")
     working = store.attrs["colorspace"]["working"]
+    with _timed(timings, "bake"):
+        material = Material(
+            store=Path(store_path).resolve(),
+            synthesis=params.synthesis,
+            tile_size=tile_size,
+            working_colorspace=working,
+            light_count=len(scene.lights),
+        )
+        first = Camera(scene.camera.matrices[:1], scene.camera.vfov)
+        described = corner_scene(
+            out_path,
+            mesh.points,
+            mesh.faces,
+            normals,
+            st,
+            corner_wedge,
+            frames.tangents,
+            frames.signs,
+            view[0],
+            lights,
+            first,
+            scene.lights,
+            material,
+        )
+        pixels, bake_info = bake_texture(described, store, params.bake_size)
+    report(progress, 7, steps, "write")
     texture_path = out_path.parent / f"{out_path.stem}.baked.exr"
     mpu = params.meters_per_unit or mesh.meters_per_unit
     with _timed(timings, "write_texture"):

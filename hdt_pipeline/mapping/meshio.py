@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..asset.reader import usd_error
 from ..errors import MeshError
 
 MESHLAB_SUFFIXES = (".obj", ".ply", ".stl", ".off")
@@ -113,12 +114,6 @@ def _read_meshlab(path: Path) -> MeshData:
         uv = np.asarray(m.vertex_tex_coord_matrix(), dtype=np.float64)[faces.ravel()]
     points = np.asarray(m.vertex_matrix(), dtype=np.float64).reshape(-1, 3)
     return MeshData(points=points, faces=faces, corner_uv=uv)
-
-
-def usd_error(exc: Exception) -> str:
-    """The last line of a pxr error (its text spans several lines), for a one-line message."""
-    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-    return lines[-1] if lines else "unreadable"
 
 
 def _read_usd(path: Path) -> MeshData:

@@ -16,8 +16,8 @@ import os
 from pathlib import Path
 
 from .. import atomic
+from ..asset.reader import usd_error
 from ..errors import MeshError, ParameterError
-from .meshio import usd_error
 
 
 def package_asset(asset_path: str | Path, out_path: str | Path) -> dict:

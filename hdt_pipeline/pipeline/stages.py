@@ -88,7 +88,8 @@ def run_synthesize(stage: Stage, plan: Plan, params: Any, progress: ProgressFn |
 
 
 def build_map(stage: Stage, plan: Plan) -> Any:
-    from ..mapping import Light, MapParams
+    from ..asset import Light
+    from ..mapping import MapParams
 
     p = {k: v for k, v in stage.params.items() if k not in ("mesh", "store")}
     lights = tuple(

@@ -1,9 +1,9 @@
 """Reference CPU shading of an hdt asset (``hdt render``).
 
-:func:`render` reads the USD asset (:mod:`.scene`), rasterizes it
-(:mod:`.raster`, kernels in :mod:`._raster`), looks the BTF up per pixel
-(:mod:`.interpolation`, kernels in :mod:`._lookup`) and writes the frame
-(:mod:`.output`); :mod:`.render` holds the orchestration.
+:func:`render` reads the USD asset (:func:`hdt_pipeline.asset.read_asset`),
+rasterizes it (:mod:`hdt_pipeline.raster`), looks the BTF up per pixel
+(:mod:`hdt_pipeline.lookup`) and writes the frame (:mod:`.output`);
+:mod:`.render` holds the orchestration.
 """
 
 from .render import RenderParams, render, render_scene

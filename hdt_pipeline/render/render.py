@@ -2,13 +2,15 @@
 
 Steps (each timed in the summary):
 
-1. read the scene (:mod:`.scene`) and open the store the material names;
-2. rasterize (:mod:`.raster`): triangle and perspective-correct barycentrics per pixel;
+1. read the asset (:func:`hdt_pipeline.asset.read_asset`) and open the store the
+   material names;
+2. rasterize (:mod:`hdt_pipeline.raster`): triangle and perspective-correct
+   barycentrics per pixel;
 3. per visible pixel: texture coordinates and the BTF angles of the view and of
    every light, either interpolated from the asset's per-vertex angle primvars
    (``angles="vertex"``, the paper's way) or computed from the interpolated
    position, normal and tangent (``angles="pixel"``);
-4. condition taps and weights (:mod:`.interpolation`);
+4. condition taps and weights (:mod:`hdt_pipeline.lookup.conditions`);
 5. read *only* the conditions some pixel uses (``conditions_read`` of
    ``conditions_total`` in the summary);
 6. gather: each tap's texel through the synthesis source map, the tile
@@ -16,6 +18,8 @@ Steps (each timed in the summary):
    its irradiance (captures are for unit irradiance at normal incidence and
    already hold the cosine);
 7. write the EXR (working space, tagged) and optionally the PNG (display/view).
+
+Steps 3 to 6 are :mod:`hdt_pipeline.lookup.shading`, which the bake runs too.
 
 A light below a pixel's horizon contributes nothing. With vertex angles, a
 corner is below when its ``primvars:hdt:belowHorizonLight{i}`` flag is set (or,
@@ -31,18 +35,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..asset import Scene, read_asset
 from ..colour import DEFAULT_DISPLAY, DEFAULT_VIEW, canonical_colorspace
 from ..errors import StoreError
+from ..lookup.conditions import INTERPOLATIONS, build_interpolation
+from ..lookup.shading import evaluate, shading_inputs
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn, report
-from ..store import Store, open_store, read_conditions
+from ..raster import rasterize
+from ..store import Store, open_store
 from ..tiles import source_map
-from . import _lookup
-from .angles import local_frame, to_local, unit
-from .interpolation import INTERPOLATIONS, build_interpolation
 from .output import write_outputs
-from .raster import interpolate, rasterize
-from .scene import Scene, read_scene
 
 ANGLE_MODES = ("vertex", "pixel")
 MAX_SIZE = 16384
@@ -53,7 +56,7 @@ class RenderParams:
     """Parameters of :func:`render`.
 
     width, height : int in [1, 16384], default 512 x 512 (pixels)
-    interp : "nearest" | "idw" | "barycentric" (default), see :mod:`.interpolation`
+    interp : "nearest" | "idw" | "barycentric" (default), see :mod:`hdt_pipeline.lookup.conditions`
     angles : "vertex" (default: the asset's per-vertex angle primvars) or "pixel"
         (computed per pixel from geometry, camera and lights)
     time : USD time code, or None (default) for the earliest time sample
@@ -75,118 +78,6 @@ class RenderParams:
         check_choice("--angles", self.angles, ANGLE_MODES)
         if self.time is not None:
             check_range("--time", self.time)
-
-
-@dataclasses.dataclass(frozen=True)
-class Shading:
-    """What the visible pixels need from the BTF (m = visible pixels, L = lights).
-
-    st : (m, 2) float64 tile coordinates
-    view : (m, 3) float64 unit vector of the view in the local frame (on or above the horizon)
-    light : (m, L, 3) float64 the same for every light
-    scale : (m, L, C) float64 irradiance per light and channel (0 = unlit)
-    """
-
-    st: np.ndarray
-    view: np.ndarray
-    light: np.ndarray
-    scale: np.ndarray
-
-
-def _radiance(scene: Scene, channels: int) -> np.ndarray:
-    """(L, C) light radiance in the store's channels (grey stores take the mean)."""
-    rad = np.stack([li.radiance for li in scene.lights])
-    return rad.mean(axis=1, keepdims=True) if channels == 1 else rad
-
-
-def _vertex_shading(scene: Scene, face, bary, channels: int) -> Shading:
-    rad = _radiance(scene, channels)
-    lights, scales = [], []
-    for i in range(len(scene.lights)):
-        d, up = _lookup.interpolate_directions(scene.light_dirs[i], face, bary)
-        lit = (1.0 - interpolate(scene.light_below[i], face, bary)) * up
-        lights.append(d)
-        scales.append(lit[:, None] * rad[i])
-    return Shading(
-        st=interpolate(scene.st, face, bary),
-        view=_lookup.interpolate_directions(scene.view_dirs, face, bary)[0],
-        light=np.stack(lights, axis=1),
-        scale=np.stack(scales, axis=1),
-    )
-
-
-def _pixel_shading(scene: Scene, face, bary, channels: int) -> Shading:
-    pos = interpolate(scene.points, face, bary)
-    sign = np.where(interpolate(scene.signs, face, bary) < 0.0, -1.0, 1.0)
-    frame = local_frame(
-        interpolate(scene.normals, face, bary), interpolate(scene.tangents, face, bary), sign
-    )
-    rad = _radiance(scene, channels)
-    lights, scales = [], []
-    for i, light in enumerate(scene.lights):
-        if light.kind == "distant":
-            d = np.broadcast_to(light.vector, pos.shape)
-            falloff = np.ones(pos.shape[0])
-        else:
-            to_light = light.vector - pos
-            d2 = np.maximum(np.sum(to_light * to_light, axis=1), 1e-300)
-            d = to_light / np.sqrt(d2)[:, None]
-            falloff = 1.0 / d2
-        local, up = _lookup.above_horizon(to_local(d, frame))
-        lights.append(local)
-        scales.append((up * falloff)[:, None] * rad[i])
-    view = _lookup.above_horizon(to_local(unit(scene.camera.position - pos), frame))[0]
-    return Shading(
-        st=interpolate(scene.st, face, bary),
-        view=view,
-        light=np.stack(lights, axis=1),
-        scale=np.stack(scales, axis=1),
-    )
-
-
-def shading_inputs(scene: Scene, face: np.ndarray, bary: np.ndarray, mode: str, channels: int):
-    """The :class:`Shading` of pixels seeing triangles ``face`` (m,) at ``bary`` (m, 3)."""
-    return (_vertex_shading if mode == "vertex" else _pixel_shading)(scene, face, bary, channels)
-
-
-def evaluate(
-    store: Store,
-    smap: np.ndarray,
-    method,
-    st: np.ndarray,
-    view: np.ndarray,
-    light: np.ndarray,
-    scale: np.ndarray,
-) -> tuple[np.ndarray, int]:
-    """BTF values of queries, reading only the conditions they use.
-
-    Parameters
-    ----------
-    store, smap : the store and the tile's source map (Ho, Wo, 2) int32
-    method : a built interpolation (:func:`.interpolation.build_interpolation`)
-    st : (m, 2) tile coordinates; view : (m, 3), light : (m, L, 3) unit local vectors
-    scale : (m, L, C) per-light factor (0 skips the light there)
-
-    Returns
-    -------
-    values : (m, C) float32; conditions_read : int
-    """
-    idx, w = method.taps(view, light)
-    scale = np.ascontiguousarray(scale, dtype=np.float64)
-    used = np.flatnonzero(_lookup.used_rows(idx, w, scale, store.n))
-    texels = read_conditions(store, used)
-    row_of = np.zeros(store.n, np.int64)
-    row_of[used] = np.arange(used.size)
-    values = _lookup.shade(
-        np.ascontiguousarray(st, dtype=np.float64),
-        idx,
-        w,
-        scale,
-        row_of,
-        np.ascontiguousarray(texels, dtype=np.float32),
-        np.ascontiguousarray(smap, dtype=np.int32),
-    )
-    return values, int(used.size)
 
 
 def working_colorspace(scene: Scene, store: Store) -> str:
@@ -278,7 +169,7 @@ def render(
     InputError : a bad asset, store or parameter; nothing is written then.
     """
     start = time.perf_counter()
-    scene = read_scene(asset_path, params.time, angles=params.angles == "vertex")
+    scene = read_asset(asset_path, params.time, angles=params.angles == "vertex")
     store = open_store(scene.material.store)
     colorspace = working_colorspace(scene, store)
     image, stats = render_scene(scene, store, params, progress)

@@ -1,8 +1,8 @@
-"""The OpenUSD asset: layout, mesh with angle primvars, HdtMaterialAPI material, scene.
+"""Write the OpenUSD asset: layout, mesh with angle primvars, HdtMaterialAPI material, scene.
 
-The layout and every name follow the asset contract in ``schemas/usd/README.md``
-(the rendering stage reads exactly these). The layer is written to a hidden
-temporary sibling and renamed into place.
+The one asset writer. The layout and every name are those of :mod:`.contract`
+(``schemas/usd/README.md``), which :mod:`.reader` reads. The layer is written to
+a hidden temporary sibling and renamed into place.
 """
 
 from __future__ import annotations
@@ -16,13 +16,10 @@ from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
 
 from .. import atomic
 from ..colour import interop_id
-from .angles import DirectionAngles
+from . import contract as C
+from .description import DirectionAngles
 from .scene import Camera, Light, frame_towards
 
-ROOT = "/Asset"
-MESH = "/Asset/geo/mesh"
-MATERIAL = "/Asset/mtl/hdt"
-CAMERA = "/Asset/scene/camera"
 #: film height of the written camera (mm, USD's default); focalLength gives the fov
 VERTICAL_APERTURE = 20.955
 
@@ -101,11 +98,11 @@ def write_asset(
         stage = Usd.Stage.CreateNew(str(tmp))
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, float(meters_per_unit))
-        root = UsdGeom.Xform.Define(stage, ROOT)
+        root = UsdGeom.Xform.Define(stage, C.ROOT)
         stage.SetDefaultPrim(root.GetPrim())
         Usd.ModelAPI(root.GetPrim()).SetKind(Kind.Tokens.component)
-        for scope in ("geo", "mtl", "scene"):
-            UsdGeom.Scope.Define(stage, f"{ROOT}/{scope}")
+        for scope in C.SCOPES:
+            UsdGeom.Scope.Define(stage, scope)
         if camera.animated:
             stage.SetStartTimeCode(camera.times[0])
             stage.SetEndTimeCode(camera.times[-1])
@@ -121,7 +118,7 @@ def write_asset(
 
 
 def _write_mesh(stage, g: AssetGeometry):
-    mesh = UsdGeom.Mesh.Define(stage, MESH)
+    mesh = UsdGeom.Mesh.Define(stage, C.MESH)
     pts = np.asarray(g.points, dtype=np.float32)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
     mesh.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
@@ -135,28 +132,28 @@ def _write_mesh(stage, g: AssetGeometry):
     idx = Vt.IntArray.FromNumpy(np.asarray(g.corner_wedge, dtype=np.int32))
     api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
     fv = UsdGeom.Tokens.faceVarying
-    st = api.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, fv)
+    st = api.CreatePrimvar(C.ST, Sdf.ValueTypeNames.TexCoord2fArray, fv)
     st.Set(Vt.Vec2fArray.FromNumpy(np.asarray(g.st, dtype=np.float32)))
     st.SetIndices(idx)
-    tan = api.CreatePrimvar("tangents", Sdf.ValueTypeNames.Float3Array, fv)
+    tan = api.CreatePrimvar(C.TANGENTS, Sdf.ValueTypeNames.Float3Array, fv)
     tan.Set(Vt.Vec3fArray.FromNumpy(np.asarray(g.tangents, dtype=np.float32)))
     tan.SetIndices(idx)
-    sign = api.CreatePrimvar("tangentSigns", Sdf.ValueTypeNames.FloatArray, fv)
+    sign = api.CreatePrimvar(C.TANGENT_SIGNS, Sdf.ValueTypeNames.FloatArray, fv)
     sign.Set(Vt.FloatArray.FromNumpy(np.asarray(g.signs, dtype=np.float32)))
     sign.SetIndices(idx)
     return mesh
 
 
 def _write_angles(mesh, g: AssetGeometry, view, lights, camera: Camera) -> None:
-    """``hdt:theta*`` (vertex), ``hdt:phi*`` and ``hdt:belowHorizon*`` (face-varying)."""
+    """theta (vertex), phi and below-horizon (face-varying) primvars of every direction."""
     api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
     idx = Vt.IntArray.FromNumpy(np.asarray(g.corner_wedge, dtype=np.int32))
     fv, vx = UsdGeom.Tokens.faceVarying, UsdGeom.Tokens.vertex
 
-    def write(suffix: str, samples: list[DirectionAngles], times: tuple[float, ...]) -> None:
-        theta = api.CreatePrimvar(f"hdt:theta{suffix}", Sdf.ValueTypeNames.FloatArray, vx)
-        phi = api.CreatePrimvar(f"hdt:phi{suffix}", Sdf.ValueTypeNames.FloatArray, fv)
-        below = api.CreatePrimvar(f"hdt:belowHorizon{suffix}", Sdf.ValueTypeNames.BoolArray, fv)
+    def write(name: str, samples: list[DirectionAngles], times: tuple[float, ...]) -> None:
+        theta = api.CreatePrimvar(C.theta(name), Sdf.ValueTypeNames.FloatArray, vx)
+        phi = api.CreatePrimvar(C.phi(name), Sdf.ValueTypeNames.FloatArray, fv)
+        below = api.CreatePrimvar(C.below_horizon(name), Sdf.ValueTypeNames.BoolArray, fv)
         phi.SetIndices(idx)
         below.SetIndices(idx)
         codes = [Usd.TimeCode.Default()] + [Usd.TimeCode(t) for t in times]
@@ -166,37 +163,37 @@ def _write_angles(mesh, g: AssetGeometry, view, lights, camera: Camera) -> None:
             phi.Set(Vt.FloatArray.FromNumpy(np.asarray(a.phi, dtype=np.float32)), code)
             below.Set(Vt.BoolArray.FromNumpy(np.asarray(a.below)[g.wedge_vertex]), code)
 
-    write("View", view, camera.times if camera.animated else ())
+    write(C.VIEW, view, camera.times if camera.animated else ())
     for i, a in enumerate(lights):
-        write(f"Light{i}", [a], ())
+        write(C.light_direction(i), [a], ())
 
 
 def _write_material(stage, m: MaterialInfo, light_count: int):
-    mat = UsdShade.Material.Define(stage, MATERIAL)
+    mat = UsdShade.Material.Define(stage, C.MATERIAL)
     prim = mat.GetPrim()
-    prim.ApplyAPI("HdtMaterialAPI")
-    prim.GetAttribute("hdt:store").Set(Sdf.AssetPath(m.store))
-    prim.GetAttribute("hdt:synthesis").Set(m.synthesis)
-    prim.GetAttribute("hdt:tileSize").Set(float(m.tile_size))
-    prim.GetAttribute("hdt:workingColorSpace").Set(m.working_colorspace)
-    prim.GetAttribute("hdt:lightCount").Set(int(light_count))
+    prim.ApplyAPI(C.API_SCHEMA)
+    prim.GetAttribute(C.STORE).Set(Sdf.AssetPath(m.store))
+    prim.GetAttribute(C.SYNTHESIS).Set(m.synthesis)
+    prim.GetAttribute(C.TILE_SIZE).Set(float(m.tile_size))
+    prim.GetAttribute(C.WORKING_COLORSPACE).Set(m.working_colorspace)
+    prim.GetAttribute(C.LIGHT_COUNT).Set(int(light_count))
 
     f2, f3 = Sdf.ValueTypeNames.Float2, Sdf.ValueTypeNames.Float3
-    reader = UsdShade.Shader.Define(stage, f"{MATERIAL}/stReader")
+    reader = UsdShade.Shader.Define(stage, f"{C.MATERIAL}/{C.ST_READER}")
     reader.CreateIdAttr("UsdPrimvarReader_float2")
-    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set(C.ST)
     reader.CreateOutput("result", f2)
 
     lo = np.asarray(m.st_lo, dtype=np.float64)
     span = np.maximum(np.asarray(m.st_hi, dtype=np.float64) - lo, 1e-12)
-    xform = UsdShade.Shader.Define(stage, f"{MATERIAL}/stToTexture")
+    xform = UsdShade.Shader.Define(stage, f"{C.MATERIAL}/{C.ST_TO_TEXTURE}")
     xform.CreateIdAttr("UsdTransform2d")
     xform.CreateInput("in", f2).ConnectToSource(reader.ConnectableAPI(), "result")
     xform.CreateInput("scale", f2).Set(tuple(float(x) for x in 1.0 / span))
     xform.CreateInput("translation", f2).Set(tuple(float(x) for x in -lo / span))
     xform.CreateOutput("result", f2)
 
-    tex = UsdShade.Shader.Define(stage, f"{MATERIAL}/baked")
+    tex = UsdShade.Shader.Define(stage, f"{C.MATERIAL}/{C.BAKED}")
     tex.CreateIdAttr("UsdUVTexture")
     file_input = tex.CreateInput("file", Sdf.ValueTypeNames.Asset)
     file_input.Set(Sdf.AssetPath(m.texture))
@@ -209,7 +206,7 @@ def _write_material(stage, m: MaterialInfo, light_count: int):
     tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
     tex.CreateOutput("rgb", f3)
 
-    surf = UsdShade.Shader.Define(stage, f"{MATERIAL}/preview")
+    surf = UsdShade.Shader.Define(stage, f"{C.MATERIAL}/{C.PREVIEW}")
     surf.CreateIdAttr("UsdPreviewSurface")
     surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
         tex.ConnectableAPI(), "rgb"
@@ -222,14 +219,14 @@ def _write_material(stage, m: MaterialInfo, light_count: int):
 
 
 def _write_camera(stage, camera: Camera, points: np.ndarray) -> None:
-    cam = UsdGeom.Camera.Define(stage, CAMERA)
+    cam = UsdGeom.Camera.Define(stage, C.CAMERA)
     op = cam.AddTransformOp()
     if camera.animated:
         for t, m in zip(camera.times, camera.matrices, strict=True):
             op.Set(Gf.Matrix4d(m.tolist()), Usd.TimeCode(t))
     else:
         op.Set(Gf.Matrix4d(camera.matrices[0].tolist()))
-    half = np.tan(np.radians(camera.fov_deg) / 2.0)
+    half = np.tan(camera.vfov / 2.0)
     cam.CreateProjectionAttr(UsdGeom.Tokens.perspective)
     cam.CreateVerticalApertureAttr(VERTICAL_APERTURE)
     cam.CreateHorizontalApertureAttr(VERTICAL_APERTURE)
@@ -242,7 +239,7 @@ def _write_camera(stage, camera: Camera, points: np.ndarray) -> None:
 
 def _write_lights(stage, lights: tuple[Light, ...]) -> None:
     for i, light in enumerate(lights):
-        path = f"{ROOT}/scene/light{i}"
+        path = C.light_path(i)
         if light.kind == "distant":
             lux = UsdLux.DistantLight.Define(stage, path)
             lux.AddTransformOp().Set(Gf.Matrix4d(frame_towards(light.vector).tolist()))
@@ -252,5 +249,5 @@ def _write_lights(stage, lights: tuple[Light, ...]) -> None:
             lux.CreateTreatAsPointAttr(True)
             lux.CreateRadiusAttr(0.0)
         lux.CreateIntensityAttr(float(light.intensity))
-        attr = lux.GetPrim().CreateAttribute("hdt:lightIndex", Sdf.ValueTypeNames.Int, custom=True)
+        attr = lux.GetPrim().CreateAttribute(C.LIGHT_INDEX, Sdf.ValueTypeNames.Int, custom=True)
         attr.Set(i)

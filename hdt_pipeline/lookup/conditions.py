@@ -1,11 +1,14 @@
-"""Condition interpolation: which stored conditions a query (view, light) blends.
+"""Condition lookup: which stored conditions a query (view, light) blends, and how much.
+
+The one condition lookup of the toolkit: the renderer and the bake both call it.
 
 A method is built once from the store's conditions and answers, for ``m``
 queries and ``L`` lights, taps ``(m, L, K)`` (rows of the store's conditions)
 with weights ``(m, L, K)`` that sum to 1; a query that falls on a stored
 condition gets weight 1 there (within 1e-9 rad). Queries are unit vectors in
 the local frame (``grids.to_vector`` of the angles), on or above the horizon.
-Registry: :data:`INTERPOLATIONS` ``{"nearest", "idw", "barycentric"}``.
+Registry: :data:`INTERPOLATIONS` (``nearest``, ``idw``, ``barycentric``); a spec's
+``run(grid)`` builds the method over a :class:`~hdt_pipeline.grids.Grid`.
 
 Condition distance (``nearest`` and ``idw``)
 --------------------------------------------
@@ -39,7 +42,8 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, polar_plane, to_vector
-from . import _lookup
+from ..registry import MethodSpec, Registry
+from . import _kernels
 
 #: Distance below which a query is on a stored condition (radians-ish, chord units).
 EXACT_DISTANCE = 1e-9
@@ -154,7 +158,7 @@ class DirectionTriangulation:
             w = np.zeros((m, 3))
             w[:, 0] = 1.0
             return np.zeros((m, 3), np.int64), w
-        return _lookup.locate(
+        return _kernels.locate(
             np.ascontiguousarray(vectors, dtype=np.float64),
             self.vertices,
             self.simplices,
@@ -193,16 +197,29 @@ class Barycentric:
         m, n_lights = light.shape[:2]
         vi, vw = self.views.locate(view)
         li, lw = self.lights.locate(light.reshape(-1, 3))
-        return _lookup.product_taps(
+        return _kernels.product_taps(
             vi, vw, li.reshape(m, n_lights, 3), lw.reshape(m, n_lights, 3), self.condition_of
         )
 
 
-INTERPOLATIONS = {
-    "nearest": lambda grid: KNearest.build(grid, 1, 0.0),
-    "idw": lambda grid: KNearest.build(grid, IDW_K, IDW_POWER),
-    "barycentric": Barycentric.build,
-}
+INTERPOLATIONS = Registry(
+    "interpolation",
+    MethodSpec(
+        "nearest",
+        lambda grid: KNearest.build(grid, 1, 0.0),
+        "the nearest stored condition (view and light chord distances)",
+    ),
+    MethodSpec(
+        "idw",
+        lambda grid: KNearest.build(grid, IDW_K, IDW_POWER),
+        f"the {IDW_K} nearest conditions weighted by distance^-{IDW_POWER:g}",
+    ),
+    MethodSpec(
+        "barycentric",
+        Barycentric.build,
+        "3 view x 3 light taps of Delaunay triangles (needs every view-light pair)",
+    ),
+)
 
 
 def build_interpolation(name: str, conditions: np.ndarray):
@@ -212,9 +229,4 @@ def build_interpolation(name: str, conditions: np.ndarray):
     vectors in the local frame), both (m, L, K): int64 condition rows and float64
     weights summing to 1.
     """
-    if name not in INTERPOLATIONS:
-        raise ParameterError(
-            "--interp",
-            f"unknown interpolation {name!r}; expected one of {', '.join(INTERPOLATIONS)}",
-        )
-    return INTERPOLATIONS[name](grid_from_conditions(conditions))
+    return INTERPOLATIONS.spec(name, "--interp").run(grid_from_conditions(conditions))

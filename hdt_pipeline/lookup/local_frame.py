@@ -5,7 +5,7 @@ Local frame (see :mod:`hdt_pipeline.grids` and the asset contract): ``x = T``
 from ``N``; ``phi`` the azimuth of the direction's projection on the tangent
 plane, counter-clockwise about ``N`` from ``T``, in [0, 2 pi); ``phi = 0`` along
 the normal. Directions below the horizon have ``theta > pi / 2`` (local z < 0)
-here; the renderer moves them to the horizon (``_lookup.above_horizon``).
+here; the lookup moves them to the horizon (``_kernels.above_horizon``).
 """
 
 from __future__ import annotations

@@ -1,9 +1,13 @@
-"""Rasterize a scene's triangles for its camera: which triangle each pixel sees.
+"""The one rasterizer: which triangle each pixel centre sees, for the renderer's camera
+(:func:`rasterize`) and for the bake's UV layout (:func:`rasterize_uv`).
 
 The output is a visibility buffer (:class:`Frame`): per pixel the triangle
 index and its perspective-correct barycentric coordinates. Any per-corner
-attribute ``(T, 3, ...)`` is then interpolated at the visible pixels with
-:func:`interpolate`. The kernels live in :mod:`._raster`.
+attribute ``(T, 3, ...)`` is then interpolated at the covered pixels with
+:func:`interpolate`. Both views go through the same kernels (:mod:`._kernels`):
+vertices snapped to 1/256 pixel, a pixel centre on an edge belongs to the
+triangle, and of several triangles at a pixel the nearest wins, the lower
+triangle index on an exact depth tie.
 """
 
 from __future__ import annotations
@@ -12,8 +16,8 @@ import dataclasses
 
 import numpy as np
 
-from . import _raster
-from .scene import Camera
+from ..asset import Camera
+from . import _kernels
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,13 +60,37 @@ def rasterize(points: np.ndarray, camera: Camera, width: int, height: int, cull:
     to_cam = camera.to_camera
     cam = np.ascontiguousarray(points @ to_cam[:3, :3].T + to_cam[:3, 3], dtype=np.float64)
     fx, fy = focal_scales(camera, width, height)
-    screen, bary, count = _raster.setup_triangles(
+    screen, bary, count = _kernels.setup_triangles(
         cam, width, height, fx, fy, camera.near, int(cull)
     )
-    face, out_bary, inv_w = _raster.rasterize(screen, bary, count, width, height, camera.far)
+    return _frame(*_kernels.rasterize(screen, bary, count, width, height, camera.far))
+
+
+def rasterize_uv(corner_xy: np.ndarray, width: int, height: int) -> Frame:
+    """Rasterization of a flat layout (the bake's UV triangles), every triangle at depth 1.
+
+    Parameters
+    ----------
+    corner_xy : (T, 3, 2) float corners in pixel units (x right, y down; pixel
+        (r, c) has its centre at (c + 0.5, r + 0.5))
+    width, height : image size in pixels
+
+    Both windings are drawn (mirrored charts); barycentrics are affine. Where
+    triangles overlap (an overlapping UV layout), the lower triangle index wins.
+    """
+    n = corner_xy.shape[0]
+    screen = np.ones((n, 2, 3, 3))
+    screen[:, 0, :, :2] = np.round(np.asarray(corner_xy) * _kernels.SUBPIXEL) / _kernels.SUBPIXEL
+    bary = np.zeros((n, 2, 3, 3))
+    bary[:, 0] = np.eye(3)
+    count = np.ones(n, np.int64)
+    return _frame(*_kernels.rasterize(screen, bary, count, width, height, np.inf))
+
+
+def _frame(face: np.ndarray, bary: np.ndarray, inv_w: np.ndarray) -> Frame:
     with np.errstate(divide="ignore"):
         depth = np.where(face >= 0, 1.0 / inv_w, np.inf)
-    return Frame(face=face, bary=out_bary, depth=depth)
+    return Frame(face=face, bary=bary, depth=depth)
 
 
 def interpolate(corner: np.ndarray, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
@@ -71,7 +99,7 @@ def interpolate(corner: np.ndarray, face: np.ndarray, bary: np.ndarray) -> np.nd
     Returns (m, ...) float64.
     """
     flat = np.ascontiguousarray(corner, dtype=np.float64).reshape(corner.shape[0], 3, -1)
-    out = _raster.interpolate_corners(
+    out = _kernels.interpolate_corners(
         flat, np.ascontiguousarray(face), np.ascontiguousarray(bary, dtype=np.float64)
     )
     return out.reshape(face.shape[0], *corner.shape[2:])

@@ -1,5 +1,6 @@
 """Numba kernels of the BTF lookup: point location in a triangulation of
-directions, and the per-pixel gather of texels through the source map.
+directions, and the texel addressing of :func:`shade` (tile coordinates ->
+source map -> exemplar texel, bilinear over the tile), for render and bake alike.
 
 Determinism: both kernels write one output row per query and never reduce
 across queries. ``locate`` starts each walk from the simplex found for the

@@ -1,5 +1,5 @@
-"""Numba kernels of the rasterizer: triangle setup (near clipping, culling) and
-the z-buffered scan of image bands.
+"""Numba kernels of the one rasterizer (screen render and UV bake): triangle setup
+(near clipping, culling) and the z-buffered scan of image bands.
 
 Conventions
 -----------
@@ -18,6 +18,14 @@ Determinism: ``rasterize`` runs bands of rows in parallel, each band visiting
 the triangles in their fixed order and keeping a fragment only if it is
 strictly nearer (larger ``1/w``) than what the band holds: depth ties go to the
 lower triangle index whatever the thread count.
+
+Tie rule: a pixel centre on an edge (edge function 0) is inside the triangle,
+so a centre on an edge shared by two triangles is drawn by both, and the depth
+test keeps the first of them. A triangle at constant depth (all three ``w``
+equal) takes ``1 / w`` exactly rather than the rounded sum of its perspective
+weights, so fragments of equal depth tie exactly and the lower index wins. The
+UV bake draws its layout with every vertex at depth 1 through the same scan:
+overlapping UV triangles go to the lower index too.
 """
 
 from __future__ import annotations
@@ -136,6 +144,7 @@ def _scan(tri, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_
         bx, by, bw, cx, cy, cw = cx, cy, cw, bx, by, bw
         i1, i2 = 2, 1
         area = -area
+    flat = aw == bw and bw == cw  # constant depth: 1 / w is exact, so depth ties are exact
     x0 = max(int(np.floor(min(ax, bx, cx) - 0.5)), 0)
     x1 = min(int(np.ceil(max(ax, bx, cx) - 0.5)), width - 1)
     y0 = max(int(np.floor(min(ay, by, cy) - 0.5)), row0)
@@ -152,7 +161,7 @@ def _scan(tri, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_
             q0 = e0 / (area * aw)
             q1 = e1 / (area * bw)
             q2 = e2 / (area * cw)
-            iw = q0 + q1 + q2
+            iw = 1.0 / aw if flat else q0 + q1 + q2
             if iw <= inv_w[y, x] or iw < far_inv:
                 continue
             inv_w[y, x] = iw

@@ -1,0 +1,82 @@
+"""The names of the hdt USD asset, written once (``schemas/usd/README.md`` documents them).
+
+Prim paths, primvar names and the attributes of the codeless ``HdtMaterialAPI``
+schema (``schemas/usd/generatedSchema.usda``, the single source of those
+attributes: :func:`schema_attributes` reads it, and a test checks that the
+tokens here are exactly its attributes). The writer (:mod:`.writer`), the reader
+(:mod:`.reader`) and every test that inspects an asset use these names.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+# --------------------------------------------------------------------------- prims
+ROOT = "/Asset"
+GEO = f"{ROOT}/geo"
+MTL = f"{ROOT}/mtl"
+SCENE = f"{ROOT}/scene"
+SCOPES = (GEO, MTL, SCENE)
+MESH = f"{GEO}/mesh"
+MATERIAL = f"{MTL}/hdt"
+CAMERA = f"{SCENE}/camera"
+#: the preview network's shaders under MATERIAL
+ST_READER, ST_TO_TEXTURE, BAKED, PREVIEW = "stReader", "stToTexture", "baked", "preview"
+
+
+def light_path(index: int) -> str:
+    """``/Asset/scene/light{index}``."""
+    return f"{SCENE}/light{index}"
+
+
+# --------------------------------------------------------------------------- primvars
+ST = "st"
+TANGENTS = "tangents"
+TANGENT_SIGNS = "tangentSigns"
+#: the direction names of the angle primvars: the camera's, and each light's
+VIEW = "View"
+
+
+def light_direction(index: int) -> str:
+    """The direction name of light ``index`` in the angle primvars (``Light{index}``)."""
+    return f"Light{index}"
+
+
+def theta(direction: str) -> str:
+    """``hdt:theta{direction}``: float[] vertex, radians in [0, pi/2]."""
+    return f"hdt:theta{direction}"
+
+
+def phi(direction: str) -> str:
+    """``hdt:phi{direction}``: float[] faceVarying (the indices of st), radians in [0, 2 pi)."""
+    return f"hdt:phi{direction}"
+
+
+def below_horizon(direction: str) -> str:
+    """``hdt:belowHorizon{direction}``: bool[] faceVarying (the indices of st)."""
+    return f"hdt:belowHorizon{direction}"
+
+
+# --------------------------------------------------------------------------- HdtMaterialAPI
+API_SCHEMA = "HdtMaterialAPI"
+STORE = "hdt:store"
+SYNTHESIS = "hdt:synthesis"
+TILE_SIZE = "hdt:tileSize"
+WORKING_COLORSPACE = "hdt:workingColorSpace"
+LIGHT_COUNT = "hdt:lightCount"
+MATERIAL_ATTRIBUTES = (STORE, SYNTHESIS, TILE_SIZE, WORKING_COLORSPACE, LIGHT_COUNT)
+
+#: custom int attribute of each light prim: which ``Light{i}`` primvars belong to it
+LIGHT_INDEX = "hdt:lightIndex"
+
+
+def schema_attributes(schema_file: str | Path | None = None) -> dict[str, str]:
+    """Attribute name -> USD type name of ``HdtMaterialAPI`` in ``generatedSchema.usda``."""
+    from pxr import Sdf
+
+    from ..usd_plugin import plugin_dir
+
+    path = Path(schema_file) if schema_file else plugin_dir() / "generatedSchema.usda"
+    layer = Sdf.Layer.FindOrOpen(str(path))
+    spec = layer.GetPrimAtPath(f"/{API_SCHEMA}")
+    return {str(a.name): str(a.typeName) for a in spec.attributes}
