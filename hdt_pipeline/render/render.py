@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..asset import Scene, read_asset
+from ..asset import Scene, contract, read_asset
 from ..colour import DEFAULT_DISPLAY, DEFAULT_VIEW, canonical_colorspace
 from ..errors import StoreError
 from ..lookup.conditions import INTERPOLATIONS, build_interpolation
@@ -91,7 +91,7 @@ def working_colorspace(scene: Scene, store: Store) -> str:
         raise StoreError(
             str(scene.path),
             f"material says {claimed!r} but its store holds {working!r}",
-            field="hdt:workingColorSpace",
+            field=contract.WORKING_COLORSPACE,
         )
     return working
 

@@ -1,0 +1,56 @@
+"""The asset contract: the HdtMaterialAPI tokens are the schema's attributes, and no
+module spells an asset name outside :mod:`hdt_pipeline.asset.contract`."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+from pxr import Usd
+
+import hdt_pipeline
+from hdt_pipeline.asset import contract
+
+PACKAGE = Path(hdt_pipeline.__file__).resolve().parent
+
+
+def test_material_tokens_are_the_schema_attributes():
+    attrs = contract.schema_attributes()
+    assert tuple(attrs) == contract.MATERIAL_ATTRIBUTES
+    assert attrs[contract.STORE] == "asset" and attrs[contract.LIGHT_COUNT] == "int"
+    # and the schema USD registered from plugInfo.json is that file
+    definition = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(contract.API_SCHEMA)
+    assert set(definition.GetPropertyNames()) == set(contract.MATERIAL_ATTRIBUTES)
+
+
+def _literals(tree: ast.AST):
+    """String constants of a module that are not docstrings."""
+    docstrings = {
+        id(node.body[0].value)
+        for node in ast.walk(tree)
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+        and node.body
+        and isinstance(node.body[0], ast.Expr)
+        and isinstance(node.body[0].value, ast.Constant)
+    }
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if id(node) not in docstrings:
+                yield node
+        elif isinstance(node, ast.JoinedStr):
+            parts = [v.value for v in node.values if isinstance(v, ast.Constant)]
+            if parts:
+                yield ast.Constant("".join(str(p) for p in parts), lineno=node.lineno)
+
+
+def test_asset_names_are_spelled_only_in_the_contract():
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path == PACKAGE / "asset" / "contract.py":
+            continue
+        tree = ast.parse(path.read_text())
+        for node in _literals(tree):
+            text = str(node.value)
+            if text.startswith(("hdt:", "/Asset")) or "primvars:hdt:" in text:
+                found.append(f"{path.relative_to(PACKAGE)}:{node.lineno}: {text!r}")
+    assert not found, found
