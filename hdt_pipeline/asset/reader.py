@@ -234,7 +234,7 @@ def read_asset(path: str | Path, time: float | None = None, *, angles: bool = Tr
     tc = Usd.TimeCode.EarliestTime() if time is None else Usd.TimeCode(float(time))
     prim = stage.GetPrimAtPath(C.MESH)
     if not prim or not prim.IsA(UsdGeom.Mesh):
-        raise MeshError(file, "the asset has no mesh", field=C.MESH)
+        raise MeshError(file, "not an hdt asset: no mesh", field=C.MESH)
     mesh = UsdGeom.Mesh(prim)
     points = np.asarray(mesh.GetPointsAttr().Get(tc) or [], dtype=np.float64).reshape(-1, 3)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(tc) or [], dtype=np.int64)
