@@ -91,7 +91,8 @@ def _angle_kernel_table(rng: np.random.Generator, count: int) -> tuple[Table, di
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
     from pxr import Usd, UsdValidation
 
-    from hdt_pipeline.mapping import Light, MapParams, map_mesh
+    from hdt_pipeline.asset import Light
+    from hdt_pipeline.mapping import MapParams, map_mesh
     from hdt_pipeline.mapping.cushion import cushion_mesh, write_obj
 
     segments = 24 if quick else 160

@@ -48,8 +48,8 @@ def _off_grid_queries(n: int, light_only: bool, rng: np.random.Generator) -> np.
 
 def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
     """Relative error vs interpolation mode vs grid density."""
-    from hdt_pipeline.render.interpolation import build_interpolation
-    from hdt_pipeline.render.render import evaluate
+    from hdt_pipeline.lookup.conditions import build_interpolation
+    from hdt_pipeline.lookup.shading import evaluate
     from hdt_pipeline.tiles import identity_map
 
     size = 16 if quick else 32
@@ -134,9 +134,9 @@ def write_obj(path: Path, points: np.ndarray, faces: np.ndarray, st: np.ndarray)
 
 def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
     """Frame times of a >= 100k-triangle sphere per interpolation mode."""
-    from hdt_pipeline.mapping import Light, MapParams, map_mesh
+    from hdt_pipeline.asset import Light, read_asset
+    from hdt_pipeline.mapping import MapParams, map_mesh
     from hdt_pipeline.render import RenderParams, render_scene
-    from hdt_pipeline.render.scene import read_scene
 
     size = 512 if quick else 1024
     store_path = capture_store(workdir / "speed.hdt", MATERIAL, "medium", 32)
@@ -155,7 +155,7 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
         ),
         asset,
     )
-    scene = read_scene(asset)
+    scene = read_asset(asset)
     store = open_store(store_path)
     rows, times = [], {}
     for i, mode in enumerate(MODES):

@@ -12,7 +12,7 @@ from benchmarks.render import write_obj
 from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.colour import LINEAR_REC709
 from hdt_pipeline.grids import grid, to_vector
-from hdt_pipeline.render.angles import local_angles, local_frame, unit
+from hdt_pipeline.lookup.local_frame import local_angles, local_frame, unit
 
 #: The analytic test BTF's spatial pattern frequencies (cycles per tile).
 PATTERN = ((1, 0), (0, 2), (1, 1))

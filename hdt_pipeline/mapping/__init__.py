@@ -9,6 +9,5 @@ from .bake_asset import bake_asset
 from .map import map_mesh
 from .package import package_asset
 from .params import BakeParams, MapParams
-from .scene import Light
 
-__all__ = ["BakeParams", "Light", "MapParams", "bake_asset", "map_mesh", "package_asset"]
+__all__ = ["BakeParams", "MapParams", "bake_asset", "map_mesh", "package_asset"]

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..asset import read_asset
 from ..errors import ParameterError
 from ..images import write_image
 from ..progress import ProgressFn
 from ..store import open_store
-from .bake import bake_texture, read_bake_inputs
+from .bake import bake_texture
 from .params import BakeParams
 
 #: scene-linear formats the bake is written in, with their pixel types
@@ -39,15 +40,16 @@ def bake_asset(
     suffix = Path(out_path).suffix.lower()
     if suffix not in FORMATS:
         raise ParameterError("out", f"expected one of {', '.join(FORMATS)}, got {out_path}")
-    inputs, material = read_bake_inputs(asset_path, params.time)
-    store = open_store(material["store"])
-    pixels, info = bake_texture(inputs, store, material["synthesis"], params.size, progress)
-    write_image(out_path, pixels, material["working"], FORMATS[suffix])
+    scene = read_asset(asset_path, params.time)
+    material = scene.material
+    store = open_store(material.store)
+    pixels, info = bake_texture(scene, store, params.size, progress=progress)
+    write_image(out_path, pixels, material.working_colorspace, FORMATS[suffix])
     return {
         "asset": str(asset_path),
         "texture": str(out_path),
-        "store": str(material["store"]),
-        "synthesis": material["synthesis"],
-        "colorspace": material["working"],
+        "store": str(material.store),
+        "synthesis": material.synthesis,
+        "colorspace": material.working_colorspace,
         **info,
     }

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from ..asset.scene import Light
 from ..errors import ParameterError
 from ..params import param, parameters, validate_fields
-from .scene import DEFAULT_FOV_DEG, Light
+from .scene import DEFAULT_FOV_DEG
 
 UNWRAP_MODES = ("auto", "always", "never")
 #: Pixels along the longer side of a baked texture: the range and the default.

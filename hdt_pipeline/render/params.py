@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from ..colour import DEFAULT_DISPLAY, DEFAULT_VIEW
+from ..lookup.conditions import INTERPOLATIONS
 from ..params import MAX_SIZE, param, parameters, validate_fields
-from .interpolation import INTERPOLATIONS
 
 ANGLE_MODES = ("vertex", "pixel")
 
@@ -17,7 +17,7 @@ class RenderParams:
     height: int = param(512, "image height in pixels", lo=1, hi=MAX_SIZE, integer=True)
     interp: str = param(
         "barycentric",
-        "condition interpolation (see hdt_pipeline.render.interpolation)",
+        "condition interpolation (see hdt_pipeline.lookup.conditions)",
         choices=INTERPOLATIONS,
     )
     angles: str = param(
