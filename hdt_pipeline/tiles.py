@@ -12,9 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
-from .store import Store, read_conditions, read_group
-
-SYNTHESIS_GROUP = "synthesis"
+from .store import Store, groups, read_conditions, read_group
 
 
 def identity_map(height: int, width: int) -> np.ndarray:
@@ -32,10 +30,10 @@ def source_map(store: Store, name: str | None) -> np.ndarray:
     """
     if name in (None, "none"):
         return identity_map(store.shape[0], store.shape[1])
-    arrays, _ = read_group(store.path, f"{SYNTHESIS_GROUP}/{name}")
-    if "source_map" not in arrays:
+    arrays, _ = read_group(store.path, groups.synthesis(name))
+    if groups.SOURCE_MAP not in arrays:
         raise InputError(str(store.path), f"synthesis {name!r} has no source_map", field=name)
-    return arrays["source_map"].astype(np.int32)
+    return arrays[groups.SOURCE_MAP].astype(np.int32)
 
 
 def gather(texels: np.ndarray, smap: np.ndarray) -> np.ndarray:

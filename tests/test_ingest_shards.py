@@ -4,13 +4,16 @@ the files must be zarr's, byte for byte, and the recorded checksums theirs."""
 from __future__ import annotations
 
 import errno
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from hdt_pipeline import store
+from hdt_pipeline.errors import StoreError
 from hdt_pipeline.hashing import file_checksum
+from hdt_pipeline.store import _shards
 
 ATTRS = {
     "colorspace": {"config": "ocio://default", "input": ["ACEScg"], "working": "ACEScg"},
@@ -56,7 +59,7 @@ def test_encoded_shards_are_zarrs_bytes(tmp_path, rng, shape, dtype):
 
 
 def _file_bytes(parts: list[store.Tiles], chunks: tuple[int, ...]) -> bytes | None:
-    found = store.shard_pieces(parts, chunks)
+    found = _shards.shard_pieces(parts, chunks)
     if found is None:
         return None
     pieces, trailer = found
@@ -97,13 +100,13 @@ def test_tile_block_pads_with_positive_zeros_and_aligns():
 def test_aligned_shards_are_written_from_the_tiles_themselves(tmp_path, rng, monkeypatch):
     data = rng.standard_normal((150, 64, 64, 3)).astype(np.float16)  # 24,576 B per tile
     written = []
-    real = store._write_pieces
+    real = _shards._write_pieces
 
     def spy(path, pieces, trailer, staging):
         written.append((len(pieces), staging))
         real(path, pieces, trailer, staging)
 
-    monkeypatch.setattr(store, "_write_pieces", spy)
+    monkeypatch.setattr(_shards, "_write_pieces", spy)
     ours = _write(tmp_path / "ours.hdt", data, True)
     # no staging copy: each inner chunk is its runs in the blocks of 37 written
     # (8 chunks, 3 of them split) and, past the array's end, zeros
@@ -125,16 +128,16 @@ def test_shards_written_through_the_page_cache_where_o_direct_fails(
     data = rng.random((140, 9, 7, 3)).astype(np.float16)
     want = _files(_write(tmp_path / "zarr.hdt", data, False).path)
     if refuse == "no O_DIRECT":
-        monkeypatch.delattr(store.os, "O_DIRECT", raising=False)
+        monkeypatch.delattr(os, "O_DIRECT", raising=False)
     else:
-        real_open = store.os.open
+        real_open = os.open
 
         def fake_open(path, flags, *args, **kw):
-            if flags & store.os.O_DIRECT:
+            if flags & os.O_DIRECT:
                 raise OSError(errno.EINVAL, "Invalid argument")
             return real_open(path, flags, *args, **kw)
 
-        monkeypatch.setattr(store.os, "open", fake_open)
+        monkeypatch.setattr(os, "open", fake_open)
     assert _files(_write(tmp_path / "ours.hdt", data, True).path) == want
 
 
@@ -142,14 +145,14 @@ def test_write_tiles_checks_the_layout(tmp_path, rng):
     data = rng.random((20, 9, 7, 3)).astype(np.float16)
     cond = np.zeros((20, 4))
     with store.StoreWriter(tmp_path / "a.hdt", cond, (9, 7, 3), ATTRS, "float16", True) as w:
-        with pytest.raises(store.StoreError, match="tiles must be"):
+        with pytest.raises(StoreError, match="tiles must be"):
             w.write_tiles(0, store.tile_block(data, (3, 7), "float16"))  # not its inner tile
-        with pytest.raises(store.StoreError, match="blocks must be"):
+        with pytest.raises(StoreError, match="blocks must be"):
             w.write(0, data[:, :8])
         w.write_tiles(0, store.tile_block(data[:12], w.chunks[1:3], w.dtype))
         w.write(12, data[12:])  # both entry points feed the same shard
         got = store.read_conditions(w.commit(), range(20))
     np.testing.assert_array_equal(got, data.astype(np.float32))
     with store.StoreWriter(tmp_path / "b.hdt", cond, (9, 7, 3), ATTRS) as w:
-        with pytest.raises(store.StoreError, match="encode_shards"):
+        with pytest.raises(StoreError, match="encode_shards"):
             w.write_tiles(0, store.tile_block(data, w.chunks[1:3], w.dtype))

@@ -39,7 +39,7 @@ from ..hashing import hash_json
 from ..params import as_dict, check_choice, check_range
 from ..progress import ProgressFn
 from ..schemas import validate
-from ..store import Store, open_store, read_conditions, write_group
+from ..store import Store, groups, open_store, read_conditions, write_group
 from . import features as feat
 from .interpolation import Neighbourhood
 from .plot import importance_png
@@ -48,8 +48,6 @@ from .refine import refine, refine_factor
 from .streaming import stream_residuals
 
 SCHEMA = "hdt.analysis/1"
-GROUP = "analysis"
-PICTURE = "importance.png"
 #: Largest in-memory copy of all conditions that ``greedy`` may hold (bytes).
 GREEDY_MAX_BYTES = 4 * 1024**3
 #: Default kept count: half the conditions, at most this many (the paper: 127 -> 64,
@@ -276,7 +274,7 @@ def analyze(
         "error": error,
         "ranking": ranking.order.astype(np.int64),
         "kept": kept,
-        "features": proj.features.reshape(h, w, k_eff),
+        groups.FEATURES: proj.features.reshape(h, w, k_eff),
         "mean": proj.mean,
         "components": proj.components,
     }
@@ -316,11 +314,11 @@ def analyze(
     }
     if sad_agree is not None:
         attrs["sad_agreement"] = sad_agree
-    validate(attrs, "analysis", Path(store_path) / GROUP)
+    validate(attrs, "analysis", Path(store_path) / groups.ANALYSIS)
     t0 = time.perf_counter()
     picture = importance_png(grid, error, kept, f"{Path(store_path).name}: {params.method}")
-    group = write_group(store_path, GROUP, arrays, attrs)
-    atomic.write_bytes(group / PICTURE, picture)
+    group = write_group(store_path, groups.ANALYSIS, arrays, attrs)
+    atomic.write_bytes(group / groups.IMPORTANCE_PICTURE, picture)
     t_write = time.perf_counter() - t0
 
     top = ranking.order[: min(5, n)]
@@ -353,5 +351,5 @@ def analyze(
             "write": round(t_write, 3),
             "total": round(time.perf_counter() - t_start, 3),
         },
-        "picture": str(group / PICTURE),
+        "picture": str(group / groups.IMPORTANCE_PICTURE),
     }

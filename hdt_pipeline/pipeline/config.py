@@ -16,6 +16,7 @@ from typing import Any
 
 from ..errors import InputError, SchemaError
 from ..schemas import validate
+from ..store import groups
 
 #: Stage kinds in pipeline order (``--force KIND`` reruns from a kind on).
 STAGE_KINDS = ("capture", "ingest", "analyze", "synthesize", "map", "render")
@@ -134,7 +135,7 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             dict(mat.get("analyze", {})),
             (f"{bound}/ingest",),
             (),
-            (store / "analysis",),
+            (store / groups.ANALYSIS,),
         )
     )
     synth = dict(mat.get("synthesize", {}))
@@ -146,7 +147,7 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             synth,
             (f"{bound}/analyze",),
             (),
-            (store / "synthesis" / synth["name"],),
+            (store / groups.synthesis(synth["name"]),),
         )
     )
     mesh = _file(base, scene["mesh"], path, "scene.mesh")

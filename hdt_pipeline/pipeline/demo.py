@@ -37,7 +37,7 @@ def run_demo(
     log: Callable[[str], None] | None = None,
 ) -> dict:
     """Run the demo pipeline into ``out``; returns the run summary plus the picture paths."""
-    from ..store import open_store
+    from ..store import groups, open_store
     from ..synthesis.sheet import synthesis_sheet
     from ..tiles import source_map
 
@@ -46,7 +46,8 @@ def run_demo(
     material = plan.stages[0].key.split("/")[0]
     store_path = material_store(plan.workdir, material)
     synthesis = plan.stage(f"{material}/synthesize").params["name"]
-    shutil.copyfile(store_path / "analysis" / "importance.png", plan.workdir / "importance.png")
+    picture = store_path / groups.ANALYSIS / groups.IMPORTANCE_PICTURE
+    shutil.copyfile(picture, plan.workdir / "importance.png")
     store = open_store(store_path)
     synthesis_sheet(
         store,

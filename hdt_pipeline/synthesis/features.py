@@ -10,13 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import zarr
 
 from ..errors import StoreError
 from ..hashing import hash_json
-from ..store import has_group
-
-ANALYSIS_GROUP = "analysis"
+from ..store import groups, has_group, read_group
 
 
 def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, np.ndarray]:
@@ -94,28 +91,22 @@ def load_features(store_path: str | Path, shape: tuple[int, int]) -> tuple[np.nd
     StoreError : no analysis group (run ``hdt analyze`` first), no ``features``
         array, or one whose shape does not match the texels.
     """
-    if not has_group(store_path, ANALYSIS_GROUP):
+    if not has_group(store_path, groups.ANALYSIS):
         raise StoreError(
             str(store_path),
             "store has no analysis; run `hdt analyze` on it before `hdt synthesize`",
-            field=ANALYSIS_GROUP,
+            field=groups.ANALYSIS,
         )
-    # only the one array: the group may hold other files (e.g. a picture)
-    group = zarr.open_group(store=str(Path(store_path) / ANALYSIS_GROUP), mode="r")
-    attrs = dict(group.attrs)
-    try:
-        feats = np.asarray(group["features"][...])
-    except KeyError:
-        feats = None
+    arrays, attrs = read_group(store_path, groups.ANALYSIS, only=(groups.FEATURES,))
+    feats = arrays.get(groups.FEATURES)
+    field = f"{groups.ANALYSIS}/{groups.FEATURES}"
     if feats is None or feats.ndim != 3 or tuple(feats.shape[:2]) != tuple(shape):
         got = "none" if feats is None else str(tuple(feats.shape))
         raise StoreError(
             str(store_path),
-            f"analysis/features must be (H, W, K) = ({shape[0]}, {shape[1]}, K), got {got}",
-            field="analysis/features",
+            f"{field} must be (H, W, K) = ({shape[0]}, {shape[1]}, K), got {got}",
+            field=field,
         )
     if not np.all(np.isfinite(feats)):
-        raise StoreError(
-            str(store_path), "analysis/features holds NaN or inf", field="analysis/features"
-        )
+        raise StoreError(str(store_path), f"{field} holds NaN or inf", field=field)
     return np.asarray(feats, dtype=np.float32), hash_json(attrs)

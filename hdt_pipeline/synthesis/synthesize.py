@@ -20,8 +20,7 @@ from ..hashing import hash_json
 from ..params import as_dict
 from ..progress import ProgressFn
 from ..schemas import validate
-from ..store import open_store, write_group
-from ..tiles import SYNTHESIS_GROUP
+from ..store import groups, open_store, write_group
 from .features import load_features, normalise
 from .metrics import score
 from .params import SynthesisParams
@@ -99,9 +98,9 @@ def synthesize(
             },
         },
     }
-    group = f"{SYNTHESIS_GROUP}/{name}"
+    group = groups.synthesis(name)
     validate(attrs, "synthesis", store.path / group)
-    write_group(store.path, group, {"source_map": smap}, attrs)
+    write_group(store.path, group, {groups.SOURCE_MAP: smap}, attrs)
     return {
         "store": str(store.path),
         "name": name,

@@ -1,0 +1,132 @@
+"""Reading a store: open it, then read conditions, blocks of texels or everything in order.
+
+Every read goes through the store's :class:`~._integrity.VerifyingStore`: a
+texel shard or the ``conditions`` array is checked against its recorded
+CRC-32C the first time the :class:`Store` object touches it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import zarr
+
+from ..errors import StoreError
+from ..grids import Grid, grid_from_conditions
+from ..schemas import validate
+from ._integrity import VerifyingStore
+from .layout import CONDITIONS, SHARD_CONDITIONS, TEXELS
+
+
+@dataclasses.dataclass(frozen=True)
+class Store:
+    """Metadata of an opened store; the texels stay on disk until read.
+
+    Attributes
+    ----------
+    path : Path
+    conditions : (n, 4) float64 radians
+    shape : (H, W, C) of one condition
+    dtype : str, on-disk dtype of ``texels``
+    attrs : dict, the root attributes (format, colour spaces, provenance ...)
+    """
+
+    path: Path
+    conditions: np.ndarray
+    shape: tuple[int, int, int]
+    dtype: str
+    attrs: dict
+    #: the store's files, each verified on its first read through this object
+    _files: VerifyingStore = dataclasses.field(repr=False, compare=False)
+
+    @property
+    def n(self) -> int:
+        return int(self.conditions.shape[0])
+
+    @property
+    def grid(self) -> Grid:
+        return grid_from_conditions(self.conditions, name=self.attrs.get("grid", "store"))
+
+    def texels(self) -> zarr.Array:
+        """The lazy on-disk ``texels`` array (for callers that slice it themselves);
+        each shard file is verified the first time a slice touches it."""
+        return zarr.open_array(store=self._files, path=TEXELS, mode="r")
+
+
+def open_store(path: str | Path) -> Store:
+    """Open a store read-only, validating its root attributes and its conditions' checksum.
+
+    Raises
+    ------
+    StoreError : missing, not a store, metadata that fails ``schemas/store.schema.json``,
+        or a damaged ``conditions`` file.
+    """
+    path = Path(path)
+    if not (path / "zarr.json").is_file():
+        raise StoreError(str(path), "not an hdt store (no zarr.json); run `hdt ingest` first")
+    try:
+        files = VerifyingStore.of_group(path)
+        root = zarr.open_group(store=files, mode="r")
+        attrs = dict(root.attrs)
+        validate(attrs, "store", path)
+        conditions = np.asarray(root[CONDITIONS][:], dtype=np.float64)
+        tex = root[TEXELS]
+    except StoreError:
+        raise
+    except (KeyError, ValueError, OSError) as exc:
+        raise StoreError(str(path), f"store is incomplete or unreadable: {exc}") from None
+    return Store(
+        path=path,
+        conditions=conditions,
+        shape=tuple(int(s) for s in tex.shape[1:]),
+        dtype=str(tex.dtype),
+        attrs=attrs,
+        _files=files,
+    )
+
+
+def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.ndarray:
+    """Texels of some conditions (any order, repeats allowed).
+
+    The conditions are read per inner chunk of ``INNER_CONDITIONS``: one
+    contiguous slice from the first to the last wanted condition of each chunk
+    touched (zarr's fast path; an orthogonal selection is 4-40x slower here).
+
+    Returns
+    -------
+    (k, H, W, C) float32, or (H, W, C) for a scalar index.
+    """
+    arr = store.texels()
+    if np.isscalar(index):
+        return np.asarray(arr[int(index)], dtype=np.float32)
+    idx = np.asarray(index, dtype=np.int64).reshape(-1)
+    out = np.empty((idx.size, *store.shape), np.float32)
+    if idx.size == 0:
+        return out
+    if idx.min() < 0 or idx.max() >= store.n:
+        raise StoreError(str(store.path), f"condition index out of range [0, {store.n})")
+    per_chunk = int(store.attrs["chunking"]["chunks"][0])
+    chunk_of = idx // per_chunk
+    for c in np.unique(chunk_of):
+        rows = np.flatnonzero(chunk_of == c)
+        lo, hi = int(idx[rows].min()), int(idx[rows].max())
+        block = np.asarray(arr[lo : hi + 1])
+        out[rows] = block[idx[rows] - lo]
+    return out
+
+
+def read_block(store: Store, rows: slice, cols: slice) -> np.ndarray:
+    """A block of texels under every condition: (n, h, w, C) float32."""
+    return np.asarray(store.texels()[:, rows, cols, :], dtype=np.float32)
+
+
+def iter_conditions(
+    store: Store, batch: int = SHARD_CONDITIONS
+) -> Iterator[tuple[int, np.ndarray]]:
+    """Stream the texels shard by shard: yields ``(start, (k, H, W, C) float32)``."""
+    arr = store.texels()
+    for start in range(0, store.n, batch):
+        yield start, np.asarray(arr[start : start + batch], dtype=np.float32)
