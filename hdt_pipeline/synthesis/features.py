@@ -89,7 +89,7 @@ def load_features(store_path: str | Path, shape: tuple[int, int]) -> tuple[np.nd
     Raises
     ------
     StoreError : no analysis group (run ``hdt analyze`` first), no ``features``
-        array, or one whose shape does not match the texels.
+        array, one whose shape does not match the texels, or a damaged file.
     """
     if not has_group(store_path, groups.ANALYSIS):
         raise StoreError(
