@@ -39,7 +39,7 @@ from hdt_pipeline.analysis.ranking import select
 from hdt_pipeline.analysis.reconstruction import reconstruction_error
 from hdt_pipeline.capture import capture_store
 from hdt_pipeline.progress import ProgressFn, report
-from hdt_pipeline.store import iter_conditions, open_store, read_conditions, read_group
+from hdt_pipeline.store import groups, iter_conditions, open_store, read_conditions, read_group
 
 from . import BenchResult, Table
 
@@ -81,7 +81,7 @@ def _reconstruction(stores: list[tuple[Path, list[int]]], progress) -> tuple[Tab
             got = {}
             for method in METHOD_ORDER:
                 summary = analyze(path, AnalysisParams(method=method, keep=keep))
-                arrays = read_group(path, "analysis")[0]
+                arrays = read_group(path, groups.ANALYSIS)[0]
                 sec = summary["seconds"]
                 ranked_s = sec["errors_pass"] + sec["ranking"]
                 if "ranked_kept" in arrays:
