@@ -27,19 +27,26 @@ def load_schema(name: str) -> dict:
     return json.loads((schema_dir() / f"{name}.schema.json").read_text())
 
 
-def schema_findings(doc: Any, name: str) -> list[str]:
-    """Every violation of schema ``name`` in ``doc``, as ``field: message`` strings."""
+def schema_findings(doc: Any, name: str, sep: str = "/") -> list[str]:
+    """Every violation of schema ``name`` in ``doc``, as ``field: message`` strings.
+
+    ``field`` is the path to the value, its keys joined by ``sep`` (``images/3/file``
+    for JSON documents; the pipeline passes ``"."``: a TOML key ``materials.towel.seed``).
+    """
     validator = jsonschema.Draft202012Validator(load_schema(name))
     out = []
     for err in sorted(validator.iter_errors(doc), key=lambda e: list(map(str, e.absolute_path))):
-        field = "/".join(str(p) for p in err.absolute_path) or "(root)"
+        field = sep.join(str(p) for p in err.absolute_path) or "(root)"
         out.append(f"{field}: {err.message}")
     return out
 
 
-def validate(doc: Any, name: str, file: str | Path | None) -> None:
-    """Raise :class:`SchemaError` naming ``file`` and the first failing field."""
-    findings = schema_findings(doc, name)
+def validate(doc: Any, name: str, file: str | Path | None, sep: str = "/") -> None:
+    """Raise :class:`SchemaError` naming ``file`` and the first failing field.
+
+    The field's keys are joined by ``sep`` (see :func:`schema_findings`).
+    """
+    findings = schema_findings(doc, name, sep)
     if findings:
         field, _, message = findings[0].partition(": ")
         more = f" (and {len(findings) - 1} more)" if len(findings) > 1 else ""

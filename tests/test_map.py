@@ -467,10 +467,12 @@ def test_bad_parameters_are_refused(store):
         MapParams(fov=0)
     with pytest.raises(ParameterError, match=r"^tile_size: "):
         MapParams(tile_size=-1.0)
-    with pytest.raises(ParameterError, match="--light-dir"):
+    with pytest.raises(ParameterError, match=r"^vector: expected a finite non-zero vector"):
         Light("distant", (0.0, 0.0, 0.0))
-    with pytest.raises(ParameterError, match="--camera-up"):
+    with pytest.raises(ParameterError, match=r"^camera_up: is parallel"):
         map_mesh(CUSHION, store, MapParams(camera_pos=(0, 1, 0), camera_up=(0, 1, 0)), "x.usd")
+    with pytest.raises(ParameterError, match=r"^camera_target: equals the camera position"):
+        MapParams(camera_pos=(0, 1, 0), camera_target=(0, 1, 0))
 
 
 @pytest.mark.parametrize(
@@ -497,3 +499,18 @@ def test_cli_bake_and_package_bad_input(hdt, tmp_path):
     r = hdt("package", tmp_path / "x.usda", "--out", tmp_path / "x.zip")
     assert r.returncode == 2 and "usdz" in r.stderr
     assert not (tmp_path / "t.exr").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "flag"),
+    [
+        (("--light-dir", "0,0,0"), "--light-dir"),
+        (("--light-pos", "1,1,1", "--light-intensity", "-2"), "--light-intensity"),
+        (("--camera-pos", "0,1,0", "--camera-target", "0,1,0"), "--camera-target"),
+    ],
+)
+def test_cli_names_the_flag_of_a_bad_light_or_camera(hdt, store, tmp_path, args, flag):
+    out = tmp_path / "a.usda"
+    proc = hdt("map", CUSHION, "--store", store, "--out", out, *args)
+    assert proc.returncode == 2 and proc.stderr.startswith(f"error: {flag}: "), proc.stderr
+    assert not out.exists()

@@ -11,7 +11,7 @@ import pytest
 from hdt_pipeline.errors import InputError, ParameterError, SchemaError
 from hdt_pipeline.pipeline.config import STAGE_KINDS, load_pipeline
 from hdt_pipeline.pipeline.runner import run_plan
-from hdt_pipeline.pipeline.stages import StageAdapter
+from hdt_pipeline.pipeline.stages import STAGE_ADAPTERS, StageAdapter
 
 PIPELINE = """
 schema = "hdt.pipeline/1"
@@ -142,13 +142,15 @@ def test_failed_stage_is_not_recorded(tmp_path):
         ),
         (lambda t: t.replace("size = 16", "size = 16\ncolour = 1", 1), SchemaError, "colour"),
         (lambda t: t.replace('mesh = "mesh.obj"', 'mesh = "none.obj"'), InputError, "not found"),
-        (lambda t: t + "\n[render]\ninterp = 'cubic'\n", SchemaError, "cubic"),
+        (lambda t: t + "\n[render]\ninterp = 'cubic'\n", InputError, "render.interp.*cubic"),
         (lambda t: t.replace("size = 16", "size = 'big'", 1), SchemaError, "'big'"),
     ],
 )
 def test_bad_pipeline_files(tmp_path, edit, error, match):
+    """Structure fails on load, values when the stages are built: both before anything runs."""
     with pytest.raises(error, match=match):
-        load_pipeline(write_pipeline(tmp_path, edit(PIPELINE)))
+        run_plan(load_pipeline(write_pipeline(tmp_path, edit(PIPELINE))), STAGE_ADAPTERS)
+    assert not (tmp_path / "out").exists()
 
 
 def test_unknown_bound_material(tmp_path):

@@ -6,6 +6,7 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
 from conftest import REPO
 
 TINY = """
@@ -89,10 +90,36 @@ def test_rerun_skips_and_a_synthesis_change_reruns_only_downstream(hdt, tmp_path
 
 
 def test_bad_pipeline_file_is_one_line(hdt, tmp_path):
+    shutil.copyfile(REPO / "examples" / "meshes" / "cushion.obj", tmp_path / "cushion.obj")
     pipeline = tmp_path / "bad.toml"
     pipeline.write_text(TINY.replace('method = "quilt"', 'method = "paint"'))
     proc = hdt("run", pipeline)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1
-    assert proc.stderr.startswith(f"error: {pipeline}: materials/towel/synthesize/method:")
+    assert proc.stderr.startswith(f"error: {pipeline}: materials.towel.synthesize.method:")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key"),
+    [
+        ("patch = 12", "patch = 2", "materials.towel.synthesize.patch"),
+        ("size = 24\n", "size = 2\n", "materials.towel.capture.size"),
+        (
+            "dir = [0.3, 0.8, 0.5] }",
+            "dir = [0.3, 0.8, 0.5], intensity = -1.0 }",
+            "scene.lights.0.intensity",
+        ),
+        ("camera_pos = [0.0, 0.4, 0.8]", "camera_pos = [0.0, 0.0, 0.0]", "scene.camera_target"),
+    ],
+)
+def test_a_bad_value_is_reported_on_its_key_before_any_stage_runs(hdt, tmp_path, old, new, key):
+    """Ranges and choices come from the stages' dataclasses, not from the pipeline schema."""
+    assert old in TINY
+    shutil.copyfile(REPO / "examples" / "meshes" / "cushion.obj", tmp_path / "cushion.obj")
+    pipeline = tmp_path / "bad.toml"
+    pipeline.write_text(TINY.replace(old, new, 1))
+    proc = hdt("run", pipeline)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"error: {pipeline}: {key}: "), proc.stderr
     assert not (tmp_path / "out").exists()

@@ -29,7 +29,9 @@ def _unit(v, what: str) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64).reshape(3)
     n = float(np.linalg.norm(v))
     if not np.isfinite(v).all() or n == 0.0:
-        raise ParameterError(what, f"expected a finite non-zero vector, got {tuple(v)}")
+        raise ParameterError(
+            what, f"expected a finite non-zero vector, got {tuple(float(x) for x in v)}"
+        )
     return v / n
 
 
@@ -42,11 +44,13 @@ def look_at(pos, target, up) -> np.ndarray:
     ParameterError : pos == target, or up parallel to the view direction.
     """
     pos = np.asarray(pos, dtype=np.float64)
-    z = -_unit(np.asarray(target, dtype=np.float64) - pos, "--camera-target")
-    up = _unit(up, "--camera-up")
+    if np.array_equal(np.asarray(target, dtype=np.float64), pos):
+        raise ParameterError("camera_target", f"equals the camera position {tuple(pos.tolist())}")
+    z = -_unit(np.asarray(target, dtype=np.float64) - pos, "camera_target")
+    up = _unit(up, "camera_up")
     x = np.cross(up, z)
     if np.linalg.norm(x) < 1e-9:
-        raise ParameterError("--camera-up", "is parallel to the viewing direction")
+        raise ParameterError("camera_up", "is parallel to the viewing direction")
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     m = np.eye(4)
@@ -138,13 +142,15 @@ class Light:
     color: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
-        check_choice("light kind", self.kind, LIGHT_KINDS)
-        check_range("--light-intensity", self.intensity, 0.0)
+        check_choice("kind", self.kind, LIGHT_KINDS)
+        check_range("intensity", self.intensity, 0.0)
         v = np.asarray(self.vector, dtype=np.float64).reshape(3)
         if self.kind == "distant":
-            v = _unit(v, "--light-dir")
+            v = _unit(v, "vector")
         elif not np.isfinite(v).all():
-            raise ParameterError("--light-pos", f"expected a finite position, got {tuple(v)}")
+            raise ParameterError(
+                "vector", f"expected a finite position, got {tuple(float(x) for x in v)}"
+            )
         object.__setattr__(self, "vector", tuple(float(x) for x in v))
         object.__setattr__(self, "color", tuple(float(x) for x in np.reshape(self.color, 3)))
 

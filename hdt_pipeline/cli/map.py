@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import InputError
+from ..errors import InputError, ParameterError
 from .args import floats
 from .context import Context
 from .options import add_options, build
+
+#: The flag a light's field (or, for its vector, its kind) is given by.
+LIGHT_FLAGS = {"distant": "--light-dir", "sphere": "--light-pos", "intensity": "--light-intensity"}
 
 
 class _LightAction(argparse.Action):
@@ -63,10 +66,14 @@ def run(args: argparse.Namespace, ctx: Context) -> dict:
     from ..asset import Light
     from ..mapping import MapParams, map_mesh
 
-    lights = tuple(
-        Light(kind, vec, 1.0 if intensity is None else intensity)
-        for kind, vec, intensity in args.lights
-    )
+    lights = []
+    for kind, vec, intensity in args.lights:
+        try:
+            lights.append(Light(kind, vec, 1.0 if intensity is None else intensity))
+        except ParameterError as exc:
+            flag = LIGHT_FLAGS[kind if exc.field == "vector" else exc.field]
+            raise ParameterError(flag, exc.problem, value=exc.value) from None
+    lights = tuple(lights)
     params = build(MapParams, args, lights=lights)
     summary = map_mesh(args.mesh, args.store, params, args.out, ctx.progress("map"))
     ctx.info(

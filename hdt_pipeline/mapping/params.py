@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..asset.scene import Light
+from ..asset.scene import Light, look_at
 from ..errors import ParameterError
 from ..params import param, parameters, validate_fields
 from .scene import DEFAULT_FOV_DEG
@@ -71,6 +71,8 @@ class MapParams:
         validate_fields(self)
         if (self.camera_target is not None) and self.camera_pos is None:
             raise ParameterError("camera_target", "needs camera_pos")
+        if self.camera_pos is not None and self.camera_target is not None:
+            look_at(self.camera_pos, self.camera_target, self.camera_up)  # fails here, not in map
         for light in self.lights:
             if not isinstance(light, Light):
                 raise ParameterError("lights", f"expected Light objects, got {light!r}")

@@ -85,7 +85,7 @@ def load_pipeline(path: str | Path, workdir: str | Path | None = None) -> Plan:
         doc = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SchemaError(str(path), f"not valid TOML: {exc}") from None
-    validate(doc, "pipeline", path)
+    validate(doc, "pipeline", path, sep=".")
     return plan_pipeline(doc, path, workdir)
 
 

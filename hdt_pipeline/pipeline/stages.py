@@ -78,15 +78,25 @@ def run_synthesize(stage: Stage, plan: Plan, params: Any, progress: ProgressFn |
 
 def build_map(stage: Stage, plan: Plan) -> Any:
     from ..asset import Light
+    from ..errors import ParameterError
     from ..mapping import MapParams
 
     p = {k: v for k, v in stage.params.items() if k not in ("mesh", "store")}
-    lights = tuple(
-        Light("distant", tuple(li["dir"]), li.get("intensity", 1.0))
-        if "dir" in li
-        else Light("sphere", tuple(li["pos"]), li.get("intensity", 1.0))
-        for li in p.pop("lights", [])
-    )
+    lights = []
+    for i, li in enumerate(p.pop("lights", [])):
+        key = "dir" if "dir" in li else "pos"
+        try:
+            lights.append(
+                Light(
+                    "distant" if key == "dir" else "sphere",
+                    tuple(li[key]),
+                    li.get("intensity", 1.0),
+                )
+            )
+        except ParameterError as exc:
+            field = key if exc.field == "vector" else exc.field
+            raise ParameterError(f"lights.{i}.{field}", exc.problem, value=exc.value) from None
+    lights = tuple(lights)
     if "usd_scene" in p:
         p["scene"] = p.pop("usd_scene")
     for key in ("camera_pos", "camera_target", "camera_up"):

@@ -256,7 +256,7 @@ FAMILIES: dict[str, tuple[list[str], list[tuple]]] = {
         ("pipeline_not_utf8.toml", None, "not valid TOML", "bytes that are not UTF-8"),
         ("pipeline_unknown_material.toml", None, "'velvet' is not defined", "no such material"),
         ("pipeline_no_scene.toml", None, "'scene' is a required", "required [scene] absent"),
-        ("pipeline_wrong_type.toml", None, "render/width", "render.width is a string"),
+        ("pipeline_wrong_type.toml", None, "render.width", "render.width is a string"),
         ("pipeline_missing_mesh.toml", None, "nowhere.obj", "the scene's mesh does not exist"),
     ]),
 }
