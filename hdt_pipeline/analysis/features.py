@@ -60,9 +60,17 @@ class Projection:
 
     @property
     def explained_ratio(self) -> float:
+        """Fraction of the variance the components keep, in [0, 1].
+
+        Exact: a prefix of the eigenvalues' running sum over the whole sum, at
+        most 1 by construction. Randomized: the sketch's variance can exceed the
+        directly summed trace only by rounding, when the data's rank is at most
+        ``K``; that excess is cut at 1.
+        """
         if self.total_variance <= 0:
             return 1.0
-        return float(self.explained_variance.sum() / self.total_variance)
+        running = np.cumsum(self.explained_variance)
+        return min(1.0, float(running[-1]) / self.total_variance) if running.size else 0.0
 
 
 def _orthonormal(a: np.ndarray) -> np.ndarray:
@@ -105,6 +113,9 @@ def principal_components(vectors: np.ndarray, k: int, seed: int) -> Projection:
         top = np.argsort(vals, kind="stable")[::-1][:k]
         comps = vecs[:, top].T
         variance = np.maximum(vals[top], 0.0)
+        # the trace as the running sum of the same sorted eigenvalues: the kept
+        # variance is a prefix of that sum, so the ratio cannot round past 1
+        total = float(np.cumsum(np.maximum(vals[np.argsort(vals, kind="stable")[::-1]], 0.0))[-1])
         method = "exact"
     else:
         rng = np.random.default_rng(seed)

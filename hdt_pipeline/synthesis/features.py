@@ -19,8 +19,10 @@ from ..store import has_group
 ANALYSIS_GROUP = "analysis"
 
 
-def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and leading principal axes of the rows of ``x``.
+def pca_basis(
+    x: np.ndarray, k: int, max_rows: int = 8192
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Mean and leading principal axes of the rows of ``x``, and the variance they keep.
 
     Parameters
     ----------
@@ -36,6 +38,11 @@ def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, 
     axes : (d, min(k, d)) float64, orthonormal columns by decreasing variance;
         signs fixed so that the largest loading of each axis is positive
         (deterministic across runs).
+    kept : float in [0, 1], the fraction of the (sampled) variance the axes keep:
+        the running sum of the covariance's eigenvalues (rounding negatives to
+        0) at the last kept axis over the running sum of all, so it is at most
+        1 by construction (a sum of non-negative terms never decreases) and
+        exactly 1 when every axis is kept; 1 for constant rows.
     """
     x = np.asarray(x, dtype=np.float64)
     mean = x.mean(axis=0)
@@ -43,14 +50,18 @@ def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, 
     xc = x[::stride] - mean
     cov = xc.T @ xc / max(1, xc.shape[0] - 1)
     vals, vecs = np.linalg.eigh(cov)
-    vecs = vecs[:, np.argsort(vals)[::-1][: min(k, x.shape[1])]]
+    order = np.argsort(vals)[::-1]
+    n_axes = min(k, x.shape[1])
+    vecs = vecs[:, order[:n_axes]]
     flip = np.sign(vecs[np.argmax(np.abs(vecs), axis=0), np.arange(vecs.shape[1])])
-    return mean, vecs * flip
+    running = np.cumsum(np.maximum(vals[order], 0.0))
+    kept = float(running[n_axes - 1] / running[-1]) if running[-1] > 0 else 1.0
+    return mean, vecs * flip, kept
 
 
 def principal_components(x: np.ndarray, k: int) -> np.ndarray:
     """Rows of ``x`` (n, d) projected onto their ``k`` leading principal axes: (n, k') float32."""
-    mean, axes = pca_basis(x, k)
+    mean, axes, _ = pca_basis(x, k)
     return ((np.asarray(x, dtype=np.float64) - mean) @ axes).astype(np.float32)
 
 

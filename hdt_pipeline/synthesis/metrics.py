@@ -88,15 +88,14 @@ def patch_coherence(
     Returns
     -------
     value : float, 0 when every sampled patch exists in the exemplar
-    variance_kept : float, fraction of the vectors' variance the projection keeps
+    variance_kept : float in [0, 1], fraction of the vectors' variance the projection
+        keeps (:func:`~.features.pca_basis`)
     """
     p = COHERENCE_PATCH
     h, w, d = exemplar.shape
     flat = exemplar.reshape(-1, d).astype(np.float64)
-    mean, axes = pca_basis(flat, COHERENCE_DIMS)
+    mean, axes, kept = pca_basis(flat, COHERENCE_DIMS)
     proj_ex = ((flat - mean) @ axes).astype(np.float32).reshape(h, w, -1)
-    kept = float(np.sum(np.var(proj_ex.reshape(-1, axes.shape[1]), axis=0)))
-    total = float(np.sum(np.var(flat, axis=0)))
     ho, wo = tile.shape[:2]
     ys, xs = np.meshgrid(np.arange(0, ho - p + 1, p), np.arange(0, wo - p + 1, p), indexing="ij")
     corners = np.stack([ys.ravel(), xs.ravel()], axis=1)
@@ -113,7 +112,7 @@ def patch_coherence(
         start = smap[corners[:, 0], corners[:, 1]].astype(np.int64)
     ssd = nearest_patch_ssd(proj_ex, np.ascontiguousarray(queries), start)
     value = float(np.mean(ssd)) / (p * p * 2.0 * _energy(proj_ex))
-    return value, (kept / total if total > 0 else 1.0)
+    return value, kept
 
 
 def seam_map(exemplar: np.ndarray, smap: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarray]:
