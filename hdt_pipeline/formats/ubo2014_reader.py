@@ -197,14 +197,16 @@ class BtfReader:
         -------
         (m, h, w, n_channels) float32
         """
-        idx = np.arange(self.header.n_conditions) if conditions is None else self._index(conditions)
+        every = conditions is None
+        idx = np.arange(self.header.n_conditions) if every else self._index(conditions)
         ys = np.arange(self.height)[rows]
         xs = np.arange(self.width)[cols]
         texel = (ys[:, None] * self.width + xs[None, :]).ravel()
         raw = np.empty((idx.size, texel.size, self.n_channels), np.float32)
         for c, ch in enumerate(self._channels):
             sxv = ch.sxv.reshape(self.height, self.width, -1)[rows, cols].reshape(texel.size, -1)
-            raw[:, :, c] = _decode(ch.u[idx], ch.half) @ _decode(sxv, ch.half).T
+            u = ch.u if every else ch.u[idx]
+            raw[:, :, c] = _decode(u, ch.half) @ _decode(sxv, ch.half).T
         out = self._decode_values(raw, idx)
         return out.reshape(idx.size, ys.size, xs.size, self.n_channels)
 
