@@ -4,19 +4,30 @@ Three reads matter to the stages: one condition (rendering, export), a block
 of texels under every condition (analysis), and one streaming pass over
 everything (ingest checks, features). Each layout is written with the same
 random half floats and timed on all three; the best of three repeats counts.
+
+A second table prices integrity on read: the store's readers, which check
+every file against its CRC-32C before handing out its texels, against the
+same readers over the same files without that layer, a fresh ``Store`` each
+repeat so that every shard is checked again.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 import zarr
+from zarr.storage import LocalStore
 
 from hdt_pipeline.progress import ProgressFn, report
+from hdt_pipeline.store import Store, StoreWriter, iter_conditions, open_store, read_conditions
 
 from . import BenchResult, Table
+
+#: integrity on read may cost at most this much of a plain streaming pass (issue 15)
+INTEGRITY_BUDGET = 1.10
 
 #: name -> (inner chunks, shards) as functions of (n, H, W, C); ours is first.
 LAYOUTS = {
@@ -71,8 +82,11 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         rows.append(
             [name, files, t_write, t_one * 1e3, t_block, t_all, n * h * w * c * 2 / t_all / 1e6]
         )
+    integrity, ratio = _integrity_table(workdir, data, n, rng)
     ours = rows[0]
     checks = {
+        f"integrity on read: full pass within {INTEGRITY_BUDGET:.2f}x a plain read": ratio
+        <= INTEGRITY_BUDGET,
         # the trade-off of 16-condition inner chunks: a single condition reads the tiles
         # of 16, in exchange for block reads across all conditions 16x fewer chunks
         "one-condition read within 5x of one chunk per condition": ours[3] <= 5 * rows[1][3],
@@ -93,4 +107,51 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         rows=rows,
         note="best of 3; the same machine and data in one run",
     )
-    return BenchResult(stage="store", tables=[table], checks=checks)
+    return BenchResult(stage="store", tables=[table, integrity], checks=checks)
+
+
+def _integrity_table(
+    workdir: Path, data: np.ndarray, n: int, rng: np.random.Generator
+) -> tuple[Table, float]:
+    """The store's readers with and without checking every file they read, best of 3."""
+    from hdt_pipeline import grids
+
+    g = grids.grid("paper127")
+    path = workdir / "integrity.hdt"
+    attrs = {
+        "colorspace": {"config": "bench", "input": ["bench"], "working": "bench"},
+        "source": {"kind": "bench"},
+        "provenance": {"stage": "bench", "params": {}, "inputs": {}},
+    }
+    with StoreWriter(path, g.conditions[:n], data.shape[1:], attrs, "float16", True) as w:
+        for s in range(0, n, 128):
+            w.write(s, data[: min(128, n - s)].astype(np.float32))
+        w.commit()
+
+    def unchecked() -> Store:
+        """The same reader over the same files, without the checking layer (the baseline)."""
+        st = open_store(path)
+        return dataclasses.replace(st, _files=LocalStore(path, read_only=True))
+
+    def full(opened) -> None:
+        for _ in iter_conditions(opened()):
+            pass
+
+    rows = [["full pass (all conditions, shard by shard)", full]]
+    for k in (16, 256):
+        idx = np.sort(rng.choice(n, k, replace=False))
+        rows.append([f"{k} scattered conditions", lambda o, idx=idx: read_conditions(o(), idx)])
+    out = []
+    for name, fn in rows:
+        t_checked = _best(lambda fn=fn: fn(lambda: open_store(path)))
+        t_plain = _best(lambda fn=fn: fn(unchecked))
+        out.append([name, t_plain, t_checked, t_checked / t_plain])
+    table = Table(
+        title=f"Integrity on read: {n} conditions x {'x'.join(map(str, data.shape[1:]))} float16",
+        columns=["read", "unchecked s", "checked s", "ratio"],
+        rows=out,
+        note="the store's readers with and without the checking layer; best of 3, a fresh "
+        "Store each time (every shard it touches is checked again); a sparse read checks "
+        "whole shard files, so it pays for every shard it touches",
+    )
+    return table, out[0][3]
