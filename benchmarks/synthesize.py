@@ -13,7 +13,12 @@ Methods x materials
     error to the luck of the draw), patch = exemplar / 4, overlap = patch / 3;
     the table gives the mean of the metrics of :mod:`hdt_pipeline.synthesis.metrics`
     (0 = perfect), plus one row for a pixel configuration with a deeper pyramid
-    and larger neighbourhoods (:data:`PIXEL_PLUS`).
+    and larger neighbourhoods (:data:`PIXEL_PLUS`). Checks: on the towel quilt
+    and hybrid beat pixel on (a)-(c) (the paper's claim); on every material the
+    default method is within one standard error of the best method on each of
+    (a)-(c). The former weave claim (pixel not worse than quilting) is withdrawn:
+    the measurements showed pixel's restart copies, chosen at the coarsest level,
+    are blind to the weave's fine noise; its row stays in the table.
 
 Fig. 10(c)
     ``towel`` on the paper's full grid (127 x 127 = 16,129 conditions) at
@@ -169,8 +174,19 @@ def _beats(a: dict, b: dict) -> bool:
     return all(a[m] < b[m] for m in METRICS)
 
 
-def _not_worse(a: dict, others: list[dict], slack: float = 0.05) -> bool:
-    return all(a[m] <= (1.0 + slack) * min(o[m] for o in others) for m in METRICS)
+def _within_one_se_of_best(res: dict[str, dict], default: str) -> list[str]:
+    """Metrics on which the default method is more than one standard error behind the best.
+
+    The standard error is that of the difference of the two means over the seeds
+    (``sqrt(sem_default^2 + sem_best^2)``); the best is taken among :data:`METHODS`.
+    """
+    behind = []
+    for m in METRICS:
+        best = min(METHODS, key=lambda k: res[k][m])
+        se = float(np.hypot(res[default][f"{m}_sem"], res[best][f"{m}_sem"]))
+        if res[default][m] - res[best][m] > se:
+            behind.append(f"{m} (best: {best})")
+    return behind
 
 
 def _row(label: str, method: str, r: dict, seeds: int) -> list:
@@ -207,14 +223,16 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
                 title = f"towel: {method} {sz.tile}x{sz.tile} from {sz.exemplar}x{sz.exemplar}"
                 synthesis_sheet(open_store(store), res[method]["smap"], sheet, title)
                 plots.append(str(sheet))
-    towel, weave = results["towel"], results["weave"]
+    towel = results["towel"]
     checks["towel: quilt beats pixel on (a), (b) and (c)"] = _beats(towel["quilt"], towel["pixel"])
     checks["towel: hybrid beats pixel on (a), (b) and (c)"] = _beats(
         towel["hybrid"], towel["pixel"]
     )
-    checks["weave: pixel not worse than quilt and hybrid (5 % slack) on (a)-(c)"] = _not_worse(
-        weave["pixel"], [weave["quilt"], weave["hybrid"]]
-    )
+    default = SynthesisParams().method
+    for name, res in results.items():
+        behind = _within_one_se_of_best(res, default)
+        label = f"{name}: the default ({default}) within one standard error of the best on (a)-(c)"
+        checks[label + (f"; behind on {', '.join(behind)}" if behind else "")] = not behind
     table = Table(
         title=f"Synthesis quality: methods x materials ({sz.tile}x{sz.tile} tiles, mean "
         + (f"+- standard error over {sz.seeds} seeds" if sz.seeds > 1 else "of 1 seed")
