@@ -34,12 +34,13 @@ from scipy import stats
 
 from hdt_pipeline.analysis import AnalysisParams, analyze
 from hdt_pipeline.analysis.analyze import rank_conditions, ranking_factor
-from hdt_pipeline.analysis.features import exact_sad, principal_components, texel_vectors
+from hdt_pipeline.analysis.features import exact_sad, principal_components
 from hdt_pipeline.analysis.ranking import select
 from hdt_pipeline.analysis.reconstruction import reconstruction_error
 from hdt_pipeline.capture import capture_store
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import groups, iter_conditions, open_store, read_conditions, read_group
+from hdt_pipeline.tiles import texel_vectors
 
 from . import BenchResult, Table
 

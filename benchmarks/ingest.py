@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from hdt_pipeline.colour import DEFAULT_WORKING
+from hdt_pipeline.colour_names import DEFAULT_WORKING
 from hdt_pipeline.hashing import file_checksum
 from hdt_pipeline.images import read_image
 from hdt_pipeline.ingest.stream import one_oiio_thread

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from hdt_pipeline.capture import capture_store
-from hdt_pipeline.colour import LINEAR_REC709, to_display
+from hdt_pipeline.colour import to_display
+from hdt_pipeline.colour_names import LINEAR_REC709
 from hdt_pipeline.images import read_image, write_image
 from hdt_pipeline.progress import ProgressFn, report
 

@@ -50,7 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from hdt_pipeline.capture import capture_store, store_from_texels
-from hdt_pipeline.colour import LINEAR_REC709, SRGB_REC709, convert
+from hdt_pipeline.colour import convert
+from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
 from hdt_pipeline.images import read_image, write_image
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import open_store, read_conditions

@@ -15,15 +15,8 @@ from pathlib import Path
 import numpy as np
 import PyOpenColorIO as ocio
 
+from .colour_names import DEFAULT_CONFIG, DEFAULT_DISPLAY, DEFAULT_VIEW
 from .errors import InputError
-
-DEFAULT_CONFIG = "ocio://cg-config-v4.0.0_aces-v2.0_ocio-v2.5"
-DEFAULT_WORKING = "ACEScg"
-DEFAULT_DISPLAY = "sRGB - Display"
-DEFAULT_VIEW = "ACES 2.0 - SDR 100 nits (Rec.709)"
-#: The colour spaces the procedural capture writes (linear EXR, sRGB-encoded PNG).
-LINEAR_REC709 = "Linear Rec.709 (sRGB)"
-SRGB_REC709 = "sRGB Encoded Rec.709 (sRGB)"
 
 
 @cache

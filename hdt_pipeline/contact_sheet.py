@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from . import atomic
-from .colour import DEFAULT_CONFIG, DEFAULT_DISPLAY, DEFAULT_VIEW, LINEAR_REC709, to_display
+from .colour import to_display
+from .colour_names import DEFAULT_CONFIG, DEFAULT_DISPLAY, DEFAULT_VIEW, LINEAR_REC709
 from .errors import InputError
 
 

@@ -28,11 +28,14 @@ from __future__ import annotations
 import dataclasses
 from functools import cache
 from importlib import resources
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .errors import InputError, ParameterError
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 TWO_PI = 2.0 * np.pi
 
@@ -292,6 +295,8 @@ class HemisphereIndex:
         d = np.asarray(dirs, dtype=np.float64).reshape(-1, 2)
         if d.shape[0] == 0:
             raise InputError(None, "cannot index an empty set of directions")
+        from scipy.spatial import cKDTree  # scipy only where directions are searched
+
         return cls(directions=d, tree=cKDTree(to_vector(d[:, 0], d[:, 1])))
 
     def query(

@@ -16,16 +16,13 @@ import numpy as np
 import OpenImageIO as oiio
 
 from . import atomic
-from .colour import DEFAULT_CONFIG, interop_id
+from .colour import interop_id
+from .colour_names import DEFAULT_CONFIG
 from .errors import ImageError
+from .pixel_types import PIXEL_TYPES
 
-#: file dtype name -> OIIO type
-FILE_TYPES = {
-    "half": oiio.HALF,
-    "float": oiio.FLOAT,
-    "uint8": oiio.UINT8,
-    "uint16": oiio.UINT16,
-}
+#: file dtype name -> OIIO type (``oiio.HALF``, ``oiio.FLOAT``, ``oiio.UINT8``, ``oiio.UINT16``)
+FILE_TYPES = {name: getattr(oiio, name.upper()) for name in PIXEL_TYPES}
 
 
 @dataclasses.dataclass(frozen=True)

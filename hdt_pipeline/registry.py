@@ -1,16 +1,22 @@
 """The one registry convention of every method family (synthesis, analysis, render interpolation).
 
 A family is a :class:`Registry`: a read-only mapping from a method's name to its
-:class:`MethodSpec`, which holds the function that runs it, a one-line summary
-(the CLI's help) and the capabilities callers branch on. Each name is written
-once, in the registry of its family; parameter dataclasses take their choices
-from it (``choices=REGISTRY.names``) and stages dispatch through
-:meth:`Registry.spec`, which raises the parameter's own error for an unknown name.
+:class:`MethodSpec`, which holds the import path of the function that runs it
+(``"hdt_pipeline.synthesis.quilt:quilt"``), a one-line summary (the CLI's help)
+and the capabilities callers branch on. Each name is written once, in the
+registry module of its family (``synthesis/registry.py``, ``analysis/registry.py``,
+``lookup/registry.py``), which imports no implementation: parameter dataclasses
+take their choices from it (``choices=REGISTRY``) and ``hdt CMD --help`` lists
+the methods without loading them. Stages dispatch through :meth:`Registry.spec`,
+which raises the parameter's own error for an unknown name, and call
+:attr:`MethodSpec.run`, which imports the function the first time it is used.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import importlib
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
@@ -24,15 +30,33 @@ class MethodSpec:
     Attributes
     ----------
     name : the name users give (``--method quilt``)
-    run : the function (its signature is the family's, documented by the registry's owner)
+    target : where the function is, ``"package.module:name"`` (``name`` may be dotted:
+        ``"module:Class.build"``); imported by :attr:`run` on first use
     summary : one line for ``--help``
     capabilities : names of what the method can do or needs (``"patches"``, ``"texels"``, ...)
     """
 
     name: str
-    run: Callable[..., Any]
+    target: str
     summary: str
     capabilities: frozenset[str] = frozenset()
+
+    def __post_init__(self) -> None:
+        module, _, attr = self.target.partition(":")
+        if not module or not attr:
+            raise ValueError(f"method {self.name!r}: target {self.target!r} is not 'module:name'")
+
+    @functools.cached_property
+    def run(self) -> Callable[..., Any]:
+        """The function (its signature is the family's, documented by the registry's owner).
+
+        Imported from :attr:`target` the first time it is read.
+        """
+        module, _, attr = self.target.partition(":")
+        value: Any = importlib.import_module(module)
+        for part in attr.split("."):
+            value = getattr(value, part)
+        return value
 
     def can(self, capability: str) -> bool:
         """True when the method has ``capability``."""

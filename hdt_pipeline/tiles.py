@@ -5,6 +5,9 @@ positions into the exemplar, stored as ``synthesis/NAME/source_map``. The tile
 under condition ``c`` is ``texels[c][map[..., 0], map[..., 1]]``: computed only
 for the conditions a caller asks for, and identical in structure across all
 conditions. ``--synthesis none`` is the identity map (the exemplar as the tile).
+
+A texel's *vector* (:func:`texel_vectors`) is its value under every condition
+and channel, what analysis features and synthesis metrics compare.
 """
 
 from __future__ import annotations
@@ -51,3 +54,11 @@ def tile_conditions(
     (k, Ho, Wo, C) float32, or (Ho, Wo, C) for a scalar index.
     """
     return gather(read_conditions(store, index), source_map(store, name))
+
+
+def texel_vectors(texels: np.ndarray) -> np.ndarray:
+    """(k, H, W, C) float32 texels under k conditions -> (H*W, k*C) float32 vectors."""
+    k, h, w, c = texels.shape
+    return np.ascontiguousarray(
+        np.transpose(texels, (1, 2, 0, 3)).reshape(h * w, k * c), dtype=np.float32
+    )

@@ -11,7 +11,8 @@ from hdt_pipeline.analysis.interpolation import (
     idw_weights,
     interpolate_direction,
 )
-from hdt_pipeline.analysis.ranking import ANALYSIS_METHODS, MethodInput
+from hdt_pipeline.analysis.ranking import MethodInput
+from hdt_pipeline.analysis.registry import ANALYSIS_METHODS
 from hdt_pipeline.grids import grid
 
 

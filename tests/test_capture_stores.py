@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hdt_pipeline.capture import capture_store, render_conditions, store_from_texels
-from hdt_pipeline.colour import DEFAULT_CONFIG, LINEAR_REC709
+from hdt_pipeline.colour_names import DEFAULT_CONFIG, LINEAR_REC709
 from hdt_pipeline.errors import ParameterError, StoreError
 from hdt_pipeline.grids import grid
 from hdt_pipeline.schemas import validate

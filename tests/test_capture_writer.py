@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from hdt_pipeline import colour, images
+from hdt_pipeline import colour, colour_names, images
 from hdt_pipeline.capture import (
     MANIFEST,
     CaptureParams,
@@ -35,7 +35,7 @@ def test_exr_capture_files_manifest_and_oracle(tmp_path):
     assert len(files) == g.n + 1 and MANIFEST in files
     doc = json.loads((out / MANIFEST).read_text())
     assert schema_findings(doc, "capture") == []
-    assert doc["colorspace"] == colour.LINEAR_REC709
+    assert doc["colorspace"] == colour_names.LINEAR_REC709
     assert doc["generator"]["seed"] == 2 and doc["generator"]["params"]["loops"] == 16
     assert "cos(theta_light)" in doc["generator"]["radiance"]
     assert [e["file"] for e in doc["images"]] == [
@@ -54,7 +54,7 @@ def test_exr_capture_files_manifest_and_oracle(tmp_path):
         path = out / doc["images"][k]["file"]
         info = images.read_info(path)
         assert info.dtype == "half"
-        assert colour.canonical_colorspace(info.colorspace) == colour.LINEAR_REC709
+        assert colour.canonical_colorspace(info.colorspace) == colour_names.LINEAR_REC709
         want = oracle[k].astype(np.float16).astype(np.float32)
         np.testing.assert_array_equal(images.read_image(path), want)
     assert _siblings(out) == []  # no temporary left beside it
@@ -64,15 +64,15 @@ def test_png_capture_is_srgb_encoded_16_bit(tmp_path):
     out = tmp_path / "weave"
     capture(CaptureParams("weave", "coarse-light", 16, format="png"), out)
     doc = json.loads((out / MANIFEST).read_text())
-    assert doc["colorspace"] == colour.SRGB_REC709
+    assert doc["colorspace"] == colour_names.SRGB_REC709
     entry = doc["images"][5]
     assert entry["file"].endswith(".png")
     info = images.read_info(out / entry["file"])
     assert info.dtype == "uint16"
-    assert colour.canonical_colorspace(info.colorspace) == colour.SRGB_REC709
+    assert colour.canonical_colorspace(info.colorspace) == colour_names.SRGB_REC709
     c = np.radians([[entry[k] for k in ("theta_view", "phi_view", "theta_light", "phi_light")]])
     want = colour.convert(
-        render_conditions("weave", c, 16)[0], colour.LINEAR_REC709, colour.SRGB_REC709
+        render_conditions("weave", c, 16)[0], colour_names.LINEAR_REC709, colour_names.SRGB_REC709
     )
     np.testing.assert_allclose(
         images.read_image(out / entry["file"]), np.clip(want, 0, 1), atol=1.0 / 65535

@@ -7,15 +7,15 @@ import OpenImageIO as oiio
 import pytest
 from test_ingest_support import CONDITIONS_DEG, bonn, random_images, write_capture
 
-from hdt_pipeline import colour, images
+from hdt_pipeline import colour, colour_names, images
 from hdt_pipeline.cli import main as cli
 from hdt_pipeline.errors import InputError, ParameterError, StoreError
 from hdt_pipeline.export import ExportParams, export, find_condition
 from hdt_pipeline.ingest import IngestParams, ingest
 from hdt_pipeline.store import open_store, read_conditions, write_group
 
-LINEAR = colour.LINEAR_REC709
-SRGB = colour.SRGB_REC709
+LINEAR = colour_names.LINEAR_REC709
+SRGB = colour_names.SRGB_REC709
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from hdt_pipeline import colour, images
+from hdt_pipeline import colour_names, images
 from hdt_pipeline.cli import main as cli
 
 GRID = "coarse-light"  # 19 conditions
@@ -39,7 +39,7 @@ def _round_trip(tmp_path, capsys, folder, ingest_args, ext):
 
 def test_exr_capture_round_trip_is_bit_exact(tmp_path, capsys, captures):
     pairs = _round_trip(
-        tmp_path, capsys, captures / "exr", ["--working-space", colour.LINEAR_REC709], "exr"
+        tmp_path, capsys, captures / "exr", ["--working-space", colour_names.LINEAR_REC709], "exr"
     )
     assert len(pairs) == 19
     assert any(o.max() > 0.1 for o, _ in pairs)  # not a black capture

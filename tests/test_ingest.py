@@ -16,7 +16,7 @@ from test_ingest_support import (
     write_capture,
 )
 
-from hdt_pipeline import colour, images
+from hdt_pipeline import colour, colour_names, images
 from hdt_pipeline.cli import main as cli
 from hdt_pipeline.errors import ParameterError
 from hdt_pipeline.ingest import IngestParams, ingest, input_digests
@@ -24,8 +24,8 @@ from hdt_pipeline.ingest.resample import target_shape
 from hdt_pipeline.ingest.stream import ordered_map
 from hdt_pipeline.store import check_store, open_store, read_conditions
 
-LINEAR = colour.LINEAR_REC709
-SRGB = colour.SRGB_REC709
+LINEAR = colour_names.LINEAR_REC709
+SRGB = colour_names.SRGB_REC709
 
 
 def _same_space(**kw) -> IngestParams:
@@ -47,7 +47,7 @@ def test_manifest_ingest_converts_to_acescg_and_records_attrs(tmp_path, rng):
     a = store.attrs
     assert a["grid"] == "tiny"
     assert a["colorspace"] == {
-        "config": colour.DEFAULT_CONFIG,
+        "config": colour_names.DEFAULT_CONFIG,
         "input": [LINEAR],
         "working": "ACEScg",
     }
@@ -242,7 +242,7 @@ def test_ocio_environment_is_ignored(tmp_path, rng, hdt):
     out = tmp_path / "s.hdt"
     r = hdt("ingest", src, "--out", out, "--json", env={"OCIO": str(tmp_path / "missing.ocio")})
     assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout)["colorspace"]["config"] == colour.DEFAULT_CONFIG
+    assert json.loads(r.stdout)["colorspace"]["config"] == colour_names.DEFAULT_CONFIG
 
 
 @pytest.mark.parametrize(

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from test_ingest_support import write_capture
 
-from hdt_pipeline import colour
+from hdt_pipeline import colour, colour_names
 from hdt_pipeline.ingest import IngestParams, ingest
 from hdt_pipeline.store import open_store, read_conditions
 
@@ -58,7 +58,7 @@ def test_srgb_grey_and_linear_rec709_land_on_acescg(tmp_path):
     m = rec709_to_ap1()
     cap = tmp_path / "cap"
     write_capture(
-        cap / "s", [srgb.astype(np.float32)], colorspace=colour.SRGB_REC709, dtype="float"
+        cap / "s", [srgb.astype(np.float32)], colorspace=colour_names.SRGB_REC709, dtype="float"
     )
     write_capture(cap / "l", [linear.astype(np.float32)], dtype="float")
     p = IngestParams(dtype="float32")
@@ -80,20 +80,20 @@ def test_convert_to_half_is_convert_then_cast(rng):
         np.float32
     )
     px[0, 0] = [65519.0, 65520.0, -1e6]  # the last finite half, the first rounding to inf
-    for src in (colour.LINEAR_REC709, colour.SRGB_REC709, "ACEScg"):
+    for src in (colour_names.LINEAR_REC709, colour_names.SRGB_REC709, "ACEScg"):
         got = colour.convert_to_half(px, src, "ACEScg")
         with np.errstate(over="ignore"):
             want = colour.convert(px, src, "ACEScg").astype(np.float16)
         same = (got.view(np.uint16) == want.view(np.uint16)) | (np.isnan(got) & np.isnan(want))
         assert same.all(), src
     rgba = rng.random((4, 4, 4)).astype(np.float32)
-    got = colour.convert_to_half(rgba, colour.LINEAR_REC709, "ACEScg")
+    got = colour.convert_to_half(rgba, colour_names.LINEAR_REC709, "ACEScg")
     np.testing.assert_array_equal(got[..., 3], rgba[..., 3].astype(np.float16))
 
 
 def test_direct_half_path_stores_the_general_paths_values(tmp_path, rng):
     px = [(rng.random((8, 8, 3)) * 3).astype(np.float32) for _ in range(3)]
-    src = write_capture(tmp_path / "cap", px, colorspace=colour.SRGB_REC709, dtype="float")
+    src = write_capture(tmp_path / "cap", px, colorspace=colour_names.SRGB_REC709, dtype="float")
     half = open_store(ingest(src, tmp_path / "h.hdt")["store"])  # direct OCIO -> half
     full = open_store(ingest(src, tmp_path / "f.hdt", IngestParams(dtype="float32"))["store"])
     np.testing.assert_array_equal(

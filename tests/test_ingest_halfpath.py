@@ -7,14 +7,18 @@ import OpenImageIO as oiio
 import pytest
 from test_ingest_support import random_images, write_capture
 
-from hdt_pipeline import colour, images
+from hdt_pipeline import colour, colour_names, images
 from hdt_pipeline.ingest import IngestParams, ingest, stage
 from hdt_pipeline.ingest import _kernels as k
 from hdt_pipeline.ingest.halfpath import half_to_half, is_identity, rgb_matrix
 from hdt_pipeline.ingest.stream import one_oiio_thread
 from hdt_pipeline.store import open_store, read_conditions
 
-LINEAR, SRGB, CFG = colour.LINEAR_REC709, colour.SRGB_REC709, colour.DEFAULT_CONFIG
+LINEAR, SRGB, CFG = (
+    colour_names.LINEAR_REC709,
+    colour_names.SRGB_REC709,
+    colour_names.DEFAULT_CONFIG,
+)
 #: the kernels need the CPU's half conversions; elsewhere ingest takes the general path
 needs_half = pytest.mark.skipif(not k.HALF_NATIVE, reason="no hardware half conversion")
 

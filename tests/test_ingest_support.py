@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hdt_pipeline import colour, images
+from hdt_pipeline import colour_names, images
 
 #: A few conditions (theta_v, phi_v, theta_l, phi_l) in degrees.
 CONDITIONS_DEG = [
@@ -38,7 +38,7 @@ def write_capture(
     pixels: list[np.ndarray],
     conditions_deg=None,
     *,
-    colorspace: str = colour.LINEAR_REC709,
+    colorspace: str = colour_names.LINEAR_REC709,
     ext: str = "exr",
     dtype: str = "half",
     extra: list[dict] | None = None,

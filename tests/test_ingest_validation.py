@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from test_ingest_support import CONDITIONS_DEG, bonn, nothing_written, random_images, write_capture
 
-from hdt_pipeline import colour, images
+from hdt_pipeline import colour_names, images
 from hdt_pipeline.cli import main as cli
 from hdt_pipeline.store import open_store, read_conditions
 
-LINEAR = colour.LINEAR_REC709
+LINEAR = colour_names.LINEAR_REC709
 
 
 def _capture(tmp_path, n=3, **kw):

@@ -34,7 +34,8 @@ from hdt_pipeline.errors import ImageError
 from hdt_pipeline.grids import TWO_PI, directions, from_vector, grid, to_vector
 from hdt_pipeline.images import write_image
 from hdt_pipeline.ingest import IngestParams, ingest
-from hdt_pipeline.lookup.conditions import INTERPOLATIONS, build_interpolation
+from hdt_pipeline.lookup.conditions import build_interpolation
+from hdt_pipeline.lookup.registry import INTERPOLATIONS
 from hdt_pipeline.mapping.angles import surface_angles
 from hdt_pipeline.mapping.tangents import tangent_frames, vertex_normals
 from hdt_pipeline.mapping.unwrap import weld_wedges

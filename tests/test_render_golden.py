@@ -19,7 +19,7 @@ from test_render_support import drape_obj
 from benchmarks.render import uv_sphere, write_obj
 from hdt_pipeline.asset import Light
 from hdt_pipeline.capture import capture_store
-from hdt_pipeline.colour import LINEAR_REC709
+from hdt_pipeline.colour_names import LINEAR_REC709
 from hdt_pipeline.images import read_image, write_image
 from hdt_pipeline.mapping import MapParams, map_mesh
 from hdt_pipeline.render import RenderParams, render

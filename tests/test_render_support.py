@@ -10,7 +10,7 @@ import numpy as np
 
 from benchmarks.render import write_obj
 from hdt_pipeline.capture import store_from_texels
-from hdt_pipeline.colour import LINEAR_REC709
+from hdt_pipeline.colour_names import LINEAR_REC709
 from hdt_pipeline.grids import grid, to_vector
 from hdt_pipeline.lookup.local_frame import local_angles, local_frame, unit
 

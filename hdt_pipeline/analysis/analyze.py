@@ -40,12 +40,14 @@ from ..params import as_dict
 from ..progress import ProgressFn
 from ..schemas import validate
 from ..store import Store, groups, open_store, read_conditions, write_group
+from ..tiles import texel_vectors
 from . import features as feat
 from .interpolation import Neighbourhood
 from .params import DEFAULT_KEEP_MAX, AnalysisParams
 from .plot import importance_png
-from .ranking import ANALYSIS_METHODS, REFINE, TEXELS, MethodInput, Ranking, select
+from .ranking import MethodInput, Ranking, select
 from .refine import refine, refine_factor
+from .registry import ANALYSIS_METHODS, REFINE, TEXELS
 from .streaming import stream_residuals
 
 SCHEMA = "hdt.analysis/1"
@@ -123,7 +125,7 @@ def rank_conditions(
     Parameters
     ----------
     store : the opened store
-    method : a name of :data:`~.ranking.ANALYSIS_METHODS`
+    method : a name of :data:`~.registry.ANALYSIS_METHODS`
     factor : box-filter factor of the ranking resolution (:func:`ranking_factor`)
     coarse_factor : also collect the texels box-filtered by this factor
         (:func:`~.refine.refine_factor`) for the refinement
@@ -203,7 +205,7 @@ def analyze(
     del ranked
 
     t0 = time.perf_counter()
-    vectors = feat.texel_vectors(read_conditions(store, kept))
+    vectors = texel_vectors(read_conditions(store, kept))
     proj = feat.principal_components(vectors, params.features, params.seed)
     agreement = feat.distance_agreement(vectors, proj.features, params.pairs, params.seed)
     t_feat = time.perf_counter() - t0

@@ -1,7 +1,8 @@
 """Per-texel features over the kept conditions, and how well they preserve distances.
 
 A texel's *vector* is its value under every kept condition and channel:
-``V[t] = texels[kept, y, x, :]`` flattened, ``D = k * C`` numbers. Synthesis
+``V[t] = texels[kept, y, x, :]`` flattened, ``D = k * C`` numbers
+(:func:`hdt_pipeline.tiles.texel_vectors`). Synthesis
 matches texels by the distance between these vectors; the paper used the exact
 SAD between them. Here they are centred and projected on their first ``K``
 principal components (randomized SVD), so that the Euclidean distance between
@@ -26,14 +27,6 @@ EXACT_SAD_MAX_TEXELS = 64 * 64
 #: Extra random directions of the range finder, and its power iterations.
 OVERSAMPLE = 10
 POWER_ITERATIONS = 3
-
-
-def texel_vectors(texels: np.ndarray) -> np.ndarray:
-    """(k, H, W, C) float32 texels of the kept conditions -> (H*W, k*C) float32 vectors."""
-    k, h, w, c = texels.shape
-    return np.ascontiguousarray(
-        np.transpose(texels, (1, 2, 0, 3)).reshape(h * w, k * c), dtype=np.float32
-    )
 
 
 @dataclasses.dataclass(frozen=True)

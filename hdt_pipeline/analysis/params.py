@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..errors import ParameterError
 from ..params import param, parameters, validate_fields
-from .ranking import ANALYSIS_METHODS, SCORE
+from .registry import ANALYSIS_METHODS, SCORE
 
 #: Default kept count: half the conditions, at most this many (the paper: 127 -> 64,
 #: 16,129 -> 2,048).

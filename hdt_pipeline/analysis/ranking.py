@@ -1,4 +1,4 @@
-"""Ranking the conditions by importance: the method registry and the kept subset.
+"""Ranking the conditions by importance: the ranking methods and the kept subset.
 
 ``adaptive``  the paper: each condition's error is the mean absolute difference
               between it and its interpolation from all its neighbours
@@ -18,10 +18,7 @@ subset for ``keep`` N or ``max_error`` E. With a count, the stage then refines
 the kept set of the methods that can (adaptive and greedy) by exchanges
 (:mod:`.refine`).
 
-:data:`ANALYSIS_METHODS` registers them once, with their capabilities:
-``"score"`` the ranking carries an error score (so ``max_error`` applies),
-``"texels"`` the method needs every condition's texels in memory, ``"refine"``
-the stage refines its kept set (uniform is the baseline that looks at no texel).
+:data:`~.registry.ANALYSIS_METHODS` registers them once, with their capabilities.
 """
 
 from __future__ import annotations
@@ -31,7 +28,6 @@ import dataclasses
 import numpy as np
 
 from ..errors import ParameterError
-from ..registry import MethodSpec, Registry
 from . import _kernels
 from .interpolation import Neighbourhood
 
@@ -93,27 +89,6 @@ def rank_uniform(inp: MethodInput) -> Ranking:
     first = int(np.argmin(radius))
     order = _kernels.farthest_point_order(nb.view_index, nb.light_index, nb.pv, nb.pl, first)
     return Ranking(order, None)
-
-
-SCORE, TEXELS, REFINE = "score", "texels", "refine"
-
-#: The ranking methods: ``run(MethodInput) -> Ranking``. The single place they are registered.
-ANALYSIS_METHODS = Registry(
-    "analysis method",
-    MethodSpec(
-        "adaptive",
-        rank_adaptive,
-        "the paper's ranking: each condition's error from all its neighbours",
-        frozenset({SCORE, REFINE}),
-    ),
-    MethodSpec(
-        "greedy",
-        rank_greedy,
-        "drop the best-reproduced remaining condition, repeatedly",
-        frozenset({SCORE, TEXELS, REFINE}),
-    ),
-    MethodSpec("uniform", rank_uniform, "evenly spread baseline (looks at no texel)"),
-)
 
 
 def select(ranking: Ranking, keep: int | None, max_error: float | None) -> np.ndarray:

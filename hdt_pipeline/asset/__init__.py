@@ -4,22 +4,22 @@
 and the description both baking and rendering read (:mod:`.description`).
 """
 
-from .description import DirectionAngles, Material, Scene, corner_scene
-from .reader import read_asset
-from .scene import Camera, Light, look_at
-from .writer import AssetGeometry, MaterialInfo, relative_asset_path, write_asset
+from .. import lazy
 
-__all__ = [
-    "AssetGeometry",
-    "Camera",
-    "DirectionAngles",
-    "Light",
-    "Material",
-    "MaterialInfo",
-    "Scene",
-    "corner_scene",
-    "look_at",
-    "read_asset",
-    "relative_asset_path",
-    "write_asset",
-]
+#: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
+_EXPORTS = {
+    "DirectionAngles": "description",
+    "Material": "description",
+    "Scene": "description",
+    "corner_scene": "description",
+    "read_asset": "reader",
+    "Camera": "scene",
+    "Light": "scene",
+    "look_at": "scene",
+    "AssetGeometry": "writer",
+    "MaterialInfo": "writer",
+    "relative_asset_path": "writer",
+    "write_asset": "writer",
+}
+__all__ = sorted(_EXPORTS)
+lazy.exports(__name__, _EXPORTS)

@@ -14,25 +14,23 @@ Pixels are linear Rec.709 radiance under a distant light of unit irradiance at
 normal incidence, so they include ``cos(theta_light)``; see :mod:`.render`.
 """
 
-from .materials import MATERIALS, MaterialParams, Surface
-from .params import FORMATS, CaptureParams
-from .preview import preview_sheet
-from .render import RADIANCE_CONVENTION, render_conditions
-from .stores import capture_store, store_from_texels
-from .writer import MANIFEST, capture, condition_filename
+from .. import lazy
 
-__all__ = [
-    "FORMATS",
-    "MANIFEST",
-    "MATERIALS",
-    "RADIANCE_CONVENTION",
-    "CaptureParams",
-    "MaterialParams",
-    "Surface",
-    "capture",
-    "capture_store",
-    "condition_filename",
-    "preview_sheet",
-    "render_conditions",
-    "store_from_texels",
-]
+#: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
+_EXPORTS = {
+    "MATERIALS": "materials",
+    "MaterialParams": "materials",
+    "Surface": "materials",
+    "FORMATS": "params",
+    "CaptureParams": "params",
+    "preview_sheet": "preview",
+    "RADIANCE_CONVENTION": "render",
+    "render_conditions": "render",
+    "capture_store": "stores",
+    "store_from_texels": "stores",
+    "MANIFEST": "writer",
+    "capture": "writer",
+    "condition_filename": "writer",
+}
+__all__ = sorted(_EXPORTS)
+lazy.exports(__name__, _EXPORTS)

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..colour import LINEAR_REC709, SRGB_REC709
+from ..colour_names import LINEAR_REC709, SRGB_REC709
 from ..grids import GRID_NAMES
 from ..params import MAX_SEED, param, parameters, validate_fields
 from .materials import MATERIALS
-from .render import MAX_SIZE, MIN_SIZE
 
 
 @dataclasses.dataclass(frozen=True)
@@ -20,6 +19,9 @@ class FileFormat:
     colorspace: str
 
 
+#: Image side in pixels: the range of ``size``.
+MIN_SIZE = 8
+MAX_SIZE = 1024
 #: Most worker processes a capture starts by default.
 MAX_WORKERS = 4
 

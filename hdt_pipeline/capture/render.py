@@ -44,9 +44,8 @@ from ..params import MAX_SEED, check_range
 from ..progress import ProgressFn, report
 from . import _kernels
 from .materials import MaterialParams, material_params
+from .params import MAX_SIZE, MIN_SIZE
 
-MIN_SIZE = 8
-MAX_SIZE = 1024
 #: Largest theta (radians) a view or light may have: just below the horizon.
 MAX_THETA = np.radians(89.0)
 #: Approximate size of one batch of rendered conditions.

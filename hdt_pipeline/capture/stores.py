@@ -7,7 +7,7 @@ the batches of :func:`~.render.iter_render`, so that grids of any size fit in
 memory. Both write the same root attributes (``schemas/store.schema.json``):
 
 ``grid``        the grid name (omitted for arbitrary conditions)
-``colorspace``  ``config`` :data:`~hdt_pipeline.colour.DEFAULT_CONFIG`; ``input`` and
+``colorspace``  ``config`` :data:`~hdt_pipeline.colour_names.DEFAULT_CONFIG`; ``input`` and
                 ``working`` the texels' colour space (no conversion is done)
 ``source``      ``kind`` ("procedural" or "texels", or the caller's), what the caller
                 adds, then ``images``, ``size`` [H, W] and ``channels``, as ingest writes them
@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..colour import DEFAULT_CONFIG, LINEAR_REC709
+from ..colour_names import DEFAULT_CONFIG, LINEAR_REC709
 from ..errors import StoreError
 from ..grids import grid
 from ..progress import ProgressFn

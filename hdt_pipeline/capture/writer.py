@@ -5,8 +5,8 @@ Layout of ``OUT/``
 ``tl{theta_light}_pl{phi_light}_tv{theta_view}_pv{phi_view}.{exr|png}``
     one image per condition (Bonn/UTIA naming; angles in degrees, integers
     when integral, else one decimal). EXR: half float, linear Rec.709
-    (:data:`~hdt_pipeline.colour.LINEAR_REC709`). PNG: 16-bit, sRGB-encoded
-    Rec.709 (:data:`~hdt_pipeline.colour.SRGB_REC709`), values above 1 clipped.
+    (:data:`~hdt_pipeline.colour_names.LINEAR_REC709`). PNG: 16-bit, sRGB-encoded
+    Rec.709 (:data:`~hdt_pipeline.colour_names.SRGB_REC709`), values above 1 clipped.
 ``capture.json``
     the manifest (``schemas/capture.schema.json``, ``hdt.capture/1``), in
     exactly the format users write for real captures, plus ``generator``:
@@ -33,7 +33,8 @@ import numba
 import numpy as np
 
 from .. import __version__, atomic
-from ..colour import DEFAULT_CONFIG, LINEAR_REC709, convert
+from ..colour import convert
+from ..colour_names import DEFAULT_CONFIG, LINEAR_REC709
 from ..errors import InputError, ParameterError
 from ..grids import Grid
 from ..grids import grid as named_grid

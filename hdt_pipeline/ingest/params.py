@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
-from ..colour import DEFAULT_WORKING
+from ..colour_names import DEFAULT_WORKING
 from ..params import MAX_SIZE, param, parameters, validate_fields
 from ..store import DTYPES
-from .resample import DEFAULT_FILTER, FILTERS
 
+#: Filters offered by ``--filter`` (OpenImageIO names). blackman-harris, the
+#: default, has negligible ringing when downsizing; lanczos3 is sharper but rings.
+FILTERS = ("blackman-harris", "lanczos3", "catmull-rom", "mitchell", "gaussian", "box", "triangle")
+DEFAULT_FILTER = "blackman-harris"
 #: How the images enter the provenance hash: "content" hashes every file's
 #: bytes (CRC-32C in the decoding threads, several GB/s; ``hdt bench ingest``
 #: reports its cost against a plain read loop over the same files);

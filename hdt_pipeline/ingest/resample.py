@@ -12,11 +12,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from ..errors import ImageError
-
-#: Filters offered by ``--filter`` (OpenImageIO names). blackman-harris, the
-#: default, has negligible ringing when downsizing; lanczos3 is sharper but rings.
-FILTERS = ("blackman-harris", "lanczos3", "catmull-rom", "mitchell", "gaussian", "box", "triangle")
-DEFAULT_FILTER = "blackman-harris"
+from .params import DEFAULT_FILTER
 
 
 def target_shape(height: int, width: int, size: int) -> tuple[int, int]:

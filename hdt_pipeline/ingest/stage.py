@@ -36,7 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..colour import DEFAULT_CONFIG, convert, convert_to_half
+from ..colour import convert, convert_to_half
+from ..colour_names import DEFAULT_CONFIG
 from ..errors import ImageError
 from ..hashing import file_checksum
 from ..images import read_image

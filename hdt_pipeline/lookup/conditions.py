@@ -7,8 +7,9 @@ queries and ``L`` lights, taps ``(m, L, K)`` (rows of the store's conditions)
 with weights ``(m, L, K)`` that sum to 1; a query that falls on a stored
 condition gets weight 1 there (within 1e-9 rad). Queries are unit vectors in
 the local frame (``grids.to_vector`` of the angles), on or above the horizon.
-Registry: :data:`INTERPOLATIONS` (``nearest``, ``idw``, ``barycentric``); a spec's
-``run(grid)`` builds the method over a :class:`~hdt_pipeline.grids.Grid`.
+Registry: :data:`~.registry.INTERPOLATIONS` (``nearest``, ``idw``, ``barycentric``);
+a spec's ``run(grid)`` (:func:`nearest`, :func:`idw`, :meth:`Barycentric.build`)
+builds the method over a :class:`~hdt_pipeline.grids.Grid`.
 
 Condition distance (``nearest`` and ``idw``)
 --------------------------------------------
@@ -42,13 +43,11 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, polar_plane, to_vector
-from ..registry import MethodSpec, Registry
 from . import _kernels
+from .registry import IDW_K, IDW_POWER, INTERPOLATIONS
 
 #: Distance below which a query is on a stored condition (radians-ish, chord units).
 EXACT_DISTANCE = 1e-9
-IDW_K = 4
-IDW_POWER = 4.0
 
 
 def _condition_vectors(dirs: np.ndarray) -> np.ndarray:
@@ -202,24 +201,14 @@ class Barycentric:
         )
 
 
-INTERPOLATIONS = Registry(
-    "interpolation",
-    MethodSpec(
-        "nearest",
-        lambda grid: KNearest.build(grid, 1, 0.0),
-        "the nearest stored condition (view and light chord distances)",
-    ),
-    MethodSpec(
-        "idw",
-        lambda grid: KNearest.build(grid, IDW_K, IDW_POWER),
-        f"the {IDW_K} nearest conditions weighted by distance^-{IDW_POWER:g}",
-    ),
-    MethodSpec(
-        "barycentric",
-        Barycentric.build,
-        "3 view x 3 light taps of Delaunay triangles (needs every view-light pair)",
-    ),
-)
+def nearest(grid: Grid) -> KNearest:
+    """``nearest``: the one nearest stored condition."""
+    return KNearest.build(grid, 1, 0.0)
+
+
+def idw(grid: Grid) -> KNearest:
+    """``idw``: the ``IDW_K`` nearest conditions weighted by ``d^-IDW_POWER``."""
+    return KNearest.build(grid, IDW_K, IDW_POWER)
 
 
 def build_interpolation(name: str, conditions: np.ndarray):

@@ -5,9 +5,15 @@ Public entry points: :func:`map_mesh` with :class:`MapParams` (``hdt map``),
 :func:`package_asset` (``hdt package``).
 """
 
-from .bake_asset import bake_asset
-from .map import map_mesh
-from .package import package_asset
-from .params import BakeParams, MapParams
+from .. import lazy
 
-__all__ = ["BakeParams", "MapParams", "bake_asset", "map_mesh", "package_asset"]
+#: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
+_EXPORTS = {
+    "BakeParams": "params",
+    "MapParams": "params",
+    "bake_asset": "bake_asset",
+    "map_mesh": "map",
+    "package_asset": "package",
+}
+__all__ = sorted(_EXPORTS)
+lazy.exports(__name__, _EXPORTS)

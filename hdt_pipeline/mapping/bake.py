@@ -70,7 +70,7 @@ def bake_texture(
     scene : with per-corner angles (``view_dirs``, ``light_dirs``, ``light_below``)
     store : the store the material names
     size : pixels along the longer side
-    interp : a condition lookup of :data:`hdt_pipeline.lookup.conditions.INTERPOLATIONS`
+    interp : a condition lookup of :data:`hdt_pipeline.lookup.registry.INTERPOLATIONS`
 
     Returns
     -------

@@ -5,8 +5,9 @@ from __future__ import annotations
 from ..asset.scene import Light, look_at
 from ..errors import ParameterError
 from ..params import param, parameters, validate_fields
-from .scene import DEFAULT_FOV_DEG
 
+#: Vertical field of view in degrees of a command-line or default camera.
+DEFAULT_FOV_DEG = 40.0
 UNWRAP_MODES = ("auto", "always", "never")
 #: Pixels along the longer side of a baked texture: the range and the default.
 BAKE_SIZE = {"lo": 16, "hi": 8192, "integer": True}

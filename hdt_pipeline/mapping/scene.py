@@ -23,8 +23,8 @@ from ..asset import Camera, Light, look_at
 from ..asset.reader import usd_error
 from ..asset.scene import camera_from_prim, light_from_prim
 from ..errors import MeshError
+from .params import DEFAULT_FOV_DEG
 
-DEFAULT_FOV_DEG = 40.0
 #: the camera sits this much farther than the distance that just fits the bounding sphere
 FRAMING_MARGIN = 1.1
 

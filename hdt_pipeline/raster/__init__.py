@@ -1,6 +1,15 @@
 """The one rasterizer (:mod:`.frame`, kernels in :mod:`._kernels`), used by the
 renderer (camera view) and the bake (UV layout)."""
 
-from .frame import Frame, focal_scales, interpolate, rasterize, rasterize_uv
+from .. import lazy
 
-__all__ = ["Frame", "focal_scales", "interpolate", "rasterize", "rasterize_uv"]
+#: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
+_EXPORTS = {
+    "Frame": "frame",
+    "focal_scales": "frame",
+    "interpolate": "frame",
+    "rasterize": "frame",
+    "rasterize_uv": "frame",
+}
+__all__ = sorted(_EXPORTS)
+lazy.exports(__name__, _EXPORTS)

@@ -6,7 +6,13 @@ rasterizes it (:mod:`hdt_pipeline.raster`), looks the BTF up per pixel
 :mod:`.render` holds the orchestration and :mod:`.params` its :class:`RenderParams`.
 """
 
-from .params import RenderParams
-from .render import render, render_scene
+from .. import lazy
 
-__all__ = ["RenderParams", "render", "render_scene"]
+#: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
+_EXPORTS = {
+    "RenderParams": "params",
+    "render": "render",
+    "render_scene": "render",
+}
+__all__ = sorted(_EXPORTS)
+lazy.exports(__name__, _EXPORTS)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ..colour import DEFAULT_DISPLAY, DEFAULT_VIEW
-from ..lookup.conditions import INTERPOLATIONS
+from ..colour_names import DEFAULT_DISPLAY, DEFAULT_VIEW
+from ..lookup.registry import INTERPOLATIONS
 from ..params import MAX_SIZE, param, parameters, validate_fields
 
 ANGLE_MODES = ("vertex", "pixel")

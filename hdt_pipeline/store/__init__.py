@@ -60,33 +60,30 @@ file, before any stage computes on it. :func:`check_store` (``hdt check``)
 verifies every file of the store at once and lists all findings.
 """
 
-from . import groups
-from ._shards import Tiles, tile_block
-from .check import Finding, check_store
-from .groups import has_group, list_groups, read_group, write_group
-from .layout import DTYPES, FORMAT, INNER_CONDITIONS, INNER_TILE, SHARD_CONDITIONS
-from .reader import Store, iter_conditions, open_store, read_block, read_conditions
-from .writer import StoreWriter
+from .. import lazy
 
-__all__ = [
-    "DTYPES",
-    "FORMAT",
-    "INNER_CONDITIONS",
-    "INNER_TILE",
-    "SHARD_CONDITIONS",
-    "Finding",
-    "Store",
-    "StoreWriter",
-    "Tiles",
-    "check_store",
-    "groups",
-    "has_group",
-    "iter_conditions",
-    "list_groups",
-    "open_store",
-    "read_block",
-    "read_conditions",
-    "read_group",
-    "tile_block",
-    "write_group",
-]
+#: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
+_EXPORTS = {
+    "groups": "groups",
+    "Tiles": "_shards",
+    "tile_block": "_shards",
+    "Finding": "check",
+    "check_store": "check",
+    "has_group": "groups",
+    "list_groups": "groups",
+    "read_group": "groups",
+    "write_group": "groups",
+    "DTYPES": "layout",
+    "FORMAT": "layout",
+    "INNER_CONDITIONS": "layout",
+    "INNER_TILE": "layout",
+    "SHARD_CONDITIONS": "layout",
+    "Store": "reader",
+    "iter_conditions": "reader",
+    "open_store": "reader",
+    "read_block": "reader",
+    "read_conditions": "reader",
+    "StoreWriter": "writer",
+}
+__all__ = sorted(_EXPORTS)
+lazy.exports(__name__, _EXPORTS)

@@ -5,8 +5,14 @@ group out); :data:`SYNTHESIS_METHODS` is the registry of the methods that turn
 analysis features into a source map.
 """
 
-from .params import SynthesisParams
-from .registry import SYNTHESIS_METHODS
-from .synthesize import synthesize, synthesize_map
+from .. import lazy
 
-__all__ = ["SYNTHESIS_METHODS", "SynthesisParams", "synthesize", "synthesize_map"]
+#: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
+_EXPORTS = {
+    "SYNTHESIS_METHODS": "registry",
+    "SynthesisParams": "params",
+    "synthesize": "synthesize",
+    "synthesize_map": "synthesize",
+}
+__all__ = sorted(_EXPORTS)
+lazy.exports(__name__, _EXPORTS)

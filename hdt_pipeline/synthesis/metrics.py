@@ -36,9 +36,9 @@ from scipy import fft
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..analysis.features import texel_vectors as analysis_vectors
 from ..store import Store, read_conditions
 from ..tiles import gather
+from ..tiles import texel_vectors as tile_vectors
 from ._kernels import nearest_patch_ssd, seam_costs
 from .features import pca_basis
 
@@ -64,7 +64,7 @@ def sample_conditions(n: int, count: int, seed: int = METRIC_SEED) -> np.ndarray
 def texel_vectors(texels: np.ndarray) -> np.ndarray:
     """(n, H, W, C) conditions -> (H, W, n*C) float32 vectors, one per texel."""
     h, w = texels.shape[1:3]
-    return analysis_vectors(texels).reshape(h, w, -1)
+    return tile_vectors(texels).reshape(h, w, -1)
 
 
 def _energy(vals: np.ndarray) -> float:

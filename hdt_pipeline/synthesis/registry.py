@@ -1,35 +1,35 @@
 """The synthesis methods, registered once: name -> :class:`~hdt_pipeline.registry.MethodSpec`.
 
-Each method's ``run`` takes ``(features (H, W, K) float32, params, progress)``
-and returns the source map ``(params.height, params.width, 2)`` int32 of
-(row, col) into the exemplar; :func:`~.synthesize.synthesize_map` dispatches on
-``params.method``. Capability ``"patches"``: the method places patches (it uses
-``patch`` and ``overlap``, and a tileable tile must hold ``patch + overlap``).
+Each method's ``run`` (imported on first use) takes
+``(features (H, W, K) float32, params, progress)`` and returns the source map
+``(params.height, params.width, 2)`` int32 of (row, col) into the exemplar;
+:func:`~.synthesize.synthesize_map` dispatches on ``params.method``. Capability
+``"patches"``: the method places patches (it uses ``patch`` and ``overlap``, and a
+tileable tile must hold ``patch + overlap``).
 """
 
 from __future__ import annotations
 
 from ..registry import MethodSpec, Registry
-from .hybrid import hybrid
-from .pixel import pixel
-from .quilt import quilt
 
 PATCHES = "patches"
 
 SYNTHESIS_METHODS = Registry(
     "synthesis method",
     MethodSpec(
-        "pixel", pixel, "texel by texel: k-coherence search over a pyramid (Ashikhmin runs)"
+        "pixel",
+        "hdt_pipeline.synthesis.pixel:pixel",
+        "texel by texel: k-coherence search over a pyramid (Ashikhmin runs)",
     ),
     MethodSpec(
         "quilt",
-        quilt,
+        "hdt_pipeline.synthesis.quilt:quilt",
         "image quilting: patches joined along minimum-error cuts (Efros-Freeman)",
         frozenset({PATCHES}),
     ),
     MethodSpec(
         "hybrid",
-        hybrid,
+        "hdt_pipeline.synthesis.hybrid:hybrid",
         "quilting, then the overlap texels above the threshold re-synthesized by pixel",
         frozenset({PATCHES}),
     ),

@@ -10,8 +10,8 @@ Defaults by file type
 The file's pixel type (``bit_depth``) defaults by extension: ``.exr`` half
 (float for a float32 store), ``.hdr`` float, ``.png`` and ``.tif`` 16-bit,
 ``.jpg`` 8-bit. The colour space defaults to the working space for ``.exr``,
-``colour.LINEAR_REC709`` for ``.hdr`` (the only one RGBE files declare) and
-``colour.SRGB_REC709`` otherwise. Integer pixels are clipped to [0, 1] (the
+``colour_names.LINEAR_REC709`` for ``.hdr`` (the only one RGBE files declare) and
+``colour_names.SRGB_REC709`` otherwise. Integer pixels are clipped to [0, 1] (the
 summary reports the clipped fraction).
 
 Tags that survive
@@ -26,28 +26,22 @@ otherwise the export fails naming a format that can hold it.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
 
-from . import atomic
-from .colour import (
-    LINEAR_REC709,
-    SRGB_REC709,
-    canonical_colorspace,
-    convert,
-    interop_id,
-    load_config,
-)
-from .errors import ImageError, InputError, ParameterError
-from .grids import angular_distance, to_vector
-from .images import FILE_TYPES, write_image
-from .params import check_range, param, parameters, validate_fields
-from .progress import ProgressFn, report
-from .store import Store, open_store
-from .tiles import tile_conditions
+from .. import atomic
+from ..colour import canonical_colorspace, convert, interop_id, load_config
+from ..colour_names import LINEAR_REC709, SRGB_REC709
+from ..errors import ImageError, InputError, ParameterError
+from ..grids import angular_distance, to_vector
+from ..images import write_image
+from ..pixel_types import PIXEL_TYPES
+from ..progress import ProgressFn, report
+from ..store import Store, open_store
+from ..tiles import tile_conditions
+from .params import ExportParams
 
 #: extension -> default file pixel type
 DEFAULT_BIT_DEPTH = {
@@ -65,48 +59,11 @@ ALLOWED_BIT_DEPTHS = {
     ".exr": ("half", "float"),
     ".hdr": ("float",),
     ".png": ("uint8", "uint16"),
-    ".tif": tuple(FILE_TYPES),
-    ".tiff": tuple(FILE_TYPES),
+    ".tif": PIXEL_TYPES,
+    ".tiff": PIXEL_TYPES,
     ".jpg": ("uint8",),
     ".jpeg": ("uint8",),
 }
-
-
-@parameters
-class ExportParams:
-    """Parameters of :func:`export`; the defaults by file type are in the module docstring."""
-
-    condition: int | tuple[float, float, float, float] = param(
-        help="condition index, or theta_v,phi_v,theta_l,phi_l in degrees (exact match)",
-        cli=False,
-    )
-    colorspace: str | None = param(
-        None,
-        "OCIO colour space of the file (default: the working space for float files, "
-        "sRGB Encoded Rec.709 (sRGB) for 8/16-bit files)",
-    )
-    synthesis: str | None = param(None, "export the tile of this synthesis (default: the exemplar)")
-    bit_depth: str | None = param(
-        None,
-        "file pixel type (default: by extension; exr half, hdr float, png/tif uint16, jpg uint8)",
-        choices=tuple(FILE_TYPES),
-    )
-
-    def __post_init__(self) -> None:
-        validate_fields(self)
-        c = self.condition
-        if isinstance(c, int) and not isinstance(c, bool):
-            check_range("condition", c, 0, integer=True)
-        elif not (
-            isinstance(c, tuple)
-            and len(c) == 4
-            and all(isinstance(v, int | float) and math.isfinite(v) for v in c)
-        ):
-            raise ParameterError(
-                "condition",
-                f"expected an index or 4 angles theta_v, phi_v, theta_l, phi_l, got {c!r}",
-                value=c,
-            )
 
 
 def _degrees(row: np.ndarray) -> str:
