@@ -1,0 +1,110 @@
+"""Each command imports what it uses: help loads no heavy library, a stage no other stage.
+
+Every check runs in a fresh interpreter and reads ``sys.modules`` after the import
+(never a clock): ``hdt --help`` and ``hdt CMD --help`` build their options from the
+parameter dataclasses and registries alone, and a stage's module loads its own
+libraries and nothing of the stages it does not call.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hdt_pipeline.cli.main import COMMANDS
+
+REPO = Path(__file__).resolve().parents[1]
+#: What no help may import: the numeric, storage, USD, image, colour and mesh libraries.
+HEAVY = (
+    "numba",
+    "scipy",
+    "zarr",
+    "pxr",
+    "matplotlib",
+    "OpenImageIO",
+    "PyOpenColorIO",
+    "xatlas",
+    "pymeshlab",
+)
+STAGES = ("capture", "ingest", "export", "analysis", "synthesis", "mapping", "render")
+
+MODULES = """
+import json, sys
+{code}
+print(json.dumps(sorted(sys.modules)))
+"""
+HELP = """
+from hdt_pipeline.cli.main import main
+try:
+    main({argv!r})
+except SystemExit:
+    pass
+"""
+
+
+def imported(code: str) -> tuple[set[str], str]:
+    """The modules loaded by ``code`` in a fresh interpreter, and what it printed before."""
+    path = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "PYTHONPATH": path}
+    proc = subprocess.run(
+        [sys.executable, "-c", MODULES.format(code=code)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=REPO,
+        check=True,
+    )
+    *before, last = proc.stdout.rstrip("\n").split("\n")
+    return set(json.loads(last)), "\n".join(before)
+
+
+def loaded(modules: set[str], name: str) -> bool:
+    """True when ``name`` (a package or module) or any module below it was imported."""
+    return any(m == name or m.startswith(name + ".") for m in modules)
+
+
+@pytest.mark.parametrize(
+    "argv", [["--help"]] + [[name, "--help"] for name in COMMANDS], ids=" ".join
+)
+def test_help_imports_no_heavy_library(argv):
+    modules, out = imported(HELP.format(argv=argv))
+    assert out.startswith(f"usage: hdt {argv[0] if len(argv) > 1 else ''}".rstrip())
+    assert [lib for lib in HEAVY if loaded(modules, lib)] == []
+
+
+def test_a_command_help_imports_no_stage_module():
+    """``hdt synthesize --help`` reads the parameters and the registry, no implementation."""
+    modules, _ = imported(HELP.format(argv=["synthesize", "--help"]))
+    assert "hdt_pipeline.synthesis.registry" in modules
+    assert not loaded(modules, "hdt_pipeline.synthesis.synthesize")
+    assert not loaded(modules, "hdt_pipeline.synthesis.quilt")
+
+
+#: stage module -> what importing it must not import besides the other stages: the
+#: asset contract where no USD is read or written, and the libraries of work it does not
+#: do (matplotlib only where a picture is drawn: analysis' importance.png).
+STAGE_IMPORTS = {
+    "hdt_pipeline.capture.writer": ("hdt_pipeline.asset", "pxr", "matplotlib", "zarr"),
+    "hdt_pipeline.ingest.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "scipy.spatial"),
+    "hdt_pipeline.export.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "numba"),
+    "hdt_pipeline.analysis.analyze": ("hdt_pipeline.asset", "pxr", "OpenImageIO"),
+    "hdt_pipeline.synthesis.synthesize": ("hdt_pipeline.asset", "pxr", "matplotlib", "scipy.stats"),
+    "hdt_pipeline.mapping.map": ("matplotlib",),
+    "hdt_pipeline.mapping.bake_asset": ("matplotlib", "xatlas", "pymeshlab"),
+    "hdt_pipeline.render.render": ("matplotlib", "xatlas", "pymeshlab"),
+}
+
+
+@pytest.mark.parametrize("module", sorted(STAGE_IMPORTS))
+def test_a_stage_imports_no_other_stage(module):
+    modules, _ = imported(f"import {module}")
+    own = module.split(".")[1]
+    assert module in modules
+    others = [f"hdt_pipeline.{stage}" for stage in STAGES if stage != own]
+    assert [name for name in others if loaded(modules, name)] == []
+    assert [name for name in STAGE_IMPORTS[module] if loaded(modules, name)] == []
