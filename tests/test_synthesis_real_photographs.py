@@ -15,7 +15,7 @@ import pytest
 from conftest import TEST_DATA
 from test_ingest_support import write_capture
 
-from hdt_pipeline.colour import SRGB_REC709
+from hdt_pipeline.colour_names import SRGB_REC709
 from hdt_pipeline.images import read_image
 from hdt_pipeline.synthesis.features import normalise, pca_basis
 from hdt_pipeline.synthesis.metrics import patch_coherence

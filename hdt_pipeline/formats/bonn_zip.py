@@ -32,7 +32,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 
 from .. import grids, images
-from ..colour import LINEAR_REC709, SRGB_REC709
+from ..colour_names import LINEAR_REC709, SRGB_REC709
 from ..errors import ImageError
 from . import FormatError
 
