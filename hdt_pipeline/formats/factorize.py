@@ -163,10 +163,9 @@ def choose_components(
         ok = np.flatnonzero(rel[c] <= max_error)
         if ok.size == 0:
             raise ParameterError(
-                "--max-error",
+                "max_error",
                 f"relative RMSE {max_error:g} not reached with {rank} components in channel {c} "
-                f"(best {rel[c, -1]:.3g}); raise --max-components",
-                field="max_error",
+                f"(best {rel[c, -1]:.3g}); raise max_components",
                 value=max_error,
             )
         out.append(int(ok[0]) + 1)

@@ -80,19 +80,19 @@ def _block_reader(source, shape: tuple[int, int, int, int]) -> factorize.BlockRe
 
 def _check_params(components, max_error, max_components: int, scalar: str) -> None:
     if (components is None) == (max_error is None):
-        raise ParameterError("--components", "give exactly one of --components and --max-error")
+        raise ParameterError("components", "give exactly one of components and max_error")
     if components is not None:
         ks = (components,) if np.isscalar(components) else tuple(components)
         if not ks or any(int(k) < 1 for k in ks):
             raise ParameterError(
-                "--components", f"{components!r}; expected >= 1", field="components"
+                "components", f"expected >= 1, got {components!r}", value=components
             )
     if max_error is not None and not 0.0 < max_error < 1.0:
-        raise ParameterError("--max-error", f"{max_error!r}; expected in (0, 1)", field="max_error")
+        raise ParameterError("max_error", f"expected in (0, 1), got {max_error!r}", value=max_error)
     if max_components < 1:
-        raise ParameterError("--max-components", f"{max_components}; expected >= 1")
+        raise ParameterError("max_components", f"expected >= 1, got {max_components}")
     if scalar not in SCALARS:
-        raise ParameterError("--scalar", f"{scalar!r}; expected one of {', '.join(SCALARS)}")
+        raise ParameterError("scalar", f"expected one of {', '.join(SCALARS)}, got {scalar!r}")
 
 
 def write_btf(
