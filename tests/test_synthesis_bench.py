@@ -19,5 +19,7 @@ def test_quick_synthesis_benchmark(tmp_path):
     for row in towel:  # (a)-(c) are scores >= 0, (d) a fraction
         assert all(float(cell) >= 0 for cell in row[2:5]) and 0 <= row[5] <= 1
     names = " ".join(result.checks)
-    for claim in ("towel: quilt beats pixel", "weave: pixel not worse", "fig 10(c)", "speed"):
+    # the weave claim was withdrawn (#21): the default must be within one standard error of the best
+    default = "the default (hybrid) within one standard error"
+    for claim in ("towel: quilt beats pixel", f"weave: {default}", "fig 10(c)", "speed"):
         assert claim in names
