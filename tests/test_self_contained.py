@@ -10,7 +10,7 @@ from conftest import REPO
 
 #: What a path out of the repo into the workplace's shared folder would look like (split so
 #: that this file does not match itself).
-OUTSIDE = ("../" + "shared", "shared" + "/data")
+OUTSIDE = ("..{}shared".format("/"), "shared{}data".format("/"))
 
 
 def _git(*args: str, cwd=REPO) -> str:
