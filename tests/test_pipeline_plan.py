@@ -180,3 +180,36 @@ def test_a_bad_parameter_fails_before_anything_runs(tmp_path):
     with pytest.raises(InputError, match=r"pipe.toml: materials.towel.synthesize.method: expected"):
         run_plan(load_pipeline(path), runners)
     assert calls == [] and not (tmp_path / "out").exists()
+
+
+def _manifest_source(tmp_path: Path, n: int = 4) -> Path:
+    """A pipeline reading a capture manifest of ``n`` (dummy) images; returns its path."""
+    cap = tmp_path / "cap"
+    cap.mkdir()
+    images = []
+    for i in range(n):
+        (cap / f"img{i}.exr").write_bytes(bytes([i]) * 64)
+        angles = {"theta_view": 0, "phi_view": 0, "theta_light": 10 * i, "phi_light": 0}
+        images.append({"file": f"img{i}.exr", **angles})
+    doc = {"schema": "hdt.capture/1", "colorspace": "ACEScg", "images": images}
+    (cap / "capture.json").write_text(json.dumps(doc))
+    towel_capture = '[materials.towel.capture]\nmaterial = "towel"\ngrid = "coarse"\nsize = 16\n'
+    assert towel_capture in PIPELINE
+    text = PIPELINE.replace(towel_capture, '[materials.towel]\nsource = "cap/capture.json"\n')
+    return write_pipeline(tmp_path, text)
+
+
+def test_a_changed_listed_image_reruns_ingest_and_everything_after(tmp_path):
+    path = _manifest_source(tmp_path)
+    first = run_plan(load_pipeline(path), fake_runners([]))
+    assert first["ran"][0] == "towel/ingest" and len(first["ran"]) == 5
+    calls: list[str] = []
+    run_plan(load_pipeline(path), fake_runners(calls))
+    assert calls == []  # an untouched tree reruns nothing
+    (tmp_path / "cap" / "img2.exr").write_bytes(b"\x07" * 80)  # new pixels, new size
+    run_plan(load_pipeline(path), fake_runners(calls))
+    assert calls == ["towel/ingest", "towel/analyze", "towel/synthesize", "map", "render"]
+    calls.clear()
+    (tmp_path / "cap" / "img3.exr").unlink()  # a missing image reruns ingest (which names it)
+    run_plan(load_pipeline(path), fake_runners(calls))
+    assert calls[0] == "towel/ingest"

@@ -36,6 +36,10 @@ class Stage:
     outputs : paths that must exist for a cached result to count
     section : the table of the pipeline file the parameters come from, e.g.
         ``"materials.towel.analyze"`` (errors name its keys)
+    watched : external files whose size and modification time feed the stamp:
+        the images a capture manifest lists (thousands of them, too many to
+        hash on every run; a changed image changes its size or mtime, as make,
+        ninja and DVC assume)
     """
 
     key: str
@@ -45,6 +49,7 @@ class Stage:
     inputs: tuple[Path, ...]
     outputs: tuple[Path, ...]
     section: str
+    watched: tuple[Path, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +94,20 @@ def load_pipeline(path: str | Path, workdir: str | Path | None = None) -> Plan:
     return plan_pipeline(doc, path, workdir)
 
 
+def listed_images(source: Path) -> tuple[Path, ...]:
+    """The images a capture manifest lists (``source`` a manifest, or a folder holding one).
+
+    A folder of Bonn-named images has no list: the folder's own fingerprint
+    (every file's size and mtime) covers them.
+    """
+    from ..ingest.manifest import MANIFEST_NAME, load_manifest
+
+    manifest = source if source.is_file() else source / MANIFEST_NAME
+    if not manifest.is_file():
+        return ()
+    return tuple(e.file for e in load_manifest(manifest).entries)
+
+
 def _file(base: Path, rel: str, pipeline: Path, field: str) -> Path:
     p = (base / rel).resolve()
     if not p.exists():
@@ -126,9 +145,11 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             )
         )
         source, source_inputs, ingest_deps = cap_dir / "capture.json", (), (f"{bound}/capture",)
+        listed: tuple[Path, ...] = ()
     else:
         source = _file(base, mat["source"], path, f"materials.{bound}.source")
         source_inputs, ingest_deps = (source,), ()
+        listed = listed_images(source)
     stages.append(
         Stage(
             f"{bound}/ingest",
@@ -138,6 +159,7 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
             source_inputs,
             (store,),
             f"materials.{bound}.ingest",
+            listed,
         )
     )
     stages.append(

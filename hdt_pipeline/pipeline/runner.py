@@ -2,12 +2,15 @@
 
 Each stage gets a *stamp*: the hash of its kind, parameters, the toolkit
 version, the stamps of the stages it depends on, and a fingerprint of its
-external input files. The stamps of the last successful run live in
-``WORKDIR/.hdt-run.json`` (written atomically after each stage). A stage is
-skipped when its stamp is unchanged and its outputs exist; changing one
-parameter changes that stage's stamp and so every stamp downstream of it.
-Planning and stamping import no stage module, so a run with nothing to do
-takes a fraction of a second.
+external input files: small files (a manifest, a mesh) hashed whole, folders
+and the images a capture manifest lists by their sizes and mtimes. The stamps
+of the last successful run live in ``WORKDIR/.hdt-run.json`` (written
+atomically after each stage). A stage is skipped when its stamp is unchanged
+and its outputs exist; changing one parameter changes that stage's stamp and
+so every stamp downstream of it.
+Planning and stamping import no stage module (only the ingest's manifest
+parser, to list a manifest's images), so a run with nothing to do takes a
+fraction of a second.
 """
 
 from __future__ import annotations
@@ -43,19 +46,29 @@ def fingerprint(path: Path) -> dict:
     return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
 
 
+def stat_fingerprint(path: Path) -> list[int] | None:
+    """``[size, mtime_ns]`` of a file, or None when it is missing (the stage reruns, and fails)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return [st.st_size, st.st_mtime_ns]
+
+
 def stamps(plan: Plan) -> dict[str, str]:
     """The stamp of every stage of the plan (see module docstring)."""
     out: dict[str, str] = {}
     for s in plan.stages:
-        out[s.key] = hash_json(
-            {
-                "kind": s.kind,
-                "params": s.params,
-                "version": __version__,
-                "deps": [out[d] for d in s.deps],
-                "inputs": {str(p): fingerprint(p) for p in s.inputs},
-            }
-        )
+        doc = {
+            "kind": s.kind,
+            "params": s.params,
+            "version": __version__,
+            "deps": [out[d] for d in s.deps],
+            "inputs": {str(p): fingerprint(p) for p in s.inputs},
+        }
+        if s.watched:
+            doc["watched"] = {str(p): stat_fingerprint(p) for p in s.watched}
+        out[s.key] = hash_json(doc)
     return out
 
 
