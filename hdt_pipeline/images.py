@@ -56,6 +56,26 @@ def _open(path: str) -> oiio.ImageInput:
     return inp
 
 
+def _check_windows(path: str, spec: oiio.ImageSpec) -> None:
+    """Refuse an image whose data window is not its display window.
+
+    Policy: an image is placed nowhere but where it lies. A data window smaller
+    than, or shifted inside, the display window (EXR allows both) would put the
+    same texel at different places in different captures, so such a file is an
+    error naming the two windows; crop or pad it to its display window first.
+    """
+    data = (spec.x, spec.y, spec.width, spec.height)
+    display = (spec.full_x, spec.full_y, spec.full_width, spec.full_height)
+    if data != display:
+        raise ImageError(
+            path,
+            f"data window {spec.width}x{spec.height} at ({spec.x}, {spec.y}) is not the display "
+            f"window {spec.full_width}x{spec.full_height} at ({spec.full_x}, {spec.full_y}); "
+            "expected them equal (crop or pad the image to its display window)",
+            field="dataWindow",
+        )
+
+
 def read_info(path: str | Path) -> ImageInfo:
     """Header of an image file.
 
@@ -67,6 +87,7 @@ def read_info(path: str | Path) -> ImageInfo:
     inp = _open(path)
     try:
         spec = inp.spec()
+        _check_windows(path, spec)
         return ImageInfo(
             path=path,
             width=spec.width,
@@ -93,11 +114,13 @@ def read_image(path: str | Path, keep_half: bool = False) -> np.ndarray:
 
     Raises
     ------
-    ImageError : missing, unreadable or truncated file.
+    ImageError : missing, unreadable or truncated file; a data window that is not
+        the display window (:func:`_check_windows`).
     """
     path = str(path)
     inp = _open(path)
     try:
+        _check_windows(path, inp.spec())
         dtype = np.float16 if keep_half and _all_half(inp.spec()) else np.float32
         pixels = inp.read_image("half" if dtype == np.float16 else "float")
         err = inp.geterror()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import OpenImageIO as oiio
 import pytest
 from test_ingest_support import CONDITIONS_DEG, bonn, nothing_written, random_images, write_capture
 
@@ -45,6 +46,19 @@ def truncated_file(m):
     data = _image(m, 2).read_bytes()
     _image(m, 2).write_bytes(data[: len(data) // 2])
     return _image(m, 2), "pixels", "cannot decode image (truncated or corrupt)"
+
+
+def shifted_data_window(m):
+    """An EXR whose data window lies inside a larger display window, shifted by (4, 2)."""
+    h, w, c = images.read_image(_image(m, 2)).shape
+    spec = oiio.ImageSpec(w - 4, h - 4, c, "half")
+    spec.x, spec.y, spec.full_x, spec.full_y = 4, 2, 0, 0
+    spec.full_width, spec.full_height = w, h
+    out = oiio.ImageOutput.create(str(_image(m, 2)))
+    assert out.open(str(_image(m, 2)), spec)
+    assert out.write_image(np.ones((h - 4, w - 4, c), np.float32))
+    out.close()
+    return _image(m, 2), "dataWindow", f"data window {w - 4}x{h - 4} at (4, 2) is not the display"
 
 
 def duplicate_condition(m):
@@ -133,6 +147,7 @@ CASES = [
     missing_file,
     unreadable_file,
     truncated_file,
+    shifted_data_window,
     duplicate_condition,
     mismatched_size,
     mismatched_channels,

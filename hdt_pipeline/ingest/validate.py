@@ -144,11 +144,11 @@ def _colour_problems(
 
 
 def header(entry: Entry) -> ImageInfo | InputError:
-    """An entry's image header, or the problem of reading it (field "file")."""
+    """An entry's image header, or the problem of reading it (its field, else "file")."""
     try:
         return read_info(entry.file)
     except ImageError as exc:
-        return ImageError(exc.file, exc.problem, field="file")
+        return ImageError(exc.file, exc.problem, field=exc.field or "file")
 
 
 def _file_problems(capture: Capture) -> tuple[list[InputError], ImageInfo | None]:
