@@ -56,14 +56,25 @@ def _open(path: str) -> oiio.ImageInput:
     return inp
 
 
-def _check_windows(path: str, spec: oiio.ImageSpec) -> None:
-    """Refuse an image whose data window is not its display window.
+def _check_layout(path: str, spec: oiio.ImageSpec) -> None:
+    """Refuse an image whose pixels would not land where they belong.
 
-    Policy: an image is placed nowhere but where it lies. A data window smaller
-    than, or shifted inside, the display window (EXR allows both) would put the
-    same texel at different places in different captures, so such a file is an
-    error naming the two windows; crop or pad it to its display window first.
+    Policy: an image is placed nowhere but where it lies, so two cases are errors:
+
+    - a data window that is not the display window (EXR allows a smaller or
+      shifted one): the same texel would land at different places in different
+      captures; crop or pad the image to its display window first;
+    - an EXIF orientation other than 1 (upright), as cameras write: the pixels
+      are stored rotated or mirrored; rotate them upright first.
     """
+    orientation = spec.get_int_attribute("Orientation", 1)
+    if orientation != 1:
+        raise ImageError(
+            path,
+            f"EXIF orientation {orientation}: the pixels are stored rotated or mirrored; "
+            "expected 1 (upright): rotate the image upright first",
+            field="Orientation",
+        )
     data = (spec.x, spec.y, spec.width, spec.height)
     display = (spec.full_x, spec.full_y, spec.full_width, spec.full_height)
     if data != display:
@@ -87,7 +98,7 @@ def read_info(path: str | Path) -> ImageInfo:
     inp = _open(path)
     try:
         spec = inp.spec()
-        _check_windows(path, spec)
+        _check_layout(path, spec)
         return ImageInfo(
             path=path,
             width=spec.width,
@@ -115,12 +126,12 @@ def read_image(path: str | Path, keep_half: bool = False) -> np.ndarray:
     Raises
     ------
     ImageError : missing, unreadable or truncated file; a data window that is not
-        the display window (:func:`_check_windows`).
+        the display window, an EXIF orientation other than upright (:func:`_check_layout`).
     """
     path = str(path)
     inp = _open(path)
     try:
-        _check_windows(path, inp.spec())
+        _check_layout(path, inp.spec())
         dtype = np.float16 if keep_half and _all_half(inp.spec()) else np.float32
         pixels = inp.read_image("half" if dtype == np.float16 else "float")
         err = inp.geterror()

@@ -279,3 +279,25 @@ def test_values_that_round_to_the_half_maximum_are_kept(tmp_path, exposure):
     out = tmp_path / "s.hdt"
     assert cli.main(["ingest", str(manifest), "--out", str(out), "--working-space", LINEAR]) == 0
     np.testing.assert_array_equal(read_conditions(open_store(out), 0), 65504.0)
+
+
+def test_a_rotated_jpeg_is_refused_naming_its_orientation(tmp_path, capsys):
+    """A camera JPEG stored rotated (EXIF orientation 6) is reported, never ingested sideways."""
+    rng = np.random.default_rng(3)
+    pixels = random_images(rng, 3)
+    manifest = write_capture(
+        tmp_path / "cap", pixels, colorspace=colour_names.SRGB_REC709, ext="jpg", dtype="uint8"
+    )
+    rotated = manifest.parent / bonn(CONDITIONS_DEG[1], "jpg")
+    h, w, c = pixels[1].shape
+    spec = oiio.ImageSpec(w, h, c, "uint8")
+    spec.attribute("Orientation", 6)
+    out = oiio.ImageOutput.create(str(rotated))
+    assert out.open(str(rotated), spec)
+    assert out.write_image((pixels[1] * 255).astype(np.uint8))
+    out.close()
+    store = tmp_path / "s.hdt"
+    assert cli.main(["ingest", str(manifest), "--out", str(store)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {rotated}: Orientation: EXIF orientation 6"), err
+    assert nothing_written(store)
