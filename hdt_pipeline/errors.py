@@ -78,6 +78,10 @@ class MeshError(InputError):
     """A mesh or USD scene that cannot be used."""
 
 
+class FormatError(InputError):
+    """A measured-data file or archive whose layout is wrong: signature, truncation, counts."""
+
+
 class NotImplementedStage(HdtError):
     """A stage or option that exists in the interface but not yet in the code."""
 

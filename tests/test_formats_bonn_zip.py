@@ -11,8 +11,7 @@ import pytest
 from hdt_pipeline import grids, images
 from hdt_pipeline.capture.render import render_conditions
 from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
-from hdt_pipeline.errors import ImageError
-from hdt_pipeline.formats import FormatError
+from hdt_pipeline.errors import FormatError, ImageError
 from hdt_pipeline.formats.bonn_zip import BonnZip, list_archive, member_name
 
 

@@ -17,8 +17,7 @@ import pytest
 
 from hdt_pipeline import atomic, grids
 from hdt_pipeline.capture.render import render_conditions
-from hdt_pipeline.errors import InputError, ParameterError
-from hdt_pipeline.formats import FormatError
+from hdt_pipeline.errors import FormatError, InputError, ParameterError
 from hdt_pipeline.formats.ubo2014_reader import BtfReader
 from hdt_pipeline.formats.ubo2014_writer import write_btf
 

@@ -14,11 +14,3 @@
 ``ubo2014_writer``
     Writes a store-like source as a DFMF file the Bonn readers load.
 """
-
-from __future__ import annotations
-
-from ..errors import InputError
-
-
-class FormatError(InputError):
-    """A measured-data file or archive whose layout is wrong: signature, truncation, counts."""

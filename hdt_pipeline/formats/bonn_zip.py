@@ -33,8 +33,7 @@ import numpy as np
 
 from .. import grids, images
 from ..colour_names import LINEAR_REC709, SRGB_REC709
-from ..errors import ImageError
-from . import FormatError
+from ..errors import FormatError, ImageError
 
 #: Member extension -> OCIO colour space of its pixels as decoded.
 ENCODINGS = {".jpg": SRGB_REC709, ".hdr": LINEAR_REC709}

@@ -49,7 +49,7 @@ import struct
 
 import numpy as np
 
-from . import FormatError
+from ..errors import FormatError
 
 #: Signature prefix -> (layout, has the FMF1 header-version byte).
 SIGNATURES: dict[bytes, tuple[str, bool]] = {

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import grids
-from . import FormatError
+from ..errors import FormatError
 from ._kernels import HALF_TABLE, dot_half_rows, dot_rows
 from .ubo2014_layout import COLOR_MODEL_YLOG_UV_DIV_Y, BtfHeader, Planes, parse_header
 
