@@ -131,8 +131,9 @@ def read_image(path: str | Path, keep_half: bool = False) -> np.ndarray:
     path = str(path)
     inp = _open(path)
     try:
-        _check_layout(path, inp.spec())
-        dtype = np.float16 if keep_half and _all_half(inp.spec()) else np.float32
+        spec = inp.spec()
+        _check_layout(path, spec)
+        dtype = np.float16 if keep_half and _all_half(spec) else np.float32
         pixels = inp.read_image("half" if dtype == np.float16 else "float")
         err = inp.geterror()
     finally:

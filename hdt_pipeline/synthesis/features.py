@@ -16,9 +16,7 @@ from ..hashing import hash_json
 from ..store import groups, has_group, read_group
 
 
-def pca_basis(
-    x: np.ndarray, k: int, max_rows: int = 8192
-) -> tuple[np.ndarray, np.ndarray, float]:
+def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, np.ndarray, float]:
     """Mean and leading principal axes of the rows of ``x``, and the variance they keep.
 
     Parameters
