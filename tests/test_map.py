@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdValidation
 
-from hdt_pipeline.asset import Light
+from hdt_pipeline.asset import Light, contract
 from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.errors import InputError, ParameterError
 from hdt_pipeline.grids import grid
@@ -101,11 +101,11 @@ def test_asset_follows_the_contract(cushion_asset, store):
     assert mesh.GetNormalsInterpolation() == "vertex"
     assert len(mesh.GetNormalsAttr().Get()) == n_v
     api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
-    st = api.GetPrimvar("st")
+    st = api.GetPrimvar(contract.ST)
     assert st.GetInterpolation() == "faceVarying" and st.IsIndexed()
     assert st.GetTypeName() == "texCoord2f[]"
     indices = np.asarray(st.GetIndices())
-    for name in ("tangents", "tangentSigns", "hdt:phiView", "hdt:phiLight0"):
+    for name in (contract.TANGENTS, contract.TANGENT_SIGNS, "hdt:phiView", "hdt:phiLight0"):
         pv = api.GetPrimvar(name)
         assert pv.GetInterpolation() == "faceVarying", name
         np.testing.assert_array_equal(np.asarray(pv.GetIndices()), indices)
@@ -115,9 +115,9 @@ def test_asset_follows_the_contract(cushion_asset, store):
         theta = np.asarray(pv.Get())
         assert theta.shape == (n_v,) and np.isfinite(theta).all()
         assert theta.min() >= 0 and theta.max() <= np.float32(np.pi / 2)
-    tangents = np.asarray(api.GetPrimvar("tangents").Get())
+    tangents = np.asarray(api.GetPrimvar(contract.TANGENTS).Get())
     np.testing.assert_allclose(np.linalg.norm(tangents, axis=1), 1.0, atol=1e-5)
-    signs = np.asarray(api.GetPrimvar("tangentSigns").Get())
+    signs = np.asarray(api.GetPrimvar(contract.TANGENT_SIGNS).Get())
     assert set(np.unique(signs)) <= {-1.0, 1.0}
     phi = np.asarray(api.GetPrimvar("hdt:phiView").Get())
     assert phi.min() >= 0 and phi.max() < 2 * np.pi
@@ -247,7 +247,7 @@ def test_spot_quads_keep_their_uvs(test_data, store, tmp_path):
     assert summary["faces"] == 2 * 2928  # every quad split in two
     stage = Usd.Stage.Open(str(tmp_path / "spot.usda"))
     st = np.asarray(
-        UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Asset/geo/mesh")).GetPrimvar("st").Get()
+        UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Asset/geo/mesh")).GetPrimvar(contract.ST).Get()
     )
     # every st value is one of the file's vt values (tile size unchanged: [0, 1] = a tile)
     dist = np.min(np.abs(st[:, None, :] - vt[None, :, :]).max(axis=2), axis=1)
@@ -269,7 +269,7 @@ def test_meshes_without_uvs_are_unwrapped(test_data, store, tmp_path, name):
     mesh = UsdGeom.Mesh(prim)
     points = np.asarray(mesh.GetPointsAttr().Get(), dtype=np.float64)
     faces = np.asarray(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
-    st_pv = api.GetPrimvar("st")
+    st_pv = api.GetPrimvar(contract.ST)
     corner_st = np.asarray(st_pv.Get())[np.asarray(st_pv.GetIndices())]
     # one st unit covers tile_size world units
     assert world_per_uv(points, faces, corner_st) == pytest.approx(summary["tile_size"], rel=1e-3)

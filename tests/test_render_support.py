@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.render import write_obj
+from hdt_pipeline.asset import contract
 from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.colour_names import LINEAR_REC709
 from hdt_pipeline.grids import grid, to_vector
@@ -151,17 +152,17 @@ def write_asset(
         return pv
 
     fv(
-        "st",
+        contract.ST,
         Sdf.ValueTypeNames.TexCoord2fArray,
         Vt.Vec2fArray.FromNumpy(st[faces.ravel()].astype(np.float32)),
     )
     fv(
-        "tangents",
+        contract.TANGENTS,
         Sdf.ValueTypeNames.Float3Array,
         Vt.Vec3fArray.FromNumpy(tangents.reshape(-1, 3).astype(np.float32)),
     )
     fv(
-        "tangentSigns",
+        contract.TANGENT_SIGNS,
         Sdf.ValueTypeNames.FloatArray,
         Vt.FloatArray(signs.ravel().astype(np.float32).tolist()),
     )

@@ -24,15 +24,37 @@ CAMERA = f"{SCENE}/camera"
 ST_READER, ST_TO_TEXTURE, BAKED, PREVIEW = "stReader", "stToTexture", "baked", "preview"
 
 
-def light_path(index: int) -> str:
-    """``/Asset/scene/light{index}``."""
-    return f"{SCENE}/light{index}"
+def light_path(index: int, root: str = ROOT) -> str:
+    """``{root}/scene/light{index}`` (``/Asset/scene/light{index}`` in a flattened asset)."""
+    return f"{root}/scene/light{index}"
+
+
+# --------------------------------------------------------------------------- override layers
+#: the scope an override layer adds under the asset's default prim (or at the top) for what
+#: it owns: ``{root}/mtl/hdt``, ``{root}/scene/camera``, ``{root}/scene/light{i}``
+LAYER_SCOPE = "hdt"
+
+
+def material_path(root: str = ROOT) -> str:
+    """``{root}/mtl/hdt``: the hdt material under an owned root (``/Asset`` when flattened)."""
+    return f"{root}/mtl/hdt"
+
+
+def camera_path(root: str = ROOT) -> str:
+    """``{root}/scene/camera``."""
+    return f"{root}/scene/camera"
+
+
+def owned_root(material: str) -> str:
+    """The owned root of a material at ``{root}/mtl/hdt`` (the inverse of :func:`material_path`)."""
+    return material.rsplit("/", 2)[0] or "/"
 
 
 # --------------------------------------------------------------------------- primvars
-ST = "st"
-TANGENTS = "tangents"
-TANGENT_SIGNS = "tangentSigns"
+#: ours are namespaced so that an override layer never shadows the asset's own st or tangents
+ST = "hdt:st"
+TANGENTS = "hdt:tangents"
+TANGENT_SIGNS = "hdt:tangentSigns"
 #: the direction names of the angle primvars: the camera's, and each light's
 VIEW = "View"
 

@@ -61,13 +61,15 @@ class _Topology:
     n_corners: int
 
 
-def _topology(file: str, counts: np.ndarray, indices: np.ndarray, n_points: int) -> _Topology:
+def _topology(
+    file: str, counts: np.ndarray, indices: np.ndarray, n_points: int, where: str = C.MESH
+) -> _Topology:
     if counts.size == 0 or np.any(counts < 3) or counts.sum() != indices.size:
         raise MeshError(
-            file, "faceVertexCounts/faceVertexIndices do not describe polygons", field=C.MESH
+            file, "faceVertexCounts/faceVertexIndices do not describe polygons", field=where
         )
     if indices.size and (indices.min() < 0 or indices.max() >= n_points):
-        raise MeshError(file, "faceVertexIndices point outside the points array", field=C.MESH)
+        raise MeshError(file, "faceVertexIndices point outside the points array", field=where)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     n_tri_per_face = counts - 2
     face = np.repeat(np.arange(counts.size), n_tri_per_face)
@@ -108,7 +110,8 @@ def _primvar(file, api, name, topo, time, required: bool, dims: int | None):
     pv = api.GetPrimvar(name)
     if not pv or not pv.HasValue():
         if required:
-            raise MeshError(file, "missing primvar", field=f"{C.MESH}.primvars:{name}")
+            where = str(api.GetPrim().GetPath())
+            raise MeshError(file, "missing primvar", field=f"{where}.primvars:{name}")
         return None
     raw = pv.ComputeFlattened(time)
     if raw is None:
@@ -151,22 +154,37 @@ def _open_stage(path: Path):
     return stage
 
 
-def _read_camera(file: str, stage, time) -> Camera:
+def _find_material(file: str, stage):
+    """The one material carrying ``hdt:store`` (None when there is none)."""
+    from pxr import UsdShade
+
+    found = [
+        prim
+        for prim in stage.Traverse()
+        if prim.IsA(UsdShade.Material) and prim.GetAttribute(C.STORE).HasAuthoredValue()
+    ]
+    if len(found) > 1:
+        paths = ", ".join(str(p.GetPath()) for p in found)
+        raise MeshError(file, f"more than one hdt material ({paths})", field=C.STORE)
+    return found[0] if found else None
+
+
+def _read_camera(file: str, stage, time, root: str) -> Camera:
     from pxr import UsdGeom
 
-    prim = stage.GetPrimAtPath(C.CAMERA)
+    where = C.camera_path(root)
+    prim = stage.GetPrimAtPath(where)
     if not prim or not prim.IsA(UsdGeom.Camera):
-        raise MeshError(
-            file, "the asset has no camera (run `hdt map` with a camera)", field=C.CAMERA
-        )
+        raise MeshError(file, "the asset has no camera (run `hdt map` with a camera)", field=where)
     camera = camera_from_prim(file, prim, [time])
     if not 0.0 < camera.near < camera.far:
-        raise MeshError(file, f"bad clippingRange ({camera.near}, {camera.far})", field=C.CAMERA)
+        raise MeshError(file, f"bad clippingRange ({camera.near}, {camera.far})", field=where)
     return camera
 
 
-def _read_lights(file: str, stage, time) -> tuple[Light, ...]:
-    scene = stage.GetPrimAtPath(C.SCENE)
+def _read_lights(file: str, stage, time, root: str) -> tuple[Light, ...]:
+    where = f"{root}/scene"
+    scene = stage.GetPrimAtPath(where)
     indexed: list[tuple[int, Light]] = []
     for prim in scene.GetChildren() if scene else []:
         attr = prim.GetAttribute(C.LIGHT_INDEX)
@@ -179,30 +197,28 @@ def _read_lights(file: str, stage, time) -> tuple[Light, ...]:
             )
         indexed.append((int(attr.Get()), light))
     if not indexed:
-        raise MeshError(file, f"the asset has no light with {C.LIGHT_INDEX}", field=C.SCENE)
+        raise MeshError(file, f"the asset has no light with {C.LIGHT_INDEX}", field=where)
     indexed.sort(key=lambda il: il[0])
     seen = [i for i, _ in indexed]
     if seen != list(range(len(indexed))):
-        raise MeshError(file, f"{C.LIGHT_INDEX} values must be 0..L-1, got {seen}", field=C.SCENE)
+        raise MeshError(file, f"{C.LIGHT_INDEX} values must be 0..L-1, got {seen}", field=where)
     return tuple(light for _, light in indexed)
 
 
-def _read_material(file: str, path: Path, stage) -> Material:
-    prim = stage.GetPrimAtPath(C.MATERIAL)
-    if not prim:
-        raise MeshError(file, "the asset has no hdt material", field=C.MATERIAL)
+def _read_material(file: str, path: Path, prim) -> Material:
+    where = str(prim.GetPath())
 
     def get(name, default=None):
         attr = prim.GetAttribute(name)
         value = attr.Get() if attr and attr.HasValue() else None
         if value is None and default is None:
-            raise MeshError(file, "missing material attribute", field=f"{C.MATERIAL}.{name}")
+            raise MeshError(file, "missing material attribute", field=f"{where}.{name}")
         return default if value is None else value
 
     store = get(C.STORE)
     store_rel = getattr(store, "path", store)
     if not store_rel:
-        raise MeshError(file, "empty store path", field=f"{C.MATERIAL}.{C.STORE}")
+        raise MeshError(file, "empty store path", field=f"{where}.{C.STORE}")
     return Material(
         store=(path.parent / str(store_rel)).resolve(),
         synthesis=str(get(C.SYNTHESIS, "none")),
@@ -212,8 +228,99 @@ def _read_material(file: str, path: Path, stage) -> Material:
     )
 
 
+def _bound_faces(prim, material: str, n_faces: int) -> np.ndarray:
+    """(F,) bool: the faces of a mesh whose resolved binding is ``material`` (its own
+    binding, or the binding of the GeomSubsets of the materialBind family)."""
+    from pxr import UsdShade
+
+    def bound(p) -> bool:
+        mat = UsdShade.MaterialBindingAPI(p).ComputeBoundMaterial()[0]
+        return bool(mat) and str(mat.GetPath()) == material
+
+    mask = np.full(n_faces, bound(prim))
+    for subset in UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets():
+        faces = np.asarray(subset.GetIndicesAttr().Get() or [], dtype=np.int64)
+        mask[faces[(faces >= 0) & (faces < n_faces)]] = bound(subset.GetPrim())
+    return mask
+
+
+#: the per-corner arrays of one mesh, in the order :class:`Scene` takes them
+_CORNER_FIELDS = ("points", "normals", "st", "tangents", "signs", "view_dirs")
+
+
+def _read_mesh(file, prim, tc, angles: bool, n_lights: int, material: str) -> dict | None:
+    """One mapped mesh's triangles bound to ``material``, per corner, world space, wound so
+    that front faces are counter-clockwise seen from outside; None when none is bound."""
+    from pxr import UsdGeom
+
+    where = str(prim.GetPath())
+    mesh = UsdGeom.Mesh(prim)
+    points = np.asarray(mesh.GetPointsAttr().Get(tc) or [], dtype=np.float64).reshape(-1, 3)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(tc) or [], dtype=np.int64)
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(tc) or [], dtype=np.int64)
+    topo = _topology(file, counts, indices, points.shape[0], where)
+    keep = _bound_faces(prim, material, topo.n_faces)[topo.face]
+    if not keep.any():
+        return None
+    to_world = _matrix(mesh.ComputeLocalToWorldTransform(tc))
+    linear = to_world[:3, :3]
+    det_sign = 1.0 if np.linalg.det(linear) > 0 else -1.0
+    flip = -1 if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded else 1
+
+    api = UsdGeom.PrimvarsAPI(prim)
+    out = {"st": _primvar(file, api, C.ST, topo, tc, True, 2)}
+    normals = api.GetPrimvar("normals")
+    if normals and normals.HasValue():
+        raw = np.asarray(normals.ComputeFlattened(tc), dtype=np.float64).reshape(-1, 3)
+        interp = normals.GetInterpolation()
+    elif mesh.GetNormalsAttr().HasValue():
+        raw = np.asarray(mesh.GetNormalsAttr().Get(tc), dtype=np.float64).reshape(-1, 3)
+        interp = mesh.GetNormalsInterpolation()
+    else:
+        raw = None
+    out["normals"] = None
+    if raw is not None:
+        per = _per_corner(file, f"{where}.normals", raw, interp, topo)
+        out["normals"] = _unit(per @ np.linalg.inv(linear))
+    tangents = _primvar(file, api, C.TANGENTS, topo, tc, not angles, 3)
+    signs = _primvar(file, api, C.TANGENT_SIGNS, topo, tc, not angles, 1)
+    out["tangents"] = None if tangents is None else _unit(tangents @ linear.T)
+    out["signs"] = None if signs is None else np.where(signs * det_sign < 0, -1.0, 1.0)
+    if not angles and out["normals"] is None:
+        raise MeshError(file, "--angles pixel needs mesh normals", field=f"{where}.normals")
+    out["points"] = _transform_points(to_world, points)[topo.vertex]
+    out["view_dirs"] = out["light_dirs"] = out["light_below"] = None
+    if angles:
+        out["view_dirs"] = _direction_primvars(file, api, C.VIEW, topo, tc)[0]
+        per_light = [
+            _direction_primvars(file, api, C.light_direction(i), topo, tc) for i in range(n_lights)
+        ]
+        out["light_dirs"] = np.stack([d for d, _ in per_light])
+        out["light_below"] = np.stack([b for _, b in per_light])
+    reverse = flip * det_sign < 0
+    for name in (*_CORNER_FIELDS, "light_dirs", "light_below"):
+        value = out[name]
+        if value is None:
+            continue
+        value = value[:, keep] if name.startswith("light_") else value[keep]
+        if reverse:
+            value = value[:, :, ::-1] if name.startswith("light_") else value[:, ::-1]
+        out[name] = value
+    out["double_sided"] = bool(mesh.GetDoubleSidedAttr().Get())
+    return out
+
+
 def read_asset(path: str | Path, time: float | None = None, *, angles: bool = True) -> Scene:
-    """Read an asset into a :class:`Scene`.
+    """Read an asset (composed: an override layer reads through to the asset it sublayers)
+    into a :class:`Scene`.
+
+    The hdt material is the one material with ``hdt:store``; its owned root
+    (``{root}/mtl/hdt``) holds the camera and lights (``{root}/scene``). The
+    mesh is every UsdGeomMesh with ``primvars:hdt:st``, restricted to the faces
+    bound to that material, concatenated; each mesh's triangles are re-wound so
+    that front faces are counter-clockwise (``cull`` +1), or ``cull`` is 0 when
+    any of them is double-sided. Tangent signs are turned from each mesh's
+    space into the world's (times the sign of its transform's determinant).
 
     Parameters
     ----------
@@ -232,63 +339,48 @@ def read_asset(path: str | Path, time: float | None = None, *, angles: bool = Tr
     file = str(path)
     stage = _open_stage(path)
     tc = Usd.TimeCode.EarliestTime() if time is None else Usd.TimeCode(float(time))
-    prim = stage.GetPrimAtPath(C.MESH)
-    if not prim or not prim.IsA(UsdGeom.Mesh):
+    meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    if not meshes:
         raise MeshError(file, "not an hdt asset: no mesh", field=C.MESH)
-    mesh = UsdGeom.Mesh(prim)
-    points = np.asarray(mesh.GetPointsAttr().Get(tc) or [], dtype=np.float64).reshape(-1, 3)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(tc) or [], dtype=np.int64)
-    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(tc) or [], dtype=np.int64)
-    topo = _topology(file, counts, indices, points.shape[0])
-    to_world = _matrix(mesh.ComputeLocalToWorldTransform(tc))
-    linear = to_world[:3, :3]
-    normal_matrix = np.linalg.inv(linear).T
-    flip = -1 if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded else 1
-    cull = 0 if mesh.GetDoubleSidedAttr().Get() else flip * (1 if np.linalg.det(linear) > 0 else -1)
-
-    api = UsdGeom.PrimvarsAPI(prim)
-    st = _primvar(file, api, C.ST, topo, tc, True, 2)
-    normals = None
-    if mesh.GetNormalsAttr().HasValue():
-        raw = np.asarray(mesh.GetNormalsAttr().Get(tc), dtype=np.float64).reshape(-1, 3)
-        normals = _per_corner(file, "normals", raw, mesh.GetNormalsInterpolation(), topo)
-        normals = _unit(normals @ normal_matrix.T)
-    tangents = _primvar(file, api, C.TANGENTS, topo, tc, not angles, 3)
-    signs = _primvar(file, api, C.TANGENT_SIGNS, topo, tc, not angles, 1)
-    if tangents is not None:
-        tangents = _unit(tangents @ linear.T)
-    if not angles and normals is None:
-        raise MeshError(file, "--angles pixel needs mesh normals", field=f"{C.MESH}.normals")
-
-    camera = _read_camera(file, stage, tc)
-    lights = _read_lights(file, stage, tc)
-    material = _read_material(file, path, stage)
+    mat_prim = _find_material(file, stage)
+    root = C.owned_root(str(mat_prim.GetPath())) if mat_prim else C.ROOT
+    camera = _read_camera(file, stage, tc, root)
+    lights = _read_lights(file, stage, tc, root)
+    if mat_prim is None:
+        raise MeshError(file, "the asset has no hdt material", field=C.MATERIAL)
+    material = _read_material(file, path, mat_prim)
     if material.light_count != len(lights):
         raise MeshError(
             file,
             f"{C.LIGHT_COUNT} is {material.light_count} but the scene has {len(lights)} light(s)",
-            field=f"{C.MATERIAL}.{C.LIGHT_COUNT}",
+            field=f"{mat_prim.GetPath()}.{C.LIGHT_COUNT}",
         )
-    view_dirs = light_dirs = light_below = None
-    if angles:
-        view_dirs = _direction_primvars(file, api, C.VIEW, topo, tc)[0]
-        per_light = [
-            _direction_primvars(file, api, C.light_direction(i), topo, tc)
-            for i in range(len(lights))
-        ]
-        light_dirs = np.stack([d for d, _ in per_light])
-        light_below = np.stack([b for _, b in per_light])
+    mapped = [p for p in meshes if UsdGeom.PrimvarsAPI(p).HasPrimvar(C.ST)]
+    parts = [
+        part
+        for p in mapped
+        if (part := _read_mesh(file, p, tc, angles, len(lights), str(mat_prim.GetPath())))
+    ]
+    if not parts:
+        raise MeshError(
+            file, f"no mesh with primvars:{C.ST} is bound to the hdt material", field=C.MESH
+        )
+
+    def cat(name, axis=0):
+        values = [p[name] for p in parts]
+        return None if any(v is None for v in values) else np.concatenate(values, axis=axis)
+
     return Scene(
         path=path,
-        points=_transform_points(to_world, points)[topo.vertex],
-        normals=normals,
-        st=st,
-        tangents=tangents,
-        signs=None if signs is None else np.where(signs < 0, -1.0, 1.0),
-        view_dirs=view_dirs,
-        light_dirs=light_dirs,
-        light_below=light_below,
-        cull=int(cull),
+        points=cat("points"),
+        normals=cat("normals"),
+        st=cat("st"),
+        tangents=cat("tangents"),
+        signs=cat("signs"),
+        view_dirs=cat("view_dirs"),
+        light_dirs=cat("light_dirs", 1),
+        light_below=cat("light_below", 1),
+        cull=0 if any(p["double_sided"] for p in parts) else 1,
         camera=camera,
         lights=lights,
         material=material,

@@ -251,3 +251,156 @@ def _write_lights(stage, lights: tuple[Light, ...]) -> None:
         lux.CreateIntensityAttr(float(light.intensity))
         attr = lux.GetPrim().CreateAttribute(C.LIGHT_INDEX, Sdf.ValueTypeNames.Int, custom=True)
         attr.Set(i)
+
+
+# --------------------------------------------------------------------------- override layers
+#: layer metadata an override layer repeats from the asset it sublayers (a stage reads them
+#: from its root layer only)
+LAYER_METADATA = (
+    "upAxis",
+    "metersPerUnit",
+    "defaultPrim",
+    "startTimeCode",
+    "endTimeCode",
+    "timeCodesPerSecond",
+    "framesPerSecond",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshOverride:
+    """What an override layer adds to one mesh of the asset: faceVarying primvars on its
+    authored faces, all indexed by ``corner_wedge``, and our material's binding.
+
+    Attributes
+    ----------
+    path : the mesh prim
+    corner_wedge : (C,) int, the wedge of each authored face corner (C = len(faceVertexIndices))
+    st : (W, 2) float, texture coordinates in tile units
+    tangents : one (W, 3) float array of unit tangents in the mesh's own space per sample of
+        ``tangent_times`` (one, written as the default, when the mesh does not move)
+    signs : (W,) float +1/-1, handedness in the mesh's own space
+    angles : direction name (``View``, ``Light{i}``) -> one DirectionAngles (theta, phi and
+        below, all per wedge) per entry of ``times`` (one when static)
+    times : the time codes of the angle samples; empty when static
+    tangent_times : the time codes of the tangent samples; empty when static
+    bind : the prims our material is bound to (the mesh, or GeomSubsets of it)
+    """
+
+    path: str
+    corner_wedge: np.ndarray
+    st: np.ndarray
+    tangents: list
+    signs: np.ndarray
+    angles: dict
+    times: tuple[float, ...]
+    tangent_times: tuple[float, ...]
+    bind: tuple[str, ...]
+
+
+def _set_samples(primvar, to_vt, samples: list, times: tuple[float, ...]) -> None:
+    """Default value = the first sample, plus one time sample per time code."""
+    primvar.Set(to_vt(samples[0]))
+    for t, value in zip(times, samples if times else [], strict=True):
+        primvar.Set(to_vt(value), Usd.TimeCode(t))
+
+
+def _write_override(stage, m: MeshOverride) -> None:
+    api = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(m.path))
+    idx = Vt.IntArray.FromNumpy(np.asarray(m.corner_wedge, dtype=np.int32))
+    fv, names = UsdGeom.Tokens.faceVarying, Sdf.ValueTypeNames
+
+    def primvar(name, type_name):
+        pv = api.CreatePrimvar(name, type_name, fv)
+        pv.SetIndices(idx)
+        return pv
+
+    def floats(a):
+        return Vt.FloatArray.FromNumpy(np.asarray(a, dtype=np.float32))
+
+    def vec3(a):
+        return Vt.Vec3fArray.FromNumpy(np.asarray(a, dtype=np.float32))
+
+    primvar(C.ST, names.TexCoord2fArray).Set(
+        Vt.Vec2fArray.FromNumpy(np.asarray(m.st, dtype=np.float32))
+    )
+    _set_samples(primvar(C.TANGENTS, names.Float3Array), vec3, m.tangents, m.tangent_times)
+    primvar(C.TANGENT_SIGNS, names.FloatArray).Set(floats(m.signs))
+    for name, samples in m.angles.items():
+        _set_samples(
+            primvar(C.theta(name), names.FloatArray), floats, [a.theta for a in samples], m.times
+        )
+        _set_samples(
+            primvar(C.phi(name), names.FloatArray), floats, [a.phi for a in samples], m.times
+        )
+        _set_samples(
+            primvar(C.below_horizon(name), names.BoolArray),
+            lambda b: Vt.BoolArray.FromNumpy(np.asarray(b, dtype=bool)),
+            [a.below for a in samples],
+            m.times,
+        )
+
+
+def _copy_owned(layer, root: str, material: MaterialInfo, camera, lights, points) -> None:
+    """Our material, camera and lights, made by the flattened writer's functions in a scratch
+    stage, copied under ``root`` (connections inside them follow the copy). The camera and
+    lights reset the transform stack: their matrices are in the asset's world frame."""
+    scratch = Usd.Stage.CreateInMemory()
+    _write_material(scratch, material, len(lights))
+    _write_camera(scratch, camera, points)
+    _write_lights(scratch, lights)
+    for i in range(-1, len(lights)):
+        path = C.CAMERA if i < 0 else C.light_path(i)
+        UsdGeom.Xformable(scratch.GetPrimAtPath(path)).SetResetXformStack(True)
+    for scope in (root, f"{root}/mtl", f"{root}/scene"):
+        spec = Sdf.CreatePrimInLayer(layer, scope)
+        spec.specifier = Sdf.SpecifierDef
+        spec.typeName = "Scope"
+    pairs = [(C.MATERIAL, C.material_path(root)), (C.CAMERA, C.camera_path(root))]
+    pairs += [(C.light_path(i), C.light_path(i, root)) for i in range(len(lights))]
+    for src, dst in pairs:
+        Sdf.CopySpec(scratch.GetRootLayer(), src, layer, dst)
+
+
+def write_override_layer(
+    out_path: str | Path,
+    asset: str | Path,
+    meshes: list[MeshOverride],
+    camera: Camera,
+    scene_lights: tuple[Light, ...],
+    material: MaterialInfo,
+    root: str,
+    points: np.ndarray,
+) -> Path:
+    """Write a layer that sublayers ``asset`` and adds only what hdt owns, atomically.
+
+    The layer repeats the asset's layer metadata (:data:`LAYER_METADATA`: up axis,
+    units, default prim, time range, widened to the samples written) and adds
+    ``over`` opinions on the targeted meshes (:class:`MeshOverride`), our
+    material at ``{root}/mtl/hdt`` and the camera and lights at
+    ``{root}/scene/...``. ``points`` (N, 3): world points of the mapped meshes
+    (for the camera's clipping range).
+    """
+    out_path, asset = Path(out_path), Path(asset)
+    source = Sdf.Layer.FindOrOpen(str(asset))
+    with atomic.writing(out_path) as tmp:
+        layer = Sdf.Layer.CreateNew(str(tmp))
+        for key in LAYER_METADATA:
+            if source.pseudoRoot.HasInfo(key):
+                layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
+        layer.subLayerPaths.append(relative_asset_path(asset, out_path.parent))
+        times = sorted({t for m in meshes for t in m.times} | set(camera.times))
+        if times:
+            lo = min([times[0]] + ([source.startTimeCode] if source.HasStartTimeCode() else []))
+            hi = max([times[-1]] + ([source.endTimeCode] if source.HasEndTimeCode() else []))
+            layer.startTimeCode, layer.endTimeCode = lo, hi
+        _copy_owned(layer, root, material, camera, scene_lights, points)
+        stage = Usd.Stage.Open(layer)
+        mat = UsdShade.Material(stage.GetPrimAtPath(C.material_path(root)))
+        for m in meshes:
+            _write_override(stage, m)
+            for path in m.bind:
+                UsdShade.MaterialBindingAPI.Apply(stage.GetPrimAtPath(path)).Bind(mat)
+        layer.Save()
+        del stage
+    return out_path

@@ -8,6 +8,7 @@ angles, bake (the texture the preview material shows), USD write.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from pathlib import Path
 
@@ -33,16 +34,23 @@ from ..tiles import source_map
 from .angles import surface_angles
 from .bake import bake_texture
 from .cleanup import clean_mesh
-from .meshio import read_mesh
-from .params import MapParams
-from .scene import SceneChoice, default_camera, read_scene
+from .meshio import USD_SUFFIXES, open_usd, read_mesh, up_axis_matrix
+from .params import DEFAULT_TILES_ACROSS, MapParams
+from .scene import (
+    FRONT,
+    SceneChoice,
+    camera_at,
+    default_camera,
+    lights_at,
+    read_scene,
+    to_y_up,
+)
 from .tangents import tangent_frames, vertex_normals
+from .targets import split_list
 from .texture import write_texture
 from .unwrap import unwrap, weld_wedges, world_per_uv
 
 ASSET_SUFFIXES = (".usda", ".usd", ".usdc")
-#: an unwrapped mesh without --tile-size: the tile is sqrt(surface area) / this
-DEFAULT_TILES_ACROSS = 4.0
 
 
 @contextlib.contextmanager
@@ -52,32 +60,80 @@ def _timed(timings: dict[str, float], step: str):
     timings[step] = round(time.perf_counter() - t0, 4)
 
 
-def resolve_scene(params: MapParams, points: np.ndarray) -> SceneChoice:
-    """The camera and lights to map for (see :mod:`.scene` for the precedence)."""
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """Where the camera and lights the user gave are turned into the frame the asset is
+    written in.
+
+    ``up`` : the up axis of the written asset ("Y" or "Z"); ``rotation`` (3, 3) row-vector:
+    from the input's frame to the written one (identity unless a Z-up input is flattened);
+    ``scene_to_frame`` (4, 4): from Y up (how :func:`.scene.read_scene` reads) to the
+    written frame, None when that is Y up; ``stage``/``file``: the USD input, for its camera
+    and light prims (None for a mesh file).
+    """
+
+    up: str = "Y"
+    rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+    scene_to_frame: np.ndarray | None = None
+    stage: object | None = None
+    file: str = ""
+
+
+def resolve_scene(params: MapParams, points: np.ndarray, frame: Frame | None = None) -> SceneChoice:
+    """The camera and lights to map for (see :mod:`.scene` for the precedence), in the
+    frame the asset is written in; ``points`` (V, 3) already in that frame."""
+    frame = frame or Frame()
+    rot = frame.rotation
+    fix = np.eye(4)
+    fix[:3, :3] = rot
     cam, lights, ignored = (None, [], [])
     if params.scene:
-        cam, lights, ignored = read_scene(params.scene)
+        cam, lights, ignored = read_scene(params.scene, frame.scene_to_frame)
+    if (params.camera_prim or params.light_prims) and frame.stage is None:
+        field = "camera_prim" if params.camera_prim else "light_prims"
+        raise ParameterError(field, "needs a USD input")
     if params.camera_pos is not None:
+        if params.camera_up is None:
+            up = np.asarray(FRONT[frame.up][0])
+        else:
+            up = np.asarray(params.camera_up) @ rot
+        pos = np.asarray(params.camera_pos) @ rot
         target = params.camera_target
         if target is None:
             target = 0.5 * (points.min(axis=0) + points.max(axis=0))
-        matrix = look_at(params.camera_pos, target, params.camera_up)
+        else:
+            target = np.asarray(target) @ rot
+        matrix = look_at(pos, target, up)
         camera, camera_source = Camera(matrix[None], np.radians(params.fov)), "cli"
+    elif params.camera_prim:
+        camera = camera_at(frame.file, frame.stage, params.camera_prim, fix)
+        camera_source = params.camera_prim
     elif cam is not None:
         camera, camera_source = cam, str(params.scene)
     else:
-        camera, camera_source = default_camera(points, params.fov), "default"
+        camera, camera_source = default_camera(points, params.fov, frame.up), "default"
     if params.lights:
-        chosen, lights_source = tuple(params.lights), "cli"
+        chosen, lights_source = tuple(to_y_up(li, rot) for li in params.lights), "cli"
+    elif params.light_prims:
+        paths = split_list(params.light_prims)
+        chosen, lights_source = tuple(lights_at(frame.file, frame.stage, paths, fix)), "input"
     elif lights:
         chosen, lights_source = tuple(lights), str(params.scene)
     else:
         center = 0.5 * (points.min(axis=0) + points.max(axis=0))
         towards = camera.positions[0] - center
         if np.linalg.norm(towards) == 0.0:
-            towards = np.array([0.0, 0.0, 1.0])
+            towards = np.asarray(FRONT[frame.up][1])
         chosen, lights_source = (Light("distant", tuple(towards)),), "default"
     return SceneChoice(camera, chosen, camera_source, lights_source, tuple(ignored))
+
+
+def flattened_frame(mesh_path: Path) -> Frame:
+    """The :class:`Frame` of a flattened asset: Y up, a Z-up USD input turned to it."""
+    if mesh_path.suffix.lower() not in USD_SUFFIXES:
+        return Frame()
+    stage = open_usd(mesh_path)
+    return Frame("Y", up_axis_matrix(stage)[:3, :3], None, stage, str(mesh_path))
 
 
 def map_mesh(
@@ -105,13 +161,18 @@ def map_mesh(
     out_path = Path(out_path)
     if out_path.suffix.lower() not in ASSET_SUFFIXES:
         raise ParameterError("out", f"expected a {'/'.join(ASSET_SUFFIXES)} path, got {out_path}")
+    if Path(mesh_path).suffix.lower() in USD_SUFFIXES and not params.flatten:
+        from .layered import map_layered
+
+        return map_layered(mesh_path, store_path, params, out_path, progress)
     timings: dict[str, float] = {}
     steps = 9
     report(progress, 0, steps, "read")
     with _timed(timings, "read"):
         store = open_store(store_path)
         source_map(store, params.synthesis)  # fails early on an unknown synthesis
-        mesh = read_mesh(mesh_path)
+        mesh = read_mesh(mesh_path, split_list(params.prims), params.material)
+        frame = flattened_frame(Path(mesh_path))
     report(progress, 1, steps, "cleanup")
     with _timed(timings, "cleanup"):
         mesh, cleanup_counts = clean_mesh(mesh)
@@ -127,7 +188,7 @@ def map_mesh(
         frames = tangent_frames(mesh.points, mesh.faces, normals, st, wedge_vertex, corner_wedge)
     report(progress, 4, steps, "scene")
     with _timed(timings, "scene"):
-        scene = resolve_scene(params, mesh.points)
+        scene = resolve_scene(params, mesh.points, frame)
     report(progress, 5, steps, "angles")
     with _timed(timings, "angles"):
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..asset.reader import usd_error
-from ..errors import MeshError
+from ..errors import MeshError, ParameterError
 
 MESHLAB_SUFFIXES = (".obj", ".ply", ".stl", ".off")
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -69,12 +69,18 @@ def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
     return np.stack([base, base + k + 1, base + k + 2], axis=1)
 
 
-def read_mesh(path: str | Path) -> MeshData:
+def read_mesh(
+    path: str | Path, patterns: tuple[str, ...] = (), material: str | None = None
+) -> MeshData:
     """Read a mesh file into a :class:`MeshData`.
+
+    ``patterns`` / ``material`` choose the meshes of a USD file
+    (:func:`~.targets.select_targets`); every mesh by default.
 
     Raises
     ------
     MeshError : missing, unreadable, unsupported format, or no faces.
+    ParameterError : ``patterns`` or ``material`` for a file that is not USD.
     """
     path = Path(path)
     if not path.is_file():
@@ -83,9 +89,11 @@ def read_mesh(path: str | Path) -> MeshData:
         raise MeshError(str(path), "mesh file is empty")
     suffix = path.suffix.lower()
     if suffix in MESHLAB_SUFFIXES:
+        if patterns or material:
+            raise ParameterError("prims" if patterns else "material", "needs a USD input")
         mesh = _read_meshlab(path)
     elif suffix in USD_SUFFIXES:
-        mesh = _read_usd(path)
+        mesh = _read_usd(path, patterns, material)
     else:
         allowed = ", ".join(MESHLAB_SUFFIXES + USD_SUFFIXES)
         raise MeshError(str(path), f"unsupported mesh format {suffix!r}; expected one of {allowed}")
@@ -116,21 +124,29 @@ def _read_meshlab(path: Path) -> MeshData:
     return MeshData(points=points, faces=faces, corner_uv=uv)
 
 
-def _read_usd(path: Path) -> MeshData:
-    """Every UsdGeomMesh of the stage, in world space (Y up), merged into one mesh."""
-    from pxr import Gf, Usd, UsdGeom
+def open_usd(path: Path):
+    """The composed stage of a USD file, or a MeshError naming it."""
+    from pxr import Usd
 
     try:
-        stage = Usd.Stage.Open(str(path))
+        return Usd.Stage.Open(str(path))
     except Exception as exc:  # pxr raises Tf.ErrorException for unreadable layers
         raise MeshError(str(path), f"cannot open USD stage: {usd_error(exc)}") from None
+
+
+def _read_usd(path: Path, patterns: tuple[str, ...], material: str | None) -> MeshData:
+    """The targeted UsdGeomMeshes of the stage, in world space (Y up), merged into one mesh."""
+    from pxr import Gf, Usd, UsdGeom
+
+    from .targets import select_targets
+
+    stage = open_usd(path)
     to_y_up = up_axis_matrix(stage)
     all_points, all_faces, all_uv = [], [], []
     offset = 0
     any_uv = True
-    for prim in stage.Traverse():
-        if not prim.IsA(UsdGeom.Mesh):
-            continue
+    for target in select_targets(str(path), stage, patterns, material):
+        prim = stage.GetPrimAtPath(target.path)
         mesh = UsdGeom.Mesh(prim)
         pts = mesh.GetPointsAttr().Get()
         counts = mesh.GetFaceVertexCountsAttr().Get()
@@ -152,11 +168,11 @@ def _read_usd(path: Path) -> MeshData:
             tri = tri[:, ::-1]
         if np.linalg.det(xf[:3, :3]) < 0:
             tri = tri[:, ::-1]
-        corner_st = _corner_st(mesh, counts, idx)
-        if corner_st is None:
+        uv = corner_st(mesh, counts, idx)
+        if uv is None:
             any_uv = False
         else:
-            all_uv.append(corner_st[tri.ravel()])
+            all_uv.append(uv[tri.ravel()])
         all_points.append(p)
         all_faces.append(idx[tri] + offset)
         offset += len(p)
@@ -170,28 +186,41 @@ def _read_usd(path: Path) -> MeshData:
     )
 
 
-def _corner_st(mesh, counts: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
-    """The mesh's ``st`` (or first texCoord2f primvar) per polygon corner, or None."""
-    from pxr import Sdf, UsdGeom
+def corner_values(values, interp: str, counts: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
+    """Flattened primvar ``values`` per polygon corner (rows ``len(idx)``), or None when its
+    interpolation and length do not fit the topology."""
+    from pxr import UsdGeom
 
+    if values is None:
+        return None
+    values = np.asarray(values, dtype=np.float64)
+    values = values.reshape(values.shape[0], -1)
+    if interp == UsdGeom.Tokens.faceVarying and len(values) == idx.size:
+        return values
+    if interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(values) > idx.max():
+        return values[idx]
+    if interp == UsdGeom.Tokens.uniform and len(values) == counts.size:
+        return np.repeat(values, counts, axis=0)
+    if interp == UsdGeom.Tokens.constant and len(values) == 1:
+        return np.repeat(values, idx.size, axis=0)
+    return None
+
+
+def corner_st(mesh, counts: np.ndarray, idx: np.ndarray, time=None) -> np.ndarray | None:
+    """The mesh's ``st`` (or first texCoord2f primvar) per polygon corner, or None."""
+    from pxr import Sdf, Usd, UsdGeom
+
+    time = Usd.TimeCode.Default() if time is None else time
     api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
     candidates = [api.GetPrimvar("st")] + [
         pv for pv in api.GetPrimvars() if pv.GetTypeName() == Sdf.ValueTypeNames.TexCoord2fArray
     ]
     for pv in candidates:
-        if not pv or not pv.HasValue():
+        if not pv or not pv.HasValue() or pv.GetPrimvarName().startswith("hdt:"):
             continue
-        values = pv.ComputeFlattened()
-        if values is None:
-            continue
-        values = np.asarray(values, dtype=np.float64).reshape(-1, 2)
-        interp = pv.GetInterpolation()
-        if interp == UsdGeom.Tokens.faceVarying and len(values) == idx.size:
-            return values
-        if interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(values) > idx.max():
-            return values[idx]
-        if interp == UsdGeom.Tokens.uniform and len(values) == counts.size:
-            return np.repeat(values, counts, axis=0)
+        st = corner_values(pv.ComputeFlattened(time), pv.GetInterpolation(), counts, idx)
+        if st is not None and st.shape[1] == 2:
+            return st
     return None
 
 

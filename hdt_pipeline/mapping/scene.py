@@ -4,11 +4,17 @@ The types and their conventions are :class:`hdt_pipeline.asset.Camera` and
 :class:`hdt_pipeline.asset.Light` (USD's frame; a distant light's vector points
 towards the light).
 
-Precedence: a camera given on the command line replaces the scene's camera;
-lights given on the command line replace the scene's lights. Without any
-camera, the mesh is framed from +Z (front) with a 40 degree vertical field
-of view; without any light, one distant light shines from the camera
-direction. A ``--scene`` without a camera is therefore not an error.
+Frame: the input's own world frame (its up axis and units). A flattened
+asset is Y up, so :func:`to_y_up` turns what the user gave in a Z-up input's
+frame into the written one.
+
+Precedence: a camera given on the command line (``--camera-pos``, or a camera
+prim of the input, ``--camera``) replaces the scene's camera; lights given on
+the command line (``--light-dir``/``--light-pos``, or light prims of the
+input, ``--light-prims``) replace the scene's lights. Without any camera, the
+mesh is framed from the front (+Z for Y up, -Y for Z up) with a 40 degree
+vertical field of view; without any light, one distant light shines from the
+camera direction. A ``--scene`` without a camera is therefore not an error.
 """
 
 from __future__ import annotations
@@ -44,18 +50,83 @@ class SceneChoice:
     ignored_lights: tuple[str, ...] = ()
 
 
-def default_camera(points: np.ndarray, fov_deg: float = DEFAULT_FOV_DEG) -> Camera:
-    """Frame the mesh's bounding sphere from +Z (front), Y up."""
+#: up axis -> (up vector, the direction the default camera looks from)
+FRONT = {"Y": ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), "Z": ((0.0, 0.0, 1.0), (0.0, -1.0, 0.0))}
+
+
+def default_camera(points: np.ndarray, fov_deg: float = DEFAULT_FOV_DEG, up: str = "Y") -> Camera:
+    """Frame the mesh's bounding sphere from the front (+Z when Y is up, -Y when Z is)."""
+    up_vec, front = FRONT[up]
     lo, hi = points.min(axis=0), points.max(axis=0)
     center = 0.5 * (lo + hi)
     radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
     dist = FRAMING_MARGIN * radius / math.sin(math.radians(fov_deg) / 2.0)
-    pos = center + np.array([0.0, 0.0, dist])
-    return Camera(matrices=look_at(pos, center, (0.0, 1.0, 0.0))[None], vfov=np.radians(fov_deg))
+    pos = center + dist * np.array(front)
+    return Camera(matrices=look_at(pos, center, up_vec)[None], vfov=np.radians(fov_deg))
 
 
-def read_scene(path: str | Path) -> tuple[Camera | None, list[Light], list[str]]:
-    """Camera and lights of a USD scene (converted to Y up).
+def to_y_up(light: Light, rotation: np.ndarray) -> Light:
+    """``light`` with its vector turned by ``rotation`` (3, 3), row-vector convention."""
+    v = np.asarray(light.vector) @ rotation
+    return Light(light.kind, tuple(v), light.intensity, light.color)
+
+
+def camera_times(prim) -> list[float]:
+    """The time samples of a prim's transform and its ancestors', sorted."""
+    from pxr import UsdGeom
+
+    return sorted(
+        {
+            t
+            for p in _self_and_ancestors(prim)
+            if p.IsA(UsdGeom.Xformable)
+            for t in UsdGeom.Xformable(p).GetTimeSamples()
+        }
+    )
+
+
+def camera_of_prim(file: str, prim, fix: np.ndarray | None = None) -> Camera:
+    """The :class:`Camera` of a UsdGeomCamera prim, one matrix per time sample of its
+    transform (or its ancestors'); ``fix`` (4, 4) row-vector applied after its world matrix."""
+    from pxr import Usd
+
+    times = camera_times(prim)
+    codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
+    cam = camera_from_prim(file, prim, codes, fix)
+    return Camera(cam.matrices, cam.vfov, tuple(float(t) for t in times))
+
+
+def camera_at(file: str, stage, path: str, fix: np.ndarray | None) -> Camera:
+    """The camera prim ``path`` of an open stage (MeshError naming it if it is none)."""
+    from pxr import UsdGeom
+
+    prim = stage.GetPrimAtPath(path) if path.startswith("/") else None
+    if not prim or not prim.IsA(UsdGeom.Camera):
+        raise MeshError(file, "is not a UsdGeomCamera of the input", field=path)
+    return camera_of_prim(file, prim, fix)
+
+
+def lights_at(file: str, stage, paths: tuple[str, ...], fix: np.ndarray | None) -> list[Light]:
+    """The light prims ``paths`` of an open stage (MeshError naming one that is not a
+    DistantLight or SphereLight)."""
+    from pxr import Usd
+
+    lights = []
+    for path in paths:
+        prim = stage.GetPrimAtPath(path) if path.startswith("/") else None
+        light = light_from_prim(prim, Usd.TimeCode.Default(), fix) if prim else None
+        if light is None:
+            raise MeshError(file, "is not a DistantLight or SphereLight of the input", field=path)
+        lights.append(light)
+    return lights
+
+
+def read_scene(
+    path: str | Path, to_frame: np.ndarray | None = None
+) -> tuple[Camera | None, list[Light], list[str]]:
+    """Camera and lights of a USD scene, in the frame of the input (Y up when flattened).
+
+    ``to_frame`` (4, 4) row-vector: from Y up to the frame wanted (None: Y up).
 
     The first UsdGeomCamera in traversal order is used, with a time sample
     wherever its transform (or an ancestor's) has one; its clipping range is
@@ -79,22 +150,14 @@ def read_scene(path: str | Path) -> tuple[Camera | None, list[Light], list[str]]
     except Exception as exc:  # Tf.ErrorException
         raise MeshError(str(path), f"cannot open USD scene: {usd_error(exc)}") from None
     fix = up_axis_matrix(stage)
+    if to_frame is not None:
+        fix = fix @ to_frame
     camera = None
     lights: list[Light] = []
     ignored: list[str] = []
     for prim in stage.Traverse():
         if camera is None and prim.IsA(UsdGeom.Camera):
-            times = sorted(
-                {
-                    t
-                    for p in _self_and_ancestors(prim)
-                    if p.IsA(UsdGeom.Xformable)
-                    for t in UsdGeom.Xformable(p).GetTimeSamples()
-                }
-            )
-            codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
-            cam = camera_from_prim(str(path), prim, codes, fix)
-            camera = Camera(cam.matrices, cam.vfov, tuple(float(t) for t in times))
+            camera = camera_of_prim(str(path), prim, fix)
         elif prim.HasAPI(UsdLux.LightAPI):
             light = light_from_prim(prim, Usd.TimeCode.Default(), fix)
             if light is None:
