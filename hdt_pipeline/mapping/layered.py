@@ -46,7 +46,7 @@ from ..asset import (
 )
 from ..asset import contract as C
 from ..asset.writer import MeshOverride, write_override_layer
-from ..errors import MeshError
+from ..errors import MeshError, ParameterError
 from ..progress import ProgressFn, report
 from ..store import open_store
 from ..tiles import source_map
@@ -228,6 +228,10 @@ def map_layered(
 
     mesh_path, out_path = Path(mesh_path), Path(out_path)
     file = str(mesh_path)
+    if params.meters_per_unit is not None:
+        raise ParameterError(
+            "meters_per_unit", "only with flatten: an override layer keeps the asset's units"
+        )
     timings = dict.fromkeys(("read", "uv", "scene", "tangents", "angles", "bake"), 0.0)
     steps = 7
     clock = time.perf_counter()
