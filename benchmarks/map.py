@@ -13,6 +13,14 @@ Steps
     as reported by :func:`~hdt_pipeline.mapping.map_mesh`; the written asset is
     then run through every UsdValidation validator.
 
+Layered USD asset
+    A USD asset of 100 quad-grid meshes (10,000 triangles each, 1,000,000 in
+    all; 10 meshes of 1,000 with ``--quick``), each under its own transform
+    (rotated, non-uniformly scaled), with authored UVs, Z up, centimetres;
+    mapped into an override layer (``hdt map`` without ``--flatten``), every
+    step timed as :func:`~hdt_pipeline.mapping.map_mesh` reports it, then the
+    layer is read back by the renderer's reader (``read_asset``) and timed.
+
 Angle kernel
     Baseline in the same run: the same angles computed with vectorized numpy in
     float64 (the reference), on 1M random directions; reported: both times, the
@@ -89,6 +97,86 @@ def _angle_kernel_table(rng: np.random.Generator, count: int) -> tuple[Table, di
     return table, checks
 
 
+def _many_meshes_asset(path: Path, meshes: int, quads_x: int, quads_y: int) -> int:
+    """A Z-up centimetre USD asset of ``meshes`` quad grids under their own transforms;
+    returns the triangle count."""
+    from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+    rng = np.random.default_rng(1)
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    xs, ys = np.linspace(0.0, 40.0, quads_x + 1), np.linspace(0.0, 20.0, quads_y + 1)
+    gx, gy = np.meshgrid(xs, ys)
+    points = np.column_stack([gx.ravel(), gy.ravel(), 2.0 * np.sin(gx.ravel() / 5.0)])
+    i, j = np.meshgrid(np.arange(quads_x), np.arange(quads_y))
+    v0 = (j * (quads_x + 1) + i).ravel()
+    quads = np.column_stack([v0, v0 + 1, v0 + quads_x + 2, v0 + quads_x + 1])
+    st = np.column_stack([gx.ravel() / 40.0, gy.ravel() / 20.0])
+    for k in range(meshes):
+        xf = UsdGeom.Xform.Define(stage, f"/World/part{k:03d}")
+        xf.AddTranslateOp().Set(Gf.Vec3d(*(rng.uniform(-200, 200, 3))))
+        xf.AddRotateXYZOp().Set(Gf.Vec3f(*(rng.uniform(0, 360, 3))))
+        xf.AddScaleOp().Set(Gf.Vec3f(*(rng.uniform(0.5, 2.0, 3))))
+        mesh = UsdGeom.Mesh.Define(stage, f"/World/part{k:03d}/mesh")
+        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(quads), 4, np.int32)))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads.astype(np.int32).ravel()))
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+            "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex
+        )
+        pv.Set(Vt.Vec2fArray.FromNumpy(st.astype(np.float32)))
+    stage.GetRootLayer().Save()
+    return meshes * 2 * len(quads)
+
+
+def _layered_table(quick: bool, workdir: Path, store) -> tuple[Table, dict[str, bool]]:
+    from hdt_pipeline.asset import Light, read_asset
+    from hdt_pipeline.mapping import MapParams, map_mesh
+
+    meshes, qx, qy = (10, 25, 20) if quick else (100, 100, 50)
+    src = workdir / "parts.usdc"
+    t0 = time.perf_counter()
+    triangles = _many_meshes_asset(src, meshes, qx, qy)
+    t_make = time.perf_counter() - t0
+    out = workdir / "parts_layer.usdc"
+    params = MapParams(
+        camera_pos=(0.0, -900.0, 500.0),
+        lights=(Light("distant", (0.2, -0.3, 1.0)),),
+        bake_size=256 if quick else 512,
+    )
+    t0 = time.perf_counter()
+    summary = map_mesh(src, store, params, out)
+    total = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    scene = read_asset(out)
+    t_read = time.perf_counter() - t0
+    rows = [[k, float(v)] for k, v in summary["seconds"].items()]
+    rows += [["total (map_mesh)", total], ["read_asset (render/bake reader)", t_read]]
+    table = Table(
+        title=(
+            f"hdt map, layered USD asset: {meshes} meshes, {triangles:,} triangles "
+            f"({summary['faces']:,} quads), Z up, cm"
+        ),
+        columns=["step", "seconds"],
+        rows=rows,
+        note=(
+            f"input written in {t_make:.1f} s (usdc); {summary['wedges']:,} wedges; "
+            f"layer {out.stat().st_size / 1e6:.1f} MB (usdc); read back "
+            f"{scene.n_triangles:,} triangles"
+        ),
+    )
+    checks = {
+        "layered asset has 1M triangles over 100 meshes": quick
+        or (triangles >= 1_000_000 and len(summary["meshes"]) == 100),
+        "read_asset reads every mapped triangle": scene.n_triangles == triangles,
+    }
+    return table, checks
+
+
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
     from pxr import Usd, UsdValidation
 
@@ -135,6 +223,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     kernel_table, checks = _angle_kernel_table(
         np.random.default_rng(0), 100_000 if quick else 1_000_000
     )
+    report(progress, 3, 4, "map: layered USD asset")
+    layered_table, layered_checks = _layered_table(quick, workdir, store)
+    checks.update(layered_checks)
     checks["mesh has >= 100k triangles"] = quick or summary["faces"] >= 100_000
     checks["asset passes every UsdValidation validator"] = len(errors) == 0
     png = workdir / "map_baked.png"
@@ -142,4 +233,6 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     shown = to_display(px / max(float(np.percentile(px, 99.5)), 1e-6) * 0.9, LINEAR_REC709)
     write_image(png, shown, "sRGB Encoded Rec.709 (sRGB)", "uint8")
     report(progress, 4, 4, "map: done")
-    return BenchResult(stage="map", tables=[steps, kernel_table], checks=checks, plots=[str(png)])
+    return BenchResult(
+        stage="map", tables=[steps, layered_table, kernel_table], checks=checks, plots=[str(png)]
+    )

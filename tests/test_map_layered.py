@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdValidation, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, UsdValidation, Vt
 from test_map import make_store
 
 from hdt_pipeline.asset import Light, contract, read_asset
@@ -423,3 +423,111 @@ def test_time_samples_of_the_mesh_give_angle_samples_and_render_any(store, tmp_p
         r = render(out, RenderParams(width=64, height=48, time=t), tmp_path / f"r{t}.exr")
         images.append(r["pixels_covered"])
     assert images[0] != images[1]  # the seat moved between the samples
+
+
+def test_animated_camera_prim_gives_view_samples(store, tmp_path):
+    scene = zup_cm_scene(tmp_path / "scene.usda")
+    stage = Usd.Stage.Open(str(scene))
+    rig = UsdGeom.Xform.Define(stage, "/World/rig")
+    op = rig.AddTranslateOp()
+    op.Set(Gf.Vec3d(0, -300, 200), 10.0)
+    op.Set(Gf.Vec3d(300, 0, 200), 20.0)
+    cam = UsdGeom.Camera.Define(stage, "/World/rig/cam")
+    cam.CreateFocalLengthAttr(30.0)
+    stage.GetRootLayer().Save()
+    out = tmp_path / "a.usda"
+    summary = map_mesh(scene, store, MapParams(camera_prim="/World/rig/cam", bake_size=BAKE), out)
+    assert summary["camera"]["time_samples"] == 2 and summary["time_samples"] == 2
+    composed = Usd.Stage.Open(str(out))
+    for t, eye in ((10.0, (0, -300, 200)), (20.0, (300, 0, 200))):
+        code = Usd.TimeCode(t)
+        theta_v, _, _ = expected_angles(composed, "/World/seatA/mesh", eye, (0, 0, 1), code)
+        got = written(composed, "/World/seatA/mesh", contract.theta("View"), code)
+        assert np.abs(got - theta_v).max() <= 1e-6
+        assert read_asset(out, t).camera.position == pytest.approx(eye)
+    # tangents do not move with the camera: one default value, no samples
+    tan = UsdGeom.PrimvarsAPI(composed.GetPrimAtPath("/World/seatA/mesh")).GetPrimvar(
+        contract.TANGENTS
+    )
+    assert tan.GetAttr().GetNumTimeSamples() == 0
+
+
+def test_light_prims_of_the_asset(store, tmp_path):
+    scene = zup_cm_scene(tmp_path / "scene.usda")
+    stage = Usd.Stage.Open(str(scene))
+    sun = UsdLux.DistantLight.Define(stage, "/World/sun")
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(0, 0, 0))  # shines along -Z: from straight above
+    stage.GetRootLayer().Save()
+    out = tmp_path / "a.usda"
+    summary = map_mesh(
+        scene, store, MapParams(light_prims="/World/sun", camera_pos=CAMERA, bake_size=BAKE), out
+    )
+    assert summary["lights"][0]["vector"] == pytest.approx([0, 0, 1])
+    composed = Usd.Stage.Open(str(out))
+    assert written(composed, "/World/seatA/mesh", contract.theta("Light0")).max() <= 1e-6
+    with pytest.raises(InputError, match="is not a DistantLight or SphereLight"):
+        map_mesh(scene, store, MapParams(light_prims="/World/seatA"), tmp_path / "b.usda")
+
+
+def test_flattened_zup_asset_takes_the_cli_in_the_assets_frame(store, tmp_path):
+    scene = zup_cm_scene(tmp_path / "scene.usda")
+    out = tmp_path / "flat.usda"
+    params = MapParams(
+        flatten=True,
+        prims="/World/seatA",
+        camera_pos=CAMERA,
+        lights=(Light("distant", (0.0, 0.0, 1.0)),),
+        bake_size=BAKE,
+    )
+    summary = map_mesh(scene, store, params, out)
+    assert summary["faces"] == 32  # seatA only, triangulated
+    flat = read_asset(out)
+    # the asset's +Z light is the flattened asset's +Y, at seatA's normal
+    assert flat.lights[0].vector == pytest.approx((0.0, 1.0, 0.0))
+    assert np.abs(flat.light_dirs[0][..., 2] - 1.0).max() <= 1e-6
+    assert flat.camera.position == pytest.approx((CAMERA[0], CAMERA[2], -CAMERA[1]))
+
+
+def test_layered_output_is_deterministic(store, tmp_path):
+    scene = zup_cm_scene(tmp_path / "scene.usda")
+    outs = []
+    for name in ("a", "b"):
+        folder = tmp_path / name
+        folder.mkdir()
+        map_mesh(scene, store, MapParams(camera_pos=CAMERA, bake_size=BAKE), folder / "l.usda")
+        outs.append(folder)
+    for f in ("l.usda", "l.baked.exr"):
+        assert (outs[0] / f).read_bytes() == (outs[1] / f).read_bytes(), f
+
+
+def test_cli_layered_map_help_and_errors(hdt, store, tmp_path):
+    help_text = " ".join(hdt("map", "--help").stdout.split())
+    assert "in the input's own world frame (its up axis and units)" in help_text
+    assert "--flatten" in help_text and "--camera PRIM" in help_text
+    scene = zup_cm_scene(tmp_path / "scene.usda")
+    out = tmp_path / "o.usda"
+    bad = hdt("map", scene, "--store", store, "--out", out, "--material", "/World/Looks/Nope")
+    assert bad.returncode == 2
+    assert bad.stderr.strip().splitlines() == [
+        f"error: {scene}: /World/Looks/Nope: is not a material of the asset"
+    ]
+    assert not out.exists() and not (tmp_path / "o.baked.exr").exists()
+    units = hdt("map", scene, "--store", store, "--out", out, "--meters-per-unit", "1")
+    assert units.returncode == 2 and "--meters-per-unit" in units.stderr
+    ok = hdt(
+        "map", scene, "--store", store, "--out", out, "--light-dir", "0,0,1", "--bake-size", "32"
+    )
+    assert ok.returncode == 0, ok.stderr
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    assert list(layer.subLayerPaths) == ["./scene.usda"]
+
+
+def test_group_rows_is_the_exact_grouping(rng):
+    from hdt_pipeline.mapping.layered import group_rows
+
+    keys = rng.integers(0, 6, size=(5000, 4)).astype(np.uint32)
+    keys[:, 1:] = np.float32(0.25).view(np.uint32) + keys[:, 1:]
+    first, group = group_rows(keys)
+    _, ref = np.unique(keys, axis=0, return_inverse=True)
+    assert np.array_equal(keys[first[group]], keys)  # every row equals its group's first row
+    assert len(first) == len(np.unique(ref))  # and no two groups hold equal rows

@@ -203,6 +203,30 @@ def _unwrap(file: str, mesh: _Mesh, points: np.ndarray) -> tuple[np.ndarray, int
     return corner_uv, int(info["charts"])
 
 
+#: odd 64-bit multipliers mixing a key row's words into one hash
+_MIX = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9], dtype=np.uint64)
+
+
+def group_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group equal rows of ``keys`` (N, K) uint32: the first row of each group and the
+    group of every row, (G,) and (N,) int64.
+
+    Rows are hashed to one uint64 and sorted (much faster than ``np.unique(axis=0)``
+    on 3M rows); a collision, checked row by row, falls back to the exact grouping.
+    """
+    words = keys.astype(np.uint64)
+    h = np.zeros(keys.shape[0], dtype=np.uint64)
+    for k in range(words.shape[1]):
+        h = (h ^ words[:, k]) * _MIX[k % _MIX.size]
+        h ^= h >> np.uint64(29)
+    _, first, group = np.unique(h, return_index=True, return_inverse=True)
+    group = group.ravel().astype(np.int64)
+    if not np.array_equal(keys[first[group]], keys):
+        _, first, group = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        group = group.ravel().astype(np.int64)
+    return first.astype(np.int64), group
+
+
 def _camera_at(camera: Camera, t: float | None) -> np.ndarray:
     """The camera position at ``t``: its samples interpolated linearly, as USD reads them."""
     if not camera.animated or t is None:
@@ -224,6 +248,8 @@ def map_layered(
     atomically; on an error nothing is left. See the module docstring for what
     is written; the summary has one entry per mapped mesh and per-step seconds.
     """
+    from pxr import UsdGeom
+
     from .map import Frame, resolve_scene  # the scene rules and the flattened path live there
 
     mesh_path, out_path = Path(mesh_path), Path(out_path)
@@ -273,7 +299,7 @@ def map_layered(
     lap("uv", 2)
 
     all_points = np.concatenate(first)
-    up = "Z" if up_axis_matrix(stage)[1, 2] != 0 else "Y"
+    up = str(UsdGeom.GetStageUpAxis(stage))
     scene_to_frame = None if up == "Y" else up_axis_matrix(stage).T
     scene = resolve_scene(params, all_points, Frame(up, np.eye(3), scene_to_frame, stage, file))
     times = sorted({t for m in meshes for t in m.times} | set(scene.camera.times))
@@ -363,7 +389,7 @@ def map_layered(
         "lights_source": scene.lights_source,
         "ignored_lights": list(scene.ignored_lights),
         "below_horizon": {
-            "view": sum(s["below_view"] for s in summaries),
+            name: sum(s["below"][name] for s in summaries) for name in summaries[0]["below"]
         },
         "bake": {k: v for k, v in bake_info.items() if k != "seconds"},
         "seconds": timings,
@@ -409,13 +435,10 @@ def _map_one(m: _Mesh, scene, times: list[float], timings: dict) -> tuple:
     t0 = time.perf_counter()
     codes = times or [None]
     normals = _corner_normals(m, _code(codes[0]), _world_points(m, _code(codes[0]))[1])
-    keys = [m.indices[:, None].astype(np.float64), m.corner_uv.astype(np.float32)]
+    keys = [m.indices[:, None].astype(np.uint32), m.corner_uv.astype(np.float32).view(np.uint32)]
     if normals is not None:
-        keys.append(normals.astype(np.float32))
-    _, wedge_corner, corner_wedge = np.unique(
-        np.column_stack(keys), axis=0, return_index=True, return_inverse=True
-    )
-    corner_wedge = corner_wedge.ravel().astype(np.int64)
+        keys.append(normals.astype(np.float32).view(np.uint32))
+    wedge_corner, corner_wedge = group_rows(np.column_stack(keys))
     n_wedges = wedge_corner.size
     wedge_vertex = m.indices[wedge_corner]
     st = m.corner_uv[wedge_corner]
@@ -481,7 +504,7 @@ def _map_one(m: _Mesh, scene, times: list[float], timings: dict) -> tuple:
         "moving": m.moving,
         "degenerate_uv_faces": fr0.degenerate_uv_faces,
         "fallback_wedges": fr0.fallback_wedges,
-        "below_view": angles[C.VIEW][0].below_count,
+        "below": {name[0].lower() + name[1:]: a[0].below_count for name, a in angles.items()},
     }
     return override, part, info
 
