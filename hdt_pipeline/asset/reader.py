@@ -2,9 +2,11 @@
 
 ``hdt bake`` and ``hdt render`` both read an asset through :func:`read_asset`.
 The layout and names are the contract of :mod:`.contract` (``schemas/usd/README.md``):
-the mesh (points, normals, ``primvars:st`` in tile units, tangents and tangent
-signs, the angle primvars), the material with its ``HdtMaterialAPI`` attributes,
-the camera and the lights (each with its ``hdt:lightIndex``).
+the mapped meshes (points, normals, ``primvars:hdt:st`` in tile units, tangents
+and tangent signs, the angle primvars), the material with its ``HdtMaterialAPI``
+attributes, the camera and the lights (each with its ``hdt:lightIndex``). The
+stage is composed, so a flattened asset and an override layer over a user's
+asset (its meshes wherever they are, under their own transforms) read alike.
 
 Polygons are fan-triangulated and every attribute, whatever its USD
 interpolation (constant, uniform, vertex, varying, faceVarying, indexed or not),
