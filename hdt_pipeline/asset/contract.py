@@ -51,6 +51,8 @@ def owned_root(material: str) -> str:
 
 
 # --------------------------------------------------------------------------- primvars
+#: the namespace of our primvars (and attributes)
+NAMESPACE = "hdt:"
 #: ours are namespaced so that an override layer never shadows the asset's own st or tangents
 ST = "hdt:st"
 TANGENTS = "hdt:tangents"

@@ -74,6 +74,7 @@ class _Mesh:
     codes: the time codes it is sampled at; moving: points or transform animated.
     """
 
+    file: str
     target: Target
     prim: object
     counts: np.ndarray
@@ -95,7 +96,10 @@ def _points(mesh, code) -> np.ndarray:
     from pxr import UsdGeom
 
     pts = UsdGeom.Mesh(mesh.prim).GetPointsAttr().Get(code)
-    return np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+    points = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+    if not np.isfinite(points).all():
+        raise MeshError(mesh.file, "mesh has non-finite vertex positions", field=mesh.target.path)
+    return points
 
 
 def _world_points(mesh: _Mesh, code) -> tuple[np.ndarray, np.ndarray]:
@@ -158,6 +162,7 @@ def _read_mesh(file: str, stage, target: Target):
     if left != (np.linalg.det(m0[:3, :3]) < 0):
         tri = tri[:, ::-1]
     return _Mesh(
+        file,
         target,
         prim,
         counts,

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..asset.contract import NAMESPACE
 from ..asset.reader import usd_error
 from ..errors import MeshError, ParameterError
 
@@ -216,7 +217,7 @@ def corner_st(mesh, counts: np.ndarray, idx: np.ndarray, time=None) -> np.ndarra
         pv for pv in api.GetPrimvars() if pv.GetTypeName() == Sdf.ValueTypeNames.TexCoord2fArray
     ]
     for pv in candidates:
-        if not pv or not pv.HasValue() or pv.GetPrimvarName().startswith("hdt:"):
+        if not pv or not pv.HasValue() or pv.GetPrimvarName().startswith(NAMESPACE):
             continue
         st = corner_values(pv.ComputeFlattened(time), pv.GetInterpolation(), counts, idx)
         if st is not None and st.shape[1] == 2:
