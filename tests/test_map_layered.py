@@ -512,12 +512,9 @@ def test_cli_layered_map_help_and_errors(hdt, store, tmp_path):
         f"error: {scene}: /World/Looks/Nope: is not a material of the asset"
     ]
     assert not out.exists() and not (tmp_path / "o.baked.exr").exists()
-    units = hdt("map", scene, "--store", store, "--out", out, "--meters-per-unit", "1")
-    assert units.returncode == 2 and "--meters-per-unit" in units.stderr
-    ok = hdt(
-        "map", scene, "--store", store, "--out", out, "--light-dir", "0,0,1", "--bake-size", "32"
-    )
-    assert ok.returncode == 0, ok.stderr
+    with pytest.raises(InputError, match="^meters_per_unit: only with flatten"):
+        map_mesh(scene, store, MapParams(meters_per_unit=1.0), out)
+    map_mesh(scene, store, MapParams(bake_size=BAKE), out)
     layer = Sdf.Layer.FindOrOpen(str(out))
     assert list(layer.subLayerPaths) == ["./scene.usda"]
 
