@@ -512,7 +512,7 @@ def test_cli_layered_map_help_and_errors(hdt, store, tmp_path):
         f"error: {scene}: /World/Looks/Nope: is not a material of the asset"
     ]
     assert not out.exists() and not (tmp_path / "o.baked.exr").exists()
-    with pytest.raises(InputError, match="^meters_per_unit: only with flatten"):
+    with pytest.raises(InputError, match=r"^meters_per_unit: only with flatten"):
         map_mesh(scene, store, MapParams(meters_per_unit=1.0), out)
     map_mesh(scene, store, MapParams(bake_size=BAKE), out)
     layer = Sdf.Layer.FindOrOpen(str(out))
@@ -528,3 +528,20 @@ def test_group_rows_is_the_exact_grouping(rng):
     _, ref = np.unique(keys, axis=0, return_inverse=True)
     assert np.array_equal(keys[first[group]], keys)  # every row equals its group's first row
     assert len(first) == len(np.unique(ref))  # and no two groups hold equal rows
+
+
+def test_scene_file_lights_land_in_the_assets_frame(store, tmp_path):
+    scene = zup_cm_scene(tmp_path / "scene.usda")
+    lights = tmp_path / "lights.usda"
+    stage = Usd.Stage.CreateNew(str(lights))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    sun = UsdLux.DistantLight.Define(stage, "/sun")
+    sun.AddRotateXOp().Set(-90.0)  # its +Z turned to +Y: a light from straight above, Y up
+    stage.GetRootLayer().Save()
+    summary = map_mesh(
+        scene,
+        store,
+        MapParams(scene=str(lights), camera_pos=CAMERA, bake_size=BAKE),
+        tmp_path / "l.usda",
+    )
+    assert summary["lights"][0]["vector"] == pytest.approx([0, 0, 1], abs=1e-12)  # Z up here

@@ -299,12 +299,13 @@ def _read_mesh(file, prim, tc, angles: bool, n_lights: int, material: str) -> di
         ]
         out["light_dirs"] = np.stack([d for d, _ in per_light])
         out["light_below"] = np.stack([b for _, b in per_light])
-    reverse = flip * det_sign < 0
+    reverse, every = flip * det_sign < 0, bool(keep.all())
     for name in (*_CORNER_FIELDS, "light_dirs", "light_below"):
         value = out[name]
-        if value is None:
+        if value is None or (every and not reverse):
             continue
-        value = value[:, keep] if name.startswith("light_") else value[keep]
+        if not every:
+            value = value[:, keep] if name.startswith("light_") else value[keep]
         if reverse:
             value = value[:, :, ::-1] if name.startswith("light_") else value[:, ::-1]
         out[name] = value

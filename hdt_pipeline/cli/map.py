@@ -36,7 +36,11 @@ class _LightAction(argparse.Action):
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from ..mapping.params import MapParams
 
-    p.add_argument("mesh", help="OBJ, PLY, STL, OFF or USD mesh")
+    p.add_argument(
+        "mesh",
+        help="OBJ, PLY, STL, OFF or USD mesh; a USD asset gets an override layer over it "
+        "(--flatten: one self-contained asset)",
+    )
     p.add_argument("--store", required=True, help="the .hdt store whose BTF is mapped")
     p.add_argument("--out", required=True, help="the asset to write (.usda, .usd, .usdc)")
     add_options(p, MapParams)
@@ -44,13 +48,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--light-dir",
         metavar="X,Y,Z",
-        help="direction towards a distant light (repeatable)",
+        help="direction towards a distant light, in the input's own world frame (repeatable)",
         **light,
     )
     p.add_argument(
         "--light-pos",
         metavar="X,Y,Z",
-        help="position of a point (sphere) light (repeatable)",
+        help="position of a point (sphere) light, in the input's own world frame and units "
+        "(repeatable)",
         **light,
     )
     p.add_argument(
