@@ -53,7 +53,8 @@ from ..tiles import source_map
 from .angles import surface_angles
 from .bake import bake_texture
 from .meshio import corner_st, corner_values, open_usd, triangulate, up_axis_matrix
-from .params import DEFAULT_TILES_ACROSS, MapParams
+from .params import DEFAULT_TILES_ACROSS, MapParams, params_summary
+from .scene import Frame, resolve_scene
 from .tangents import tangent_frames, vertex_normals
 from .targets import Target, select_targets, split_list
 from .texture import write_texture
@@ -255,8 +256,6 @@ def map_layered(
     """
     from pxr import UsdGeom
 
-    from .map import Frame, resolve_scene  # the scene rules and the flattened path live there
-
     mesh_path, out_path = Path(mesh_path), Path(out_path)
     file = str(mesh_path)
     if params.meters_per_unit is not None:
@@ -363,8 +362,6 @@ def map_layered(
         texture_path.unlink(missing_ok=True)
         raise
     report(progress, steps, steps, "done")
-    from .map import _params_summary
-
     return {
         "asset": str(out_path),
         "layered": True,
@@ -398,7 +395,7 @@ def map_layered(
         },
         "bake": {k: v for k, v in bake_info.items() if k != "seconds"},
         "seconds": timings,
-        "params": _params_summary(params),
+        "params": params_summary(params),
     }
 
 

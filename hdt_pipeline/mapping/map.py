@@ -8,7 +8,6 @@ angles, bake (the texture the preview material shows), USD write.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from pathlib import Path
 
@@ -18,16 +17,13 @@ from ..asset import (
     AssetGeometry,
     Camera,
     DirectionAngles,
-    Light,
     Material,
     MaterialInfo,
     corner_scene,
-    look_at,
     relative_asset_path,
     write_asset,
 )
 from ..errors import MeshError, ParameterError
-from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..store import open_store
 from ..tiles import source_map
@@ -35,16 +31,8 @@ from .angles import surface_angles
 from .bake import bake_texture
 from .cleanup import clean_mesh
 from .meshio import USD_SUFFIXES, open_usd, read_mesh, up_axis_matrix
-from .params import DEFAULT_TILES_ACROSS, MapParams
-from .scene import (
-    FRONT,
-    SceneChoice,
-    camera_at,
-    default_camera,
-    lights_at,
-    read_scene,
-    to_y_up,
-)
+from .params import DEFAULT_TILES_ACROSS, MapParams, params_summary
+from .scene import Frame, resolve_scene
 from .tangents import tangent_frames, vertex_normals
 from .targets import split_list
 from .texture import write_texture
@@ -58,74 +46,6 @@ def _timed(timings: dict[str, float], step: str):
     t0 = time.perf_counter()
     yield
     timings[step] = round(time.perf_counter() - t0, 4)
-
-
-@dataclasses.dataclass(frozen=True)
-class Frame:
-    """Where the camera and lights the user gave are turned into the frame the asset is
-    written in.
-
-    ``up`` : the up axis of the written asset ("Y" or "Z"); ``rotation`` (3, 3) row-vector:
-    from the input's frame to the written one (identity unless a Z-up input is flattened);
-    ``scene_to_frame`` (4, 4): from Y up (how :func:`.scene.read_scene` reads) to the
-    written frame, None when that is Y up; ``stage``/``file``: the USD input, for its camera
-    and light prims (None for a mesh file).
-    """
-
-    up: str = "Y"
-    rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
-    scene_to_frame: np.ndarray | None = None
-    stage: object | None = None
-    file: str = ""
-
-
-def resolve_scene(params: MapParams, points: np.ndarray, frame: Frame | None = None) -> SceneChoice:
-    """The camera and lights to map for (see :mod:`.scene` for the precedence), in the
-    frame the asset is written in; ``points`` (V, 3) already in that frame."""
-    frame = frame or Frame()
-    rot = frame.rotation
-    fix = np.eye(4)
-    fix[:3, :3] = rot
-    cam, lights, ignored = (None, [], [])
-    if params.scene:
-        cam, lights, ignored = read_scene(params.scene, frame.scene_to_frame)
-    if (params.camera_prim or params.light_prims) and frame.stage is None:
-        field = "camera_prim" if params.camera_prim else "light_prims"
-        raise ParameterError(field, "needs a USD input")
-    if params.camera_pos is not None:
-        if params.camera_up is None:
-            up = np.asarray(FRONT[frame.up][0])
-        else:
-            up = np.asarray(params.camera_up) @ rot
-        pos = np.asarray(params.camera_pos) @ rot
-        target = params.camera_target
-        if target is None:
-            target = 0.5 * (points.min(axis=0) + points.max(axis=0))
-        else:
-            target = np.asarray(target) @ rot
-        matrix = look_at(pos, target, up)
-        camera, camera_source = Camera(matrix[None], np.radians(params.fov)), "cli"
-    elif params.camera_prim:
-        camera = camera_at(frame.file, frame.stage, params.camera_prim, fix)
-        camera_source = params.camera_prim
-    elif cam is not None:
-        camera, camera_source = cam, str(params.scene)
-    else:
-        camera, camera_source = default_camera(points, params.fov, frame.up), "default"
-    if params.lights:
-        chosen, lights_source = tuple(to_y_up(li, rot) for li in params.lights), "cli"
-    elif params.light_prims:
-        paths = split_list(params.light_prims)
-        chosen, lights_source = tuple(lights_at(frame.file, frame.stage, paths, fix)), "input"
-    elif lights:
-        chosen, lights_source = tuple(lights), str(params.scene)
-    else:
-        center = 0.5 * (points.min(axis=0) + points.max(axis=0))
-        towards = camera.positions[0] - center
-        if np.linalg.norm(towards) == 0.0:
-            towards = np.asarray(FRONT[frame.up][1])
-        chosen, lights_source = (Light("distant", tuple(towards)),), "default"
-    return SceneChoice(camera, chosen, camera_source, lights_source, tuple(ignored))
 
 
 def flattened_frame(mesh_path: Path) -> Frame:
@@ -296,7 +216,7 @@ def map_mesh(
         },
         "bake": {k: v for k, v in bake_info.items() if k != "seconds"},
         "seconds": timings,
-        "params": _params_summary(params),
+        "params": params_summary(params),
     }
 
 
@@ -323,9 +243,3 @@ def _texture_coordinates(mesh, params: MapParams, mesh_path) -> tuple[np.ndarray
     if per_uv <= 0.0 or tile <= 0.0:
         raise MeshError(str(mesh_path), "the UV layout has no area", field="uv")
     return corner_uv * (per_uv / tile), info, float(tile)
-
-
-def _params_summary(params: MapParams) -> dict:
-    d = as_dict(params)
-    d["lights"] = [as_dict(li) for li in params.lights]
-    return d

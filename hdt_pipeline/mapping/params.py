@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..asset.scene import Light, look_at
 from ..errors import ParameterError
-from ..params import param, parameters, validate_fields
+from ..params import as_dict, param, parameters, validate_fields
 
 #: Vertical field of view in degrees of a command-line or default camera.
 DEFAULT_FOV_DEG = 40.0
@@ -126,3 +126,10 @@ class BakeParams:
 
     def __post_init__(self) -> None:
         validate_fields(self)
+
+
+def params_summary(params: MapParams) -> dict:
+    """The parameters as JSON-ready values (the lights as dicts)."""
+    d = as_dict(params)
+    d["lights"] = [as_dict(li) for li in params.lights]
+    return d

@@ -28,8 +28,9 @@ import numpy as np
 from ..asset import Camera, Light, look_at
 from ..asset.reader import usd_error
 from ..asset.scene import camera_from_prim, light_from_prim
-from ..errors import MeshError
-from .params import DEFAULT_FOV_DEG
+from ..errors import MeshError, ParameterError
+from .params import DEFAULT_FOV_DEG, MapParams
+from .targets import split_list
 
 #: the camera sits this much farther than the distance that just fits the bounding sphere
 FRAMING_MARGIN = 1.1
@@ -171,3 +172,71 @@ def _self_and_ancestors(prim):
     while prim and not prim.IsPseudoRoot():
         yield prim
         prim = prim.GetParent()
+
+
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """Where the camera and lights the user gave are turned into the frame the asset is
+    written in.
+
+    ``up`` : the up axis of the written asset ("Y" or "Z"); ``rotation`` (3, 3) row-vector:
+    from the input's frame to the written one (identity unless a Z-up input is flattened);
+    ``scene_to_frame`` (4, 4): from Y up (how :func:`.scene.read_scene` reads) to the
+    written frame, None when that is Y up; ``stage``/``file``: the USD input, for its camera
+    and light prims (None for a mesh file).
+    """
+
+    up: str = "Y"
+    rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+    scene_to_frame: np.ndarray | None = None
+    stage: object | None = None
+    file: str = ""
+
+
+def resolve_scene(params: MapParams, points: np.ndarray, frame: Frame | None = None) -> SceneChoice:
+    """The camera and lights to map for (see :mod:`.scene` for the precedence), in the
+    frame the asset is written in; ``points`` (V, 3) already in that frame."""
+    frame = frame or Frame()
+    rot = frame.rotation
+    fix = np.eye(4)
+    fix[:3, :3] = rot
+    cam, lights, ignored = (None, [], [])
+    if params.scene:
+        cam, lights, ignored = read_scene(params.scene, frame.scene_to_frame)
+    if (params.camera_prim or params.light_prims) and frame.stage is None:
+        field = "camera_prim" if params.camera_prim else "light_prims"
+        raise ParameterError(field, "needs a USD input")
+    if params.camera_pos is not None:
+        if params.camera_up is None:
+            up = np.asarray(FRONT[frame.up][0])
+        else:
+            up = np.asarray(params.camera_up) @ rot
+        pos = np.asarray(params.camera_pos) @ rot
+        target = params.camera_target
+        if target is None:
+            target = 0.5 * (points.min(axis=0) + points.max(axis=0))
+        else:
+            target = np.asarray(target) @ rot
+        matrix = look_at(pos, target, up)
+        camera, camera_source = Camera(matrix[None], np.radians(params.fov)), "cli"
+    elif params.camera_prim:
+        camera = camera_at(frame.file, frame.stage, params.camera_prim, fix)
+        camera_source = params.camera_prim
+    elif cam is not None:
+        camera, camera_source = cam, str(params.scene)
+    else:
+        camera, camera_source = default_camera(points, params.fov, frame.up), "default"
+    if params.lights:
+        chosen, lights_source = tuple(to_y_up(li, rot) for li in params.lights), "cli"
+    elif params.light_prims:
+        paths = split_list(params.light_prims)
+        chosen, lights_source = tuple(lights_at(frame.file, frame.stage, paths, fix)), "input"
+    elif lights:
+        chosen, lights_source = tuple(lights), str(params.scene)
+    else:
+        center = 0.5 * (points.min(axis=0) + points.max(axis=0))
+        towards = camera.positions[0] - center
+        if np.linalg.norm(towards) == 0.0:
+            towards = np.asarray(FRONT[frame.up][1])
+        chosen, lights_source = (Light("distant", tuple(towards)),), "default"
+    return SceneChoice(camera, chosen, camera_source, lights_source, tuple(ignored))
