@@ -40,7 +40,6 @@ from ..asset import (
     Camera,
     DirectionAngles,
     Material,
-    MaterialInfo,
     corner_scene,
     relative_asset_path,
 )
@@ -57,7 +56,7 @@ from .params import DEFAULT_TILES_ACROSS, MapParams, params_summary
 from .scene import Frame, resolve_scene
 from .tangents import tangent_frames, vertex_normals
 from .targets import Target, select_targets, split_list
-from .texture import write_texture
+from .texture import material_info, write_texture
 from .unwrap import unwrap, world_per_uv
 
 
@@ -345,14 +344,8 @@ def map_layered(
             overrides,
             scene.camera,
             scene.lights,
-            MaterialInfo(
-                store=relative_asset_path(Path(store_path), out_path.parent),
-                synthesis=params.synthesis,
-                tile_size=tile,
-                working_colorspace=working,
-                texture=relative_asset_path(texture_path, out_path.parent),
-                st_lo=tuple(bake_info["st_lo"]),
-                st_hi=tuple(bake_info["st_hi"]),
+            material_info(
+                out_path, store_path, params.synthesis, tile, working, texture_path, bake_info
             ),
             root,
             all_points,
@@ -379,17 +372,7 @@ def map_layered(
         "tile_size": tile,
         "up_axis": up,
         "time_samples": len(times),
-        "camera": {
-            "source": scene.camera_source,
-            "time_samples": len(scene.camera.times),
-            "fov_deg": scene.camera.fov_deg,
-        },
-        "lights": [
-            {"kind": li.kind, "vector": list(li.vector), "intensity": li.intensity}
-            for li in scene.lights
-        ],
-        "lights_source": scene.lights_source,
-        "ignored_lights": list(scene.ignored_lights),
+        **scene.summary(),
         "below_horizon": {
             name: sum(s["below"][name] for s in summaries) for name in summaries[0]["below"]
         },

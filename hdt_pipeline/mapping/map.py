@@ -18,9 +18,7 @@ from ..asset import (
     Camera,
     DirectionAngles,
     Material,
-    MaterialInfo,
     corner_scene,
-    relative_asset_path,
     write_asset,
 )
 from ..errors import MeshError, ParameterError
@@ -35,7 +33,7 @@ from .params import DEFAULT_TILES_ACROSS, MapParams, params_summary
 from .scene import Frame, resolve_scene
 from .tangents import tangent_frames, vertex_normals
 from .targets import split_list
-from .texture import write_texture
+from .texture import material_info, write_texture
 from .unwrap import unwrap, weld_wedges, world_per_uv
 
 ASSET_SUFFIXES = (".usda", ".usd", ".usdc")
@@ -167,14 +165,14 @@ def map_mesh(
                 lights,
                 scene.camera,
                 scene.lights,
-                MaterialInfo(
-                    store=relative_asset_path(Path(store_path), out_path.parent),
-                    synthesis=params.synthesis,
-                    tile_size=tile_size,
-                    working_colorspace=working,
-                    texture=relative_asset_path(texture_path, out_path.parent),
-                    st_lo=tuple(bake_info["st_lo"]),
-                    st_hi=tuple(bake_info["st_hi"]),
+                material_info(
+                    out_path,
+                    store_path,
+                    params.synthesis,
+                    tile_size,
+                    working,
+                    texture_path,
+                    bake_info,
                 ),
                 meters_per_unit=mpu,
             )
@@ -199,17 +197,7 @@ def map_mesh(
             "degenerate_uv_faces": frames.degenerate_uv_faces,
             "fallback_wedges": frames.fallback_wedges,
         },
-        "camera": {
-            "source": scene.camera_source,
-            "time_samples": len(scene.camera.times),
-            "fov_deg": scene.camera.fov_deg,
-        },
-        "lights": [
-            {"kind": li.kind, "vector": list(li.vector), "intensity": li.intensity}
-            for li in scene.lights
-        ],
-        "lights_source": scene.lights_source,
-        "ignored_lights": list(scene.ignored_lights),
+        **scene.summary(),
         "below_horizon": {
             "view": [a.below_count for a in view],
             **{f"light{i}": a.below_count for i, a in enumerate(lights)},

@@ -50,6 +50,22 @@ class SceneChoice:
     lights_source: str
     ignored_lights: tuple[str, ...] = ()
 
+    def summary(self) -> dict:
+        """The camera and lights part of a map summary (JSON-ready)."""
+        return {
+            "camera": {
+                "source": self.camera_source,
+                "time_samples": len(self.camera.times),
+                "fov_deg": self.camera.fov_deg,
+            },
+            "lights": [
+                {"kind": li.kind, "vector": list(li.vector), "intensity": li.intensity}
+                for li in self.lights
+            ],
+            "lights_source": self.lights_source,
+            "ignored_lights": list(self.ignored_lights),
+        }
+
 
 #: up axis -> (up vector, the direction the default camera looks from)
 FRONT = {"Y": ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), "Z": ((0.0, 0.0, 1.0), (0.0, -1.0, 0.0))}

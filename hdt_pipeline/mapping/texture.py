@@ -8,6 +8,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from .. import atomic
+from ..asset import MaterialInfo, relative_asset_path
 from ..colour import interop_id
 from ..errors import ImageError
 
@@ -42,3 +43,25 @@ def write_texture(path: str | Path, pixels: np.ndarray, colorspace: str) -> Path
         if not oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, buf, str(tmp), config):
             raise ImageError(str(path), f"cannot write texture: {oiio.geterror().strip()}")
     return path
+
+
+def material_info(
+    out_path: Path,
+    store_path: str | Path,
+    synthesis: str,
+    tile_size: float,
+    working: str,
+    texture_path: Path,
+    bake_info: dict,
+) -> MaterialInfo:
+    """The :class:`~hdt_pipeline.asset.MaterialInfo` of an asset written to ``out_path``:
+    the store and the baked texture relative to its folder, the baked st rectangle."""
+    return MaterialInfo(
+        store=relative_asset_path(Path(store_path), out_path.parent),
+        synthesis=synthesis,
+        tile_size=tile_size,
+        working_colorspace=working,
+        texture=relative_asset_path(texture_path, out_path.parent),
+        st_lo=tuple(bake_info["st_lo"]),
+        st_hi=tuple(bake_info["st_hi"]),
+    )
