@@ -46,6 +46,7 @@ from ..asset import (
 from ..asset import contract as C
 from ..asset.writer import MeshOverride, write_override_layer
 from ..errors import MeshError, ParameterError
+from ..lookup.local_frame import unit
 from ..progress import ProgressFn, report
 from ..store import open_store
 from ..tiles import source_map
@@ -53,16 +54,11 @@ from .angles import surface_angles
 from .bake import bake_texture
 from .meshio import corner_st, corner_values, open_usd, triangulate, up_axis_matrix
 from .params import DEFAULT_TILES_ACROSS, MapParams, params_summary
-from .scene import Frame, resolve_scene
+from .scene import Frame, resolve_scene, transform_times
 from .tangents import tangent_frames, vertex_normals
 from .targets import Target, select_targets, split_list
 from .texture import material_info, write_texture
 from .unwrap import unwrap, world_per_uv
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(n > 0.0, n, 1.0)
 
 
 @dataclasses.dataclass
@@ -71,7 +67,7 @@ class _Mesh:
 
     counts (F,), indices (C,) int64; tri (T, 3): authored corner numbers of each fan
     triangle, wound outwards in world space; corner_uv (C, 2) or None (before unwrap);
-    codes: the time codes it is sampled at; moving: points or transform animated.
+    times: the time codes of its points' and transforms' samples; moving: any of them.
     """
 
     file: str
@@ -123,7 +119,7 @@ def _corner_normals(mesh: _Mesh, code, m: np.ndarray) -> np.ndarray | None:
     n = corner_values(values, interp, mesh.counts, mesh.indices)
     if n is None or n.shape[1] != 3:
         return None
-    return _unit(n @ np.linalg.inv(m[:3, :3]).T)
+    return unit(n @ np.linalg.inv(m[:3, :3]).T)
 
 
 def _read_mesh(file: str, stage, target: Target):
@@ -140,22 +136,13 @@ def _read_mesh(file: str, stage, target: Target):
     n_points = len(geom.GetPointsAttr().Get())
     if (
         counts.size == 0
+        or counts.min() < 3
         or counts.sum() != indices.size
         or indices.min() < 0
         or indices.max() >= n_points
     ):
-        raise MeshError(file, "face indices do not match the points", field=target.path)
-    ancestors, p = [], prim
-    while p and not p.IsPseudoRoot():
-        ancestors.append(p)
-        p = p.GetParent()
-    xform_times = {
-        t
-        for a in ancestors
-        if a.IsA(UsdGeom.Xformable)
-        for t in UsdGeom.Xformable(a).GetTimeSamples()
-    }
-    times = sorted(xform_times | set(geom.GetPointsAttr().GetTimeSamples()))
+        raise MeshError(file, "faces do not describe polygons of its points", field=target.path)
+    times = sorted(set(transform_times(prim)) | set(geom.GetPointsAttr().GetTimeSamples()))
     tri = triangulate(counts, indices)
     m0 = _world(prim, _code(times[0] if times else None))
     left = geom.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded
@@ -456,7 +443,7 @@ def _map_one(m: _Mesh, scene, times: list[float], timings: dict) -> tuple:
     timings["angles"] = round(timings["angles"] + time.perf_counter() - t0, 4)
     pts0, mx0, wn0, fr0 = samples[0]
     det_sign = 1.0 if np.linalg.det(mx0[:3, :3]) > 0 else -1.0
-    local = [_unit(fr.tangents @ np.linalg.inv(mx[:3, :3])) for _p, mx, _n, fr in samples]
+    local = [unit(fr.tangents @ np.linalg.inv(mx[:3, :3])) for _p, mx, _n, fr in samples]
     override = MeshOverride(
         path=m.target.path,
         corner_wedge=corner_wedge,

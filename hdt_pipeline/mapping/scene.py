@@ -88,7 +88,7 @@ def to_y_up(light: Light, rotation: np.ndarray) -> Light:
     return Light(light.kind, tuple(v), light.intensity, light.color)
 
 
-def camera_times(prim) -> list[float]:
+def transform_times(prim) -> list[float]:
     """The time samples of a prim's transform and its ancestors', sorted."""
     from pxr import UsdGeom
 
@@ -107,7 +107,7 @@ def camera_of_prim(file: str, prim, fix: np.ndarray | None = None) -> Camera:
     transform (or its ancestors'); ``fix`` (4, 4) row-vector applied after its world matrix."""
     from pxr import Usd
 
-    times = camera_times(prim)
+    times = transform_times(prim)
     codes = [Usd.TimeCode(t) for t in times] or [Usd.TimeCode.Default()]
     cam = camera_from_prim(file, prim, codes, fix)
     return Camera(cam.matrices, cam.vfov, tuple(float(t) for t in times))
