@@ -206,12 +206,17 @@ def _write_material(stage, m: MaterialInfo, light_count: int):
     tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
     tex.CreateOutput("rgb", f3)
 
+    # The bake already holds the lighting (radiance towards the camera): the preview
+    # emits it and reflects nothing (black diffuse, ior 1: no specular), so a DCC shows
+    # the bake whatever lights it has and never lights the BTF a second time.
     surf = UsdShade.Shader.Define(stage, f"{C.MATERIAL}/{C.PREVIEW}")
     surf.CreateIdAttr("UsdPreviewSurface")
-    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+    surf.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
         tex.ConnectableAPI(), "rgb"
     )
-    surf.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.8)
+    surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set((0.0, 0.0, 0.0))
+    surf.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(1.0)
+    surf.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(1.0)
     surf.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(0)
     surf.CreateOutput("surface", Sdf.ValueTypeNames.Token)
     mat.CreateSurfaceOutput().ConnectToSource(surf.ConnectableAPI(), "surface")

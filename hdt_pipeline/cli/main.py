@@ -52,7 +52,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "hdt_pipeline.cli.bake",
         "bake the BTF seen by the asset's camera and light into a texture",
     ),
-    "package": ("hdt_pipeline.cli.package", "package an asset as .usdz"),
+    "package": (
+        "hdt_pipeline.cli.package",
+        "package an asset as .usdz, or its BTF as textures with an OSL shader",
+    ),
     "render": ("hdt_pipeline.cli.render", "reference CPU rendering of an asset"),
     "run": (
         "hdt_pipeline.cli.run",

@@ -1,0 +1,69 @@
+"""Which conditions a portable package holds, and where each sits in the atlas.
+
+The shader answers any camera (its view comes from the incoming ray) but only
+the scene's lights (their directions and radiance are parameters written from
+the asset). So the atlas holds every stored view direction and only the light
+directions that some light's barycentric taps reach with a positive weight
+somewhere on the lit surface: the light's local direction is sampled on a
+barycentric lattice of every triangle, computed per sample from the
+interpolated position, normal and tangent exactly as ``hdt render --angles
+pixel`` and the shader compute it. The analysis's kept set is not used: the
+barycentric blend the shader implements needs every (view, light) pair of its
+taps, which a kept set does not hold.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..asset import Scene
+from ..lookup.conditions import Barycentric
+from ..lookup.shading import shading_inputs
+
+#: lattice steps per triangle edge of the light-direction sampling
+LATTICE = 8
+
+
+def lattice(steps: int = LATTICE) -> np.ndarray:
+    """(k, 3) float64 barycentrics of a triangle's lattice (corners included)."""
+    out = [
+        (i / steps, j / steps, (steps - i - j) / steps)
+        for i in range(steps + 1)
+        for j in range(steps + 1 - i)
+    ]
+    return np.asarray(out, dtype=np.float64)
+
+
+def touched_lights(scene: Scene, method: Barycentric, batch: int = 200_000) -> np.ndarray:
+    """Sorted light-direction indices (int64) that a lit sample's taps use with weight > 0."""
+    bary = lattice()
+    per = bary.shape[0]
+    faces = np.arange(scene.n_triangles)
+    used = np.zeros(method.lights.vertices.shape[0] if not method.lights.single else 1, bool)
+    step = max(batch // per, 1)
+    for lo in range(0, faces.size, step):
+        f = np.repeat(faces[lo : lo + step], per)
+        b = np.tile(bary, (min(step, faces.size - lo), 1))
+        sh = shading_inputs(scene, f, b, "pixel", 1)
+        lit = sh.scale[..., 0] > 0.0
+        idx, w = method.lights.locate(sh.light[lit])
+        used[idx[w > 0.0]] = True
+    return np.flatnonzero(used).astype(np.int64)
+
+
+def cell_table(n_views: int, n_lights: int, lights: np.ndarray) -> np.ndarray:
+    """(n_views, n_lights) int64 atlas cell of each (view, light) pair; -1 = not held.
+
+    Cells run view-major over the held light directions: cell = view * len(lights) + k.
+    """
+    table = np.full((n_views, n_lights), -1, np.int64)
+    k = np.arange(lights.size)
+    table[:, lights] = np.arange(n_views)[:, None] * lights.size + k[None, :]
+    return table
+
+
+def atlas_columns(n_cells: int, height: int, width: int) -> int:
+    """Cells per atlas row for a roughly square atlas of ``height x width`` cells."""
+    return max(1, math.ceil(math.sqrt(n_cells * height / width)))
