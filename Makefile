@@ -4,7 +4,14 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv demo test test-all lint bench clean
+.PHONY: venv blender-venv demo test test-all lint bench clean
+
+# Blender (the `bpy` wheel, Python 3.11, numpy < 2) in its own venv: the Blender
+# tests (tests/test_blender.py) drive it as a subprocess, as a user's Blender runs the add-on.
+PYTHON_BLENDER ?= python3.11
+BPY_VERSION    := 5.0.1
+BLENDER_VENV   := .venv-blender
+BLENDER_STAMP  := $(BLENDER_VENV)/.installed
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,14 +21,21 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+$(BLENDER_STAMP):
+	$(PYTHON_BLENDER) -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/python -m pip install --quiet 'bpy==$(BPY_VERSION)'
+	touch $(BLENDER_STAMP)
+
+blender-venv: $(BLENDER_STAMP)
+
 demo: $(STAMP)
 	$(BIN)/hdt demo --out demo_out
 
-test: $(STAMP)
+test: $(STAMP) $(BLENDER_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -m "not slow" -q
 
-test-all: $(STAMP)
+test-all: $(STAMP) $(BLENDER_STAMP)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
@@ -31,4 +45,4 @@ bench: $(STAMP)
 	$(BIN)/hdt bench
 
 clean:
-	rm -rf $(VENV) demo_out .pytest_cache
+	rm -rf $(VENV) $(BLENDER_VENV) demo_out .pytest_cache

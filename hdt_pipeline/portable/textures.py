@@ -1,4 +1,4 @@
-"""Tiled, mip-mapped EXR textures (OpenImageIO's ``make_texture``), tagged and written atomically."""
+"""Tiled, mip-mapped EXR textures (OpenImageIO's ``make_texture``), tagged, written atomically."""
 
 from __future__ import annotations
 

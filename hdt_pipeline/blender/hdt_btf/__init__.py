@@ -189,6 +189,8 @@ def blender_lights(stage, prim_map, inputs: dict) -> dict:
 
     out = {}
     by_index = {}
+    # the importer has not evaluated the new objects' world matrices yet
+    bpy.context.view_layer.update()
     for prim in Usd.PrimRange(stage.GetPseudoRoot()):
         attr = prim.GetAttribute("hdt:lightIndex")
         if attr and attr.HasValue():
