@@ -13,17 +13,17 @@ import shutil
 from pathlib import Path
 
 import pytest
-from blender_support import (
+from blender_support import needs_blender
+from test_render_support import make_store
+
+from hdt_pipeline.asset import Light
+from hdt_pipeline.blender.driver import (
     BLENDER_DIR,
     blender_render,
     compare,
     move_camera,
-    needs_blender,
     run_blender,
 )
-from test_render_support import make_store
-
-from hdt_pipeline.asset import Light
 from hdt_pipeline.mapping import MapParams, map_mesh
 from hdt_pipeline.portable import PortableParams, shader_source, write_portable
 from hdt_pipeline.render import RenderParams, render
