@@ -55,6 +55,18 @@ def packaged(tmp_path_factory) -> tuple[Path, Path]:
     return asset, root / "osl"
 
 
+def strip_tangents(asset: Path) -> None:
+    """Remove the tangent primvar from an asset layer, in place."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.FindOrOpen(str(asset))
+    mesh = layer.GetPrimAtPath("/Asset/geo/mesh")
+    for name in ("primvars:tangents", "primvars:tangents:indices"):
+        if name in mesh.properties:
+            mesh.RemoveProperty(mesh.properties[name])
+    layer.Save()
+
+
 def reference(asset: Path, out: Path, angles: str = "pixel") -> Path:
     params = RenderParams(width=SIZE, height=SIZE, interp="barycentric", angles=angles)
     render(asset, params, out)
@@ -117,6 +129,7 @@ def test_preview_renders_the_bake_at_the_asset_camera(packaged, tmp_path):
         "texture missing",
         pytest.param("texture mismatched", marks=pytest.mark.slow),
         pytest.param("store missing", marks=pytest.mark.slow),
+        pytest.param("no tangents", marks=pytest.mark.slow),
     ],
 )
 def test_hook_reports_bad_packages_and_keeps_the_preview(packaged, tmp_path, damage):
@@ -130,9 +143,12 @@ def test_hook_reports_bad_packages_and_keeps_the_preview(packaged, tmp_path, dam
     elif damage == "texture mismatched":
         shutil.copyfile(pkg / "cells.exr", pkg / "atlas.exr")
         words = "inputs:atlas_file: is "
-    else:
+    elif damage == "store missing":
         shutil.rmtree(root / "s.hdt")
         words = "names a store that is not there"
+    else:
+        strip_tangents(root / asset.name)
+        words = "primvars:tangents: missing"
     result = blender_render(
         pkg / "asset.usda", tmp_path / "b.exr", "--width", "16", "--height", "16"
     )
@@ -150,3 +166,27 @@ def test_install_script_enables_the_addon(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert (tmp_path / "addons" / "hdt_btf" / "__init__.py").is_file()
     assert "hdt_btf enabled" in r.stdout
+
+
+@pytest.mark.slow
+def test_demo_asset_in_blender_matches_hdt_render(tmp_path):
+    """The demo asset (``hdt demo``), at its camera and at one moved after mapping."""
+    from hdt_pipeline.pipeline.demo import run_demo
+
+    asset = Path(run_demo(tmp_path / "demo")["out"]) / "asset.usda"
+    folder = tmp_path / "osl"
+    write_portable(asset, folder, PortableParams())
+    eye, target = (0.7, 0.3, -0.5), (0.0, 0.05, 0.0)
+    pairs = [
+        (folder / "asset.usda", asset),
+        (
+            move_camera(folder / "asset.usda", folder / "moved.usda", eye, target),
+            move_camera(asset, asset.parent / "moved.usda", eye, target),
+        ),
+    ]
+    for k, (layer, ref_asset) in enumerate(pairs):
+        blender_render(layer, tmp_path / f"b{k}.exr", "--width", "256", "--height", "256")
+        params = RenderParams(width=256, height=256, interp="barycentric", angles="pixel")
+        render(ref_asset, params, tmp_path / f"h{k}.exr")
+        figures = compare(tmp_path / f"b{k}.exr", tmp_path / f"h{k}.exr")
+        assert figures["relative_rmse"] <= MAX_RELATIVE_RMSE, figures

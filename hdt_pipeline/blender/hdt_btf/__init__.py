@@ -122,6 +122,14 @@ def shader_inputs(shader_prim) -> dict:
     return out
 
 
+def check_mesh(mesh_prim) -> None:
+    """The shader's frame needs the asset's tangents and their signs (and the st primvar)."""
+    for name in ("primvars:st", "primvars:tangents", "primvars:tangentSigns"):
+        attr = mesh_prim.GetAttribute(name)
+        if not attr or not attr.HasValue():
+            raise HdtImportError(f"{mesh_prim.GetPath()}.{name}: missing (run `hdt map`)")
+
+
 def check_store(mat_prim) -> None:
     value = mat_prim.GetAttribute(STORE).Get()
     where = f"{mat_prim.GetPath()}.{STORE}"
@@ -332,8 +340,11 @@ def import_hdt_material(stage, prim_map, prim, material, report) -> str:
     shader_path = _resolved(src, _authored_dir(shader_prim, "info:osl:sourceAsset"))
     inputs = shader_inputs(shader_prim)
     check_package(shader_path, inputs)
+    mesh = _bound_mesh(stage, str(prim.GetPath()))
+    if mesh:
+        check_mesh(stage.GetPrimAtPath(mesh))
     lights = blender_lights(stage, prim_map, inputs)
-    scale = world_scale(stage, prim_map, _bound_mesh(stage, str(prim.GetPath())))
+    scale = world_scale(stage, prim_map, mesh)
     build_cycles_output(material, shader_path, inputs, lights, scale)
     return "Cycles OSL BTF + EEVEE preview"
 
