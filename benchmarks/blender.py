@@ -15,7 +15,7 @@ Measured
     camera (the asset's, and one moved after mapping): relative RMSE over the
     covered pixels, and the times; the preview network rendered in Cycles
     against ``hdt render`` (vertex angles) at the asset's camera: mean ratio.
-    Writes ``blender_vs_hdt.png``: Blender | hdt render | |difference| x 10.
+    Writes ``blender_vs_hdt.png``: Blender | hdt render | |difference| x 10, a row per camera.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from hdt_pipeline.progress import ProgressFn, report
 
 from . import BenchResult, Table
 
-MOVED_EYE, MOVED_TARGET = (0.7, 0.3, -0.5), (0.0, 0.05, 0.0)
+MOVED_EYE, MOVED_TARGET = (0.8, 0.45, 0.3), (0.0, 0.05, 0.0)
 MAP_SIZES = (64, 128, 256, 512)
 
 
@@ -64,13 +64,15 @@ def _display(path: Path, colorspace: str) -> np.ndarray:
     return to_display(np.ascontiguousarray(px[..., :3]), colorspace) * px[..., 3:4]
 
 
-def _picture(blender: Path, hdt: Path, colorspace: str, out: Path) -> None:
-    a, b = read_image(blender)[..., :3], read_image(hdt)[..., :3]
-    diff = np.clip(np.abs(a - b).mean(axis=-1, keepdims=True) * 10.0, 0.0, 1.0)
-    row = np.concatenate(
-        [_display(blender, colorspace), _display(hdt, colorspace), np.repeat(diff, 3, -1)], axis=1
-    )
-    write_image(out, row, "sRGB Encoded Rec.709 (sRGB)", "uint8")
+def _picture(pairs: list[tuple[Path, Path]], colorspace: str, out: Path) -> None:
+    """One row per (Blender, hdt render) pair: both through the display, |difference| x 10."""
+    rows = []
+    for blender, hdt in pairs:
+        a, b = read_image(blender)[..., :3], read_image(hdt)[..., :3]
+        diff = np.clip(np.abs(a - b).mean(axis=-1, keepdims=True) * 10.0, 0.0, 1.0)
+        shown = [_display(blender, colorspace), _display(hdt, colorspace), np.repeat(diff, 3, -1)]
+        rows.append(np.concatenate(shown, axis=1))
+    write_image(out, np.concatenate(rows, axis=0), "sRGB Encoded Rec.709 (sRGB)", "uint8")
 
 
 def _map_errors(store_path: Path) -> Table:
@@ -135,12 +137,8 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             [name, fig["relative_rmse"], sec["import"], sec["render"], wall, hdt["seconds_total"]]
         )
         checks[f"{key}: relative RMSE <= 2 %"] = fig["relative_rmse"] <= 0.02
-    _picture(
-        workdir / "blender_asset.exr",
-        workdir / "hdt_asset.exr",
-        pkg["colorspace"],
-        workdir / "blender_vs_hdt.png",
-    )
+    pairs = [(workdir / f"blender_{k}.exr", workdir / f"hdt_{k}.exr") for k in ("asset", "moved")]
+    _picture(pairs, pkg["colorspace"], workdir / "blender_vs_hdt.png")
     report(progress, 3, 4, "preview")
     out_p, out_v = workdir / "preview.exr", workdir / "hdt_vertex.exr"
     blender_render(asset, out_p, *res, "--output", "preview")

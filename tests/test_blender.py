@@ -176,7 +176,7 @@ def test_demo_asset_in_blender_matches_hdt_render(tmp_path):
     asset = Path(run_demo(tmp_path / "demo")["out"]) / "asset.usda"
     folder = tmp_path / "osl"
     write_portable(asset, folder, PortableParams())
-    eye, target = (0.7, 0.3, -0.5), (0.0, 0.05, 0.0)
+    eye, target = (0.8, 0.45, 0.3), (0.0, 0.05, 0.0)
     pairs = [
         (folder / "asset.usda", asset),
         (
