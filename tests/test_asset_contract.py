@@ -12,6 +12,7 @@ import hdt_pipeline
 from hdt_pipeline.asset import contract
 
 PACKAGE = Path(hdt_pipeline.__file__).resolve().parent
+ADDON = PACKAGE / "blender" / "hdt_btf" / "__init__.py"
 
 
 def test_material_tokens_are_the_schema_attributes():
@@ -46,11 +47,28 @@ def _literals(tree: ast.AST):
 def test_asset_names_are_spelled_only_in_the_contract():
     found = []
     for path in sorted(PACKAGE.rglob("*.py")):
-        if path == PACKAGE / "asset" / "contract.py":
-            continue
+        if path == PACKAGE / "asset" / "contract.py" or path.parent == ADDON.parent:
+            continue  # the add-on runs in Blender alone: its copies are checked below
         tree = ast.parse(path.read_text())
         for node in _literals(tree):
             text = str(node.value)
             if text.startswith(("hdt:", "/Asset")) or "primvars:hdt:" in text:
                 found.append(f"{path.relative_to(PACKAGE)}:{node.lineno}: {text!r}")
     assert not found, found
+
+
+def test_blender_addon_copies_the_contracts_names():
+    """The Blender add-on cannot import hdt_pipeline: its copies of the names must agree."""
+    copies = {}
+    for node in ast.parse(ADDON.read_text()).body:
+        if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name):
+            try:
+                copies[node.targets[0].id] = ast.literal_eval(node.value)
+            except ValueError:
+                continue  # not a literal: not a copied name
+    assert copies["API_SCHEMA"] == contract.API_SCHEMA
+    assert copies["STORE"] == contract.STORE
+    assert copies["WORKING_COLORSPACE"] == contract.WORKING_COLORSPACE
+    assert copies["LIGHT_INDEX"] == contract.LIGHT_INDEX
+    names = (contract.ST, contract.TANGENTS, contract.TANGENT_SIGNS)
+    assert copies["MESH_PRIMVARS"] == tuple(f"primvars:{n}" for n in names)

@@ -43,9 +43,13 @@ bl_info = {
     "category": "Import-Export",
 }
 
+# The asset contract's names (hdt_pipeline/asset/contract.py), copied: this add-on runs in
+# Blender without hdt_pipeline (tests/test_asset_contract.py checks the copies).
 API_SCHEMA = "HdtMaterialAPI"
 STORE = "hdt:store"
 WORKING_COLORSPACE = "hdt:workingColorSpace"
+LIGHT_INDEX = "hdt:lightIndex"
+MESH_PRIMVARS = ("primvars:st", "primvars:tangents", "primvars:tangentSigns")
 SHADER_PRIM = "btf"
 PREVIEW_TEXTURE = "baked"
 #: OCIO working-space names (as the store records them) -> Blender's working-space enum
@@ -124,7 +128,7 @@ def shader_inputs(shader_prim) -> dict:
 
 def check_mesh(mesh_prim) -> None:
     """The shader's frame needs the asset's tangents and their signs (and the st primvar)."""
-    for name in ("primvars:st", "primvars:tangents", "primvars:tangentSigns"):
+    for name in MESH_PRIMVARS:
         attr = mesh_prim.GetAttribute(name)
         if not attr or not attr.HasValue():
             raise HdtImportError(f"{mesh_prim.GetPath()}.{name}: missing (run `hdt map`)")
@@ -200,7 +204,7 @@ def blender_lights(stage, prim_map, inputs: dict) -> dict:
     # the importer has not evaluated the new objects' world matrices yet
     bpy.context.view_layer.update()
     for prim in Usd.PrimRange(stage.GetPseudoRoot()):
-        attr = prim.GetAttribute("hdt:lightIndex")
+        attr = prim.GetAttribute(LIGHT_INDEX)
         if attr and attr.HasValue():
             by_index[int(attr.Get())] = str(prim.GetPath())
     for i in range(int(inputs.get("light_count", 0))):
@@ -224,7 +228,7 @@ def set_working_space(colorspace: str, report) -> str | None:
     """Set Blender's scene-linear space to the store's; the Blender image space name, or None."""
     space = WORKING_SPACES.get(colorspace)
     if space is None:
-        report({"WARNING"}, f"hdt: working space {colorspace!r} has no Blender equivalent")
+        report({"WARNING"}, f"hdt_btf: working space {colorspace!r} has no Blender equivalent")
         return None
     if bpy.data.colorspace.working_space != space:
         # the file's colours (lights, world) are converted along
