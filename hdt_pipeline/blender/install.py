@@ -15,14 +15,15 @@ import os
 import shutil
 import sys
 
-import addon_utils
-import bpy  # first: it puts Blender's script modules (addon_utils) on sys.path
+import bpy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ADDON = "hdt_btf"
 
 
 def main() -> None:
+    import addon_utils  # after bpy, which puts Blender's script modules on sys.path
+
     argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
     p = argparse.ArgumentParser(prog="install.py")
     p.add_argument("--scripts-dir", help="install under DIR/addons; do not save preferences")

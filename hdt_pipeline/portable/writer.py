@@ -121,25 +121,31 @@ def _lights(scene, channels: int) -> list[dict]:
     return out
 
 
-def _manifest(scene, store, method: Barycentric, held: np.ndarray, columns: int, smap, n: int):
-    h, w, _ = store.shape
+def _relative(path: Path, folder: Path) -> str:
+    return os.path.relpath(path.resolve(), folder.resolve()).replace(os.sep, "/")
+
+
+def _manifest(scene, store, method: Barycentric, held, columns: int, smap, n: int, paths) -> dict:
+    """The manifest; ``paths`` = (asset, package folder, working colour space)."""
+    asset, out, colorspace = paths
+    h, w, c = store.shape
     return {
         "schema": M.SCHEMA,
-        "asset": None,  # filled by the caller (relative path)
-        "store": None,
+        "asset": _relative(asset, out),
+        "store": _relative(store.path, out),
         "synthesis": scene.material.synthesis,
-        "working_colorspace": None,
+        "working_colorspace": colorspace,
         "interpolation": "barycentric",
         "cosine_factored": COSINE_FACTORED,
-        "exemplar": {"width": int(w), "height": int(h), "channels": int(store.shape[2])},
+        "exemplar": {"width": int(w), "height": int(h), "channels": int(c)},
         "tile": {"width": int(smap.shape[1]), "height": int(smap.shape[0])},
         "atlas": {"cells": int(held.size * method.views.vertices.shape[0]), "columns": columns},
         "maps": {"size": n, "channels": list(CHANNELS)},
-        "view_directions": [],
-        "light_directions": [],
+        "view_directions": _directions_deg(_grid_directions(method.views)),
+        "light_directions": _directions_deg(_grid_directions(method.lights)),
         "light_directions_held": [int(i) for i in held],
-        "lights": _lights(scene, store.shape[2]),
-        "files": {k: v for k, v in FILES.items()},
+        "lights": _lights(scene, c),
+        "files": dict(FILES),
     }
 
 
@@ -200,12 +206,7 @@ def write_portable(
     smap_px = np.zeros((*smap.shape[:2], 3), np.float32)
     smap_px[..., :2] = smap
 
-    doc = _manifest(scene, store, method, held, columns, smap, n)
-    doc["asset"] = os.path.relpath(asset_path.resolve(), out.resolve()).replace(os.sep, "/")
-    doc["store"] = os.path.relpath(store.path.resolve(), out.resolve()).replace(os.sep, "/")
-    doc["working_colorspace"] = colorspace
-    doc["view_directions"] = _directions_deg(_grid_directions(method.views))
-    doc["light_directions"] = _directions_deg(_grid_directions(method.lights))
+    doc = _manifest(scene, store, method, held, columns, smap, n, (asset_path, out, colorspace))
     validate(doc, "portable", out / M.MANIFEST)
     with atomic.writing(out, folder=True) as tmp:
         write_texture(tmp / FILES["atlas"], atlas, colorspace, "half")

@@ -13,7 +13,8 @@ material whose prim applies ``HdtMaterialAPI``:
   lights' directions from the imported light objects, so they follow any
   transform), fed by the ``st`` UV map and the ``tangents`` / ``tangentSigns``
   attributes, its emission to a Material Output of target Cycles; the preview
-  network stays, its output set to EEVEE.
+  network stays, its output set to EEVEE. The scene's Cycles shading system is
+  switched to OSL (CPU only: Cycles runs OSL on the CPU).
 
 Anything wrong (textures missing or not what the package's manifest says, the
 store not there, lights not imported, the shader not compiling) is reported in
@@ -350,6 +351,8 @@ def import_hdt_material(stage, prim_map, prim, material, report) -> str:
     lights = blender_lights(stage, prim_map, inputs)
     scale = world_scale(stage, prim_map, mesh)
     build_cycles_output(material, shader_path, inputs, lights, scale)
+    # script nodes run only with Cycles' OSL shading system (CPU)
+    bpy.context.scene.cycles.shading_system = True
     return "Cycles OSL BTF + EEVEE preview"
 
 
