@@ -41,7 +41,7 @@ test-all: $(STAMP) $(BLENDER_STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-bench: $(STAMP)
+bench: $(STAMP) $(BLENDER_STAMP)
 	$(BIN)/hdt bench
 
 clean:
