@@ -279,3 +279,21 @@ def test_window_read_error_and_paste_match_loops(rng):
     np.testing.assert_array_equal(smap, s2)
     np.testing.assert_array_equal(filled, f2)
     np.testing.assert_allclose(over, o2)
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_refine_pixels_skipping_clean_texels_changes_nothing(rng, wrap):
+    # passes that skip the texels whose neighbourhood did not change since their last
+    # visit end where passes over every texel end, and skip some
+    feats = rng.normal(size=(12, 12, 3)).astype(np.float32)
+    smap = np.stack([rng.integers(0, 12, (10, 11)), rng.integers(0, 12, (10, 11))], -1)
+    smap = smap.astype(np.int32)
+    kcoh = rng.integers(0, 12 * 12, (12, 12, 3)).astype(np.int32)
+    pixels = np.argwhere(np.ones((10, 11), bool)).astype(np.int32)
+    every, tracked = smap.copy(), smap.copy()
+    dirty = np.ones((10, 11), bool)
+    for causal in (True, False, False, False):
+        K.refine_pixels(every, feats, kcoh, pixels, 2, wrap, causal, 0.4)
+        K.refine_pixels(tracked, feats, kcoh, pixels, 2, wrap, causal, 0.4, dirty)
+        np.testing.assert_array_equal(tracked, every)
+    assert not dirty.all()

@@ -122,21 +122,12 @@ def broken_neighbours(smap, y, x, cy, cx, wrap, causal):
     -------
     int in [0, 8].
     """
-    n = 0
-    for dy in range(-1, 2):
-        for dx in range(-1, 2):
-            if dy == 0 and dx == 0:
-                continue
-            py, px, inside = _neighbour(smap, y + dy, x + dx, wrap)
-            if not inside or (causal and _after(smap, py, px, y, x)):
-                continue
-            if smap[py, px, 0] != cy + dy or smap[py, px, 1] != cx + dx:
-                n += 1
-    return n
+    ring = np.empty((8, 4), np.int32)
+    return _broken(ring, _ring(smap, y, x, wrap, causal, ring), cy, cx)
 
 
 @njit(cache=True)
-def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
+def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, dirty=None):
     """Re-choose the source of some output texels by neighbourhood matching (in place).
 
     For each texel of ``pixels`` in the given order (Gauss-Seidel: later texels
@@ -166,19 +157,38 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
         it are still noise
     penalty : float >= 0, cost of each neighbour a candidate does not continue
         (0 = plain neighbourhood matching)
+    dirty : (Ho, Wo) bool or None; where given, texels marked False are skipped
+        and the array is updated in place: a texel visited without ``causal``
+        becomes False, and a change marks every texel within ``radius`` of it
+        True. A texel's choice depends only on the sources within ``radius``
+        of it (itself included), so a clean texel would choose again what it
+        holds: skipping it changes nothing (start with all True).
 
     Returns
     -------
     int : number of texels whose source changed.
     """
-    ho, wo = smap.shape[0], smap.shape[1]
     h, w, nf = feats.shape
     kk = kcoh.shape[2]
+    side = 2 * radius + 1
     cand = np.empty((9 * (kk + 1), 2), np.int32)
+    # the compared neighbours of the current texel: offsets and their features,
+    # gathered once per texel (the same for every candidate)
+    offs = np.empty((side * side, 2), np.int32)
+    near = np.empty((side * side, nf), np.float32)
+    # the 8 neighbours' sources (penalty) and whether each counts
+    ring = np.empty((8, 4), np.int32)
+    # candidate de-duplication: seen[flat exemplar index] == t when proposed for texel t
+    seen = np.full(h * w, -1, np.int32)
     changed = 0
     for t in range(pixels.shape[0]):
         y = pixels[t, 0]
         x = pixels[t, 1]
+        if dirty is not None:
+            if not dirty[y, x]:
+                continue
+            if not causal:
+                dirty[y, x] = False
         n = 0
         for j in range(9):
             # centre first so that it wins ties
@@ -199,15 +209,15 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
                     cx = flat % w - dx
                 if cy < 0 or cy >= h or cx < 0 or cx >= w:
                     continue
-                dup = False
-                for i in range(n):
-                    if cand[i, 0] == cy and cand[i, 1] == cx:
-                        dup = True
-                        break
-                if not dup:
+                if seen[cy * w + cx] != t:
+                    seen[cy * w + cx] = t
                     cand[n, 0] = cy
                     cand[n, 1] = cx
                     n += 1
+        nn = _window(smap, feats, y, x, radius, wrap, causal, offs, near)
+        nr = 0
+        if penalty > 0.0:
+            nr = _ring(smap, y, x, wrap, causal, ring)
         best = np.inf
         by = smap[y, x, 0]
         bx = smap[y, x, 1]
@@ -215,33 +225,20 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
             cy = cand[i, 0]
             cx = cand[i, 1]
             d = 0.0
-            if penalty > 0.0:
-                d = penalty * broken_neighbours(smap, y, x, cy, cx, wrap, causal)
-            for oy in range(-radius, radius + 1):
-                qy = y + oy
-                if wrap:
-                    qy %= ho
-                elif qy < 0 or qy >= ho:
-                    continue
-                if causal and oy > 0 and not wrap:
-                    break
-                ey = _clamp(cy + oy, h - 1)
-                for ox in range(-radius, radius + 1):
-                    if oy == 0 and ox == 0:
-                        continue
-                    qx = x + ox
-                    if wrap:
-                        qx %= wo
-                    elif qx < 0 or qx >= wo:
-                        continue
-                    if causal and _after(smap, qy, qx, y, x):
-                        continue
-                    ex = _clamp(cx + ox, w - 1)
-                    gy = smap[qy, qx, 0]
-                    gx = smap[qy, qx, 1]
-                    for c in range(nf):
-                        diff = feats[gy, gx, c] - feats[ey, ex, c]
-                        d += diff * diff
+            if nr > 0:
+                d = penalty * _broken(ring, nr, cy, cx)
+            if d >= best:
+                continue
+            interior = cy >= radius and cy < h - radius and cx >= radius and cx < w - radius
+            for q in range(nn):
+                if interior:
+                    ey = cy + offs[q, 0]
+                    ex = cx + offs[q, 1]
+                else:
+                    ey = _clamp(cy + offs[q, 0], h - 1)
+                    ex = _clamp(cx + offs[q, 1], w - 1)
+                d += _sq_dist(near, q, feats, ey, ex)
+                # d only grows: once it reaches the best the candidate has lost
                 if d >= best:
                     break
             if d < best:
@@ -252,7 +249,101 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
             changed += 1
             smap[y, x, 0] = by
             smap[y, x, 1] = bx
+            if dirty is not None:
+                _mark(dirty, y, x, radius, wrap)
     return changed
+
+
+@njit(cache=True)
+def _mark(dirty, y, x, radius, wrap):
+    """Mark every texel within ``radius`` of (y, x) (wrapped when ``wrap``) in ``dirty``."""
+    for oy in range(-radius, radius + 1):
+        for ox in range(-radius, radius + 1):
+            qy, qx, inside = _neighbour(dirty, y + oy, x + ox, wrap)
+            if inside:
+                dirty[qy, qx] = True
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _sq_dist(near, q, feats, ey, ex):
+    """Squared distance of ``near[q]`` and ``feats[ey, ex]`` (float32, summed in any order)."""
+    acc = np.float32(0.0)
+    for c in range(near.shape[1]):
+        diff = near[q, c] - feats[ey, ex, c]
+        acc += diff * diff
+    return acc
+
+
+@njit(cache=True)
+def _window(smap, feats, y, x, radius, wrap, causal, offs, near):
+    """The neighbours of output texel (y, x) that matching compares, in raster order.
+
+    Fills ``offs[:n]`` (int32 (dy, dx)) and ``near[:n]`` (float32, the features
+    of their current sources) and returns n: the ``(2 radius + 1)^2 - 1``
+    neighbours, less those outside the tile (unless ``wrap``) and, when
+    ``causal``, those at or after (y, x) in raster order once wrapped.
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    nf = feats.shape[2]
+    n = 0
+    for oy in range(-radius, radius + 1):
+        qy = y + oy
+        if wrap:
+            qy %= ho
+        elif qy < 0 or qy >= ho:
+            continue
+        if causal and oy > 0 and not wrap:
+            break
+        for ox in range(-radius, radius + 1):
+            if oy == 0 and ox == 0:
+                continue
+            qx = x + ox
+            if wrap:
+                qx %= wo
+            elif qx < 0 or qx >= wo:
+                continue
+            if causal and _after(smap, qy, qx, y, x):
+                continue
+            gy = smap[qy, qx, 0]
+            gx = smap[qy, qx, 1]
+            offs[n, 0] = oy
+            offs[n, 1] = ox
+            for c in range(nf):
+                near[n, c] = feats[gy, gx, c]
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _ring(smap, y, x, wrap, causal, ring):
+    """The 8 neighbours of (y, x) that :func:`broken_neighbours` counts.
+
+    Fills ``ring[:n]`` with (dy, dx, source row, source col) and returns n.
+    """
+    n = 0
+    for dy in range(-1, 2):
+        for dx in range(-1, 2):
+            if dy == 0 and dx == 0:
+                continue
+            py, px, inside = _neighbour(smap, y + dy, x + dx, wrap)
+            if not inside or (causal and _after(smap, py, px, y, x)):
+                continue
+            ring[n, 0] = dy
+            ring[n, 1] = dx
+            ring[n, 2] = smap[py, px, 0]
+            ring[n, 3] = smap[py, px, 1]
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _broken(ring, n, cy, cx):
+    """How many of the ``n`` neighbours in ``ring`` (:func:`_ring`) (cy, cx) would not continue."""
+    broken = 0
+    for r in range(n):
+        if ring[r, 2] != cy + ring[r, 0] or ring[r, 3] != cx + ring[r, 1]:
+            broken += 1
+    return broken
 
 
 @njit(cache=True, parallel=True)

@@ -101,7 +101,7 @@ def k_coherence(feats: np.ndarray, k: int, radius: int) -> np.ndarray:
     rows, cols = np.meshgrid(np.arange(m, h - m), np.arange(m, w - m), indexing="ij")
     pool = (rows * w + cols).ravel()
     kk = min(k + 1, pool.size)
-    _, found = cKDTree(vec[pool]).query(vec, k=kk)
+    _, found = cKDTree(vec[pool]).query(vec, k=kk, workers=-1)
     idx = pool[np.asarray(found, dtype=np.int64).reshape(h * w, kk)]
     self_idx = np.arange(h * w)[:, None]
     # drop the texel itself (or, when it is not in the pool or duplicates hid
@@ -161,8 +161,11 @@ def pixel(
             smap = upsample(smap, *shape[lvl], f.shape[:2])
         kcoh = k_coherence(f, params.k, params.radius)
         order = raster(*shape[lvl])
+        dirty = np.ones(shape[lvl], np.bool_)
         for it in range(params.passes):
             causal = lvl == top and it == 0
-            refine_pixels(smap, f, kcoh, order, params.radius, params.tileable, causal, penalty)
+            refine_pixels(
+                smap, f, kcoh, order, params.radius, params.tileable, causal, penalty, dirty
+            )
             report(progress, (top - lvl) * params.passes + it + 1, total, f"level {lvl}")
     return smap
