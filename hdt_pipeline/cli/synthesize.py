@@ -35,7 +35,8 @@ def run(args: argparse.Namespace, ctx: Context) -> dict:
     m = summary["metrics"]
     ctx.info(
         f"synthesized {width}x{height} ({params.method}) into {summary['group']} in "
-        f"{summary['timings']['synthesis_s']:.2f} s: patch coherence {m['patch_coherence']:.4f}, "
+        f"{summary['timings']['synthesis_s']:.2f} s; {params.metrics} metrics "
+        f"({summary['timings']['metrics_s']:.2f} s): patch coherence {m['patch_coherence']:.4f}, "
         f"seam error {m['seam_error']:.4f}, structure {m['structure']:.4f}"
     )
     if args.contact_sheet:

@@ -346,6 +346,49 @@ def _broken(ring, n, cy, cx):
     return broken
 
 
+@njit(cache=True, inline="always")
+def _edge_cost(vals, smap, y, x, e, wrap):
+    """Cost of the right (e = 0) or down (e = 1) edge of output texel (y, x) (:func:`seam_costs`).
+
+    Returns
+    -------
+    cost : float, 0 where the edge is continuous
+    valid : bool, whether the edge exists
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    h, w, nd = vals.shape
+    ey = 1 if e == 1 else 0
+    ex = 1 - ey
+    qy = y + ey
+    qx = x + ex
+    if qy >= ho or qx >= wo:
+        if not wrap:
+            return 0.0, False
+        qy %= ho
+        qx %= wo
+    ay = smap[y, x, 0]
+    ax = smap[y, x, 1]
+    by = smap[qy, qx, 0]
+    bx = smap[qy, qx, 1]
+    if by == ay + ey and bx == ax + ex:
+        return 0.0, True
+    total = 0.0
+    terms = 0
+    if ay + ey < h and ax + ex < w:
+        for c in range(nd):
+            d = vals[by, bx, c] - vals[ay + ey, ax + ex, c]
+            total += d * d
+        terms += 1
+    if by - ey >= 0 and bx - ex >= 0:
+        for c in range(nd):
+            d = vals[ay, ax, c] - vals[by - ey, bx - ex, c]
+            total += d * d
+        terms += 1
+    if terms > 0:
+        return total / terms, True
+    return 0.0, True
+
+
 @njit(cache=True, parallel=True)
 def seam_costs(vals, smap, wrap):
     """Cost of every right and down edge of a source map (0 where it is continuous).
@@ -368,43 +411,123 @@ def seam_costs(vals, smap, wrap):
     valid : (2, Ho, Wo) bool, edges that exist (the last column/row only when ``wrap``)
     """
     ho, wo = smap.shape[0], smap.shape[1]
-    h, w, nd = vals.shape
     cost = np.zeros((2, ho, wo), np.float64)
     valid = np.zeros((2, ho, wo), np.bool_)
     for y in prange(ho):
         for x in range(wo):
             for e in range(2):
-                ey = 1 if e == 1 else 0
-                ex = 1 - ey
-                qy = y + ey
-                qx = x + ex
+                cost[e, y, x], valid[e, y, x] = _edge_cost(vals, smap, y, x, e, wrap)
+    return cost, valid
+
+
+@njit(cache=True, parallel=True)
+def seam_sums(vals, smap, wrap):
+    """Per output row, the summed cost of its right and down edges and how many exist.
+
+    The same costs as :func:`seam_costs` without the (2, Ho, Wo) arrays: memory
+    O(Ho) whatever the tile size.
+
+    Returns
+    -------
+    total : (Ho,) float64, sum of the edge costs of row y
+    count : (Ho,) int64, number of edges of row y that exist
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    total = np.zeros(ho, np.float64)
+    count = np.zeros(ho, np.int64)
+    for y in prange(ho):
+        acc = 0.0
+        n = 0
+        for x in range(wo):
+            for e in range(2):
+                c, ok = _edge_cost(vals, smap, y, x, e, wrap)
+                if ok:
+                    acc += c
+                    n += 1
+        total[y] = acc
+        count[y] = n
+    return total, count
+
+
+@njit(cache=True)
+def continuity(smap, wrap):
+    """Which right / down edges of a source map are continuous, and which exist.
+
+    Returns
+    -------
+    continuous : (2, Ho, Wo) bool, [0] right edges, [1] down edges
+    valid : (2, Ho, Wo) bool, edges that exist (the last column/row only when ``wrap``)
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    cont = np.zeros((2, ho, wo), np.bool_)
+    valid = np.zeros((2, ho, wo), np.bool_)
+    for y in range(ho):
+        for x in range(wo):
+            for e in range(2):
+                qy = y + e
+                qx = x + 1 - e
                 if qy >= ho or qx >= wo:
                     if not wrap:
                         continue
                     qy %= ho
                     qx %= wo
                 valid[e, y, x] = True
-                ay = smap[y, x, 0]
-                ax = smap[y, x, 1]
-                by = smap[qy, qx, 0]
-                bx = smap[qy, qx, 1]
-                if by == ay + ey and bx == ax + ex:
-                    continue
-                total = 0.0
-                terms = 0
-                if ay + ey < h and ax + ex < w:
-                    for c in range(nd):
-                        d = vals[by, bx, c] - vals[ay + ey, ax + ex, c]
-                        total += d * d
-                    terms += 1
-                if by - ey >= 0 and bx - ex >= 0:
-                    for c in range(nd):
-                        d = vals[ay, ax, c] - vals[by - ey, bx - ex, c]
-                        total += d * d
-                    terms += 1
-                if terms > 0:
-                    cost[e, y, x] = total / terms
-    return cost, valid
+                cont[e, y, x] = smap[qy, qx, 0] == smap[y, x, 0] + e and (
+                    smap[qy, qx, 1] == smap[y, x, 1] + 1 - e
+                )
+    return cont, valid
+
+
+@njit(cache=True)
+def _root(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True)
+def coherent_labels(smap, wrap):
+    """Connected regions of texels joined by continuous edges (union-find).
+
+    Returns
+    -------
+    (Ho, Wo) int32 labels 0, 1, ... numbered in raster order of each region's
+    first texel (deterministic).
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    cont, _ = continuity(smap, wrap)
+    parent = np.arange(ho * wo).astype(np.int32)
+    for y in range(ho):
+        for x in range(wo):
+            for e in range(2):
+                if cont[e, y, x]:
+                    a = _root(parent, y * wo + x)
+                    b = _root(parent, ((y + e) % ho) * wo + (x + 1 - e) % wo)
+                    if a < b:
+                        parent[b] = a
+                    elif b < a:
+                        parent[a] = b
+    labels = np.empty((ho, wo), np.int32)
+    first = np.full(ho * wo, -1, np.int32)
+    n = 0
+    for i in range(ho * wo):
+        r = _root(parent, i)
+        if first[r] < 0:
+            first[r] = n
+            n += 1
+        labels[i // wo, i % wo] = first[r]
+    return labels
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _patch_row_ssd(queries, i, r, c, exemplar, y, x):
+    """``||queries[i, r, c] - exemplar[y, x]||^2`` (float32, summed in any order)."""
+    acc = np.float32(0.0)
+    for d in range(exemplar.shape[2]):
+        diff = queries[i, r, c, d] - exemplar[y, x, d]
+        acc += diff * diff
+    return acc
 
 
 @njit(cache=True, parallel=True)
@@ -444,13 +567,13 @@ def nearest_patch_ssd(exemplar, queries, start):
             acc = 0.0
             for r in range(p):
                 for c in range(p):
-                    for d in range(nd):
-                        diff = queries[i, r, c, d] - exemplar[y + r, x + c, d]
-                        acc += diff * diff
+                    acc += _patch_row_ssd(queries, i, r, c, exemplar, y + r, x + c)
                 if acc >= best:
                     break
             if acc < best:
                 best = acc
+            if best == 0.0:  # nothing beats an exact copy
+                break
         out[i] = best
     return out
 

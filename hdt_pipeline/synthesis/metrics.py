@@ -27,19 +27,38 @@ exemplar's vectors from their mean: two unrelated texels are 1 apart on average.
     continuous, see :func:`coherent_regions`). (a)-(c) all reward copying the
     exemplar whole; this one does not: 0 = no large verbatim copies, 1 = the
     tile is nothing but such copies. It looks at the source map only.
+
+Two ways to score (``hdt synthesize --metrics sample|full``):
+
+``full`` (:func:`score`, the benchmarks)
+    (a)-(d) as above on ``conditions`` conditions (32 by default), every
+    texel of the tile.
+``sample`` (:func:`score` with ``sample=True``, the default of ``hdt synthesize``)
+    the same metrics estimated from a seeded sample: :data:`SAMPLE_CONDITIONS`
+    conditions, :data:`SAMPLE_PATCHES` patches for (a), and for (c) the
+    tile's autocorrelation from :data:`SAMPLE_WINDOWS` windows of
+    :data:`WINDOW_LAGS` x the largest lag a side (the whole tile when it is no
+    larger); (b) and (d) still see every edge. Its cost hardly grows with the
+    tile (measured in ``hdt bench cli``: BENCHMARKS.md).
+
+Memory: no array of the tile's texel vectors is ever formed. Patch queries and
+seams read the exemplar through the source map; the autocorrelation of (c)
+runs over the channels in groups of at most :data:`CHUNK_BYTES` of FFT work
+arrays; (d) labels texels in one int32 array. The working set is therefore the
+source map (8 bytes a texel), one int32 and two bool arrays of the tile's size
+((d), the continuity of its edges) and a few FFT arrays of one channel:
+about 60 bytes a texel plus the exemplar's vectors, whatever the number of
+conditions.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import fft
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ..store import Store, read_conditions
 from ..tiles import gather
 from ..tiles import texel_vectors as tile_vectors
-from ._kernels import nearest_patch_ssd, seam_costs
+from ._kernels import coherent_labels, continuity, nearest_patch_ssd, seam_costs, seam_sums
 from .features import pca_basis
 
 #: Side of the patches patch coherence compares.
@@ -52,6 +71,15 @@ COHERENCE_DIMS = 8
 METRIC_SEED = 0
 #: A coherent region larger than this fraction of the exemplar's area is a verbatim copy.
 REPETITION_AREA = 0.25
+#: Conditions a sampled score reads (seeded; all when the store has fewer).
+SAMPLE_CONDITIONS = 2
+#: Output patches a sampled score's patch coherence searches.
+SAMPLE_PATCHES = 32
+#: Windows of the tile a sampled score's structure reads, and their side in largest lags.
+SAMPLE_WINDOWS = 2
+WINDOW_LAGS = 3
+#: Bytes of FFT work arrays the structure metric holds at once (channels are grouped to fit).
+CHUNK_BYTES = 256 * 2**20
 
 
 def sample_conditions(n: int, count: int, seed: int = METRIC_SEED) -> np.ndarray:
@@ -74,16 +102,21 @@ def _energy(vals: np.ndarray) -> float:
 
 
 def patch_coherence(
-    exemplar: np.ndarray, tile: np.ndarray, smap: np.ndarray | None = None
+    exemplar: np.ndarray,
+    tile: np.ndarray | None,
+    smap: np.ndarray | None = None,
+    samples: int = COHERENCE_SAMPLES,
 ) -> tuple[float, float]:
     """Metric (a): mean nearest-patch distance of sampled tile patches.
 
     Parameters
     ----------
     exemplar : (H, W, D) float32 texel vectors
-    tile : (Ho, Wo, D) float32 texel vectors of the tile
+    tile : (Ho, Wo, D) float32 texel vectors of the tile, or None when it is
+        exactly ``exemplar[smap]`` (then only the sampled patches are gathered)
     smap : (Ho, Wo, 2) int32 or None; where given, each search starts at the
-        patch the map names (faster, same result)
+        patch the map names (faster, same result); required when ``tile`` is None
+    samples : how many non-overlapping patches are sampled (seeded)
 
     Returns
     -------
@@ -96,17 +129,21 @@ def patch_coherence(
     flat = exemplar.reshape(-1, d).astype(np.float64)
     mean, axes, kept = pca_basis(flat, COHERENCE_DIMS)
     proj_ex = ((flat - mean) @ axes).astype(np.float32).reshape(h, w, -1)
-    ho, wo = tile.shape[:2]
+    ho, wo = (tile if tile is not None else smap).shape[:2]
     ys, xs = np.meshgrid(np.arange(0, ho - p + 1, p), np.arange(0, wo - p + 1, p), indexing="ij")
     corners = np.stack([ys.ravel(), xs.ravel()], axis=1)
     rng = np.random.default_rng(METRIC_SEED)
-    if corners.shape[0] > COHERENCE_SAMPLES:
-        pick = np.sort(rng.choice(corners.shape[0], COHERENCE_SAMPLES, replace=False))
+    if corners.shape[0] > samples:
+        pick = np.sort(rng.choice(corners.shape[0], samples, replace=False))
         corners = corners[pick]
     offs = np.arange(p)
     rr = corners[:, 0, None, None] + offs[None, :, None]
     cc = corners[:, 1, None, None] + offs[None, None, :]
-    queries = ((tile[rr, cc].astype(np.float64) - mean) @ axes).astype(np.float32)
+    if tile is None:
+        patches = gather(exemplar, smap[rr, cc])
+    else:
+        patches = tile[rr, cc]
+    queries = ((patches.astype(np.float64) - mean) @ axes).astype(np.float32)
     start = np.zeros((corners.shape[0], 2), np.int64)
     if smap is not None:
         start = smap[corners[:, 0], corners[:, 1]].astype(np.int64)
@@ -122,9 +159,13 @@ def seam_map(exemplar: np.ndarray, smap: np.ndarray, wrap: bool) -> tuple[np.nda
 
 
 def seam_error(exemplar: np.ndarray, smap: np.ndarray, wrap: bool) -> float:
-    """Metric (b): mean normalised seam cost over all edges (wrap edges when ``wrap``)."""
-    cost, valid = seam_map(exemplar, smap, wrap)
-    return float(cost[valid].mean()) if valid.any() else 0.0
+    """Metric (b): mean normalised seam cost over all edges (wrap edges when ``wrap``).
+
+    Summed row by row (:func:`~._kernels.seam_sums`): no per-edge array is formed.
+    """
+    total, count = seam_sums(np.ascontiguousarray(exemplar, np.float32), smap, wrap)
+    n = int(count.sum())
+    return float(total.sum()) / (n * 2.0 * _energy(exemplar)) if n else 0.0
 
 
 def seam_profile(exemplar: np.ndarray, smap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -140,6 +181,40 @@ def seam_profile(exemplar: np.ndarray, smap: np.ndarray) -> tuple[np.ndarray, np
     return cost[0].mean(axis=0), cost[1].mean(axis=1)
 
 
+def _lag_sums(x: np.ndarray, max_lag: int, wrap: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Sums of products of centred values at each lag, and how many pairs each holds.
+
+    Parameters
+    ----------
+    x : (D, h, w) float64, already centred
+    wrap : circular or zero-padded
+
+    Returns
+    -------
+    sums : (D, 2 max_lag + 1, 2 max_lag + 1) float64
+    counts : (2 max_lag + 1, 2 max_lag + 1) float64
+    """
+    from scipy import fft
+
+    _, h, w = x.shape
+    size = (h, w) if wrap else (h + max_lag, w + max_lag)
+    spec = fft.rfft2(x, s=size)
+    ac = fft.irfft2(spec * np.conj(spec), s=size)
+    lags = np.arange(-max_lag, max_lag + 1)
+    sums = ac[:, lags[:, None] % size[0], lags[None, :] % size[1]]
+    if wrap:
+        counts = np.full((lags.size, lags.size), float(h * w))
+    else:
+        counts = (h - np.abs(lags))[:, None] * (w - np.abs(lags))[None, :].astype(np.float64)
+    return sums, counts
+
+
+def _normalised(sums: np.ndarray, counts: np.ndarray, max_lag: int) -> np.ndarray:
+    ac = sums / counts
+    zero = ac[:, max_lag, max_lag][:, None, None]
+    return np.divide(ac, zero, out=np.zeros_like(ac), where=zero > 0)
+
+
 def autocorrelation(vals: np.ndarray, max_lag: int, wrap: bool) -> np.ndarray:
     """Normalised autocorrelation for lags in [-max_lag, max_lag]^2.
 
@@ -152,33 +227,104 @@ def autocorrelation(vals: np.ndarray, max_lag: int, wrap: bool) -> np.ndarray:
     -------
     (D, 2 max_lag + 1, 2 max_lag + 1) float64, 1 at lag 0 (0 for constant channels).
     """
-    h, w, _ = vals.shape
     x = np.moveaxis(vals.astype(np.float64), 2, 0)
     x = x - x.mean(axis=(1, 2), keepdims=True)
-    size = (h, w) if wrap else (h + max_lag, w + max_lag)
-    spec = fft.rfft2(x, s=size)
-    ac = fft.irfft2(spec * np.conj(spec), s=size)
-    lags = np.arange(-max_lag, max_lag + 1)
-    ac = ac[:, lags[:, None] % size[0], lags[None, :] % size[1]]
-    if wrap:
-        counts = np.full((lags.size, lags.size), float(h * w))
+    return _normalised(*_lag_sums(x, max_lag, wrap), max_lag)
+
+
+def windows(
+    shape: tuple[int, int], side: int, count: int, wrap: bool, seed: int = METRIC_SEED
+) -> np.ndarray | None:
+    """Top-left corners of ``count`` seeded windows of ``side`` x ``side`` texels of a tile.
+
+    Returns
+    -------
+    (count, 2) int64 corners (past the tile's edge across the wrap when ``wrap``),
+    or None when the tile is no larger than a window on either side (read it whole).
+    """
+    ho, wo = shape
+    if ho <= side and wo <= side:
+        return None
+    rng = np.random.default_rng(seed)
+    hy, hx = (ho, wo) if wrap else (max(1, ho - side + 1), max(1, wo - side + 1))
+    return np.stack([rng.integers(0, hy, count), rng.integers(0, hx, count)], axis=1)
+
+
+def _tile_autocorrelation(
+    exemplar: np.ndarray,
+    smap: np.ndarray,
+    tile: np.ndarray | None,
+    lag: int,
+    wrap: bool,
+    corners: np.ndarray | None,
+) -> np.ndarray:
+    """The tile's normalised autocorrelation, channels in groups of at most CHUNK_BYTES.
+
+    ``corners`` (:func:`windows`) None: the whole tile, exactly as
+    :func:`autocorrelation`. Otherwise the estimate from those windows: products
+    summed over all windows (zero-padded each) around the mean of their texels.
+    """
+    ho, wo = smap.shape[:2]
+    d = exemplar.shape[-1]
+    if corners is None:
+        side_y, side_x = ho, wo
     else:
-        counts = (h - np.abs(lags))[:, None] * (w - np.abs(lags))[None, :].astype(np.float64)
-    ac = ac / counts
-    zero = ac[:, max_lag, max_lag][:, None, None]
-    return np.divide(ac, zero, out=np.zeros_like(ac), where=zero > 0)
+        side_y, side_x = min(ho, WINDOW_LAGS * lag), min(wo, WINDOW_LAGS * lag)
+    area = (side_y + lag) * (side_x + lag) * (1 if corners is None else len(corners))
+    group = max(1, CHUNK_BYTES // (5 * 8 * area))
+    out = []
+    for c0 in range(0, d, group):
+        ch = slice(c0, min(d, c0 + group))
+        src = exemplar[..., ch] if tile is None else tile[..., ch]
+        if corners is None:
+            part = src[smap[..., 0], smap[..., 1]] if tile is None else src
+            out.append(autocorrelation(part, lag, wrap))
+            continue
+        ys = (corners[:, 0, None] + np.arange(side_y)[None, :]) % ho
+        xs = (corners[:, 1, None] + np.arange(side_x)[None, :]) % wo
+        if tile is None:
+            cells = smap[ys[:, :, None], xs[:, None, :]]
+            win = src[cells[..., 0], cells[..., 1]]
+        else:
+            win = src[ys[:, :, None], xs[:, None, :]]
+        x = np.moveaxis(win.astype(np.float64), 3, 1)  # (windows, D, sy, sx)
+        x = x - x.mean(axis=(0, 2, 3), keepdims=True)
+        sums = counts = 0.0
+        for xw in x:
+            s, c = _lag_sums(xw, lag, wrap=False)
+            sums, counts = sums + s, counts + c
+        out.append(_normalised(sums, counts, lag))
+    return np.concatenate(out, axis=0)
 
 
-def structure_distance(exemplar: np.ndarray, tile: np.ndarray, wrap: bool) -> float:
+def structure_distance(
+    exemplar: np.ndarray,
+    tile: np.ndarray | None,
+    wrap: bool,
+    smap: np.ndarray | None = None,
+    corners: np.ndarray | None = None,
+) -> float:
     """Metric (c): weighted mean |autocorrelation difference| over channels and lags.
 
     Channels weigh by their variance in the exemplar, lags by the number of
     exemplar texel pairs behind the exemplar's estimate (large lags rest on few).
+
+    Parameters
+    ----------
+    exemplar : (H, W, D) float32 texel vectors
+    tile : (Ho, Wo, D) float texel vectors of the tile, or None: ``exemplar[smap]``
+        (gathered a group of channels at a time)
+    smap : (Ho, Wo, 2) int32, required when ``tile`` is None
+    corners : windows to estimate the tile's autocorrelation from
+        (:func:`windows`); None: the whole tile
     """
     h, w = exemplar.shape[:2]
-    lag = max(1, min(h, w, *tile.shape[:2]) // 2)
+    shape = (tile if tile is not None else smap).shape[:2]
+    if smap is None:
+        smap = np.zeros((*shape, 2), np.int32)  # only its shape is read with a tile
+    lag = max(1, min(h, w, *shape) // 2)
     a_ex = autocorrelation(exemplar, lag, wrap=False)
-    a_tile = autocorrelation(tile, lag, wrap=wrap)
+    a_tile = _tile_autocorrelation(exemplar, smap, tile, lag, wrap, corners)
     lags = np.abs(np.arange(-lag, lag + 1))
     pairs = (h - lags)[:, None] * (w - lags)[None, :].astype(np.float64)
     var = np.var(exemplar.reshape(-1, exemplar.shape[-1]).astype(np.float64), axis=0)
@@ -198,31 +344,17 @@ def edge_continuity(smap: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarra
     continuous : (2, Ho, Wo) bool, [0] right edges, [1] down edges
     valid : (2, Ho, Wo) bool, edges that exist (the last column/row only when ``wrap``)
     """
-    s = smap.astype(np.int64)
-    cont = np.zeros((2, *s.shape[:2]), bool)
-    valid = np.ones_like(cont)
-    for e, axis in enumerate((1, 0)):
-        step = np.zeros(2, np.int64)
-        step[axis] = 1
-        cont[e] = np.all(np.roll(s, -1, axis=axis) == s + step, axis=-1)
-        if not wrap:
-            valid[e][(slice(None),) * axis + (-1,)] = False
-    return cont & valid, valid
+    return continuity(np.ascontiguousarray(smap, np.int32), wrap)
 
 
 def coherent_regions(smap: np.ndarray, wrap: bool) -> np.ndarray:
-    """Label the verbatim copies of a source map: (Ho, Wo) int, one label per region.
+    """Label the verbatim copies of a source map: (Ho, Wo) int32, one label per region.
 
     Two 4-neighbours are in the same region when the edge between them is
-    continuous (:func:`edge_continuity`, across the wrap when ``wrap``).
+    continuous (:func:`edge_continuity`, across the wrap when ``wrap``); labels
+    are numbered in raster order of each region's first texel.
     """
-    ho, wo = smap.shape[:2]
-    cont, _ = edge_continuity(smap, wrap)
-    ids = np.arange(ho * wo).reshape(ho, wo)
-    src = np.concatenate([ids[cont[0]], ids[cont[1]]])
-    dst = np.concatenate([np.roll(ids, -1, axis=1)[cont[0]], np.roll(ids, -1, axis=0)[cont[1]]])
-    graph = coo_matrix((np.ones(src.size, np.int8), (src, dst)), shape=(ho * wo, ho * wo))
-    return connected_components(graph, directed=False)[1].reshape(ho, wo)
+    return coherent_labels(np.ascontiguousarray(smap, np.int32), wrap)
 
 
 def repetition(smap: np.ndarray, exemplar: tuple[int, int], wrap: bool) -> float:
@@ -234,9 +366,13 @@ def repetition(smap: np.ndarray, exemplar: tuple[int, int], wrap: bool) -> float
 
 
 def score_vectors(
-    exemplar: np.ndarray, smap: np.ndarray, wrap: bool, tile: np.ndarray | None = None
+    exemplar: np.ndarray,
+    smap: np.ndarray,
+    wrap: bool,
+    tile: np.ndarray | None = None,
+    sample: bool = False,
 ) -> dict:
-    """All three metrics of a source map over texel vectors.
+    """All four metrics of a source map over texel vectors.
 
     Parameters
     ----------
@@ -245,28 +381,29 @@ def score_vectors(
     wrap : the tile is tileable (wrap-around edges count; circular autocorrelation)
     tile : (Ho, Wo, D) float32 or None; the tile's vectors if they are not
         exactly ``exemplar[smap]`` (e.g. another synthesizer's image)
+    sample : estimate (a) and (c) from a seeded sample (module docstring)
 
     Returns
     -------
     dict : patch_coherence, seam_error, structure, repetition (floats, 0 = perfect)
     and coherence_variance_kept.
     """
-    if tile is None:
-        tile = gather(exemplar, smap)
-        start = smap
-    else:
-        start = None
-    coh, kept = patch_coherence(exemplar, tile, start)
+    samples = SAMPLE_PATCHES if sample else COHERENCE_SAMPLES
+    coh, kept = patch_coherence(exemplar, tile, smap if tile is None else None, samples)
+    lag = max(1, min(*exemplar.shape[:2], *smap.shape[:2]) // 2)
+    corners = windows(smap.shape[:2], WINDOW_LAGS * lag, SAMPLE_WINDOWS, wrap) if sample else None
     return {
         "patch_coherence": coh,
         "seam_error": seam_error(exemplar, smap, wrap),
-        "structure": structure_distance(exemplar, tile, wrap),
+        "structure": structure_distance(exemplar, tile, wrap, smap, corners),
         "repetition": repetition(smap, exemplar.shape[:2], wrap),
         "coherence_variance_kept": kept,
     }
 
 
-def score(store: Store, smap: np.ndarray, wrap: bool, conditions: int = 32) -> dict:
+def score(
+    store: Store, smap: np.ndarray, wrap: bool, conditions: int = 32, sample: bool = False
+) -> dict:
     """The metrics of a source map on a store's BTF (module docstring).
 
     Parameters
@@ -275,11 +412,17 @@ def score(store: Store, smap: np.ndarray, wrap: bool, conditions: int = 32) -> d
     smap : (Ho, Wo, 2) int32
     wrap : the tile is tileable
     conditions : at most this many conditions are read (seeded random sample)
+    sample : the cheap estimate: at most :data:`SAMPLE_CONDITIONS` conditions,
+        sampled patches and windows (module docstring)
 
     Returns
     -------
-    dict : the metrics plus ``conditions_scored``.
+    dict : the metrics plus ``conditions_scored`` and ``sampled``.
     """
-    idx = sample_conditions(store.n, conditions)
+    idx = sample_conditions(store.n, min(conditions, SAMPLE_CONDITIONS) if sample else conditions)
     vals = texel_vectors(read_conditions(store, idx))
-    return {**score_vectors(vals, smap, wrap), "conditions_scored": int(idx.size)}
+    return {
+        **score_vectors(vals, smap, wrap, sample=sample),
+        "conditions_scored": int(idx.size),
+        "sampled": sample,
+    }

@@ -113,10 +113,19 @@ class SynthesisParams:
     )
     metric_conditions: int = param(
         32,
-        "conditions the metrics are computed on (seeded random sample; all when fewer)",
+        "conditions the full metrics are computed on (seeded random sample; all when fewer)",
         lo=1,
         hi=100000,
         integer=True,
+    )
+    metrics: str = param(
+        "sample",
+        "quality metrics: sample (cheap estimate) or full (every texel)",
+        choices=("sample", "full"),
+        notes="``sample`` estimates them from a seeded sample (2 conditions, 32 patches,\n"
+        "2 windows of the tile; see :mod:`hdt_pipeline.synthesis.metrics`), at a\n"
+        "cost that hardly grows with the tile; ``full`` reads ``metric_conditions``\n"
+        "conditions and every texel, as the benchmarks do.",
     )
 
     def __post_init__(self) -> None:

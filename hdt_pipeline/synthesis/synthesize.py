@@ -3,7 +3,7 @@
 The group holds one array, ``source_map`` (Ho, Wo, 2) int32 of (row, col) into
 the exemplar (see :mod:`hdt_pipeline.tiles`), and attributes validated by
 ``schemas/synthesis.schema.json``: the parameters, the quality metrics
-and the provenance (hash of the analysis it was matched on); wall-clock timings go
+(sampled or full, :mod:`.metrics`) and the provenance (hash of the analysis it was matched on); wall-clock timings go
 to the summary only, so the store stays byte-reproducible.
 """
 
@@ -81,7 +81,9 @@ def synthesize(
     t0 = time.perf_counter()
     smap = synthesize_map(features, params, progress)
     t1 = time.perf_counter()
-    metrics = score(store, smap, params.tileable, params.metric_conditions)
+    metrics = score(
+        store, smap, params.tileable, params.metric_conditions, params.metrics == "sample"
+    )
     t2 = time.perf_counter()
     p = as_dict(params)
     attrs = {
