@@ -548,7 +548,7 @@ def nearest_patch_ssd(exemplar, queries, start):
     -------
     (n,) float64 : the smallest SSD over all (H - P + 1) x (W - P + 1) positions.
     """
-    h, w, nd = exemplar.shape
+    h, w = exemplar.shape[:2]
     n, p = queries.shape[0], queries.shape[1]
     ny = h - p + 1
     nx = w - p + 1

@@ -3,8 +3,9 @@
 The group holds one array, ``source_map`` (Ho, Wo, 2) int32 of (row, col) into
 the exemplar (see :mod:`hdt_pipeline.tiles`), and attributes validated by
 ``schemas/synthesis.schema.json``: the parameters, the quality metrics
-(sampled or full, :mod:`.metrics`) and the provenance (hash of the analysis it was matched on); wall-clock timings go
-to the summary only, so the store stays byte-reproducible.
+(sampled or full, :mod:`.metrics`) and the provenance (hash of the analysis it
+was matched on); wall-clock timings go to the summary only, so the store stays
+byte-reproducible.
 """
 
 from __future__ import annotations
