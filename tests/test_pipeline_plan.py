@@ -213,3 +213,20 @@ def test_a_changed_listed_image_reruns_ingest_and_everything_after(tmp_path):
     (tmp_path / "cap" / "img3.exr").unlink()  # a missing image reruns ingest (which names it)
     run_plan(load_pipeline(path), fake_runners(calls))
     assert calls[0] == "towel/ingest"
+
+
+def test_a_malformed_manifest_is_refused_when_planning_naming_the_field(tmp_path):
+    # planning reads the listed names without the full parse; a bad entry still gets it
+    path = _manifest_source(tmp_path)
+    manifest = tmp_path / "cap" / "capture.json"
+    doc = json.loads(manifest.read_text())
+    del doc["images"][1]["file"]
+    manifest.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"images"):
+        load_pipeline(path)
+
+
+def test_watched_images_are_the_listed_files(tmp_path):
+    path = _manifest_source(tmp_path, n=3)
+    ingest = next(s for s in load_pipeline(path).stages if s.kind == "ingest")
+    assert [Path(p) for p in ingest.watched] == [tmp_path / "cap" / f"img{i}.exr" for i in range(3)]

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -46,10 +47,10 @@ def fingerprint(path: Path) -> dict:
     return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
 
 
-def stat_fingerprint(path: Path) -> list[int] | None:
+def stat_fingerprint(path: str | Path) -> list[int] | None:
     """``[size, mtime_ns]`` of a file, or None when it is missing (the stage reruns, and fails)."""
     try:
-        st = path.stat()
+        st = os.stat(path)
     except OSError:
         return None
     return [st.st_size, st.st_mtime_ns]
@@ -67,7 +68,7 @@ def stamps(plan: Plan) -> dict[str, str]:
             "inputs": {str(p): fingerprint(p) for p in s.inputs},
         }
         if s.watched:
-            doc["watched"] = {str(p): stat_fingerprint(p) for p in s.watched}
+            doc["watched"] = {p: stat_fingerprint(p) for p in s.watched}
         out[s.key] = hash_json(doc)
     return out
 

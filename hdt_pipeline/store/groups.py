@@ -18,11 +18,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import zarr
 
 from .. import atomic
 from ..errors import StoreError
-from ._integrity import VerifyingStore, checksums
 
 ANALYSIS = "analysis"
 #: The parent of every synthesis group.
@@ -75,6 +73,10 @@ def write_group(
     target = store_path / name
     tmp = atomic.temp_sibling(target)
     try:
+        import zarr  # here, not at the top: the group names are read without zarr
+
+        from ._integrity import checksums
+
         g = zarr.open_group(store=str(tmp), mode="w")
         for key, value in arrays.items():
             value = np.ascontiguousarray(value)
@@ -115,6 +117,10 @@ def read_group(
     store_path = Path(store_path)
     if not has_group(store_path, name):
         raise StoreError(str(store_path), f"store has no {name!r} group", field=name)
+    import zarr
+
+    from ._integrity import VerifyingStore
+
     g = zarr.open_group(store=VerifyingStore.of_group(store_path / name), mode="r")
     with warnings.catch_warnings():
         # a group may hold plain files beside its arrays (analysis/importance.png)
