@@ -277,13 +277,19 @@ def command_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tupl
     for i, (label, args, as_json) in enumerate(commands):
         report(progress, i, len(commands), f"cli {label}")
         first = None
+        # the demo skips the stages it finds done: each run starts from an empty folder
+        fresh_out = workdir / "demo" if label == "demo" else None
         if sz.first_runs or label == "--help":
             fresh = workdir / f"numba-first-{i}"
             shutil.rmtree(fresh, ignore_errors=True)
+            if fresh_out:
+                shutil.rmtree(fresh_out, ignore_errors=True)
             first = run_hdt(args, fresh, logs / f"{i}-first.log", as_json).seconds
             shutil.rmtree(fresh, ignore_errors=True)
-        run_hdt(args, warm, logs / f"{i}-fill.log", as_json)  # fills the warm cache
-        w = run_hdt(args, warm, logs / f"{i}-warm.log", as_json)
+        for step in ("fill", "warm"):  # the first fills the warm cache
+            if fresh_out:
+                shutil.rmtree(fresh_out, ignore_errors=True)
+            w = run_hdt(args, warm, logs / f"{i}-{step}.log", as_json)
         inproc = stage_seconds(w.summary)
         ratio = w.seconds / inproc if inproc else None
         rows.append(
