@@ -36,6 +36,8 @@ class ImageInfo:
     format: str  # OIIO format name, e.g. "openexr"
     dtype: str  # pixel data type in the file, e.g. "half", "uint8"
     colorspace: str  # the file's oiio:ColorSpace tag, "" if none
+    channel_names: tuple[str, ...] = ()  # e.g. ("R", "G", "B", "A"), ("diffuse.R", ...)
+    alpha_channel: int = -1  # index of the alpha channel as OIIO reports it, -1 if none
 
 
 def _one_line(text: str) -> str:
@@ -107,6 +109,8 @@ def read_info(path: str | Path) -> ImageInfo:
             format=inp.format_name(),
             dtype=str(spec.format),
             colorspace=spec.get_string_attribute("oiio:ColorSpace", ""),
+            channel_names=tuple(spec.channelnames),
+            alpha_channel=int(spec.alpha_channel),
         )
     finally:
         inp.close()
@@ -116,12 +120,15 @@ def _all_half(spec: oiio.ImageSpec) -> bool:
     return spec.format == oiio.HALF and all(f == oiio.HALF for f in spec.channelformats)
 
 
-def read_image(path: str | Path, keep_half: bool = False) -> np.ndarray:
+def read_image(
+    path: str | Path, keep_half: bool = False, channels: tuple[int, ...] | None = None
+) -> np.ndarray:
     """Pixels of an image file, (H, W, C) float32, row 0 = the top row.
 
     Integer files are normalised to [0, 1]; no colour conversion is done.
     ``keep_half``: a file whose every channel is half comes back as float16,
     undecoded (cheaper than float32 when the caller stays in half).
+    ``channels``: the file's channel indices to return, in that order (default: all).
 
     Raises
     ------
@@ -143,7 +150,52 @@ def read_image(path: str | Path, keep_half: bool = False) -> np.ndarray:
     pixels = np.asarray(pixels, dtype=dtype)
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
+    if channels is not None and tuple(channels) != tuple(range(pixels.shape[2])):
+        pixels = np.ascontiguousarray(pixels[:, :, list(channels)])
     return pixels
+
+
+#: Order of the colour channels of a layer by their suffix (others keep the file's order).
+_CHANNEL_ORDER = {"R": 0, "G": 1, "B": 2, "Y": 0, "A": 3}
+
+
+def layers(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The layer names of channel names ``diffuse.R, specular.G, ...`` (sorted; "" unlayered)."""
+    return tuple(sorted({n.rsplit(".", 1)[0] if "." in n else "" for n in names}))
+
+
+def layer_channels(
+    path: str, names: tuple[str, ...], layer: str | None, field: str = "channels"
+) -> tuple[int, ...]:
+    """Indices of the channels of ``layer`` in a file's channel ``names``, R, G, B, A first.
+
+    ``layer`` None (or "") takes the unlayered channels (``R, G, B[, A]``, ``Y``);
+    a file holding only layered channels must then have exactly one layer.
+
+    Raises
+    ------
+    ImageError : no such layer, or several layers and none picked (``field`` names
+        where the choice is made: ``--channels`` or the manifest's ``channels``).
+    """
+    found = layers(names)
+    want = layer or ""
+    if not want and "" not in found:
+        if len(found) > 1:
+            raise ImageError(
+                path,
+                f"layered image with layers {', '.join(found)}: pick one with --channels "
+                'NAME (or the manifest\'s "channels")',
+                field="channels",
+            )
+        want = found[0]
+    if want not in found:
+        raise ImageError(
+            path,
+            f"no layer {want!r}; the file has {', '.join(repr(n) for n in found)}",
+            field=field,
+        )
+    idx = [i for i, n in enumerate(names) if (n.rsplit(".", 1)[0] if "." in n else "") == want]
+    return tuple(sorted(idx, key=lambda i: (_CHANNEL_ORDER.get(names[i].rsplit(".", 1)[-1], 9), i)))
 
 
 def write_image(

@@ -33,6 +33,10 @@ def source_map(store: Store, name: str | None) -> np.ndarray:
     """
     if name in (None, "none"):
         return identity_map(store.shape[0], store.shape[1])
+    if not isinstance(store, Store):
+        raise InputError(
+            str(store.path), "a .btf file holds no synthesis; use --synthesis none", field=name
+        )
     arrays, _ = read_group(store.path, groups.synthesis(name))
     if groups.SOURCE_MAP not in arrays:
         raise InputError(str(store.path), f"synthesis {name!r} has no source_map", field=name)

@@ -201,10 +201,15 @@ def test_grey_and_rgba_inputs(tmp_path, rng):
     store = open_store(ingest(src, tmp_path / "g.hdt", _same_space(dtype="float32"))["store"])
     assert store.shape == (8, 8, 1)
     np.testing.assert_allclose(read_conditions(store, 1), grey[1], rtol=1e-6)
+    # alpha is coverage, not colour: the store keeps R, G, B and says alpha was dropped
     rgba = random_images(rng, 2, shape=(8, 8, 4))
     src = write_capture(tmp_path / "a", rgba, dtype="float")
-    store = open_store(ingest(src, tmp_path / "a.hdt", IngestParams(dtype="float32"))["store"])
-    np.testing.assert_array_equal(read_conditions(store, 0)[..., 3], rgba[0][..., 3])
+    summary = ingest(src, tmp_path / "a.hdt", _same_space(dtype="float32"))
+    store = open_store(summary["store"])
+    assert store.shape == (8, 8, 3)
+    np.testing.assert_array_equal(read_conditions(store, 0), rgba[0][..., :3])
+    assert "'A' dropped" in store.attrs["source"]["alpha"]
+    assert store.attrs["source"]["file_channels"] == 4
 
 
 def test_same_bytes_at_any_thread_count(tmp_path, rng):

@@ -1,4 +1,6 @@
-"""``hdt export STORE --condition C --out FILE``: one condition out as a tagged image.
+"""``hdt export STORE --condition C --out FILE``: one condition out as a tagged image;
+``hdt export STORE --format btf --components K | --max-error E --out F.btf``: the
+whole store as a factorized UBO2014 file.
 
 The options besides ``--out`` are the fields of :class:`~hdt_pipeline.export.ExportParams`.
 """
@@ -17,18 +19,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from ..export import ExportParams
 
     p.add_argument("store", type=Path, help="the STORE.hdt")
-    p.add_argument("--condition", required=True, help=field_help(ExportParams, "condition"))
-    p.add_argument("--out", type=Path, required=True, help="image file: .exr .hdr .png .tif .jpg")
+    p.add_argument("--condition", help=field_help(ExportParams, "condition"))
+    p.add_argument(
+        "--out", type=Path, required=True, help="image file: .exr .hdr .png .tif .jpg; or F.btf"
+    )
     add_options(p, ExportParams)
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
     from ..export import ExportParams, export
 
-    params = build(ExportParams, args, condition=condition("--condition", args.condition))
-    summary = export(args.store, params, args.out)
-    ctx.info(
-        f"wrote condition {summary['condition']} ({summary['colorspace']}, "
-        f"{summary['bit_depth']}) to {summary['file']}"
-    )
+    given = None if args.condition is None else condition("--condition", args.condition)
+    params = build(ExportParams, args, condition=given)
+    summary = export(args.store, params, args.out, ctx.progress("export"))
+    if params.format == "btf":
+        ctx.info(
+            f"wrote {summary['n_conditions']} conditions as {summary['path']} "
+            f"(K = {', '.join(map(str, summary['components']))}, "
+            f"{summary['compression_ratio']}:1 against float16)"
+        )
+    else:
+        ctx.info(
+            f"wrote condition {summary['condition']} ({summary['colorspace']}, "
+            f"{summary['bit_depth']}) to {summary['file']}"
+        )
     return summary

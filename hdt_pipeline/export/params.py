@@ -8,15 +8,48 @@ from ..errors import ParameterError
 from ..params import check_range, param, parameters, validate_fields
 from ..pixel_types import PIXEL_TYPES
 
+#: What ``hdt export`` writes: one condition as an image, or the whole BTF factorized.
+FORMATS = ("image", "btf")
+#: Scalar types of a factorized ``.btf``.
+SCALARS = ("half", "float")
+
 
 @parameters
 class ExportParams:
     """Parameters of :func:`~.stage.export`; the defaults by file type: :mod:`.stage`."""
 
-    condition: int | tuple[float, float, float, float] = param(
-        help="condition index, or theta_v,phi_v,theta_l,phi_l in degrees (exact match)",
+    condition: int | tuple[float, float, float, float] | None = param(
+        None,
+        "condition index, or theta_v,phi_v,theta_l,phi_l in degrees (exact match); "
+        "required for --format image",
         cli=False,
     )
+    format: str = param(
+        "image",
+        "image: one condition as an image file; btf: every condition as a factorized "
+        "UBO2014 .btf (randomized SVD per channel)",
+        choices=FORMATS,
+    )
+    components: int | None = param(
+        None,
+        "btf: components K per channel (give this or --max-error)",
+        lo=1,
+        hi=4096,
+        integer=True,
+        metavar="K",
+    )
+    max_error: float | None = param(
+        None,
+        "btf: the largest relative RMSE per channel; K chosen per channel (up to --max-components)",
+        lo=0.0,
+        hi=1.0,
+        lo_open=True,
+        metavar="E",
+    )
+    max_components: int = param(
+        64, "btf: most components per channel with --max-error", lo=1, hi=4096, integer=True
+    )
+    scalar: str = param("half", "btf: scalar type of the factors", choices=SCALARS)
     colorspace: str | None = param(
         None,
         "OCIO colour space of the file (default: the working space for float files, "
@@ -32,6 +65,24 @@ class ExportParams:
     def __post_init__(self) -> None:
         validate_fields(self)
         c = self.condition
+        if self.format == "btf":
+            if (self.components is None) == (self.max_error is None):
+                raise ParameterError(
+                    "components", "--format btf needs exactly one of --components and --max-error"
+                )
+            if c is not None or self.synthesis is not None:
+                raise ParameterError(
+                    "condition" if c is not None else "synthesis",
+                    "--format btf writes every condition of the exemplar; drop it",
+                )
+            return
+        if self.components is not None or self.max_error is not None:
+            raise ParameterError(
+                "components" if self.components is not None else "max_error",
+                "only for --format btf",
+            )
+        if c is None:
+            raise ParameterError("condition", "--format image needs a condition")
         if isinstance(c, int) and not isinstance(c, bool):
             check_range("condition", c, 0, integer=True)
         elif not (

@@ -161,7 +161,8 @@ def export(
     out: str | Path,
     progress: ProgressFn | None = None,
 ) -> dict:
-    """Write one condition of a store as an image tagged with its colour space.
+    """Write one condition of a store as an image tagged with its colour space
+    (``params.format == "btf"``: the whole store as a factorized ``.btf``, :mod:`.btf`).
 
     Parameters
     ----------
@@ -180,6 +181,10 @@ def export(
     InputError (or a subclass) : missing store or synthesis, unknown condition,
         colour space or format.
     """
+    if params.format == "btf":
+        from .btf import export_btf
+
+        return export_btf(store_path, params, out, progress)
     out = Path(out)
     store = open_store(store_path)
     config = store.attrs["colorspace"]["config"]

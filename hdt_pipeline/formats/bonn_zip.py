@@ -28,6 +28,7 @@ import os
 import re
 import zipfile
 from pathlib import Path, PurePosixPath
+from zlib import error as zlib_error
 
 import numpy as np
 
@@ -175,8 +176,21 @@ def list_archive(path: str | Path) -> BonnArchive:
     )
 
 
+def member_bytes(zf: zipfile.ZipFile, archive: str, name: str) -> bytes:
+    """The bytes of member ``name`` (CRC-checked by zipfile).
+
+    Raises
+    ------
+    FormatError : the member is corrupt in the archive (bad CRC, truncated), field ``name``.
+    """
+    try:
+        return zf.read(name)
+    except (zipfile.BadZipFile, EOFError, OSError, zlib_error) as exc:
+        raise FormatError(archive, f"cannot read member: {exc}", field=name) from None
+
+
 @contextlib.contextmanager
-def _memory_file(data: bytes):
+def memory_file(data: bytes):
     """A path to ``data`` held in RAM (memfd), for readers that take a file name."""
     fd = os.memfd_create("hdt-member", os.MFD_CLOEXEC)
     try:
@@ -211,11 +225,8 @@ class BonnZip:
         ImageError : the member's bytes do not decode as an image.
         """
         name = self.listing.members[index]
-        try:
-            data = self._zip.read(name)
-        except (zipfile.BadZipFile, EOFError, OSError) as exc:
-            raise FormatError(self.listing.path, f"cannot read member: {exc}", field=name) from None
-        with _memory_file(data) as mem:
+        data = member_bytes(self._zip, self.listing.path, name)
+        with memory_file(data) as mem:
             try:
                 return images.read_image(mem)
             except ImageError as exc:

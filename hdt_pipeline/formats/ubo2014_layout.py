@@ -45,6 +45,8 @@ reference readers).
 from __future__ import annotations
 
 import dataclasses
+import html
+import re
 import struct
 
 import numpy as np
@@ -481,6 +483,21 @@ def parse_header(buf, path: str) -> BtfHeader:
         **meta,
         **body,
     )
+
+
+#: The XML element our writer puts in the meta data: the colour space of the values.
+_COLORSPACE_XML = re.compile(r'<hdt_pipeline\b[^>]*\bcolorspace="([^"]+)"')
+
+
+def colorspace_xml(colorspace: str) -> str:
+    """The meta-data XML naming the OCIO colour space of a file's values."""
+    return f'<hdt_pipeline colorspace="{html.escape(colorspace, quote=True)}"/>'
+
+
+def declared_colorspace(header: BtfHeader) -> str | None:
+    """The colour space :func:`colorspace_xml` declared in ``header.xml``, or None."""
+    m = _COLORSPACE_XML.search(header.xml)
+    return html.unescape(m.group(1)) if m else None
 
 
 # --------------------------------------------------------------------------- encoding

@@ -105,6 +105,7 @@ def write_btf(
     max_components: int = 64,
     scalar: str = "half",
     channel_names: tuple[str, ...] | None = None,
+    xml: str = "",
     oversample: int = 10,
     power_iterations: int = 0,
     seed: int = 0,
@@ -124,6 +125,7 @@ def write_btf(
     max_error : the largest relative RMSE ``||A - A_K|| / ||A||`` per channel,
         K chosen per channel (at most ``max_components``)
     scalar : "half" or "float"
+    xml : the meta data's XML (e.g. :func:`~.ubo2014_layout.colorspace_xml`)
     oversample, power_iterations, seed : randomized SVD (sketch size K + oversample;
         2 + 2 * power_iterations passes over the source)
     memory_bytes : budget of one block of source conditions
@@ -196,6 +198,7 @@ def write_btf(
         channel_names=names,
         components=max(ks),
         cosine_flag=True,
+        xml=xml,
         measurement_setup="hdt_pipeline",
     )
     target = Path(target)

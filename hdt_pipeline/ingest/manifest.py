@@ -1,6 +1,6 @@
 """What a capture holds: its images, their conditions, colour spaces and exposures.
 
-Two kinds of source are read into the same :class:`Capture`:
+Four kinds of source are read into the same :class:`Capture`:
 
 ``capture.json``
     A manifest (schema ``hdt.capture/1``, ``schemas/capture.schema.json``). Image
@@ -12,6 +12,9 @@ a folder of Bonn/UTIA-named images
     The colour space must be given (``--colorspace``); files that do not match
     the pattern are ignored. Conditions are ordered by (theta_v, phi_v,
     theta_l, phi_l) ascending, which is the order of the named grids.
+a UBO2003 / ATRIUM ``.zip`` or a UBO2014 ``.btf``
+    read in place (:mod:`.containers`): one entry per archive member or per
+    condition of the factorized file.
 
 Parsing checks only what needs no image file: JSON syntax, the schema and an
 empty image list. Angles, duplicates and the files themselves are checked in
@@ -57,6 +60,9 @@ class Entry:
         (``images[3]`` in a manifest, the file name in a folder)
     colorspace_from : where ``colorspace`` was declared: ``images[3].colorspace``,
         ``colorspace`` (the manifest's top level) or ``--colorspace``
+    member : None for an image file; the member name inside a zip archive
+        (``file`` is then the archive); the row of a condition in a ``.btf``
+        (``file`` is then the ``.btf``)
     """
 
     file: Path
@@ -65,6 +71,19 @@ class Entry:
     exposure: float
     where: str
     colorspace_from: str
+    member: str | int | None = None
+
+    @property
+    def name(self) -> str:
+        """The image's own name: the file's, the archive member's, or ``condition I``."""
+        if self.member is None:
+            return self.file.name
+        return self.member if isinstance(self.member, str) else f"condition {self.member}"
+
+    def located(self, field: str | None) -> tuple[str, str | None]:
+        """(file, field) of a problem with this image: inside a container the field
+        is the member (the problem's text says what is wrong)."""
+        return str(self.file), (field if self.member is None else self.name)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,12 +93,15 @@ class Capture:
     Attributes
     ----------
     source : the manifest file, or the folder of Bonn-named images
-    kind : "manifest" or "folder"
+    kind : "manifest", "folder", "archive" (UBO2003/ATRIUM zip) or "btf" (UBO2014)
     entries : the images, in ingest order
     ocio_config : the manifest's OCIO config (resolved against its folder), or None
     material, grid : as declared by the manifest ("" / None when absent)
     digest : sha256 of the manifest bytes, or of the folder's sorted file list
+        (a zip: of its member names and CRCs; a ``.btf``: the file's CRC-32C)
     ignored : files of a folder source that do not match the Bonn pattern
+    layer : the image layer to read (``diffuse`` of ``diffuse.R, ...``; None: unlayered)
+    layer_from : where ``layer`` was chosen (``--channels`` or the manifest's ``channels``)
     """
 
     source: Path
@@ -90,6 +112,8 @@ class Capture:
     grid: str | None = None
     digest: str = ""
     ignored: tuple[str, ...] = ()
+    layer: str | None = None
+    layer_from: str = "--channels"
 
 
 def parse_bonn_name(name: str) -> tuple[float, float, float, float] | None:
@@ -100,15 +124,19 @@ def parse_bonn_name(name: str) -> tuple[float, float, float, float] | None:
     return float(m["tv"]), float(m["pv"]), float(m["tl"]), float(m["pl"])
 
 
-def load_capture(source: str | Path, colorspace: str | None = None) -> Capture:
-    """Read a capture source: a manifest file, or a folder (with or without ``capture.json``).
+def load_capture(
+    source: str | Path, colorspace: str | None = None, layer: str | None = None
+) -> Capture:
+    """Read a capture source: a manifest file, a folder (with or without
+    ``capture.json``), a Bonn ``.zip`` archive or a ``.btf`` file.
 
     Parameters
     ----------
-    source : ``capture.json`` (any name), or a folder
+    source : ``capture.json`` (any name), a folder, ``ARCHIVE.zip`` or ``FILE.btf``
     colorspace : capture-wide colour space; overrides the manifest's top-level
         ``colorspace`` (per-image ones still win); required for a folder without
-        a manifest.
+        a manifest; for a zip or a .btf it overrides the colour space its format implies.
+    layer : the image layer to read (``--channels``); overrides the manifest's ``channels``.
 
     Raises
     ------
@@ -118,11 +146,22 @@ def load_capture(source: str | Path, colorspace: str | None = None) -> Capture:
     source = Path(source)
     if source.is_dir():
         if (source / MANIFEST_NAME).is_file():
-            return load_manifest(source / MANIFEST_NAME, colorspace)
-        return scan_folder(source, colorspace)
-    if not source.exists():
-        raise InputError(str(source), "capture source not found (a capture.json or a folder)")
-    return load_manifest(source, colorspace)
+            capture = load_manifest(source / MANIFEST_NAME, colorspace)
+        else:
+            capture = scan_folder(source, colorspace)
+    elif not source.exists():
+        raise InputError(
+            str(source), "capture source not found (a capture.json, a folder, a .zip or a .btf)"
+        )
+    elif source.suffix.lower() in (".zip", ".btf"):
+        from .containers import scan_container
+
+        capture = scan_container(source, colorspace)
+    else:
+        capture = load_manifest(source, colorspace)
+    if layer:
+        capture = dataclasses.replace(capture, layer=layer, layer_from="--channels")
+    return capture
 
 
 #: Keywords :func:`_items_valid` evaluates itself; any other in the item schema
@@ -218,6 +257,8 @@ def load_manifest(path: str | Path, colorspace: str | None = None) -> Capture:
         material=doc.get("material", ""),
         grid=doc.get("grid"),
         digest=hashlib.sha256(raw).hexdigest(),
+        layer=doc.get("channels"),
+        layer_from="channels",
     )
 
 

@@ -34,6 +34,14 @@ class IngestParams:
         "OCIO config URI or file (default: the manifest's, else the built-in "
         "cg-config-v4.0.0; $OCIO is never used)",
     )
+    channels: str | None = param(
+        None,
+        "layer of multi-layer images to read (diffuse for diffuse.R, diffuse.G, diffuse.B; "
+        "default: the unlayered channels, or the only layer)",
+        notes="Overrides the manifest's channels. An alpha channel is dropped: it is coverage, "
+        "not colour.",
+        metavar="LAYER",
+    )
     size: int = param(
         0,
         "resample so the longer side is N pixels (0: keep the capture's size)",

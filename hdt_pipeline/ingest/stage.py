@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import os
 import time
 from pathlib import Path
 
@@ -39,11 +38,10 @@ import numpy as np
 from ..colour import convert, convert_to_half
 from ..colour_names import DEFAULT_CONFIG
 from ..errors import ImageError
-from ..hashing import file_checksum
-from ..images import read_image
 from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..store import StoreWriter, Tiles, tile_block
+from .containers import Images
 from .halfpath import half_to_half
 from .manifest import Capture, Entry, load_capture
 from .params import IngestParams
@@ -70,6 +68,7 @@ class _Job:
     shape: tuple[int, int]
     params: IngestParams
     tile: tuple[int, int]
+    images: Images
 
     def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[Tiles, list[str]]:
         """Texels of entries start..start+k laid out for the store (:func:`store.tile_block`
@@ -78,7 +77,7 @@ class _Job:
         block = np.empty((len(entries), *self.shape, self.plan.shape[2]), self.params.dtype)
         digests = []
         for j, entry in enumerate(entries):
-            digests.append(image_digest(entry.file, self.params.hash_images))
+            digests.append(self.images.digest(entry, self.params.hash_images))
             self._texels(start + j, entry, block[j])
         return tile_block(block, self.tile, self.params.dtype), digests
 
@@ -86,13 +85,17 @@ class _Job:
         """Decode, check and convert entry i into ``out`` (H', W', C) of the store's dtype."""
         direct = self._direct(entry)
         try:
-            pixels = read_image(entry.file, keep_half=direct)
+            pixels = self.images.pixels(entry, keep_half=direct)
         except ImageError as exc:
-            info = header(entry)  # an unreadable header is the file's problem, else the pixels'
+            # an unreadable header is the file's problem, else the pixels'
+            info = header(entry, self.images)
             if isinstance(info, ImageError):
                 raise info from None
-            raise ImageError(exc.file, exc.problem, field="pixels") from None
+            file, where = entry.located("pixels")
+            raise ImageError(file, exc.problem, field=where) from None
         check_shape(entry, pixels.shape, self.plan)
+        if self.plan.selects:
+            pixels = np.ascontiguousarray(pixels[:, :, list(self.plan.read_channels)])
         src, dst, config = self.plan.colorspaces[i], self.plan.working, self.plan.config
         if pixels.dtype == np.float16:
             if half_to_half(pixels, config, src, dst, out):
@@ -120,19 +123,11 @@ class _Job:
         )
 
 
-def image_digest(path: Path, mode: str) -> str:
-    """CRC-32C of a file's bytes ("content") or sha256 of its size and mtime ("stat")."""
-    if mode == "content":
-        return file_checksum(path)
-    st = os.stat(path)
-    return hashlib.sha256(f"{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()
-
-
 def combine_digests(capture: Capture, digests: list[str]) -> str:
     """One sha256 over the entries' file names and digests, in ingest order."""
     h = hashlib.sha256()
     for e, d in zip(capture.entries, digests, strict=True):
-        h.update(f"{e.file.name}\0{d}\n".encode())
+        h.update(f"{e.name}\0{d}\n".encode())
     return h.hexdigest()
 
 
@@ -150,14 +145,15 @@ def input_digests(source: str | Path, params: IngestParams | None = None) -> dic
     {"manifest": sha256, "images": sha256}
     """
     params = params or IngestParams()
-    capture = load_capture(source, params.colorspace)
-    digests = list(
-        ordered_map(
-            lambda e: image_digest(e.file, params.hash_images),
-            capture.entries,
-            params.threads or default_threads(),
+    capture = load_capture(source, params.colorspace, params.channels)
+    with Images(capture) as images:
+        digests = list(
+            ordered_map(
+                lambda e: images.digest(e, params.hash_images),
+                capture.entries,
+                params.threads or default_threads(),
+            )
         )
-    )
     return {"manifest": capture.digest, "images": combine_digests(capture, digests)}
 
 
@@ -186,10 +182,22 @@ def ingest(
     """
     params = params or IngestParams()
     t0 = time.perf_counter()
-    capture = load_capture(source, params.colorspace)
+    capture = load_capture(source, params.colorspace, params.channels)
+    with Images(capture) as images:
+        return _ingest(capture, images, out, params, progress, t0)
+
+
+def _ingest(
+    capture: Capture,
+    images: Images,
+    out: str | Path,
+    params: IngestParams,
+    progress: ProgressFn | None,
+    t0: float,
+) -> dict:
     config = _config(capture, params)
     threads = params.threads or default_threads()
-    checked = plan(capture, config, params.working_space)
+    checked = plan(capture, config, params.working_space, images)
     h, w, c = checked.shape
     oh, ow = target_shape(h, w, params.size)
     n = len(capture.entries)
@@ -207,8 +215,15 @@ def ingest(
             "images": n,
             "size": [h, w],
             "channels": c,
+            "file_channels": checked.file_channels,
             "exposures": sorted({e.exposure for e in capture.entries}),
             "ignored_files": len(capture.ignored),
+            **({"layer": capture.layer} if capture.layer else {}),
+            **(
+                {"alpha": f"channel {checked.alpha!r} dropped: alpha is coverage, not colour"}
+                if checked.alpha
+                else {}
+            ),
         },
         "provenance": {
             "stage": "ingest",
@@ -227,12 +242,14 @@ def ingest(
         StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype, True) as writer,
         one_oiio_thread(),
     ):
-        job = _Job(plan=checked, shape=(oh, ow), params=params, tile=writer.chunks[1:3])
+        job = _Job(
+            plan=checked, shape=(oh, ow), params=params, tile=writer.chunks[1:3], images=images
+        )
         for tiles, batch_digests in ordered_map(job, batches, threads, window):
             writer.write_tiles(len(digests), tiles)
             done = len(digests) + len(batch_digests)
             if done // step != len(digests) // step or done == n:
-                report(progress, done, n, capture.entries[done - 1].file.name)
+                report(progress, done, n, capture.entries[done - 1].name)
             digests += batch_digests
         writer.attrs["provenance"]["inputs"]["images"] = combine_digests(capture, digests)
         store = writer.commit()

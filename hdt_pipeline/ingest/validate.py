@@ -21,7 +21,8 @@ import numpy as np
 from ..colour import canonical_colorspace, load_config
 from ..errors import ImageError, InputError, ParameterError
 from ..grids import grid_from_conditions
-from ..images import ImageInfo, read_info
+from ..images import ImageInfo, layer_channels
+from .containers import Images
 from .manifest import ANGLE_KEYS, OPTION, Capture, Entry
 
 #: Largest finite half float, and the smallest magnitude that rounds to inf.
@@ -42,6 +43,10 @@ class Plan:
     working : canonical name of the working space
     config : the OCIO config used
     reference : the image whose header gave ``shape`` (the first one)
+    file_channels : channels of every input file (all layers, alpha included)
+    read_channels : the file channels the store keeps, in order (the chosen layer's
+        colour channels: alpha is coverage, not colour, and is dropped)
+    alpha : the name of the dropped alpha channel ("" if none)
     """
 
     conditions: np.ndarray
@@ -50,6 +55,14 @@ class Plan:
     working: str
     config: str
     reference: str
+    file_channels: int = 0
+    read_channels: tuple[int, ...] = ()
+    alpha: str = ""
+
+    @property
+    def selects(self) -> bool:
+        """True when the store keeps fewer or other channels than the files hold."""
+        return self.read_channels != tuple(range(self.file_channels))
 
 
 def _at(capture: Capture, entry: Entry, field: str) -> tuple[str, str]:
@@ -143,18 +156,20 @@ def _colour_problems(
     return problems, working_name, tuple(canonical[e.colorspace] for e in capture.entries)
 
 
-def header(entry: Entry) -> ImageInfo | InputError:
+def header(entry: Entry, images: Images) -> ImageInfo | InputError:
     """An entry's image header, or the problem of reading it (its field, else "file")."""
     try:
-        return read_info(entry.file)
+        return images.header(entry)
     except ImageError as exc:
         return ImageError(exc.file, exc.problem, field=exc.field or "file")
+    except InputError as exc:
+        return exc
 
 
-def _file_problems(capture: Capture) -> tuple[list[InputError], ImageInfo | None]:
+def _file_problems(capture: Capture, images: Images) -> tuple[list[InputError], ImageInfo | None]:
     """Missing files (all of them), then the first file's header: the reference."""
     problems: list[InputError] = []
-    for e in capture.entries:
+    for e in capture.entries if capture.kind in ("manifest", "folder") else capture.entries[:1]:
         if not e.file.is_file():
             where = f" (listed in {capture.source.name} as {e.where})"
             problems.append(
@@ -166,7 +181,7 @@ def _file_problems(capture: Capture) -> tuple[list[InputError], ImageInfo | None
             )
     if problems:
         return problems, None
-    ref = header(capture.entries[0])
+    ref = header(capture.entries[0], images)
     if isinstance(ref, InputError):
         return [ref], None
     return [], ref
@@ -175,19 +190,19 @@ def _file_problems(capture: Capture) -> tuple[list[InputError], ImageInfo | None
 def check_shape(entry: Entry, shape: tuple[int, ...], plan: Plan) -> None:
     """Raise :class:`ImageError` unless decoded pixels of ``shape`` (H, W, C) match the plan's.
 
-    The plan's shape is the first image's; its channel count is in [1, MAX_CHANNELS].
+    The plan's shape is the first image's; ``shape`` is the file's, every channel.
     """
     h, w, c = shape
-    ref_h, ref_w, ref_c = plan.shape
+    ref_h, ref_w, _ = plan.shape
+    ref_c = plan.file_channels
     problem = field = None
-    if not 1 <= c <= MAX_CHANNELS:
-        problem, field = f"expected 1 to {MAX_CHANNELS} channels, got {c}", "channels"
-    elif (w, h) != (ref_w, ref_h):
+    if (w, h) != (ref_w, ref_h):
         problem, field = f"size {w}x{h} differs from {ref_w}x{ref_h} of {plan.reference}", "size"
     elif c != ref_c:
         problem, field = f"{c} channels differ from {ref_c} of {plan.reference}", "channels"
     if problem:
-        raise ImageError(str(entry.file), problem, field=field)
+        file, where = entry.located(field)
+        raise ImageError(file, problem, field=where)
 
 
 def raise_first(problems: list[InputError]) -> None:
@@ -202,7 +217,29 @@ def raise_first(problems: list[InputError]) -> None:
     raise first
 
 
-def plan(capture: Capture, config: str, working: str) -> Plan:
+def _channel_plan(capture: Capture, ref: ImageInfo) -> tuple[tuple[int, ...], str]:
+    """The file channels the store keeps (the chosen layer, alpha dropped) and the alpha's name.
+
+    Raises
+    ------
+    ImageError : no such layer, several layers and none chosen, or not 1 to
+        MAX_CHANNELS channels in the layer (alpha counted).
+    """
+    names = ref.channel_names or tuple(f"channel{i}" for i in range(ref.channels))
+    layer = layer_channels(ref.path, names, capture.layer, field=capture.layer_from)
+    if not 1 <= len(layer) <= MAX_CHANNELS:
+        raise ImageError(
+            ref.path, f"expected 1 to {MAX_CHANNELS} channels, got {len(layer)}", field="channels"
+        )
+    alpha = [
+        i for i in layer if i == ref.alpha_channel or names[i].rsplit(".", 1)[-1] in ("A", "alpha")
+    ]
+    if alpha and len(layer) > 1:
+        return tuple(i for i in layer if i != alpha[0]), names[alpha[0]]
+    return layer, ""
+
+
+def plan(capture: Capture, config: str, working: str, images: Images) -> Plan:
     """Run every check that needs no pixels; raise the first problem found.
 
     Parameters
@@ -210,6 +247,7 @@ def plan(capture: Capture, config: str, working: str) -> Plan:
     capture : the parsed source
     config : OCIO config (URI or file)
     working : working colour space name (or alias)
+    images : where the entries' headers are read (:class:`.containers.Images`)
 
     Raises
     ------
@@ -221,25 +259,27 @@ def plan(capture: Capture, config: str, working: str) -> Plan:
         problems += _duplicate_problems(capture, conditions)
     colour, working_name, colorspaces = _colour_problems(capture, config, working)
     problems += colour
-    files, ref = _file_problems(capture)
+    files, ref = _file_problems(capture, images)
     problems += files
-    if ref is not None and not 1 <= ref.channels <= MAX_CHANNELS:
-        problems.append(
-            ImageError(
-                ref.path,
-                f"expected 1 to {MAX_CHANNELS} channels, got {ref.channels}",
-                field="channels",
-            )
-        )
+    channels: tuple[tuple[int, ...], str] = ((), "")
+    if ref is not None:
+        try:
+            channels = _channel_plan(capture, ref)
+        except ImageError as exc:
+            problems.append(exc)
     raise_first(problems)
     assert ref is not None  # the first file has a readable header once no problem was found
+    read_channels, alpha = channels
     return Plan(
         conditions=conditions,
-        shape=(ref.height, ref.width, ref.channels),
+        shape=(ref.height, ref.width, len(read_channels)),
         colorspaces=colorspaces,
         working=working_name,
         config=config,
-        reference=ref.path,
+        reference=ref.path if capture.kind in ("manifest", "folder") else capture.entries[0].name,
+        file_channels=ref.channels,
+        read_channels=read_channels,
+        alpha=alpha,
     )
 
 
@@ -248,10 +288,11 @@ def check_decoded(entry: Entry, pixels: np.ndarray) -> None:
     bad = ~np.isfinite(pixels)
     if bad.any():
         y, x, c = (int(v) for v in np.argwhere(bad)[0])
+        file, where = entry.located("pixels")
         raise ImageError(
-            str(entry.file),
+            file,
             f"{int(bad.sum())} NaN/Inf value(s), first at row {y}, column {x}, channel {c}",
-            field="pixels",
+            field=where,
         )
 
 
@@ -262,10 +303,11 @@ def check_storable(entry: Entry, pixels: np.ndarray, dtype: str) -> None:
         return
     peak = float(np.max(np.abs(pixels))) if pixels.size else 0.0
     if not peak < FLOAT16_OVERFLOW:
+        file, where = entry.located("pixels")
         raise ImageError(
-            str(entry.file),
+            file,
             f"value {peak:g} after colour conversion and exposure {entry.exposure:g} exceeds"
             f" the float16 store's range (max {FLOAT16_MAX:g}); use --dtype float32 or lower"
             " the exposure",
-            field="pixels",
+            field=where,
         )

@@ -8,7 +8,7 @@ from ..asset import read_asset
 from ..errors import ParameterError
 from ..images import write_image
 from ..progress import ProgressFn
-from ..store import open_store
+from ..store import open_source
 from .bake import bake_texture
 from .params import BakeParams
 
@@ -42,7 +42,7 @@ def bake_asset(
         raise ParameterError("out", f"expected one of {', '.join(FORMATS)}, got {out_path}")
     scene = read_asset(asset_path, params.time)
     material = scene.material
-    store = open_store(material.store)
+    store = open_source(material.store)
     pixels, info = bake_texture(scene, store, params.size, progress=progress)
     write_image(out_path, pixels, material.working_colorspace, FORMATS[suffix])
     return {

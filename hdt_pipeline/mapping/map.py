@@ -28,7 +28,7 @@ from ..asset import (
 from ..errors import MeshError, ParameterError
 from ..params import as_dict
 from ..progress import ProgressFn, report
-from ..store import open_store
+from ..store import open_source
 from ..tiles import source_map
 from .angles import surface_angles
 from .bake import bake_texture
@@ -109,7 +109,7 @@ def map_mesh(
     steps = 9
     report(progress, 0, steps, "read")
     with _timed(timings, "read"):
-        store = open_store(store_path)
+        store = open_source(store_path)
         source_map(store, params.synthesis)  # fails early on an unknown synthesis
         mesh = read_mesh(mesh_path)
     report(progress, 1, steps, "cleanup")

@@ -42,7 +42,7 @@ from ..lookup.shading import evaluate, shading_inputs
 from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..raster import rasterize
-from ..store import Store, open_store
+from ..store import Store, open_source
 from ..tiles import source_map
 from .output import write_outputs
 from .params import RenderParams
@@ -138,7 +138,7 @@ def render(
     """
     start = time.perf_counter()
     scene = read_asset(asset_path, params.time, angles=params.angles == "vertex")
-    store = open_store(scene.material.store)
+    store = open_source(scene.material.store)  # a store, or a .btf read in place
     colorspace = working_colorspace(scene, store)
     image, stats = render_scene(scene, store, params, progress)
     written = write_outputs(

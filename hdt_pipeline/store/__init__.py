@@ -39,6 +39,12 @@ numba cannot take float16 arrays, so every reader (:mod:`.reader`) returns
 float32: the store keeps half floats on disk (half the bytes; bit-exact for
 half EXR captures) and decodes per chunk with numpy on read.
 
+Other sources
+-------------
+Readers of texels (render, bake, tile gather) take any :class:`TexelSource`
+(:mod:`.source`): a store, or a UBO2014 ``.btf`` read in place
+(:func:`open_source`).
+
 Atomicity
 ---------
 Every write goes to a hidden temporary sibling (:mod:`hdt_pipeline.atomic`)
@@ -84,6 +90,9 @@ _EXPORTS = {
     "read_block": "reader",
     "read_conditions": "reader",
     "StoreWriter": "writer",
+    "BtfSource": "source",
+    "TexelSource": "source",
+    "open_source": "source",
 }
 __all__ = sorted(_EXPORTS)
 lazy.exports(__name__, _EXPORTS)

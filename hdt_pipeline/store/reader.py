@@ -91,6 +91,9 @@ def open_store(path: str | Path) -> Store:
 def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.ndarray:
     """Texels of some conditions (any order, repeats allowed).
 
+    ``store`` may also be any :class:`~.source.TexelSource` (a ``.btf``): its own
+    ``read_conditions`` then decodes them.
+
     The conditions are read per inner chunk of ``INNER_CONDITIONS``: one
     contiguous slice from the first to the last wanted condition of each chunk
     touched (zarr's fast path; an orthogonal selection is 4-40x slower here).
@@ -99,6 +102,8 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
     -------
     (k, H, W, C) float32, or (H, W, C) for a scalar index.
     """
+    if not isinstance(store, Store):
+        return store.read_conditions(index)
     arr = store.texels()
     if np.isscalar(index):
         return np.asarray(arr[int(index)], dtype=np.float32)
