@@ -13,9 +13,12 @@ with one line on stderr, ``error: ...`` naming ``file`` and containing
 
 from __future__ import annotations
 
+import io
 import json
+import struct
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +54,52 @@ def exr_bytes(pixels: np.ndarray, dtype: str = "half") -> bytes:
         assert out.write_image(np.ascontiguousarray(pixels, dtype=np.float32))
         out.close()
         return Path(path).read_bytes()
+
+
+def hdr_bytes(pixels: np.ndarray) -> bytes:
+    """A Radiance HDR file of ``pixels`` (H, W, 3) float32, as bytes."""
+    h, w, c = pixels.shape
+    with tempfile.TemporaryDirectory() as tmp:
+        path = str(Path(tmp) / "x.hdr")
+        out = oiio.ImageOutput.create(path)
+        assert out is not None and out.open(path, oiio.ImageSpec(w, h, c, oiio.FLOAT))
+        assert out.write_image(np.ascontiguousarray(pixels, dtype=np.float32))
+        out.close()
+        return Path(path).read_bytes()
+
+
+def zip_bytes(members: dict[str, bytes]) -> bytes:
+    """A zip archive of ``members`` with fixed time stamps (the same bytes each run)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            zf.writestr(zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0)), data)
+    return buf.getvalue()
+
+
+def bonn_member(tv: int, pv: int, tl: int, pl: int, sep: str = " ") -> str:
+    return sep.join([f"tl{tl:03}", f"pl{pl:03}", f"tv{tv:03}", f"pv{pv:03}"]) + ".hdr"
+
+
+def btf_bytes(k_header: int = 1, k_channel: int = 1) -> bytes:
+    """A tiny DFMF ``.btf``: 1 view, 2 lights, 2 x 2 texels, 3 channels of float factors.
+
+    Written from the layout btflib's ``write_ubo_dfmf.m`` defines, independently of
+    the package's writer; ``k_channel > k_header`` makes the counts inconsistent.
+    """
+    meta = struct.pack("<I", 4) + b"".join(t.ljust(80, b"\0") for t in (b"bad", b"", b""))
+    meta += struct.pack("<4f", 1, 1, 1, 1) + struct.pack("<II", 1, 0) + struct.pack("<I", 3)
+    meta += b"".join(struct.pack("<I", 1) + n for n in (b"R", b"G", b"B"))
+    head = b"!DFMF08FCR" + struct.pack("<I", 4 + len(meta)) + meta
+    head += struct.pack("<I", 1) + struct.pack("<2f", 0, 0)  # one view at the normal
+    head += struct.pack("<I", 2) + struct.pack("<4f", 0, 0, 0.5, 1.0)  # two lights
+    head += struct.pack("<III", 2, 2, 0)  # width, height, no rotations
+    head += struct.pack("<Ii", k_header, 0) + struct.pack("<12f", 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1)
+    body = b""
+    for c in range(3):
+        body += struct.pack("<BIII", 4, k_channel, 2, 4)
+        body += np.full(k_channel * (1 + 2 + 4), 0.25 + c, "<f4").tobytes()
+    return head + body
 
 
 def grey(h: int, w: int, c: int = 3, value: float = 0.5) -> np.ndarray:
@@ -160,6 +209,26 @@ def files() -> dict[str, bytes]:
         manifest([entry("image_over_half.exr")], colorspace="ACEScg")
     )
 
+    # ---- Bonn archives and .btf files (hdt ingest ARCHIVE.zip / FILE.btf)
+    # a 2 x 2 product of directions off every named grid (theta 11 and 23 degrees)
+    px = hdr_bytes(grey(2, 2))
+    product = [(tv, pv, tl, pl) for tv, pv in ((0, 0), (23, 45)) for tl, pl in ((11, 0), (11, 90))]
+    good_zip = zip_bytes({"cap/" + bonn_member(*c): px for c in product})
+    out["zip_truncated.zip"] = good_zip[: len(good_zip) // 2]
+    out["zip_not_a_zip.zip"] = b"PK\x03\x04 this is not really a zip archive\n"
+    out["zip_missing_condition.zip"] = zip_bytes(
+        {"cap/" + bonn_member(*c): px for c in product[:-1]}
+    )
+    out["zip_duplicate_condition.zip"] = zip_bytes(
+        {
+            **{"cap/" + bonn_member(*c): px for c in product},
+            "cap/" + bonn_member(*product[1], sep="_"): px,
+        }
+    )
+    good_btf = btf_bytes()
+    out["btf_wrong_signature.btf"] = b"!PNG08FCR" + good_btf[9:]
+    out["btf_truncated.btf"] = good_btf[: len(good_btf) - 20]
+    out["btf_component_counts.btf"] = btf_bytes(k_header=1, k_channel=2)
     # ---- meshes (hdt map)
     out["mesh_good.obj"] = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
     out["mesh_good.obj"] += b"f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n"
@@ -236,6 +305,16 @@ FAMILIES: dict[str, tuple[list[str], list[tuple]]] = {
         ("images_size_mismatch.json", "image_8px.exr", "differs", "8x8 beside 4x4"),
         ("images_5_channels.json", "image_5_channels.exr", "1 to 4 channels", "5 channels"),
         ("images_over_half.json", "image_over_half.exr", "float16", "70000 > half max"),
+        ("zip_truncated.zip", None, "zip: not a zip archive or truncated", "zip cut in half"),
+        ("zip_not_a_zip.zip", None, "zip: not a zip archive", "a zip signature, then text"),
+        ("zip_missing_condition.zip", None, "conditions: 1 of the 4 conditions",
+         "a 2 x 2 product without one condition"),
+        ("zip_duplicate_condition.zip", None, "duplicate condition",
+         "one condition named with spaces and with underscores"),
+        ("btf_wrong_signature.btf", None, "signature: wrong signature", "!PNG, not !DFMF"),
+        ("btf_truncated.btf", None, "truncated", "the last plane cut short"),
+        ("btf_component_counts.btf", None, "inconsistent component counts",
+         "a channel with more components than the header's maximum"),
     ]),
     "map": (["--store", "{store}", "--out", "{out}/a.usda"], [
         ("mesh_empty.obj", None, "empty", "zero bytes"),
