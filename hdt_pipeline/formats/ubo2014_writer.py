@@ -7,7 +7,9 @@ streaming randomized SVD of :mod:`.factorize` and written with colour model 0
 signature ``!DFMF08FCR`` and meta-data version 4, as btflib's
 ``write_ubo_dfmf.m`` writes. The conditions must be a full view x light
 product; U's rows are written view-major (file row ``v * n_lights + l``)
-whatever the source's order.
+whatever the source's order. btflib reads any product; ``btf.hh`` (the C++
+reader ``btf-extractor`` ships) expects ``rows = n_lights ** 2``, so it loads
+only files with as many views as lights (the summary says which).
 """
 
 from __future__ import annotations
@@ -134,7 +136,7 @@ def write_btf(
     -------
     dict : path, n_conditions, views, lights, height, width, channels, scalar,
         components (per channel), rel_error (per channel, of the factorization),
-        passes, bytes.
+        passes, bytes, btf_hh_loadable (as many views as lights: ``btf.hh`` needs it).
 
     Raises
     ------
@@ -221,4 +223,6 @@ def write_btf(
         "rel_error": [float(rel[c, k - 1]) for c, k in enumerate(ks)],
         "passes": sk.passes,
         "bytes": target.stat().st_size,
+        # btf.hh (btf-extractor's C++ reader) takes rows = lights^2 and refuses other files
+        "btf_hh_loadable": bool(views.shape[0] == lights.shape[0]),
     }
