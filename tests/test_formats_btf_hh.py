@@ -112,10 +112,17 @@ def load_like_btf_hh(path: Path) -> dict:
     if pos != len(buf):
         raise NotLoadable("bytes after the last plane")
     out.update(
-        views=np.array(views), lights=lights, width=width, height=height, components=ks,
-        color_model=color_model, data_size=data_size, u=u_planes, sxv=sxv_planes,
+        views=np.array(views),
+        lights=lights,
+        width=width,
+        height=height,
+        components=ks,
+        color_model=color_model,
+        data_size=data_size,
+        u=u_planes,
+        sxv=sxv_planes,
         light_count=light_count,
-    )  # fmt: skip
+    )
     return out
 
 
@@ -159,15 +166,17 @@ def test_btf_hh_loads_our_file_and_reads_our_values(written):
             x, y = rng.integers(0, 5), rng.integers(0, 6)
             img = ours.read_condition(int(v * hh["light_count"] + li))
             # btf.hh counts y from the bottom row; we count rows from the top
-            np.testing.assert_allclose(fetch(hh, li, v, x, y), img[6 - 1 - y, x], rtol=1e-5,
-                                       atol=1e-6)  # fmt: skip
+            np.testing.assert_allclose(
+                fetch(hh, li, v, x, y), img[6 - 1 - y, x], rtol=1e-5, atol=1e-6
+            )
 
 
 def test_btf_hh_needs_as_many_views_as_lights(tmp_path):
     g = grids.grid("coarse-light")  # 1 view x 19 lights: btf.hh expects 19 * 19 rows
     path = tmp_path / "light.btf"
-    summary = write_btf(path, render_conditions("towel", g.conditions, 8), g.conditions,
-                        components=2)  # fmt: skip
+    summary = write_btf(
+        path, render_conditions("towel", g.conditions, 8), g.conditions, components=2
+    )
     assert summary["btf_hh_loadable"] is False
     with pytest.raises(NotLoadable, match="rows 19"):
         load_like_btf_hh(path)

@@ -110,9 +110,18 @@ def towel_store(tmp_path_factory):
 
 def test_export_btf_from_the_command_line_reads_back(tmp_path, capsys, towel_store):
     code, s = hdt(
-        capsys, "export", towel_store, "--format", "btf", "--components", "6",
-        "--scalar", "float", "--out", tmp_path / "t.btf",
-    )  # fmt: skip
+        capsys,
+        "export",
+        towel_store,
+        "--format",
+        "btf",
+        "--components",
+        "6",
+        "--scalar",
+        "float",
+        "--out",
+        tmp_path / "t.btf",
+    )
     assert code == 0, s
     assert s["components"] == [6, 6, 6] and s["compression_ratio"] > 1
     st = open_store(towel_store)
@@ -142,9 +151,16 @@ def _rows_of(store_conditions: np.ndarray, file_conditions: np.ndarray) -> list[
 
 def test_export_btf_max_error_and_bad_options(tmp_path, capsys, towel_store):
     code, s = hdt(
-        capsys, "export", towel_store, "--format", "btf", "--max-error", "0.05",
-        "--out", tmp_path / "e.btf",
-    )  # fmt: skip
+        capsys,
+        "export",
+        towel_store,
+        "--format",
+        "btf",
+        "--max-error",
+        "0.05",
+        "--out",
+        tmp_path / "e.btf",
+    )
     assert code == 0, s
     assert all(e <= 0.05 for e in s["rel_error"])
     for args, flag in [
@@ -159,9 +175,16 @@ def test_export_btf_max_error_and_bad_options(tmp_path, capsys, towel_store):
         assert code == 2 and flag in err and err.count("\n") == 1, (args, err)
         assert only(out) == []
     code, err = hdt(
-        capsys, "export", towel_store, "--format", "btf", "--components", "2",
-        "--out", tmp_path / "bad" / "x.exr",
-    )  # fmt: skip
+        capsys,
+        "export",
+        towel_store,
+        "--format",
+        "btf",
+        "--components",
+        "2",
+        "--out",
+        tmp_path / "bad" / "x.exr",
+    )
     assert code == 2 and "x.exr" in err and only(tmp_path / "bad") == []
 
 
@@ -171,8 +194,17 @@ def test_ingest_btf_streams_it_into_a_store(tmp_path, capsys, towel_store):
         capsys, "export", towel_store, "--format", "btf", "--components", "5", "--out", btf_path
     )
     assert code == 0, s
-    code, s = hdt(capsys, "ingest", btf_path, "--out", tmp_path / "s.hdt", "--dtype", "float32",
-                  "--working-space", LIN)  # fmt: skip
+    code, s = hdt(
+        capsys,
+        "ingest",
+        btf_path,
+        "--out",
+        tmp_path / "s.hdt",
+        "--dtype",
+        "float32",
+        "--working-space",
+        LIN,
+    )
     assert code == 0, s
     st = open_store(s["store"])
     working = open_store(towel_store).attrs["colorspace"]["working"]
@@ -184,8 +216,19 @@ def test_ingest_btf_streams_it_into_a_store(tmp_path, capsys, towel_store):
         want = btf.read_conditions(np.arange(btf.header.n_conditions))
     # (single-condition decodes sum in another order than the block decode)
     np.testing.assert_allclose(read_conditions(st, np.arange(st.n)), want, rtol=1e-5, atol=1e-7)
-    code, s = hdt(capsys, "ingest", btf_path, "--out", tmp_path / "r.hdt", "--size", "4",
-                  "--dtype", "float32", "--working-space", LIN)  # fmt: skip
+    code, s = hdt(
+        capsys,
+        "ingest",
+        btf_path,
+        "--out",
+        tmp_path / "r.hdt",
+        "--size",
+        "4",
+        "--dtype",
+        "float32",
+        "--working-space",
+        LIN,
+    )
     assert code == 0, s
     small = read_conditions(open_store(s["store"]), [3, 17])
     for j, i in enumerate([3, 17]):
@@ -196,21 +239,56 @@ def test_render_reads_a_btf_directly(tmp_path, capsys):
     """An asset whose material names a .btf renders as the store ingested from it."""
     store = make_store(tmp_path / "m.hdt", "coarse", 16)
     btf_path = tmp_path / "m.btf"
-    code, s = hdt(capsys, "export", store, "--format", "btf", "--components", "8",
-                  "--scalar", "float", "--out", btf_path)  # fmt: skip
+    code, s = hdt(
+        capsys,
+        "export",
+        store,
+        "--format",
+        "btf",
+        "--components",
+        "8",
+        "--scalar",
+        "float",
+        "--out",
+        btf_path,
+    )
     assert code == 0, s
-    code, s = hdt(capsys, "ingest", btf_path, "--out", tmp_path / "b.hdt", "--dtype", "float32",
-                  "--working-space", LIN)  # fmt: skip
+    code, s = hdt(
+        capsys,
+        "ingest",
+        btf_path,
+        "--out",
+        tmp_path / "b.hdt",
+        "--dtype",
+        "float32",
+        "--working-space",
+        LIN,
+    )
     assert code == 0, s
     pts, faces, st = quad()
     frames = {}
     for name, source in (("btf", btf_path), ("store", tmp_path / "b.hdt")):
         asset = write_asset(
-            tmp_path / f"{name}.usda", source, pts, faces, st,
-            eye=(0.3, 0.2, 3.0), target=(0, 0, 0), lights=(("distant", (0.3, 0.4, 0.87), 1.0),),
-        )  # fmt: skip
-        code, s = hdt(capsys, "render", asset, "--out", tmp_path / f"{name}.exr",
-                      "--width", "24", "--height", "24")  # fmt: skip
+            tmp_path / f"{name}.usda",
+            source,
+            pts,
+            faces,
+            st,
+            eye=(0.3, 0.2, 3.0),
+            target=(0, 0, 0),
+            lights=(("distant", (0.3, 0.4, 0.87), 1.0),),
+        )
+        code, s = hdt(
+            capsys,
+            "render",
+            asset,
+            "--out",
+            tmp_path / f"{name}.exr",
+            "--width",
+            "24",
+            "--height",
+            "24",
+        )
         assert code == 0, s
         assert s["conditions_read"] < s["conditions_total"]
         frames[name] = read_image(tmp_path / f"{name}.exr")
@@ -222,11 +300,23 @@ def test_render_reads_a_btf_directly(tmp_path, capsys):
 
 def test_a_btf_has_no_synthesis(tmp_path, capsys, towel_store):
     btf_path = tmp_path / "t.btf"
-    assert hdt(capsys, "export", towel_store, "--format", "btf", "--components", "2",
-               "--out", btf_path)[0] == 0  # fmt: skip
+    assert (
+        hdt(
+            capsys, "export", towel_store, "--format", "btf", "--components", "2", "--out", btf_path
+        )[0]
+        == 0
+    )
     pts, faces, st = quad()
-    asset = write_asset(tmp_path / "a.usda", btf_path, pts, faces, st, eye=(0, 0, 3),
-                        target=(0, 0, 0), synthesis="tile")  # fmt: skip
+    asset = write_asset(
+        tmp_path / "a.usda",
+        btf_path,
+        pts,
+        faces,
+        st,
+        eye=(0, 0, 3),
+        target=(0, 0, 0),
+        synthesis="tile",
+    )
     code, err = hdt(capsys, "render", asset, "--out", tmp_path / "r.exr")
     assert code == 2 and "t.btf" in err and "--synthesis none" in err
     assert not (tmp_path / "r.exr").exists()
@@ -248,8 +338,10 @@ def _manifest(folder: Path, files: list[str], conditions_deg, **top) -> Path:
     doc = {
         "schema": "hdt.capture/1",
         "colorspace": LIN,
-        "images": [{"file": f, **dict(zip(keys, c, strict=True))} for f, c in
-                   zip(files, conditions_deg, strict=True)],  # fmt: skip
+        "images": [
+            {"file": f, **dict(zip(keys, c, strict=True))}
+            for f, c in zip(files, conditions_deg, strict=True)
+        ],
         **top,
     }
     (folder / "capture.json").write_text(json.dumps(doc))
@@ -280,8 +372,9 @@ def test_layered_exr_picks_a_layer(layered, capsys):
     code, err = hdt(capsys, "ingest", m, "--out", out / "s.hdt", "--channels", "glossy")
     assert code == 2 and "no layer 'glossy'" in err and "--channels" in err, err
     assert only(out) == []
-    code, s = hdt(capsys, "ingest", m, "--out", out / "d.hdt", "--channels", "diffuse",
-                  "--working-space", LIN)  # fmt: skip
+    code, s = hdt(
+        capsys, "ingest", m, "--out", out / "d.hdt", "--channels", "diffuse", "--working-space", LIN
+    )
     assert code == 0, s
     assert s["shape"] == [6, 5, 3] and s["source"]["layer"] == "diffuse"
     np.testing.assert_array_equal(read_conditions(open_store(s["store"]), [0, 1]), diffuse)
@@ -307,9 +400,11 @@ def test_render_accepts_a_store_ingested_from_rgba(tmp_path, capsys):
     assert code == 0, s
     assert s["shape"] == [8, 8, 3] and "dropped" in s["source"]["alpha"]
     pts, faces, st = quad()
-    asset = write_asset(tmp_path / "a.usda", tmp_path / "s.hdt", pts, faces, st,
-                        eye=(0, 0, 3), target=(0, 0, 0))  # fmt: skip
-    code, s = hdt(capsys, "render", asset, "--out", tmp_path / "r.exr", "--width", "16",
-                  "--height", "16")  # fmt: skip
+    asset = write_asset(
+        tmp_path / "a.usda", tmp_path / "s.hdt", pts, faces, st, eye=(0, 0, 3), target=(0, 0, 0)
+    )
+    code, s = hdt(
+        capsys, "render", asset, "--out", tmp_path / "r.exr", "--width", "16", "--height", "16"
+    )
     assert code == 0, s
     assert s["pixels_covered"] > 0

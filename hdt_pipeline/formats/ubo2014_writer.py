@@ -97,6 +97,84 @@ def _check_params(components, max_error, max_components: int, scalar: str) -> No
         raise ParameterError("scalar", f"expected one of {', '.join(SCALARS)}, got {scalar!r}")
 
 
+def truncated_factors(
+    sk: factorize.Sketch, ks: tuple[int, ...], file_row: np.ndarray
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per channel (S, U in file rows, S*V) of a sketch cut to ``ks[c]`` components (float64)."""
+    out = []
+    for c, k in enumerate(ks):
+        u = np.empty((file_row.size, k))
+        u[file_row] = sk.u[c, :, :k]
+        out.append((sk.s[c, :k], u, sk.vt[c, :k].T * sk.s[c, :k]))
+    return out
+
+
+def write_factors(
+    target: str | Path,
+    factors: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    *,
+    views: np.ndarray,
+    lights: np.ndarray,
+    height: int,
+    width: int,
+    channel_names: tuple[str, ...],
+    scalar: str = "half",
+    xml: str = "",
+) -> int:
+    """Write per-channel factors as a DFMF ``.btf``, atomically; returns the file's bytes.
+
+    Parameters
+    ----------
+    factors : per channel ``(S (K,), U (n_views * n_lights, K) in file rows,
+        S*V (height * width, K))``, any float dtype (converted to ``scalar``)
+    views, lights : (n, 2) (inclination, azimuth) radians
+
+    Raises
+    ------
+    InputError : a factor value beyond the ``scalar`` range (nothing is left on disk).
+    """
+    size, dtype = SCALARS[scalar]
+    n = views.shape[0] * lights.shape[0]
+    planes = []
+    for c, (sv, u, sxv) in enumerate(factors):
+        k = sv.shape[0]
+        if u.shape != (n, k) or sxv.shape != (height * width, k):
+            raise InputError(
+                str(target),
+                f"channel {channel_names[c]}: U {u.shape} and S*V {sxv.shape}; "
+                f"expected {(n, k)} and {(height * width, k)}",
+                field="factors",
+            )
+        arrays = [np.asarray(a).astype(dtype) for a in (sv, u, sxv)]
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise InputError(
+                str(target),
+                f"channel {channel_names[c]} has factor values beyond the {scalar} range; "
+                "write float scalars",
+                field="scalar",
+            )
+        planes.append((encode_planes_header(size, k, n, height * width), arrays))
+    header = encode_dfmf_header(
+        views=views,
+        lights=lights,
+        width=width,
+        height=height,
+        channel_names=channel_names,
+        components=max(sv.shape[0] for sv, _, _ in factors),
+        cosine_flag=True,
+        xml=xml,
+        measurement_setup="hdt_pipeline",
+    )
+    target = Path(target)
+    with atomic.writing(target) as tmp, open(tmp, "wb") as f:
+        f.write(header)
+        for head, arrays in planes:
+            f.write(head)
+            for a in arrays:
+                f.write(np.ascontiguousarray(a).tobytes())
+    return target.stat().st_size
+
+
 def write_btf(
     target: str | Path,
     source,
@@ -176,40 +254,19 @@ def write_btf(
         progress=progress,
     )
     ks = factorize.choose_components(sk, components, max_error)
-    size, dtype = SCALARS[scalar]
     rel = sk.relative_errors()
-    planes = []
-    for c, k in enumerate(ks):
-        u = np.empty((n, k))
-        u[file_row] = sk.u[c, :, :k]
-        sxv = sk.vt[c, :k].T * sk.s[c, :k]
-        arrays = [a.astype(dtype) for a in (sk.s[c, :k], u, sxv)]
-        if not all(np.all(np.isfinite(a)) for a in arrays):
-            raise InputError(
-                str(target),
-                f"channel {names[c]} has factor values beyond the {scalar} range; "
-                "write float scalars",
-                field="scalar",
-            )
-        planes.append((encode_planes_header(size, k, n, p), arrays))
-    header = encode_dfmf_header(
+    target = Path(target)
+    write_factors(
+        target,
+        truncated_factors(sk, ks, file_row),
         views=views,
         lights=lights,
-        width=width,
         height=height,
+        width=width,
         channel_names=names,
-        components=max(ks),
-        cosine_flag=True,
+        scalar=scalar,
         xml=xml,
-        measurement_setup="hdt_pipeline",
     )
-    target = Path(target)
-    with atomic.writing(target) as tmp, open(tmp, "wb") as f:
-        f.write(header)
-        for head, arrays in planes:
-            f.write(head)
-            for a in arrays:
-                f.write(np.ascontiguousarray(a).tobytes())
     return {
         "path": str(target),
         "n_conditions": n,

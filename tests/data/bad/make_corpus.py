@@ -94,7 +94,8 @@ def btf_bytes(k_header: int = 1, k_channel: int = 1) -> bytes:
     head += struct.pack("<I", 1) + struct.pack("<2f", 0, 0)  # one view at the normal
     head += struct.pack("<I", 2) + struct.pack("<4f", 0, 0, 0.5, 1.0)  # two lights
     head += struct.pack("<III", 2, 2, 0)  # width, height, no rotations
-    head += struct.pack("<Ii", k_header, 0) + struct.pack("<12f", 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1)
+    head += struct.pack("<Ii", k_header, 0)  # components, colour model 0
+    head += struct.pack("<12f", 0, 0, 0, *np.eye(3).ravel())  # colour mean and transform
     body = b""
     for c in range(3):
         body += struct.pack("<BIII", 4, k_channel, 2, 4)
