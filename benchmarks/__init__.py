@@ -27,6 +27,7 @@ BENCHMARKS: dict[str, str] = {
     "map": "benchmarks.map",
     "render": "benchmarks.render",
     "memory": "benchmarks.memory",
+    "formats": "benchmarks.formats",
 }
 
 

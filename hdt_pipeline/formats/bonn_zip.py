@@ -15,9 +15,9 @@ grid when the directions lie on one (``ubo81`` for UBO2003 and ATRIUM: the full
 against the full product of the view and light directions present. Rows are
 ordered as that grid (view-major).
 
-Decoding: one member at a time, from memory: its bytes go into an anonymous
-in-memory file (``memfd_create``; nothing on disk) that OpenImageIO reads by
-content, so archives decode exactly as the same images in a folder do.
+Decoding: one member at a time, from memory: its bytes go into a file in RAM
+(:func:`memory_file`: tmpfs, else a memfd; nothing on disk) that OpenImageIO
+reads, so archives decode exactly as the same images in a folder do.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import contextlib
 import dataclasses
 import os
 import re
+import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
 from zlib import error as zlib_error
@@ -189,9 +190,28 @@ def member_bytes(zf: zipfile.ZipFile, archive: str, name: str) -> bytes:
         raise FormatError(archive, f"cannot read member: {exc}", field=name) from None
 
 
+#: RAM-backed folder for decoded members (tmpfs); a memfd is used where it is missing.
+SHM = Path("/dev/shm")
+
+
 @contextlib.contextmanager
-def memory_file(data: bytes):
-    """A path to ``data`` held in RAM (memfd), for readers that take a file name."""
+def memory_file(data: bytes, suffix: str = ""):
+    """A path to ``data`` held in RAM, for readers that take a file name.
+
+    A hidden file in ``/dev/shm`` (tmpfs: memory, not disk) named with ``suffix``,
+    removed on exit: OpenImageIO opens it as fast as any file, where a memfd's
+    ``/proc/self/fd/N`` path costs it about 0.5 ms more per open (``hdt bench
+    formats``). Without a writable ``/dev/shm``, a memfd.
+    """
+    if SHM.is_dir() and os.access(SHM, os.W_OK):
+        fd, name = tempfile.mkstemp(suffix=suffix, prefix=".hdt-member-", dir=SHM)
+        try:
+            with open(fd, "wb", closefd=True) as f:
+                f.write(data)
+            yield name
+        finally:
+            os.unlink(name)
+        return
     fd = os.memfd_create("hdt-member", os.MFD_CLOEXEC)
     try:
         os.write(fd, data)
@@ -226,7 +246,7 @@ class BonnZip:
         """
         name = self.listing.members[index]
         data = member_bytes(self._zip, self.listing.path, name)
-        with memory_file(data) as mem:
+        with memory_file(data, PurePosixPath(name).suffix) as mem:
             try:
                 return images.read_image(mem)
             except ImageError as exc:

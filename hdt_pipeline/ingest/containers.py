@@ -8,7 +8,7 @@ decoding threads read through, for every kind of source: a header and the
 pixels of one entry, and the digest that enters the provenance.
 
 Nothing is unpacked to disk: a zip member is read into memory and decoded from
-an anonymous in-memory file (:func:`hdt_pipeline.formats.bonn_zip.memory_file`),
+a file in RAM (:func:`hdt_pipeline.formats.bonn_zip.memory_file`, removed after),
 a ``.btf`` condition is decoded from the memory-mapped factors
 (:class:`~hdt_pipeline.formats.ubo2014_reader.BtfReader`). Memory per entry is
 one member's bytes or one decoded condition, so the ingest's bound holds.
@@ -157,7 +157,7 @@ class Images:
     def _member(self, entry: Entry):
         with self._lock:  # zipfile reads through one shared file position
             data = bonn_zip.member_bytes(self._zip, str(entry.file), entry.member)
-        return bonn_zip.memory_file(data)
+        return bonn_zip.memory_file(data, Path(entry.member).suffix)
 
     @staticmethod
     def _located(entry: Entry, fn, *args):

@@ -1,0 +1,507 @@
+"""The Bonn formats: read throughput, ingest memory, rate against error, a UBO2014-sized file.
+
+1. **Read throughput** of each format against the plain decode of the same bytes,
+   in the same run, one thread: a UBO2003 zip (JPEG) and an ATRIUM zip (HDR) of
+   81 images at UBO2003's 256 x 256 px read
+   member by member in place (:class:`~hdt_pipeline.formats.bonn_zip.BonnZip`)
+   against OpenImageIO reading the same member bytes as files (page-cached); a
+   ``.btf`` read condition by condition (:class:`~hdt_pipeline.formats.ubo2014_reader.
+   BtfReader`) against numpy decoding the same half planes and multiplying them.
+   Target: ratio (plain time / ours) >= 0.7.
+2. **Ingest memory**: ``hdt ingest`` of a zip and of a ``.btf`` with few and with many
+   conditions, in subprocesses (peak RSS, :func:`benchmarks.memory.measure`); flat
+   means the larger peak is within 25 % (and 32 MB) of the smaller.
+3. **Rate against error** on the towel (paper127 at 128 px: 16,129 x 128 x 128):
+   one randomized SVD sketch (rank 64 + 10, two passes) gives every K's factorization
+   (the truncation is an orthogonal projection, so its error is exact from the
+   singular values); each K is written as a half ``.btf`` and its bytes give the
+   ratio against the float16 store; the file's own error is also measured by
+   decoding every condition for some K. Beside it: the analysis's subsampling at
+   the same bytes (the greedy ranking's top m conditions, m = file bytes / bytes
+   of one condition, the others interpolated, :func:`~hdt_pipeline.analysis.
+   reconstruction.reconstruction_error`) and the float16 store itself (its error
+   against the float32 renders, on a sample of conditions). Goal: ratio >= 200:1
+   at relative RMSE <= 3 %.
+4. **A UBO2014-sized file**: 22,801 conditions (ubo151) x 400 x 400, K = 32, half,
+   written from random factors directly (:func:`~hdt_pipeline.formats.
+   ubo2014_writer.write_factors`, 35 MB): one condition read (target <= 50 ms, the
+   median of 21 after a warm-up), and ``hdt ingest --size 128`` of the whole file
+   with its peak RSS.
+
+``--quick`` shrinks every part (grids ``coarse``/``medium``, 32-100 px).
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from hdt_pipeline import grids, images
+from hdt_pipeline.capture import capture_store
+from hdt_pipeline.capture.render import render_conditions
+from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
+from hdt_pipeline.formats import factorize
+from hdt_pipeline.formats.bonn_zip import BonnZip, member_name
+from hdt_pipeline.formats.ubo2014_reader import BtfReader
+from hdt_pipeline.formats.ubo2014_writer import product_layout, truncated_factors, write_factors
+from hdt_pipeline.progress import ProgressFn, report
+from hdt_pipeline.store import open_store, read_conditions
+
+from . import BenchResult, Table
+from .memory import measure
+
+MB = 1024 * 1024
+#: read throughput: plain time / ours must be at least this
+RATIO_TARGET = 0.7
+#: ingest peak: the larger run within this factor (and FLAT_SLACK) of the smaller
+FLAT_FACTOR = 1.25
+FLAT_SLACK = 32 * MB
+#: the delivery goal of issue 17
+GOAL_RATIO = 200.0
+GOAL_ERROR = 0.03
+#: one-condition read of the UBO2014-sized file, seconds
+ONE_CONDITION_TARGET = 0.050
+KS = (4, 8, 16, 24, 32, 48, 64)
+OVERSAMPLE = 10
+
+#: quick / full sizes
+SIZES = {
+    True: {
+        "read_grid": "coarse-light",
+        "read_px": 128,
+        "zip_grid": "coarse",
+        "zip_px": 32,
+        "zip_small": "coarse-light",
+        "btf_grid": "medium",
+        "btf_px": 64,
+        "btf_small": "coarse",
+        "towel_grid": "medium",
+        "towel_px": 32,
+        "measured_ks": KS,
+        "ubo_grid": "medium",
+        "ubo_px": 100,
+        "ubo_size": 32,
+    },
+    False: {
+        "read_grid": "ubo81-light",
+        "read_px": 256,
+        "zip_grid": "ubo81",
+        "zip_px": 64,
+        "zip_small": "ubo81-light",
+        "btf_grid": "paper127",
+        "btf_px": 128,
+        "btf_small": "coarse",
+        "towel_grid": "paper127",
+        "towel_px": 128,
+        "measured_ks": (8, 32),
+        "ubo_grid": "ubo151",
+        "ubo_px": 400,
+        "ubo_size": 128,
+    },
+}
+
+
+def _best(fn, repeats: int = 2) -> float:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return min(out)
+
+
+# --------------------------------------------------------------------------- test files
+def write_archive(path: Path, grid_name: str, size: int, ext: str, folder: Path | None = None):
+    """A Bonn archive of the towel on a grid; with ``folder``, the same bytes as files too."""
+    g = grids.grid(grid_name)
+    tmp = path.parent / f"enc{ext}"
+    tmp.mkdir(exist_ok=True)
+    if folder is not None:
+        folder.mkdir(exist_ok=True)
+    space, depth = (SRGB_REC709, "uint8") if ext == ".jpg" else (LINEAR_REC709, "float")
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as zf:
+        for start in range(0, g.n, 256):
+            cond = g.conditions[start : start + 256]
+            px = np.clip(render_conditions("towel", cond, size), 0.0, 1.0)
+            for c, p in zip(np.degrees(cond), px, strict=True):
+                name = member_name(*c, ext)
+                images.write_image(tmp / f"x{ext}", p, space, depth)
+                blob = (tmp / f"x{ext}").read_bytes()
+                zf.writestr(name, blob)
+                if folder is not None:
+                    (folder / name).write_bytes(blob)
+    shutil.rmtree(tmp)
+    return g
+
+
+def write_synthetic_btf(path: Path, grid_name: str, size: int, k: int, seed: int = 0) -> int:
+    """A DFMF file of random rank-``k`` factors (half) on a named grid; returns its bytes.
+
+    Positive-leaning values near 0.3 (a first component that dominates), as measured data.
+    """
+    g = grids.grid(grid_name)
+    views, lights, _ = product_layout(g.conditions)
+    n, p = g.n, size * size
+    rng = np.random.default_rng(seed)
+    factors = []
+    for _ in range(3):
+        u = rng.standard_normal((n, k)) * 0.3
+        u[:, 0] = 1.0 + 0.2 * rng.random(n)
+        sxv = rng.standard_normal((p, k)) * 0.02
+        sxv[:, 0] = 0.3 + 0.1 * rng.random(p)
+        factors.append((np.linalg.norm(sxv, axis=0), u, sxv))
+    return write_factors(
+        path,
+        factors,
+        views=views,
+        lights=lights,
+        height=size,
+        width=size,
+        channel_names=("R", "G", "B"),
+        scalar="half",
+    )
+
+
+# --------------------------------------------------------------------------- 1. throughput
+def _zip_throughput(workdir: Path, grid_name: str, size: int, ext: str) -> list:
+    archive, folder = workdir / f"read{ext}.zip", workdir / f"read{ext}"
+    g = write_archive(archive, grid_name, size, ext, folder)
+    files = sorted(folder.iterdir())
+    with BonnZip(archive) as z:
+        t_ours = _best(lambda: [z.read(i) for i in range(z.listing.n)])
+    t_plain = _best(lambda: [images.read_image(f) for f in files])
+    shutil.rmtree(folder)
+    fmt = "UBO2003 zip (JPEG)" if ext == ".jpg" else "ATRIUM zip (HDR)"
+    return [
+        fmt,
+        g.n,
+        f"{size} px",
+        t_ours,
+        t_plain,
+        t_plain / t_ours,
+        "OIIO reading the same member bytes as files",
+    ]
+
+
+def _btf_throughput(workdir: Path, grid_name: str, size: int) -> list:
+    path = workdir / "read.btf"
+    write_synthetic_btf(path, grid_name, size, 32)
+    rows = np.random.default_rng(1).integers(0, grids.grid(grid_name).n, 64)
+    with BtfReader(path) as btf:
+        btf.read_condition(0)  # compile / load the kernels
+        t_ours = _best(lambda: [btf.read_condition(int(r)) for r in rows])
+        raw = path.read_bytes()  # the same bytes, in memory
+        planes = btf.header.planes
+
+        def plain() -> None:
+            for r in rows:
+                for pl in planes:
+                    u = np.frombuffer(
+                        raw, "<f2", pl.components, pl.u_offset + 2 * r * pl.components
+                    )
+                    sxv = np.frombuffer(raw, "<f2", pl.cols * pl.components, pl.sxv_offset)
+                    sxv.reshape(pl.cols, pl.components).astype(np.float32) @ u.astype(np.float32)
+
+        t_plain = _best(plain)
+    path.unlink()
+    return [
+        "UBO2014 .btf (DFMF, half, K = 32)",
+        len(rows),
+        f"{size} px",
+        t_ours,
+        t_plain,
+        t_plain / t_ours,
+        "numpy: half planes -> float32, matrix-vector product",
+    ]
+
+
+# --------------------------------------------------------------------------- 2. memory
+def _ingest_peaks(workdir: Path, sizes: dict) -> tuple[list, dict]:
+    rows, checks = [], {}
+    logs = workdir / "logs"
+    logs.mkdir(exist_ok=True)
+    cases = [
+        ("zip (JPEG)", ".zip", sizes["zip_small"], sizes["zip_grid"], sizes["zip_px"]),
+        (".btf (K = 16)", ".btf", sizes["btf_small"], sizes["btf_grid"], sizes["btf_px"]),
+    ]
+    for label, suffix, small, large, px in cases:
+        peaks = []
+        for grid_name in (small, large):
+            src = workdir / f"mem-{grid_name}{suffix}"
+            if suffix == ".zip":
+                write_archive(src, grid_name, px, ".jpg")
+            else:
+                write_synthetic_btf(src, grid_name, px, 16)
+            store = workdir / "mem.hdt"
+            m = measure(["ingest", src, "--out", store], logs / f"{grid_name}{suffix}.log")
+            n = grids.grid(grid_name).n
+            rows.append(
+                [
+                    label,
+                    grid_name,
+                    n,
+                    f"{px} px",
+                    src.stat().st_size / MB,
+                    m.peak_rss / MB,
+                    m.seconds,
+                ]
+            )
+            peaks.append(m.peak_rss)
+            src.unlink()
+            shutil.rmtree(store)
+        checks[f"ingest {label}: peak RSS flat in the number of conditions"] = peaks[1] <= max(
+            FLAT_FACTOR * peaks[0], peaks[0] + FLAT_SLACK
+        )
+    return rows, checks
+
+
+# --------------------------------------------------------------------------- 3. rate / error
+def _rate_error(workdir: Path, sizes: dict, progress: ProgressFn | None) -> tuple[list, dict, Path]:
+    from hdt_pipeline.analysis import AnalysisParams, analyze
+    from hdt_pipeline.analysis.reconstruction import reconstruction_error
+    from hdt_pipeline.store import groups, read_group
+
+    grid_name, px = sizes["towel_grid"], sizes["towel_px"]
+    store_path = capture_store(workdir / "towel.hdt", "towel", grid_name, px)
+    st = open_store(store_path)
+    h, w, c = st.shape
+    n, p = st.n, h * w
+    one_condition = p * c * 2
+    f16_bytes = n * one_condition
+    views, lights, file_row = product_layout(st.conditions)
+    block = max(1, (64 * MB) // (p * c * 4))
+    t0 = time.perf_counter()
+    sk = factorize.sketch(
+        lambda a, b: read_conditions(st, np.arange(a, b)),
+        n,
+        p,
+        c,
+        max(KS) + OVERSAMPLE,
+        block=block,
+        progress=progress,
+    )
+    t_sketch = time.perf_counter() - t0
+    kept_sq = np.cumsum(sk.s**2, axis=1)  # (C, l)
+    total = sk.norm2.sum()
+    files = {}
+    for k in KS:
+        path = workdir / f"towel-k{k}.btf"
+        size = write_factors(
+            path,
+            truncated_factors(sk, (k,) * c, file_row),
+            views=views,
+            lights=lights,
+            height=h,
+            width=w,
+            channel_names=("R", "G", "B"),
+        )
+        files[k] = (path, size)
+    # the analysis's subsampling at the same bytes: top m of one greedy ranking
+    m_of = {k: max(1, min(n - 1, files[k][1] // one_condition)) for k in KS}
+    analyze(store_path, AnalysisParams(keep=max(m_of.values()), method="greedy", refine=0))
+    arrays, _ = read_group(store_path, groups.ANALYSIS)
+    ranking = np.asarray(arrays["ranking"], np.int64)
+    rows = []
+    for k in KS:
+        path, size = files[k]
+        exact = float(np.sqrt(max(total - kept_sq[:, k - 1].sum(), 0.0) / total))
+        measured = _file_error(path, st, file_row) if k in sizes["measured_ks"] else None
+        sub = reconstruction_error(st, ranking[: m_of[k]])["rel_rmse"]
+        rows.append([k, size / MB, f16_bytes / size, exact, measured, m_of[k], sub])
+        path.unlink()
+    f16_err = _float16_error(st, grid_name, px)
+    plot = _plot_rate(rows, f16_err, workdir / "formats_rate.png", f"{grid_name} {n} x {px} px")
+    best = [r for r in rows if r[2] >= GOAL_RATIO]
+    checks = {
+        f"rate/error goal: ratio >= {GOAL_RATIO:g}:1 at relative RMSE <= {GOAL_ERROR:.0%}": bool(
+            best and min(r[4] if r[4] is not None else r[3] for r in best) <= GOAL_ERROR
+        ),
+        "factorized beats subsampling at the same bytes for every K": all(
+            (r[4] if r[4] is not None else r[3]) < r[6] for r in rows
+        ),
+    }
+    shutil.rmtree(store_path)
+    rows.append(["float16 zarr (the store)", f16_bytes / MB, 1.0, f16_err, f16_err, n, 0.0])
+    return rows, {"checks": checks, "sketch_s": t_sketch, "n": n, "px": px, "grid": grid_name}, plot
+
+
+def _file_error(path: Path, st, file_row: np.ndarray) -> float:
+    """Relative RMSE of a ``.btf`` file's decoded values against the store, every condition."""
+    store_row = np.empty_like(file_row)
+    store_row[file_row] = np.arange(file_row.size)
+    num = den = 0.0
+    with BtfReader(path) as btf:
+        for start in range(0, btf.header.n_conditions, 256):
+            rows = np.arange(start, min(start + 256, btf.header.n_conditions))
+            got = btf.read_conditions(rows).astype(np.float64)
+            want = read_conditions(st, store_row[rows]).astype(np.float64)
+            num += float(((got - want) ** 2).sum())
+            den += float((want**2).sum())
+    return float(np.sqrt(num / den))
+
+
+def _float16_error(st, grid_name: str, px: int) -> float:
+    """The float16 store against the float32 renders, on every 16th condition."""
+    idx = np.arange(0, st.n, 16)
+    truth = render_conditions("towel", st.conditions[idx], px).astype(np.float64)
+    got = read_conditions(st, idx).astype(np.float64)
+    return float(np.sqrt(((got - truth) ** 2).sum() / (truth**2).sum()))
+
+
+def _plot_rate(rows: list, f16_err: float, out: Path, what: str) -> Path:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 4.2), dpi=100)
+    ax = fig.add_subplot(1, 1, 1)
+    ratio = [r[2] for r in rows]
+    ax.plot(ratio, [r[3] for r in rows], "o-", label="factorized .btf (SVD error)")
+    meas = [(r[2], r[4]) for r in rows if r[4] is not None]
+    if meas:
+        ax.plot(*zip(*meas, strict=True), "kx", ms=9, label="factorized .btf, file decoded")
+    ax.plot(ratio, [r[6] for r in rows], "s--", label="subsampling + interpolation, same bytes")
+    ax.plot([1.0], [f16_err], "D", label="float16 store (vs float32)")
+    for r in rows:
+        ax.annotate(
+            f"K={r[0]}", (r[2], r[3]), textcoords="offset points", xytext=(4, 4), fontsize=7
+        )
+    ax.axvline(GOAL_RATIO, color="grey", lw=0.8, ls=":")
+    ax.axhline(GOAL_ERROR, color="grey", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("compression ratio against the float16 store")
+    ax.set_ylabel("relative RMSE over every condition")
+    ax.set_title(f"Rate against error: towel, {what}", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(out)
+    return out
+
+
+# --------------------------------------------------------------------------- 4. UBO2014 size
+def _ubo_sized(workdir: Path, sizes: dict) -> tuple[list, dict]:
+    grid_name, px = sizes["ubo_grid"], sizes["ubo_px"]
+    path = workdir / "ubo-sized.btf"
+    t0 = time.perf_counter()
+    nbytes = write_synthetic_btf(path, grid_name, px, 32)
+    t_write = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    with BtfReader(path) as btf:
+        t_open = time.perf_counter() - t0
+        btf.read_condition(0)  # warm-up: kernels and the first pages
+        times = []
+        for r in np.random.default_rng(2).integers(0, btf.header.n_conditions, 21):
+            t0 = time.perf_counter()
+            btf.read_condition(int(r))
+            times.append(time.perf_counter() - t0)
+        n = btf.header.n_conditions
+    store = workdir / "ubo-sized.hdt"
+    logs = workdir / "logs"
+    logs.mkdir(exist_ok=True)
+    m = measure(["ingest", path, "--out", store, "--size", sizes["ubo_size"]], logs / "ubo.log")
+    st = open_store(store)
+    store_mb = st.n * int(np.prod(st.shape)) * 2 / MB
+    shutil.rmtree(store)
+    path.unlink()
+    median = float(np.median(times))
+    row = [
+        f"{grid_name}: {n} x {px} x {px}, K = 32 half",
+        nbytes / MB,
+        t_write,
+        t_open,
+        median * 1e3,
+        max(times) * 1e3,
+        sizes["ubo_size"],
+        m.seconds,
+        m.peak_rss / MB,
+        store_mb,
+    ]
+    return [row], {f"one condition of {n} x {px} px read in <= 50 ms": median <= 0.050}
+
+
+# --------------------------------------------------------------------------- run
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    sizes = SIZES[quick]
+    report(progress, 0, 4, "read throughput")
+    reads = [
+        _zip_throughput(workdir, sizes["read_grid"], sizes["read_px"], ".jpg"),
+        _zip_throughput(workdir, sizes["read_grid"], sizes["read_px"], ".hdr"),
+        _btf_throughput(workdir, sizes["btf_grid"], sizes["btf_px"]),
+    ]
+    checks = {f"read {r[0]}: ratio >= {RATIO_TARGET}": r[5] >= RATIO_TARGET for r in reads}
+    report(progress, 1, 4, "ingest memory")
+    peaks, peak_checks = _ingest_peaks(workdir, sizes)
+    checks.update(peak_checks)
+    report(progress, 2, 4, "rate / error")
+    rate_rows, info, plot = _rate_error(workdir, sizes, None)
+    checks.update(info["checks"])
+    report(progress, 3, 4, "UBO2014-sized file")
+    ubo_rows, ubo_checks = _ubo_sized(workdir, sizes)
+    checks.update(ubo_checks)
+    report(progress, 4, 4, "done")
+    tables = [
+        Table(
+            title="Read throughput against the plain decode of the same bytes (one thread)",
+            columns=[
+                "format",
+                "conditions",
+                "size",
+                "ours s",
+                "plain s",
+                "ratio plain/ours",
+                "plain decode",
+            ],
+            rows=reads,
+            note="best of 2; ratio >= 1: ours is faster. Zip members are read in place into an "
+            "file in RAM (tmpfs); the plain loop reads the same bytes from page-cached files.",
+        ),
+        Table(
+            title="Ingest peak RSS against the number of conditions (subprocesses)",
+            columns=["source", "grid", "conditions", "size", "file MB", "peak RSS MB", "s"],
+            rows=peaks,
+            note="RSS includes the interpreter and its libraries.",
+        ),
+        Table(
+            title=f"Rate against error: towel, {info['grid']} ({info['n']} conditions) at "
+            f"{info['px']} px",
+            columns=[
+                "K",
+                "file MB",
+                "ratio vs float16",
+                "rel RMSE (SVD)",
+                "rel RMSE (file decoded)",
+                "subsampling: kept",
+                "subsampling rel RMSE",
+            ],
+            rows=rate_rows,
+            note=f"one sketch of rank {max(KS)} + {OVERSAMPLE} ({info['sketch_s']:.1f} s, two "
+            "passes) gives every K; rel RMSE = sqrt(sum (x - x_K)^2 / sum x^2) over every "
+            "texel, channel and condition, against the float16 store. 'file decoded': the half "
+            ".btf read back and compared on every condition. Subsampling: the greedy ranking's "
+            "top m conditions (m = the file's bytes / one condition's), the others interpolated "
+            "as the analysis does. float16 row: the store against the float32 renders (every "
+            "16th condition).",
+        ),
+        Table(
+            title="A UBO2014-sized file (random factors, written directly)",
+            columns=[
+                "file",
+                "file MB",
+                "write s",
+                "open s",
+                "one condition ms (median)",
+                "max ms",
+                "ingest --size",
+                "ingest s",
+                "ingest peak RSS MB",
+                "store MB",
+            ],
+            rows=ubo_rows,
+            note="one condition: the median of 21 random conditions after one warm-up read.",
+        ),
+    ]
+    return BenchResult(stage="formats", tables=tables, checks=checks, plots=[str(plot)])
