@@ -46,7 +46,12 @@ def light_only():
 
 
 @pytest.mark.parametrize("ext", [".jpg", ".hdr"])
-def test_ingest_reads_a_bonn_zip_in_place(tmp_path, capsys, light_only, ext):
+def test_ingest_reads_a_bonn_zip_in_place(tmp_path, capsys, light_only, ext, monkeypatch):
+    from hdt_pipeline.formats import bonn_zip
+
+    shm = tmp_path / "shm"  # where members are decoded from (tmpfs by default)
+    shm.mkdir()
+    monkeypatch.setattr(bonn_zip, "SHM", shm)
     g, px = light_only
     perm = np.random.default_rng(1).permutation(g.n)
     archive = tmp_path / f"wool{ext}.zip"
@@ -55,6 +60,7 @@ def test_ingest_reads_a_bonn_zip_in_place(tmp_path, capsys, light_only, ext):
     code, s = hdt(capsys, "ingest", archive, "--out", tmp_path / "s.hdt", "--working-space", LIN)
     assert code == 0, s
     assert only(tmp_path) == sorted([*before, "s.hdt"])  # nothing unpacked beside the store
+    assert only(shm) == []  # each member's RAM file is removed once read
     assert s["grid"] == "ubo81-light" and s["conditions"] == 81 and s["source"]["kind"] == "archive"
     st = open_store(s["store"])
     np.testing.assert_allclose(st.conditions, g.conditions, atol=1e-12)
