@@ -414,3 +414,11 @@ def test_render_accepts_a_store_ingested_from_rgba(tmp_path, capsys):
     )
     assert code == 0, s
     assert s["pixels_covered"] > 0
+
+
+def test_a_pipeline_material_may_be_a_bonn_file(tmp_path, light_only):
+    from hdt_pipeline.pipeline.config import listed_images
+
+    g, px = light_only
+    build_zip(tmp_path / "a.zip", g.conditions, px, ".hdr")
+    assert listed_images(tmp_path / "a.zip") == ()  # the archive's own fingerprint covers it

@@ -19,8 +19,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "source",
         type=Path,
-        help="capture.json, a folder holding one, or a folder of Bonn-named images "
-        "tl{theta_light}_pl{phi_light}_tv{theta_view}_pv{phi_view}.{ext} (degrees)",
+        help="capture.json, a folder holding one, a folder of Bonn-named images "
+        "tl{theta_light}_pl{phi_light}_tv{theta_view}_pv{phi_view}.{ext} (degrees), a "
+        "UBO2003 / ATRIUM .zip (read in place) or a UBO2014 .btf",
     )
     p.add_argument("--out", type=Path, required=True, help="the STORE.hdt to write")
     add_options(p, IngestParams)

@@ -36,11 +36,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "ingest": (
         "hdt_pipeline.cli.ingest",
-        "calibrated captures (any OCIO colour space) into a store",
+        "calibrated captures (any OCIO colour space; a Bonn .zip or .btf) into a store",
     ),
     "export": (
         "hdt_pipeline.cli.export",
-        "one condition (captured or synthesized) out as an image",
+        "one condition (captured or synthesized) out as an image, or the store as a factorized"
+        " UBO2014 .btf",
     ),
     "analyze": (
         "hdt_pipeline.cli.analyze",

@@ -70,10 +70,16 @@ class ExportParams:
                 raise ParameterError(
                     "components", "--format btf needs exactly one of --components and --max-error"
                 )
-            if c is not None or self.synthesis is not None:
+            extra = [
+                name
+                for name in ("condition", "synthesis", "colorspace", "bit_depth")
+                if getattr(self, name) is not None
+            ]
+            if extra:
                 raise ParameterError(
-                    "condition" if c is not None else "synthesis",
-                    "--format btf writes every condition of the exemplar; drop it",
+                    extra[0],
+                    "--format btf writes every condition of the exemplar in the working space;"
+                    " drop it",
                 )
             return
         if self.components is not None or self.max_error is not None:

@@ -98,12 +98,12 @@ def listed_images(source: Path) -> tuple[Path, ...]:
     """The images a capture manifest lists (``source`` a manifest, or a folder holding one).
 
     A folder of Bonn-named images has no list: the folder's own fingerprint
-    (every file's size and mtime) covers them.
+    (every file's size and mtime) covers them; a Bonn ``.zip`` or ``.btf`` is one file.
     """
     from ..ingest.manifest import MANIFEST_NAME, load_manifest
 
     manifest = source if source.is_file() else source / MANIFEST_NAME
-    if not manifest.is_file():
+    if not manifest.is_file() or manifest.suffix.lower() in (".zip", ".btf"):
         return ()
     return tuple(e.file for e in load_manifest(manifest).entries)
 
