@@ -376,7 +376,7 @@ def _plot_rate(rows: list, f16_err: float, out: Path, what: str) -> Path:
     ax.set_ylabel("relative RMSE over every condition")
     ax.set_title(f"Rate against error: towel, {what}", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=8, loc="center left")
     fig.tight_layout()
     fig.savefig(out)
     return out

@@ -516,3 +516,24 @@ def test_light_count_differs_between_views(tmp_path):
     data[second_view : second_view + 4] = struct.pack("<I", n_lights + 1)
     path.write_bytes(bytes(data))
     _fail(path, "views[1].n_lights", "the light table must be the same")
+
+
+def test_resampled_reader_is_the_resampled_conditions(tmp_path):
+    from hdt_pipeline.ingest.resample import resample
+
+    build_btf(tmp_path / "a.btf", width=8, height=6, scalar_sizes=(2, 2, 2), ks=(3, 2, 3))
+    with BtfReader(tmp_path / "a.btf") as btf:
+        small = btf.resampled(3, 4, resample)
+        assert (small.height, small.width) == (3, 4) and btf.height == 6
+        for r in (0, 5):
+            np.testing.assert_allclose(
+                small.read_condition(r),
+                resample(btf.read_condition(r), (3, 4)),
+                rtol=1e-5,
+                atol=1e-6,
+            )
+    build_btf(tmp_path / "y.btf", color_model=11)
+    with BtfReader(tmp_path / "y.btf") as btf:
+        assert not btf.linear
+        with pytest.raises(FormatError, match="colour model 0"):
+            btf.resampled(2, 2, resample)

@@ -236,9 +236,34 @@ def test_ingest_btf_streams_it_into_a_store(tmp_path, capsys, towel_store):
         LIN,
     )
     assert code == 0, s
+    # resampled once in the factors: the resampled conditions, up to rounding
     small = read_conditions(open_store(s["store"]), [3, 17])
     for j, i in enumerate([3, 17]):
-        np.testing.assert_allclose(small[j], resample(want[i], (4, 4)), rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(small[j], resample(want[i], (4, 4)), rtol=1e-5, atol=1e-6)
+    assert s["source"]["size"] == [8, 8]
+    # a non-linear conversion (the file declared sRGB-encoded) resamples every condition
+    code, s = hdt(
+        capsys,
+        "ingest",
+        btf_path,
+        "--out",
+        tmp_path / "e.hdt",
+        "--size",
+        "4",
+        "--dtype",
+        "float32",
+        "--colorspace",
+        "sRGB Encoded Rec.709 (sRGB)",
+        "--working-space",
+        LIN,
+    )
+    assert code == 0, s
+    from hdt_pipeline import colour
+
+    enc = colour.convert(want[3], "sRGB Encoded Rec.709 (sRGB)", LIN)
+    np.testing.assert_allclose(
+        read_conditions(open_store(s["store"]), 3), resample(enc, (4, 4)), rtol=1e-5, atol=1e-6
+    )
 
 
 def test_render_reads_a_btf_directly(tmp_path, capsys):

@@ -35,7 +35,9 @@ when the file's cosine flag is 0 the decoded values are multiplied by it.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +45,13 @@ import numpy as np
 from .. import grids
 from ..errors import FormatError
 from ._kernels import HALF_TABLE, dot_half_rows, dot_rows
-from .ubo2014_layout import COLOR_MODEL_YLOG_UV_DIV_Y, BtfHeader, Planes, parse_header
+from .ubo2014_layout import (
+    COLOR_MODEL_RGB,
+    COLOR_MODEL_YLOG_UV_DIV_Y,
+    BtfHeader,
+    Planes,
+    parse_header,
+)
 
 #: Epsilon of the Bonn log encodings (``drr_eps`` in btflib).
 DRR_EPS = 1e-5
@@ -146,6 +154,52 @@ class BtfReader:
         """Channel ``channel``'s (U, S*V) as float32 copies: ((n, K), (width * height, K))."""
         ch = self._channels[channel]
         return _decode(ch.u, ch.half), _decode(ch.sxv, ch.half)
+
+    @property
+    def linear(self) -> bool:
+        """True when the decoded values are linear in the factors (colour model 0, no
+        dynamic-range reduction): then resampling S*V resamples every condition."""
+        h = self.header
+        return h.color_model == COLOR_MODEL_RGB and not h.dynamic_range_reduction
+
+    def resampled(
+        self,
+        height: int,
+        width: int,
+        resize: Callable[[np.ndarray, tuple[int, int]], np.ndarray],
+    ) -> BtfReader:
+        """A reader of the same file whose conditions come out at (height, width).
+
+        Every channel's S*V plane, as a (H, W, K) float32 image, goes through
+        ``resize(image, (height, width)) -> (height, width, K)`` once; a linear
+        resampling filter then gives exactly (up to rounding) the resampled
+        conditions, at a tenth of the cost per condition for 400 -> 128 px.
+
+        Raises
+        ------
+        FormatError : the file's decode is not linear (:attr:`linear`).
+        """
+        if not self.linear:
+            raise FormatError(
+                self.path,
+                "resampling in the factors needs colour model 0 without dynamic-range reduction",
+                field="color_model",
+            )
+        out = copy.copy(self)
+        planes = {}
+        channels = []
+        for ch in self._channels:
+            key = id(ch.sxv)  # FMF channels share one S*V plane
+            if key not in planes:
+                img = _decode(ch.sxv, ch.half).reshape(self.height, self.width, -1)
+                planes[key] = np.ascontiguousarray(
+                    resize(img, (height, width)), dtype=np.float32
+                ).reshape(height * width, -1)
+            # both planes in float32 now (U is small: conditions x K)
+            channels.append(_Channel(u=_decode(ch.u, ch.half), sxv=planes[key], half=False))
+        out._channels = tuple(channels)
+        out.height, out.width = height, width
+        return out
 
     # ------------------------------------------------------------------ reads
     def _index(self, index) -> np.ndarray:

@@ -13,6 +13,11 @@ a ``.btf`` condition is decoded from the memory-mapped factors
 (:class:`~hdt_pipeline.formats.ubo2014_reader.BtfReader`). Memory per entry is
 one member's bytes or one decoded condition, so the ingest's bound holds.
 
+Resampling (``--size``) a ``.btf`` whose decode is linear resamples its S*V
+planes once instead of every condition (:meth:`Images.resample_factors`; the
+ingest does so only when the colour conversion is a matrix, which commutes with
+the filter): the same values up to rounding, at a fraction of the cost.
+
 Colour: a zip's ``.jpg`` members are sRGB-encoded, its ``.hdr`` members linear
 Rec.709; a ``.btf`` holds the colour space our writer names in its XML, else
 linear Rec.709. ``--colorspace`` overrides either.
@@ -36,6 +41,7 @@ from ..formats.ubo2014_reader import BtfReader
 from ..hashing import file_checksum
 from ..images import ImageInfo, read_image, read_info
 from .manifest import OPTION, Capture, Entry
+from .resample import resample
 
 #: Where a container's implied colour space is said to come from, in messages.
 FROM_FORMAT = "format"
@@ -107,6 +113,15 @@ class Images:
         self._lock = threading.Lock()
         self._zip = zipfile.ZipFile(capture.source) if capture.kind == "archive" else None
         self._btf = BtfReader(capture.source) if capture.kind == "btf" else None
+
+    def resample_factors(self, shape: tuple[int, int], filter_name: str) -> bool:
+        """Have a ``.btf``'s conditions come out at ``shape`` by resampling its S*V
+        planes once (:meth:`BtfReader.resampled`); False (nothing changed) for other
+        sources or a non-linear decode."""
+        if self._btf is None or not self._btf.linear:
+            return False
+        self._btf = self._btf.resampled(*shape, lambda img, to: resample(img, to, filter_name))
+        return True
 
     def header(self, entry: Entry) -> ImageInfo:
         """The entry's image header (no pixels decoded). Raises ImageError / FormatError."""

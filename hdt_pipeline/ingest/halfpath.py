@@ -42,6 +42,20 @@ def is_identity(config: str, src: str, dst: str) -> bool:
     return src == dst or _processor(config, src, dst).isNoOp()
 
 
+@cache
+def is_matrix(config: str, src: str, dst: str) -> bool:
+    """True when ``src`` -> ``dst`` is linear: a no-op or one offset-free matrix
+    (so it commutes with resampling)."""
+    if is_identity(config, src, dst):
+        return True
+    group = list(_processor(config, src, dst).createGroupTransform())
+    return (
+        len(group) == 1
+        and isinstance(group[0], ocio.MatrixTransform)
+        and not any(group[0].getOffset())
+    )
+
+
 def _probe() -> np.ndarray:
     """(n, 3) float16 probe pixels, finite, of every sign and magnitude."""
     rng = np.random.default_rng(_PROBE_SEED)

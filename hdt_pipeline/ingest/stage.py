@@ -42,7 +42,7 @@ from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..store import StoreWriter, Tiles, tile_block
 from .containers import Images
-from .halfpath import half_to_half
+from .halfpath import half_to_half, is_matrix
 from .manifest import Capture, Entry, load_capture
 from .params import IngestParams
 from .resample import resample, target_shape
@@ -201,6 +201,12 @@ def _ingest(
     h, w, c = checked.shape
     oh, ow = target_shape(h, w, params.size)
     n = len(capture.entries)
+    if (
+        (oh, ow) != (h, w)
+        and all(is_matrix(config, cs, checked.working) for cs in set(checked.colorspaces))
+        and images.resample_factors((oh, ow), params.filter)
+    ):
+        checked = dataclasses.replace(checked, shape=(oh, ow, c))  # conditions come resampled
     attrs = {
         "grid": capture.grid or "manifest",
         "colorspace": {
