@@ -105,13 +105,20 @@ SIZES = {
 }
 
 
-def _best(fn, repeats: int = 2) -> float:
-    out = []
+#: repeats of each timed read loop (ours and the plain one alternate; the best counts)
+REPEATS = 5
+
+
+def _best_pair(ours, plain, repeats: int = REPEATS) -> tuple[float, float]:
+    """Best seconds of ``ours()`` and of ``plain()``, run alternately (the machine is shared:
+    alternating keeps a busy spell from landing on one side only)."""
+    best = [float("inf"), float("inf")]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return min(out)
+        for i, fn in enumerate((ours, plain)):
+            t0 = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return best[0], best[1]
 
 
 # --------------------------------------------------------------------------- test files
@@ -172,8 +179,10 @@ def _zip_throughput(workdir: Path, grid_name: str, size: int, ext: str) -> list:
     g = write_archive(archive, grid_name, size, ext, folder)
     files = sorted(folder.iterdir())
     with BonnZip(archive) as z:
-        t_ours = _best(lambda: [z.read(i) for i in range(z.listing.n)])
-    t_plain = _best(lambda: [images.read_image(f) for f in files])
+        t_ours, t_plain = _best_pair(
+            lambda: [z.read(i) for i in range(z.listing.n)],
+            lambda: [images.read_image(f) for f in files],
+        )
     shutil.rmtree(folder)
     fmt = "UBO2003 zip (JPEG)" if ext == ".jpg" else "ATRIUM zip (HDR)"
     return [
@@ -193,7 +202,6 @@ def _btf_throughput(workdir: Path, grid_name: str, size: int) -> list:
     rows = np.random.default_rng(1).integers(0, grids.grid(grid_name).n, 64)
     with BtfReader(path) as btf:
         btf.read_condition(0)  # compile / load the kernels
-        t_ours = _best(lambda: [btf.read_condition(int(r)) for r in rows])
         raw = path.read_bytes()  # the same bytes, in memory
         planes = btf.header.planes
 
@@ -206,7 +214,7 @@ def _btf_throughput(workdir: Path, grid_name: str, size: int) -> list:
                     sxv = np.frombuffer(raw, "<f2", pl.cols * pl.components, pl.sxv_offset)
                     sxv.reshape(pl.cols, pl.components).astype(np.float32) @ u.astype(np.float32)
 
-        t_plain = _best(plain)
+        t_ours, t_plain = _best_pair(lambda: [btf.read_condition(int(r)) for r in rows], plain)
     path.unlink()
     return [
         "UBO2014 .btf (DFMF, half, K = 32)",
@@ -456,8 +464,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 "plain decode",
             ],
             rows=reads,
-            note="best of 2; ratio >= 1: ours is faster. Zip members are read in place into an "
-            "file in RAM (tmpfs); the plain loop reads the same bytes from page-cached files.",
+            note=f"best of {REPEATS}, ours and plain alternating; ratio >= 1: ours is faster. "
+            "Zip members are read in place into a file in RAM (tmpfs); the plain loop reads "
+            "the same bytes from page-cached files.",
         ),
         Table(
             title="Ingest peak RSS against the number of conditions (subprocesses)",

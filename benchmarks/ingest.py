@@ -109,6 +109,7 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
     file, the tile layout of each batch (:func:`store.tile_block`); then, in wall
     seconds, the store (gathering the shards, writing, committing).
     """
+    from hdt_pipeline.ingest.containers import Images
     from hdt_pipeline.ingest.halfpath import half_to_half
     from hdt_pipeline.ingest.manifest import load_capture
     from hdt_pipeline.ingest.params import IngestParams
@@ -117,7 +118,8 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
 
     capture = load_capture(cap_dir)
     entries = capture.entries[:COST_IMAGES]
-    checked = plan(capture, _config(capture, IngestParams()), DEFAULT_WORKING)
+    with Images(capture) as images:
+        checked = plan(capture, _config(capture, IngestParams()), DEFAULT_WORKING, images)
     src, config = checked.colorspaces[0], checked.config
     steps = ("decode", "convert + checks", "CRC-32C", "tile layout", "store write")
     cost = dict.fromkeys(steps, 0.0)
