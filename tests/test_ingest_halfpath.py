@@ -8,7 +8,7 @@ import pytest
 from test_ingest_support import random_images, write_capture
 
 from hdt_pipeline import colour, colour_names, images
-from hdt_pipeline.ingest import IngestParams, ingest, stage
+from hdt_pipeline.ingest import IngestParams, containers, ingest, stage
 from hdt_pipeline.ingest import _kernels as k
 from hdt_pipeline.ingest.halfpath import half_to_half, is_identity, rgb_matrix
 from hdt_pipeline.ingest.stream import one_oiio_thread
@@ -154,13 +154,13 @@ def test_ingest_decodes_on_one_oiio_thread_and_restores_it(tmp_path, rng, monkey
     src = write_capture(tmp_path / "cap", random_images(rng, 3))
     before = oiio.get_int_attribute("threads")
     seen = []
-    real_read = stage.read_image
+    real_read = containers.read_image  # every source's pixels are read through Images
 
     def read(path, keep_half):
         seen.append(oiio.get_int_attribute("threads"))
         return real_read(path, keep_half=keep_half)
 
-    monkeypatch.setattr(stage, "read_image", read)
+    monkeypatch.setattr(containers, "read_image", read)
     ingest(src, tmp_path / "s.hdt")
     assert seen == [1, 1, 1]
     assert oiio.get_int_attribute("threads") == before
@@ -177,9 +177,9 @@ def test_half_exr_ingest_never_decodes_to_float32(tmp_path, rng, monkeypatch, wo
 
     monkeypatch.setattr(stage, "convert", refuse)
     monkeypatch.setattr(stage, "convert_to_half", refuse)
-    real_read = stage.read_image
+    real_read = containers.read_image
     monkeypatch.setattr(
-        stage, "read_image", lambda path, keep_half: real_read(path, keep_half=True)
+        containers, "read_image", lambda path, keep_half: real_read(path, keep_half=True)
     )
     params = IngestParams(working_space=working)
     assert ingest(src, tmp_path / "s.hdt", params)["conditions"] == 3
