@@ -17,32 +17,26 @@ from ..asset import (
     AssetGeometry,
     Camera,
     DirectionAngles,
-    Light,
     Material,
-    MaterialInfo,
     corner_scene,
-    look_at,
-    relative_asset_path,
     write_asset,
 )
 from ..errors import MeshError, ParameterError
-from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..store import open_source
 from ..tiles import source_map
 from .angles import surface_angles
 from .bake import bake_texture
 from .cleanup import clean_mesh
-from .meshio import read_mesh
-from .params import MapParams
-from .scene import SceneChoice, default_camera, read_scene
+from .meshio import USD_SUFFIXES, open_usd, read_mesh, up_axis_matrix
+from .params import DEFAULT_TILES_ACROSS, MapParams, params_summary
+from .scene import Frame, resolve_scene
 from .tangents import tangent_frames, vertex_normals
-from .texture import write_texture
+from .targets import split_list
+from .texture import material_info, write_texture
 from .unwrap import unwrap, weld_wedges, world_per_uv
 
 ASSET_SUFFIXES = (".usda", ".usd", ".usdc")
-#: an unwrapped mesh without --tile-size: the tile is sqrt(surface area) / this
-DEFAULT_TILES_ACROSS = 4.0
 
 
 @contextlib.contextmanager
@@ -52,32 +46,12 @@ def _timed(timings: dict[str, float], step: str):
     timings[step] = round(time.perf_counter() - t0, 4)
 
 
-def resolve_scene(params: MapParams, points: np.ndarray) -> SceneChoice:
-    """The camera and lights to map for (see :mod:`.scene` for the precedence)."""
-    cam, lights, ignored = (None, [], [])
-    if params.scene:
-        cam, lights, ignored = read_scene(params.scene)
-    if params.camera_pos is not None:
-        target = params.camera_target
-        if target is None:
-            target = 0.5 * (points.min(axis=0) + points.max(axis=0))
-        matrix = look_at(params.camera_pos, target, params.camera_up)
-        camera, camera_source = Camera(matrix[None], np.radians(params.fov)), "cli"
-    elif cam is not None:
-        camera, camera_source = cam, str(params.scene)
-    else:
-        camera, camera_source = default_camera(points, params.fov), "default"
-    if params.lights:
-        chosen, lights_source = tuple(params.lights), "cli"
-    elif lights:
-        chosen, lights_source = tuple(lights), str(params.scene)
-    else:
-        center = 0.5 * (points.min(axis=0) + points.max(axis=0))
-        towards = camera.positions[0] - center
-        if np.linalg.norm(towards) == 0.0:
-            towards = np.array([0.0, 0.0, 1.0])
-        chosen, lights_source = (Light("distant", tuple(towards)),), "default"
-    return SceneChoice(camera, chosen, camera_source, lights_source, tuple(ignored))
+def flattened_frame(mesh_path: Path) -> Frame:
+    """The :class:`Frame` of a flattened asset: Y up, a Z-up USD input turned to it."""
+    if mesh_path.suffix.lower() not in USD_SUFFIXES:
+        return Frame()
+    stage = open_usd(mesh_path)
+    return Frame("Y", up_axis_matrix(stage)[:3, :3], None, stage, str(mesh_path))
 
 
 def map_mesh(
@@ -105,13 +79,18 @@ def map_mesh(
     out_path = Path(out_path)
     if out_path.suffix.lower() not in ASSET_SUFFIXES:
         raise ParameterError("out", f"expected a {'/'.join(ASSET_SUFFIXES)} path, got {out_path}")
+    if Path(mesh_path).suffix.lower() in USD_SUFFIXES and not params.flatten:
+        from .layered import map_layered
+
+        return map_layered(mesh_path, store_path, params, out_path, progress)
     timings: dict[str, float] = {}
     steps = 9
     report(progress, 0, steps, "read")
     with _timed(timings, "read"):
         store = open_source(store_path)
         source_map(store, params.synthesis)  # fails early on an unknown synthesis
-        mesh = read_mesh(mesh_path)
+        mesh = read_mesh(mesh_path, split_list(params.prims), params.material)
+        frame = flattened_frame(Path(mesh_path))
     report(progress, 1, steps, "cleanup")
     with _timed(timings, "cleanup"):
         mesh, cleanup_counts = clean_mesh(mesh)
@@ -127,7 +106,7 @@ def map_mesh(
         frames = tangent_frames(mesh.points, mesh.faces, normals, st, wedge_vertex, corner_wedge)
     report(progress, 4, steps, "scene")
     with _timed(timings, "scene"):
-        scene = resolve_scene(params, mesh.points)
+        scene = resolve_scene(params, mesh.points, frame)
     report(progress, 5, steps, "angles")
     with _timed(timings, "angles"):
 
@@ -186,14 +165,14 @@ def map_mesh(
                 lights,
                 scene.camera,
                 scene.lights,
-                MaterialInfo(
-                    store=relative_asset_path(Path(store_path), out_path.parent),
-                    synthesis=params.synthesis,
-                    tile_size=tile_size,
-                    working_colorspace=working,
-                    texture=relative_asset_path(texture_path, out_path.parent),
-                    st_lo=tuple(bake_info["st_lo"]),
-                    st_hi=tuple(bake_info["st_hi"]),
+                material_info(
+                    out_path,
+                    store_path,
+                    params.synthesis,
+                    tile_size,
+                    working,
+                    texture_path,
+                    bake_info,
                 ),
                 meters_per_unit=mpu,
             )
@@ -218,24 +197,14 @@ def map_mesh(
             "degenerate_uv_faces": frames.degenerate_uv_faces,
             "fallback_wedges": frames.fallback_wedges,
         },
-        "camera": {
-            "source": scene.camera_source,
-            "time_samples": len(scene.camera.times),
-            "fov_deg": scene.camera.fov_deg,
-        },
-        "lights": [
-            {"kind": li.kind, "vector": list(li.vector), "intensity": li.intensity}
-            for li in scene.lights
-        ],
-        "lights_source": scene.lights_source,
-        "ignored_lights": list(scene.ignored_lights),
+        **scene.summary(),
         "below_horizon": {
             "view": [a.below_count for a in view],
             **{f"light{i}": a.below_count for i, a in enumerate(lights)},
         },
         "bake": {k: v for k, v in bake_info.items() if k != "seconds"},
         "seconds": timings,
-        "params": _params_summary(params),
+        "params": params_summary(params),
     }
 
 
@@ -262,9 +231,3 @@ def _texture_coordinates(mesh, params: MapParams, mesh_path) -> tuple[np.ndarray
     if per_uv <= 0.0 or tile <= 0.0:
         raise MeshError(str(mesh_path), "the UV layout has no area", field="uv")
     return corner_uv * (per_uv / tile), info, float(tile)
-
-
-def _params_summary(params: MapParams) -> dict:
-    d = as_dict(params)
-    d["lights"] = [as_dict(li) for li in params.lights]
-    return d
