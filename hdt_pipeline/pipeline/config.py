@@ -100,12 +100,12 @@ def listed_images(source: Path) -> tuple[str, ...]:
     """The images a capture manifest lists (``source`` a manifest, or a folder holding one).
 
     A folder of Bonn-named images has no list: the folder's own fingerprint
-    (every file's size and mtime) covers them.
+    (every file's size and mtime) covers them; a Bonn ``.zip`` or ``.btf`` is one file.
     """
     from ..ingest.manifest import MANIFEST_NAME, load_manifest
 
     manifest = source if source.is_file() else source / MANIFEST_NAME
-    if not manifest.is_file():
+    if not manifest.is_file() or manifest.suffix.lower() in (".zip", ".btf"):
         return ()
     # Only the names are needed here (to stat them): a well-formed list is read as
     # plain JSON, without the schema check of every entry that ingest does anyway
