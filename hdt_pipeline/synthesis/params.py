@@ -73,7 +73,7 @@ class SynthesisParams:
     )
     levels: int = param(
         3,
-        "pixel: pyramid levels (fewer if the exemplar is too small)",
+        "pixel, optimize: pyramid levels (fewer if the exemplar is too small)",
         lo=1,
         hi=8,
         integer=True,
@@ -84,6 +84,38 @@ class SynthesisParams:
         lo=1,
         hi=16,
         integer=True,
+    )
+    iterations: int = param(
+        3,
+        "optimize: search and vote iterations at each pyramid level",
+        lo=1,
+        hi=64,
+        integer=True,
+    )
+    uniformity: float = param(
+        0.002,
+        "optimize: weight of the spatial uniformity term",
+        lo=0.0,
+        hi=4.0,
+        notes="Kaspar et al.'s spatial uniformity: a candidate patch pays this much\n"
+        "(times the distance of two unrelated patches) for each unit by which its\n"
+        "exemplar texels are used more often than a uniform use would give; 0 =\n"
+        "plain texture optimization.",
+    )
+    patch_radius: int = param(
+        3,
+        "optimize: patch radius, (2 patch_radius + 1)^2 texels (smaller on tiny levels)",
+        lo=1,
+        hi=8,
+        integer=True,
+    )
+    start: str = param(
+        "auto",
+        "optimize: starting map of the coarsest level",
+        choices=("auto", "random", "quilt"),
+        notes="``quilt`` keeps the cells of regular textures, ``random`` avoids the\n"
+        "lattice a quilted start leaves on stochastic ones; ``auto`` picks quilt\n"
+        "when the exemplar's autocorrelation has a strong peak away from lag 0.",
     )
     radius: int = param(
         2,

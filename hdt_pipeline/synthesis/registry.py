@@ -33,4 +33,9 @@ SYNTHESIS_METHODS = Registry(
         "quilting, then the overlap texels above the threshold re-synthesized by pixel",
         frozenset({PATCHES}),
     ),
+    MethodSpec(
+        "optimize",
+        "hdt_pipeline.synthesis.optimize:optimize",
+        "texture optimization: patch votes and nearest-patch search, self-tuning (Kaspar et al.)",
+    ),
 )
