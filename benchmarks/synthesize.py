@@ -47,17 +47,14 @@ Speed
 from __future__ import annotations
 
 import dataclasses
-import shutil
-import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 
 from hdt_pipeline.capture import capture_store, store_from_texels
-from hdt_pipeline.colour import convert
-from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
-from hdt_pipeline.images import read_image, write_image
+from hdt_pipeline.contact_sheet import contact_sheet
+from hdt_pipeline.images import read_image
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import open_store, read_conditions
 from hdt_pipeline.synthesis import SynthesisParams
@@ -68,8 +65,15 @@ from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.tiles import gather
 
 from . import BenchResult, Table
+from .synthesis_peers import (
+    linear,
+    recover_source_map,
+    run_resynthesizer,
+    run_texture_synthesis,
+    srgb8,
+)
 
-METHODS = ("pixel", "quilt", "hybrid")
+METHODS = ("pixel", "quilt", "hybrid", "optimize")
 METRICS = ("patch_coherence", "seam_error", "structure")
 #: The methods table also reports (d), which the issue's checks do not use.
 REPORTED = (*METRICS, "repetition")
@@ -359,124 +363,11 @@ def _timed(fn, *args):
 
 
 # --------------------------------------------------------------------------- peers
-def _srgb8(linear: np.ndarray) -> np.ndarray:
-    enc = convert(np.ascontiguousarray(linear, np.float32), LINEAR_REC709, SRGB_REC709)
-    return np.clip(np.round(enc * 255.0), 0, 255).astype(np.uint8)
-
-
-def _linear(srgb8: np.ndarray) -> np.ndarray:
-    enc = np.ascontiguousarray(srgb8.astype(np.float32) / 255.0)
-    return convert(enc, SRGB_REC709, LINEAR_REC709)
-
-
-def recover_source_map(exemplar: np.ndarray, tile: np.ndarray) -> tuple[np.ndarray, float]:
-    """Source map of a tile whose pixels are copies of exemplar pixels (8-bit RGB).
-
-    For each tile pixel, among the exemplar pixels of exactly its colour (up to
-    64 are tried), the one whose 4 neighbours in the exemplar have the colours
-    of the tile pixel's 4 neighbours most often; pixels of a colour the
-    exemplar lacks map to (0, 0).
-
-    Returns
-    -------
-    smap : (Ho, Wo, 2) int32
-    exact : fraction of tile pixels whose colour occurs in the exemplar
-    """
-    h, w, _ = exemplar.shape
-    code_ex = (exemplar.astype(np.int64) * [65536, 256, 1]).sum(-1).ravel()
-    code_t = (tile.astype(np.int64) * [65536, 256, 1]).sum(-1)
-    order = np.argsort(code_ex, kind="stable")
-    sorted_codes = code_ex[order]
-    lo = np.searchsorted(sorted_codes, code_t, "left")
-    count = np.searchsorted(sorted_codes, code_t, "right") - lo
-    best = np.zeros(code_t.shape, np.int64)
-    best_score = np.full(code_t.shape, -1)
-    pad_ex = np.pad(code_ex.reshape(h, w), 1, constant_values=-1)
-    for j in range(min(64, int(count.max(initial=0)))):
-        ok = count > j
-        flat = order[np.minimum(lo + j, code_ex.size - 1)]
-        y, x = np.divmod(flat, w)
-        agree = np.zeros(code_t.shape, np.int64)
-        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
-            neighbour = np.roll(code_t, (-dy, -dx), axis=(0, 1))
-            agree += pad_ex[y + 1 + dy, x + 1 + dx] == neighbour
-        better = ok & (agree > best_score)
-        best = np.where(better, flat, best)
-        best_score = np.where(better, agree, best_score)
-    ys, xs = np.divmod(best, w)
-    return np.stack([ys, xs], -1).astype(np.int32), float(np.mean(count > 0))
-
-
-def run_resynthesizer(ex8: np.ndarray, size: int) -> tuple[np.ndarray, float] | str:
-    """The Resynthesizer peer on an 8-bit exemplar: (tile, seconds) or why it is unavailable.
-
-    Resynthesizer (``resynthesizer`` on PyPI, a dependency of the ``bench``
-    extra) fills the masked pixels of one image from its unmasked ones: the
-    canvas holds the exemplar in its top-left corner and ``size`` x ``size``
-    pixels to fill on its right; the tile is those pixels.
-    """
-    try:
-        from PIL import Image
-        from resynthesizer import getDefaultParams, resynthesize
-    except ImportError as exc:
-        return f"{exc.name} not installed (pip install -e '.[bench]')"
-    eh, ew = ex8.shape[:2]
-    h, w = size, size + ew
-    canvas = np.zeros((h, w, 3), np.uint8)
-    canvas[:eh, :ew] = ex8
-    mask = np.full((h, w), 255, np.uint8)
-    mask[:eh, :ew] = 0
-    params = getDefaultParams()
-    params.isMakeSeamlesslyTileableHorizontally = 0
-    params.isMakeSeamlesslyTileableVertically = 0
-    t0 = time.perf_counter()
-    out = resynthesize(Image.fromarray(canvas), Image.fromarray(mask), params)
-    seconds = time.perf_counter() - t0
-    return np.asarray(out)[:size, w - size :], seconds
-
-
-def run_texture_synthesis(
-    ex8: np.ndarray, size: int, workdir: Path
-) -> tuple[np.ndarray, float] | str:
-    """Embark's texture-synthesis CLI: (tile, seconds) or why it is unavailable.
-
-    A Rust program, so no Python extra can declare it: it runs when
-    ``texture-synthesis`` is on ``PATH`` (``cargo install --locked texture-synthesis-cli``).
-    """
-    exe = shutil.which("texture-synthesis")
-    if exe is None:
-        return "texture-synthesis not on PATH (cargo install --locked texture-synthesis-cli)"
-    src, dst = workdir / "ts_exemplar.png", workdir / "ts_out.png"
-    write_image(src, ex8.astype(np.float32) / 255.0, SRGB_REC709, "uint8")
-    t0 = time.perf_counter()
-    proc = subprocess.run(
-        [
-            exe,
-            "--out-size",
-            f"{size}x{size}",
-            "--seed",
-            "0",
-            "--out",
-            str(dst),
-            "generate",
-            str(src),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    seconds = time.perf_counter() - t0
-    if proc.returncode != 0:
-        return f"texture-synthesis failed: {(proc.stderr.strip().splitlines() or ['?'])[-1]}"
-    out = np.round(read_image(dst)[..., :3] * 255.0).astype(np.uint8)
-    return out, seconds
-
-
 def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None):
     """Our quilt/hybrid and the peers on one 8-bit RGB condition."""
     size = sz.peer_tile
-    ex8 = _srgb8(read_conditions(towel, 0))
-    ex_lin = _linear(ex8)
+    ex8 = srgb8(read_conditions(towel, 0))
+    ex_lin = linear(ex8)
     store = analysed(image_store(workdir / "peer_rgb.hdt", ex_lin, "towel condition 0"))
     feats, _ = load_features(store, ex_lin.shape[:2])
     rows, checks, tiles = [], {}, {"exemplar": ex_lin}
@@ -503,7 +394,7 @@ def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None
             continue
         tile8, seconds = got
         smap, exact = recover_source_map(ex8, tile8)
-        tile_lin = _linear(tile8)
+        tile_lin = linear(tile8)
         m = score_vectors(ex_lin, smap, False, tile=tile_lin)
         tiles[name.split()[0]] = tile_lin
         rows.append(
@@ -516,8 +407,6 @@ def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None
         )
         checks[f"speed: our hybrid faster than {name}"] = ours["hybrid"] < seconds
     sheet = workdir / "peer_rgb.png"
-    from hdt_pipeline.contact_sheet import contact_sheet
-
     contact_sheet(list(tiles.values()), list(tiles), sheet, columns=len(tiles), cell_inches=3.0)
     return rows, checks, [str(sheet)]
 

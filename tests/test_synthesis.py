@@ -81,7 +81,7 @@ def feats(store) -> np.ndarray:
     return arrays["features"]
 
 
-METHODS = ("pixel", "quilt", "hybrid")
+METHODS = ("pixel", "quilt", "hybrid", "optimize")
 
 
 def test_registry_holds_every_method():

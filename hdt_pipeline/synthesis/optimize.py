@@ -135,30 +135,40 @@ def match_histograms(target: np.ndarray, exemplar: np.ndarray) -> np.ndarray:
     return remap(np.ascontiguousarray(t), xp, e_q).reshape(target.shape)
 
 
+def _patch_use(centres: np.ndarray, radius: int) -> np.ndarray:
+    """Mean, over the patch at each centre, of how many patches use each texel."""
+    side = 2 * radius + 1
+    used = ndimage.uniform_filter(centres, side, mode="constant") * side**2
+    return ndimage.uniform_filter(used, side, mode="constant")
+
+
 def uniformity_penalty(
     nnf: np.ndarray, exemplar: tuple[int, int], radius: int, weight: float
 ) -> np.ndarray:
     """Kaspar et al.'s spatial uniformity: a cost per exemplar centre for over-used texels.
 
     Each output patch uses the ``(2 r + 1)^2`` exemplar texels around its
-    centre; a texel's occurrence is how many patches use it, over what a
-    uniform use of the valid centres would give. A candidate centre pays
-    ``weight`` times the amount by which the mean occurrence over its patch
-    exceeds 1.
+    centre; the occurrence of a centre is the mean, over its patch, of how many
+    patches use each texel, relative to what a uniform use of the valid centres
+    would give there (so that texels near the exemplar border, which fewer
+    patches can reach, are not taken for under-used). A candidate centre pays
+    ``weight`` times the amount by which its occurrence exceeds 1.
 
     Returns
     -------
     (H, W) float64 >= 0.
     """
     h, w = exemplar
-    side = 2 * radius + 1
     centres = np.bincount(
         (nnf[..., 0].astype(np.int64) * w + nnf[..., 1]).ravel(), minlength=h * w
     ).reshape(h, w)
-    used = ndimage.uniform_filter(centres.astype(np.float64), side, mode="constant") * side**2
-    valid = max(1, (h - 2 * radius) * (w - 2 * radius))
-    expected = nnf.shape[0] * nnf.shape[1] / valid
-    occurrence = ndimage.uniform_filter(used, side, mode="constant") / expected
+    uniform = np.zeros((h, w))
+    uniform[radius : h - radius, radius : w - radius] = centres.sum() / max(
+        1, (h - 2 * radius) * (w - 2 * radius)
+    )
+    occurrence = _patch_use(centres.astype(np.float64), radius) / np.maximum(
+        _patch_use(uniform, radius), 1e-12
+    )
     return weight * np.maximum(occurrence - 1.0, 0.0)
 
 

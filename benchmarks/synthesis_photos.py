@@ -1,0 +1,233 @@
+"""Synthesis on real photographs against the peer: tuning and held-out sets (issue #21).
+
+Each photograph is cropped to :data:`CROP` x :data:`CROP` (its top-left corner),
+made a single-condition store and analysed with ``hdt analyze`` defaults, as a
+new user would; every method synthesizes a :data:`TILE` x :data:`TILE` tile
+(default parameters) for each seed, and Resynthesizer (the peer) fills the same
+tile from the same 8-bit pixels. Every tile is scored on the 8-bit exemplar's
+values: (a)-(c) of :mod:`hdt_pipeline.synthesis.metrics`, the perceptual
+statistic of :mod:`hdt_pipeline.synthesis.perceptual` and the visible
+repetition of :mod:`hdt_pipeline.synthesis.repetition` (the peer through the
+source map recovered from its pixels).
+
+:data:`TUNING` are the photographs the constants of the new method and
+statistics were chosen on (by measuring and by looking); :data:`HELD_OUT` were
+never looked at before this benchmark's run and are reported apart.
+
+The visible-repetition threshold was calibrated by looking at the seed-0 tiles
+of the tuning set: :data:`VERDICTS` records, per (photograph, synthesizer),
+whether the tile looked repetitive; the contact sheet of every photograph
+(exemplar, each method, peer) labels each tile with its score and that verdict,
+and a check counts the verdicts the threshold agrees with.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hdt_pipeline.colour_names import SRGB_REC709
+from hdt_pipeline.contact_sheet import contact_sheet
+from hdt_pipeline.images import read_image
+from hdt_pipeline.progress import ProgressFn, report
+from hdt_pipeline.synthesis import SynthesisParams
+from hdt_pipeline.synthesis.features import load_features
+from hdt_pipeline.synthesis.metrics import score_vectors
+from hdt_pipeline.synthesis.perceptual import perceptual_distance
+from hdt_pipeline.synthesis.registry import SYNTHESIS_METHODS
+from hdt_pipeline.synthesis.repetition import VISIBLE, visible_repetition
+from hdt_pipeline.synthesis.synthesize import synthesize_map
+from hdt_pipeline.tiles import gather
+
+from . import Table
+from .synthesis_peers import recover_source_map, run_resynthesizer
+
+_ROOT = Path(__file__).resolve().parent
+_SKIMAGE_TESTS = _ROOT.parent / "tests" / "data" / "textures" / "skimage"
+_PS = _ROOT / "data" / "portilla_simoncelli"
+_SKIMAGE = _ROOT / "data" / "skimage"
+#: name -> file of the tuning photographs (sources and licences beside each file).
+TUNING = {
+    "brick": _SKIMAGE_TESTS / "brick.png",
+    "grass": _SKIMAGE_TESTS / "grass.png",
+    "metal": _PS / "metal.pgm",
+    "nuts": _PS / "nuts.pgm",
+    "reptil_skin": _PS / "reptil_skin.pgm",
+    "text": _PS / "text.pgm",
+}
+#: name -> file of the held-out photographs: never used to choose anything.
+HELD_OUT = {
+    "gravel": _SKIMAGE_TESTS / "gravel.png",
+    "hubble_deep_field": _SKIMAGE / "hubble_deep_field.png",
+    "ihc": _SKIMAGE / "ihc.png",
+}
+CROP = 128
+TILE = 512
+PEER = "Resynthesizer 1.2"
+#: The statistics of the table, all 0 = perfect.
+STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repetition")
+#: (photograph, synthesizer) -> visibly repetitive, judged by looking at the seed-0 tiles
+#: of the tuning set (their contact sheets, photo_NAME.png).
+VERDICTS: dict[tuple[str, str], bool] = {}
+
+
+def photo_8bit(path: Path) -> np.ndarray:
+    """The top-left CROP x CROP of a photograph as (CROP, CROP, 3) uint8 (grey repeated)."""
+    img = read_image(path)[:CROP, :CROP]
+    if img.shape[2] == 1:
+        img = np.repeat(img, 3, axis=2)
+    return np.clip(np.round(img[..., :3] * 255.0), 0, 255).astype(np.uint8)
+
+
+def tile_statistics(exemplar: np.ndarray, smap: np.ndarray, tile: np.ndarray) -> dict:
+    """(a)-(c), perceptual and visible repetition of one tile of ``exemplar`` (H, W, C) float32."""
+    m = score_vectors(exemplar, smap, False, tile=tile)
+    rep = visible_repetition(smap, exemplar.shape[:2])
+    return {
+        **{k: m[k] for k in STATISTICS[:3]},
+        "perceptual": perceptual_distance(exemplar, tile),
+        "repetition": rep.score,
+        "visible": rep.visible,
+    }
+
+
+def _mean(rows: list[dict]) -> dict:
+    out = {k: float(np.mean([r[k] for r in rows])) for k in (*STATISTICS, "time_s")}
+    out["visible"] = sum(r["visible"] for r in rows)
+    return out
+
+
+def run_photo(
+    name: str, path: Path, seeds: int, workdir: Path, store_of, progress: ProgressFn | None
+) -> tuple[dict[str, dict], Path]:
+    """Every method over the seeds and the peer on one photograph; writes its contact sheet.
+
+    ``store_of(path, image, name)`` makes the analysed single-condition store.
+
+    Returns
+    -------
+    results : synthesizer -> mean statistics, time and the count of visibly repetitive tiles
+    sheet : the contact sheet (exemplar, each method's seed-0 tile, the peer's)
+    """
+    ex8 = photo_8bit(path)
+    exemplar = ex8.astype(np.float32) / 255.0
+    store = store_of(workdir / f"photo_{name}.hdt", exemplar, name)
+    feats, _ = load_features(store, exemplar.shape[:2])
+    results, shown = {}, {"exemplar": exemplar}
+    for method in SYNTHESIS_METHODS.names:
+        report(progress, 0, 1, f"photographs: {name} {method}")
+        rows = []
+        for seed in range(seeds):
+            p = SynthesisParams(width=TILE, height=TILE, method=method, seed=seed)
+            t0 = time.perf_counter()
+            smap = synthesize_map(feats, p)
+            dt = time.perf_counter() - t0
+            tile = gather(exemplar, smap)
+            rows.append({**tile_statistics(exemplar, smap, tile), "time_s": dt})
+            if seed == 0:
+                shown[method] = (tile, rows[0])
+        results[method] = _mean(rows)
+    report(progress, 0, 1, f"photographs: {name} peer")
+    got = run_resynthesizer(ex8, TILE)
+    if not isinstance(got, str):
+        tile8, seconds = got
+        smap, _ = recover_source_map(ex8, tile8)
+        tile = tile8.astype(np.float32) / 255.0
+        row = {**tile_statistics(exemplar, smap, tile), "time_s": seconds}
+        results[PEER] = _mean([row])
+        shown[PEER] = (tile, row)
+    sheet = write_sheet(name, shown, workdir / f"photo_{name}.png")
+    return results, sheet
+
+
+def write_sheet(name: str, shown: dict, path: Path) -> Path:
+    """Exemplar then each synthesizer's tile, labelled with its repetition and the verdict."""
+    images, labels = [shown.pop("exemplar")], [f"{name}: exemplar {CROP}x{CROP}"]
+    for who, (tile, row) in shown.items():
+        judged = VERDICTS.get((name, who))
+        eye = "" if judged is None else f", by eye: {'repetitive' if judged else 'not repetitive'}"
+        images.append(tile)
+        labels.append(f"{who}: repetition {row['repetition']:.3f}{eye}")
+    return contact_sheet(
+        images, labels, path, colorspace=SRGB_REC709, columns=3, cell_inches=5.2
+    )
+
+
+def _cell(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def photos_table(
+    seeds: int, workdir: Path, store_of, default: str, progress: ProgressFn | None
+) -> tuple[list[Table], dict[str, bool], list[str]]:
+    """The tuning and held-out tables, their checks and the contact sheets."""
+    tables, checks, plots = [], {}, []
+    agree = total = 0
+    for label, photos in (("tuning", TUNING), ("held-out", HELD_OUT)):
+        rows = []
+        for name, path in photos.items():
+            res, sheet = run_photo(name, path, seeds, workdir, store_of, progress)
+            plots.append(str(sheet))
+            for who, r in res.items():
+                rows.append(
+                    [
+                        name,
+                        who,
+                        *(_cell(r[k]) for k in STATISTICS),
+                        f"{r['visible']}/{seeds if who != PEER else 1}",
+                        round(r["time_s"], 3),
+                    ]
+                )
+            if PEER in res:
+                worse = [k for k in STATISTICS if res[default][k] > res[PEER][k]]
+                checks[
+                    f"{label} {name}: the default ({default}) no worse than {PEER} on every "
+                    "statistic" + (f"; worse on {', '.join(worse)}" if worse else "")
+                ] = not worse
+            checks[f"{label} {name}: the default ({default}) not visibly repetitive (any seed)"] = (
+                res[default]["visible"] == 0
+            )
+            for (photo, who), judged in VERDICTS.items():
+                if photo == name and who in res:
+                    total += 1
+                    agree += (res[who]["repetition"] > VISIBLE) == judged
+        tables.append(
+            Table(
+                title=f"Real photographs, {label} set: {TILE}x{TILE} tiles from {CROP}x{CROP} "
+                f"crops, mean over {seeds} seed{'s' if seeds > 1 else ''}; peer in the same run",
+                columns=[
+                    "photograph",
+                    "synthesizer",
+                    "(a) patch coherence",
+                    "(b) seam error",
+                    "(c) structure",
+                    "perceptual",
+                    "visible repetition",
+                    "visibly repetitive tiles",
+                    "seconds",
+                ],
+                rows=rows,
+                note=_NOTE,
+            )
+        )
+    if total:
+        checks[
+            f"visible repetition: threshold {VISIBLE} agrees with {agree} of {total} tiles judged "
+            "by eye"
+        ] = agree == total
+    return tables, checks, plots
+
+
+_NOTE = (
+    "Single-condition stores of the top-left 128x128 crop of each photograph (grey ones "
+    "repeated into RGB), `hdt analyze` and `hdt synthesize` defaults; the peer fills the same "
+    "tile from the same 8-bit pixels (its seconds include its larger canvas, see the speed "
+    "table). All statistics are 0 = perfect and computed on the 8-bit exemplar's values: "
+    "perceptual = sliced Wasserstein distance of multi-scale Gabor response distributions; "
+    f"visible repetition = fraction of the tile in copies repeated nearby or at one period "
+    f"(a tile above {VISIBLE} is visibly repetitive, threshold calibrated by eye on the tuning "
+    "set). Contact sheets: photo_NAME.png (seed 0, labelled with the repetition score and, "
+    "on the tuning set, the verdict by eye)."
+)
