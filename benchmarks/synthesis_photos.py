@@ -37,7 +37,7 @@ from hdt_pipeline.synthesis.features import load_features
 from hdt_pipeline.synthesis.metrics import score_vectors
 from hdt_pipeline.synthesis.perceptual import perceptual_distance
 from hdt_pipeline.synthesis.registry import SYNTHESIS_METHODS
-from hdt_pipeline.synthesis.repetition import VISIBLE, visible_repetition
+from hdt_pipeline.synthesis.repetition import VISIBLE, distinctive_blocks, visible_repetition
 from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.tiles import gather
 
@@ -70,7 +70,28 @@ PEER = "Resynthesizer 1.2"
 STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repetition")
 #: (photograph, synthesizer) -> visibly repetitive, judged by looking at the seed-0 tiles
 #: of the tuning set (their contact sheets, photo_NAME.png).
-VERDICTS: dict[tuple[str, str], bool] = {}
+#: Only tiles looked at in full are listed; the texture-optimization tiles changed after
+#: the calibration (they are judged in BENCHMARKS.md from this run's sheets instead).
+VERDICTS: dict[tuple[str, str], bool] = {
+    ("grass", "pixel"): False,  # a faint diagonal grain, no copy stands out
+    ("grass", "quilt"): True,  # the bright leaves repeat in rows on a lattice
+    ("grass", "hybrid"): True,
+    ("grass", PEER): False,
+    ("brick", "pixel"): True,  # one column of small bricks repeated side by side
+    ("brick", "quilt"): False,  # a brick wall: copies of bricks read as the wall's own period
+    ("brick", "hybrid"): False,
+    ("brick", PEER): False,
+    ("metal", "pixel"): False,
+    ("metal", "quilt"): True,  # the same bright ridges recur every few hundred texels
+    ("metal", "hybrid"): True,
+    ("metal", PEER): False,
+    ("nuts", "pixel"): False,
+    ("nuts", "quilt"): True,  # the same group of three nuts recurs
+    ("reptil_skin", "quilt"): False,  # regular scales hide the copies
+    ("reptil_skin", PEER): False,
+    ("text", "pixel"): False,
+    ("text", "quilt"): True,  # "a function a function a function"
+}
 
 
 def photo_8bit(path: Path) -> np.ndarray:
@@ -81,10 +102,15 @@ def photo_8bit(path: Path) -> np.ndarray:
     return np.clip(np.round(img[..., :3] * 255.0), 0, 255).astype(np.uint8)
 
 
-def tile_statistics(exemplar: np.ndarray, smap: np.ndarray, tile: np.ndarray) -> dict:
-    """(a)-(c), perceptual and visible repetition of one tile of ``exemplar`` (H, W, C) float32."""
+def tile_statistics(
+    exemplar: np.ndarray, distinct: np.ndarray, smap: np.ndarray, tile: np.ndarray
+) -> dict:
+    """(a)-(c), perceptual and visible repetition of one tile of ``exemplar`` (H, W, C) float32.
+
+    ``distinct`` are the exemplar's distinctive blocks (:func:`distinctive_blocks`).
+    """
     m = score_vectors(exemplar, smap, False, tile=tile)
-    rep = visible_repetition(smap, exemplar.shape[:2])
+    rep = visible_repetition(smap, distinct)
     return {
         **{k: m[k] for k in STATISTICS[:3]},
         "perceptual": perceptual_distance(exemplar, tile),
@@ -115,6 +141,7 @@ def run_photo(
     exemplar = ex8.astype(np.float32) / 255.0
     store = store_of(workdir / f"photo_{name}.hdt", exemplar, name)
     feats, _ = load_features(store, exemplar.shape[:2])
+    distinct = distinctive_blocks(exemplar)
     results, shown = {}, {"exemplar": exemplar}
     for method in SYNTHESIS_METHODS.names:
         report(progress, 0, 1, f"photographs: {name} {method}")
@@ -125,7 +152,7 @@ def run_photo(
             smap = synthesize_map(feats, p)
             dt = time.perf_counter() - t0
             tile = gather(exemplar, smap)
-            rows.append({**tile_statistics(exemplar, smap, tile), "time_s": dt})
+            rows.append({**tile_statistics(exemplar, distinct, smap, tile), "time_s": dt})
             if seed == 0:
                 shown[method] = (tile, rows[0])
         results[method] = _mean(rows)
@@ -135,7 +162,7 @@ def run_photo(
         tile8, seconds = got
         smap, _ = recover_source_map(ex8, tile8)
         tile = tile8.astype(np.float32) / 255.0
-        row = {**tile_statistics(exemplar, smap, tile), "time_s": seconds}
+        row = {**tile_statistics(exemplar, distinct, smap, tile), "time_s": seconds}
         results[PEER] = _mean([row])
         shown[PEER] = (tile, row)
     sheet = write_sheet(name, shown, workdir / f"photo_{name}.png")
@@ -150,9 +177,7 @@ def write_sheet(name: str, shown: dict, path: Path) -> Path:
         eye = "" if judged is None else f", by eye: {'repetitive' if judged else 'not repetitive'}"
         images.append(tile)
         labels.append(f"{who}: repetition {row['repetition']:.3f}{eye}")
-    return contact_sheet(
-        images, labels, path, colorspace=SRGB_REC709, columns=3, cell_inches=5.2
-    )
+    return contact_sheet(images, labels, path, colorspace=SRGB_REC709, columns=3, cell_inches=5.2)
 
 
 def _cell(v: float) -> str:

@@ -47,6 +47,7 @@ Speed
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from pathlib import Path
 
@@ -72,6 +73,7 @@ from .synthesis_peers import (
     run_texture_synthesis,
     srgb8,
 )
+from .synthesis_photos import photos_table
 
 METHODS = ("pixel", "quilt", "hybrid", "optimize")
 METRICS = ("patch_coherence", "seam_error", "structure")
@@ -102,6 +104,7 @@ class Sizes:
     fig_tile: int
     fig_patch: int
     fig_seeds: int
+    photo_seeds: int  # seeds per method on each real photograph
 
     @property
     def patch(self) -> int:
@@ -109,8 +112,10 @@ class Sizes:
         return self.exemplar // 4
 
 
-FULL = Sizes("coarse", 128, 256, 384, 6, 512, "paper127", 64, 128, 16, 96)
-QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2)
+FULL = Sizes("coarse", 128, 256, 384, 6, 512, "paper127", 64, 128, 16, 96, 3)
+QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2, 1)
+#: Environment variable capping every seed count (a shorter full run; the titles say so).
+SEEDS_ENV = "HDT_BENCH_SEEDS"
 #: Extra row of the methods table: pixel with a deeper pyramid and larger neighbourhoods.
 PIXEL_PLUS = {"levels": 4, "radius": 3}
 
@@ -412,17 +417,41 @@ def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None
 
 
 # --------------------------------------------------------------------------- entry
-def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    """All three tables (see the module docstring)."""
+def sizes(quick: bool) -> Sizes:
+    """:data:`QUICK` or :data:`FULL`, with the seeds capped by ``HDT_BENCH_SEEDS`` when set.
+
+    The cap applies to the methods table, Fig. 10(c) and the photographs; a
+    run that uses it says so in the tables' titles.
+    """
     sz = QUICK if quick else FULL
+    cap = os.environ.get(SEEDS_ENV)
+    if cap:
+        n = max(1, int(cap))
+        sz = dataclasses.replace(
+            sz,
+            seeds=min(sz.seeds, n),
+            fig_seeds=min(sz.fig_seeds, n),
+            photo_seeds=min(sz.photo_seeds, n),
+        )
+    return sz
+
+
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    """All the tables (see the module docstring)."""
+    sz = sizes(quick)
+    store_of = lambda path, image, name: analysed(image_store(path, image, name))  # noqa: E731
+    t_photos, c_photos, p_photos = photos_table(
+        sz.photo_seeds, workdir, store_of, SynthesisParams().method, progress
+    )
     t_methods, checks, plots, towel = methods_table(sz, workdir, progress)
     t_speed, c_speed, p_speed = speed_table(sz, towel, workdir, progress)
     t_fig, c_fig = fig10c_table(sz, workdir, progress)
     checks.update(c_fig)
     checks.update(c_speed)
+    checks.update(c_photos)
     return BenchResult(
         stage="synthesize",
-        tables=[t_methods, t_fig, t_speed],
+        tables=[t_methods, *t_photos, t_fig, t_speed],
         checks=checks,
-        plots=plots + p_speed,
+        plots=plots + p_speed + p_photos,
     )

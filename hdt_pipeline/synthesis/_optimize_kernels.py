@@ -134,16 +134,25 @@ def _clamp(v, lo, hi):
     return v
 
 
+@njit(cache=True)
+def _extra(penalty, nearby, spread, cy, cx, gy, gx, own):
+    """Uniformity penalty plus ``spread`` per other nearby use of centre (cy, cx)."""
+    uses = nearby[gy, gx, cy, cx] - (1.0 if own else 0.0)
+    return penalty[cy, cx] + spread * uses
+
+
 @njit(cache=True, parallel=True)
-def search(target, feats, nnf, penalty, radius, wrap, seed, samples):
+def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed, samples):
     """M-step: for each output texel, the exemplar patch nearest its target patch.
 
     Candidates (PatchMatch): the texel's current centre; the centres of its 4
     neighbours shifted back by their offset (propagation); then
     ``samples`` random centres around the best so far, in a window halving from
     the exemplar's size down to 1 texel. Each costs :func:`patch_cost` plus
-    ``penalty`` at its centre (spatial uniformity); ties keep the earlier
-    candidate. Jacobi: every texel reads the input field only.
+    ``penalty`` at its centre (spatial uniformity) plus ``spread`` for each
+    other output texel near this one that already uses that centre
+    (``nearby``; a repeat an eye would see); ties keep the earlier candidate.
+    Jacobi: every texel reads the input field only.
 
     Parameters
     ----------
@@ -151,6 +160,11 @@ def search(target, feats, nnf, penalty, radius, wrap, seed, samples):
     feats : (H, W, D) float32
     nnf : (Ho, Wo, 2) int32, centres in [radius, H - 1 - radius] x [radius, W - 1 - radius]
     penalty : (H, W) float64 >= 0, added to a candidate's cost at its centre
+    nearby : (Cy, Cx, H, W) float32, per cell of ``cell x cell`` output texels, how
+        many texels of the cell and its 8 neighbour cells use each centre (the
+        input field's)
+    cell : int >= 1
+    spread : float >= 0, cost of each such use by another texel
     radius : int >= 0
     wrap : bool
     seed : int >= 0, keys the random candidates (with the texel)
@@ -171,7 +185,10 @@ def search(target, feats, nnf, penalty, radius, wrap, seed, samples):
         for x in range(wo):
             by = nnf[y, x, 0]
             bx = nnf[y, x, 1]
-            best = penalty[by, bx] + patch_cost(target, feats, y, x, by, bx, radius, wrap, np.inf)
+            oy, ox = by, bx
+            gy, gx = y // cell, x // cell
+            best = _extra(penalty, nearby, spread, by, bx, gy, gx, True)
+            best += patch_cost(target, feats, y, x, by, bx, radius, wrap, np.inf)
             for j in range(4):
                 dy = _STEP_Y[j]
                 dx = _STEP_X[j]
@@ -185,7 +202,7 @@ def search(target, feats, nnf, penalty, radius, wrap, seed, samples):
                     continue
                 if cy == by and cx == bx:
                     continue
-                pen = penalty[cy, cx]
+                pen = _extra(penalty, nearby, spread, cy, cx, gy, gx, cy == oy and cx == ox)
                 if pen >= best:
                     continue
                 d = pen + patch_cost(target, feats, y, x, cy, cx, radius, wrap, best - pen)
@@ -203,7 +220,7 @@ def search(target, feats, nnf, penalty, radius, wrap, seed, samples):
                 span = max(1, span // 2)
                 if cy == by and cx == bx:
                     continue
-                pen = penalty[cy, cx]
+                pen = _extra(penalty, nearby, spread, cy, cx, gy, gx, cy == oy and cx == ox)
                 if pen >= best:
                     continue
                 d = pen + patch_cost(target, feats, y, x, cy, cx, radius, wrap, best - pen)

@@ -172,6 +172,27 @@ def uniformity_penalty(
     return weight * np.maximum(occurrence - 1.0, 0.0)
 
 
+def nearby_use(nnf: np.ndarray, exemplar: tuple[int, int], cell: int, wrap: bool) -> np.ndarray:
+    """How many output texels near each cell use each exemplar centre.
+
+    The output is cut into ``cell x cell`` cells; entry ``[gy, gx, cy, cx]`` counts
+    the texels of cell (gy, gx) and of its 8 neighbours (across the wrap when
+    ``wrap``) whose centre is (cy, cx). Two texels of one cell window using the
+    same centre show the same exemplar texel close together: a repeat.
+
+    Returns
+    -------
+    (Cy, Cx, H, W) float32.
+    """
+    ho, wo = nnf.shape[:2]
+    ny, nx = -(-ho // cell), -(-wo // cell)
+    ys, xs = np.indices((ho, wo))
+    counts = np.zeros((ny, nx, *exemplar), np.float32)
+    np.add.at(counts, (ys // cell, xs // cell, nnf[..., 0], nnf[..., 1]), 1.0)
+    mode = "wrap" if wrap else "constant"
+    return ndimage.uniform_filter(counts, size=(3, 3, 1, 1), mode=mode) * 9.0
+
+
 @dataclasses.dataclass(frozen=True)
 class Level:
     """One pyramid level: its matching features, patch radius and output size."""
@@ -286,9 +307,12 @@ def optimize(
             target = match_histograms(voted, lev.feats)
             pen = uniformity_penalty(nnf, shape, lev.radius, params.uniformity * unrelated)
             key = (params.seed * 64 + lvl) * 64 + it
+            cell = max(1, min(shape) // 2)
+            near = nearby_use(nnf, shape, cell, params.tileable)
             nnf, cost = search(
-                target, lev.feats, nnf, pen, lev.radius, params.tileable, key, SAMPLES
-            )
+                target, lev.feats, nnf, pen, near, cell, params.spread * unrelated,
+                lev.radius, params.tileable, key, SAMPLES,
+            )  # fmt: skip
             weight = (cost / unrelated + 1e-3) ** ((ROBUST_R - 2.0) / 2.0)
             done += 1
             report(progress, done, total, f"level {lvl}")

@@ -102,6 +102,16 @@ class SynthesisParams:
         "exemplar texels are used more often than a uniform use would give; 0 =\n"
         "plain texture optimization.",
     )
+    spread: float = param(
+        0.02,
+        "optimize: cost of reusing an exemplar texel already used nearby",
+        lo=0.0,
+        hi=4.0,
+        notes="Each other output texel within about an exemplar side that already uses\n"
+        "a candidate's exemplar texel adds this much (times the distance of two\n"
+        "unrelated patches): the same region copied twice close together is the\n"
+        "repetition an eye sees first. 0 = no such term.",
+    )
     patch_radius: int = param(
         3,
         "optimize: patch radius, (2 patch_radius + 1)^2 texels (smaller on tiny levels)",

@@ -77,7 +77,7 @@ def scale_vectors(components: np.ndarray, wavelength: float) -> np.ndarray:
     (n, c + ORIENTATIONS) float64, one row per texel whose filter window lies
     inside the image (all texels if the image is smaller than the window).
     """
-    h, w, c = components.shape
+    h, w = components.shape[:2]
     kernels = gabor_kernels(wavelength)
     half = kernels[0].shape[0] // 2
     if min(h, w) <= 2 * half:

@@ -61,7 +61,7 @@ DISTINCT = 0.03
 #: Pairs examined per copy texel: its next partners in the source order.
 MAX_PARTNERS = 24
 #: Score above which a tile is visibly repetitive (calibrated by looking; see the module docstring).
-VISIBLE = 0.1
+VISIBLE = 0.22
 
 
 @dataclasses.dataclass(frozen=True)
