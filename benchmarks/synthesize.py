@@ -55,6 +55,7 @@ import numpy as np
 
 from hdt_pipeline.capture import capture_store, store_from_texels
 from hdt_pipeline.contact_sheet import contact_sheet
+from hdt_pipeline.errors import ParameterError
 from hdt_pipeline.images import read_image
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import open_store, read_conditions
@@ -116,6 +117,9 @@ FULL = Sizes("coarse", 128, 256, 384, 6, 512, "paper127", 64, 128, 16, 96, 3)
 QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2, 1)
 #: Environment variable capping every seed count (a shorter full run; the titles say so).
 SEEDS_ENV = "HDT_BENCH_SEEDS"
+#: The benchmark's parts, in the order they run; ``HDT_BENCH_SYNTHESIS`` picks some.
+PARTS = ("photos", "methods", "fig10c", "speed")
+PARTS_ENV = "HDT_BENCH_SYNTHESIS"
 #: Extra row of the methods table: pixel with a deeper pyramid and larger neighbourhoods.
 PIXEL_PLUS = {"levels": 4, "radius": 3}
 
@@ -436,22 +440,46 @@ def sizes(quick: bool) -> Sizes:
     return sz
 
 
+def parts() -> tuple[str, ...]:
+    """The parts of the benchmark to run: ``HDT_BENCH_SYNTHESIS`` (comma-separated) or all."""
+    chosen = os.environ.get(PARTS_ENV)
+    if not chosen:
+        return PARTS
+    names = tuple(p.strip() for p in chosen.split(",") if p.strip())
+    unknown = [p for p in names if p not in PARTS]
+    if unknown:
+        raise ParameterError(
+            PARTS_ENV, f"unknown part {unknown[0]!r}; expected some of {', '.join(PARTS)}"
+        )
+    return names
+
+
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    """All the tables (see the module docstring)."""
+    """The tables of :func:`parts` (see the module docstring)."""
     sz = sizes(quick)
-    store_of = lambda path, image, name: analysed(image_store(path, image, name))  # noqa: E731
-    t_photos, c_photos, p_photos = photos_table(
-        sz.photo_seeds, workdir, store_of, SynthesisParams().method, progress
-    )
-    t_methods, checks, plots, towel = methods_table(sz, workdir, progress)
-    t_speed, c_speed, p_speed = speed_table(sz, towel, workdir, progress)
-    t_fig, c_fig = fig10c_table(sz, workdir, progress)
-    checks.update(c_fig)
-    checks.update(c_speed)
-    checks.update(c_photos)
-    return BenchResult(
-        stage="synthesize",
-        tables=[t_methods, *t_photos, t_fig, t_speed],
-        checks=checks,
-        plots=plots + p_speed + p_photos,
-    )
+    chosen = parts()
+    tables, checks, plots = [], {}, []
+    towel = workdir / "towel.hdt"
+    if "photos" in chosen:
+        store_of = lambda path, image, name: analysed(image_store(path, image, name))  # noqa: E731
+        t, c, p = photos_table(
+            sz.photo_seeds, workdir, store_of, SynthesisParams().method, progress
+        )
+        tables, plots = [*tables, *t], plots + p
+        checks.update(c)
+    if "methods" in chosen:
+        t, c, p, towel = methods_table(sz, workdir, progress)
+        tables, plots = [t, *tables], p + plots
+        checks.update(c)
+    if "fig10c" in chosen:
+        t, c = fig10c_table(sz, workdir, progress)
+        tables.append(t)
+        checks.update(c)
+    if "speed" in chosen:
+        if not towel.exists():
+            towel = analysed(capture_store(towel, "towel", sz.grid, 128))
+        t, c, p = speed_table(sz, towel, workdir, progress)
+        tables.append(t)
+        checks.update(c)
+        plots += p
+    return BenchResult(stage="synthesize", tables=tables, checks=checks, plots=plots)

@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from conftest import REPO
+from test_pipeline_run import TINY
 from test_synthesis import blob_texels, make_store
 
+from hdt_pipeline.pipeline.config import load_pipeline
 from hdt_pipeline.store import read_group
 from hdt_pipeline.synthesis import SynthesisParams
 from hdt_pipeline.synthesis._optimize_kernels import hash_uniform, remap, search, vote
@@ -259,3 +263,11 @@ def test_bad_start_names_its_flag(hdt, store):
     proc = hdt("synthesize", store, "--size", "20", "--method", "optimize", "--start", "sideways")
     assert proc.returncode == 2
     assert "--start" in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def test_pipeline_file_plans_optimize(tmp_path):
+    shutil.copyfile(REPO / "examples" / "meshes" / "cushion.obj", tmp_path / "cushion.obj")
+    pipeline = tmp_path / "opt.toml"
+    pipeline.write_text(TINY.replace('method = "quilt"', 'method = "optimize"'))
+    plan = load_pipeline(pipeline)
+    assert plan.stage("towel/synthesize").params["method"] == "optimize"
