@@ -23,6 +23,7 @@ and a check counts the verdicts the threshold agrees with.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -63,6 +64,9 @@ HELD_OUT = {
     "hubble_deep_field": _SKIMAGE / "hubble_deep_field.png",
     "ihc": _SKIMAGE / "ihc.png",
 }
+#: Environment variable naming the photographs to run (comma-separated; default all), so
+#: that a long run can be split over processes.
+PHOTOS_ENV = "HDT_BENCH_PHOTOS"
 CROP = 128
 TILE = 512
 PEER = "Resynthesizer 1.2"
@@ -190,7 +194,12 @@ def photos_table(
     """The tuning and held-out tables, their checks and the contact sheets."""
     tables, checks, plots = [], {}, []
     agree = total = 0
+    only = os.environ.get(PHOTOS_ENV)
+    keep = set(only.split(",")) if only else None
     for label, photos in (("tuning", TUNING), ("held-out", HELD_OUT)):
+        photos = {k: v for k, v in photos.items() if keep is None or k in keep}
+        if not photos:
+            continue
         rows = []
         for name, path in photos.items():
             res, sheet = run_photo(name, path, seeds, workdir, store_of, progress)
