@@ -98,9 +98,9 @@ VERDICTS: dict[tuple[str, str], bool] = {
 }
 
 
-def photo_8bit(path: Path) -> np.ndarray:
-    """The top-left CROP x CROP of a photograph as (CROP, CROP, 3) uint8 (grey repeated)."""
-    img = read_image(path)[:CROP, :CROP]
+def photo_8bit(path: Path, crop: int = CROP) -> np.ndarray:
+    """The top-left ``crop x crop`` of a photograph as (crop, crop, 3) uint8 (grey repeated)."""
+    img = read_image(path)[:crop, :crop]
     if img.shape[2] == 1:
         img = np.repeat(img, 3, axis=2)
     return np.clip(np.round(img[..., :3] * 255.0), 0, 255).astype(np.uint8)
@@ -130,7 +130,14 @@ def _mean(rows: list[dict]) -> dict:
 
 
 def run_photo(
-    name: str, path: Path, seeds: int, workdir: Path, store_of, progress: ProgressFn | None
+    name: str,
+    path: Path,
+    seeds: int,
+    workdir: Path,
+    store_of,
+    progress: ProgressFn | None,
+    crop: int = CROP,
+    tile: int = TILE,
 ) -> tuple[dict[str, dict], Path]:
     """Every method over the seeds and the peer on one photograph; writes its contact sheet.
 
@@ -141,7 +148,7 @@ def run_photo(
     results : synthesizer -> mean statistics, time and the count of visibly repetitive tiles
     sheet : the contact sheet (exemplar, each method's seed-0 tile, the peer's)
     """
-    ex8 = photo_8bit(path)
+    ex8 = photo_8bit(path, crop)
     exemplar = ex8.astype(np.float32) / 255.0
     store = store_of(workdir / f"photo_{name}.hdt", exemplar, name)
     feats, _ = load_features(store, exemplar.shape[:2])
@@ -151,7 +158,7 @@ def run_photo(
         report(progress, 0, 1, f"photographs: {name} {method}")
         rows = []
         for seed in range(seeds):
-            p = SynthesisParams(width=TILE, height=TILE, method=method, seed=seed)
+            p = SynthesisParams(width=tile, height=tile, method=method, seed=seed)
             t0 = time.perf_counter()
             smap = synthesize_map(feats, p)
             dt = time.perf_counter() - t0
@@ -161,7 +168,7 @@ def run_photo(
                 shown[method] = (tile, rows[0])
         results[method] = _mean(rows)
     report(progress, 0, 1, f"photographs: {name} peer")
-    got = run_resynthesizer(ex8, TILE)
+    got = run_resynthesizer(ex8, tile)
     if not isinstance(got, str):
         tile8, seconds = got
         smap, _ = recover_source_map(ex8, tile8)
@@ -169,13 +176,13 @@ def run_photo(
         row = {**tile_statistics(exemplar, distinct, smap, tile), "time_s": seconds}
         results[PEER] = _mean([row])
         shown[PEER] = (tile, row)
-    sheet = write_sheet(name, shown, workdir / f"photo_{name}.png")
+    sheet = write_sheet(name, shown, workdir / f"photo_{name}.png", crop)
     return results, sheet
 
 
-def write_sheet(name: str, shown: dict, path: Path) -> Path:
+def write_sheet(name: str, shown: dict, path: Path, crop: int) -> Path:
     """Exemplar then each synthesizer's tile, labelled with its repetition and the verdict."""
-    images, labels = [shown.pop("exemplar")], [f"{name}: exemplar {CROP}x{CROP}"]
+    images, labels = [shown.pop("exemplar")], [f"{name}: exemplar {crop}x{crop}"]
     for who, (tile, row) in shown.items():
         judged = VERDICTS.get((name, who))
         eye = "" if judged is None else f", by eye: {'repetitive' if judged else 'not repetitive'}"
@@ -189,7 +196,13 @@ def _cell(v: float) -> str:
 
 
 def photos_table(
-    seeds: int, workdir: Path, store_of, default: str, progress: ProgressFn | None
+    seeds: int,
+    workdir: Path,
+    store_of,
+    default: str,
+    progress: ProgressFn | None,
+    crop: int = CROP,
+    tile: int = TILE,
 ) -> tuple[list[Table], dict[str, bool], list[str]]:
     """The tuning and held-out tables, their checks and the contact sheets."""
     tables, checks, plots = [], {}, []
@@ -202,7 +215,7 @@ def photos_table(
             continue
         rows = []
         for name, path in photos.items():
-            res, sheet = run_photo(name, path, seeds, workdir, store_of, progress)
+            res, sheet = run_photo(name, path, seeds, workdir, store_of, progress, crop, tile)
             plots.append(str(sheet))
             for who, r in res.items():
                 rows.append(
@@ -229,7 +242,7 @@ def photos_table(
                     agree += (res[who]["repetition"] > VISIBLE) == judged
         tables.append(
             Table(
-                title=f"Real photographs, {label} set: {TILE}x{TILE} tiles from {CROP}x{CROP} "
+                title=f"Real photographs, {label} set: {tile}x{tile} tiles from {crop}x{crop} "
                 f"crops, mean over {seeds} seed{'s' if seeds > 1 else ''}; peer in the same run",
                 columns=[
                     "photograph",
@@ -255,7 +268,7 @@ def photos_table(
 
 
 _NOTE = (
-    "Single-condition stores of the top-left 128x128 crop of each photograph (grey ones "
+    "Single-condition stores of the top-left crop of each photograph (grey ones "
     "repeated into RGB), `hdt analyze` and `hdt synthesize` defaults; the peer fills the same "
     "tile from the same 8-bit pixels (its seconds include its larger canvas, see the speed "
     "table). All statistics are 0 = perfect and computed on the 8-bit exemplar's values: "

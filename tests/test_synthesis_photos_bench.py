@@ -10,12 +10,10 @@ from benchmarks.synthesize import analysed, image_store
 
 @pytest.mark.slow
 def test_photos_table_reports_every_synthesizer_and_checks(tmp_path, monkeypatch):
-    monkeypatch.setattr(sp, "CROP", 48)
-    monkeypatch.setattr(sp, "TILE", 96)
     monkeypatch.setattr(sp, "TUNING", {"grass": sp.TUNING["grass"]})
     monkeypatch.setattr(sp, "HELD_OUT", {"ihc": sp.HELD_OUT["ihc"]})
     tables, checks, plots = sp.photos_table(
-        1, tmp_path, lambda p, i, n: analysed(image_store(p, i, n)), "hybrid", None
+        1, tmp_path, lambda p, i, n: analysed(image_store(p, i, n)), "hybrid", None, 48, 96
     )
     assert [t.title.split(",")[0] for t in tables] == [
         "Real photographs",
