@@ -162,20 +162,20 @@ def run_photo(
             t0 = time.perf_counter()
             smap = synthesize_map(feats, p)
             dt = time.perf_counter() - t0
-            tile = gather(exemplar, smap)
-            rows.append({**tile_statistics(exemplar, distinct, smap, tile), "time_s": dt})
+            image = gather(exemplar, smap)
+            rows.append({**tile_statistics(exemplar, distinct, smap, image), "time_s": dt})
             if seed == 0:
-                shown[method] = (tile, rows[0])
+                shown[method] = (image, rows[0])
         results[method] = _mean(rows)
     report(progress, 0, 1, f"photographs: {name} peer")
     got = run_resynthesizer(ex8, tile)
     if not isinstance(got, str):
         tile8, seconds = got
         smap, _ = recover_source_map(ex8, tile8)
-        tile = tile8.astype(np.float32) / 255.0
-        row = {**tile_statistics(exemplar, distinct, smap, tile), "time_s": seconds}
+        image = tile8.astype(np.float32) / 255.0
+        row = {**tile_statistics(exemplar, distinct, smap, image), "time_s": seconds}
         results[PEER] = _mean([row])
-        shown[PEER] = (tile, row)
+        shown[PEER] = (image, row)
     sheet = write_sheet(name, shown, workdir / f"photo_{name}.png", crop)
     return results, sheet
 

@@ -74,6 +74,8 @@ from .synthesis_peers import (
     run_texture_synthesis,
     srgb8,
 )
+from .synthesis_photos import CROP as PHOTO_CROP
+from .synthesis_photos import TILE as PHOTO_TILE
 from .synthesis_photos import photos_table
 
 METHODS = ("pixel", "quilt", "hybrid", "optimize")
@@ -462,8 +464,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     towel = workdir / "towel.hdt"
     if "photos" in chosen:
         store_of = lambda path, image, name: analysed(image_store(path, image, name))  # noqa: E731
+        crop, tile = (48, 96) if quick else (PHOTO_CROP, PHOTO_TILE)
         t, c, p = photos_table(
-            sz.photo_seeds, workdir, store_of, SynthesisParams().method, progress
+            sz.photo_seeds, workdir, store_of, SynthesisParams().method, progress, crop, tile
         )
         tables, plots = [*tables, *t], plots + p
         checks.update(c)
