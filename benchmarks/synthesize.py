@@ -3,6 +3,14 @@
 Sizes are those of :data:`FULL` (``--quick``: :data:`QUICK`, a smoke run whose
 small exemplars say little about quality).
 
+Parts (:data:`PARTS`; ``HDT_BENCH_SYNTHESIS=photos,speed`` runs some, and
+``HDT_BENCH_SEEDS=N`` caps every seed count):
+
+Real photographs (``photos``)
+    Every method and the peer on 128 x 128 crops of real photographs, 512 x 512
+    tiles, tuning and held-out sets reported apart, with the perceptual
+    statistic and visible repetition: :mod:`benchmarks.synthesis_photos`.
+
 Methods x materials
     ``towel`` (macro floral print on terry loops) and ``weave`` (fine regular
     threads) from the procedural capture, on the ``coarse`` grid (361
