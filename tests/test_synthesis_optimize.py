@@ -102,7 +102,9 @@ def test_search_without_samples_is_propagation(rng, wrap):
     target = rng.standard_normal((6, 7, 2)).astype(np.float32)
     nnf = _centres(rng, (6, 7), (h, w), r)
     penalty = rng.uniform(0, 0.5, (h, w))
-    got, cost = search(target, feats, nnf, penalty, r, wrap, 0, 0)
+    cell, spread = 4, 0.3
+    nearby = rng.integers(0, 3, (2, 2, h, w)).astype(np.float32)
+    got, cost = search(target, feats, nnf, penalty, nearby, cell, spread, r, wrap, 0, 0)
     for y in range(6):
         for x in range(7):
             cands = [tuple(nnf[y, x])]
@@ -113,7 +115,13 @@ def test_search_without_samples_is_propagation(rng, wrap):
                 c = (nnf[qy, qx, 0] - dy, nnf[qy, qx, 1] - dx)
                 if r <= c[0] <= h - 1 - r and r <= c[1] <= w - 1 - r:
                     cands.append(c)
-            costs = [penalty[c] + cost_reference(target, feats, y, x, c, r, wrap) for c in cands]
+            own = tuple(nnf[y, x])
+            costs = [
+                penalty[c]
+                + spread * (nearby[y // cell, x // cell, c[0], c[1]] - (c == own))
+                + cost_reference(target, feats, y, x, c, r, wrap)
+                for c in cands
+            ]
             best = int(np.argmin(costs))
             assert tuple(got[y, x]) == cands[best]
             assert cost[y, x] == pytest.approx(costs[best], rel=1e-5)
@@ -124,8 +132,9 @@ def test_random_samples_only_improve_and_stay_valid(rng):
     target = rng.standard_normal((8, 8, 2)).astype(np.float32)
     nnf = _centres(rng, (8, 8), (16, 16), 2)
     zero = np.zeros((16, 16))
-    _, plain = search(target, feats, nnf, zero, 2, False, 3, 0)
-    got, sampled = search(target, feats, nnf, zero, 2, False, 3, 8)
+    none = np.zeros((1, 1, 16, 16), np.float32)
+    _, plain = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 0)
+    got, sampled = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 8)
     assert np.all(sampled <= plain + 1e-9) and np.any(sampled < plain)
     assert got.min() >= 2 and got.max() <= 13
 
