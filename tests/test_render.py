@@ -250,12 +250,63 @@ def test_locate_matches_a_brute_force_search(rng):
     np.testing.assert_allclose(np.sort(w, axis=1), np.sort(ref, axis=1), atol=1e-9)
 
 
-def test_barycentric_transform_matches_scipy():
-    from scipy.spatial import Delaunay
-
+def test_barycentric_transform_maps_each_simplex_to_its_corners():
     g = grid("paper127")
     tri = DirectionTriangulation.build(g.views, "view")
-    np.testing.assert_allclose(tri.transform, Delaunay(tri.vertices).transform, atol=1e-9)
+    for s, simplex in enumerate(tri.simplices):
+        t = tri.transform[s]
+        b = (tri.vertices[simplex] - t[2]) @ t[:2].T  # (3, 2) first two barycentrics
+        bc = np.concatenate([b, 1 - b.sum(axis=1, keepdims=True)], axis=1)
+        np.testing.assert_allclose(bc, np.eye(3), atol=1e-9)
+
+
+def triangle_set(tri: DirectionTriangulation) -> set:
+    return {tuple(sorted(t)) for t in tri.simplices.tolist()}
+
+
+@pytest.mark.parametrize("name", ["coarse", "medium", "paper127", "ubo81", "ubo151"])
+def test_triangulation_is_decided_by_the_rule_not_by_rounding(name):
+    """A one-ulp change of every phi (either way) flips no triangle, and the result is
+    still Delaunay: no vertex strictly inside a triangle's circumcircle."""
+    from hdt_pipeline.grids import directions
+
+    d = np.array(directions(name))
+    base = triangle_set(DirectionTriangulation.build(d, "view"))
+    for towards in (np.inf, -np.inf):
+        e = d.copy()
+        e[:, 1] = np.where(e[:, 0] > 0, np.nextafter(e[:, 1], towards), 0.0)
+        e[:, 1] = np.where(e[:, 1] < 0, 0.0, e[:, 1])
+        assert triangle_set(DirectionTriangulation.build(e, "view")) == base
+    tri = DirectionTriangulation.build(d, "view")
+    xy = tri.vertices
+    for simplex in tri.simplices:
+        a, b, c = xy[simplex]
+        ax, ay, bx, by, cx, cy = *a, *b, *c
+        dd = 2 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+        sa, sb, sc = ax**2 + ay**2, bx**2 + by**2, cx**2 + cy**2
+        ux = (sa * (by - cy) + sb * (cy - ay) + sc * (ay - by)) / dd
+        uy = (sa * (cx - bx) + sb * (ax - cx) + sc * (bx - ax)) / dd
+        r = np.hypot(ax - ux, ay - uy)
+        assert np.all(np.hypot(xy[:, 0] - ux, xy[:, 1] - uy) >= r * (1 - 1e-6))
+
+
+def test_the_tie_rule_cuts_every_trapezoid_from_its_inner_lower_phi_corner():
+    """paper127's rings all hold 18 directions: every quad between two rings is a
+    co-circular trapezoid, cut from its lowest-ranked corner: (inner, lower phi) to
+    (outer, higher phi), except across phi = 0 where phi 0 ranks first."""
+    from hdt_pipeline.grids import directions
+
+    d = np.array(directions("paper127"))
+    tri = DirectionTriangulation.build(d, "view")
+    deg = np.round(np.degrees(d)).astype(int)
+    at = {(t, p): i for i, (t, p) in enumerate(deg)}
+    edges = {tuple(sorted((t[i], t[(i + 1) % 3]))) for t in tri.simplices.tolist() for i in range(3)}
+    for t in range(10, 70, 10):
+        for p in range(0, 360, 20):
+            q = (p + 20) % 360
+            lo, hi = (p, q) if q else (q, p)
+            assert tuple(sorted((at[t, lo], at[t + 10, hi]))) in edges, (t, p)
+            assert tuple(sorted((at[t, hi], at[t + 10, lo]))) not in edges, (t, p)
 
 
 def test_locate_projects_outside_points_on_the_hull():
@@ -274,7 +325,8 @@ def test_barycentric_needs_a_full_product():
 
 
 # --------------------------------------------------------------------------- lookup
-def shade_reference(st, taps, weights, scale, texels, smap):
+def shade_reference(st, a_idx, a_w, b_idx, b_w, table, scale, gain, texels, smap):
+    """Plain loops: per light the blend of texels[table[a, b]] * gain, clamped at 0, scaled."""
     ho, wo = smap.shape[:2]
     out = np.zeros((st.shape[0], texels.shape[3]))
     for p in range(st.shape[0]):
@@ -282,39 +334,47 @@ def shade_reference(st, taps, weights, scale, texels, smap):
         v = (1 - st[p, 1] % 1.0) * ho - 0.5
         c0, r0 = int(np.floor(u)), int(np.floor(v))
         fx, fy = u - c0, v - r0
-        for li in range(taps.shape[1]):
-            for k in range(taps.shape[2]):
-                for dr, wy in ((0, 1 - fy), (1, fy)):
-                    for dc, wx in ((0, 1 - fx), (1, fx)):
-                        r, c = smap[(r0 + dr) % ho, (c0 + dc) % wo]
-                        out[p] += (
-                            scale[p, li]
-                            * weights[p, li, k]
-                            * wy
-                            * wx
-                            * texels[taps[p, li, k], r, c]
-                        )
+        for li in range(a_idx.shape[1]):
+            val = np.zeros(texels.shape[3])
+            for a in range(a_idx.shape[2]):
+                for b in range(b_idx.shape[2]):
+                    row = table[a_idx[p, li, a], b_idx[p, li, b]]
+                    for dr, wy in ((0, 1 - fy), (1, fy)):
+                        for dc, wx in ((0, 1 - fx), (1, fx)):
+                            r, c = smap[(r0 + dr) % ho, (c0 + dc) % wo]
+                            val += a_w[p, li, a] * b_w[p, li, b] * gain[row] * wy * wx * (
+                                texels[row, r, c]
+                            )
+            out[p] += scale[p, li] * np.maximum(val, 0.0)
     return out
 
 
 def test_shade_kernel_matches_the_loop_reference(rng):
-    texels = rng.random((5, 6, 7, 3)).astype(np.float32)
+    texels = rng.random((6, 6, 7, 3)).astype(np.float32)
     smap = np.stack(np.meshgrid(rng.integers(0, 6, 9), rng.integers(0, 7, 8), indexing="ij"), -1)
     smap = np.ascontiguousarray(smap.transpose(1, 0, 2)[:, :, ::-1]).astype(np.int32)  # (8, 9, 2)
     smap[..., 0] %= 6
     smap[..., 1] %= 7
     m = 50
     st = rng.uniform(-3, 3, (m, 2))
-    taps = rng.integers(0, 5, (m, 2, 4))
-    w = rng.random((m, 2, 4))
-    w[:, :, 3] = 0.0
+    table = np.arange(6).reshape(3, 2)
+    a_idx, b_idx = rng.integers(0, 3, (m, 2, 4)), rng.integers(0, 2, (m, 2, 2))
+    a_w, b_w = rng.uniform(-0.3, 1, (m, 2, 4)), rng.random((m, 2, 2))
+    a_w[:, :, 3] = 0.0
+    a_w[:5] = -1.0  # a negative blend: clamped at 0
+    gain = rng.uniform(1, 3, 6)
     scale = rng.random((m, 2, 3))
     scale[:5, 1] = 0.0  # a light that is off there
-    # the kernel reads texels through row_of: store rows 10..14 are texel rows 0..4
-    row_of = np.zeros(15, np.int64)
-    row_of[10:] = np.arange(5)
-    got = lookup_kernels.shade(st, taps + 10, w, scale, row_of, texels, smap)
-    np.testing.assert_allclose(got, shade_reference(st, taps, w, scale, texels, smap), rtol=1e-5)
+    # the kernel reads texels through row_of: store rows 10..15 are texel rows 0..5
+    row_of = np.zeros(16, np.int64)
+    row_of[10:] = np.arange(6)
+    got = lookup_kernels.shade(
+        st, a_idx, a_w, b_idx, b_w, table + 10, scale, np.r_[np.ones(10), gain], row_of, texels,
+        smap,
+    )
+    expect = shade_reference(st, a_idx, a_w, b_idx, b_w, table, scale, gain, texels, smap)
+    np.testing.assert_allclose(got, expect, rtol=1e-5, atol=1e-7)
+    assert np.all(got[:5] == 0.0)
 
 
 def test_bilinear_lookup_is_exact_at_texel_centres():
@@ -324,7 +384,8 @@ def test_bilinear_lookup_is_exact_at_texel_centres():
     one = np.ones((16, 1, 1))
     zeros = np.zeros((16, 1, 1), np.int64)
     got = lookup_kernels.shade(
-        st, zeros, one, np.ones((16, 1, 3)), np.zeros(1, np.int64), texels, identity_map(4, 4)
+        st, zeros, one, zeros, one, np.zeros((1, 1), np.int64), np.ones((16, 1, 3)), np.ones(1),
+        np.zeros(1, np.int64), texels, identity_map(4, 4),
     )
     np.testing.assert_allclose(got, texels[0].reshape(16, 3), atol=1e-4)
 

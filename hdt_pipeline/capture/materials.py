@@ -14,6 +14,9 @@ Registry: :data:`MATERIALS` maps a name to the default parameters.
 ``weave``    a plain weave: warp threads along v and weft threads along u going
              over and under each other, with slightly different dyes and ply twist
 ``leather``  pebbled grain: rounded cells separated by dark creases
+``lacquer``  the floral print under a smooth glossy coat: Lambert plus a GGX lobe
+             of roughness 0.35 on an almost flat surface, a sharp specular peak
+             (the accuracy benchmark of the render's angular interpolation)
 """
 
 from __future__ import annotations
@@ -309,9 +312,38 @@ class LeatherParams(MaterialParams):
         return _finish(dome + 0.05 * pores, albedo, self.relief)
 
 
+# --------------------------------------------------------------------------- lacquer
+@dataclasses.dataclass(frozen=True)
+class LacquerParams(MaterialParams):
+    """A printed panel under a glossy coat: little relief, a strong, fairly sharp lobe.
+
+    Attributes
+    ----------
+    flowers : int, [1, 4], default 2
+        Flowers of the print per tile side.
+    """
+
+    name: ClassVar[str] = "lacquer"
+    relief: float = 0.002
+    roughness: float = 0.35
+    specular: float = 0.2
+    fill: float = 0.0
+    penumbra_deg: float = 3.0
+    flowers: int = 2
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_range("flowers", self.flowers, 1, 4, integer=True)
+
+    def surface(self, size: int, rng: np.random.Generator) -> Surface:
+        u, v = pixel_uv(size)
+        albedo = 0.5 * _floral_print(u, v, self.flowers, 1.0 / size, rng)
+        return _finish(band_noise(size, rng, 2, 6), albedo, self.relief)
+
+
 #: name -> default parameters of every built-in material.
 MATERIALS: dict[str, MaterialParams] = {
-    p.name: p for p in (TowelParams(), WeaveParams(), LeatherParams())
+    p.name: p for p in (TowelParams(), WeaveParams(), LeatherParams(), LacquerParams())
 }
 
 

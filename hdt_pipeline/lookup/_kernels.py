@@ -1,8 +1,9 @@
 """Numba kernels of the BTF lookup: point location in a triangulation of
-directions, and the texel addressing of :func:`shade` (tile coordinates ->
-source map -> exemplar texel, bilinear over the tile), for render and bake alike.
+directions (:func:`locate`), Catmull-Rom taps on theta rings (:func:`ring_taps`),
+and the texel addressing of :func:`shade` (tile coordinates -> source map ->
+exemplar texel, bilinear over the tile), for render and bake alike.
 
-Determinism: both kernels write one output row per query and never reduce
+Determinism: every kernel writes one output row per query and never reduces
 across queries. ``locate`` starts each walk from the simplex found for the
 previous query of the same fixed-size block (blocks are independent), so the
 simplex chosen, and hence every weight bit, does not depend on the thread count.
@@ -19,6 +20,9 @@ LOCATE_BLOCK = 1024
 INSIDE_EPS = 1e-12
 #: A weight within SNAP_EPS of 1 becomes exactly 1 (a query on a sample).
 SNAP_EPS = 1e-9
+#: An angle (radians) within SNAP_ANGLE of a ring's theta or a sample's phi is on it
+#: (measured tables such as ubo151 hold a ring's thetas to float32, ~6e-7 rad apart).
+SNAP_ANGLE = 1e-6
 
 
 @njit(cache=True)
@@ -183,23 +187,128 @@ def locate(vectors, vertices, simplices, transform, neighbors, hull_edges):
     return idx, w
 
 
-@njit(cache=True, parallel=True)
-def product_taps(view_idx, view_w, light_idx, light_w, condition_of):
-    """3 view taps x 3 light taps -> 9 condition taps per light.
+@njit(cache=True)
+def catmull_rom(k0, k1, k2, k3, has0, has3, x, out):
+    """Weights (4,) of the non-uniform Catmull-Rom (cubic Hermite) spline at ``x`` in [k1, k2].
 
-    view_idx, view_w : (m, 3); light_idx, light_w : (m, L, 3);
-    condition_of : (n_views, n_lights) int64 condition row.
-    Returns idx (m, L, 9) int64 and w (m, L, 9) float64, view-major.
+    The knots ``k0 < k1 < k2 < k3`` carry the values ``p0..p3``; the tangent at
+    ``k1`` is ``(p2 - p0) / (k2 - k0)`` and at ``k2`` ``(p3 - p1) / (k3 - k1)``. A
+    missing end knot (``has0`` / ``has3`` False; its weight is 0) makes that
+    tangent one-sided, ``(p2 - p1) / (k2 - k1)``. The weights sum to 1; ``x``
+    within ``SNAP_ANGLE`` of ``k1`` or ``k2`` is moved onto it (weight exactly 1 there).
     """
-    m, n_lights = light_idx.shape[0], light_idx.shape[1]
-    idx = np.zeros((m, n_lights, 9), np.int64)
-    w = np.zeros((m, n_lights, 9))
+    if x - k1 <= SNAP_ANGLE:
+        x = k1
+    elif k2 - x <= SNAP_ANGLE:
+        x = k2
+    h = k2 - k1
+    s = (x - k1) / h
+    s2 = s * s
+    s3 = s2 * s
+    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+    h10 = s3 - 2.0 * s2 + s
+    h01 = -2.0 * s3 + 3.0 * s2
+    h11 = s3 - s2
+    out[0], out[1], out[2], out[3] = 0.0, h00, h01, 0.0
+    if has0:
+        g = h10 * h / (k2 - k0)
+        out[0] -= g
+        out[2] += g
+    else:
+        out[1] -= h10
+        out[2] += h10
+    if has3:
+        g = h11 * h / (k3 - k1)
+        out[1] -= g
+        out[3] += g
+    else:
+        out[1] -= h11
+        out[2] += h11
+
+
+@njit(cache=True)
+def _ring_phi_taps(phis, members, start, count, phase, slot, w_ring, idx, w):
+    """The 4 Catmull-Rom taps in phi of one ring (periodic), scaled by ``w_ring``."""
+    if count == 1:
+        idx[4 * slot] = members[start]
+        w[4 * slot] = w_ring
+        return
+    k = -1  # the last sample at or below phase (-1: below the first, wrapping)
+    for j in range(count):
+        if phis[start + j] <= phase:
+            k = j
+    knots = np.empty(4)
+    for j in range(4):
+        r = k - 1 + j
+        turns = np.floor(r / count)
+        knots[j] = phis[start + int(r - turns * count)] + 2.0 * np.pi * turns
+    cw = np.empty(4)
+    catmull_rom(knots[0], knots[1], knots[2], knots[3], True, True, phase, cw)
+    for j in range(4):
+        r = k - 1 + j
+        idx[4 * slot + j] = members[start + int(r - np.floor(r / count) * count)]
+        w[4 * slot + j] = w_ring * cw[j]
+
+
+@njit(cache=True, parallel=True)
+def ring_taps(vectors, ring_theta, ring_start, ring_count, ring_shift, first, phis, members):
+    """Separable Catmull-Rom taps (theta rings x phi) of unit directions.
+
+    Parameters
+    ----------
+    vectors : (m, 3) float64 unit query vectors, z >= 0
+    ring_theta : (R,) float64 ascending ring thetas (a mirrored ring at -theta_1
+        first when the set holds the pole; see :mod:`..rings`)
+    ring_start, ring_count : (R,) int64 slice of ``phis`` / ``members`` of each ring
+    ring_shift : (R,) float64 added to a query's phi on that ring (pi when mirrored)
+    first : int, the first ring that is not a mirror (queries below it clamp to it)
+    phis : (N,) float64 each ring's phis ascending in [0, 2 pi), rings one after another
+    members : (N,) int64 the direction index of each
+
+    Returns
+    -------
+    idx : (m, 16) int64 direction taps, 4 rings x 4 phi (unused: index 0, weight 0);
+    w : (m, 16) float64 weights summing to 1 (negative lobes included)
+    """
+    m = vectors.shape[0]
+    n_rings = ring_theta.shape[0]
+    idx = np.zeros((m, 16), np.int64)
+    w = np.zeros((m, 16))
     for q in prange(m):
-        for li in range(n_lights):
-            for a in range(3):
-                for b in range(3):
-                    idx[q, li, 3 * a + b] = condition_of[view_idx[q, a], light_idx[q, li, b]]
-                    w[q, li, 3 * a + b] = view_w[q, a] * light_w[q, li, b]
+        vx, vy, vz = vectors[q, 0], vectors[q, 1], vectors[q, 2]
+        rho = np.sqrt(vx * vx + vy * vy)
+        theta = np.arctan2(rho, vz)
+        phi = np.arctan2(vy, vx) if rho > 0.0 else 0.0
+        tw = np.zeros(4)
+        if theta >= ring_theta[n_rings - 1] or n_rings == 1:
+            i, tw[1] = n_rings - 1, 1.0
+        elif theta <= ring_theta[first]:
+            i, tw[1] = first, 1.0
+        else:
+            i = first
+            while ring_theta[i + 1] <= theta:
+                i += 1
+            has0 = i >= 1
+            has3 = i + 2 < n_rings
+            catmull_rom(
+                ring_theta[i - 1] if has0 else 0.0,
+                ring_theta[i],
+                ring_theta[i + 1],
+                ring_theta[i + 2] if has3 else 0.0,
+                has0,
+                has3,
+                theta,
+                tw,
+            )
+        for slot in range(4):
+            r = i - 1 + slot
+            if tw[slot] == 0.0 or r < 0 or r >= n_rings:
+                continue
+            phase = phi + ring_shift[r]
+            phase -= 2.0 * np.pi * np.floor(phase / (2.0 * np.pi))
+            _ring_phi_taps(
+                phis, members, ring_start[r], ring_count[r], phase, slot, tw[slot], idx[q], w[q]
+            )
     return idx, w
 
 
@@ -212,42 +321,54 @@ def _lit(scale, p, li):
 
 
 @njit(cache=True)
-def used_rows(idx, w, scale, n):
-    """(n,) bool: the rows that a tap of positive weight of a lit light points at.
+def used_rows(a_idx, a_w, b_idx, b_w, table, scale, n):
+    """(n,) bool: the rows that a tap of non-zero weight of a lit light points at.
 
-    idx, w : (m, L, K) taps and weights; scale : (m, L, C) (all 0 = the light is off).
+    a_idx, a_w : (m, L, Ka) and b_idx, b_w : (m, L, Kb) factored taps, condition
+    ``table[a, b]`` with weight ``a_w * b_w``; scale : (m, L, C) (all 0 = the light is off).
     """
     used = np.zeros(n, np.bool_)
-    m, n_lights, n_taps = idx.shape
+    m, n_lights, ka = a_idx.shape
+    kb = b_idx.shape[2]
     for p in range(m):
         for li in range(n_lights):
             if not _lit(scale, p, li):
                 continue
-            for k in range(n_taps):
-                if w[p, li, k] > 0.0:
-                    used[idx[p, li, k]] = True
+            for a in range(ka):
+                if a_w[p, li, a] == 0.0:
+                    continue
+                for b in range(kb):
+                    if b_w[p, li, b] != 0.0:
+                        used[table[a_idx[p, li, a], b_idx[p, li, b]]] = True
     return used
 
 
 @njit(cache=True, parallel=True)
-def shade(st, taps, weights, scale, row_of, texels, smap):
+def shade(st, a_idx, a_w, b_idx, b_w, table, scale, tap_gain, row_of, texels, smap):
     """Sum of the lights' BTF values at each pixel, bilinear over the tile.
 
     Parameters
     ----------
     st : (m, 2) float64 texture coordinates in tile units (frac = position in the tile)
-    taps : (m, L, K) int64 condition taps per light
-    weights : (m, L, K) float64 condition weights (0 = unused tap)
-    scale : (m, L, C) float64 per-light irradiance factor (all 0 = light off: not read)
+    a_idx, a_w : (m, L, Ka), b_idx, b_w : (m, L, Kb) factored taps: condition
+        ``table[a, b]`` with weight ``a_w * b_w`` (0 = unused tap; weights may be negative)
+    table : (na, nb) int64 condition row of each (a, b) pair
+    scale : (m, L, C) float64 per-light factor (all 0 = light off: not read)
+    tap_gain : (n,) float64 factor of each condition row's texels (the inverse of its
+        light cosine, :func:`~..conditions.tap_gains`)
     row_of : (n,) int64 row of ``texels`` holding each condition (those :func:`used_rows` marks)
     texels : (k, H, W, C) float32 the conditions read from the store
     smap : (Ho, Wo, 2) int32 source map of the tile into the exemplar
+
+    Each light's blend is clamped at 0 (a negative lobe never darkens below black)
+    before it is scaled and added.
 
     Returns
     -------
     (m, C) float32
     """
-    m, n_lights, n_taps = taps.shape
+    m, n_lights, ka = a_idx.shape
+    kb = b_idx.shape[2]
     ho, wo = smap.shape[0], smap.shape[1]
     n_ch = texels.shape[3]
     out = np.zeros((m, n_ch), np.float32)
@@ -271,23 +392,32 @@ def shade(st, taps, weights, scale, row_of, texels, smap):
         w01 = (1.0 - fy) * fx
         w10 = fy * (1.0 - fx)
         w11 = fy * fx
-        for c in range(n_ch):
-            acc = 0.0
-            for li in range(n_lights):
-                if scale[p, li, c] == 0.0:
+        val = np.empty(n_ch)
+        acc = np.zeros(n_ch)
+        for li in range(n_lights):
+            if not _lit(scale, p, li):
+                continue
+            val[:] = 0.0
+            for a in range(ka):
+                wa = a_w[p, li, a]
+                if wa == 0.0:
                     continue
-                val = 0.0
-                for k in range(n_taps):
-                    wk = weights[p, li, k]
-                    if wk <= 0.0:
+                for b in range(kb):
+                    wb = b_w[p, li, b]
+                    if wb == 0.0:
                         continue
-                    t = row_of[taps[p, li, k]]
-                    val += wk * (
-                        w00 * texels[t, s00r, s00c, c]
-                        + w01 * texels[t, s01r, s01c, c]
-                        + w10 * texels[t, s10r, s10c, c]
-                        + w11 * texels[t, s11r, s11c, c]
-                    )
-                acc += scale[p, li, c] * val
-            out[p, c] = acc
+                    row = table[a_idx[p, li, a], b_idx[p, li, b]]
+                    wk = wa * wb * tap_gain[row]
+                    t = row_of[row]
+                    for c in range(n_ch):
+                        val[c] += wk * (
+                            w00 * texels[t, s00r, s00c, c]
+                            + w01 * texels[t, s01r, s01c, c]
+                            + w10 * texels[t, s10r, s10c, c]
+                            + w11 * texels[t, s11r, s11c, c]
+                        )
+            for c in range(n_ch):
+                acc[c] += scale[p, li, c] * max(val[c], 0.0)
+        for c in range(n_ch):
+            out[p, c] = acc[c]
     return out

@@ -39,15 +39,80 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError, cKDTree
+from scipy.spatial import cKDTree
 
 from ..errors import ParameterError
-from ..grids import Grid, grid_from_conditions, polar_plane, to_vector
-from . import _kernels
+from ..grids import Grid, grid_from_conditions, to_vector
 from .registry import IDW_K, IDW_POWER, INTERPOLATIONS
+from .triangulation import DirectionTriangulation
 
 #: Distance below which a query is on a stored condition (radians-ish, chord units).
 EXACT_DISTANCE = 1e-9
+#: Horizon guard of the cosine: a tap's texels are divided by max(cos theta_light, COS_GUARD).
+COS_GUARD = float(np.cos(np.radians(85.0)))
+
+
+def tap_gains(conditions: np.ndarray) -> np.ndarray:
+    """(n,) float64 ``1 / max(cos theta_light, COS_GUARD)`` of condition rows (n, 4) radians.
+
+    Captures hold ``cos(theta_light)`` (``docs/conventions.md``); the shading divides
+    every tap by its own cosine, blends, and multiplies by the exact cosine of the
+    query light (:func:`.shading.evaluate`), so the interpolation blends the BRDF-like
+    part only. Taps lit within 5 degrees of the horizon are divided by cos 85 deg
+    instead of their own (tiny) cosine, which would amplify their noise without bound.
+    """
+    return 1.0 / np.maximum(np.cos(np.asarray(conditions, dtype=np.float64)[:, 2]), COS_GUARD)
+
+
+@dataclasses.dataclass(frozen=True)
+class Taps:
+    """Condition taps in factored form (m queries, L lights).
+
+    Condition ``table[a_idx, b_idx]`` gets weight ``a_w * b_w`` for every pair of an
+    ``a`` tap and a ``b`` tap: for the product methods ``a`` are view directions and
+    ``b`` light directions; a method whose taps are conditions has ``table`` (n, 1)
+    and one ``b`` tap of weight 1.
+
+    a_idx, a_w : (m, L, Ka) int64, float64; b_idx, b_w : (m, L, Kb); table : (na, nb) int64
+    """
+
+    a_idx: np.ndarray
+    a_w: np.ndarray
+    b_idx: np.ndarray
+    b_w: np.ndarray
+    table: np.ndarray
+
+    @classmethod
+    def product(cls, vi, vw, li, lw, table: np.ndarray) -> Taps:
+        """View taps (m, Kv) and light taps (m, L, Kl) of a view x light table."""
+        n_lights = li.shape[1]
+        m, kv = vi.shape
+        return cls(
+            np.ascontiguousarray(np.broadcast_to(vi[:, None], (m, n_lights, kv))),
+            np.ascontiguousarray(np.broadcast_to(vw[:, None], (m, n_lights, kv))),
+            np.ascontiguousarray(li),
+            np.ascontiguousarray(lw),
+            table,
+        )
+
+    @classmethod
+    def flat(cls, idx: np.ndarray, w: np.ndarray, n: int) -> Taps:
+        """Condition taps (m, L, K) as factored taps."""
+        one = np.ones((*idx.shape[:2], 1))
+        return cls(
+            np.ascontiguousarray(idx, dtype=np.int64),
+            np.ascontiguousarray(w, dtype=np.float64),
+            np.zeros(one.shape, np.int64),
+            one,
+            np.arange(n, dtype=np.int64)[:, None],
+        )
+
+    def expand(self) -> tuple[np.ndarray, np.ndarray]:
+        """Condition taps idx (m, L, Ka * Kb) int64 and weights (m, L, Ka * Kb), a-major."""
+        idx = self.table[self.a_idx[..., :, None], self.b_idx[..., None, :]]
+        w = self.a_w[..., :, None] * self.b_w[..., None, :]
+        shape = (*idx.shape[:2], -1)
+        return idx.reshape(shape), w.reshape(shape)
 
 
 def _condition_vectors(dirs: np.ndarray) -> np.ndarray:
@@ -93,78 +158,27 @@ class KNearest:
             w[exact, 0] = 1.0
         return idx.reshape(*shape, self.k), w.reshape(*shape, self.k)
 
+    def factored(self, view: np.ndarray, light: np.ndarray) -> Taps:
+        """The same taps as :class:`Taps` (the shading's form)."""
+        return Taps.flat(*self.taps(view, light), self.tree.n)
 
-def _barycentric_transform(xy: np.ndarray, simplices: np.ndarray) -> np.ndarray:
-    """(s, 3, 2) affine maps to barycentrics, laid out as ``scipy.spatial.Delaunay.transform``.
 
-    Rows 0-1: the inverse of ``[v0 - v2, v1 - v2]``; row 2: ``v2``. Closed-form 2 x 2
-    inverses (scipy's property goes through LAPACK, slow on a first call).
+def product_table(grid: Grid, what: str) -> np.ndarray:
+    """(n_views, n_lights) int64 condition row of every (view, light) pair.
+
+    Raises
+    ------
+    ParameterError : the grid misses a pair (method ``what`` needs them all).
     """
-    v = xy[simplices]  # (s, 3, 2)
-    a = v[:, 0] - v[:, 2]
-    b = v[:, 1] - v[:, 2]
-    det = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
-    out = np.empty((simplices.shape[0], 3, 2))
-    out[:, 0, 0] = b[:, 1] / det
-    out[:, 0, 1] = -b[:, 0] / det
-    out[:, 1, 0] = -a[:, 1] / det
-    out[:, 1, 1] = a[:, 0] / det
-    out[:, 2] = v[:, 2]
-    return out
-
-
-@dataclasses.dataclass(frozen=True)
-class DirectionTriangulation:
-    """Delaunay triangulation of a set of directions on the polar plane.
-
-    ``single`` marks a set of one direction (every query gets it with weight 1).
-    """
-
-    vertices: np.ndarray  # (n, 2) polar-plane positions
-    simplices: np.ndarray  # (s, 3) int32
-    transform: np.ndarray  # (s, 3, 2) float64
-    neighbors: np.ndarray  # (s, 3) int32
-    hull_edges: np.ndarray  # (e, 2) int32
-    single: bool
-
-    @classmethod
-    def build(cls, dirs: np.ndarray, what: str) -> DirectionTriangulation:
-        xy = polar_plane(dirs[:, 0], dirs[:, 1])
-        if xy.shape[0] == 1:
-            z = np.zeros((0, 3), np.int32)
-            return cls(xy, z, np.zeros((0, 3, 2)), z, np.zeros((0, 2), np.int32), True)
-        try:
-            tri = Delaunay(xy)
-        except (QhullError, ValueError):
-            raise ParameterError(
-                "interp",
-                f"barycentric needs the {what} directions to span an area "
-                f"(got {xy.shape[0]} collinear or too few); use idw or nearest",
-            ) from None
-        return cls(
-            vertices=np.ascontiguousarray(xy),
-            simplices=tri.simplices.astype(np.int32),
-            transform=_barycentric_transform(xy, tri.simplices),
-            neighbors=tri.neighbors.astype(np.int32),
-            hull_edges=tri.convex_hull.astype(np.int32),
-            single=False,
+    table = np.full((grid.views.shape[0], grid.lights.shape[0]), -1, np.int64)
+    table[grid.view_index, grid.light_index] = np.arange(grid.n)
+    if np.any(table < 0):
+        raise ParameterError(
+            "interp",
+            f"{what} needs every (view, light) pair of the store's directions; "
+            f"it holds {grid.n} of {table.size}: use idw or nearest",
         )
-
-    def locate(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Vertex taps (m, 3) int64 and weights (m, 3) float64 of unit vectors (m, 3)."""
-        m = vectors.shape[0]
-        if self.single:
-            w = np.zeros((m, 3))
-            w[:, 0] = 1.0
-            return np.zeros((m, 3), np.int64), w
-        return _kernels.locate(
-            np.ascontiguousarray(vectors, dtype=np.float64),
-            self.vertices,
-            self.simplices,
-            self.transform,
-            self.neighbors,
-            self.hull_edges,
-        )
+    return table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,28 +191,23 @@ class Barycentric:
 
     @classmethod
     def build(cls, grid: Grid) -> Barycentric:
-        table = np.full((grid.views.shape[0], grid.lights.shape[0]), -1, np.int64)
-        table[grid.view_index, grid.light_index] = np.arange(grid.n)
-        if np.any(table < 0):
-            raise ParameterError(
-                "interp",
-                f"barycentric needs every (view, light) pair of the store's directions; "
-                f"it holds {grid.n} of {table.size}: use idw or nearest",
-            )
         return cls(
             DirectionTriangulation.build(grid.views, "view"),
             DirectionTriangulation.build(grid.lights, "light"),
-            table,
+            product_table(grid, "barycentric"),
         )
 
-    def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Taps and weights (m, L, 9) of view (m, 3) and light (m, L, 3) unit vectors."""
+    def factored(self, view: np.ndarray, light: np.ndarray) -> Taps:
+        """3 view x 3 light taps of view (m, 3) and light (m, L, 3) unit vectors."""
         m, n_lights = light.shape[:2]
         vi, vw = self.views.locate(view)
         li, lw = self.lights.locate(light.reshape(-1, 3))
-        return _kernels.product_taps(
-            vi, vw, li.reshape(m, n_lights, 3), lw.reshape(m, n_lights, 3), self.condition_of
-        )
+        shape = (m, n_lights, 3)
+        return Taps.product(vi, vw, li.reshape(shape), lw.reshape(shape), self.condition_of)
+
+    def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Taps and weights (m, L, 9) of view (m, 3) and light (m, L, 3) unit vectors."""
+        return self.factored(view, light).expand()
 
 
 def nearest(grid: Grid) -> KNearest:
@@ -216,6 +225,7 @@ def build_interpolation(name: str, conditions: np.ndarray):
 
     Returns an object with ``taps(view (m, 3), light (m, L, 3)) -> (idx, w)`` (unit
     vectors in the local frame), both (m, L, K): int64 condition rows and float64
-    weights summing to 1.
+    weights summing to 1, and ``factored(view, light) -> Taps``, the same taps in
+    the factored form the shading reads (``cubic``'s 256 taps a light only so).
     """
     return INTERPOLATIONS.spec(name, "interp").run(grid_from_conditions(conditions))

@@ -1,8 +1,9 @@
 """The condition lookups, registered once: name -> :class:`~hdt_pipeline.registry.MethodSpec`.
 
 Each method's ``run(grid)`` (imported on first use, from :mod:`.conditions`)
-builds the lookup over a :class:`~hdt_pipeline.grids.Grid`; see
-:mod:`.conditions` for what the methods compute.
+builds the lookup over a :class:`~hdt_pipeline.grids.Grid` (``cubic`` from
+:mod:`.rings`); see
+:mod:`.conditions` and :mod:`.rings` (``cubic``) for what the methods compute.
 """
 
 from __future__ import annotations
@@ -29,5 +30,10 @@ INTERPOLATIONS = Registry(
         "barycentric",
         "hdt_pipeline.lookup.conditions:Barycentric.build",
         "3 view x 3 light taps of Delaunay triangles (needs every view-light pair)",
+    ),
+    MethodSpec(
+        "cubic",
+        "hdt_pipeline.lookup.rings:Cubic.build",
+        "4x4 view x 4x4 light Catmull-Rom taps over theta rings and phi (ring grids only)",
     ),
 )

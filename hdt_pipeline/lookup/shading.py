@@ -7,6 +7,14 @@ vectors and each light's irradiance; :func:`evaluate` looks the BTF up there:
 condition taps and weights (:mod:`.conditions`), then the texels of *only* the
 conditions used, through the synthesis source map, bilinear over the repeating
 tile (:func:`._kernels.shade`), the lights added up.
+
+The cosine is factored out of the interpolation: captures hold
+``cos(theta_light)``, which blends badly (linear weights undershoot the curve),
+so every tap is divided by its own light cosine
+(:func:`.conditions.tap_gains`, with its horizon guard), the blend clamped at 0
+and multiplied by the exact cosine of the query light (its local ``z``), in every
+interpolation mode. A query on a stored condition still reads that condition
+back (the two cosines cancel).
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from ..asset import Scene
 from ..raster import interpolate
 from ..store import Store, read_conditions
 from . import _kernels
+from .conditions import tap_gains
 from .local_frame import local_frame, to_local, unit
 
 
@@ -44,14 +53,23 @@ def _radiance(scene: Scene, channels: int) -> np.ndarray:
     return rad.mean(axis=1, keepdims=True) if channels == 1 else rad
 
 
+def _falloff(light, pos: np.ndarray) -> np.ndarray:
+    """(m,) irradiance factor of ``light`` at points (m, 3): 1, or 1 / d^2 for a sphere."""
+    if light.kind == "distant":
+        return np.ones(pos.shape[0])
+    to_light = np.asarray(light.vector, dtype=np.float64) - pos
+    return 1.0 / np.maximum(np.sum(to_light * to_light, axis=1), 1e-300)
+
+
 def _vertex_shading(scene: Scene, face, bary, channels: int) -> Shading:
     rad = _radiance(scene, channels)
+    pos = interpolate(scene.points, face, bary)
     lights, scales = [], []
-    for i in range(len(scene.lights)):
+    for i, light in enumerate(scene.lights):
         d, up = _kernels.interpolate_directions(scene.light_dirs[i], face, bary)
         lit = (1.0 - interpolate(scene.light_below[i], face, bary)) * up
         lights.append(d)
-        scales.append(lit[:, None] * rad[i])
+        scales.append((lit * _falloff(light, pos))[:, None] * rad[i])
     return Shading(
         st=interpolate(scene.st, face, bary),
         view=_kernels.interpolate_directions(scene.view_dirs, face, bary)[0],
@@ -70,17 +88,10 @@ def _pixel_shading(scene: Scene, face, bary, channels: int) -> Shading:
     lights, scales = [], []
     for i, light in enumerate(scene.lights):
         vector = np.asarray(light.vector, dtype=np.float64)
-        if light.kind == "distant":
-            d = np.broadcast_to(vector, pos.shape)
-            falloff = np.ones(pos.shape[0])
-        else:
-            to_light = vector - pos
-            d2 = np.maximum(np.sum(to_light * to_light, axis=1), 1e-300)
-            d = to_light / np.sqrt(d2)[:, None]
-            falloff = 1.0 / d2
+        d = np.broadcast_to(vector, pos.shape) if light.kind == "distant" else unit(vector - pos)
         local, up = _kernels.above_horizon(to_local(d, frame))
         lights.append(local)
-        scales.append((up * falloff)[:, None] * rad[i])
+        scales.append((up * _falloff(light, pos))[:, None] * rad[i])
     view = _kernels.above_horizon(to_local(unit(scene.camera.position - pos), frame))[0]
     return Shading(
         st=interpolate(scene.st, face, bary),
@@ -95,7 +106,8 @@ def shading_inputs(scene: Scene, face: np.ndarray, bary: np.ndarray, mode: str, 
 
     ``mode`` "vertex": the directions interpolated from the asset's per-corner
     angles (a corner below the horizon fades the light over the triangle);
-    "pixel": computed from the interpolated position, normal and tangent.
+    "pixel": computed from the interpolated position, normal and tangent. In both
+    a sphere light falls off as ``1 / d^2`` from the interpolated position.
     """
     return (_vertex_shading if mode == "vertex" else _pixel_shading)(scene, face, bary, channels)
 
@@ -116,23 +128,26 @@ def evaluate(
     store, smap : the store and the tile's source map (Ho, Wo, 2) int32
     method : a built condition lookup (:func:`.conditions.build_interpolation`)
     st : (m, 2) tile coordinates; view : (m, 3), light : (m, L, 3) unit local vectors
-    scale : (m, L, C) per-light factor (0 skips the light there)
+    scale : (m, L, C) per-light irradiance factor (0 skips the light there); the
+        query light's cosine is applied here
 
     Returns
     -------
     values : (m, C) float32; conditions_read : int
     """
-    idx, w = method.taps(view, light)
-    scale = np.ascontiguousarray(scale, dtype=np.float64)
-    used = np.flatnonzero(_kernels.used_rows(idx, w, scale, store.n))
+    taps = method.factored(view, light)
+    factors = (taps.a_idx, taps.a_w, taps.b_idx, taps.b_w, taps.table)
+    # the exact cosine of each query light (its local z), the taps' own divided out
+    scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
+    used = np.flatnonzero(_kernels.used_rows(*factors, scale, store.n))
     texels = read_conditions(store, used)
     row_of = np.zeros(store.n, np.int64)
     row_of[used] = np.arange(used.size)
     values = _kernels.shade(
         np.ascontiguousarray(st, dtype=np.float64),
-        idx,
-        w,
+        *factors,
         scale,
+        tap_gains(store.conditions),
         row_of,
         np.ascontiguousarray(texels, dtype=np.float32),
         np.ascontiguousarray(smap, dtype=np.int32),
