@@ -300,7 +300,9 @@ def test_the_tie_rule_cuts_every_trapezoid_from_its_inner_lower_phi_corner():
     tri = DirectionTriangulation.build(d, "view")
     deg = np.round(np.degrees(d)).astype(int)
     at = {(t, p): i for i, (t, p) in enumerate(deg)}
-    edges = {tuple(sorted((t[i], t[(i + 1) % 3]))) for t in tri.simplices.tolist() for i in range(3)}
+    edges = {
+        tuple(sorted((t[i], t[(i + 1) % 3]))) for t in tri.simplices.tolist() for i in range(3)
+    }
     for t in range(10, 70, 10):
         for p in range(0, 360, 20):
             q = (p + 20) % 360
@@ -342,8 +344,13 @@ def shade_reference(st, a_idx, a_w, b_idx, b_w, table, scale, gain, texels, smap
                     for dr, wy in ((0, 1 - fy), (1, fy)):
                         for dc, wx in ((0, 1 - fx), (1, fx)):
                             r, c = smap[(r0 + dr) % ho, (c0 + dc) % wo]
-                            val += a_w[p, li, a] * b_w[p, li, b] * gain[row] * wy * wx * (
-                                texels[row, r, c]
+                            val += (
+                                a_w[p, li, a]
+                                * b_w[p, li, b]
+                                * gain[row]
+                                * wy
+                                * wx
+                                * (texels[row, r, c])
                             )
             out[p] += scale[p, li] * np.maximum(val, 0.0)
     return out
@@ -369,7 +376,16 @@ def test_shade_kernel_matches_the_loop_reference(rng):
     row_of = np.zeros(16, np.int64)
     row_of[10:] = np.arange(6)
     got = lookup_kernels.shade(
-        st, a_idx, a_w, b_idx, b_w, table + 10, scale, np.r_[np.ones(10), gain], row_of, texels,
+        st,
+        a_idx,
+        a_w,
+        b_idx,
+        b_w,
+        table + 10,
+        scale,
+        np.r_[np.ones(10), gain],
+        row_of,
+        texels,
         smap,
     )
     expect = shade_reference(st, a_idx, a_w, b_idx, b_w, table, scale, gain, texels, smap)
@@ -384,8 +400,17 @@ def test_bilinear_lookup_is_exact_at_texel_centres():
     one = np.ones((16, 1, 1))
     zeros = np.zeros((16, 1, 1), np.int64)
     got = lookup_kernels.shade(
-        st, zeros, one, zeros, one, np.zeros((1, 1), np.int64), np.ones((16, 1, 3)), np.ones(1),
-        np.zeros(1, np.int64), texels, identity_map(4, 4),
+        st,
+        zeros,
+        one,
+        zeros,
+        one,
+        np.zeros((1, 1), np.int64),
+        np.ones((16, 1, 3)),
+        np.ones(1),
+        np.zeros(1, np.int64),
+        texels,
+        identity_map(4, 4),
     )
     np.testing.assert_allclose(got, texels[0].reshape(16, 3), atol=1e-4)
 

@@ -2,7 +2,8 @@
 
 Public API
 ----------
-:data:`MATERIALS`            name -> default parameters (``towel``, ``weave``, ``leather``, ``lacquer``)
+:data:`MATERIALS`            name -> default parameters (``towel``, ``weave``, ``leather``,
+                             ``lacquer``)
 :func:`render_conditions`    the oracle: images under any conditions, on or off a grid
 :func:`capture`              image files + ``capture.json`` manifest (``hdt capture``),
                              with :class:`CaptureParams`
