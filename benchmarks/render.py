@@ -33,7 +33,7 @@ from hdt_pipeline.store import open_store
 from . import BenchResult, Table
 
 MATERIAL = "towel"
-MODES = ("nearest", "idw", "barycentric")
+MODES = ("nearest", "idw", "barycentric", "cubic")
 #: Frame-time target of the issue, seconds, warm, for the full-size frame.
 TARGET_SECONDS = 1.0
 

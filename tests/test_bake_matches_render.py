@@ -41,11 +41,11 @@ def head_on(tmp_path_factory):
     return read_asset(asset), open_store(store)
 
 
-@pytest.mark.parametrize("interp", ["nearest", "idw", "barycentric"])
+@pytest.mark.parametrize("interp", ["nearest", "idw", "barycentric", "cubic"])
 def test_bake_equals_render_texel_by_texel(head_on, interp):
     scene, store = head_on
     baked, info = bake_texture(scene, store, SIZE, interp)
-    image, stats = render_scene(scene, store, RenderParams(SIZE, SIZE, interp=interp))
+    image, stats = render_scene(scene, store, RenderParams(SIZE, SIZE, interp=interp, samples=1))
     assert (info["width"], info["height"]) == (SIZE, SIZE) and info["coverage"] == 1.0
     assert stats["pixels_covered"] == SIZE * SIZE
     assert info["conditions_used"] == stats["conditions_read"] > 0

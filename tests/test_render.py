@@ -385,7 +385,7 @@ def test_shade_kernel_matches_the_loop_reference(rng):
         scale,
         np.r_[np.ones(10), gain],
         row_of,
-        texels,
+        np.ascontiguousarray(texels.transpose(1, 2, 0, 3)),  # texel-major (H, W, k, C)
         smap,
     )
     expect = shade_reference(st, a_idx, a_w, b_idx, b_w, table, scale, gain, texels, smap)
@@ -409,7 +409,7 @@ def test_bilinear_lookup_is_exact_at_texel_centres():
         np.ones((16, 1, 3)),
         np.ones(1),
         np.zeros(1, np.int64),
-        texels,
+        np.ascontiguousarray(texels.transpose(1, 2, 0, 3)),
         identity_map(4, 4),
     )
     np.testing.assert_allclose(got, texels[0].reshape(16, 3), atol=1e-4)

@@ -188,8 +188,9 @@ def locate(vectors, vertices, simplices, transform, neighbors, hull_edges):
 
 
 @njit(cache=True)
-def catmull_rom(k0, k1, k2, k3, has0, has3, x, out):
-    """Weights (4,) of the non-uniform Catmull-Rom (cubic Hermite) spline at ``x`` in [k1, k2].
+def catmull_rom(k0, k1, k2, k3, has0, has3, x):
+    """Weights ``(w0, w1, w2, w3)`` of the non-uniform Catmull-Rom (cubic Hermite)
+    spline at ``x`` in [k1, k2].
 
     The knots ``k0 < k1 < k2 < k3`` carry the values ``p0..p3``; the tangent at
     ``k1`` is ``(p2 - p0) / (k2 - k0)`` and at ``k2`` ``(p3 - p1) / (k3 - k1)``. A
@@ -205,49 +206,69 @@ def catmull_rom(k0, k1, k2, k3, has0, has3, x, out):
     s = (x - k1) / h
     s2 = s * s
     s3 = s2 * s
-    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
     h10 = s3 - 2.0 * s2 + s
-    h01 = -2.0 * s3 + 3.0 * s2
     h11 = s3 - s2
-    out[0], out[1], out[2], out[3] = 0.0, h00, h01, 0.0
+    w0, w1, w2, w3 = 0.0, 2.0 * s3 - 3.0 * s2 + 1.0, -2.0 * s3 + 3.0 * s2, 0.0
     if has0:
         g = h10 * h / (k2 - k0)
-        out[0] -= g
-        out[2] += g
+        w0 -= g
+        w2 += g
     else:
-        out[1] -= h10
-        out[2] += h10
+        w1 -= h10
+        w2 += h10
     if has3:
         g = h11 * h / (k3 - k1)
-        out[1] -= g
-        out[3] += g
+        w1 -= g
+        w3 += g
     else:
-        out[1] -= h11
-        out[2] += h11
+        w1 -= h11
+        w2 += h11
+    return w0, w1, w2, w3
 
 
 @njit(cache=True)
-def _ring_phi_taps(phis, members, start, count, phase, slot, w_ring, idx, w):
-    """The 4 Catmull-Rom taps in phi of one ring (periodic), scaled by ``w_ring``."""
+def _wrap(r, count):
+    """``r mod count`` and the number of whole turns ``floor(r / count)``."""
+    turns = r // count
+    return r - turns * count, turns
+
+
+@njit(cache=True)
+def _ring_phi_taps(phis, members, start, count, phase, slot, w_ring, q, idx, w):
+    """The 4 Catmull-Rom taps in phi of one ring (periodic), scaled by ``w_ring``,
+    into row ``q`` of ``idx`` and ``w``."""
     if count == 1:
-        idx[4 * slot] = members[start]
-        w[4 * slot] = w_ring
+        idx[q, 4 * slot] = members[start]
+        w[q, 4 * slot] = w_ring
         return
-    k = -1  # the last sample at or below phase (-1: below the first, wrapping)
-    for j in range(count):
-        if phis[start + j] <= phase:
-            k = j
-    knots = np.empty(4)
-    for j in range(4):
-        r = k - 1 + j
-        turns = np.floor(r / count)
-        knots[j] = phis[start + int(r - turns * count)] + 2.0 * np.pi * turns
-    cw = np.empty(4)
-    catmull_rom(knots[0], knots[1], knots[2], knots[3], True, True, phase, cw)
-    for j in range(4):
-        r = k - 1 + j
-        idx[4 * slot + j] = members[start + int(r - np.floor(r / count) * count)]
-        w[4 * slot + j] = w_ring * cw[j]
+    # k: the last sample at or below phase (-1: below the first, wrapping); bisection
+    lo, hi = 0, count
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if phis[start + mid] <= phase:
+            lo = mid + 1
+        else:
+            hi = mid
+    k = lo - 1
+    j0, t0 = _wrap(k - 1, count)
+    j1, t1 = _wrap(k, count)
+    j2, t2 = _wrap(k + 1, count)
+    j3, t3 = _wrap(k + 2, count)
+    two_pi = 2.0 * np.pi
+    cw = catmull_rom(
+        phis[start + j0] + two_pi * t0,
+        phis[start + j1] + two_pi * t1,
+        phis[start + j2] + two_pi * t2,
+        phis[start + j3] + two_pi * t3,
+        True,
+        True,
+        phase,
+    )
+    base = 4 * slot
+    idx[q, base], w[q, base] = members[start + j0], w_ring * cw[0]
+    idx[q, base + 1], w[q, base + 1] = members[start + j1], w_ring * cw[1]
+    idx[q, base + 2], w[q, base + 2] = members[start + j2], w_ring * cw[2]
+    idx[q, base + 3], w[q, base + 3] = members[start + j3], w_ring * cw[3]
 
 
 @njit(cache=True, parallel=True)
@@ -279,18 +300,17 @@ def ring_taps(vectors, ring_theta, ring_start, ring_count, ring_shift, first, ph
         rho = np.sqrt(vx * vx + vy * vy)
         theta = np.arctan2(rho, vz)
         phi = np.arctan2(vy, vx) if rho > 0.0 else 0.0
-        tw = np.zeros(4)
         if theta >= ring_theta[n_rings - 1] or n_rings == 1:
-            i, tw[1] = n_rings - 1, 1.0
+            i, tw = n_rings - 1, (0.0, 1.0, 0.0, 0.0)
         elif theta <= ring_theta[first]:
-            i, tw[1] = first, 1.0
+            i, tw = first, (0.0, 1.0, 0.0, 0.0)
         else:
             i = first
             while ring_theta[i + 1] <= theta:
                 i += 1
             has0 = i >= 1
             has3 = i + 2 < n_rings
-            catmull_rom(
+            tw = catmull_rom(
                 ring_theta[i - 1] if has0 else 0.0,
                 ring_theta[i],
                 ring_theta[i + 1],
@@ -298,17 +318,15 @@ def ring_taps(vectors, ring_theta, ring_start, ring_count, ring_shift, first, ph
                 has0,
                 has3,
                 theta,
-                tw,
             )
         for slot in range(4):
             r = i - 1 + slot
-            if tw[slot] == 0.0 or r < 0 or r >= n_rings:
+            wr = tw[slot]
+            if wr == 0.0 or r < 0 or r >= n_rings:
                 continue
             phase = phi + ring_shift[r]
             phase -= 2.0 * np.pi * np.floor(phase / (2.0 * np.pi))
-            _ring_phi_taps(
-                phis, members, ring_start[r], ring_count[r], phase, slot, tw[slot], idx[q], w[q]
-            )
+            _ring_phi_taps(phis, members, ring_start[r], ring_count[r], phase, slot, wr, q, idx, w)
     return idx, w
 
 
@@ -321,25 +339,56 @@ def _lit(scale, p, li):
 
 
 @njit(cache=True)
+def _same_taps(a_idx, a_w, b_idx, b_w, p, la, li):
+    """Pixel ``p`` has the taps (and zero pattern) of pixel ``p - 1`` for light ``li``."""
+    for a in range(a_idx.shape[2]):
+        if a_idx[p, la, a] != a_idx[p - 1, la, a] or (a_w[p, la, a] == 0.0) != (
+            a_w[p - 1, la, a] == 0.0
+        ):
+            return False
+    for b in range(b_idx.shape[2]):
+        if b_idx[p, li, b] != b_idx[p - 1, li, b] or (b_w[p, li, b] == 0.0) != (
+            b_w[p - 1, li, b] == 0.0
+        ):
+            return False
+    return True
+
+
+#: Pixels per independent block of ``used_rows`` (each block marks its own rows).
+USED_BLOCK = 16384
+
+
+@njit(cache=True, parallel=True)
 def used_rows(a_idx, a_w, b_idx, b_w, table, scale, n):
     """(n,) bool: the rows that a tap of non-zero weight of a lit light points at.
 
-    a_idx, a_w : (m, L, Ka) and b_idx, b_w : (m, L, Kb) factored taps, condition
-    ``table[a, b]`` with weight ``a_w * b_w``; scale : (m, L, C) (all 0 = the light is off).
+    a_idx, a_w : (m, La, Ka) and b_idx, b_w : (m, L, Kb) factored taps (La = 1: the
+    same ``a`` taps for every light), condition ``table[a, b]`` with weight
+    ``a_w * b_w``; scale : (m, L, C) (all 0 = the light is off).
     """
-    used = np.zeros(n, np.bool_)
-    m, n_lights, ka = a_idx.shape
-    kb = b_idx.shape[2]
-    for p in range(m):
-        for li in range(n_lights):
-            if not _lit(scale, p, li):
-                continue
-            for a in range(ka):
-                if a_w[p, li, a] == 0.0:
+    m, n_lights, kb = b_idx.shape
+    ka = a_idx.shape[2]
+    per_light = a_idx.shape[1] > 1
+    n_blocks = (m + USED_BLOCK - 1) // USED_BLOCK
+    marks = np.zeros((n_blocks, n), np.bool_)
+    for blk in prange(n_blocks):
+        for p in range(blk * USED_BLOCK, min((blk + 1) * USED_BLOCK, m)):
+            for li in range(n_lights):
+                if not _lit(scale, p, li):
                     continue
-                for b in range(kb):
-                    if b_w[p, li, b] != 0.0:
-                        used[table[a_idx[p, li, a], b_idx[p, li, b]]] = True
+                la = li if per_light else 0
+                if p > blk * USED_BLOCK and _same_taps(a_idx, a_w, b_idx, b_w, p, la, li):
+                    continue  # the previous pixel marked these rows already
+                for a in range(ka):
+                    if a_w[p, la, a] == 0.0:
+                        continue
+                    row = table[a_idx[p, la, a]]
+                    for b in range(kb):
+                        if b_w[p, li, b] != 0.0:
+                            marks[blk, row[b_idx[p, li, b]]] = True
+    used = np.zeros(n, np.bool_)
+    for blk in range(n_blocks):
+        used |= marks[blk]
     return used
 
 
@@ -350,25 +399,28 @@ def shade(st, a_idx, a_w, b_idx, b_w, table, scale, tap_gain, row_of, texels, sm
     Parameters
     ----------
     st : (m, 2) float64 texture coordinates in tile units (frac = position in the tile)
-    a_idx, a_w : (m, L, Ka), b_idx, b_w : (m, L, Kb) factored taps: condition
-        ``table[a, b]`` with weight ``a_w * b_w`` (0 = unused tap; weights may be negative)
+    a_idx, a_w : (m, La, Ka), b_idx, b_w : (m, L, Kb) factored taps (La = 1: the same
+        ``a`` taps for every light): condition ``table[a, b]`` with weight
+        ``a_w * b_w`` (0 = unused tap; weights may be negative)
     table : (na, nb) int64 condition row of each (a, b) pair
     scale : (m, L, C) float64 per-light factor (all 0 = light off: not read)
     tap_gain : (n,) float64 factor of each condition row's texels (the inverse of its
         light cosine, :func:`~..conditions.tap_gains`)
-    row_of : (n,) int64 row of ``texels`` holding each condition (those :func:`used_rows` marks)
-    texels : (k, H, W, C) float32 the conditions read from the store
+    row_of : (n,) int64 index in ``texels`` of each condition (those :func:`used_rows` marks)
+    texels : (H, W, k, C) float32 the conditions read from the store, texel-major (the
+        taps of one pixel read one contiguous block per texel)
     smap : (Ho, Wo, 2) int32 source map of the tile into the exemplar
 
     Each light's blend is clamped at 0 (a negative lobe never darkens below black)
-    before it is scaled and added.
+    before it is scaled and added. C is 1 or 3 (the channels the renderer takes).
 
     Returns
     -------
     (m, C) float32
     """
-    m, n_lights, ka = a_idx.shape
-    kb = b_idx.shape[2]
+    m, n_lights, kb = b_idx.shape
+    ka = a_idx.shape[2]
+    per_light = a_idx.shape[1] > 1
     ho, wo = smap.shape[0], smap.shape[1]
     n_ch = texels.shape[3]
     out = np.zeros((m, n_ch), np.float32)
@@ -384,40 +436,48 @@ def shade(st, a_idx, a_w, b_idx, b_w, table, scale, tap_gain, row_of, texels, sm
         ra = (int(r0) % ho + ho) % ho
         rb = (ra + 1) % ho
         # the four source texels and their bilinear weights
-        s00r, s00c = smap[ra, ca, 0], smap[ra, ca, 1]
-        s01r, s01c = smap[ra, cb, 0], smap[ra, cb, 1]
-        s10r, s10c = smap[rb, ca, 0], smap[rb, ca, 1]
-        s11r, s11c = smap[rb, cb, 0], smap[rb, cb, 1]
+        t00 = texels[smap[ra, ca, 0], smap[ra, ca, 1]]
+        t01 = texels[smap[ra, cb, 0], smap[ra, cb, 1]]
+        t10 = texels[smap[rb, ca, 0], smap[rb, ca, 1]]
+        t11 = texels[smap[rb, cb, 0], smap[rb, cb, 1]]
         w00 = (1.0 - fy) * (1.0 - fx)
         w01 = (1.0 - fy) * fx
         w10 = fy * (1.0 - fx)
         w11 = fy * fx
-        val = np.empty(n_ch)
-        acc = np.zeros(n_ch)
+        acc0 = acc1 = acc2 = 0.0
         for li in range(n_lights):
             if not _lit(scale, p, li):
                 continue
-            val[:] = 0.0
+            la = li if per_light else 0
+            v0 = v1 = v2 = 0.0  # channels 0..2 in registers (C is 1 or 3)
             for a in range(ka):
-                wa = a_w[p, li, a]
+                wa = a_w[p, la, a]
                 if wa == 0.0:
                     continue
+                row_a = table[a_idx[p, la, a]]
                 for b in range(kb):
                     wb = b_w[p, li, b]
                     if wb == 0.0:
                         continue
-                    row = table[a_idx[p, li, a], b_idx[p, li, b]]
+                    row = row_a[b_idx[p, li, b]]
                     wk = wa * wb * tap_gain[row]
                     t = row_of[row]
-                    for c in range(n_ch):
-                        val[c] += wk * (
-                            w00 * texels[t, s00r, s00c, c]
-                            + w01 * texels[t, s01r, s01c, c]
-                            + w10 * texels[t, s10r, s10c, c]
-                            + w11 * texels[t, s11r, s11c, c]
+                    v0 += wk * (
+                        w00 * t00[t, 0] + w01 * t01[t, 0] + w10 * t10[t, 0] + w11 * t11[t, 0]
+                    )
+                    if n_ch == 3:
+                        v1 += wk * (
+                            w00 * t00[t, 1] + w01 * t01[t, 1] + w10 * t10[t, 1] + w11 * t11[t, 1]
                         )
-            for c in range(n_ch):
-                acc[c] += scale[p, li, c] * max(val[c], 0.0)
-        for c in range(n_ch):
-            out[p, c] = acc[c]
+                        v2 += wk * (
+                            w00 * t00[t, 2] + w01 * t01[t, 2] + w10 * t10[t, 2] + w11 * t11[t, 2]
+                        )
+            acc0 += scale[p, li, 0] * max(v0, 0.0)
+            if n_ch == 3:
+                acc1 += scale[p, li, 1] * max(v1, 0.0)
+                acc2 += scale[p, li, 2] * max(v2, 0.0)
+        out[p, 0] = acc0
+        if n_ch == 3:
+            out[p, 1] = acc1
+            out[p, 2] = acc2
     return out

@@ -73,7 +73,8 @@ class Taps:
     ``b`` light directions; a method whose taps are conditions has ``table`` (n, 1)
     and one ``b`` tap of weight 1.
 
-    a_idx, a_w : (m, L, Ka) int64, float64; b_idx, b_w : (m, L, Kb); table : (na, nb) int64
+    a_idx, a_w : (m, La, Ka) int64, float64 (La = 1: the same for every light, or L);
+    b_idx, b_w : (m, L, Kb); table : (na, nb) int64
     """
 
     a_idx: np.ndarray
@@ -85,11 +86,9 @@ class Taps:
     @classmethod
     def product(cls, vi, vw, li, lw, table: np.ndarray) -> Taps:
         """View taps (m, Kv) and light taps (m, L, Kl) of a view x light table."""
-        n_lights = li.shape[1]
-        m, kv = vi.shape
         return cls(
-            np.ascontiguousarray(np.broadcast_to(vi[:, None], (m, n_lights, kv))),
-            np.ascontiguousarray(np.broadcast_to(vw[:, None], (m, n_lights, kv))),
+            np.ascontiguousarray(vi[:, None]),
+            np.ascontiguousarray(vw[:, None]),
             np.ascontiguousarray(li),
             np.ascontiguousarray(lw),
             table,
@@ -110,7 +109,7 @@ class Taps:
     def expand(self) -> tuple[np.ndarray, np.ndarray]:
         """Condition taps idx (m, L, Ka * Kb) int64 and weights (m, L, Ka * Kb), a-major."""
         idx = self.table[self.a_idx[..., :, None], self.b_idx[..., None, :]]
-        w = self.a_w[..., :, None] * self.b_w[..., None, :]
+        w = self.a_w[..., :, None] * self.b_w[..., None, :]  # La = 1 broadcasts over lights
         shape = (*idx.shape[:2], -1)
         return idx.reshape(shape), w.reshape(shape)
 

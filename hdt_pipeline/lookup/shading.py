@@ -121,6 +121,20 @@ def evaluate(
     light: np.ndarray,
     scale: np.ndarray,
 ) -> tuple[np.ndarray, int]:
+    """BTF values of queries and the number of conditions read (:func:`evaluate_rows`)."""
+    values, used = evaluate_rows(store, smap, method, st, view, light, scale)
+    return values, int(used.size)
+
+
+def evaluate_rows(
+    store: Store,
+    smap: np.ndarray,
+    method,
+    st: np.ndarray,
+    view: np.ndarray,
+    light: np.ndarray,
+    scale: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """BTF values of queries, reading only the conditions they use.
 
     Parameters
@@ -133,7 +147,7 @@ def evaluate(
 
     Returns
     -------
-    values : (m, C) float32; conditions_read : int
+    values : (m, C) float32; used : (k,) int64 the condition rows read, ascending
     """
     taps = method.factored(view, light)
     factors = (taps.a_idx, taps.a_w, taps.b_idx, taps.b_w, taps.table)
@@ -149,7 +163,7 @@ def evaluate(
         scale,
         tap_gains(store.conditions),
         row_of,
-        np.ascontiguousarray(texels, dtype=np.float32),
+        np.ascontiguousarray(np.asarray(texels, dtype=np.float32).transpose(1, 2, 0, 3)),
         np.ascontiguousarray(smap, dtype=np.int32),
     )
-    return values, int(used.size)
+    return values, used

@@ -68,7 +68,7 @@ def _clip_near(cam, near, out_pos, out_bary):
 
 
 @njit(cache=True, parallel=True)
-def setup_triangles(cam, width, height, fx, fy, near, cull):
+def setup_triangles(cam, width, height, fx, fy, near, cull, dx, dy):
     """Project, cull and clip every triangle.
 
     Parameters
@@ -78,6 +78,8 @@ def setup_triangles(cam, width, height, fx, fy, near, cull):
     fx, fy : focal scales (``x_ndc = fx * x / w``)
     near : near clipping distance
     cull : +1 keep counter-clockwise (as seen) faces, -1 clockwise ones, 0 keep all
+    dx, dy : sample offset from the pixel centres, pixels (the triangles move by
+        ``-(dx, dy)`` before snapping, so each pixel is sampled at centre + offset)
 
     Returns
     -------
@@ -107,8 +109,8 @@ def setup_triangles(cam, width, height, fx, fy, near, cull):
         sy = np.empty(4)
         for i in range(m):
             w = -poly[i, 2]
-            x = (0.5 + 0.5 * fx * poly[i, 0] / w) * width
-            y = (0.5 - 0.5 * fy * poly[i, 1] / w) * height
+            x = (0.5 + 0.5 * fx * poly[i, 0] / w) * width - dx
+            y = (0.5 - 0.5 * fy * poly[i, 1] / w) * height - dy
             sx[i] = np.round(x * SUBPIXEL) / SUBPIXEL
             sy[i] = np.round(y * SUBPIXEL) / SUBPIXEL
         k = 0

@@ -47,7 +47,14 @@ def focal_scales(camera: Camera, width: int, height: int) -> tuple[float, float]
     return fy * height / width, fy
 
 
-def rasterize(points: np.ndarray, camera: Camera, width: int, height: int, cull: int) -> Frame:
+def rasterize(
+    points: np.ndarray,
+    camera: Camera,
+    width: int,
+    height: int,
+    cull: int,
+    offset: tuple[float, float] = (0.0, 0.0),
+) -> Frame:
     """Z-buffered rasterization.
 
     Parameters
@@ -56,12 +63,14 @@ def rasterize(points: np.ndarray, camera: Camera, width: int, height: int, cull:
     camera : the camera
     width, height : image size in pixels
     cull : +1 / -1 cull back faces for right- / left-handed winding, 0 none
+    offset : (dx, dy) where in each pixel to sample, from its centre, in pixels
+        (x right, y down); the supersampling's sub-pixel positions
     """
     to_cam = camera.to_camera
     cam = np.ascontiguousarray(points @ to_cam[:3, :3].T + to_cam[:3, 3], dtype=np.float64)
     fx, fy = focal_scales(camera, width, height)
     screen, bary, count = _kernels.setup_triangles(
-        cam, width, height, fx, fy, camera.near, int(cull)
+        cam, width, height, fx, fy, camera.near, int(cull), float(offset[0]), float(offset[1])
     )
     return _frame(*_kernels.rasterize(screen, bary, count, width, height, camera.far))
 

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 from ..colour_names import DEFAULT_DISPLAY, DEFAULT_VIEW
+from ..errors import ParameterError
 from ..lookup.registry import INTERPOLATIONS
 from ..params import MAX_SIZE, param, parameters, validate_fields
 
 ANGLE_MODES = ("vertex", "pixel")
+#: Most samples per pixel.
+MAX_SAMPLES = 64
 
 
 @parameters
@@ -19,6 +24,17 @@ class RenderParams:
         "barycentric",
         "condition interpolation (see hdt_pipeline.lookup.conditions)",
         choices=INTERPOLATIONS,
+    )
+    samples: int = param(
+        4,
+        "samples per pixel, a square (1, 4, 9, ...): stratified on an s x s grid of "
+        "sub-pixel centres, box-filtered",
+        lo=1,
+        hi=MAX_SAMPLES,
+        integer=True,
+        metavar="N",
+        notes="1 takes the pixel centre only (a minified texture aliases); the default 4\n"
+        "(2 x 2) removes most of it at 4x the shading work (``BENCHMARKS.md``).",
     )
     angles: str = param(
         "vertex",
@@ -34,3 +50,7 @@ class RenderParams:
 
     def __post_init__(self) -> None:
         validate_fields(self)
+        if math.isqrt(self.samples) ** 2 != self.samples:
+            raise ParameterError(
+                "samples", f"expected a square (1, 4, 9, 16, ...), got {self.samples}"
+            )

@@ -5,7 +5,9 @@ Steps (each timed in the summary):
 1. read the asset (:func:`hdt_pipeline.asset.read_asset`) and open the store the
    material names;
 2. rasterize (:mod:`hdt_pipeline.raster`): triangle and perspective-correct
-   barycentrics per pixel;
+   barycentrics per sample; ``samples`` N = s x s per pixel, one at the centre of
+   each of s x s equal sub-squares (stratified), the frame rasterized once per
+   sub-pixel offset;
 3. per visible pixel: texture coordinates and the BTF angles of the view and of
    every light, either interpolated from the asset's per-vertex angle primvars
    (``angles="vertex"``, the paper's way) or computed from the interpolated
@@ -17,7 +19,9 @@ Steps (each timed in the summary):
    repeating (``frac(st)``), bilinear with wrap; the lights add up, each scaled by
    its irradiance (captures are for unit irradiance at normal incidence and
    already hold the cosine);
-7. write the EXR (working space, tagged) and optionally the PNG (display/view).
+7. box filter: a pixel is the mean of its N samples (background samples count
+   as 0; alpha = the covered fraction);
+8. write the EXR (working space, tagged) and optionally the PNG (display/view).
 
 Steps 3 to 6 are :mod:`hdt_pipeline.lookup.shading`, which the bake runs too.
 
@@ -29,6 +33,7 @@ the terminator fades over one triangle as per-vertex shading does.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -38,7 +43,7 @@ from ..asset import Scene, contract, read_asset
 from ..colour import canonical_colorspace
 from ..errors import StoreError
 from ..lookup.conditions import build_interpolation
-from ..lookup.shading import evaluate, shading_inputs
+from ..lookup.shading import evaluate_rows, shading_inputs
 from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..raster import rasterize
@@ -64,6 +69,16 @@ def working_colorspace(scene: Scene, store: Store) -> str:
     return working
 
 
+#: Most samples shaded in one lookup (bounds the taps' memory: ~0.5 KiB a sample for cubic).
+BATCH_SAMPLES = 2**20
+
+
+def _sample_batches(offsets: list, n_pixels: int) -> list[list]:
+    """The sub-pixel offsets grouped so that a group shades at most BATCH_SAMPLES samples."""
+    per = max(1, BATCH_SAMPLES // max(n_pixels, 1))
+    return [offsets[i : i + per] for i in range(0, len(offsets), per)]
+
+
 def render_scene(
     scene: Scene, store: Store, params: RenderParams, progress: ProgressFn | None = None
 ) -> tuple[np.ndarray, dict]:
@@ -72,8 +87,8 @@ def render_scene(
     Returns
     -------
     image : (H, W, 4) float32 RGBA in the store's working space (alpha = coverage)
-    stats : dict with ``pixels_covered``, ``conditions_read``, ``conditions_total``,
-        ``seconds`` per step
+    stats : dict with ``pixels_covered`` (by any sample), ``samples`` per pixel,
+        ``conditions_read``, ``conditions_total``, ``seconds`` per step
     """
     channels = store.shape[2]
     if channels not in (1, 3):
@@ -84,31 +99,56 @@ def render_scene(
     def lap(name: str, done: int) -> None:
         nonlocal clock
         now = time.perf_counter()
-        seconds[name] = round(now - clock, 4)
+        seconds[name] = round(seconds.get(name, 0.0) + now - clock, 4)
         clock = now
         report(progress, done, 5, name)
 
     smap = source_map(store, scene.material.synthesis)
     method = build_interpolation(params.interp, store.conditions)
     lap("setup", 1)
-    frame = rasterize(scene.points, scene.camera, params.width, params.height, scene.cull)
-    lap("raster", 2)
-    covered = np.flatnonzero(frame.covered)
-    face = frame.face.ravel()[covered]
-    bary = frame.bary.reshape(-1, 3)[covered]
-    shading = shading_inputs(scene, face, bary, params.angles, channels)
-    lap("angles", 3)
-    values, n_read = evaluate(
-        store, smap, method, shading.st, shading.view, shading.light, shading.scale
-    )
-    lap("lookup", 4)
-    image = np.zeros((params.height * params.width, 4), np.float32)
-    image[covered, :3] = values if channels == 3 else np.repeat(values, 3, axis=1)
-    image[covered, 3] = 1.0
-    lap("compose", 5)
+    side = math.isqrt(params.samples)
+    offsets = [
+        ((i + 0.5) / side - 0.5, (j + 0.5) / side - 0.5) for j in range(side) for i in range(side)
+    ]
+    n_pixels = params.height * params.width
+    batches = _sample_batches(offsets, n_pixels)
+    image = np.zeros((n_pixels, 4), np.float64)
+    used = np.zeros(store.n, bool)
+    covered_any = np.zeros(n_pixels, bool)
+    for done, batch in enumerate(batches):
+        pix, face, bary = [], [], []
+        for off in batch:
+            frame = rasterize(
+                scene.points, scene.camera, params.width, params.height, scene.cull, off
+            )
+            covered = np.flatnonzero(frame.covered)
+            pix.append(covered)
+            face.append(frame.face.ravel()[covered])
+            bary.append(frame.bary.reshape(-1, 3)[covered])
+        parts = pix
+        pix, face, bary = (np.concatenate(x) for x in (pix, face, bary))
+        lap("raster", 2)
+        shading = shading_inputs(scene, face, bary, params.angles, channels)
+        lap("angles", 3)
+        values, rows = evaluate_rows(
+            store, smap, method, shading.st, shading.view, shading.light, shading.scale
+        )
+        used[rows] = True
+        lap("lookup", 4)
+        rgb = values if channels == 3 else np.repeat(values, 3, axis=1)
+        start = 0
+        for covered in parts:  # a pixel once per pass: plain fancy-index adds
+            stop = start + covered.size
+            image[covered, :3] += rgb[start:stop]
+            image[covered, 3] += 1.0
+            start = stop
+        covered_any[pix] = True
+        lap("compose", 5 if done == len(batches) - 1 else 4)
+    image = (image / len(offsets)).astype(np.float32)
     stats = {
-        "pixels_covered": int(covered.size),
-        "conditions_read": n_read,
+        "pixels_covered": int(covered_any.sum()),
+        "samples": params.samples,
+        "conditions_read": int(used.sum()),
         "conditions_total": store.n,
         "seconds": seconds,
     }
