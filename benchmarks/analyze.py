@@ -136,7 +136,7 @@ def _time_vs_kept(path: Path, counts: list[int], workdir: Path) -> tuple[Table, 
     principal_components(warm, 1, 0)
     rows = []
     for keep in counts:
-        kept = select(ranking, keep, None)
+        kept = select(ranking, keep)
         t0 = time.perf_counter()
         vectors = texel_vectors(read_conditions(store, kept))
         principal_components(vectors, 16, 0)
@@ -183,7 +183,7 @@ def _time_vs_size(paths: list[Path], workdir: Path) -> tuple[Table, str]:
         store = open_store(path)
         ranked = rank_conditions(store, "adaptive")
         ranking, t_pass, t_rank = ranked.ranking, ranked.seconds_pass, ranked.seconds_rank
-        kept = select(ranking, min(64, store.n), None)
+        kept = select(ranking, min(64, store.n))
         t0 = time.perf_counter()
         principal_components(texel_vectors(read_conditions(store, kept)), 16, 0)
         rows.append([store.n, store.shape[0], t_pass + t_rank, time.perf_counter() - t0])
@@ -254,13 +254,13 @@ def _resolution(path: Path) -> tuple[Table, float]:
     keep = min(2048, (store.n + 1) // 2)
     full = rank_conditions(store, "adaptive")
     full_err, full_rank, p, r = full.error, full.ranking, full.seconds_pass, full.seconds_rank
-    full_kept = set(select(full_rank, keep, None).tolist())
+    full_kept = set(select(full_rank, keep).tolist())
     rows = [[h, 1.0, 1.0, p + r]]
     worst = 1.0
     for res in (h // 2, h // 4, h // 8):
         low = rank_conditions(store, "adaptive", ranking_factor(store.shape, res))
         err, ranking, p, r = low.error, low.ranking, low.seconds_pass, low.seconds_rank
-        overlap = len(full_kept & set(select(ranking, keep, None).tolist())) / keep
+        overlap = len(full_kept & set(select(ranking, keep).tolist())) / keep
         rho = float(stats.spearmanr(err, full_err).statistic)
         rows.append([res, rho, overlap, p + r])
         worst = min(worst, overlap)

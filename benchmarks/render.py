@@ -1,21 +1,31 @@
-"""Benchmark of ``hdt render``: accuracy against the capture oracle, and speed.
+"""Benchmark of ``hdt render``: accuracy against the capture oracle, pixel filtering, speed.
 
 Accuracy
     Stores captured from the procedural oracle
-    (:func:`hdt_pipeline.capture.render_conditions`) on grids of several
-    densities, light-only (view at the normal) and full (view x light). Random
-    conditions *off* the grid (theta up to 60 degrees) are evaluated through the
-    renderer's own lookup (:func:`hdt_pipeline.render.render.evaluate`: taps,
-    store read, gather and bilinear filter at texel centres) and compared with
-    the oracle rendered at exactly those conditions: relative mean absolute
-    error ``mean|ours - oracle| / mean(oracle)`` per interpolation mode.
+    (:func:`hdt_pipeline.capture.render_conditions`) of the glossy ``lacquer``
+    (Lambert plus a GGX lobe of roughness 0.35 on an almost flat print) on ring
+    grids of several densities, among them ``rings61`` (theta 0 and 15-75 deg in
+    15 deg steps, phi every 30 deg: the coarse ring grid of issue #22, 3,721
+    conditions). Random conditions *off* the grid (theta up to 60 degrees) are
+    evaluated through the renderer's own lookup
+    (:func:`hdt_pipeline.lookup.shading.evaluate`: taps, store read, gather and
+    bilinear filter at texel centres) and compared with the oracle rendered at
+    exactly those conditions: relative RMSE ``sqrt(sum (ours - oracle)^2 / sum
+    oracle^2)`` overall and over the conditions in the specular peak (half-vector
+    within 10 deg of the normal), and the bias ``sum (ours - oracle) / sum oracle``,
+    per interpolation mode, with the lookup time.
+
+Pixel filtering
+    The demo's towel (128 px, coarse grid) on the demo cushion, rendered at 256 x 256
+    with 1, 4 and 16 samples a pixel against the 1024 x 1024 one-sample render
+    box-filtered down to 256: relative RMSE and time.
 
 Speed
     A UV sphere of >= 100k triangles mapped with ``hdt map`` (one distant light),
-    rendered at 1024 x 1024 (512 x 512 with ``--quick``) with each
-    interpolation mode; cold = the first frame in the process, warm = the best of
-    the next ones. The fraction of conditions read is reported. Baseline in the
-    same run: the same frame with ``nearest``.
+    rendered at 1024 x 1024 (512 x 512 with ``--quick``), one sample a pixel, with
+    each interpolation mode; cold = the first frame in the process, warm = the best
+    of the next ones. The fraction of conditions read is reported. Baselines in the
+    same run: ``nearest``, and ``barycentric`` for ``cubic``.
 """
 
 from __future__ import annotations
@@ -25,17 +35,42 @@ from pathlib import Path
 
 import numpy as np
 
-from hdt_pipeline.capture import capture_store, render_conditions
-from hdt_pipeline.grids import to_vector
+from hdt_pipeline.capture import capture_store, render_conditions, store_from_texels
+from hdt_pipeline.grids import Grid, product_grid, to_vector
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import open_store
 
 from . import BenchResult, Table
 
-MATERIAL = "towel"
+MATERIAL = "lacquer"
 MODES = ("nearest", "idw", "barycentric", "cubic")
 #: Frame-time target of the issue, seconds, warm, for the full-size frame.
 TARGET_SECONDS = 1.0
+#: cubic's error at most this fraction of barycentric's on the coarse ring grid (goal).
+CUBIC_ERROR_RATIO = 0.4
+#: cubic's frame time at most this multiple of barycentric's.
+CUBIC_TIME_RATIO = 3.0
+#: the largest bias (mean signed error / mean) of any mode (goal).
+MAX_BIAS = 0.005
+#: half-vector within this angle of the normal: the specular peak.
+PEAK_DEG = 10.0
+#: The coarse ring grid of the issue: theta 0 and 15..75 by 15, phi every 30 degrees.
+RINGS61 = "rings61"
+
+
+def _rings61() -> Grid:
+    theta = np.radians([0.0] + [t for t in (15, 30, 45, 60, 75) for _ in range(12)])
+    phi = np.radians([0.0] + [30.0 * k for _ in range(5) for k in range(12)])
+    dirs = np.stack([theta, phi], axis=1)
+    return product_grid(dirs, dirs, RINGS61)
+
+
+def _bench_store(path: Path, name: str, size: int) -> Path:
+    """A store of the lacquer on a named grid or on ``rings61``."""
+    if name != RINGS61:
+        return capture_store(path, MATERIAL, name, size)
+    g = _rings61()
+    return store_from_texels(path, g.conditions, render_conditions(MATERIAL, g.conditions, size))
 
 
 def _off_grid_queries(n: int, light_only: bool, rng: np.random.Generator) -> np.ndarray:
@@ -46,62 +81,128 @@ def _off_grid_queries(n: int, light_only: bool, rng: np.random.Generator) -> np.
     return cond
 
 
+def _in_peak(cond: np.ndarray) -> np.ndarray:
+    """(n,) bool: the half-vector of each condition within PEAK_DEG of the normal."""
+    h = to_vector(cond[:, 0], cond[:, 1]) + to_vector(cond[:, 2], cond[:, 3])
+    return h[:, 2] / np.linalg.norm(h, axis=1) >= np.cos(np.radians(PEAK_DEG))
+
+
+def _errors(est: np.ndarray, truth: np.ndarray, peak: np.ndarray) -> tuple[float, float, float]:
+    """Relative RMSE overall and in the peak, and the bias."""
+    diff = est.astype(np.float64) - truth
+    rel = float(np.sqrt(np.sum(diff**2) / np.sum(truth.astype(np.float64) ** 2)))
+    rel_peak = float(np.sqrt(np.sum(diff[peak] ** 2) / np.sum(truth[peak].astype(np.float64) ** 2)))
+    return rel, rel_peak, float(diff.sum() / truth.sum())
+
+
 def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
-    """Relative error vs interpolation mode vs grid density."""
+    """Relative error, peak error and bias vs interpolation mode vs grid."""
     from hdt_pipeline.lookup.conditions import build_interpolation
     from hdt_pipeline.lookup.shading import evaluate
     from hdt_pipeline.tiles import identity_map
 
     size = 16 if quick else 32
-    n_queries = 24 if quick else 96
+    n_queries = 48 if quick else 160
     grids = (
-        ["coarse-light", "medium-light", "coarse", "medium"]
+        ["coarse", RINGS61]
         if quick
-        else [
-            "coarse-light",
-            "medium-light",
-            "ubo81-light",
-            "paper127-light",
-            "coarse",
-            "medium",
-            "ubo81",
-            "paper127",
-        ]
+        else ["medium-light", "coarse", RINGS61, "medium", "ubo81", "paper127"]
     )
     rng = np.random.default_rng(7)
-    rows, beats = [], {}
+    rows, ratios, biases = [], {}, {}
     centres = (np.arange(size) + 0.5) / size
     ss, tt = np.meshgrid(centres, 1.0 - centres)
     st = np.stack([ss.ravel(), tt.ravel()], axis=1)
+    m = st.shape[0]
     for i, name in enumerate(grids):
         report(progress, i, len(grids), f"accuracy {name}")
-        store = open_store(capture_store(workdir / f"{name}.hdt", MATERIAL, name, size))
+        store = open_store(_bench_store(workdir / f"{name}.hdt", name, size))
         queries = _off_grid_queries(n_queries, name.endswith("-light"), rng)
         truth = render_conditions(MATERIAL, queries, size)
+        peak = _in_peak(queries)
         errors = {}
         for mode in MODES:
             method = build_interpolation(mode, store.conditions)
             est = np.empty_like(truth)
+            t0 = time.perf_counter()
             for k, q in enumerate(queries):
-                m = st.shape[0]
                 view = np.broadcast_to(to_vector(q[0], q[1]), (m, 3))
                 light = np.broadcast_to(to_vector(q[2], q[3]), (m, 1, 3))
                 values, _ = evaluate(
                     store, identity_map(size, size), method, st, view, light, np.ones((m, 1, 3))
                 )
                 est[k] = values.reshape(size, size, 3)
-            errors[mode] = float(np.abs(est - truth).mean() / truth.mean())
-        rows.append([name, store.n, *(errors[m] for m in MODES)])
-        beats[name] = errors["barycentric"] <= errors["nearest"]
+            seconds = time.perf_counter() - t0
+            errors[mode] = _errors(est, truth, peak)
+            rows.append([name, store.n, mode, *errors[mode], seconds / n_queries * 1000])
+            biases[f"{name} {mode}"] = abs(errors[mode][2])
+        ratios[name] = errors["cubic"][0] / errors["barycentric"][0]
     table = Table(
-        title=f"render: BTF error off the grid (relative MAE vs the oracle, {MATERIAL}, "
-        f"{size} px, {n_queries} random conditions, theta <= 60 deg)",
-        columns=["grid", "conditions", *MODES],
+        title=f"render: BTF error off the grid vs the oracle ({MATERIAL}: Lambert + GGX "
+        f"roughness 0.35, {size} px, {n_queries} random conditions, theta <= 60 deg)",
+        columns=["grid", "conditions", "interp", "rel RMSE", "rel RMSE peak", "bias", "ms/query"],
         rows=rows,
-        note="Evaluated through the renderer's lookup (taps, store read, source map, bilinear). "
-        "`-light` grids keep the view at the normal.",
+        note="Evaluated through the renderer's lookup (taps, store read, source map, bilinear, "
+        f"the cosine factored out). Peak: half-vector within {PEAK_DEG:g} deg of the normal. "
+        "cubic / barycentric rel RMSE: "
+        + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items())
+        + ". `-light` grids keep the view at the normal.",
     )
-    return table, beats
+    checks = {
+        f"cubic rel RMSE <= {CUBIC_ERROR_RATIO:g} x barycentric on {RINGS61}": ratios[RINGS61]
+        <= CUBIC_ERROR_RATIO,
+        "cubic rel RMSE below barycentric on every grid": all(r < 1.0 for r in ratios.values()),
+        f"|bias| <= {MAX_BIAS:.1%} for every mode and grid": max(biases.values()) <= MAX_BIAS,
+    }
+    return table, checks
+
+
+def filtering_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
+    """Supersampling: error against a 4x box-filtered render, and time, vs samples."""
+    from hdt_pipeline.asset import Light, read_asset
+    from hdt_pipeline.mapping import MapParams, map_mesh
+    from hdt_pipeline.render import RenderParams, render_scene
+
+    size = 64 if quick else 256
+    factor = 4
+    store_path = capture_store(workdir / "towel.hdt", "towel", "coarse", 64 if quick else 128)
+    asset = workdir / "cushion.usda"
+    map_mesh(
+        Path(__file__).resolve().parents[1] / "examples" / "meshes" / "cushion.obj",
+        store_path,
+        MapParams(
+            camera_pos=(0.0, 0.42, 0.78),
+            camera_target=(0.0, 0.0, 0.0),
+            fov=40.0,
+            tile_size=0.8,
+            bake_size=16,
+            lights=(Light("distant", (0.45, 0.8, 0.4), 4.0),),
+        ),
+        asset,
+    )
+    scene, store = read_asset(asset), open_store(store_path)
+    big = size * factor
+    report(progress, 0, 4, "filtering reference")
+    ref, _ = render_scene(scene, store, RenderParams(big, big, samples=1))
+    ref = ref.reshape(size, factor, size, factor, 4).mean(axis=(1, 3))[..., :3]
+    rows, errors = [], {}
+    for i, samples in enumerate((1, 4, 16)):
+        report(progress, i + 1, 4, f"filtering {samples} spp")
+        render_scene(scene, store, RenderParams(size, size, samples=samples))  # warm
+        t0 = time.perf_counter()
+        image, _ = render_scene(scene, store, RenderParams(size, size, samples=samples))
+        seconds = time.perf_counter() - t0
+        diff = image[..., :3].astype(np.float64) - ref
+        errors[samples] = float(np.sqrt(np.sum(diff**2) / np.sum(ref.astype(np.float64) ** 2)))
+        rows.append([samples, errors[samples], seconds])
+    table = Table(
+        title=f"render: pixel filtering, the demo towel (coarse grid) on the demo cushion, "
+        f"{size}x{size}, barycentric",
+        columns=["samples", f"rel RMSE vs {big}x{big} box-filtered", "warm s"],
+        rows=rows,
+        note="Samples: stratified, one at the centre of each of s x s sub-squares, box filter.",
+    )
+    return table, {"4 samples halve the 1-sample filtering error": errors[4] <= 0.5 * errors[1]}
 
 
 def uv_sphere(rings: int, segments: int, tiles: float):
@@ -139,7 +240,7 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
     from hdt_pipeline.render import RenderParams, render_scene
 
     size = 512 if quick else 1024
-    store_path = capture_store(workdir / "speed.hdt", MATERIAL, "medium", 32)
+    store_path = capture_store(workdir / "speed.hdt", "towel", "medium", 32)
     points, faces, st = uv_sphere(200, 256, 4.0)
     n_tri = int(faces.shape[0])
     write_obj(workdir / "sphere.obj", points, faces, st)
@@ -160,7 +261,7 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
     rows, times = [], {}
     for i, mode in enumerate(MODES):
         report(progress, i, len(MODES), f"speed {mode}")
-        params = RenderParams(width=size, height=size, interp=mode)
+        params = RenderParams(width=size, height=size, interp=mode, samples=1)
         t0 = time.perf_counter()
         _, stats = render_scene(scene, store, params)
         cold = time.perf_counter() - t0
@@ -182,16 +283,18 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
                 steps,
             ]
         )
+    ratio = times["cubic"] / times["barycentric"]
     checks = {
-        "conditions read < total (barycentric)": rows[-1][5] < 1.0,
+        "conditions read < total (barycentric)": rows[MODES.index("barycentric")][5] < 1.0,
+        f"cubic frame <= {CUBIC_TIME_RATIO:g} x barycentric": ratio <= CUBIC_TIME_RATIO,
     }
     if not quick:
         checks[f"1024x1024 barycentric frame of {n_tri} triangles <= {TARGET_SECONDS:g} s warm"] = (
             times["barycentric"] <= TARGET_SECONDS
         )
     table = Table(
-        title=f"render: frame time, {size}x{size}, UV sphere of {n_tri} triangles, one distant "
-        "light, medium grid (3025 conditions, 32 px)",
+        title=f"render: frame time, {size}x{size}, one sample a pixel, UV sphere of {n_tri} "
+        "triangles, one distant light, towel on the medium grid (3025 conditions, 32 px)",
         columns=[
             "interp",
             "cold s",
@@ -202,14 +305,19 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
             "warm steps (ms)",
         ],
         rows=rows,
-        note=f"barycentric / nearest warm time: {times['barycentric'] / times['nearest']:.2f}. "
-        "Cold = first frame of the process (kernels loaded from numba's cache, store read).",
+        note=f"barycentric / nearest warm time: {times['barycentric'] / times['nearest']:.2f}; "
+        f"cubic / barycentric: {ratio:.2f}. Cold = first frame of the process (kernels loaded "
+        "from numba's cache, store read).",
     )
     return table, checks
 
 
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    acc, beats = accuracy_table(quick, workdir, progress)
-    speed, checks = speed_table(quick, workdir, progress)
-    checks["barycentric error <= nearest error on every grid"] = all(beats.values())
-    return BenchResult(stage="render", tables=[acc, speed], checks=checks)
+    acc, checks = accuracy_table(quick, workdir, progress)
+    filtering, filter_checks = filtering_table(quick, workdir, progress)
+    speed, speed_checks = speed_table(quick, workdir, progress)
+    return BenchResult(
+        stage="render",
+        tables=[acc, filtering, speed],
+        checks={**checks, **filter_checks, **speed_checks},
+    )

@@ -111,17 +111,59 @@ def test_group_arrays_attrs_and_picture(tmp_path):
     assert [f for f in check_store(store) if f.level == "error"] == []
 
 
-def test_max_error_budget(light_store):
-    analyze(light_store, AnalysisParams(method="adaptive", keep=10))
-    error = read_group(light_store, "analysis")[0]["error"]
-    budget = float(np.quantile(error, 0.6))
-    analyze(light_store, AnalysisParams(method="adaptive", max_error=budget))
-    kept = read_group(light_store, "analysis")[0]["kept"]
-    assert set(kept) == set(np.flatnonzero(error > budget))
-    analyze(light_store, AnalysisParams(method="greedy", max_error=budget))
-    arrays, _ = read_group(light_store, "analysis")
-    dropped = np.setdiff1d(np.arange(error.size), arrays["kept"])
-    assert dropped.size and np.all(arrays["drop_error"][dropped] <= budget)
+def independent_dropped_error(store_path, kept) -> float:
+    """Plain numpy: every dropped condition rebuilt from the kept ones with the analysis's
+    neighbour weights, relative RMSE over the dropped conditions at full resolution."""
+    from hdt_pipeline.analysis.interpolation import Neighbourhood
+    from hdt_pipeline.store import read_conditions
+
+    st = open_store(store_path)
+    x = read_conditions(st, np.arange(st.n)).astype(np.float64)
+    alive = np.zeros(st.n, bool)
+    alive[kept] = True
+    dropped = np.flatnonzero(~alive)
+    sup = Neighbourhood.from_grid(st.grid).supports(alive, dropped)
+    num = den = 0.0
+    for c in dropped:
+        lo, hi = sup.indptr[c], sup.indptr[c + 1]
+        rebuilt = np.tensordot(sup.weight[lo:hi].astype(np.float64), x[sup.nbr[lo:hi]], 1)
+        num += np.sum((x[c] - rebuilt) ** 2)
+        den += np.sum(x[c] ** 2)
+    return float(np.sqrt(num / den)) if dropped.size else 0.0
+
+
+@pytest.fixture(scope="module")
+def budget_stores(tmp_path_factory):
+    from hdt_pipeline.capture import capture_store
+
+    d = tmp_path_factory.mktemp("budget")
+    return {m: capture_store(d / f"{m}.hdt", m, "coarse", 16) for m in ("towel", "lacquer")}
+
+
+@pytest.mark.parametrize("material", ["towel", "lacquer"])
+def test_max_error_is_the_measured_error_of_the_dropped_conditions(budget_stores, material):
+    store = budget_stores[material]
+    counts = []
+    for budget in (0.03, 0.08, 0.2):
+        summary = analyze(store, AnalysisParams(method="adaptive", max_error=budget, features=2))
+        arrays, attrs = read_group(store, "analysis")
+        measured = independent_dropped_error(store, arrays["kept"])
+        assert measured <= budget
+        assert attrs["budget"]["rel_rmse"] == pytest.approx(measured, rel=1e-3, abs=1e-6)
+        assert summary["budget"] == attrs["budget"] and summary["kept"] == arrays["kept"].size
+        counts.append(arrays["kept"].size)
+    assert counts[0] > counts[1] > counts[2] >= 1  # a looser budget keeps fewer
+    assert counts[0] < open_store(store).n  # and a budget drops something
+
+
+def test_max_error_grows_the_set_until_the_full_resolution_error_holds(budget_stores):
+    """Ranked at 4 px, where rebuilding looks easier than at 16 px: the verification at
+    full resolution adds conditions until the budget holds there."""
+    store = budget_stores["towel"]
+    analyze(store, AnalysisParams(method="uniform", max_error=0.05, resolution=4, features=2))
+    arrays, attrs = read_group(store, "analysis")
+    assert independent_dropped_error(store, arrays["kept"]) <= 0.05
+    assert attrs["budget"]["bisection_passes"] > 0
 
 
 def test_resolution_ranks_like_full_when_the_texture_is_blocky(tmp_path):
@@ -208,7 +250,7 @@ def test_same_bytes_at_any_thread_count(tmp_path, hdt):
         (["--keep", "0"], "--keep"),
         (["--keep", "4", "--max-error", "0.1"], "not allowed with"),
         (["--resolution", "5"], "--resolution"),
-        (["--max-error", "0.1", "--method", "uniform"], "--max-error"),
+        (["--max-error", "1.5"], "--max-error"),
         (["--method", "best"], "--method: expected one of adaptive, greedy, uniform"),
         (["--features", "0"], "--features"),
         (["--refine", "-1"], "--refine"),

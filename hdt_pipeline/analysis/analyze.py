@@ -21,7 +21,8 @@
 ``sad``         (H*W, H*W) float32  with ``exact_sad``: the paper's pairwise table
 
 and ``analysis/importance.png`` (:mod:`.plot`). Attributes follow
-``schemas/analysis.schema.json``.
+``schemas/analysis.schema.json``; with ``max_error`` the attribute ``budget`` holds
+the measured error of the kept set (:mod:`.budget`).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from . import features as feat
 from .interpolation import Neighbourhood
 from .params import DEFAULT_KEEP_MAX, AnalysisParams
 from .plot import importance_png
+from .budget import select_within
 from .ranking import MethodInput, Ranking, select
 from .refine import refine, refine_factor
 from .registry import ANALYSIS_METHODS, REFINE, TEXELS
@@ -195,8 +197,14 @@ def analyze(
     ranked = rank_conditions(store, params.method, factor, progress, coarse_factor)
     error, ranking = ranked.error, ranked.ranking
     ranked_pass, ranked_rank = ranked.seconds_pass, ranked.seconds_rank
-    ranked_kept = select(ranking, keep, params.max_error)
     nb = Neighbourhood.from_grid(grid)
+    budget = None
+    if params.max_error is not None:
+        ranked_kept, budget = select_within(
+            store, ranking.order, params.max_error, nb, factor, progress
+        )
+    else:
+        ranked_kept = select(ranking, keep)
     refined = None
     kept = ranked_kept
     if refining and ranked.coarse is not None:
@@ -238,6 +246,7 @@ def analyze(
         "keep": int(kept.size),
         "kept": kept.tolist(),
         "max_error": params.max_error,
+        "budget": budget,
         "resolution": h // factor,
         "error_unit": ERROR_UNIT,
         "features": k_eff,
@@ -268,6 +277,7 @@ def analyze(
         "method": params.method,
         "conditions": n,
         "kept": int(kept.size),
+        "budget": budget,
         "resolution": h // factor,
         "features": k_eff,
         "projection": proj.method,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..errors import ParameterError
 from ..params import param, parameters, validate_fields
-from .registry import ANALYSIS_METHODS, SCORE
+from .registry import ANALYSIS_METHODS
 
 #: Default kept count: half the conditions, at most this many (the paper: 127 -> 64,
 #: 16,129 -> 2,048).
@@ -26,13 +26,17 @@ class AnalysisParams:
     )
     max_error: float | None = param(
         None,
-        "keep the smallest set whose dropped conditions interpolate within this error "
-        "(mean absolute difference per texel and channel)",
+        "keep the fewest conditions (found) whose dropped conditions are rebuilt from the "
+        "kept ones within this relative RMSE (0.05 = 5 %)",
         lo=0.0,
+        lo_open=True,
+        hi=1.0,
         metavar="E",
-        notes="An error budget instead of a count (the unit of ``error``): drop conditions\n"
-        "while the dropped one's error is at most this. Not with ``keep``, not with a\n"
-        "method without an error score (uniform).",
+        notes="An error budget instead of a count, measured on the actual reconstruction:\n"
+        "the relative RMSE ``sqrt(sum d^2 / sum x^2)`` over every dropped condition\n"
+        "rebuilt from the final kept set, at full resolution, verified after the\n"
+        "selection (:mod:`.budget`). The achieved figure is in the summary and the\n"
+        "attributes (``budget``). Not with ``keep``.",
     )
     method: str = param("adaptive", "ranking method", choices=ANALYSIS_METHODS)
     refine: int = param(
@@ -82,7 +86,3 @@ class AnalysisParams:
         if self.keep is not None and self.max_error is not None:
             raise ParameterError("keep", "give either keep or max_error, not both")
         validate_fields(self)
-        if self.max_error is not None and not ANALYSIS_METHODS[self.method].can(SCORE):
-            raise ParameterError(
-                "max_error", f"method {self.method!r} has no error to budget; use keep"
-            )

@@ -14,7 +14,7 @@
               (view, light) = (normal, normal); no texels are looked at.
 
 Every method returns a :class:`Ranking`; :func:`select` turns it into the kept
-subset for ``keep`` N or ``max_error`` E. With a count, the stage then refines
+subset for ``keep`` N (``max_error`` E: :mod:`.budget`). With a count, the stage then refines
 the kept set of the methods that can (adaptive and greedy) by exchanges
 (:mod:`.refine`).
 
@@ -27,7 +27,6 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import ParameterError
 from . import _kernels
 from .interpolation import Neighbourhood
 
@@ -91,23 +90,9 @@ def rank_uniform(inp: MethodInput) -> Ranking:
     return Ranking(order, None)
 
 
-def select(ranking: Ranking, keep: int | None, max_error: float | None) -> np.ndarray:
-    """The kept subset, sorted ascending: (k,) int64.
+def select(ranking: Ranking, keep: int) -> np.ndarray:
+    """The first ``keep`` conditions of the order, sorted ascending: (k,) int64.
 
-    ``keep`` N: the first N of the order. ``max_error`` E: walking the order
-    backwards, drop conditions while their score is at most E; the rest are
-    kept (at least one). Exactly one of the two must be given.
+    (An error budget is not a prefix of the score: :func:`.budget.select_within`.)
     """
-    n = ranking.order.size
-    if (keep is None) == (max_error is None):
-        raise ParameterError("keep", "give exactly one of keep and max_error")
-    if keep is not None:
-        count = int(keep)
-    else:
-        if ranking.score is None:
-            raise ParameterError("max_error", "this method has no error to budget; use keep")
-        backwards = ranking.score[ranking.order[::-1]]
-        over = np.flatnonzero(backwards > max_error)
-        dropped = int(over[0]) if over.size else n - 1
-        count = max(1, n - dropped)
-    return np.sort(ranking.order[:count]).astype(np.int64)
+    return np.sort(ranking.order[: int(keep)]).astype(np.int64)

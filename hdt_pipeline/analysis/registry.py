@@ -2,7 +2,6 @@
 
 Each method's ``run`` (imported on first use, from :mod:`.ranking`) takes a
 :class:`~.ranking.MethodInput` and returns a :class:`~.ranking.Ranking`. Capabilities:
-``"score"`` the ranking carries an error score (so ``max_error`` applies),
 ``"texels"`` the method needs every condition's texels in memory, ``"refine"``
 the stage refines its kept set (uniform is the baseline that looks at no texel).
 """
@@ -11,7 +10,7 @@ from __future__ import annotations
 
 from ..registry import MethodSpec, Registry
 
-SCORE, TEXELS, REFINE = "score", "texels", "refine"
+TEXELS, REFINE = "texels", "refine"
 
 ANALYSIS_METHODS = Registry(
     "analysis method",
@@ -19,13 +18,13 @@ ANALYSIS_METHODS = Registry(
         "adaptive",
         "hdt_pipeline.analysis.ranking:rank_adaptive",
         "the paper's ranking: each condition's error from all its neighbours",
-        frozenset({SCORE, REFINE}),
+        frozenset({REFINE}),
     ),
     MethodSpec(
         "greedy",
         "hdt_pipeline.analysis.ranking:rank_greedy",
         "drop the best-reproduced remaining condition, repeatedly",
-        frozenset({SCORE, TEXELS, REFINE}),
+        frozenset({TEXELS, REFINE}),
     ),
     MethodSpec(
         "uniform",

@@ -34,6 +34,7 @@ class Residuals:
     sad : (n,) float64, sum over texels and channels of |x - interpolated|
     sq : (n,) float64, sum of squared residuals
     energy : float, sum of x^2 over every texel, channel and condition
+    energies : (n,) float64, sum of x^2 of each condition
     values : int, texel values per condition (texels x channels at the pass's resolution)
     texels : (n, Hr, Wr, C) float32 at the pass's resolution, if collected
     coarse : (n, Hc, Wc, C) float32 box-filtered by ``coarse_factor``, if asked for
@@ -43,6 +44,7 @@ class Residuals:
     sad: np.ndarray
     sq: np.ndarray
     energy: float
+    energies: np.ndarray
     values: int
     texels: np.ndarray | None
     coarse: np.ndarray | None
@@ -181,6 +183,7 @@ def stream_residuals(
         sad=sad,
         sq=sq,
         energy=float(energy.sum()),
+        energies=energy,
         values=(h // factor) * (w // factor) * c,
         texels=kept,
         coarse=coarse,
