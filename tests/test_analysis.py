@@ -70,7 +70,9 @@ def test_edge_conditions_rank_high(light_store):
     arrays, _ = read_group(light_store, "analysis")
     g = grid("paper127-light")
     theta = np.round(np.degrees(g.conditions[arrays["ranking"], 2]))
-    assert np.all(theta[:18] == 70)  # the whole outer ring first: nothing beyond it
+    # the whole outer ring first (nothing beyond it), with only the pole, the highlight's
+    # peak under a light at the normal, among them
+    assert np.sum(theta[:19] == 70) == 18 and set(theta[:19]) <= {0.0, 70.0}
     edge = g.conditions[:, 2] == g.conditions[:, 2].max()
     assert arrays["error"][edge].min() > np.median(arrays["error"][~edge])
 

@@ -70,8 +70,8 @@ def test_paper127_neighbours_interior_edge_and_pole():
     def neighbours(theta, phi):
         c = g.find(0, 0, np.radians(theta), np.radians(phi))
         rows = sup.nbr[sup.indptr[c] : sup.indptr[c + 1]]
-        w = sup.weight[sup.indptr[c] : sup.indptr[c + 1]]
-        assert np.isclose(w.sum(), 1.0, atol=1e-6) and c not in rows
+        w = sup.weight[sup.indptr[c] : sup.indptr[c + 1]] * nb.gain[c] / nb.gain[rows]
+        assert np.isclose(w.sum(), 1.0, atol=1e-6) and c not in rows  # cosine ratio out
         return _degrees(g.conditions[:, 2:], rows)
 
     assert neighbours(40, 60) == [(30, 60), (40, 40), (40, 80), (50, 60)]
@@ -91,7 +91,8 @@ def test_view_light_neighbours_vary_one_direction_at_a_time():
         same_light = g.light_index[rows] == g.light_index[c]
         assert np.all(same_view ^ same_light)  # never the condition itself, never both
         assert same_view.any() and same_light.any()
-        assert np.isclose(sup.weight[sup.indptr[c] : sup.indptr[c + 1]].sum(), 1.0, atol=1e-6)
+        w = sup.weight[sup.indptr[c] : sup.indptr[c + 1]] * nb.gain[c] / nb.gain[rows]
+        assert np.isclose(w.sum(), 1.0, atol=1e-6)
 
 
 def test_fallback_to_the_nearest_kept_condition():
@@ -103,7 +104,8 @@ def test_fallback_to_the_nearest_kept_condition():
     target = g.find(0, 0, 0, 0)
     sup = nb.supports(alive, np.array([target]))
     assert sup.fallback[target]
-    assert sup.nbr.tolist() == [far] and sup.weight.tolist() == [1.0]
+    # weight 1 times the cosine ratio cos(0) / cos(60 deg): the copy is cosine-corrected
+    assert sup.nbr.tolist() == [far] and sup.weight.tolist() == [pytest.approx(2.0)]
 
 
 # --------------------------------------------------------------------------- kernels vs loops

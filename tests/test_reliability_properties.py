@@ -306,7 +306,9 @@ def test_condition_supports_use_alive_conditions_and_sum_to_one(neighbourhoods, 
         assert hi > lo
         nbr, w = sup.nbr[lo:hi], sup.weight[lo:hi].astype(np.float64)
         assert c not in nbr and alive[nbr].all()
-        assert np.isfinite(w).all() and (w > 0).all() and abs(w.sum() - 1.0) < 1e-6
+        assert np.isfinite(w).all() and (w > 0).all()
+        # the neighbour weights sum to 1 once the cosine ratio is divided out
+        assert abs(np.sum(w * nb.gain[c] / nb.gain[nbr]) - 1.0) < 1e-6
 
 
 # --------------------------------------------------------------------------- SAD accumulation
@@ -411,7 +413,8 @@ def test_render_taps_weights_sum_to_one(render_methods, name, queries):
     idx, w = methods[name].taps(to_vector(q[:, 0], q[:, 1]), to_vector(q[:, 2], q[:, 3])[:, None])
     assert idx.shape == w.shape and idx.shape[:2] == (q.shape[0], 1)
     assert ((idx >= 0) & (idx < conditions.shape[0])).all()
-    assert np.isfinite(w).all() and (w >= -1e-12).all()
+    # cubic's Catmull-Rom lobes go negative (the shading clamps the blend); no other's do
+    assert np.isfinite(w).all() and (name == "cubic" or (w >= -1e-12).all())
     np.testing.assert_allclose(w.sum(axis=-1), 1.0, atol=1e-9)
 
 

@@ -10,7 +10,7 @@ State shared by the helpers below, over all ``n`` conditions:
     against its support over the texels of ``X``; 0 for kept conditions
 
 passed around as ``state = (alive, sup, supw, cnt, fb, err)``, with the grid as
-``nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)`` (see
+``nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain)`` (see
 :mod:`._kernels`) and ``secs = (vsec, lsec)`` (:func:`sector_of` of the view
 and light tables). ``work = (out, saved, dist, tmp)`` is scratch space: a
 condition list, :func:`_saved` room, and the buffers of the support search and
@@ -86,7 +86,7 @@ def _users(a, adding, nbargs, secs, state, out):
     fallback users among them), and every other fallback user at least as near
     to ``a`` as to its current source. Written to ``out``; returns the count.
     """
-    vi, li, cond_index, _, _, _, _, pv, pl = nbargs
+    vi, li, cond_index, _, _, _, _, pv, pl, _ = nbargs
     vsec, lsec = secs
     alive, sup, _, cnt, fb, _ = state
     nv, nl = cond_index.shape
@@ -228,7 +228,9 @@ def _join_delta(X, b, nbargs, secs, state, work, keep):
 
 
 @njit(cache=True)
-def exchange(X, kept, sweeps, candidates, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl):
+def exchange(
+    X, kept, sweeps, candidates, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain
+):
     """Refine a kept set by swaps that lower the total squared residual of the dropped ones.
 
     In each sweep, for every condition ``a`` kept at the sweep's start (ascending):
@@ -251,14 +253,14 @@ def exchange(X, kept, sweeps, candidates, vi, li, cond_index, vcand, vdist, lcan
     swaps : int, swaps taken
     """
     n = X.shape[0]
-    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)
+    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain)
     secs = (sector_of(vcand), sector_of(lcand))
     alive = np.zeros(n, np.bool_)
     for i in range(kept.shape[0]):
         alive[kept[i]] = True
     everyone = np.arange(n)
     sup, supw, cnt, fb = supports_padded(
-        everyone, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, alive
+        everyone, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain, alive
     )
     tmp = np.empty(SUB_BLOCK, np.float32)
     err = np.zeros(n, np.float64)

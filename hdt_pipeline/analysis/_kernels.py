@@ -164,7 +164,7 @@ def _side_pick(cand, cdist, a, lookup, alive, out_idx, out_d, k):
 
 @njit(cache=True)
 def condition_support(
-    c, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, alive, out_idx, out_w, out_d
+    c, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain, alive, out_idx, out_w, out_d
 ):
     """Interpolation support of condition ``c`` from the alive conditions.
 
@@ -188,7 +188,7 @@ def condition_support(
         for j in range(k):
             total += 1.0 / out_d[j]
         for j in range(k):
-            out_w[j] = np.float32((1.0 / out_d[j]) / total)
+            out_w[j] = np.float32((1.0 / out_d[j]) / total * gain[out_idx[j]] / gain[c])
         return k, False
     best = -1
     best_d = np.inf
@@ -202,7 +202,7 @@ def condition_support(
     if best < 0:
         return 0, True
     out_idx[0] = best
-    out_w[0] = np.float32(1.0)
+    out_w[0] = np.float32(gain[best] / gain[c])
     return 1, True
 
 
@@ -211,9 +211,9 @@ def fill_supports(targets, count, rows, nbargs, alive, idx, wts, cnt, fb, dist):
     """Support of ``targets[i]`` into row ``rows[i]`` of idx / wts / cnt / fb, i < count.
 
     ``nbargs`` is the grid's tuple ``(vi, li, cond_index, vcand, vdist, lcand,
-    ldist, pv, pl)`` (:meth:`.interpolation.Neighbourhood.kernel_args`).
+    ldist, pv, pl, gain)`` (:meth:`.interpolation.Neighbourhood.kernel_args`).
     """
-    vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl = nbargs
+    vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain = nbargs
     for i in range(count):
         r = rows[i]
         k, f = condition_support(
@@ -227,6 +227,7 @@ def fill_supports(targets, count, rows, nbargs, alive, idx, wts, cnt, fb, dist):
             ldist,
             pv,
             pl,
+            gain,
             alive,
             idx[r],
             wts[r],
@@ -237,7 +238,7 @@ def fill_supports(targets, count, rows, nbargs, alive, idx, wts, cnt, fb, dist):
 
 
 @njit(cache=True)
-def supports_padded(targets, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, alive):
+def supports_padded(targets, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain, alive):
     """Supports of several conditions: (len, S) padded index / weight, counts, fallback flags."""
     width = vcand.shape[0] + lcand.shape[0]
     nt = targets.shape[0]
@@ -246,7 +247,7 @@ def supports_padded(targets, vi, li, cond_index, vcand, vdist, lcand, ldist, pv,
     cnt = np.zeros(nt, np.int64)
     fb = np.zeros(nt, np.bool_)
     dist = np.empty(width, np.float64)
-    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)
+    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain)
     fill_supports(targets, nt, np.arange(nt), nbargs, alive, idx, wts, cnt, fb, dist)
     return idx, wts, cnt, fb
 
@@ -262,7 +263,7 @@ def _refresh_errors(X, affected, n_aff, sup, supw, cnt, err, tmp):
 
 
 @njit(cache=True)
-def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl):
+def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain):
     """Greedy removal: repeatedly drop the alive condition best reproduced by the others.
 
     The condition dropped is the alive one with the smallest mean absolute
@@ -288,7 +289,7 @@ def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl
     alive = np.ones(n, np.bool_)
     everyone = np.arange(n)
     sup, supw, cnt, fb = supports_padded(
-        everyone, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, alive
+        everyone, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain, alive
     )
     err = err0.copy()
     order = np.empty(n, np.int64)
@@ -297,7 +298,7 @@ def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl
     dist = np.empty(width, np.float64)
     tmp = np.empty(SUB_BLOCK, np.float32)
     nv, nl = cond_index.shape
-    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl)
+    nbargs = (vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain)
     for step in range(n - 1):
         best = -1
         best_e = np.inf

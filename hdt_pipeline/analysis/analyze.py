@@ -43,10 +43,10 @@ from ..schemas import validate
 from ..store import Store, groups, open_store, read_conditions, write_group
 from ..tiles import texel_vectors
 from . import features as feat
+from .budget import select_within
 from .interpolation import Neighbourhood
 from .params import DEFAULT_KEEP_MAX, AnalysisParams
 from .plot import importance_png
-from .budget import select_within
 from .ranking import MethodInput, Ranking, select
 from .refine import refine, refine_factor
 from .registry import ANALYSIS_METHODS, REFINE, TEXELS

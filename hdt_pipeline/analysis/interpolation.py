@@ -34,6 +34,17 @@ exists on either side (possible only for a subset, e.g. reconstructing from the
 kept conditions), the condition copies the nearest available condition in the
 product metric ``sqrt(d_view^2 + d_light^2)`` (weight 1).
 
+*The cosine factored out*, as the renderer does: captures hold ``cos(theta_light)``,
+so each neighbour is divided by its own light cosine and the blend multiplied
+by the target's, i.e. ``w_j`` times ``cos(theta_l) / cos(theta_l_j)`` (with the
+lookup's horizon guard, :func:`hdt_pipeline.lookup.conditions.tap_gains`). On
+the procedural materials at 32 px (medium grid; coarse for weave), rebuilding
+the dropped half of the conditions, this cut the relative RMSE of the dropped
+conditions from 0.31 to 0.029 (towel, adaptive ranking), 0.090 to 0.022 (towel,
+greedy), 0.16 to 0.10 (lacquer, adaptive), 0.20 to 0.076 (leather, adaptive),
+0.16 to 0.10 (weave, adaptive); it cost on the glossy lacquer with greedy
+(0.077 to 0.105), and with a quarter kept on weave and lacquer (greedy).
+
 For an arbitrary query direction (:func:`interpolate_direction`), a query that
 coincides with a sample (distance < 1e-12 rad) takes that sample with weight 1,
 so interpolation reproduces every sample exactly and never divides by zero.
@@ -46,6 +57,7 @@ import dataclasses
 import numpy as np
 
 from ..grids import Grid, polar_plane
+from ..lookup.conditions import tap_gains
 from . import _kernels
 
 #: Polar-plane distance (radians) under which a query is on a sample.
@@ -164,7 +176,8 @@ class Support:
     indptr : (n+1,) int64; condition ``c`` uses entries ``indptr[c]:indptr[c+1]``
         (empty = not interpolated)
     nbr : (nnz,) int64 condition indices
-    weight : (nnz,) float32, summing to 1 per condition
+    weight : (nnz,) float32: the neighbour weights (summing to 1 per condition) times
+        each neighbour's cosine ratio ``cos(theta_l, target) / cos(theta_l, neighbour)``
     fallback : (n,) bool, the nearest-condition fallback was used
     """
 
@@ -184,6 +197,9 @@ class Neighbourhood:
     cond_index : (n_views, n_lights) int64, condition of each pair or -1
     vcand, vdist, lcand, ldist : sector tables of views and lights (:func:`sector_table`)
     pv, pl : (n_views, 2), (n_lights, 2) float64 polar-plane positions
+    gain : (n,) float64 ``1 / max(cos theta_light, COS_GUARD)`` of each condition
+        (:func:`hdt_pipeline.lookup.conditions.tap_gains`): the blend is of the
+        captures divided by their light cosine, times the target's cosine
     """
 
     view_index: np.ndarray
@@ -195,6 +211,7 @@ class Neighbourhood:
     ldist: np.ndarray
     pv: np.ndarray
     pl: np.ndarray
+    gain: np.ndarray
 
     @classmethod
     def from_grid(cls, grid: Grid) -> Neighbourhood:
@@ -214,6 +231,7 @@ class Neighbourhood:
             ldist=ldist,
             pv=polar_plane(grid.views[:, 0], grid.views[:, 1]),
             pl=polar_plane(grid.lights[:, 0], grid.lights[:, 1]),
+            gain=tap_gains(grid.conditions),
         )
 
     @property
@@ -232,6 +250,7 @@ class Neighbourhood:
             self.ldist,
             self.pv,
             self.pl,
+            self.gain,
         )
 
     def supports(self, available: np.ndarray, targets: np.ndarray | None = None) -> Support:
