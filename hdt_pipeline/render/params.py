@@ -21,9 +21,13 @@ class RenderParams:
     width: int = param(512, "image width in pixels", lo=1, hi=MAX_SIZE, integer=True)
     height: int = param(512, "image height in pixels", lo=1, hi=MAX_SIZE, integer=True)
     interp: str = param(
-        "barycentric",
-        "condition interpolation (see hdt_pipeline.lookup.conditions)",
+        "cubic",
+        "condition interpolation (see hdt_pipeline.lookup.conditions and .rings)",
         choices=INTERPOLATIONS,
+        notes="The default by the accuracy and time table of ``hdt bench render``\n"
+        "(``BENCHMARKS.md``): cubic has a third of barycentric's error on a ring grid\n"
+        "at about twice its frame time. It needs directions on theta rings and every\n"
+        "view-light pair; a store that has not says so (use ``barycentric``, ``idw``).",
     )
     samples: int = param(
         4,
