@@ -481,7 +481,8 @@ def test_vertex_and_pixel_angles_agree_on_a_fine_sphere(tmp_path):
     assert diff < 0.03
 
 
-def test_sphere_light_falls_off_with_distance_squared(tmp_path):
+@pytest.mark.parametrize("angles", ["pixel", "vertex"])  # vertex angles ignored it before #22
+def test_sphere_light_falls_off_with_distance_squared(tmp_path, angles):
     store = make_store(tmp_path / "s.hdt", "coarse", 16)
     pts, faces, st = quad()
     kw = dict(eye=(0, 0, 40), target=(0, 0, 0), vfov_deg=1.43)
@@ -491,8 +492,8 @@ def test_sphere_light_falls_off_with_distance_squared(tmp_path):
     far = write_asset(
         tmp_path / "b.usda", store, pts, faces, st, **kw, lights=(("distant", (0, 0, 1.0), 2.0),)
     )
-    render(near, RenderParams(16, 16, angles="pixel"), tmp_path / "a.exr")
-    render(far, RenderParams(16, 16, angles="pixel"), tmp_path / "b.exr")
+    render(near, RenderParams(16, 16, angles=angles), tmp_path / "a.exr")
+    render(far, RenderParams(16, 16, angles=angles), tmp_path / "b.exr")
     a, b = read_image(tmp_path / "a.exr"), read_image(tmp_path / "b.exr")
     np.testing.assert_allclose(a[..., :3], b[..., :3], rtol=0.01)  # 8e4 / 200^2 = 2
 
