@@ -142,7 +142,7 @@ def test_failed_stage_is_not_recorded(tmp_path):
         ),
         (lambda t: t.replace("size = 16", "size = 16\ncolour = 1", 1), SchemaError, "colour"),
         (lambda t: t.replace('mesh = "mesh.obj"', 'mesh = "none.obj"'), InputError, "not found"),
-        (lambda t: t + "\n[render]\ninterp = 'cubic'\n", InputError, "render.interp.*cubic"),
+        (lambda t: t + "\n[render]\ninterp = 'bicubic'\n", InputError, "render.interp.*bicubic"),
         (lambda t: t.replace("size = 16", "size = 'big'", 1), SchemaError, "'big'"),
     ],
 )
