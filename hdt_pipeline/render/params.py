@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 from ..colour_names import DEFAULT_DISPLAY, DEFAULT_VIEW
+from ..errors import ParameterError
 from ..lookup.registry import INTERPOLATIONS
 from ..params import MAX_SIZE, param, parameters, validate_fields
 
 ANGLE_MODES = ("vertex", "pixel")
+#: Most samples per pixel.
+MAX_SAMPLES = 64
 
 
 @parameters
@@ -16,9 +21,24 @@ class RenderParams:
     width: int = param(512, "image width in pixels", lo=1, hi=MAX_SIZE, integer=True)
     height: int = param(512, "image height in pixels", lo=1, hi=MAX_SIZE, integer=True)
     interp: str = param(
-        "barycentric",
-        "condition interpolation (see hdt_pipeline.lookup.conditions)",
+        "cubic",
+        "condition interpolation (see hdt_pipeline.lookup.conditions and .rings)",
         choices=INTERPOLATIONS,
+        notes="The default by the accuracy and time table of ``hdt bench render``\n"
+        "(``BENCHMARKS.md``): cubic has a third of barycentric's error on a ring grid\n"
+        "at about twice its frame time. It needs directions on theta rings and every\n"
+        "view-light pair; a store that has not says so (use ``barycentric``, ``idw``).",
+    )
+    samples: int = param(
+        4,
+        "samples per pixel, a square (1, 4, 9, ...): stratified on an s x s grid of "
+        "sub-pixel centres, box-filtered",
+        lo=1,
+        hi=MAX_SAMPLES,
+        integer=True,
+        metavar="N",
+        notes="1 takes the pixel centre only (a minified texture aliases); the default 4\n"
+        "(2 x 2) removes most of it at 4x the shading work (``BENCHMARKS.md``).",
     )
     angles: str = param(
         "vertex",
@@ -34,3 +54,7 @@ class RenderParams:
 
     def __post_init__(self) -> None:
         validate_fields(self)
+        if math.isqrt(self.samples) ** 2 != self.samples:
+            raise ParameterError(
+                "samples", f"expected a square (1, 4, 9, 16, ...), got {self.samples}"
+            )
