@@ -57,15 +57,20 @@ def run_blender(*args: str | Path, timeout: float = 900) -> subprocess.Completed
     )
 
 
-def blender_render(asset: Path, out: Path, *options: str) -> dict:
-    """Import ``asset`` into Blender and render it (``render_asset.py``); its JSON result."""
-    r = run_blender(RENDER_SCRIPT, asset, out, *options)
+def blender_json(script: str | Path, *args: str | Path) -> dict:
+    """Run a bpy ``script ARGS``; the JSON of its last ``HDT_RESULT {json}`` line, plus ``log``."""
+    r = run_blender(script, *args)
     lines = [x for x in r.stdout.splitlines() if x.startswith("HDT_RESULT ")]
     if r.returncode != 0 or not lines:
-        raise RuntimeError(f"Blender failed on {asset}: {(r.stdout + r.stderr)[-2000:]}")
+        raise RuntimeError(f"Blender failed on {script} {args}: {(r.stdout + r.stderr)[-2000:]}")
     result = json.loads(lines[-1][len("HDT_RESULT ") :])
     result["log"] = r.stdout + r.stderr
     return result
+
+
+def blender_render(asset: Path, out: Path, *options: str) -> dict:
+    """Import ``asset`` into Blender and render it (``render_asset.py``); its JSON result."""
+    return blender_json(RENDER_SCRIPT, asset, out, *options)
 
 
 def compare(blender_exr: Path, reference_exr: Path) -> dict:
