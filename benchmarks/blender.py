@@ -11,10 +11,11 @@ Measured
     several map sizes (L1 over the set's vertices, 200k random directions);
     Blender (the ``bpy`` wheel, a subprocess) importing the package layer with
     the add-on and rendering Cycles CPU + OSL at one centred sample per pixel,
-    against ``hdt render --interp barycentric --angles pixel`` of the same
+    against ``hdt render --interp barycentric --angles pixel --samples 1`` of the same
     camera (the asset's, and one moved after mapping): relative RMSE over the
     covered pixels, and the times; the preview network rendered in Cycles
-    against ``hdt render`` (vertex angles) at the asset's camera: mean ratio.
+    against ``hdt render --interp barycentric --angles vertex --samples 1`` at the
+    asset's camera: mean ratio.
     Writes ``blender_vs_hdt.png``: Blender | hdt render | |difference| x 10, a row per camera.
 """
 
@@ -129,7 +130,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         t0 = time.perf_counter()
         result = blender_render(blender_layer, out_b, *res)
         wall = time.perf_counter() - t0
-        params = RenderParams(width=size, height=size, interp="barycentric", angles="pixel")
+        params = RenderParams(
+            width=size, height=size, interp="barycentric", angles="pixel", samples=1
+        )
         hdt = render(ref_asset, params, out_h)
         fig = compare(out_b, out_h)
         sec = result["seconds"]
@@ -142,7 +145,8 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     report(progress, 3, 4, "preview")
     out_p, out_v = workdir / "preview.exr", workdir / "hdt_vertex.exr"
     blender_render(asset, out_p, *res, "--output", "preview")
-    render(asset, RenderParams(width=size, height=size), out_v)
+    vertex = RenderParams(width=size, height=size, interp="barycentric", angles="vertex", samples=1)
+    render(asset, vertex, out_v)
     prev = compare(out_p, out_v)
     checks["preview mean within 5 %"] = all(abs(r - 1) <= 0.05 for r in prev["mean_ratio"])
     report(progress, 4, 4, "done")
@@ -150,7 +154,8 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         "blender",
         [
             Table(
-                f"Cycles OSL ({size}x{size}, 1 centred sample) against hdt render --angles pixel",
+                f"Cycles OSL ({size}x{size}, 1 centred sample) against hdt render"
+                " --interp barycentric --angles pixel --samples 1",
                 [
                     "camera",
                     "relative RMSE",
@@ -186,7 +191,8 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 ],
             ),
             Table(
-                "preview (the bake as emission) in Cycles against hdt render (vertex angles)",
+                "preview (the bake as emission) in Cycles against hdt render"
+                " --interp barycentric --angles vertex --samples 1",
                 ["mean ratio R", "G", "B", "relative RMSE"],
                 [[*prev["mean_ratio"], prev["relative_rmse"]]],
                 "the bake is a texture at the asset camera: the mean is the check, per-pixel "

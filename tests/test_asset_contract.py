@@ -70,5 +70,7 @@ def test_blender_addon_copies_the_contracts_names():
     assert copies["STORE"] == contract.STORE
     assert copies["WORKING_COLORSPACE"] == contract.WORKING_COLORSPACE
     assert copies["LIGHT_INDEX"] == contract.LIGHT_INDEX
-    names = (contract.ST, contract.TANGENTS, contract.TANGENT_SIGNS)
-    assert copies["MESH_PRIMVARS"] == tuple(f"primvars:{n}" for n in names)
+    # the add-on builds MESH_PRIMVARS from these, and names the UV map and attributes by them
+    assert copies["ST"] == contract.ST
+    assert copies["TANGENTS"] == contract.TANGENTS
+    assert copies["TANGENT_SIGNS"] == contract.TANGENT_SIGNS

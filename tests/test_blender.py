@@ -2,7 +2,7 @@
 
 Blender (the ``bpy`` wheel) runs in its own venv (``make blender-venv``) as a
 subprocess. Every render is Cycles on the CPU with OSL, one sample at each
-pixel centre, compared with ``hdt render --interp barycentric --angles pixel``
+pixel centre, compared with ``hdt render --interp barycentric --angles pixel --samples 1``
 (the interpolation the shader implements) of the same camera over the pixels
 both cover.
 """
@@ -17,6 +17,7 @@ from blender_support import needs_blender
 from test_render_support import make_store
 
 from hdt_pipeline.asset import Light
+from hdt_pipeline.asset import contract as C
 from hdt_pipeline.blender.driver import (
     BLENDER_DIR,
     blender_render,
@@ -61,14 +62,14 @@ def strip_tangents(asset: Path) -> None:
 
     layer = Sdf.Layer.FindOrOpen(str(asset))
     mesh = layer.GetPrimAtPath("/Asset/geo/mesh")
-    for name in ("primvars:tangents", "primvars:tangents:indices"):
+    for name in (f"primvars:{C.TANGENTS}", f"primvars:{C.TANGENTS}:indices"):
         if name in mesh.properties:
             mesh.RemoveProperty(mesh.properties[name])
     layer.Save()
 
 
 def reference(asset: Path, out: Path, angles: str = "pixel") -> Path:
-    params = RenderParams(width=SIZE, height=SIZE, interp="barycentric", angles=angles)
+    params = RenderParams(width=SIZE, height=SIZE, interp="barycentric", angles=angles, samples=1)
     render(asset, params, out)
     return out
 
@@ -148,7 +149,7 @@ def test_hook_reports_bad_packages_and_keeps_the_preview(packaged, tmp_path, dam
         words = "names a store that is not there"
     else:
         strip_tangents(root / asset.name)
-        words = "primvars:tangents: missing"
+        words = f"primvars:{C.TANGENTS}: missing"
     result = blender_render(
         pkg / "asset.usda", tmp_path / "b.exr", "--width", "16", "--height", "16"
     )
@@ -186,7 +187,9 @@ def test_demo_asset_in_blender_matches_hdt_render(tmp_path):
     ]
     for k, (layer, ref_asset) in enumerate(pairs):
         blender_render(layer, tmp_path / f"b{k}.exr", "--width", "256", "--height", "256")
-        params = RenderParams(width=256, height=256, interp="barycentric", angles="pixel")
+        params = RenderParams(
+            width=256, height=256, interp="barycentric", angles="pixel", samples=1
+        )
         render(ref_asset, params, tmp_path / f"h{k}.exr")
         figures = compare(tmp_path / f"b{k}.exr", tmp_path / f"h{k}.exr")
         assert figures["relative_rmse"] <= MAX_RELATIVE_RMSE, figures

@@ -18,6 +18,7 @@ import pytest
 from test_render_support import make_store
 
 from hdt_pipeline.asset import Light, read_asset
+from hdt_pipeline.asset import contract as C
 from hdt_pipeline.errors import InputError
 from hdt_pipeline.grids import grid
 from hdt_pipeline.images import read_image
@@ -106,7 +107,8 @@ def shade_package(folder: Path, doc: dict, st, view, light, scale) -> np.ndarray
     """What hdt_btf.osl computes, in numpy: (m, 3) from st (m, 2), view (m, 3), light (m, L, 3)."""
     atlas = read_image(folder / doc["files"]["atlas"])
     smap = np.rint(read_image(folder / doc["files"]["source_map"])[..., :2]).astype(int)
-    cells = np.rint(read_image(folder / doc["files"]["cells"])[..., 0]).astype(int)
+    cell_px = read_image(folder / doc["files"]["cells"])
+    cells, gains = np.rint(cell_px[..., 0]).astype(int), cell_px[..., 1]
     vmap, lmap = read_map(folder, doc, "view"), read_map(folder, doc, "light")
     h, w, cols = doc["exemplar"]["height"], doc["exemplar"]["width"], doc["atlas"]["columns"]
     ho, wo = smap.shape[:2]
@@ -122,6 +124,7 @@ def shade_package(folder: Path, doc: dict, st, view, light, scale) -> np.ndarray
     out = np.zeros((st.shape[0], 3))
     for li in range(light.shape[1]):
         lt, lw = sample_map(lmap, light[:, li])
+        blend = np.zeros((st.shape[0], 3))
         for a in range(3):
             for b in range(3):
                 wk = vw[:, a] * lw[:, b]
@@ -132,7 +135,10 @@ def shade_package(folder: Path, doc: dict, st, view, light, scale) -> np.ndarray
                 for rr, cc, bw in corners:
                     src = smap[rr, cc]
                     tap += bw[:, None] * atlas[base_r + src[:, 0], base_c + src[:, 1]]
-                out += np.where(ok, wk, 0.0)[:, None] * tap * scale[:, li]
+                gain = gains[vt[:, a], lt[:, b]]
+                blend += np.where(ok, wk * gain, 0.0)[:, None] * tap
+        # the taps' own cosines divided out, the blend clamped, times the query's cosine
+        out += np.maximum(blend, 0.0) * scale[:, li] * light[:, li, 2:3]
     return out
 
 
@@ -153,6 +159,26 @@ def test_package_reproduces_the_lookup(asset, package, rng):
     rel = np.sqrt(np.mean((got - ref) ** 2)) / np.sqrt(np.mean(ref**2))
     assert rel < 2e-3
     assert summary["conditions_held"] < summary["conditions_total"]
+
+
+def test_package_layer_reads_and_renders_as_its_asset(asset, package, hdt, tmp_path):
+    """The package's layer sits in another folder than the asset (and the store): its
+    ``hdt:store`` resolves against the asset's layer, which authored it."""
+    from pxr import Sdf
+
+    folder, _ = package
+    layer = folder / "asset.usda"
+    assert layer.parent != asset.parent
+    want = read_asset(asset, angles=False).material.store
+    assert want.is_dir() and read_asset(layer, angles=False).material.store == want
+    # the stage metadata is the root layer's: the package's layer repeats the asset's
+    ours, base = (Sdf.Layer.FindOrOpen(str(p)) for p in (layer, asset))
+    for key in ("upAxis", "metersPerUnit"):
+        assert ours.pseudoRoot.HasInfo(key), key
+        assert ours.pseudoRoot.GetInfo(key) == base.pseudoRoot.GetInfo(key)
+    r = hdt("render", layer, "--width", "24", "--height", "24", "--out", tmp_path / "r.exr")
+    assert r.returncode == 0, r.stderr
+    assert read_image(tmp_path / "r.exr")[..., 3].sum() > 50
 
 
 def test_package_holds_every_view_and_the_touched_lights(package):
@@ -229,7 +255,7 @@ def test_cli_bad_inputs_exit_2_with_one_line(asset, hdt, tmp_path):
     copy = Sdf.Layer.CreateNew(str(no_tangents))
     copy.TransferContent(layer)
     mesh = copy.GetPrimAtPath("/Asset/geo/mesh")
-    for name in ("primvars:tangents", "primvars:tangents:indices"):
+    for name in (f"primvars:{C.TANGENTS}", f"primvars:{C.TANGENTS}:indices"):
         if name in mesh.properties:
             mesh.RemoveProperty(mesh.properties[name])
     copy.Save()

@@ -207,6 +207,20 @@ def _read_lights(file: str, stage, time, root: str) -> tuple[Light, ...]:
     return tuple(light for _, light in indexed)
 
 
+def _store_path(attr, relative: str, path: Path) -> Path:
+    """The store's absolute path: ``relative`` anchored at the folder of the layer that
+    authored the value (an override layer may sit in another folder than the asset it
+    layers over), as USD anchors asset paths; the root layer's folder for an anonymous
+    layer. Old assets whose ``hdt:store`` is a plain string resolve the same way."""
+    anchor = path.parent
+    for spec in attr.GetPropertyStack():
+        if spec.HasDefaultValue():
+            if spec.layer.realPath:
+                anchor = Path(spec.layer.realPath).parent
+            break
+    return (anchor / relative).resolve()
+
+
 def _read_material(file: str, path: Path, prim) -> Material:
     where = str(prim.GetPath())
 
@@ -222,7 +236,7 @@ def _read_material(file: str, path: Path, prim) -> Material:
     if not store_rel:
         raise MeshError(file, "empty store path", field=f"{where}.{C.STORE}")
     return Material(
-        store=(path.parent / str(store_rel)).resolve(),
+        store=_store_path(prim.GetAttribute(C.STORE), str(store_rel), path),
         synthesis=str(get(C.SYNTHESIS, "none")),
         tile_size=float(get(C.TILE_SIZE, 1.0)),
         working_colorspace=str(get(C.WORKING_COLORSPACE, "")),

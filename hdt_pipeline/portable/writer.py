@@ -25,8 +25,7 @@ from ..asset import contract as C
 from ..asset import read_asset
 from ..colour import canonical_colorspace
 from ..errors import MeshError, StoreError
-from ..lookup import shading
-from ..lookup.conditions import Barycentric, build_interpolation
+from ..lookup.conditions import Barycentric, build_interpolation, tap_gains
 from ..progress import ProgressFn, report
 from ..schemas import validate
 from ..store import open_store, read_conditions
@@ -52,9 +51,6 @@ FILES = {
 SHADER_PRIM = "btf"
 #: conditions read from the store per batch while the atlas is filled
 BATCH = 256
-#: whether the lookup blends captures with their cosine divided out (#22); the
-#: shader applies the same rule, read from the lookup module so both always agree
-COSINE_FACTORED = bool(getattr(shading, "COSINE_FACTORED", False))
 
 
 def shader_source() -> Path:
@@ -136,7 +132,6 @@ def _manifest(scene, store, method: Barycentric, held, columns: int, smap, n: in
         "synthesis": scene.material.synthesis,
         "working_colorspace": colorspace,
         "interpolation": "barycentric",
-        "cosine_factored": COSINE_FACTORED,
         "exemplar": {"width": int(w), "height": int(h), "channels": int(c)},
         "tile": {"width": int(smap.shape[1]), "height": int(smap.shape[0])},
         "atlas": {"cells": int(held.size * method.views.vertices.shape[0]), "columns": columns},
@@ -199,10 +194,10 @@ def write_portable(
     n = params.map_size
     maps = {"view": direction_map(method.views, n), "light": direction_map(method.lights, n)}
     lap("maps")
-    light_theta = _grid_directions(method.lights)[:, 0]
     cells = np.zeros((n_views, n_lights, 3), np.float32)
     cells[..., 0] = table
-    cells[..., 1] = np.cos(light_theta)[None, :]
+    # the lookup's own gain of each cell's condition (its horizon guard included)
+    cells[..., 1] = tap_gains(store.conditions)[method.condition_of]
     smap_px = np.zeros((*smap.shape[:2], 3), np.float32)
     smap_px[..., :2] = smap
 
@@ -264,7 +259,6 @@ def shader_inputs(doc: dict) -> dict[str, tuple[str, object]]:
         "exemplar_width": ("int", ex["width"]),
         "exemplar_height": ("int", ex["height"]),
         "atlas_columns": ("int", doc["atlas"]["columns"]),
-        "cosine_factored": ("int", int(doc["cosine_factored"])),
         "light_count": ("int", len(doc["lights"])),
     }
     for i, light in enumerate(doc["lights"]):

@@ -11,8 +11,8 @@ material whose prim applies ``HdtMaterialAPI``:
   (``outputs:osl:surface``), a Cycles-only output is added: a Script node running
   ``hdt_btf.osl`` (its textures and numbers from the USD shader's inputs, the
   lights' directions from the imported light objects, so they follow any
-  transform), fed by the ``st`` UV map and the ``tangents`` / ``tangentSigns``
-  attributes, its emission to a Material Output of target Cycles; the preview
+  transform), fed by the ``hdt:st`` UV map and the ``hdt:tangents`` /
+  ``hdt:tangentSigns`` attributes, its emission to a Material Output of target Cycles; the preview
   network stays, its output set to EEVEE. The scene's Cycles shading system is
   switched to OSL (CPU only: Cycles runs OSL on the CPU).
 
@@ -50,7 +50,12 @@ API_SCHEMA = "HdtMaterialAPI"
 STORE = "hdt:store"
 WORKING_COLORSPACE = "hdt:workingColorSpace"
 LIGHT_INDEX = "hdt:lightIndex"
-MESH_PRIMVARS = ("primvars:st", "primvars:tangents", "primvars:tangentSigns")
+#: the mesh primvars the shader reads; Blender's USD import names the UV map and the
+#: attributes exactly so (the namespace kept: ``hdt:st``, not ``st``)
+ST = "hdt:st"
+TANGENTS = "hdt:tangents"
+TANGENT_SIGNS = "hdt:tangentSigns"
+MESH_PRIMVARS = tuple(f"primvars:{name}" for name in (ST, TANGENTS, TANGENT_SIGNS))
 SHADER_PRIM = "btf"
 PREVIEW_TEXTURE = "baked"
 #: OCIO working-space names (as the store records them) -> Blender's working-space enum
@@ -285,11 +290,11 @@ def build_cycles_output(material, shader_path: str, inputs: dict, lights: dict, 
         tree.nodes.remove(script)
         raise
     uv = tree.nodes.new("ShaderNodeUVMap")
-    uv.uv_map = "st"
+    uv.uv_map = ST
     tangent = tree.nodes.new("ShaderNodeAttribute")
-    tangent.attribute_name = "tangents"
+    tangent.attribute_name = TANGENTS
     sign = tree.nodes.new("ShaderNodeAttribute")
-    sign.attribute_name = "tangentSigns"
+    sign.attribute_name = TANGENT_SIGNS
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     out.target = "CYCLES"
     for node in (uv, tangent, sign, out):
