@@ -36,11 +36,12 @@ texel centres, without filtering.
 Which conditions (:mod:`.atlas`): every view (the shader answers any camera)
 times the light directions the scene's lights reach on the surface.
 
-Evaluation (what ``hdt render --interp barycentric --angles pixel`` does): at a
-shading point, the local frame from the normal and the asset tangent; the view
-taps ``(i, w)`` and, per light, the light taps ``(j, u)`` from the maps; the value
-``sum_ij w_i u_j * bilinear(atlas[cell(i, j)] through the source map at frac(st))``,
-times the light's irradiance; the lights add up.
+Evaluation (what ``hdt render --interp barycentric --angles pixel --samples 1``
+does): at a shading point, the local frame from the normal and the asset tangent;
+the view taps ``(i, w)`` and, per light, the light taps ``(j, u)`` from the maps;
+the value ``max(sum_ij w_i u_j g(i, j) * bilinear(atlas[cell(i, j)] through the
+source map at frac(st)), 0) * cos(theta_light)`` with ``g`` the cell's gain
+(``cells.exr`` channel 1), times the light's irradiance; the lights add up.
 """
 
 from .. import lazy
