@@ -23,7 +23,10 @@ texel centres, without filtering.
     over the polar plane (:mod:`.lookup_maps`).
 ``cells.exr`` (float, Raw, width = light directions, height = view directions)
     Channel 0: the atlas cell of each (view, light) pair, -1 where not held;
-    channel 1: ``cos(theta)`` of the column's light direction (cosine factoring).
+    channel 1: the gain of the cell's condition, ``1 / max(cos theta_light, cos 85 deg)``
+    (:func:`hdt_pipeline.lookup.conditions.tap_gains`): the shader divides each tap's
+    cosine out, blends, clamps at 0 and multiplies by the query light's exact cosine,
+    as the lookup does (:mod:`hdt_pipeline.lookup.shading`).
 ``hdt_btf.osl``
     The shader; its parameters are :func:`.writer.shader_inputs`.
 ``asset.usda``
@@ -33,11 +36,12 @@ texel centres, without filtering.
 Which conditions (:mod:`.atlas`): every view (the shader answers any camera)
 times the light directions the scene's lights reach on the surface.
 
-Evaluation (what ``hdt render --interp barycentric --angles pixel`` does): at a
-shading point, the local frame from the normal and the asset tangent; the view
-taps ``(i, w)`` and, per light, the light taps ``(j, u)`` from the maps; the value
-``sum_ij w_i u_j * bilinear(atlas[cell(i, j)] through the source map at frac(st))``,
-times the light's irradiance; the lights add up.
+Evaluation (what ``hdt render --interp barycentric --angles pixel --samples 1``
+does): at a shading point, the local frame from the normal and the asset tangent;
+the view taps ``(i, w)`` and, per light, the light taps ``(j, u)`` from the maps;
+the value ``max(sum_ij w_i u_j g(i, j) * bilinear(atlas[cell(i, j)] through the
+source map at frac(st)), 0) * cos(theta_light)`` with ``g`` the cell's gain
+(``cells.exr`` channel 1), times the light's irradiance; the lights add up.
 """
 
 from .. import lazy
