@@ -57,6 +57,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "package an asset as .usdz, or its BTF as textures with an OSL shader",
     ),
     "render": ("hdt_pipeline.cli.render", "reference CPU rendering of an asset"),
+    "view": (
+        "hdt_pipeline.cli.view",
+        "a self-contained WebGL2 page to turn the material under the light",
+    ),
     "run": (
         "hdt_pipeline.cli.run",
         "run a pipeline file, skipping stages whose inputs did not change",

@@ -21,9 +21,13 @@ import numpy as np
 from ..asset import Scene
 from ..lookup.conditions import Barycentric
 from ..lookup.shading import shading_inputs
+from ..progress import ProgressFn, report
+from ..store import read_conditions
 
 #: lattice steps per triangle edge of the light-direction sampling
 LATTICE = 8
+#: conditions read from the store per batch while the atlas is filled
+BATCH = 256
 
 
 def lattice(steps: int = LATTICE) -> np.ndarray:
@@ -67,3 +71,24 @@ def cell_table(n_views: int, n_lights: int, lights: np.ndarray) -> np.ndarray:
 def atlas_columns(n_cells: int, height: int, width: int) -> int:
     """Cells per atlas row for a roughly square atlas of ``height x width`` cells."""
     return max(1, math.ceil(math.sqrt(n_cells * height / width)))
+
+
+def fill_atlas(store, rows: np.ndarray, columns: int, progress: ProgressFn | None) -> np.ndarray:
+    """(rows_of_cells * H, columns * W, 3) float32: condition ``rows[k]`` in cell k."""
+    h, w, c = store.shape
+    n_rows = -(-rows.size // columns)
+    out = np.zeros((n_rows * h, columns * w, 3), np.float32)
+    for lo in range(0, rows.size, BATCH):
+        texels = read_conditions(store, rows[lo : lo + BATCH])
+        for k, tex in enumerate(texels, start=lo):
+            r, col = divmod(k, columns)
+            out[r * h : (r + 1) * h, col * w : (col + 1) * w] = tex if c == 3 else tex[..., :1]
+        report(progress, min(lo + BATCH, rows.size), rows.size, "atlas")
+    return out
+
+
+def grid_directions(tri) -> np.ndarray:
+    """(n, 2) theta, phi radians of a triangulation's vertices (the polar plane inverted)."""
+    xy = tri.vertices
+    theta = np.hypot(xy[:, 0], xy[:, 1])
+    return np.stack([theta, np.mod(np.arctan2(xy[:, 1], xy[:, 0]), 2 * np.pi)], axis=1)

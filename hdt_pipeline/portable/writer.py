@@ -27,12 +27,12 @@ from ..colour import canonical_colorspace
 from ..errors import MeshError, StoreError
 from ..lookup import shading
 from ..lookup.conditions import Barycentric, build_interpolation
-from ..progress import ProgressFn, report
+from ..progress import ProgressFn
 from ..schemas import validate
-from ..store import open_store, read_conditions
+from ..store import open_store
 from ..tiles import source_map
 from . import manifest as M
-from .atlas import atlas_columns, cell_table, touched_lights
+from .atlas import atlas_columns, cell_table, fill_atlas, grid_directions, touched_lights
 from .lookup_maps import CHANNELS, direction_map
 from .params import PortableParams
 from .textures import DATA_COLORSPACE, write_texture
@@ -50,8 +50,6 @@ FILES = {
 }
 #: the shader prim added under the asset's material
 SHADER_PRIM = "btf"
-#: conditions read from the store per batch while the atlas is filled
-BATCH = 256
 #: whether the lookup blends captures with their cosine divided out (#22); the
 #: shader applies the same rule, read from the lookup module so both always agree
 COSINE_FACTORED = bool(getattr(shading, "COSINE_FACTORED", False))
@@ -91,20 +89,6 @@ def _working_colorspace(scene, store, asset: Path) -> str:
     return working
 
 
-def _atlas(store, rows: np.ndarray, columns: int, progress: ProgressFn | None) -> np.ndarray:
-    """(rows_of_cells * H, columns * W, 3) float32: condition ``rows[k]`` in cell k."""
-    h, w, c = store.shape
-    n_rows = -(-rows.size // columns)
-    out = np.zeros((n_rows * h, columns * w, 3), np.float32)
-    for lo in range(0, rows.size, BATCH):
-        texels = read_conditions(store, rows[lo : lo + BATCH])
-        for k, tex in enumerate(texels, start=lo):
-            r, col = divmod(k, columns)
-            out[r * h : (r + 1) * h, col * w : (col + 1) * w] = tex if c == 3 else tex[..., :1]
-        report(progress, min(lo + BATCH, rows.size), rows.size, "atlas")
-    return out
-
-
 def _directions_deg(xy_dirs: np.ndarray) -> list[list[float]]:
     return [[float(np.degrees(t)), float(np.degrees(p))] for t, p in xy_dirs]
 
@@ -141,8 +125,8 @@ def _manifest(scene, store, method: Barycentric, held, columns: int, smap, n: in
         "tile": {"width": int(smap.shape[1]), "height": int(smap.shape[0])},
         "atlas": {"cells": int(held.size * method.views.vertices.shape[0]), "columns": columns},
         "maps": {"size": n, "channels": list(CHANNELS)},
-        "view_directions": _directions_deg(_grid_directions(method.views)),
-        "light_directions": _directions_deg(_grid_directions(method.lights)),
+        "view_directions": _directions_deg(grid_directions(method.views)),
+        "light_directions": _directions_deg(grid_directions(method.lights)),
         "light_directions_held": [int(i) for i in held],
         "lights": _lights(scene, c),
         "files": dict(FILES),
@@ -194,12 +178,12 @@ def write_portable(
     h, w, _ = store.shape
     columns = atlas_columns(rows.size, h, w)
     lap("select")
-    atlas = _atlas(store, rows, columns, progress)
+    atlas = fill_atlas(store, rows, columns, progress)
     lap("atlas")
     n = params.map_size
     maps = {"view": direction_map(method.views, n), "light": direction_map(method.lights, n)}
     lap("maps")
-    light_theta = _grid_directions(method.lights)[:, 0]
+    light_theta = grid_directions(method.lights)[:, 0]
     cells = np.zeros((n_views, n_lights, 3), np.float32)
     cells[..., 0] = table
     cells[..., 1] = np.cos(light_theta)[None, :]
@@ -241,13 +225,6 @@ def write_portable(
         "colorspace": colorspace,
         "seconds": seconds,
     }
-
-
-def _grid_directions(tri) -> np.ndarray:
-    """(n, 2) theta, phi radians of a triangulation's vertices (the polar plane inverted)."""
-    xy = tri.vertices
-    theta = np.hypot(xy[:, 0], xy[:, 1])
-    return np.stack([theta, np.mod(np.arctan2(xy[:, 1], xy[:, 0]), 2 * np.pi)], axis=1)
 
 
 def shader_inputs(doc: dict) -> dict[str, tuple[str, object]]:

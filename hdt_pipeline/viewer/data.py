@@ -1,0 +1,168 @@
+"""What the viewer page holds: the conditions within a budget, as the portable package's arrays.
+
+The same pieces as the OSL package (:mod:`hdt_pipeline.portable`): an atlas of
+exemplar images, the synthesis source map, the view and light direction maps
+(:mod:`hdt_pipeline.portable.lookup_maps`) and the cell table. The package
+holds the light directions the asset's fixed lights reach; the viewer lets the
+light move, so it holds every view direction times the light directions a
+*budget* of conditions allows (default: the analysis's kept count), ranked by
+how many of their conditions the analysis kept. The barycentric lookup is then
+built over the held conditions only: with every condition held it is exactly
+``hdt render --interp barycentric``; with fewer, the dropped light directions
+are left out of the triangulation (listed in the page) rather than leaving
+holes in it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import InputError
+from ..lookup.conditions import build_interpolation
+from ..portable.atlas import fill_atlas, grid_directions
+from ..portable.lookup_maps import direction_map
+from ..portable.writer import COSINE_FACTORED
+from ..progress import ProgressFn
+from ..store import Store, groups, read_group
+from ..tiles import source_map
+
+#: largest side of one atlas layer (texels): WebGL2 guarantees 2048, software GL 8192
+LAYER_SIZE = 2048
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewerData:
+    """Arrays (name -> float32/float16/int array) and the JSON-ready description of the page."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict
+
+
+def _kept(store: Store) -> np.ndarray:
+    try:
+        arrays, _ = read_group(store.path, groups.ANALYSIS, only=("kept",))
+    except InputError:
+        raise InputError(
+            str(store.path), "has no analysis (run `hdt analyze` first)", field=groups.ANALYSIS
+        ) from None
+    return np.asarray(arrays["kept"], np.int64)
+
+
+def held_lights(store: Store, budget: int | None) -> tuple[np.ndarray, int]:
+    """Light-direction indices (into the full barycentric light set) the budget holds.
+
+    Returns the sorted indices (int64) and the budget used. Raises InputError when
+    the budget is smaller than one light direction's conditions (every view).
+    """
+    full = build_interpolation("barycentric", store.conditions)
+    n_views, n_lights = full.condition_of.shape
+    kept = _kept(store)
+    budget = int(kept.size) if budget is None else int(budget)
+    k = budget // n_views
+    if k < 1:
+        raise InputError(
+            "--budget",
+            f"{budget} conditions hold no light direction: one needs {n_views} (every view)",
+            field="budget",
+        )
+    if k >= n_lights:
+        return np.arange(n_lights, dtype=np.int64), budget
+    is_kept = np.zeros(store.n, bool)
+    is_kept[kept] = True
+    score = is_kept[full.condition_of].sum(axis=0)
+    order = np.lexsort((np.arange(n_lights), -score))
+    return np.sort(order[:k]).astype(np.int64), budget
+
+
+def pack_layers(n_cells: int, height: int, width: int) -> tuple[int, int, int]:
+    """``(columns, rows, layers)``: cells per layer row and column, and layers, of the atlas."""
+    columns = max(1, min(LAYER_SIZE // width, n_cells))
+    rows = max(1, min(LAYER_SIZE // height, -(-n_cells // columns)))
+    return columns, rows, -(-n_cells // (columns * rows))
+
+
+def _layered(atlas: np.ndarray, n_cells: int, shape, packing) -> np.ndarray:
+    """(layers, rows * H, columns * W, 3) float16 from the one-row-per-cell atlas."""
+    h, w = shape
+    columns, rows, layers = packing
+    out = np.zeros((layers, rows * h, columns * w, 3), np.float16)
+    for k in range(n_cells):
+        layer, rest = divmod(k, columns * rows)
+        r, c = divmod(rest, columns)
+        out[layer, r * h : (r + 1) * h, c * w : (c + 1) * w] = atlas[k * h : (k + 1) * h]
+    return out
+
+
+def viewer_data(
+    store: Store,
+    synthesis: str | None,
+    budget: int | None,
+    map_size: int,
+    progress: ProgressFn | None = None,
+) -> ViewerData:
+    """The conditions, maps and tile the page draws a store's BTF from.
+
+    ``synthesis``: as :func:`synthesis_of_store` takes it (None: the store's only one).
+
+    Arrays: ``atlas`` (layers, rows*H, columns*W, 3) float16, ``source_map``
+    (Ho, Wo, 2) float32, ``view_map`` / ``light_map`` (n, n, 9) float32
+    (:data:`~hdt_pipeline.portable.lookup_maps.CHANNELS`), ``cells``
+    (n_views, n_lights, 2) float32 (atlas cell, cos theta of the light).
+    """
+    held, budget = held_lights(store, budget)
+    synthesis = synthesis_of_store(store, synthesis)
+    full = build_interpolation("barycentric", store.conditions)
+    rows = full.condition_of[:, held].reshape(-1)
+    method = build_interpolation("barycentric", store.conditions[rows])
+    cells = method.condition_of
+    h, w, _ = store.shape
+    packing = pack_layers(rows.size, h, w)
+    atlas = _layered(fill_atlas(store, rows, 1, progress), rows.size, (h, w), packing)
+    smap = source_map(store, synthesis).astype(np.float32)
+    light_theta = grid_directions(method.lights)[:, 0]
+    cell_table = np.stack(
+        [cells.astype(np.float32), np.broadcast_to(np.cos(light_theta)[None, :], cells.shape)],
+        axis=-1,
+    ).astype(np.float32)
+    arrays = {
+        "atlas": atlas,
+        "source_map": smap,
+        "view_map": direction_map(method.views, map_size),
+        "light_map": direction_map(method.lights, map_size),
+        "cells": cell_table,
+    }
+    all_lights = grid_directions(full.lights)
+    dropped = np.setdiff1d(np.arange(all_lights.shape[0]), held)
+    meta = {
+        "store": store.path.name,
+        "synthesis": synthesis,
+        "cosine_factored": COSINE_FACTORED,
+        "exemplar": {"width": int(w), "height": int(h)},
+        "tile": {"width": int(smap.shape[1]), "height": int(smap.shape[0])},
+        "atlas": dict(zip(("columns", "rows", "layers"), packing, strict=True)),
+        "budget": budget,
+        "conditions_total": int(store.n),
+        "conditions_held": int(rows.size),
+        "condition_rows": [int(r) for r in rows],
+        "view_directions": np.degrees(grid_directions(method.views)).round(4).tolist(),
+        "light_directions": np.degrees(grid_directions(method.lights)).round(4).tolist(),
+        "dropped_light_directions": np.degrees(all_lights[dropped]).round(4).tolist(),
+        "map_size": int(map_size),
+    }
+    return ViewerData(arrays, meta)
+
+
+def synthesis_of_store(store: Store, name: str | None) -> str:
+    """The synthesis to show: ``name`` ("none": the exemplar), or the store's only one."""
+    folder = store.path / groups.SYNTHESES
+    names = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
+    if name == "none" or (name is not None and name in names):
+        return name
+    if name is None and len(names) == 1:
+        return names[0]
+    what = f"has no synthesis {name!r}" if name else "has no synthesis (run `hdt synthesize`)"
+    if name is None and len(names) > 1:
+        what = f"has several syntheses {names}: choose one with --synthesis"
+    raise InputError(str(store.path), what, field=groups.SYNTHESES)
