@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv blender-venv demo test test-all lint bench clean
+.PHONY: venv blender-venv browser demo test test-all lint bench clean
 
 # Blender (the `bpy` wheel, Python 3.11, numpy < 2) in its own venv: the Blender
 # tests (tests/test_blender.py) drive it as a subprocess, as a user's Blender runs the add-on.
@@ -28,20 +28,26 @@ $(BLENDER_STAMP):
 
 blender-venv: $(BLENDER_STAMP)
 
+# Headless Chromium from Debian's packages: the viewer's browser tests (tests/test_viewer.py)
+# and `hdt bench view` load its pages with software WebGL (SwiftShader).
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+browser:
+	@command -v chromium >/dev/null || { $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium; }
+
 demo: $(STAMP)
 	$(BIN)/hdt demo --out demo_out
 
-test: $(STAMP) $(BLENDER_STAMP)
+test: $(STAMP) $(BLENDER_STAMP) browser
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -m "not slow" -q
 
-test-all: $(STAMP) $(BLENDER_STAMP)
+test-all: $(STAMP) $(BLENDER_STAMP) browser
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-bench: $(STAMP) $(BLENDER_STAMP)
+bench: $(STAMP) $(BLENDER_STAMP) browser
 	$(BIN)/hdt bench
 
 clean:

@@ -28,6 +28,7 @@ BENCHMARKS: dict[str, str] = {
     "render": "benchmarks.render",
     "memory": "benchmarks.memory",
     "blender": "benchmarks.blender",
+    "view": "benchmarks.view",
 }
 
 

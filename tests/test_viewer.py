@@ -10,13 +10,11 @@ held condition.
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
 from test_render_support import make_store
 
 from hdt_pipeline.analysis import AnalysisParams, analyze
@@ -26,7 +24,7 @@ from hdt_pipeline.mapping import MapParams, map_mesh
 from hdt_pipeline.store import open_store
 from hdt_pipeline.synthesis import SynthesisParams, synthesize
 from hdt_pipeline.viewer import ViewParams, write_viewer
-from hdt_pipeline.viewer.chromium import Browser, chromium_path
+from hdt_pipeline.viewer.chromium import Browser, canvas_linear, chromium_path, relative_rmse
 from hdt_pipeline.viewer.data import held_lights, viewer_data
 
 REPO = Path(__file__).resolve().parents[1]
@@ -121,17 +119,6 @@ def test_bad_inputs_exit_2_with_one_line(store, asset, hdt, tmp_path):
 
 
 # --------------------------------------------------------------------------- browser
-def screenshot(browser: Browser) -> np.ndarray:
-    """(H, W, 3) float64 linear values of the canvas (the sRGB transfer undone)."""
-    r = browser.evaluate(
-        "(() => { const r = document.getElementById('view').getBoundingClientRect();"
-        " return [r.left, r.top, r.width, r.height]; })()"
-    )
-    png = browser.screenshot(tuple(int(round(x)) for x in r))
-    x = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), np.float64) / 255.0
-    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
-
-
 @needs_browser
 def test_page_equals_the_reference_render(asset, page, hdt, tmp_path):
     ref_exr = tmp_path / "ref.exr"
@@ -144,16 +131,12 @@ def test_page_equals_the_reference_render(asset, page, hdt, tmp_path):
     with Browser(SIZE + 64, SIZE + 300) as b:
         b.open(page)
         b.evaluate(f"hdt.setExposure({STOPS})")
-        got = screenshot(b)
+        got = canvas_linear(b)
         assert b.errors() == []
     covered = ref[..., 3] > 0
     want = np.clip(ref[..., :3] * 2.0**STOPS, 0.0, 1.0)
     assert want[covered].max() < 1.0  # nothing clipped: the comparison sees every value
-    diff = got[covered] - want[covered]
-    rel = np.sqrt(np.mean(diff**2)) / np.sqrt(np.mean(want[covered] ** 2))
-    Image.fromarray((np.abs(got - want).max(-1) * 4 * 255).clip(0, 255).astype(np.uint8)).save(
-        tmp_path / "diff.png"
-    )
+    rel = relative_rmse(got, want, covered)
     assert rel < 0.03, rel
 
 
@@ -166,16 +149,16 @@ def test_dragging_moves_camera_and_light_and_the_inspector_names_a_condition(pag
             " return [r.left, r.top]; })()"
         )
         x0, y0 = int(r[0]) + SIZE // 2, int(r[1]) + SIZE // 2
-        shots = [screenshot(b)]
+        shots = [canvas_linear(b)]
         cam = b.evaluate("JSON.stringify(hdt.state.cam.pos)")
         b.drag((x0, y0), (x0 + 40, y0 + 10))
         b.evaluate("new Promise((ok) => requestAnimationFrame(() => requestAnimationFrame(ok)))")
-        shots.append(screenshot(b))
+        shots.append(canvas_linear(b))
         assert b.evaluate("JSON.stringify(hdt.state.cam.pos)") != cam
         light = b.evaluate("JSON.stringify(hdt.state.lights[0].vector)")
         b.drag((x0, y0), (x0 - 30, y0 + 20), shift=True)
         b.evaluate("new Promise((ok) => requestAnimationFrame(() => requestAnimationFrame(ok)))")
-        shots.append(screenshot(b))
+        shots.append(canvas_linear(b))
         assert b.evaluate("JSON.stringify(hdt.state.lights[0].vector)") != light
         assert np.abs(shots[1] - shots[0]).mean() > 1e-3
         assert np.abs(shots[2] - shots[1]).mean() > 1e-3
@@ -183,5 +166,5 @@ def test_dragging_moves_camera_and_light_and_the_inspector_names_a_condition(pag
         assert 0 <= info["row"] < 361 and len(info["view"]) == 2
         for shape in ("sphere", "plane"):
             b.evaluate(f"hdt.select({json.dumps(shape)})")
-            assert np.abs(screenshot(b) - 0.01).max() > 0.05  # something drawn
+            assert np.abs(canvas_linear(b) - 0.01).max() > 0.05  # something drawn
         assert b.errors() == []

@@ -4,7 +4,9 @@ Runs ``examples/demo.toml`` (a procedural towel with a large floral print on
 the ``medium`` grid, a tileable 512 tile, mapped onto the example cushion) into
 ``DIR``, then gathers the pictures a person looks at first: the render, the
 importance plot of the analysis, the exemplar-vs-tile contact sheet, and
-``report.html`` with every stage's time and figures.
+``view.html`` (``hdt view`` of the asset) and ``report.html``, which embeds the
+viewer and plots each stage's time, the analysis's error against kept count and
+the synthesis metrics.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from .runner import run_plan
 from .stages import STAGE_ADAPTERS
 
 DEMO_PIPELINE = "demo.toml"
+#: the viewer page (``hdt view``) the report embeds
+VIEWER = "view.html"
 
 
 def examples_dir() -> Path:
@@ -67,13 +71,34 @@ def run_demo(
         ("importance.png", "conditions on the polar plane, coloured by interpolation error"),
         ("contact_sheet.png", "exemplar and synthesized tile under several conditions"),
     ]
-    write_report(plan.workdir / "report.html", "hdt_pipeline demo", result, pictures, notes)
+    from ..viewer import ViewParams, write_viewer
+    from . import report_plots
+
+    write_viewer(plan.workdir / "asset.usda", plan.workdir / VIEWER, ViewParams())
+    plots = [
+        (report_plots.stage_times(result), "each stage's time, split into its steps"),
+        (
+            report_plots.kept_error({material: store_path}),
+            "reconstruction error against kept count",
+        ),
+        (report_plots.synthesis_metrics(result), "synthesis metrics per synthesis"),
+    ]
+    write_report(
+        plan.workdir / "report.html",
+        "hdt_pipeline demo",
+        result,
+        pictures,
+        notes,
+        plots=[(png, caption) for png, caption in plots if png is not None],
+        viewer=VIEWER,
+    )
     files = [
         "asset.usda",
         "render.exr",
         "render.png",
         "importance.png",
         "contact_sheet.png",
+        VIEWER,
         "report.html",
     ]
     return {

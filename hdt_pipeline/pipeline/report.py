@@ -1,7 +1,14 @@
-"""``report.html``: one page with a run's pictures and each stage's time and figures."""
+"""``report.html``: one page with a run's viewer, pictures and plots, and each stage's figures.
+
+The plots (:mod:`.report_plots`, PNG embedded as data URIs) say what the
+stage table said; the numbers stay below them, folded, for the reader who
+wants them. The viewer (``hdt view``, a page beside the report) is embedded
+in an ``<iframe>``.
+"""
 
 from __future__ import annotations
 
+import base64
 import html
 import json
 from pathlib import Path
@@ -51,7 +58,13 @@ def _figures(summary: dict, base: Path) -> list[tuple[str, Any]]:
 
 
 def write_report(
-    path: Path, title: str, run: dict, pictures: list[tuple[str, str]], notes: list[str]
+    path: Path,
+    title: str,
+    run: dict,
+    pictures: list[tuple[str, str]],
+    notes: list[str],
+    plots: list[tuple[bytes, str]] = (),
+    viewer: str | None = None,
 ) -> Path:
     """Write the report page.
 
@@ -61,6 +74,8 @@ def write_report(
     run : the result of :func:`hdt_pipeline.pipeline.runner.run_plan`
     pictures : (file name relative to the page, caption)
     notes : lines shown under the title (e.g. skipped materials, conditions read)
+    plots : (PNG bytes, caption), embedded; with plots the tables are folded below them
+    viewer : the viewer page relative to the report's folder, embedded in an iframe
     """
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
@@ -69,11 +84,25 @@ def write_report(
         f"<p>hdt_pipeline {__version__}; total {run.get('seconds', 0.0):.1f} s</p>",
     ]
     parts += [f"<p>{html.escape(n)}</p>" for n in notes]
+    if viewer:
+        parts.append(
+            f"<h2>Viewer</h2><iframe src='{html.escape(viewer)}' width='1060' height='1000' "
+            "style='border:1px solid #ddd'></iframe>"
+            f"<p><a href='{html.escape(viewer)}'>open the viewer on its own</a></p>"
+        )
+    for png, caption in plots:
+        data = base64.b64encode(png).decode("ascii")
+        parts.append(
+            f"<figure><img src='data:image/png;base64,{data}' alt='{html.escape(caption)}'>"
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+        )
     for rel, caption in pictures:
         parts.append(
             f"<figure><img src='{html.escape(rel)}' alt='{html.escape(caption)}'>"
             f"<figcaption>{html.escape(caption)}</figcaption></figure>"
         )
+    if plots:
+        parts.append("<details><summary>the numbers</summary>")
     parts.append("<h2>Stages</h2><table><tr><th>stage</th><th>status</th><th>seconds</th></tr>")
     for key, st in run.get("stages", {}).items():
         parts.append(
@@ -88,6 +117,8 @@ def write_report(
         parts.append(f"<h2>{html.escape(key)}</h2><table>")
         parts += [f"<tr><th>{html.escape(k)}</th><td>{_value(v)}</td></tr>" for k, v in rows]
         parts.append("</table>")
+    if plots:
+        parts.append("</details>")
     parts.append("</body></html>\n")
     path.write_text("\n".join(parts))
     return path

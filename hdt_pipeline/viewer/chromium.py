@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import fcntl
+import io
 import json
 import os
 import shutil
@@ -18,6 +19,8 @@ import subprocess
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import HdtError
 
@@ -221,3 +224,23 @@ class Browser:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def canvas_linear(browser: Browser, element: str = "view") -> np.ndarray:
+    """(H, W, 3) float64 of a canvas's screenshot with the sRGB transfer undone (the page's
+    working-space values times its exposure, 8-bit quantised)."""
+    from PIL import Image
+
+    rect = browser.evaluate(
+        f"(() => {{ const r = document.getElementById({element!r}).getBoundingClientRect();"
+        " return [r.left, r.top, r.width, r.height]; })()"
+    )
+    png = browser.screenshot(tuple(round(x) for x in rect))
+    x = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), np.float64) / 255.0
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+
+
+def relative_rmse(got: np.ndarray, want: np.ndarray, covered: np.ndarray) -> float:
+    """``sqrt(mean((got - want)^2)) / sqrt(mean(want^2))`` over the covered pixels (H, W)."""
+    d = got[covered] - want[covered]
+    return float(np.sqrt(np.mean(d**2)) / np.sqrt(np.mean(want[covered] ** 2)))

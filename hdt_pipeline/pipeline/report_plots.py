@@ -1,0 +1,139 @@
+"""The report's figures (matplotlib, PNG bytes): what a run's tables say better as a picture.
+
+- :func:`stage_times`: each stage's seconds, split into its own timed steps
+  where its summary has them (``seconds`` / ``timings`` dicts); a cached
+  stage shows the sum of its steps from the run that made it;
+- :func:`synthesis_metrics`: the quality metrics of every synthesis of the
+  run, one group of bars per synthesis (labelled with its method);
+- :func:`kept_error`: the analysis's reconstruction error against the kept
+  count per analysed material (labelled with its method): for each k, the
+  error score of the first condition the ranking drops when k are kept.
+
+Each returns None when the run has nothing to draw.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+#: figure size (inches) and resolution of every plot
+SIZE, DPI = (6.4, 3.4), 100
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=DPI)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(figsize=SIZE)
+
+
+def _steps(summary: dict) -> dict[str, float]:
+    for key in ("seconds", "timings"):
+        steps = summary.get(key)
+        if isinstance(steps, dict):
+            return {
+                k: float(v)
+                for k, v in steps.items()
+                if isinstance(v, int | float) and k not in ("total", "seconds_total")
+            }
+    return {}
+
+
+def stage_times(run: dict) -> bytes | None:
+    """Horizontal bars: each stage's seconds, its timed steps stacked inside the bar."""
+    stages = run.get("stages", {})
+    if not stages:
+        return None
+    fig, ax = _figure()
+    names = list(stages)
+    cached = False
+    for y, key in enumerate(names):
+        total = float(stages[key]["seconds"])
+        steps = _steps(stages[key].get("summary", {}))
+        if stages[key].get("status") == "cached":
+            total, cached = sum(steps.values()), True  # the time of the run that made it
+        left = 0.0
+        for j, (step, s) in enumerate(steps.items()):
+            if s <= 0 or left + s > total * 1.001:
+                continue
+            ax.barh(y, s, left=left, color=f"C{j % 10}", edgecolor="white")
+            if s > 0.08 * total:
+                ax.text(left + s / 2, y, step, ha="center", va="center", fontsize=7)
+            left += s
+        ax.barh(y, total - left, left=left, color="#bbbbbb", edgecolor="white")
+        ax.text(total, y, f" {total:.1f} s", va="center", fontsize=8)
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("seconds (grey: not split into steps)")
+    ax.set_title(
+        "time per stage" + (" (cached stages: their steps when they ran)" if cached else "")
+    )
+    return _png(fig)
+
+
+def synthesis_metrics(run: dict) -> bytes | None:
+    """Grouped bars: the metrics of each synthesis stage, labelled ``stage (method)``."""
+    found = {
+        f"{key} ({st['summary'].get('method', '?')})": st["summary"]["metrics"]
+        for key, st in run.get("stages", {}).items()
+        if isinstance(st.get("summary", {}).get("metrics"), dict)
+    }
+    if not found:
+        return None
+    names = sorted({m for v in found.values() for m, x in v.items() if isinstance(x, float)})
+    fig, ax = _figure()
+    width = 0.8 / len(found)
+    x = np.arange(len(names))
+    for i, (label, metrics) in enumerate(found.items()):
+        ax.bar(x + i * width, [metrics.get(m, np.nan) for m in names], width, label=label)
+    ax.set_xticks(x + 0.4 - width / 2, names, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("value (lower is better but coherence_variance_kept)")
+    ax.set_title("synthesis metrics per synthesis")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def kept_error(stores: dict[str, Path]) -> bytes | None:
+    """Lines: error against kept count for each store's analysis (``label -> store path``)."""
+    from ..store import groups, has_group, read_group
+
+    fig, ax = _figure()
+    drawn = False
+    for label, path in stores.items():
+        if not has_group(path, groups.ANALYSIS):
+            continue
+        arrays, attrs = read_group(path, groups.ANALYSIS, only=("ranking", "drop_error", "error"))
+        order = arrays["ranking"]
+        score = arrays.get("drop_error", arrays["error"])
+        curve = score[order]
+        k = np.arange(curve.size)
+        finite = np.isfinite(curve)
+        ax.plot(k[finite], curve[finite], label=f"{label} ({attrs.get('method')})")
+        ax.axvline(attrs.get("keep", 0), color="grey", lw=0.8, ls=":")
+        drawn = True
+    if not drawn:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        return None
+    ax.set_yscale("log")
+    ax.set_xlabel("conditions kept (dotted: the run's kept count)")
+    ax.set_ylabel(f"error of the next dropped ({attrs.get('error_unit', '')})")
+    ax.set_title("reconstruction error against kept count")
+    ax.legend(fontsize=8)
+    return _png(fig)
