@@ -37,3 +37,34 @@ def test_report_lists_stages_figures_and_pictures(tmp_path):
     assert "<img src='render.png' alt='the frame'>" in page
     assert "note &amp; co" in page
     assert "colorspace" not in page  # nested non-numeric summaries are left out
+
+
+def test_report_embeds_the_viewer_and_plots_and_folds_the_tables(tmp_path):
+    from hdt_pipeline.pipeline import report_plots
+
+    run = {
+        "seconds": 3.0,
+        "stages": {
+            "towel/synthesize": {
+                "status": "ran",
+                "seconds": 3.0,
+                "summary": {
+                    "method": "hybrid",
+                    "metrics": {"seam_error": 0.01, "structure": 0.05},
+                    "timings": {"synthesis_s": 2.0, "metrics_s": 0.5},
+                },
+            },
+            "render": {"status": "cached", "seconds": 0.0, "summary": {"seconds": {"raster": 1.5}}},
+        },
+    }
+    plots = [report_plots.stage_times(run), report_plots.synthesis_metrics(run)]
+    assert all(p is not None and p.startswith(b"\x89PNG") for p in plots)
+    assert report_plots.synthesis_metrics({"stages": {}}) is None
+    assert report_plots.kept_error({"none": tmp_path}) is None
+    page = write_report(
+        tmp_path / "report.html", "demo", run, [], [], plots=[(p, "a plot") for p in plots],
+        viewer="view.html",
+    ).read_text()  # fmt: skip
+    assert page.count("<img src='data:image/png;base64,") == 2
+    assert "<iframe src='view.html'" in page
+    assert page.index("data:image/png") < page.index("<details>") < page.index("<h2>Stages</h2>")

@@ -11,6 +11,7 @@ held condition.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,10 @@ SIZE = 192
 #: exposure (stops) of the comparison: the brightest pixels stay below 1
 STOPS = -2.0
 
-needs_browser = pytest.mark.skipif(chromium_path() is None, reason="chromium missing: make browser")
+#: outside CI a machine without Chromium skips the browser tests; CI (`make test` installs it) never
+needs_browser = pytest.mark.skipif(
+    chromium_path() is None and not os.environ.get("CI"), reason="chromium missing: make browser"
+)
 
 
 @pytest.fixture(scope="module")
