@@ -21,6 +21,7 @@ from test_render_support import make_store
 from hdt_pipeline.analysis import AnalysisParams, analyze
 from hdt_pipeline.asset import Light
 from hdt_pipeline.images import read_image
+from hdt_pipeline.lookup.conditions import build_interpolation
 from hdt_pipeline.mapping import MapParams, map_mesh
 from hdt_pipeline.store import open_store
 from hdt_pipeline.synthesis import SynthesisParams, synthesize
@@ -74,9 +75,10 @@ def page(asset, tmp_path_factory) -> Path:
 # --------------------------------------------------------------------------- data
 def test_budget_holds_whole_light_directions_ranked_by_the_kept_set(store):
     s = open_store(store)
-    held, budget = held_lights(s, None)
+    full = build_interpolation("barycentric", s.conditions)
+    held, budget = held_lights(s, full, None)
     assert budget == 60 and held.size == 60 // 19
-    all_held, _ = held_lights(s, 10_000)
+    all_held, _ = held_lights(s, full, 10_000)
     assert all_held.size == 19
     data = viewer_data(s, "tile", 19 * 5, 32)
     meta = data.meta

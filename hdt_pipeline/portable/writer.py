@@ -60,7 +60,8 @@ def shader_source() -> Path:
     return Path(str(resources.files("hdt_pipeline.portable").joinpath(SHADER)))
 
 
-def _check_inputs(scene, asset: Path) -> None:
+def check_asset(scene, asset: Path) -> None:
+    """InputError unless the asset's store exists and it has at most MAX_LIGHTS lights."""
     where = f"{C.MATERIAL}.{C.STORE}"
     if not scene.material.store.exists():
         raise MeshError(
@@ -93,7 +94,8 @@ def _directions_deg(xy_dirs: np.ndarray) -> list[list[float]]:
     return [[float(np.degrees(t)), float(np.degrees(p))] for t, p in xy_dirs]
 
 
-def _lights(scene, channels: int) -> list[dict]:
+def light_parameters(scene, channels: int) -> list[dict]:
+    """The scene's lights as JSON: kind, vector, radiance (RGB; a grey store's mean)."""
     out = []
     for light in scene.lights:
         rad = light.radiance
@@ -128,7 +130,7 @@ def _manifest(scene, store, method: Barycentric, held, columns: int, smap, n: in
         "view_directions": _directions_deg(grid_directions(method.views)),
         "light_directions": _directions_deg(grid_directions(method.lights)),
         "light_directions_held": [int(i) for i in held],
-        "lights": _lights(scene, c),
+        "lights": light_parameters(scene, c),
         "files": dict(FILES),
     }
 
@@ -164,7 +166,7 @@ def write_portable(
         clock = now
 
     scene = read_asset(asset_path, angles=False)
-    _check_inputs(scene, asset_path)
+    check_asset(scene, asset_path)
     store = open_store(scene.material.store)
     colorspace = _working_colorspace(scene, store, asset_path)
     method = build_interpolation("barycentric", store.conditions)

@@ -20,12 +20,12 @@ import dataclasses
 import numpy as np
 
 from ..errors import InputError
-from ..lookup.conditions import build_interpolation
+from ..lookup.conditions import Barycentric, build_interpolation
 from ..portable.atlas import fill_atlas, grid_directions
 from ..portable.lookup_maps import direction_map
 from ..portable.writer import COSINE_FACTORED
 from ..progress import ProgressFn
-from ..store import Store, groups, read_group
+from ..store import Store, groups, has_group, read_group
 from ..tiles import source_map
 
 #: largest side of one atlas layer (texels): WebGL2 guarantees 2048, software GL 8192
@@ -41,22 +41,21 @@ class ViewerData:
 
 
 def _kept(store: Store) -> np.ndarray:
-    try:
-        arrays, _ = read_group(store.path, groups.ANALYSIS, only=("kept",))
-    except InputError:
+    if not has_group(store.path, groups.ANALYSIS):
         raise InputError(
             str(store.path), "has no analysis (run `hdt analyze` first)", field=groups.ANALYSIS
-        ) from None
+        )
+    arrays, _ = read_group(store.path, groups.ANALYSIS, only=("kept",))
     return np.asarray(arrays["kept"], np.int64)
 
 
-def held_lights(store: Store, budget: int | None) -> tuple[np.ndarray, int]:
-    """Light-direction indices (into the full barycentric light set) the budget holds.
+def held_lights(store: Store, full: Barycentric, budget: int | None) -> tuple[np.ndarray, int]:
+    """Light-direction indices (into ``full``'s light set, the store's barycentric lookup)
+    that the budget holds.
 
     Returns the sorted indices (int64) and the budget used. Raises InputError when
     the budget is smaller than one light direction's conditions (every view).
     """
-    full = build_interpolation("barycentric", store.conditions)
     n_views, n_lights = full.condition_of.shape
     kept = _kept(store)
     budget = int(kept.size) if budget is None else int(budget)
@@ -111,9 +110,9 @@ def viewer_data(
     (:data:`~hdt_pipeline.portable.lookup_maps.CHANNELS`), ``cells``
     (n_views, n_lights, 2) float32 (atlas cell, cos theta of the light).
     """
-    held, budget = held_lights(store, budget)
-    synthesis = synthesis_of_store(store, synthesis)
     full = build_interpolation("barycentric", store.conditions)
+    held, budget = held_lights(store, full, budget)
+    synthesis = synthesis_of_store(store, synthesis)
     rows = full.condition_of[:, held].reshape(-1)
     method = build_interpolation("barycentric", store.conditions[rows])
     cells = method.condition_of

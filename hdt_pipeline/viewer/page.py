@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import atomic
-from ..asset import contract as C
 from ..asset import read_asset
 from ..errors import MeshError
+from ..portable.writer import check_asset, light_parameters
 from ..progress import ProgressFn
 from ..store import open_store
 from . import geometry
@@ -71,24 +71,12 @@ def _studio(shape: dict) -> dict:
     }
 
 
-def _lights(scene, channels: int) -> list[dict]:
-    out = []
-    for light in scene.lights:
-        rad = light.radiance if channels == 3 else np.full(3, light.radiance.mean())
-        out.append({"kind": light.kind, "vector": list(light.vector), "radiance": rad.tolist()})
-    return out
-
-
 def _open(path: Path, params: ViewParams):
     """(store, synthesis asked for, scene or None) of a store folder or an asset file."""
     if path.is_dir():
         return open_store(path), params.synthesis, None
     scene = read_asset(path, angles=False)
-    where = f"{C.MATERIAL}.{C.STORE}"
-    if not scene.material.store.exists():
-        raise MeshError(
-            str(path), f"names a store that is not there: {scene.material.store}", field=where
-        )
+    check_asset(scene, path)
     for name in ("normals", "tangents"):
         if getattr(scene, name) is None:
             raise MeshError(str(path), f"has no {name}: the viewer's frame needs them", field=name)
@@ -119,7 +107,7 @@ def write_viewer(
     if scene is not None:
         mesh = {k: _encoded(v) for k, v in geometry.mesh(scene).items()}
         shapes["mesh"] = {**mesh, "camera": asset_camera(scene), "cull": int(scene.cull)}
-        lights = _lights(scene, store.shape[2])
+        lights = light_parameters(scene, store.shape[2])
     doc = {
         "meta": data.meta,
         "arrays": {k: _encoded(v) for k, v in data.arrays.items()},
