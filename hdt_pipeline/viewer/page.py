@@ -101,7 +101,7 @@ def write_viewer(
     start = time.perf_counter()
     source, out = Path(source), Path(out)
     store, synthesis, scene = _open(source, params)
-    data = viewer_data(store, synthesis, params.budget, params.map_size, progress)
+    data = viewer_data(store, synthesis, params.budget, params.map_size, scene, progress)
     shapes = {"sphere": _studio(geometry.sphere()), "plane": _studio(geometry.plane())}
     lights = [dict(STUDIO_LIGHT)]
     if scene is not None:
