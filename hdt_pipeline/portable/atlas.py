@@ -40,12 +40,12 @@ def lattice(steps: int = LATTICE) -> np.ndarray:
     return np.asarray(out, dtype=np.float64)
 
 
-def touched_lights(scene: Scene, method: Barycentric, batch: int = 200_000) -> np.ndarray:
-    """Sorted light-direction indices (int64) that a lit sample's taps use with weight > 0."""
+def light_usage(scene: Scene, method: Barycentric, batch: int = 200_000) -> np.ndarray:
+    """(n_lights,) float64: the summed tap weight of each light direction over the lit samples."""
     bary = lattice()
     per = bary.shape[0]
     faces = np.arange(scene.n_triangles)
-    used = np.zeros(method.lights.vertices.shape[0] if not method.lights.single else 1, bool)
+    used = np.zeros(method.lights.vertices.shape[0] if not method.lights.single else 1)
     step = max(batch // per, 1)
     for lo in range(0, faces.size, step):
         f = np.repeat(faces[lo : lo + step], per)
@@ -53,8 +53,13 @@ def touched_lights(scene: Scene, method: Barycentric, batch: int = 200_000) -> n
         sh = shading_inputs(scene, f, b, "pixel", 1)
         lit = sh.scale[..., 0] > 0.0
         idx, w = method.lights.locate(sh.light[lit])
-        used[idx[w > 0.0]] = True
-    return np.flatnonzero(used).astype(np.int64)
+        np.add.at(used, idx.ravel(), np.maximum(w, 0.0).ravel())
+    return used
+
+
+def touched_lights(scene: Scene, method: Barycentric) -> np.ndarray:
+    """Sorted light-direction indices (int64) that a lit sample's taps use with weight > 0."""
+    return np.flatnonzero(light_usage(scene, method) > 0.0).astype(np.int64)
 
 
 def cell_table(n_views: int, n_lights: int, lights: np.ndarray) -> np.ndarray:

@@ -6,12 +6,12 @@ exemplar images, the synthesis source map, the view and light direction maps
 holds the light directions the asset's fixed lights reach; the viewer lets the
 light move, so it holds every view direction times the light directions a
 *budget* of conditions allows (default: the analysis's kept count): for an
-asset those its lights reach first (as the package picks them), then by how
-many of their conditions the analysis kept. The barycentric lookup is then
-built over the held conditions only: with every condition held it is exactly
-``hdt render --interp barycentric``; with fewer, the dropped light directions
-are left out of the triangulation (listed in the page) rather than leaving
-holes in it.
+asset those its lights use most on its surface (the measure the package picks
+its light directions by), for a store those with the most kept conditions.
+The barycentric lookup is then built over the held conditions only: with
+every condition held it is exactly ``hdt render --interp barycentric``; with
+fewer, the dropped light directions are left out of the triangulation (listed
+in the page) rather than leaving holes in it.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 from ..asset import Scene
 from ..errors import InputError
 from ..lookup.conditions import Barycentric, build_interpolation
-from ..portable.atlas import fill_atlas, grid_directions, touched_lights
+from ..portable.atlas import fill_atlas, grid_directions, light_usage
 from ..portable.lookup_maps import direction_map
 from ..portable.writer import COSINE_FACTORED
 from ..progress import ProgressFn
@@ -52,11 +52,12 @@ def _kept(store: Store) -> np.ndarray:
 
 
 def held_lights(
-    store: Store, full: Barycentric, budget: int | None, prefer: np.ndarray | None = None
+    store: Store, full: Barycentric, budget: int | None, usage: np.ndarray | None = None
 ) -> tuple[np.ndarray, int]:
     """Light-direction indices (into ``full``'s light set, the store's barycentric lookup)
-    that the budget holds: those in ``prefer`` first (an asset's: the directions its lights
-    reach, :func:`hdt_pipeline.portable.atlas.touched_lights`), then by kept conditions.
+    that the budget holds: ranked by ``usage`` (n_lights,) when given (an asset's: how much
+    its lit surface blends each, :func:`hdt_pipeline.portable.atlas.light_usage`), else by
+    how many of their conditions the analysis kept.
 
     Returns the sorted indices (int64) and the budget used. Raises InputError when
     the budget is smaller than one light direction's conditions (every view).
@@ -75,9 +76,7 @@ def held_lights(
         return np.arange(n_lights, dtype=np.int64), budget
     is_kept = np.zeros(store.n, bool)
     is_kept[kept] = True
-    score = is_kept[full.condition_of].sum(axis=0)
-    if prefer is not None:
-        score[prefer] += n_views + 1  # above any count of kept conditions
+    score = is_kept[full.condition_of].sum(axis=0) if usage is None else usage
     order = np.lexsort((np.arange(n_lights), -score))
     return np.sort(order[:k]).astype(np.int64), budget
 
@@ -112,7 +111,7 @@ def viewer_data(
     """The conditions, maps and tile the page draws a store's BTF from.
 
     ``synthesis``: as :func:`synthesis_of_store` takes it (None: the store's only one);
-    ``scene``: an asset's, whose lights' directions the budget holds first.
+    ``scene``: an asset's, whose lights' usage ranks the light directions.
 
     Arrays: ``atlas`` (layers, rows*H, columns*W, 3) float16, ``source_map``
     (Ho, Wo, 2) float32, ``view_map`` / ``light_map`` (n, n, 9) float32
@@ -120,8 +119,8 @@ def viewer_data(
     (n_views, n_lights, 2) float32 (atlas cell, cos theta of the light).
     """
     full = build_interpolation("barycentric", store.conditions)
-    prefer = None if scene is None else touched_lights(scene, full)
-    held, budget = held_lights(store, full, budget, prefer)
+    usage = None if scene is None else light_usage(scene, full)
+    held, budget = held_lights(store, full, budget, usage)
     synthesis = synthesis_of_store(store, synthesis)
     rows = full.condition_of[:, held].reshape(-1)
     method = build_interpolation("barycentric", store.conditions[rows])
