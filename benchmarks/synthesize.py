@@ -3,6 +3,14 @@
 Sizes are those of :data:`FULL` (``--quick``: :data:`QUICK`, a smoke run whose
 small exemplars say little about quality).
 
+Parts (:data:`PARTS`; ``HDT_BENCH_SYNTHESIS=photos,speed`` runs some, and
+``HDT_BENCH_SEEDS=N`` caps every seed count):
+
+Real photographs (``photos``)
+    Every method and the peer on 128 x 128 crops of real photographs, 512 x 512
+    tiles, tuning and held-out sets reported apart, with the perceptual
+    statistic and visible repetition: :mod:`benchmarks.synthesis_photos`.
+
 Methods x materials
     ``towel`` (macro floral print on terry loops) and ``weave`` (fine regular
     threads) from the procedural capture, on the ``coarse`` grid (361
@@ -47,17 +55,16 @@ Speed
 from __future__ import annotations
 
 import dataclasses
-import shutil
-import subprocess
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from hdt_pipeline.capture import capture_store, store_from_texels
-from hdt_pipeline.colour import convert
-from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
-from hdt_pipeline.images import read_image, write_image
+from hdt_pipeline.contact_sheet import contact_sheet
+from hdt_pipeline.errors import ParameterError
+from hdt_pipeline.images import read_image
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import open_store, read_conditions
 from hdt_pipeline.synthesis import SynthesisParams
@@ -68,8 +75,18 @@ from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.tiles import gather
 
 from . import BenchResult, Table
+from .synthesis_peers import (
+    linear,
+    recover_source_map,
+    run_resynthesizer,
+    run_texture_synthesis,
+    srgb8,
+)
+from .synthesis_photos import CROP as PHOTO_CROP
+from .synthesis_photos import TILE as PHOTO_TILE
+from .synthesis_photos import photos_table
 
-METHODS = ("pixel", "quilt", "hybrid")
+METHODS = ("pixel", "quilt", "hybrid", "optimize")
 METRICS = ("patch_coherence", "seam_error", "structure")
 #: The methods table also reports (d), which the issue's checks do not use.
 REPORTED = (*METRICS, "repetition")
@@ -98,6 +115,7 @@ class Sizes:
     fig_tile: int
     fig_patch: int
     fig_seeds: int
+    photo_seeds: int  # seeds per method on each real photograph
 
     @property
     def patch(self) -> int:
@@ -105,8 +123,13 @@ class Sizes:
         return self.exemplar // 4
 
 
-FULL = Sizes("coarse", 128, 256, 384, 6, 512, "paper127", 64, 128, 16, 96)
-QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2)
+FULL = Sizes("coarse", 128, 256, 384, 6, 512, "paper127", 64, 128, 16, 96, 3)
+QUICK = Sizes("coarse-light", 64, 64, 128, 1, 256, "coarse", 32, 64, 12, 2, 1)
+#: Environment variable capping every seed count (a shorter full run; the titles say so).
+SEEDS_ENV = "HDT_BENCH_SEEDS"
+#: The benchmark's parts, in the order they run; ``HDT_BENCH_SYNTHESIS`` picks some.
+PARTS = ("photos", "methods", "fig10c", "speed")
+PARTS_ENV = "HDT_BENCH_SYNTHESIS"
 #: Extra row of the methods table: pixel with a deeper pyramid and larger neighbourhoods.
 PIXEL_PLUS = {"levels": 4, "radius": 3}
 
@@ -359,124 +382,11 @@ def _timed(fn, *args):
 
 
 # --------------------------------------------------------------------------- peers
-def _srgb8(linear: np.ndarray) -> np.ndarray:
-    enc = convert(np.ascontiguousarray(linear, np.float32), LINEAR_REC709, SRGB_REC709)
-    return np.clip(np.round(enc * 255.0), 0, 255).astype(np.uint8)
-
-
-def _linear(srgb8: np.ndarray) -> np.ndarray:
-    enc = np.ascontiguousarray(srgb8.astype(np.float32) / 255.0)
-    return convert(enc, SRGB_REC709, LINEAR_REC709)
-
-
-def recover_source_map(exemplar: np.ndarray, tile: np.ndarray) -> tuple[np.ndarray, float]:
-    """Source map of a tile whose pixels are copies of exemplar pixels (8-bit RGB).
-
-    For each tile pixel, among the exemplar pixels of exactly its colour (up to
-    64 are tried), the one whose 4 neighbours in the exemplar have the colours
-    of the tile pixel's 4 neighbours most often; pixels of a colour the
-    exemplar lacks map to (0, 0).
-
-    Returns
-    -------
-    smap : (Ho, Wo, 2) int32
-    exact : fraction of tile pixels whose colour occurs in the exemplar
-    """
-    h, w, _ = exemplar.shape
-    code_ex = (exemplar.astype(np.int64) * [65536, 256, 1]).sum(-1).ravel()
-    code_t = (tile.astype(np.int64) * [65536, 256, 1]).sum(-1)
-    order = np.argsort(code_ex, kind="stable")
-    sorted_codes = code_ex[order]
-    lo = np.searchsorted(sorted_codes, code_t, "left")
-    count = np.searchsorted(sorted_codes, code_t, "right") - lo
-    best = np.zeros(code_t.shape, np.int64)
-    best_score = np.full(code_t.shape, -1)
-    pad_ex = np.pad(code_ex.reshape(h, w), 1, constant_values=-1)
-    for j in range(min(64, int(count.max(initial=0)))):
-        ok = count > j
-        flat = order[np.minimum(lo + j, code_ex.size - 1)]
-        y, x = np.divmod(flat, w)
-        agree = np.zeros(code_t.shape, np.int64)
-        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
-            neighbour = np.roll(code_t, (-dy, -dx), axis=(0, 1))
-            agree += pad_ex[y + 1 + dy, x + 1 + dx] == neighbour
-        better = ok & (agree > best_score)
-        best = np.where(better, flat, best)
-        best_score = np.where(better, agree, best_score)
-    ys, xs = np.divmod(best, w)
-    return np.stack([ys, xs], -1).astype(np.int32), float(np.mean(count > 0))
-
-
-def run_resynthesizer(ex8: np.ndarray, size: int) -> tuple[np.ndarray, float] | str:
-    """The Resynthesizer peer on an 8-bit exemplar: (tile, seconds) or why it is unavailable.
-
-    Resynthesizer (``resynthesizer`` on PyPI, a dependency of the ``bench``
-    extra) fills the masked pixels of one image from its unmasked ones: the
-    canvas holds the exemplar in its top-left corner and ``size`` x ``size``
-    pixels to fill on its right; the tile is those pixels.
-    """
-    try:
-        from PIL import Image
-        from resynthesizer import getDefaultParams, resynthesize
-    except ImportError as exc:
-        return f"{exc.name} not installed (pip install -e '.[bench]')"
-    eh, ew = ex8.shape[:2]
-    h, w = size, size + ew
-    canvas = np.zeros((h, w, 3), np.uint8)
-    canvas[:eh, :ew] = ex8
-    mask = np.full((h, w), 255, np.uint8)
-    mask[:eh, :ew] = 0
-    params = getDefaultParams()
-    params.isMakeSeamlesslyTileableHorizontally = 0
-    params.isMakeSeamlesslyTileableVertically = 0
-    t0 = time.perf_counter()
-    out = resynthesize(Image.fromarray(canvas), Image.fromarray(mask), params)
-    seconds = time.perf_counter() - t0
-    return np.asarray(out)[:size, w - size :], seconds
-
-
-def run_texture_synthesis(
-    ex8: np.ndarray, size: int, workdir: Path
-) -> tuple[np.ndarray, float] | str:
-    """Embark's texture-synthesis CLI: (tile, seconds) or why it is unavailable.
-
-    A Rust program, so no Python extra can declare it: it runs when
-    ``texture-synthesis`` is on ``PATH`` (``cargo install --locked texture-synthesis-cli``).
-    """
-    exe = shutil.which("texture-synthesis")
-    if exe is None:
-        return "texture-synthesis not on PATH (cargo install --locked texture-synthesis-cli)"
-    src, dst = workdir / "ts_exemplar.png", workdir / "ts_out.png"
-    write_image(src, ex8.astype(np.float32) / 255.0, SRGB_REC709, "uint8")
-    t0 = time.perf_counter()
-    proc = subprocess.run(
-        [
-            exe,
-            "--out-size",
-            f"{size}x{size}",
-            "--seed",
-            "0",
-            "--out",
-            str(dst),
-            "generate",
-            str(src),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    seconds = time.perf_counter() - t0
-    if proc.returncode != 0:
-        return f"texture-synthesis failed: {(proc.stderr.strip().splitlines() or ['?'])[-1]}"
-    out = np.round(read_image(dst)[..., :3] * 255.0).astype(np.uint8)
-    return out, seconds
-
-
 def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None):
     """Our quilt/hybrid and the peers on one 8-bit RGB condition."""
     size = sz.peer_tile
-    ex8 = _srgb8(read_conditions(towel, 0))
-    ex_lin = _linear(ex8)
+    ex8 = srgb8(read_conditions(towel, 0))
+    ex_lin = linear(ex8)
     store = analysed(image_store(workdir / "peer_rgb.hdt", ex_lin, "towel condition 0"))
     feats, _ = load_features(store, ex_lin.shape[:2])
     rows, checks, tiles = [], {}, {"exemplar": ex_lin}
@@ -503,7 +413,7 @@ def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None
             continue
         tile8, seconds = got
         smap, exact = recover_source_map(ex8, tile8)
-        tile_lin = _linear(tile8)
+        tile_lin = linear(tile8)
         m = score_vectors(ex_lin, smap, False, tile=tile_lin)
         tiles[name.split()[0]] = tile_lin
         rows.append(
@@ -516,24 +426,71 @@ def peer_comparison(towel, sz: Sizes, workdir: Path, progress: ProgressFn | None
         )
         checks[f"speed: our hybrid faster than {name}"] = ours["hybrid"] < seconds
     sheet = workdir / "peer_rgb.png"
-    from hdt_pipeline.contact_sheet import contact_sheet
-
     contact_sheet(list(tiles.values()), list(tiles), sheet, columns=len(tiles), cell_inches=3.0)
     return rows, checks, [str(sheet)]
 
 
 # --------------------------------------------------------------------------- entry
-def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    """All three tables (see the module docstring)."""
+def sizes(quick: bool) -> Sizes:
+    """:data:`QUICK` or :data:`FULL`, with the seeds capped by ``HDT_BENCH_SEEDS`` when set.
+
+    The cap applies to the methods table, Fig. 10(c) and the photographs; a
+    run that uses it says so in the tables' titles.
+    """
     sz = QUICK if quick else FULL
-    t_methods, checks, plots, towel = methods_table(sz, workdir, progress)
-    t_speed, c_speed, p_speed = speed_table(sz, towel, workdir, progress)
-    t_fig, c_fig = fig10c_table(sz, workdir, progress)
-    checks.update(c_fig)
-    checks.update(c_speed)
-    return BenchResult(
-        stage="synthesize",
-        tables=[t_methods, t_fig, t_speed],
-        checks=checks,
-        plots=plots + p_speed,
-    )
+    cap = os.environ.get(SEEDS_ENV)
+    if cap:
+        n = max(1, int(cap))
+        sz = dataclasses.replace(
+            sz,
+            seeds=min(sz.seeds, n),
+            fig_seeds=min(sz.fig_seeds, n),
+            photo_seeds=min(sz.photo_seeds, n),
+        )
+    return sz
+
+
+def parts() -> tuple[str, ...]:
+    """The parts of the benchmark to run: ``HDT_BENCH_SYNTHESIS`` (comma-separated) or all."""
+    chosen = os.environ.get(PARTS_ENV)
+    if not chosen:
+        return PARTS
+    names = tuple(p.strip() for p in chosen.split(",") if p.strip())
+    unknown = [p for p in names if p not in PARTS]
+    if unknown:
+        raise ParameterError(
+            PARTS_ENV, f"unknown part {unknown[0]!r}; expected some of {', '.join(PARTS)}"
+        )
+    return names
+
+
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    """The tables of :func:`parts` (see the module docstring)."""
+    sz = sizes(quick)
+    chosen = parts()
+    tables, checks, plots = [], {}, []
+    towel = workdir / "towel.hdt"
+    if "photos" in chosen:
+        store_of = lambda path, image, name: analysed(image_store(path, image, name))  # noqa: E731
+        crop, tile = (48, 96) if quick else (PHOTO_CROP, PHOTO_TILE)
+        t, c, p = photos_table(
+            sz.photo_seeds, workdir, store_of, SynthesisParams().method, progress, crop, tile
+        )
+        tables, plots = [*tables, *t], plots + p
+        checks.update(c)
+    if "methods" in chosen:
+        t, c, p, towel = methods_table(sz, workdir, progress)
+        tables, plots = [t, *tables], p + plots
+        checks.update(c)
+    if "fig10c" in chosen:
+        t, c = fig10c_table(sz, workdir, progress)
+        tables.append(t)
+        checks.update(c)
+    if "speed" in chosen:
+        if not towel.exists():
+            towel = analysed(capture_store(towel, "towel", sz.grid, 128))
+        t, c, p = speed_table(sz, towel, workdir, progress)
+        tables.append(t)
+        checks.update(c)
+        plots += p
+    return BenchResult(stage="synthesize", tables=tables, checks=checks, plots=plots)

@@ -73,7 +73,7 @@ class SynthesisParams:
     )
     levels: int = param(
         3,
-        "pixel: pyramid levels (fewer if the exemplar is too small)",
+        "pixel, optimize: pyramid levels (fewer if the exemplar is too small)",
         lo=1,
         hi=8,
         integer=True,
@@ -84,6 +84,48 @@ class SynthesisParams:
         lo=1,
         hi=16,
         integer=True,
+    )
+    iterations: int = param(
+        3,
+        "optimize: search and vote iterations at each pyramid level",
+        lo=1,
+        hi=64,
+        integer=True,
+    )
+    uniformity: float = param(
+        0.002,
+        "optimize: weight of the spatial uniformity term",
+        lo=0.0,
+        hi=4.0,
+        notes="Kaspar et al.'s spatial uniformity: a candidate patch pays this much\n"
+        "(times the distance of two unrelated patches) for each unit by which its\n"
+        "exemplar texels are used more often than a uniform use would give; 0 =\n"
+        "plain texture optimization.",
+    )
+    spread: float = param(
+        0.02,
+        "optimize: cost of reusing an exemplar texel already used nearby",
+        lo=0.0,
+        hi=4.0,
+        notes="Each other output texel within about an exemplar side that already uses\n"
+        "a candidate's exemplar texel adds this much (times the distance of two\n"
+        "unrelated patches): the same region copied twice close together is the\n"
+        "repetition an eye sees first. 0 = no such term.",
+    )
+    patch_radius: int = param(
+        3,
+        "optimize: patch radius, (2 patch_radius + 1)^2 texels (smaller on tiny levels)",
+        lo=1,
+        hi=8,
+        integer=True,
+    )
+    start: str = param(
+        "auto",
+        "optimize: starting map of the coarsest level",
+        choices=("auto", "random", "quilt"),
+        notes="``quilt`` keeps the cells of regular textures, ``random`` avoids the\n"
+        "lattice a quilted start leaves on stochastic ones; ``auto`` picks quilt\n"
+        "when the exemplar's autocorrelation has a strong peak away from lag 0.",
     )
     radius: int = param(
         2,
@@ -113,10 +155,19 @@ class SynthesisParams:
     )
     metric_conditions: int = param(
         32,
-        "conditions the metrics are computed on (seeded random sample; all when fewer)",
+        "conditions the full metrics are computed on (seeded random sample; all when fewer)",
         lo=1,
         hi=100000,
         integer=True,
+    )
+    metrics: str = param(
+        "sample",
+        "quality metrics: sample (cheap estimate) or full (every texel)",
+        choices=("sample", "full"),
+        notes="``sample`` estimates them from a seeded sample (2 conditions, 32 patches,\n"
+        "2 windows of the tile; see :mod:`hdt_pipeline.synthesis.metrics`), at a\n"
+        "cost that hardly grows with the tile; ``full`` reads ``metric_conditions``\n"
+        "conditions and every texel, as the benchmarks do.",
     )
 
     def __post_init__(self) -> None:
