@@ -79,7 +79,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     report(progress, 0, 3, "asset")
     asset = _asset(quick, workdir)
     ref_exr = workdir / "render.exr"
-    params = RenderParams(width=WIDTH, height=HEIGHT, interp="barycentric", angles="pixel")
+    params = RenderParams(
+        width=WIDTH, height=HEIGHT, interp="barycentric", angles="pixel", samples=1
+    )
     render(asset, params, ref_exr)
     ref = read_image(ref_exr).astype(np.float64)
     covered = ref[..., 3] > 0

@@ -106,7 +106,9 @@ def shade_package(folder: Path, doc: dict, st, view, light, scale) -> np.ndarray
     """What hdt_btf.osl computes, in numpy: (m, 3) from st (m, 2), view (m, 3), light (m, L, 3)."""
     atlas = read_image(folder / doc["files"]["atlas"])
     smap = np.rint(read_image(folder / doc["files"]["source_map"])[..., :2]).astype(int)
-    cells = np.rint(read_image(folder / doc["files"]["cells"])[..., 0]).astype(int)
+    cell_px = read_image(folder / doc["files"]["cells"])
+    cells, cosines = np.rint(cell_px[..., 0]).astype(int), cell_px[..., 1]
+    factored = doc["cosine_factored"]
     vmap, lmap = read_map(folder, doc, "view"), read_map(folder, doc, "light")
     h, w, cols = doc["exemplar"]["height"], doc["exemplar"]["width"], doc["atlas"]["columns"]
     ho, wo = smap.shape[:2]
@@ -122,6 +124,7 @@ def shade_package(folder: Path, doc: dict, st, view, light, scale) -> np.ndarray
     out = np.zeros((st.shape[0], 3))
     for li in range(light.shape[1]):
         lt, lw = sample_map(lmap, light[:, li])
+        val = np.zeros((st.shape[0], 3))
         for a in range(3):
             for b in range(3):
                 wk = vw[:, a] * lw[:, b]
@@ -132,7 +135,12 @@ def shade_package(folder: Path, doc: dict, st, view, light, scale) -> np.ndarray
                 for rr, cc, bw in corners:
                     src = smap[rr, cc]
                     tap += bw[:, None] * atlas[base_r + src[:, 0], base_c + src[:, 1]]
-                out += np.where(ok, wk, 0.0)[:, None] * tap * scale[:, li]
+                if factored:
+                    tap /= np.maximum(cosines[vt[:, a], lt[:, b]], 1e-6)[:, None]
+                val += np.where(ok, wk, 0.0)[:, None] * tap
+        if factored:
+            val *= np.maximum(light[:, li, 2:3], 0.0)
+        out += val * scale[:, li]
     return out
 
 

@@ -130,7 +130,7 @@ def test_page_equals_the_reference_render(asset, page, hdt, tmp_path):
     ref_exr = tmp_path / "ref.exr"
     r = hdt(
         "render", asset, "--out", ref_exr, "--width", SIZE, "--height", SIZE,
-        "--interp", "barycentric", "--angles", "pixel",
+        "--interp", "barycentric", "--angles", "pixel", "--samples", "1",
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     ref = read_image(ref_exr).astype(np.float64)

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from ..asset import Scene
-from ..lookup.conditions import Barycentric
+from ..lookup.conditions import COS_GUARD, Barycentric
 from ..lookup.shading import shading_inputs
 from ..progress import ProgressFn, report
 from ..store import read_conditions
@@ -90,6 +90,12 @@ def fill_atlas(store, rows: np.ndarray, columns: int, progress: ProgressFn | Non
             out[r * h : (r + 1) * h, col * w : (col + 1) * w] = tex if c == 3 else tex[..., :1]
         report(progress, min(lo + BATCH, rows.size), rows.size, "atlas")
     return out
+
+
+def light_cosines(theta: np.ndarray) -> np.ndarray:
+    """The cosine each tap is divided by (cosine factoring): ``max(cos theta, COS_GUARD)``,
+    as :func:`hdt_pipeline.lookup.conditions.tap_gains` guards it near the horizon."""
+    return np.maximum(np.cos(theta), COS_GUARD)
 
 
 def grid_directions(tri) -> np.ndarray:

@@ -32,7 +32,14 @@ from ..schemas import validate
 from ..store import open_store
 from ..tiles import source_map
 from . import manifest as M
-from .atlas import atlas_columns, cell_table, fill_atlas, grid_directions, touched_lights
+from .atlas import (
+    atlas_columns,
+    cell_table,
+    fill_atlas,
+    grid_directions,
+    light_cosines,
+    touched_lights,
+)
 from .lookup_maps import CHANNELS, direction_map
 from .params import PortableParams
 from .textures import DATA_COLORSPACE, write_texture
@@ -50,9 +57,9 @@ FILES = {
 }
 #: the shader prim added under the asset's material
 SHADER_PRIM = "btf"
-#: whether the lookup blends captures with their cosine divided out (#22); the
-#: shader applies the same rule, read from the lookup module so both always agree
-COSINE_FACTORED = bool(getattr(shading, "COSINE_FACTORED", False))
+#: whether the lookup blends captures with their cosine divided out (#22: it always does,
+#: unless a module flag says otherwise); the shader applies the same rule
+COSINE_FACTORED = bool(getattr(shading, "COSINE_FACTORED", True))
 
 
 def shader_source() -> Path:
@@ -188,7 +195,7 @@ def write_portable(
     light_theta = grid_directions(method.lights)[:, 0]
     cells = np.zeros((n_views, n_lights, 3), np.float32)
     cells[..., 0] = table
-    cells[..., 1] = np.cos(light_theta)[None, :]
+    cells[..., 1] = light_cosines(light_theta)[None, :]
     smap_px = np.zeros((*smap.shape[:2], 3), np.float32)
     smap_px[..., :2] = smap
 

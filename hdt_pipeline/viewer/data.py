@@ -23,7 +23,7 @@ import numpy as np
 from ..asset import Scene
 from ..errors import InputError
 from ..lookup.conditions import Barycentric, build_interpolation
-from ..portable.atlas import fill_atlas, grid_directions, light_usage
+from ..portable.atlas import fill_atlas, grid_directions, light_cosines, light_usage
 from ..portable.lookup_maps import direction_map
 from ..portable.writer import COSINE_FACTORED
 from ..progress import ProgressFn
@@ -116,7 +116,7 @@ def viewer_data(
     Arrays: ``atlas`` (layers, rows*H, columns*W, 3) float16, ``source_map``
     (Ho, Wo, 2) float32, ``view_map`` / ``light_map`` (n, n, 9) float32
     (:data:`~hdt_pipeline.portable.lookup_maps.CHANNELS`), ``cells``
-    (n_views, n_lights, 2) float32 (atlas cell, cos theta of the light).
+    (n_views, n_lights, 2) float32 (atlas cell, the light's guarded cosine).
     """
     full = build_interpolation("barycentric", store.conditions)
     usage = None if scene is None else light_usage(scene, full)
@@ -131,7 +131,10 @@ def viewer_data(
     smap = source_map(store, synthesis).astype(np.float32)
     light_theta = grid_directions(method.lights)[:, 0]
     cell_table = np.stack(
-        [cells.astype(np.float32), np.broadcast_to(np.cos(light_theta)[None, :], cells.shape)],
+        [
+            cells.astype(np.float32),
+            np.broadcast_to(light_cosines(light_theta)[None, :], cells.shape),
+        ],
         axis=-1,
     ).astype(np.float32)
     arrays = {
