@@ -30,6 +30,7 @@ BENCHMARKS: dict[str, str] = {
     "formats": "benchmarks.formats",
     "blender": "benchmarks.blender",
     "cli": "benchmarks.cli",
+    "view": "benchmarks.view",
 }
 
 
