@@ -16,7 +16,7 @@ BLENDER_STAMP  := $(BLENDER_VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
+	$(BIN)/python -m pip install --quiet -e '.[test,bench,compute]'
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -48,6 +48,18 @@ class InputError(HdtError):
         where = ": ".join(parts)
         return f"{where}: {self.problem}" if where else self.problem
 
+    def __reduce__(self):
+        """Picklable with its fields (a Dask worker raises it, the client re-raises it)."""
+        return _restore, (type(self), dict(self.__dict__))
+
+
+def _restore(cls: type[InputError], state: dict) -> InputError:
+    """An :class:`InputError` (any subclass) rebuilt from its fields, for unpickling."""
+    err = cls.__new__(cls)
+    err.__dict__.update(state)
+    Exception.__init__(err, str(err))
+    return err
+
 
 class ParameterError(InputError):
     """A parameter outside its documented range (raised by ``__post_init__`` and the stages).

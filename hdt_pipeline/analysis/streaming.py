@@ -14,13 +14,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import mmap
+import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ..compute import current
 from ..progress import ProgressFn, report
-from ..store import INNER_TILE, SHARD_CONDITIONS, Store
+from ..store import INNER_TILE, SHARD_CONDITIONS, Store, open_store
 from . import _kernels
 from .interpolation import Support
 
@@ -109,6 +112,73 @@ def read_tile(store: Store, rows: slice, cols: slice, flat: np.ndarray) -> np.nd
     return out
 
 
+def _block_sums(
+    block: np.ndarray,
+    support: Support,
+    factor: int,
+    small_buf: np.ndarray | None,
+    sums: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray:
+    """Add one tile's residuals into ``sums`` (sad, sq, energy: (n,) float64).
+
+    ``block`` (n, h, w, C) float32 is first box-filtered by ``factor`` (into
+    ``small_buf`` if given); returns the block at the pass's resolution.
+    """
+    n, bh, bw, c = block.shape
+    if factor > 1:
+        out = None
+        if small_buf is not None:
+            out = small_buf[: block.size // factor**2].reshape(n, bh // factor, bw // factor, c)
+        block = downsample(block, factor, out)
+    _kernels.residual_sums(block.reshape(n, -1), support.indptr, support.nbr, support.weight, *sums)
+    return block
+
+
+@dataclasses.dataclass(frozen=True)
+class _RemoteBlock:
+    """The pass over one tile as a Dask task: it opens the store by path on its worker.
+
+    Returns the tile's (sad, sq, energy) from zero, which the client adds in
+    tile order: the kernel adds one total per tile, so the sums are the
+    in-process pass's to the bit. With ``collect`` / ``coarse`` it also
+    returns the tile at the pass's resolution / box-filtered by ``cf``.
+    """
+
+    path: str
+    support: Support
+    factor: int
+    collect: bool
+    cf: int | None
+
+    def __call__(self, tile: tuple[slice, slice]):
+        store = _worker_store(self.path)
+        rows, cols = tile
+        n, c = store.n, store.shape[2]
+        flat = np.empty(n * (rows.stop - rows.start) * (cols.stop - cols.start) * c, np.float32)
+        block = read_tile(store, rows, cols, flat)
+        sums = (np.zeros(n), np.zeros(n), np.zeros(n))
+        block = _block_sums(block, self.support, self.factor, None, sums)
+        kept = block if self.collect else None
+        small = downsample(block, self.cf) if self.cf is not None else None
+        return sums, kept, small
+
+
+#: Stores a worker process holds open: (path, texels' mtime) -> Store (shards verified once).
+_OPEN: dict[tuple[str, int], Store] = {}
+_OPEN_LOCK = threading.Lock()
+_OPEN_MAX = 4
+
+
+def _worker_store(path: str) -> Store:
+    key = (path, os.stat(os.path.join(path, "zarr.json")).st_mtime_ns)
+    with _OPEN_LOCK:
+        if key not in _OPEN:
+            if len(_OPEN) >= _OPEN_MAX:
+                _OPEN.pop(next(iter(_OPEN)))
+            _OPEN[key] = open_store(path)
+        return _OPEN[key]
+
+
 def stream_residuals(
     store: Store,
     support: Support,
@@ -118,6 +188,11 @@ def stream_residuals(
     progress: ProgressFn | None = None,
 ) -> Residuals:
     """Residual of every condition against its support, over all texels, in one pass.
+
+    The tiles are the blocks of the engine (:func:`hdt_pipeline.compute.current`):
+    in process, one pass with the next tile read in a thread; on Dask, one task
+    per tile (:class:`_RemoteBlock`), at most ``2 * workers`` tiles in flight,
+    reduced here in tile order. The same sums either way.
 
     Parameters
     ----------
@@ -135,48 +210,34 @@ def stream_residuals(
     t0 = time.perf_counter()
     h, w, c = store.shape
     n = store.n
-    sad = np.zeros(n, np.float64)
-    sq = np.zeros(n, np.float64)
-    energy = np.zeros(n, np.float64)
+    sums = (np.zeros(n, np.float64), np.zeros(n, np.float64), np.zeros(n, np.float64))
     tiles = blocks(h, w, coarse_factor or factor)
-    th, tw = tiles[0][0].stop, tiles[0][1].stop
-    size = n * th * tw * c
-    buffers = [large_buffer(size) for _ in range(min(2, len(tiles)))]
-    small_buf = large_buffer(size // factor**2) if factor > 1 else None
     kept = None
     if collect:
         kept = large_buffer(n * (h // factor) * (w // factor) * c).reshape(
             n, h // factor, w // factor, c
         )
-    coarse = None
+    coarse = cf = None
     if coarse_factor is not None:
         cf = coarse_factor // factor
         coarse = large_buffer(n * (h // coarse_factor) * (w // coarse_factor) * c).reshape(
             n, h // coarse_factor, w // coarse_factor, c
         )
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        pending = pool.submit(read_tile, store, *tiles[0], buffers[0])
-        for i, (rows, cols) in enumerate(tiles):
-            block = pending.result()
-            if i + 1 < len(tiles):
-                nxt = buffers[(i + 1) % len(buffers)]
-                pending = pool.submit(read_tile, store, *tiles[i + 1], nxt)
-            if small_buf is not None:
-                _, bh, bw, _ = block.shape
-                out = small_buf[: block.size // factor**2].reshape(n, bh // factor, bw // factor, c)
-                block = downsample(block, factor, out)
-            flat = block.reshape(n, -1)
-            _kernels.residual_sums(
-                flat, support.indptr, support.nbr, support.weight, sad, sq, energy
-            )
-            if kept is not None:
-                r0, c0 = rows.start // factor, cols.start // factor
-                kept[:, r0 : r0 + block.shape[1], c0 : c0 + block.shape[2]] = block
-            if coarse is not None:
-                small = downsample(block, cf)
-                r0, c0 = rows.start // coarse_factor, cols.start // coarse_factor
-                coarse[:, r0 : r0 + small.shape[1], c0 : c0 + small.shape[2]] = small
-            report(progress, i + 1, len(tiles), "texel blocks")
+    engine = current()
+    if engine.local:
+        results = _local_pass(store, support, factor, tiles, sums, collect, cf)
+    else:
+        task = _RemoteBlock(str(store.path), support, factor, collect, cf)
+        results = _reduced(engine.map(task, tiles), sums)
+    for i, ((rows, cols), (block, small)) in enumerate(zip(tiles, results, strict=True)):
+        if kept is not None:
+            r0, c0 = rows.start // factor, cols.start // factor
+            kept[:, r0 : r0 + block.shape[1], c0 : c0 + block.shape[2]] = block
+        if coarse is not None:
+            r0, c0 = rows.start // coarse_factor, cols.start // coarse_factor
+            coarse[:, r0 : r0 + small.shape[1], c0 : c0 + small.shape[2]] = small
+        report(progress, i + 1, len(tiles), "texel blocks")
+    sad, sq, energy = sums
     return Residuals(
         sad=sad,
         sq=sq,
@@ -186,3 +247,33 @@ def stream_residuals(
         coarse=coarse,
         seconds=time.perf_counter() - t0,
     )
+
+
+def _reduced(results, sums):
+    """Add each task's sums into ``sums`` in tile order; yield its (block, small)."""
+    for part, block, small in results:
+        for total, p in zip(sums, part, strict=True):
+            total += p
+        yield block, small
+
+
+def _local_pass(store, support, factor, tiles, sums, collect, cf):
+    """The in-process pass: tile i+1 read in a thread while the kernel runs on tile i.
+
+    Yields (block at the pass's resolution or None, block filtered by ``cf`` or None);
+    the two read buffers and the filter's buffer are reused, so memory is three tiles.
+    """
+    n, c = store.n, store.shape[2]
+    th, tw = tiles[0][0].stop, tiles[0][1].stop
+    size = n * th * tw * c
+    buffers = [large_buffer(size) for _ in range(min(2, len(tiles)))]
+    small_buf = large_buffer(size // factor**2) if factor > 1 else None
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = pool.submit(read_tile, store, *tiles[0], buffers[0])
+        for i in range(len(tiles)):
+            block = pending.result()
+            if i + 1 < len(tiles):
+                nxt = buffers[(i + 1) % len(buffers)]
+                pending = pool.submit(read_tile, store, *tiles[i + 1], nxt)
+            block = _block_sums(block, support, factor, small_buf, sums)
+            yield (block if collect else None), (downsample(block, cf) if cf else None)

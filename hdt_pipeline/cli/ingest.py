@@ -1,7 +1,8 @@
 """``hdt ingest SOURCE --out STORE.hdt``: captures into a store (see hdt_pipeline.ingest).
 
 The options besides ``--out`` are the fields of
-:class:`~hdt_pipeline.ingest.IngestParams`.
+:class:`~hdt_pipeline.ingest.IngestParams`, and ``--scheduler``
+(:class:`~hdt_pipeline.compute.ComputeParams`: where the decoding runs).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from .options import add_options, build
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..compute.params import ComputeParams
     from ..ingest.params import IngestParams
 
     p.add_argument(
@@ -25,12 +27,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", type=Path, required=True, help="the STORE.hdt to write")
     add_options(p, IngestParams)
+    add_options(p, ComputeParams)
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
+    from ..compute import ComputeParams, session
     from ..ingest import IngestParams, ingest
 
-    summary = ingest(args.source, args.out, build(IngestParams, args), ctx.progress("ingest"))
+    params = build(IngestParams, args)
+    with session(build(ComputeParams, args)):
+        summary = ingest(args.source, args.out, params, ctx.progress("ingest"))
     ctx.info(
         f"ingested {summary['conditions']} images into {summary['store']} "
         f"({summary['seconds']:.1f} s, {summary['images_per_s']} images/s)"

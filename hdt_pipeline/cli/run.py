@@ -15,10 +15,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
+    from ..compute import session
     from ..pipeline.config import load_pipeline
     from ..pipeline.runner import run_plan
     from ..pipeline.stages import STAGE_ADAPTERS
 
     plan = load_pipeline(args.pipeline, args.workdir)
-    result = run_plan(plan, STAGE_ADAPTERS, args.force, ctx.progress("run"), ctx.info)
+    with session(plan.compute):
+        result = run_plan(plan, STAGE_ADAPTERS, args.force, ctx.progress("run"), ctx.info)
     return {"workdir": str(plan.workdir), **result}

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import threading
 import time
 from pathlib import Path
 
@@ -37,6 +38,7 @@ import numpy as np
 
 from ..colour import convert, convert_to_half
 from ..colour_names import DEFAULT_CONFIG
+from ..compute import current
 from ..errors import ImageError
 from ..params import as_dict
 from ..progress import ProgressFn, report
@@ -121,6 +123,52 @@ class _Job:
             and entry.exposure == 1.0
             and self.shape == self.plan.shape[:2]
         )
+
+
+@dataclasses.dataclass(frozen=True)
+class _RemoteJob:
+    """A :class:`_Job` that travels to a Dask worker: it names the capture, not open files.
+
+    The worker opens the capture's :class:`Images` once (per process, cached)
+    and decodes with one OpenImageIO thread per task, as the local path does.
+    """
+
+    capture: Capture
+    plan: Plan
+    shape: tuple[int, int]
+    params: IngestParams
+    tile: tuple[int, int]
+    resampled: bool
+
+    def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[Tiles, list[str]]:
+        """As :meth:`_Job.__call__`."""
+        images = _worker_images(
+            self.capture, self.shape if self.resampled else None, self.params.filter
+        )
+        job = _Job(self.plan, self.shape, self.params, self.tile, images)
+        with one_oiio_thread():
+            return job(batch)
+
+
+#: The captures a worker process holds open: (source, resampled shape, filter) -> Images.
+_OPEN: dict[tuple, Images] = {}
+_OPEN_LOCK = threading.Lock()
+#: Most captures a worker keeps open (the oldest is closed).
+_OPEN_MAX = 4
+
+
+def _worker_images(capture: Capture, shape: tuple[int, int] | None, filter_name: str) -> Images:
+    """The capture's :class:`Images` in this process (factors resampled to ``shape`` if given)."""
+    key = (str(capture.source), capture.digest, shape, filter_name)
+    with _OPEN_LOCK:
+        if key not in _OPEN:
+            images = Images(capture)
+            if shape is not None:
+                images.resample_factors(shape, filter_name)
+            if len(_OPEN) >= _OPEN_MAX:
+                _OPEN.pop(next(iter(_OPEN))).close()
+            _OPEN[key] = images
+        return _OPEN[key]
 
 
 def combine_digests(capture: Capture, digests: list[str]) -> str:
@@ -237,21 +285,25 @@ def _ingest(
             "inputs": {"manifest": capture.digest},
         },
     }
+    resampled = checked.shape[:2] != (h, w)
     t_checked = time.perf_counter()
     image_bytes = oh * ow * c * 4
     size = max(1, min(MAX_BATCH, BATCH_BYTES // image_bytes))
     batches = [(s, capture.entries[s : s + size]) for s in range(0, n, size)]
-    window = max(2 * threads, WINDOW_BYTES // (size * image_bytes))
+    engine = current(threads)
+    window = max(2 * engine.workers, WINDOW_BYTES // (size * image_bytes))
     digests: list[str] = []
     step = max(1, n // PROGRESS_UPDATES)
     with (
         StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype, True) as writer,
         one_oiio_thread(),
     ):
-        job = _Job(
-            plan=checked, shape=(oh, ow), params=params, tile=writer.chunks[1:3], images=images
-        )
-        for tiles, batch_digests in ordered_map(job, batches, threads, window):
+        tile = writer.chunks[1:3]
+        if engine.local:
+            job = _Job(plan=checked, shape=(oh, ow), params=params, tile=tile, images=images)
+        else:
+            job = _RemoteJob(capture, checked, (oh, ow), params, tile, resampled)
+        for tiles, batch_digests in engine.map(job, batches, window):
             writer.write_tiles(len(digests), tiles)
             done = len(digests) + len(batch_digests)
             if done // step != len(digests) // step or done == n:
@@ -269,6 +321,7 @@ def _ingest(
         "source": attrs["source"],
         "colorspace": attrs["colorspace"],
         "threads": threads,
+        "scheduler": engine.name,
         "seconds": round(seconds, 3),
         "check_seconds": round(t_checked - t0, 3),
         "images_per_s": round(n / seconds, 1) if seconds > 0 else None,

@@ -7,15 +7,14 @@ waiting, whatever the number of items, and they come back in input order.
 
 from __future__ import annotations
 
-import os
 import threading
-from collections import deque
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from typing import TypeVar
 
 import OpenImageIO as oiio
+
+from ..compute.engine import InProcess, cores
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -23,7 +22,7 @@ R = TypeVar("R")
 
 def default_threads() -> int:
     """One thread per core this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return cores()
 
 
 _oiio_lock = threading.Lock()
@@ -66,18 +65,6 @@ def ordered_map(
     window : most results submitted but not yet consumed (default ``2 * threads``)
 
     An exception raised by ``fn`` is re-raised when its result is reached; the
-    items not yet started are then cancelled.
+    items not yet started are then cancelled (:meth:`hdt_pipeline.compute.InProcess.map`).
     """
-    window = max(1, window or 2 * threads)
-    pending: deque[Future[R]] = deque()
-    it = iter(items)
-    pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="hdt-decode")
-    try:
-        for item in it:
-            pending.append(pool.submit(fn, item))
-            if len(pending) >= window:
-                yield pending.popleft().result()
-        while pending:
-            yield pending.popleft().result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    return InProcess(threads).map(fn, items, window)

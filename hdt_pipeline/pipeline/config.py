@@ -16,7 +16,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, SchemaError
+from ..compute.params import ComputeParams
+from ..errors import InputError, ParameterError, SchemaError
 from ..schemas import validate
 from ..store import groups
 
@@ -56,12 +57,14 @@ class Stage:
 
 @dataclasses.dataclass(frozen=True)
 class Plan:
-    """Stages in execution order, the work folder, and the materials left out."""
+    """Stages in execution order, the work folder, the materials left out, and where the
+    stages' data-parallel work runs (the ``[compute]`` table)."""
 
     path: Path
     workdir: Path
     stages: tuple[Stage, ...]
     skipped_materials: tuple[str, ...]
+    compute: ComputeParams = dataclasses.field(default_factory=ComputeParams)
 
     def stage(self, key: str) -> Stage:
         return next(s for s in self.stages if s.key == key)
@@ -234,4 +237,10 @@ def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> P
         )
     )
     skipped = tuple(m for m in doc["materials"] if m != bound)
-    return Plan(path=path, workdir=work, stages=tuple(stages), skipped_materials=skipped)
+    try:
+        compute = ComputeParams(**doc.get("compute", {}))
+    except ParameterError as exc:
+        raise InputError(str(path), exc.problem, field=f"compute.{exc.field}") from None
+    return Plan(
+        path=path, workdir=work, stages=tuple(stages), skipped_materials=skipped, compute=compute
+    )
