@@ -28,6 +28,7 @@ BENCHMARKS: dict[str, str] = {
     "render": "benchmarks.render",
     "memory": "benchmarks.memory",
     "formats": "benchmarks.formats",
+    "scale": "benchmarks.scale",
     "blender": "benchmarks.blender",
     "cli": "benchmarks.cli",
 }

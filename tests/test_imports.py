@@ -30,6 +30,8 @@ HEAVY = (
     "PyOpenColorIO",
     "xatlas",
     "pymeshlab",
+    "dask",
+    "distributed",
 )
 STAGES = ("capture", "ingest", "export", "analysis", "synthesis", "mapping", "render")
 

@@ -1,0 +1,165 @@
+"""``hdt bench scale``: a UBO2014-sized BTF through ingest and analysis, in process and on Dask.
+
+A procedural ``.btf`` (random rank-16 factors, :func:`benchmarks.formats.write_synthetic_btf`)
+on the UBO2014 grid (22,801 conditions) at 400 x 400 (``--quick``: the coarse grid at
+64 px) is ingested and analysed by ``hdt`` subprocesses with ``--scheduler inprocess``,
+``processes:1`` and ``processes:2`` (a local ``dask.distributed`` cluster). Per run:
+wall time, the largest peak RSS of any process of the run (client and workers), the
+store's size on disk, and whether the store (ingest) and the analysis group are the
+in-process run's bytes. Parallel efficiency = t(1 worker) / (2 x t(2 workers)). The
+load average of the machine is reported with the timings (it is shared).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from hdt_pipeline.progress import ProgressFn, report
+
+from . import BenchResult, Table
+from .formats import write_synthetic_btf
+
+MB = 1024 * 1024
+#: (grid, px) of the full and the quick run.
+FULL = ("ubo2014", 400)
+QUICK = ("coarse", 64)
+SCHEDULERS = ("inprocess", "processes:1", "processes:2")
+#: Largest peak RSS of any one process (the issue's bound), bytes.
+RSS_LIMIT = 4 * 1024**3
+#: The peak RSS of a whole process tree: the largest of the waited-for descendants.
+TREE = """
+import json, resource, sys
+from pathlib import Path
+from benchmarks.memory import measure
+m = measure(sys.argv[2:], Path(sys.argv[1]))
+kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
+print(json.dumps({"seconds": m.seconds, "peak": max(m.peak_rss, kids)}))
+"""
+
+
+def _measure(args: list, log: Path) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", TREE, str(log), *map(str, args)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _digest(folder: Path, under: str = "") -> str:
+    """One sha256 over every file (relative name and bytes) under ``folder/under``."""
+    h = hashlib.sha256()
+    root = folder / under if under else folder
+    for p in sorted(root.rglob("*")):
+        if p.is_file():
+            h.update(str(p.relative_to(folder)).encode() + b"\0")
+            with open(p, "rb") as f:
+                while chunk := f.read(1 << 24):
+                    h.update(chunk)
+    return h.hexdigest()
+
+
+def _disk(folder: Path) -> int:
+    return sum(p.stat().st_blocks * 512 for p in folder.rglob("*") if p.is_file())
+
+
+def _load() -> float:
+    return os.getloadavg()[0]
+
+
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    grid_name, px = QUICK if quick else FULL
+    src = workdir / "ubo-sized.btf"
+    t0 = time.perf_counter()
+    btf_bytes = write_synthetic_btf(src, grid_name, px, 16)
+    t_write = time.perf_counter() - t0
+    logs = workdir / "logs"
+    logs.mkdir(exist_ok=True)
+    rows, ref, checks = [], {}, {}
+    times: dict[tuple[str, str], float] = {}
+    for i, sched in enumerate(SCHEDULERS):
+        report(progress, i, len(SCHEDULERS), sched)
+        store = workdir / "store.hdt"  # one name: the analysis picture's title names it
+        load0 = _load()
+        ing = _measure(
+            ["ingest", src, "--out", store, "--threads", 2, "--scheduler", sched],
+            logs / f"ingest-{i}.log",
+        )
+        disk = _disk(store)
+        ana = _measure(
+            ["analyze", store, "--keep", 64, "--method", "adaptive", "--scheduler", sched],
+            logs / f"analyze-{i}.log",
+        )
+        load1 = _load()
+        digests = (
+            _digest(store, "texels") + _digest(store, "conditions"),
+            _digest(store, "analysis"),
+        )
+        ref = ref or {"store": digests[0], "analysis": digests[1]}
+        same = (digests[0] == ref["store"], digests[1] == ref["analysis"])
+        shutil.rmtree(store)
+        times[(sched, "ingest")], times[(sched, "analyze")] = ing["seconds"], ana["seconds"]
+        for stage, m, ok in (("ingest", ing, same[0]), ("analyze", ana, same[1])):
+            rows.append(
+                [
+                    stage,
+                    sched,
+                    m["seconds"],
+                    m["peak"] / MB,
+                    disk / MB,
+                    ok,
+                    f"{load0:.1f}-{load1:.1f}",
+                ]
+            )
+            checks[f"{stage} {sched}: same bytes as inprocess"] = ok
+            checks[f"{stage} {sched}: peak RSS <= 4 GB per process"] = m["peak"] <= RSS_LIMIT
+    src.unlink()
+    report(progress, len(SCHEDULERS), len(SCHEDULERS), "done")
+    eff = []
+    for stage in ("ingest", "analyze"):
+        t_in, t1, t2 = (times[(s, stage)] for s in SCHEDULERS)
+        eff.append([stage, t_in, t1, t2, t1 / t2, t1 / (2 * t2), t_in / t2])
+    n_cond = {"ubo2014": 22801}.get(grid_name, "")
+    return BenchResult(
+        stage="scale",
+        tables=[
+            Table(
+                title=f"{grid_name} grid {n_cond} conditions x {px} x {px} "
+                f"(.btf {btf_bytes / MB:.0f} MB, written in {t_write:.1f} s): whole hdt processes",
+                columns=[
+                    "stage",
+                    "scheduler",
+                    "s",
+                    "peak RSS MB (largest process)",
+                    "store MB on disk",
+                    "same bytes",
+                    "load avg",
+                ],
+                rows=rows,
+                note="`--threads 2`; ingest stores float16; analyze --keep 64 --method adaptive. "
+                "Dask runs include starting the local cluster (about 2-4 s).",
+            ),
+            Table(
+                title="Scaling (local cluster of worker processes, one thread each)",
+                columns=[
+                    "stage",
+                    "inprocess s",
+                    "1 worker s",
+                    "2 workers s",
+                    "speed-up 1->2",
+                    "parallel efficiency",
+                    "inprocess / 2 workers",
+                ],
+                rows=eff,
+            ),
+        ],
+        checks=checks,
+    )
