@@ -1,7 +1,7 @@
 """``hdt bench scale``: a UBO2014-sized BTF through ingest and analysis, in process and on Dask.
 
 A procedural ``.btf`` (random rank-16 factors, :func:`benchmarks.formats.write_synthetic_btf`)
-on the UBO2014 grid (22,801 conditions) at 400 x 400 (``--quick``: the coarse grid at
+on the UBO2014 grid (`ubo151`, 22,801 conditions) at 400 x 400 (``--quick``: the coarse grid at
 64 px) is ingested and analysed by ``hdt`` subprocesses with ``--scheduler inprocess``,
 ``processes:1`` and ``processes:2`` (a local ``dask.distributed`` cluster). Per run:
 wall time, the largest peak RSS of any process of the run (client and workers), the
@@ -21,6 +21,7 @@ import sys
 import time
 from pathlib import Path
 
+from hdt_pipeline import grids
 from hdt_pipeline.progress import ProgressFn, report
 
 from . import BenchResult, Table
@@ -28,7 +29,7 @@ from .formats import write_synthetic_btf
 
 MB = 1024 * 1024
 #: (grid, px) of the full and the quick run.
-FULL = ("ubo2014", 400)
+FULL = ("ubo151", 400)
 QUICK = ("coarse", 64)
 SCHEDULERS = ("inprocess", "processes:1", "processes:2")
 #: Largest peak RSS of any one process (the issue's bound), bytes.
@@ -127,13 +128,12 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     for stage in ("ingest", "analyze"):
         t_in, t1, t2 = (times[(s, stage)] for s in SCHEDULERS)
         eff.append([stage, t_in, t1, t2, t1 / t2, t1 / (2 * t2), t_in / t2])
-    n_cond = {"ubo2014": 22801}.get(grid_name, "")
     return BenchResult(
         stage="scale",
         tables=[
             Table(
-                title=f"{grid_name} grid {n_cond} conditions x {px} x {px} "
-                f"(.btf {btf_bytes / MB:.0f} MB, written in {t_write:.1f} s): whole hdt processes",
+                title=f"{grid_name} grid, {grids.grid(grid_name).n} conditions x {px} x {px} "
+                f"(.btf {btf_bytes / MB:.1f} MB, written in {t_write:.1f} s): whole hdt processes",
                 columns=[
                     "stage",
                     "scheduler",
