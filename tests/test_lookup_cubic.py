@@ -93,7 +93,7 @@ def test_ring_taps_match_the_plain_reference(name, rng):
     dirs = np.array(directions(name))
     rings = RingSet.build(dirs, "light")
     q = np.stack([rng.uniform(0, np.radians(85), 60), rng.uniform(0, 2 * np.pi, 60)], 1)
-    idx, w = rings.taps(to_vector(q[:, 0], q[:, 1]))
+    idx, w = rings.locate(to_vector(q[:, 0], q[:, 1]))
     values = rng.random(dirs.shape[0])
     got = np.sum(values[idx] * w, axis=1)
     expect = [reference_value(dirs, values, t, p) for t, p in q]
@@ -112,7 +112,7 @@ def test_cubic_is_exact_on_samples_and_reproduces_a_linear_function_of_theta():
     dirs = np.array(directions("medium"))
     rings = RingSet.build(dirs, "light")
     theta = np.radians(np.linspace(21, 39, 7))
-    i, w = rings.taps(to_vector(theta, np.full(7, 0.3)))
+    i, w = rings.locate(to_vector(theta, np.full(7, 0.3)))
     np.testing.assert_allclose(np.sum(dirs[i, 0] * w, axis=1), theta, rtol=1e-12)
 
 

@@ -180,9 +180,45 @@ def product_table(grid: Grid, what: str) -> np.ndarray:
     return table
 
 
+class DirectionProduct:
+    """View taps x light taps over two direction sets (the product interpolations).
+
+    A subclass is a frozen dataclass with fields ``views``, ``lights`` (direction sets of
+    type ``SET``, whose ``locate`` gives (m, K) int64 taps and float64 weights of (m, 3)
+    unit vectors) and ``condition_of`` (n_views, n_lights) int64; ``NAME`` is its mode.
+    """
+
+    SET: type
+    NAME: str
+
+    @classmethod
+    def from_grid(cls, grid: Grid):
+        """The interpolation over a grid's view and light sets (each subclass's ``build``)."""
+        return cls(
+            cls.SET.build(grid.views, "view"),
+            cls.SET.build(grid.lights, "light"),
+            product_table(grid, cls.NAME),
+        )
+
+    def factored(self, view: np.ndarray, light: np.ndarray) -> Taps:
+        """K view x K light taps of view (m, 3) and light (m, L, 3) unit vectors."""
+        m, n_lights = light.shape[:2]
+        vi, vw = self.views.locate(view)
+        li, lw = self.lights.locate(light.reshape(-1, 3))
+        shape = (m, n_lights, li.shape[-1])
+        return Taps.product(vi, vw, li.reshape(shape), lw.reshape(shape), self.condition_of)
+
+    def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Condition taps and weights (m, L, K*K) of view (m, 3) and light (m, L, 3)."""
+        return self.factored(view, light).expand()
+
+
 @dataclasses.dataclass(frozen=True)
-class Barycentric:
+class Barycentric(DirectionProduct):
     """3 view taps x 3 light taps over triangulations of the view and light sets."""
+
+    SET = DirectionTriangulation
+    NAME = "barycentric"
 
     views: DirectionTriangulation
     lights: DirectionTriangulation
@@ -190,23 +226,7 @@ class Barycentric:
 
     @classmethod
     def build(cls, grid: Grid) -> Barycentric:
-        return cls(
-            DirectionTriangulation.build(grid.views, "view"),
-            DirectionTriangulation.build(grid.lights, "light"),
-            product_table(grid, "barycentric"),
-        )
-
-    def factored(self, view: np.ndarray, light: np.ndarray) -> Taps:
-        """3 view x 3 light taps of view (m, 3) and light (m, L, 3) unit vectors."""
-        m, n_lights = light.shape[:2]
-        vi, vw = self.views.locate(view)
-        li, lw = self.lights.locate(light.reshape(-1, 3))
-        shape = (m, n_lights, 3)
-        return Taps.product(vi, vw, li.reshape(shape), lw.reshape(shape), self.condition_of)
-
-    def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Taps and weights (m, L, 9) of view (m, 3) and light (m, L, 3) unit vectors."""
-        return self.factored(view, light).expand()
+        return cls.from_grid(grid)
 
 
 def nearest(grid: Grid) -> KNearest:

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..grids import ANGLE_DECIMALS_DEG, Grid
 from . import _kernels
-from .conditions import Taps, product_table
+from .conditions import DirectionProduct
 
 #: The fewest directions a ring other than the pole may have.
 MIN_RING = 3
@@ -89,7 +89,7 @@ class RingSet:
             members=members,
         )
 
-    def taps(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def locate(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Direction taps (m, 16) int64 and weights (m, 16) float64 of unit vectors (m, 3)."""
         return _kernels.ring_taps(
             np.ascontiguousarray(vectors, dtype=np.float64),
@@ -104,8 +104,11 @@ class RingSet:
 
 
 @dataclasses.dataclass(frozen=True)
-class Cubic:
+class Cubic(DirectionProduct):
     """16 view taps x 16 light taps over the ring sets of the view and light directions."""
+
+    SET = RingSet
+    NAME = "cubic"
 
     views: RingSet
     lights: RingSet
@@ -113,20 +116,4 @@ class Cubic:
 
     @classmethod
     def build(cls, grid: Grid) -> Cubic:
-        return cls(
-            RingSet.build(grid.views, "view"),
-            RingSet.build(grid.lights, "light"),
-            product_table(grid, "cubic"),
-        )
-
-    def factored(self, view: np.ndarray, light: np.ndarray) -> Taps:
-        """Taps of view (m, 3) and light (m, L, 3) unit vectors: (m, L, 16) x (m, L, 16)."""
-        m, n_lights = light.shape[:2]
-        vi, vw = self.views.taps(view)
-        li, lw = self.lights.taps(light.reshape(-1, 3))
-        shape = (m, n_lights, 16)
-        return Taps.product(vi, vw, li.reshape(shape), lw.reshape(shape), self.condition_of)
-
-    def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Condition taps and weights (m, L, 256) (for small queries: 4 KiB a light)."""
-        return self.factored(view, light).expand()
+        return cls.from_grid(grid)
