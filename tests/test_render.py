@@ -372,19 +372,15 @@ def test_shade_kernel_matches_the_loop_reference(rng):
     gain = rng.uniform(1, 3, 6)
     scale = rng.random((m, 2, 3))
     scale[:5, 1] = 0.0  # a light that is off there
-    # the kernel reads texels through row_of: store rows 10..15 are texel rows 0..5
-    row_of = np.zeros(16, np.int64)
-    row_of[10:] = np.arange(6)
     got = lookup_kernels.shade(
         st,
         a_idx,
         a_w,
         b_idx,
         b_w,
-        table + 10,
+        table,
         scale,
-        np.r_[np.ones(10), gain],
-        row_of,
+        gain,
         np.ascontiguousarray(texels.transpose(1, 2, 0, 3)),  # texel-major (H, W, k, C)
         smap,
     )
@@ -408,7 +404,6 @@ def test_bilinear_lookup_is_exact_at_texel_centres():
         np.zeros((1, 1), np.int64),
         np.ones((16, 1, 3)),
         np.ones(1),
-        np.zeros(1, np.int64),
         np.ascontiguousarray(texels.transpose(1, 2, 0, 3)),
         identity_map(4, 4),
     )

@@ -393,26 +393,28 @@ def used_rows(a_idx, a_w, b_idx, b_w, table, scale, n):
 
 
 @njit(cache=True, parallel=True)
-def shade(st, a_idx, a_w, b_idx, b_w, table, scale, tap_gain, row_of, texels, smap):
+def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, gain, texels, smap):
     """Sum of the lights' BTF values at each pixel, bilinear over the tile.
 
     Parameters
     ----------
     st : (m, 2) float64 texture coordinates in tile units (frac = position in the tile)
     a_idx, a_w : (m, La, Ka), b_idx, b_w : (m, L, Kb) factored taps (La = 1: the same
-        ``a`` taps for every light): condition ``table[a, b]`` with weight
+        ``a`` taps for every light): texel row ``rows[a, b]`` with weight
         ``a_w * b_w`` (0 = unused tap; weights may be negative)
-    table : (na, nb) int64 condition row of each (a, b) pair
+    rows : (na, nb) int64 index in ``texels`` of each (a, b) pair (only the pairs
+        :func:`used_rows` marks are read)
     scale : (m, L, C) float64 per-light factor (all 0 = light off: not read)
-    tap_gain : (n,) float64 factor of each condition row's texels (the inverse of its
-        light cosine, :func:`~..conditions.tap_gains`)
-    row_of : (n,) int64 index in ``texels`` of each condition (those :func:`used_rows` marks)
+    gain : (k,) float64 factor of each texel row (the inverse of its light cosine,
+        :func:`~..conditions.tap_gains`)
     texels : (H, W, k, C) float32 the conditions read from the store, texel-major (the
         taps of one pixel read one contiguous block per texel)
     smap : (Ho, Wo, 2) int32 source map of the tile into the exemplar
 
     Each light's blend is clamped at 0 (a negative lobe never darkens below black)
     before it is scaled and added. C is 1 or 3 (the channels the renderer takes).
+    The taps are summed at each of the four bilinear corners first (one corner's
+    texel block at a time stays in cache), then the corners are blended.
 
     Returns
     -------
@@ -449,31 +451,39 @@ def shade(st, a_idx, a_w, b_idx, b_w, table, scale, tap_gain, row_of, texels, sm
             if not _lit(scale, p, li):
                 continue
             la = li if per_light else 0
-            v0 = v1 = v2 = 0.0  # channels 0..2 in registers (C is 1 or 3)
+            # the blend at each corner (00, 01, 10, 11) and channel, in registers (C is 1 or 3)
+            s00 = s01 = s10 = s11 = 0.0
+            g00 = g01 = g10 = g11 = 0.0
+            b00 = b01 = b10 = b11 = 0.0
             for a in range(ka):
                 wa = a_w[p, la, a]
                 if wa == 0.0:
                     continue
-                row_a = table[a_idx[p, la, a]]
+                row_a = rows[a_idx[p, la, a]]
                 for b in range(kb):
                     wb = b_w[p, li, b]
                     if wb == 0.0:
                         continue
-                    row = row_a[b_idx[p, li, b]]
-                    wk = wa * wb * tap_gain[row]
-                    t = row_of[row]
-                    v0 += wk * (
-                        w00 * t00[t, 0] + w01 * t01[t, 0] + w10 * t10[t, 0] + w11 * t11[t, 0]
-                    )
+                    t = row_a[b_idx[p, li, b]]
+                    wk = wa * wb * gain[t]
+                    s00 += wk * t00[t, 0]
+                    s01 += wk * t01[t, 0]
+                    s10 += wk * t10[t, 0]
+                    s11 += wk * t11[t, 0]
                     if n_ch == 3:
-                        v1 += wk * (
-                            w00 * t00[t, 1] + w01 * t01[t, 1] + w10 * t10[t, 1] + w11 * t11[t, 1]
-                        )
-                        v2 += wk * (
-                            w00 * t00[t, 2] + w01 * t01[t, 2] + w10 * t10[t, 2] + w11 * t11[t, 2]
-                        )
+                        g00 += wk * t00[t, 1]
+                        g01 += wk * t01[t, 1]
+                        g10 += wk * t10[t, 1]
+                        g11 += wk * t11[t, 1]
+                        b00 += wk * t00[t, 2]
+                        b01 += wk * t01[t, 2]
+                        b10 += wk * t10[t, 2]
+                        b11 += wk * t11[t, 2]
+            v0 = w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11
             acc0 += scale[p, li, 0] * max(v0, 0.0)
             if n_ch == 3:
+                v1 = w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11
+                v2 = w00 * b00 + w01 * b01 + w10 * b10 + w11 * b11
                 acc1 += scale[p, li, 1] * max(v1, 0.0)
                 acc2 += scale[p, li, 2] * max(v2, 0.0)
         out[p, 0] = acc0

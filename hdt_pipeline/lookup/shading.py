@@ -159,10 +159,13 @@ def evaluate_rows(
     row_of[used] = np.arange(used.size)
     values = _kernels.shade(
         np.ascontiguousarray(st, dtype=np.float64),
-        *factors,
+        taps.a_idx,
+        taps.a_w,
+        taps.b_idx,
+        taps.b_w,
+        row_of[taps.table],  # the texel row of every pair (those of unread rows: unused)
         scale,
-        tap_gains(store.conditions),
-        row_of,
+        tap_gains(store.conditions[used]),
         np.ascontiguousarray(np.asarray(texels, dtype=np.float32).transpose(1, 2, 0, 3)),
         np.ascontiguousarray(smap, dtype=np.int32),
     )
