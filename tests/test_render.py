@@ -362,12 +362,13 @@ def test_shade_kernel_matches_the_loop_reference(rng):
     smap = np.ascontiguousarray(smap.transpose(1, 0, 2)[:, :, ::-1]).astype(np.int32)  # (8, 9, 2)
     smap[..., 0] %= 6
     smap[..., 1] %= 7
-    m = 50
+    m = 300  # two blocks of the kernel
     st = rng.uniform(-3, 3, (m, 2))
     table = np.arange(6).reshape(3, 2)
     a_idx, b_idx = rng.integers(0, 3, (m, 2, 4)), rng.integers(0, 2, (m, 2, 2))
     a_w, b_w = rng.uniform(-0.3, 1, (m, 2, 4)), rng.random((m, 2, 2))
     a_w[:, :, 3] = 0.0
+    b_w[::3, :, 0] = 0.0  # a light tap of weight 0 is skipped
     a_w[:5] = -1.0  # a negative blend: clamped at 0
     gain = rng.uniform(1, 3, 6)
     scale = rng.random((m, 2, 3))
@@ -380,8 +381,10 @@ def test_shade_kernel_matches_the_loop_reference(rng):
         b_w,
         table,
         scale,
-        gain,
-        np.ascontiguousarray(texels.transpose(1, 2, 0, 3)),  # texel-major (H, W, k, C)
+        # the texels times their gains, texel-major (H, W, k, C)
+        np.ascontiguousarray(
+            (texels * gain[:, None, None, None]).astype(np.float32).transpose(1, 2, 0, 3)
+        ),
         smap,
     )
     expect = shade_reference(st, a_idx, a_w, b_idx, b_w, table, scale, gain, texels, smap)
@@ -403,7 +406,6 @@ def test_bilinear_lookup_is_exact_at_texel_centres():
         one,
         np.zeros((1, 1), np.int64),
         np.ones((16, 1, 3)),
-        np.ones(1),
         np.ascontiguousarray(texels.transpose(1, 2, 0, 3)),
         identity_map(4, 4),
     )

@@ -392,8 +392,12 @@ def used_rows(a_idx, a_w, b_idx, b_w, table, scale, n):
     return used
 
 
+#: Pixels per block of :func:`shade` (each block has its own scratch of light taps).
+SHADE_BLOCK = 256
+
+
 @njit(cache=True, parallel=True)
-def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, gain, texels, smap):
+def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
     """Sum of the lights' BTF values at each pixel, bilinear over the tile.
 
     Parameters
@@ -405,16 +409,16 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, gain, texels, smap):
     rows : (na, nb) int64 index in ``texels`` of each (a, b) pair (only the pairs
         :func:`used_rows` marks are read)
     scale : (m, L, C) float64 per-light factor (all 0 = light off: not read)
-    gain : (k,) float64 factor of each texel row (the inverse of its light cosine,
-        :func:`~..conditions.tap_gains`)
-    texels : (H, W, k, C) float32 the conditions read from the store, texel-major (the
-        taps of one pixel read one contiguous block per texel)
+    texels : (H, W, k, C) float32 the conditions read from the store, each times its
+        gain (the inverse of its light cosine, :func:`~..conditions.tap_gains`),
+        texel-major (the taps of one pixel read one contiguous block per texel)
     smap : (Ho, Wo, 2) int32 source map of the tile into the exemplar
 
     Each light's blend is clamped at 0 (a negative lobe never darkens below black)
     before it is scaled and added. C is 1 or 3 (the channels the renderer takes).
-    The taps are summed at each of the four bilinear corners first (one corner's
-    texel block at a time stays in cache), then the corners are blended.
+    The light taps of non-zero weight are listed once per pixel and light; the taps
+    are summed at each of the four bilinear corners (one corner's texel block at a
+    time stays in cache), then the corners are blended.
 
     Returns
     -------
@@ -426,68 +430,75 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, gain, texels, smap):
     ho, wo = smap.shape[0], smap.shape[1]
     n_ch = texels.shape[3]
     out = np.zeros((m, n_ch), np.float32)
-    for p in prange(m):
-        u = (st[p, 0] - np.floor(st[p, 0])) * wo - 0.5
-        v = (1.0 - (st[p, 1] - np.floor(st[p, 1]))) * ho - 0.5
-        c0 = np.floor(u)
-        r0 = np.floor(v)
-        fx = u - c0
-        fy = v - r0
-        ca = (int(c0) % wo + wo) % wo
-        cb = (ca + 1) % wo
-        ra = (int(r0) % ho + ho) % ho
-        rb = (ra + 1) % ho
-        # the four source texels and their bilinear weights
-        t00 = texels[smap[ra, ca, 0], smap[ra, ca, 1]]
-        t01 = texels[smap[ra, cb, 0], smap[ra, cb, 1]]
-        t10 = texels[smap[rb, ca, 0], smap[rb, ca, 1]]
-        t11 = texels[smap[rb, cb, 0], smap[rb, cb, 1]]
-        w00 = (1.0 - fy) * (1.0 - fx)
-        w01 = (1.0 - fy) * fx
-        w10 = fy * (1.0 - fx)
-        w11 = fy * fx
-        acc0 = acc1 = acc2 = 0.0
-        for li in range(n_lights):
-            if not _lit(scale, p, li):
-                continue
-            la = li if per_light else 0
-            # the blend at each corner (00, 01, 10, 11) and channel, in registers (C is 1 or 3)
-            s00 = s01 = s10 = s11 = 0.0
-            g00 = g01 = g10 = g11 = 0.0
-            b00 = b01 = b10 = b11 = 0.0
-            for a in range(ka):
-                wa = a_w[p, la, a]
-                if wa == 0.0:
+    n_blocks = (m + SHADE_BLOCK - 1) // SHADE_BLOCK
+    for blk in prange(n_blocks):
+        b_row = np.empty(kb, np.int64)  # the light taps of non-zero weight
+        b_wt = np.empty(kb)
+        for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
+            u = (st[p, 0] - np.floor(st[p, 0])) * wo - 0.5
+            v = (1.0 - (st[p, 1] - np.floor(st[p, 1]))) * ho - 0.5
+            c0 = np.floor(u)
+            r0 = np.floor(v)
+            fx = u - c0
+            fy = v - r0
+            ca = (int(c0) % wo + wo) % wo
+            cb = (ca + 1) % wo
+            ra = (int(r0) % ho + ho) % ho
+            rb = (ra + 1) % ho
+            # the four source texels and their bilinear weights
+            t00 = texels[smap[ra, ca, 0], smap[ra, ca, 1]]
+            t01 = texels[smap[ra, cb, 0], smap[ra, cb, 1]]
+            t10 = texels[smap[rb, ca, 0], smap[rb, ca, 1]]
+            t11 = texels[smap[rb, cb, 0], smap[rb, cb, 1]]
+            w00 = (1.0 - fy) * (1.0 - fx)
+            w01 = (1.0 - fy) * fx
+            w10 = fy * (1.0 - fx)
+            w11 = fy * fx
+            acc0 = acc1 = acc2 = 0.0
+            for li in range(n_lights):
+                if not _lit(scale, p, li):
                     continue
-                row_a = rows[a_idx[p, la, a]]
+                la = li if per_light else 0
+                nb = 0
                 for b in range(kb):
-                    wb = b_w[p, li, b]
-                    if wb == 0.0:
+                    if b_w[p, li, b] != 0.0:
+                        b_row[nb] = b_idx[p, li, b]
+                        b_wt[nb] = b_w[p, li, b]
+                        nb += 1
+                # the blend at each corner (00, 01, 10, 11) of channels 0, 1, 2 (C is 1 or 3)
+                s00 = s01 = s10 = s11 = 0.0
+                g00 = g01 = g10 = g11 = 0.0
+                k00 = k01 = k10 = k11 = 0.0
+                for a in range(ka):
+                    wa = a_w[p, la, a]
+                    if wa == 0.0:
                         continue
-                    t = row_a[b_idx[p, li, b]]
-                    wk = wa * wb * gain[t]
-                    s00 += wk * t00[t, 0]
-                    s01 += wk * t01[t, 0]
-                    s10 += wk * t10[t, 0]
-                    s11 += wk * t11[t, 0]
-                    if n_ch == 3:
-                        g00 += wk * t00[t, 1]
-                        g01 += wk * t01[t, 1]
-                        g10 += wk * t10[t, 1]
-                        g11 += wk * t11[t, 1]
-                        b00 += wk * t00[t, 2]
-                        b01 += wk * t01[t, 2]
-                        b10 += wk * t10[t, 2]
-                        b11 += wk * t11[t, 2]
-            v0 = w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11
-            acc0 += scale[p, li, 0] * max(v0, 0.0)
+                    row_a = rows[a_idx[p, la, a]]
+                    for j in range(nb):
+                        t = row_a[b_row[j]]
+                        wk = wa * b_wt[j]
+                        s00 += wk * t00[t, 0]
+                        s01 += wk * t01[t, 0]
+                        s10 += wk * t10[t, 0]
+                        s11 += wk * t11[t, 0]
+                        if n_ch == 3:
+                            g00 += wk * t00[t, 1]
+                            g01 += wk * t01[t, 1]
+                            g10 += wk * t10[t, 1]
+                            g11 += wk * t11[t, 1]
+                            k00 += wk * t00[t, 2]
+                            k01 += wk * t01[t, 2]
+                            k10 += wk * t10[t, 2]
+                            k11 += wk * t11[t, 2]
+                v0 = w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11
+                acc0 += scale[p, li, 0] * max(v0, 0.0)
+                if n_ch == 3:
+                    v1 = w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11
+                    v2 = w00 * k00 + w01 * k01 + w10 * k10 + w11 * k11
+                    acc1 += scale[p, li, 1] * max(v1, 0.0)
+                    acc2 += scale[p, li, 2] * max(v2, 0.0)
+            out[p, 0] = acc0
             if n_ch == 3:
-                v1 = w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11
-                v2 = w00 * b00 + w01 * b01 + w10 * b10 + w11 * b11
-                acc1 += scale[p, li, 1] * max(v1, 0.0)
-                acc2 += scale[p, li, 2] * max(v2, 0.0)
-        out[p, 0] = acc0
-        if n_ch == 3:
-            out[p, 1] = acc1
-            out[p, 2] = acc2
+                out[p, 1] = acc1
+                out[p, 2] = acc2
     return out

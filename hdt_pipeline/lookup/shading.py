@@ -126,6 +126,12 @@ def evaluate(
     return values, int(used.size)
 
 
+def _gained_texels(texels, gains: np.ndarray) -> np.ndarray:
+    """Conditions (k, H, W, C) times their gains (k,) -> (H, W, k, C) float32, texel-major."""
+    gained = np.asarray(texels, dtype=np.float32) * gains.astype(np.float32)[:, None, None, None]
+    return np.ascontiguousarray(gained.transpose(1, 2, 0, 3))
+
+
 def evaluate_rows(
     store: Store,
     smap: np.ndarray,
@@ -165,8 +171,7 @@ def evaluate_rows(
         taps.b_w,
         row_of[taps.table],  # the texel row of every pair (those of unread rows: unused)
         scale,
-        tap_gains(store.conditions[used]),
-        np.ascontiguousarray(np.asarray(texels, dtype=np.float32).transpose(1, 2, 0, 3)),
+        _gained_texels(texels, tap_gains(store.conditions[used])),
         np.ascontiguousarray(smap, dtype=np.int32),
     )
     return values, used
