@@ -13,12 +13,17 @@ Accuracy
     exactly those conditions: relative RMSE ``sqrt(sum (ours - oracle)^2 / sum
     oracle^2)`` overall and over the conditions in the specular peak (half-vector
     within 10 deg of the normal), and the bias ``sum (ours - oracle) / sum oracle``,
-    per interpolation mode, with the lookup time.
+    per interpolation mode, with the lookup time (the queries evaluated
+    ``QUERY_BATCH`` at a time). The ratio of cubic's error to barycentric's comes
+    with its bootstrap standard error over the queries: a few near-mirror queries
+    hold much of the squared error, so a small query set gives a noisy ratio.
 
 Pixel filtering
     The demo's towel (128 px, coarse grid) on the demo cushion, rendered at 256 x 256
     with 1, 4 and 16 samples a pixel against the 1024 x 1024 one-sample render
-    box-filtered down to 256: relative RMSE and time.
+    box-filtered down to 256: relative RMSE and time; and the same errors with the
+    texture removed (each condition's image replaced by its mean): the part that a
+    filtered tile gather could not remove, which bounds what it could gain.
 
 Speed
     A UV sphere of >= 100k triangles mapped with ``hdt map`` (one distant light),
@@ -56,6 +61,10 @@ MAX_BIAS = 0.005
 PEAK_DEG = 10.0
 #: The coarse ring grid of the issue: theta 0 and 15..75 by 15, phi every 30 degrees.
 RINGS61 = "rings61"
+#: Off-grid queries evaluated in one lookup call (each a whole image of samples).
+QUERY_BATCH = 128
+#: Bootstrap resamples of the queries for the standard error of the error ratio.
+BOOTSTRAP = 200
 
 
 def _rings61() -> Grid:
@@ -95,14 +104,53 @@ def _errors(est: np.ndarray, truth: np.ndarray, peak: np.ndarray) -> tuple[float
     return rel, rel_peak, float(diff.sum() / truth.sum())
 
 
-def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
-    """Relative error, peak error and bias vs interpolation mode vs grid."""
-    from hdt_pipeline.lookup.conditions import build_interpolation
+def _ratio_and_error(
+    est: np.ndarray, base: np.ndarray, truth: np.ndarray, rng: np.random.Generator
+) -> tuple[float, float]:
+    """rel RMSE of ``est`` over that of ``base`` (images (q, ...) of q queries), and its
+    bootstrap standard error over the queries (BOOTSTRAP resamples)."""
+    axes = tuple(range(1, truth.ndim))
+    e = np.sum((est.astype(np.float64) - truth) ** 2, axis=axes)
+    b = np.sum((base.astype(np.float64) - truth) ** 2, axis=axes)
+    draws = rng.integers(0, e.size, (BOOTSTRAP, e.size))
+    boot = np.sqrt(e[draws].sum(axis=1) / b[draws].sum(axis=1))
+    return float(np.sqrt(e.sum() / b.sum())), float(boot.std())
+
+
+def _lookup(store, method, queries: np.ndarray, size: int) -> np.ndarray:
+    """Images (q, size, size, C) of store conditions looked up at ``queries`` (q, 4),
+    texel centres, through the renderer's lookup, QUERY_BATCH queries a call."""
     from hdt_pipeline.lookup.shading import evaluate
     from hdt_pipeline.tiles import identity_map
 
+    centres = (np.arange(size) + 0.5) / size
+    ss, tt = np.meshgrid(centres, 1.0 - centres)
+    st = np.stack([ss.ravel(), tt.ravel()], axis=1)
+    m = st.shape[0]
+    out = []
+    for q in np.array_split(queries, -(-queries.shape[0] // QUERY_BATCH)):
+        n = q.shape[0]
+        view = np.repeat(to_vector(q[:, 0], q[:, 1]), m, axis=0)
+        light = np.repeat(to_vector(q[:, 2], q[:, 3]), m, axis=0)[:, None]
+        values, _ = evaluate(
+            store,
+            identity_map(size, size),
+            method,
+            np.tile(st, (n, 1)),
+            view,
+            light,
+            np.ones((n * m, 1, store.shape[2])),
+        )
+        out.append(values.reshape(n, size, size, -1))
+    return np.concatenate(out)
+
+
+def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
+    """Relative error, peak error and bias vs interpolation mode vs grid."""
+    from hdt_pipeline.lookup.conditions import build_interpolation
+
     size = 16 if quick else 32
-    n_queries = 48 if quick else 160
+    n_queries = 300 if quick else 600
     grids = (
         ["coarse", RINGS61]
         if quick
@@ -110,61 +158,80 @@ def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> t
     )
     rng = np.random.default_rng(7)
     rows, ratios, biases = [], {}, {}
-    centres = (np.arange(size) + 0.5) / size
-    ss, tt = np.meshgrid(centres, 1.0 - centres)
-    st = np.stack([ss.ravel(), tt.ravel()], axis=1)
-    m = st.shape[0]
     for i, name in enumerate(grids):
         report(progress, i, len(grids), f"accuracy {name}")
         store = open_store(_bench_store(workdir / f"{name}.hdt", name, size))
         queries = _off_grid_queries(n_queries, name.endswith("-light"), rng)
         truth = render_conditions(MATERIAL, queries, size)
         peak = _in_peak(queries)
-        errors = {}
+        errors, images = {}, {}
         for mode in MODES:
             method = build_interpolation(mode, store.conditions)
-            est = np.empty_like(truth)
             t0 = time.perf_counter()
-            for k, q in enumerate(queries):
-                view = np.broadcast_to(to_vector(q[0], q[1]), (m, 3))
-                light = np.broadcast_to(to_vector(q[2], q[3]), (m, 1, 3))
-                values, _ = evaluate(
-                    store, identity_map(size, size), method, st, view, light, np.ones((m, 1, 3))
-                )
-                est[k] = values.reshape(size, size, 3)
+            images[mode] = _lookup(store, method, queries, size)
             seconds = time.perf_counter() - t0
-            errors[mode] = _errors(est, truth, peak)
+            errors[mode] = _errors(images[mode], truth, peak)
             rows.append([name, store.n, mode, *errors[mode], seconds / n_queries * 1000])
             biases[f"{name} {mode}"] = abs(errors[mode][2])
-        ratios[name] = errors["cubic"][0] / errors["barycentric"][0]
+        ratios[name] = _ratio_and_error(images["cubic"], images["barycentric"], truth, rng)
     table = Table(
         title=f"render: BTF error off the grid vs the oracle ({MATERIAL}: Lambert + GGX "
         f"roughness 0.35, {size} px, {n_queries} random conditions, theta <= 60 deg)",
         columns=["grid", "conditions", "interp", "rel RMSE", "rel RMSE peak", "bias", "ms/query"],
         rows=rows,
         note="Evaluated through the renderer's lookup (taps, store read, source map, bilinear, "
-        f"the cosine factored out). Peak: half-vector within {PEAK_DEG:g} deg of the normal. "
-        "cubic / barycentric rel RMSE: "
-        + ", ".join(f"{k} {v:.2f}" for k, v in ratios.items())
+        f"the cosine factored out), {QUERY_BATCH} queries a call. Peak: half-vector within "
+        f"{PEAK_DEG:g} deg of the normal. cubic / barycentric rel RMSE (bootstrap standard "
+        "error over the queries): "
+        + ", ".join(f"{k} {r:.2f} +- {e:.2f}" for k, (r, e) in ratios.items())
         + ". `-light` grids keep the view at the normal.",
     )
     checks = {
-        f"cubic rel RMSE <= {CUBIC_ERROR_RATIO:g} x barycentric on {RINGS61}": ratios[RINGS61]
+        f"cubic rel RMSE <= {CUBIC_ERROR_RATIO:g} x barycentric on {RINGS61}": ratios[RINGS61][0]
         <= CUBIC_ERROR_RATIO,
-        "cubic rel RMSE below barycentric on every grid": all(r < 1.0 for r in ratios.values()),
+        "cubic rel RMSE below barycentric on every grid": all(r < 1.0 for r, _ in ratios.values()),
         f"|bias| <= {MAX_BIAS:.1%} for every mode and grid": max(biases.values()) <= MAX_BIAS,
     }
     return table, checks
 
 
+def _flat_store(path: Path, store) -> Path:
+    """The store with every condition's image replaced by its mean: no texture to alias."""
+    from hdt_pipeline.store import read_conditions
+
+    texels = read_conditions(store, np.arange(store.n))
+    flat = np.broadcast_to(texels.mean(axis=(1, 2), keepdims=True), texels.shape)
+    return store_from_texels(path, store.conditions, np.ascontiguousarray(flat))
+
+
+def _filtering_errors(scene, store, size: int, factor: int, samples: tuple) -> tuple[dict, dict]:
+    """rel RMSE against the ``factor`` x one-sample render box-filtered down, and warm
+    seconds, of ``size`` renders at each number of ``samples`` a pixel."""
+    from hdt_pipeline.render import RenderParams, render_scene
+
+    big = size * factor
+    ref, _ = render_scene(scene, store, RenderParams(big, big, samples=1))
+    ref = ref.reshape(size, factor, size, factor, 4).mean(axis=(1, 3))[..., :3]
+    errors, seconds = {}, {}
+    for n in samples:
+        render_scene(scene, store, RenderParams(size, size, samples=n))  # warm
+        t0 = time.perf_counter()
+        image, _ = render_scene(scene, store, RenderParams(size, size, samples=n))
+        seconds[n] = time.perf_counter() - t0
+        diff = image[..., :3].astype(np.float64) - ref
+        errors[n] = float(np.sqrt(np.sum(diff**2) / np.sum(ref.astype(np.float64) ** 2)))
+    return errors, seconds
+
+
 def filtering_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
-    """Supersampling: error against a 4x box-filtered render, and time, vs samples."""
+    """Supersampling: error against a 4x box-filtered render, and time, vs samples; the
+    same with the texture removed (what no filtering of the tile gather can fix)."""
     from hdt_pipeline.asset import Light, read_asset
     from hdt_pipeline.mapping import MapParams, map_mesh
-    from hdt_pipeline.render import RenderParams, render_scene
 
     size = 64 if quick else 256
     factor = 4
+    samples = (1, 4, 16)
     store_path = capture_store(workdir / "towel.hdt", "towel", "coarse", 64 if quick else 128)
     asset = workdir / "cushion.usda"
     map_mesh(
@@ -181,26 +248,33 @@ def filtering_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> 
         asset,
     )
     scene, store = read_asset(asset), open_store(store_path)
+    report(progress, 0, 2, "filtering, textured")
+    errors, seconds = _filtering_errors(scene, store, size, factor, samples)
+    report(progress, 1, 2, "filtering, texture removed")
+    flat = open_store(_flat_store(workdir / "towel-flat.hdt", store))
+    flat_errors, _ = _filtering_errors(scene, flat, size, factor, samples)
+    rows = [[n, errors[n], flat_errors[n], seconds[n]] for n in samples]
     big = size * factor
-    report(progress, 0, 4, "filtering reference")
-    ref, _ = render_scene(scene, store, RenderParams(big, big, samples=1))
-    ref = ref.reshape(size, factor, size, factor, 4).mean(axis=(1, 3))[..., :3]
-    rows, errors = [], {}
-    for i, samples in enumerate((1, 4, 16)):
-        report(progress, i + 1, 4, f"filtering {samples} spp")
-        render_scene(scene, store, RenderParams(size, size, samples=samples))  # warm
-        t0 = time.perf_counter()
-        image, _ = render_scene(scene, store, RenderParams(size, size, samples=samples))
-        seconds = time.perf_counter() - t0
-        diff = image[..., :3].astype(np.float64) - ref
-        errors[samples] = float(np.sqrt(np.sum(diff**2) / np.sum(ref.astype(np.float64) ** 2)))
-        rows.append([samples, errors[samples], seconds])
     table = Table(
         title=f"render: pixel filtering, the demo towel (coarse grid) on the demo cushion, "
-        f"{size}x{size}, barycentric",
-        columns=["samples", f"rel RMSE vs {big}x{big} box-filtered", "warm s"],
+        f"{size}x{size}, the default interp",
+        columns=[
+            "samples",
+            f"rel RMSE vs {big}x{big} box-filtered",
+            "the same, texture removed",
+            "warm s",
+        ],
         rows=rows,
-        note="Samples: stratified, one at the centre of each of s x s sub-squares, box filter.",
+        note="Samples: stratified, one at the centre of each of s x s sub-squares, box filter. "
+        "Texture removed: every condition's image replaced by its mean (same scene, its own "
+        "reference), so what remains is the silhouettes and the angles across a pixel: the "
+        "error a filtered tile gather (a per-condition pyramid) could not remove. At most it "
+        "removes the rest, sqrt(textured^2 - removed^2): "
+        + ", ".join(
+            f"{n} spp {np.sqrt(max(errors[n] ** 2 - flat_errors[n] ** 2, 0.0)):.4f}"
+            for n in samples
+        )
+        + ".",
     )
     return table, {"4 samples halve the 1-sample filtering error": errors[4] <= 0.5 * errors[1]}
 
