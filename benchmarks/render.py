@@ -204,23 +204,31 @@ def _flat_store(path: Path, store) -> Path:
     return store_from_texels(path, store.conditions, np.ascontiguousarray(flat))
 
 
-def _filtering_errors(scene, store, size: int, factor: int, samples: tuple) -> tuple[dict, dict]:
-    """rel RMSE against the ``factor`` x one-sample render box-filtered down, and warm
+def _rel(diff: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.sqrt(np.sum(diff**2) / np.sum(ref.astype(np.float64) ** 2)))
+
+
+def _filtering_errors(scene, store, size: int, factor: int, samples: tuple):
+    """rel RMSE against the ``factor`` x one-sample render box-filtered down, over all
+    pixels and over the interior ones (fully covered in the reference), and warm
     seconds, of ``size`` renders at each number of ``samples`` a pixel."""
     from hdt_pipeline.render import RenderParams, render_scene
 
     big = size * factor
     ref, _ = render_scene(scene, store, RenderParams(big, big, samples=1))
-    ref = ref.reshape(size, factor, size, factor, 4).mean(axis=(1, 3))[..., :3]
-    errors, seconds = {}, {}
+    ref = ref.reshape(size, factor, size, factor, 4).mean(axis=(1, 3))
+    inside = ref[..., 3] == 1.0
+    ref = ref[..., :3]
+    errors, interior, seconds = {}, {}, {}
     for n in samples:
         render_scene(scene, store, RenderParams(size, size, samples=n))  # warm
         t0 = time.perf_counter()
         image, _ = render_scene(scene, store, RenderParams(size, size, samples=n))
         seconds[n] = time.perf_counter() - t0
         diff = image[..., :3].astype(np.float64) - ref
-        errors[n] = float(np.sqrt(np.sum(diff**2) / np.sum(ref.astype(np.float64) ** 2)))
-    return errors, seconds
+        errors[n] = _rel(diff, ref)
+        interior[n] = _rel(diff[inside], ref[inside])
+    return errors, interior, seconds
 
 
 def filtering_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
@@ -249,12 +257,18 @@ def filtering_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> 
     )
     scene, store = read_asset(asset), open_store(store_path)
     report(progress, 0, 2, "filtering, textured")
-    errors, seconds = _filtering_errors(scene, store, size, factor, samples)
+    errors, interior, seconds = _filtering_errors(scene, store, size, factor, samples)
     report(progress, 1, 2, "filtering, texture removed")
     flat = open_store(_flat_store(workdir / "towel-flat.hdt", store))
-    flat_errors, _ = _filtering_errors(scene, flat, size, factor, samples)
-    rows = [[n, errors[n], flat_errors[n], seconds[n]] for n in samples]
+    flat_errors, flat_interior, _ = _filtering_errors(scene, flat, size, factor, samples)
+    rows = [
+        [n, errors[n], flat_errors[n], interior[n], flat_interior[n], seconds[n]] for n in samples
+    ]
     big = size * factor
+
+    def rest(a: dict, b: dict) -> str:
+        return ", ".join(f"{n} spp {np.sqrt(max(a[n] ** 2 - b[n] ** 2, 0.0)):.4f}" for n in samples)
+
     table = Table(
         title=f"render: pixel filtering, the demo towel (coarse grid) on the demo cushion, "
         f"{size}x{size}, the default interp",
@@ -262,18 +276,20 @@ def filtering_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> 
             "samples",
             f"rel RMSE vs {big}x{big} box-filtered",
             "the same, texture removed",
+            "interior pixels",
+            "interior, texture removed",
             "warm s",
         ],
         rows=rows,
         note="Samples: stratified, one at the centre of each of s x s sub-squares, box filter. "
         "Texture removed: every condition's image replaced by its mean (same scene, its own "
         "reference), so what remains is the silhouettes and the angles across a pixel: the "
-        "error a filtered tile gather (a per-condition pyramid) could not remove. At most it "
-        "removes the rest, sqrt(textured^2 - removed^2): "
-        + ", ".join(
-            f"{n} spp {np.sqrt(max(errors[n] ** 2 - flat_errors[n] ** 2, 0.0)):.4f}"
-            for n in samples
-        )
+        "error a filtered tile gather (a per-condition pyramid) could not remove. Interior: "
+        "the pixels fully covered in the reference. At most such a filter removes "
+        "sqrt(textured^2 - removed^2), over all pixels: "
+        + rest(errors, flat_errors)
+        + "; over the interior: "
+        + rest(interior, flat_interior)
         + ".",
     )
     return table, {"4 samples halve the 1-sample filtering error": errors[4] <= 0.5 * errors[1]}
