@@ -63,8 +63,11 @@ def test_report_embeds_the_viewer_and_plots_and_folds_the_tables(tmp_path):
     assert report_plots.kept_error({"none": tmp_path}) is None
     page = write_report(
         tmp_path / "report.html", "demo", run, [], [], plots=[(p, "a plot") for p in plots],
-        viewer="view.html",
+        viewer="view.html", tables=[("time against kept", ["kept", "seconds"], [[32, 0.25]])],
     ).read_text()  # fmt: skip
     assert page.count("<img src='data:image/png;base64,") == 2
     assert "<iframe src='view.html'" in page
     assert page.index("data:image/png") < page.index("<details>") < page.index("<h2>Stages</h2>")
+    table = page.index("<h2>time against kept</h2>")
+    assert page.index("<h2>Stages</h2>") < table < page.index("</details>")
+    assert "<th>kept</th><th>seconds</th></tr>\n<tr><td>32</td><td>0.25</td></tr>" in page

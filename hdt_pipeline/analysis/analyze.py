@@ -151,6 +151,31 @@ def rank_conditions(
     return Ranked(error, ranking, t1 - t0, time.perf_counter() - t1, res.coarse)
 
 
+def feature_step(
+    store: Store, kept: np.ndarray, params: AnalysisParams
+) -> tuple[np.ndarray, feat.Projection, dict[str, float]]:
+    """The features synthesis matches on, over the conditions ``kept``: the step
+    ``seconds.features`` of :func:`analyze` times (and
+    :func:`~.kept_timing.time_against_kept` times at other kept counts).
+
+    Parameters
+    ----------
+    store : the opened store
+    kept : (k,) int64 condition indices, ascending
+    params : uses ``features``, ``seed`` and ``pairs``
+
+    Returns
+    -------
+    vectors : (H*W, k*C) float32 texel vectors (:func:`~hdt_pipeline.tiles.texel_vectors`)
+    proj : :class:`~.features.Projection` on ``params.features`` components
+    agreement : :func:`~.features.distance_agreement` of the projection
+    """
+    vectors = texel_vectors(read_conditions(store, kept))
+    proj = feat.principal_components(vectors, params.features, params.seed)
+    agreement = feat.distance_agreement(vectors, proj.features, params.pairs, params.seed)
+    return vectors, proj, agreement
+
+
 def analyze(
     store_path: str | Path, params: AnalysisParams, progress: ProgressFn | None = None
 ) -> dict:
@@ -213,9 +238,7 @@ def analyze(
     del ranked
 
     t0 = time.perf_counter()
-    vectors = texel_vectors(read_conditions(store, kept))
-    proj = feat.principal_components(vectors, params.features, params.seed)
-    agreement = feat.distance_agreement(vectors, proj.features, params.pairs, params.seed)
+    vectors, proj, agreement = feature_step(store, kept, params)
     t_feat = time.perf_counter() - t0
     k_eff = proj.components.shape[0]
 

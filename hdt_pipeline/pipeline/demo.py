@@ -6,7 +6,10 @@ the ``medium`` grid, a tileable 512 tile, mapped onto the example cushion) into
 importance plot of the analysis, the exemplar-vs-tile contact sheet, and
 ``view.html`` (``hdt view`` of the asset) and ``report.html``, which embeds the
 viewer and plots each stage's time, the analysis's error against kept count and
-the synthesis metrics.
+the synthesis metrics, and the feature step's time against kept conditions
+(the paper's Fig. 7: :mod:`hdt_pipeline.analysis.kept_timing`, timed on the
+run's store; those seconds live in ``report.html`` and the returned summary
+only, like every stage's seconds).
 """
 
 from __future__ import annotations
@@ -71,10 +74,14 @@ def run_demo(
         ("importance.png", "conditions on the polar plane, coloured by interpolation error"),
         ("contact_sheet.png", "exemplar and synthesized tile under several conditions"),
     ]
+    from ..analysis.kept_timing import time_against_kept
     from ..viewer import ViewParams, write_viewer
     from . import report_plots
 
     write_viewer(plan.workdir / "asset.usda", plan.workdir / VIEWER, ViewParams())
+    timing = time_against_kept(store_path)
+    analysis = result["stages"][f"{material}/analyze"]["summary"]
+    stage_seconds = analysis.get("seconds", {}).get("features")
     plots = [
         (report_plots.stage_times(result), "each stage's time, split into its steps"),
         (
@@ -82,7 +89,18 @@ def run_demo(
             "reconstruction error against kept count",
         ),
         (report_plots.synthesis_metrics(result), "synthesis metrics per synthesis"),
+        (
+            report_plots.time_against_kept(
+                timing, f"{material} ({analysis.get('method')})", stage_seconds
+            ),
+            "the paper's Fig. 7: time of the feature step synthesis matches on "
+            "(read, texel vectors, principal components, distance check) against kept conditions",
+        ),
     ]
+    measured = zip(timing["counts"], timing["seconds"], strict=True)
+    rows = [[k, s, "measured for this report"] for k, s in measured]
+    if stage_seconds is not None:
+        rows.append([timing["kept"], stage_seconds, "the analysis stage (seconds.features)"])
     write_report(
         plan.workdir / "report.html",
         "hdt_pipeline demo",
@@ -91,6 +109,7 @@ def run_demo(
         notes,
         plots=[(png, caption) for png, caption in plots if png is not None],
         viewer=VIEWER,
+        tables=[("time against kept conditions", ["kept", "seconds", "source"], rows)],
     )
     files = [
         "asset.usda",
@@ -111,4 +130,5 @@ def run_demo(
         "cached": result["cached"],
         "seconds": result["seconds"],
         "stage_seconds": {k: v["seconds"] for k, v in result["stages"].items()},
+        "time_against_kept": timing,
     }

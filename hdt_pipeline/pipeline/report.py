@@ -65,6 +65,7 @@ def write_report(
     notes: list[str],
     plots: list[tuple[bytes, str]] = (),
     viewer: str | None = None,
+    tables: list[tuple[str, list[str], list[list[Any]]]] = (),
 ) -> Path:
     """Write the report page.
 
@@ -76,6 +77,7 @@ def write_report(
     notes : lines shown under the title (e.g. skipped materials, conditions read)
     plots : (PNG bytes, caption), embedded; with plots the tables are folded below them
     viewer : the viewer page relative to the report's folder, embedded in an iframe
+    tables : (title, header, rows) shown after the stage tables (folded with them)
     """
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
@@ -116,6 +118,11 @@ def write_report(
             continue
         parts.append(f"<h2>{html.escape(key)}</h2><table>")
         parts += [f"<tr><th>{html.escape(k)}</th><td>{_value(v)}</td></tr>" for k, v in rows]
+        parts.append("</table>")
+    for title, header, rows in tables:
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+        parts.append(f"<h2>{html.escape(title)}</h2><table><tr>{head}</tr>")
+        parts += ["<tr>" + "".join(f"<td>{_value(v)}</td>" for v in row) + "</tr>" for row in rows]
         parts.append("</table>")
     if plots:
         parts.append("</details>")

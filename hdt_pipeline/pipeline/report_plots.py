@@ -7,7 +7,11 @@
   run, one group of bars per synthesis (labelled with its method);
 - :func:`kept_error`: the analysis's reconstruction error against the kept
   count per analysed material (labelled with its method): for each k, the
-  error score of the first condition the ranking drops when k are kept.
+  error score of the first condition the ranking drops when k are kept;
+- :func:`time_against_kept`: the paper's Fig. 7, the seconds of the feature
+  step synthesis matches on against the kept count (measured by
+  :func:`hdt_pipeline.analysis.kept_timing.time_against_kept`), with the
+  analysis stage's own point at its kept count.
 
 Each returns None when the run has nothing to draw.
 """
@@ -135,5 +139,45 @@ def kept_error(stores: dict[str, Path]) -> bytes | None:
     ax.set_xlabel("conditions kept (dotted: the run's kept count)")
     ax.set_ylabel(f"error of the next dropped ({attrs.get('error_unit', '')})")
     ax.set_title("reconstruction error against kept count")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def time_against_kept(timing: dict, label: str, stage_seconds: float | None) -> bytes | None:
+    """Seconds against kept conditions (log-log), the paper's Fig. 7.
+
+    Parameters
+    ----------
+    timing : :func:`hdt_pipeline.analysis.kept_timing.time_against_kept`'s result
+    label : the material and method, for the title
+    stage_seconds : the analysis stage's own ``seconds.features`` at its kept
+        count (None: not known); drawn as its own marker, and extrapolated
+        linearly in the kept count to every condition (dotted)
+    """
+    counts, seconds = timing["counts"], timing["seconds"]
+    if not counts and stage_seconds is None:
+        return None
+    fig, ax = _figure()
+    ax.loglog(counts, seconds, "o-", label="measured for this report")
+    kept, n = timing["kept"], timing["conditions"]
+    if stage_seconds is not None:
+        ax.loglog([kept], [stage_seconds], "*", ms=12, color="C3", label="the analysis stage")
+        if n > kept:
+            ax.loglog(
+                [kept, n], [stage_seconds, stage_seconds * n / kept], ":", color="C3",
+                label=f"extrapolated (linear) to all {n}",
+            )  # fmt: skip
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    ticks = sorted({*counts, kept, n})
+    ax.set_xticks(ticks, [str(t) for t in ticks], fontsize=8)
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    for which in ("major", "minor"):
+        getattr(ax.yaxis, f"set_{which}_formatter")(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.tick_params(axis="y", which="both", labelsize=8)
+    ax.set_xlabel("kept conditions (the first of the kept set in ranking order)")
+    ax.set_ylabel("seconds (wall)")
+    ax.set_title(f"feature step time against kept conditions: {label}", fontsize=9)
+    ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
     return _png(fig)
