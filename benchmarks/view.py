@@ -15,7 +15,8 @@ Measured
     and light against ``hdt render --interp barycentric --angles pixel`` at
     1024 x 768: relative RMSE over the covered pixels. Writes
     ``view_vs_render.png``: hdt render | the page | |difference| x 10, a row
-    per page.
+    per page; ``view_page.png``: the first page whole (canvas, controls,
+    inspector, the list of dropped light directions) as Chromium shows it.
 """
 
 from __future__ import annotations
@@ -103,6 +104,10 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 b.evaluate(f"hdt.select('{shape}')")
                 frames[shape] = b.evaluate(f"hdt.benchFrames({FRAMES})") / 1000.0
             errors = b.errors()
+            if not rows:
+                b.evaluate("hdt.select('mesh'); hdt.setExposure(0)")
+                b.evaluate("new Promise((ok) => requestAnimationFrame(() => ok()))")
+                (workdir / "view_page.png").write_bytes(b.screenshot())
         rel = relative_rmse(got, want, covered)
         pictures.append(np.concatenate([_shown(want), _shown(got), _diff(got, want)], axis=1))
         rows.append(
@@ -125,7 +130,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         f"{FRAMES} frames each waited for (readPixels); RMSE over the covered pixels "
         "at the asset's camera and light (8-bit canvas, sRGB undone)",
     )  # fmt: skip
-    return BenchResult("view", [table], checks, [str(plot)])
+    return BenchResult("view", [table], checks, [str(plot), str(workdir / "view_page.png")])
 
 
 def _diff(got: np.ndarray, want: np.ndarray) -> np.ndarray:

@@ -72,6 +72,14 @@ def page(asset, tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def budget_page(asset, tmp_path_factory) -> Path:
+    """The asset's page at a budget of 5 of the 19 light directions (every view of each)."""
+    out = tmp_path_factory.mktemp("budget") / "view.html"
+    write_viewer(asset, out, ViewParams(budget=19 * 5, width=SIZE, height=SIZE))
+    return out
+
+
 # --------------------------------------------------------------------------- data
 def test_budget_holds_whole_light_directions_ranked_by_the_kept_set(store):
     s = open_store(store)
@@ -147,7 +155,7 @@ def test_page_equals_the_reference_render(asset, page, hdt, tmp_path):
 
 
 @needs_browser
-def test_dragging_moves_camera_and_light_and_the_inspector_names_a_condition(page):
+def test_dragging_moves_camera_and_light_and_the_inspector_names_a_condition(page, budget_page):
     with Browser(SIZE + 64, SIZE + 300) as b:
         b.open(page)
         r = b.evaluate(
@@ -173,4 +181,17 @@ def test_dragging_moves_camera_and_light_and_the_inspector_names_a_condition(pag
         for shape in ("sphere", "plane"):
             b.evaluate(f"hdt.select({json.dumps(shape)})")
             assert np.abs(canvas_linear(b) - 0.01).max() > 0.05  # something drawn
+        assert b.errors() == []
+        # a budget page says what it holds and names every light direction it dropped
+        b.open(budget_page)
+        held = b.evaluate("document.getElementById('held').textContent")
+        assert held.startswith("95 of 361 conditions held (budget 95): 19 view x 5 light"), held
+        dropped = held.split("14 light directions dropped: ")[1]
+        assert dropped.count("(") == 14, held
+        # the exemplar and the synthesized tile are different pictures on the surface
+        tile = canvas_linear(b)
+        b.evaluate("hdt.setTile('exemplar')")
+        assert np.abs(canvas_linear(b) - tile).mean() > 1e-3
+        b.evaluate("hdt.setTile('synthesized')")
+        np.testing.assert_array_equal(canvas_linear(b), tile)
         assert b.errors() == []
