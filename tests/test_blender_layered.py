@@ -207,12 +207,9 @@ def test_blender_imports_the_layered_sedan_like_the_sedan(sedan):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="Blender 5.0.1's USD cannot flatten indexed bool primvars (hdt:belowHorizon*): "
-    "it warns and imports them all False",
-)
 def test_below_horizon_flags_reach_blender(sedan):
+    """Written flat (``contract.below_horizon``): Blender 5.0.1's USD cannot flatten indexed
+    bool primvars and imported them all False."""
     stage = Usd.Stage.Open(str(sedan["layer"]))
     prim = stage.GetPrimAtPath("/sedanAsset/Sedan/geo")
     mesh = by_path(sedan["layered"])["/sedanAsset/Sedan/geo"]["mesh"]

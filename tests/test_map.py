@@ -121,8 +121,14 @@ def test_asset_follows_the_contract(cushion_asset, store):
     assert set(np.unique(signs)) <= {-1.0, 1.0}
     phi = np.asarray(api.GetPrimvar("hdt:phiView").Get())
     assert phi.min() >= 0 and phi.max() < 2 * np.pi
-    below = np.asarray(api.GetPrimvar("hdt:belowHorizonView").Get())
+    below_pv = api.GetPrimvar("hdt:belowHorizonView")
+    assert below_pv.GetInterpolation() == "faceVarying" and not below_pv.IsIndexed()
+    below = np.asarray(below_pv.Get())
     assert below.any() and not below.all()  # the back of the cushion faces away
+    # one flag per corner (Blender cannot flatten indexed bools): where theta is clamped
+    corners = np.asarray(mesh.GetFaceVertexIndicesAttr().Get())
+    theta_view = np.asarray(api.GetPrimvar("hdt:thetaView").Get())
+    np.testing.assert_array_equal(below, theta_view[corners] >= np.float32(np.pi / 2))
     # material: HdtMaterialAPI with its attributes, bound to the mesh
     mat = stage.GetPrimAtPath("/Asset/mtl/hdt")
     assert mat.HasAPI("HdtMaterialAPI")

@@ -149,6 +149,15 @@ def test_composed_geometry_names_and_units_are_the_assets(layered):
             pv = UsdGeom.PrimvarsAPI(b.GetPrim()).GetPrimvar(name)
             assert pv.GetInterpolation() == "faceVarying"
             assert len(pv.ComputeFlattened()) == 64
+        # the bool flags flat, one per corner (Blender cannot flatten indexed bools),
+        # set exactly where the view's theta is clamped at the horizon
+        api = UsdGeom.PrimvarsAPI(b.GetPrim())
+        below = api.GetPrimvar(contract.below_horizon("View"))
+        assert below.GetInterpolation() == "faceVarying" and not below.IsIndexed()
+        flags = np.asarray(below.Get())
+        theta = np.asarray(api.GetPrimvar(contract.theta("View")).ComputeFlattened())
+        assert flags.shape == (64,) and flags.dtype == bool
+        np.testing.assert_array_equal(flags, theta >= np.float32(np.pi / 2))
         # the asset's own st is left alone
         assert UsdGeom.PrimvarsAPI(b.GetPrim()).GetPrimvar("st").GetInterpolation() == "vertex"
     # the other material is still there, but the mesh now shows ours

@@ -77,7 +77,10 @@ def phi(direction: str) -> str:
 
 
 def below_horizon(direction: str) -> str:
-    """``hdt:belowHorizon{direction}``: bool[] faceVarying (the indices of st)."""
+    """``hdt:belowHorizon{direction}``: bool[] faceVarying, one flag per face-vertex, *not*
+    indexed: USD's ``UsdGeomPrimvar::ComputeFlattened`` (the one taking a VtValue, which
+    Blender's importer calls) cannot expand an indexed bool array, and Blender 5.0.1 then
+    imports every flag False."""
     return f"hdt:belowHorizon{direction}"
 
 

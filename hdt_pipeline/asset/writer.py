@@ -154,14 +154,14 @@ def _write_angles(mesh, g: AssetGeometry, view, lights, camera: Camera) -> None:
         theta = api.CreatePrimvar(C.theta(name), Sdf.ValueTypeNames.FloatArray, vx)
         phi = api.CreatePrimvar(C.phi(name), Sdf.ValueTypeNames.FloatArray, fv)
         below = api.CreatePrimvar(C.below_horizon(name), Sdf.ValueTypeNames.BoolArray, fv)
-        phi.SetIndices(idx)
-        below.SetIndices(idx)
+        phi.SetIndices(idx)  # the flags are written flat: C.below_horizon
         codes = [Usd.TimeCode.Default()] + [Usd.TimeCode(t) for t in times]
         values = [samples[0], *samples] if times else samples
         for code, a in zip(codes, values, strict=True):
             theta.Set(Vt.FloatArray.FromNumpy(np.asarray(a.theta, dtype=np.float32)), code)
             phi.Set(Vt.FloatArray.FromNumpy(np.asarray(a.phi, dtype=np.float32)), code)
-            below.Set(Vt.BoolArray.FromNumpy(np.asarray(a.below)[g.wedge_vertex]), code)
+            corner = np.asarray(a.below)[g.wedge_vertex][g.corner_wedge]
+            below.Set(Vt.BoolArray.FromNumpy(np.ascontiguousarray(corner, dtype=bool)), code)
 
     write(C.VIEW, view, camera.times if camera.animated else ())
     for i, a in enumerate(lights):
@@ -275,7 +275,8 @@ LAYER_METADATA = (
 @dataclasses.dataclass(frozen=True)
 class MeshOverride:
     """What an override layer adds to one mesh of the asset: faceVarying primvars on its
-    authored faces, all indexed by ``corner_wedge``, and our material's binding.
+    authored faces, indexed by ``corner_wedge`` (but the below-horizon flags, one per
+    corner: :func:`.contract.below_horizon`), and our material's binding.
 
     Attributes
     ----------
@@ -317,7 +318,8 @@ def _write_override(stage, m: MeshOverride) -> None:
 
     def primvar(name, type_name):
         pv = api.CreatePrimvar(name, type_name, fv)
-        pv.SetIndices(idx)
+        if type_name != names.BoolArray:  # the flags are written flat: C.below_horizon
+            pv.SetIndices(idx)
         return pv
 
     def floats(a):
@@ -340,7 +342,7 @@ def _write_override(stage, m: MeshOverride) -> None:
         )
         _set_samples(
             primvar(C.below_horizon(name), names.BoolArray),
-            lambda b: Vt.BoolArray.FromNumpy(np.asarray(b, dtype=bool)),
+            lambda b: Vt.BoolArray.FromNumpy(np.asarray(b, dtype=bool)[m.corner_wedge]),
             [a.below for a in samples],
             m.times,
         )
