@@ -84,6 +84,8 @@ def test_second_run_skips_everything_and_a_param_change_reruns_downstream(tmp_pa
     calls.clear()
     second = run_plan(load_pipeline(path), fake_runners(calls))
     assert calls == [] and len(second["cached"]) == 6
+    for key, st in second["stages"].items():  # the seconds of the run that made each one
+        assert st["seconds"] == 0.0 and st["seconds_when_ran"] == first["stages"][key]["seconds"]
     path.write_text(path.read_text().replace('method = "quilt"', 'method = "hybrid"'))
     third = run_plan(load_pipeline(path), fake_runners(calls))
     assert third["ran"] == ["towel/synthesize", "map", "render"]

@@ -71,3 +71,12 @@ def test_report_embeds_the_viewer_and_plots_and_folds_the_tables(tmp_path):
     table = page.index("<h2>time against kept</h2>")
     assert page.index("<h2>Stages</h2>") < table < page.index("</details>")
     assert "<th>kept</th><th>seconds</th></tr>\n<tr><td>32</td><td>0.25</td></tr>" in page
+
+
+def test_a_cached_stage_is_drawn_with_its_seconds_when_it_ran():
+    from hdt_pipeline.pipeline.report_plots import stage_seconds
+
+    steps = {"summary": {"seconds": {"a": 1.0, "b": 2.0, "total": 3.5}}}
+    assert stage_seconds({"status": "ran", "seconds": 4.0, **steps}) == 4.0
+    assert stage_seconds({"status": "cached", "seconds": 0.0, "seconds_when_ran": 5.5}) == 5.5
+    assert stage_seconds({"status": "cached", "seconds": 0.0, **steps}) == 3.0  # older state

@@ -2,7 +2,7 @@
 
 - :func:`stage_times`: each stage's seconds, split into its own timed steps
   where its summary has them (``seconds`` / ``timings`` dicts); a cached
-  stage shows the sum of its steps from the run that made it;
+  stage shows its time in the run that made it (:func:`stage_seconds`);
 - :func:`synthesis_metrics`: the quality metrics of every synthesis of the
   run, one group of bars per synthesis (labelled with its method);
 - :func:`kept_error`: the analysis's reconstruction error against the kept
@@ -58,6 +58,15 @@ def _steps(summary: dict) -> dict[str, float]:
     return {}
 
 
+def stage_seconds(stage: dict) -> float:
+    """A stage's seconds for the time plot: this run's, or for a cached stage the run's that
+    made it (``seconds_when_ran``, else the sum of its timed steps)."""
+    if stage.get("status") != "cached":
+        return float(stage["seconds"])
+    made = stage.get("seconds_when_ran")
+    return float(made) if made is not None else sum(_steps(stage.get("summary", {})).values())
+
+
 def stage_times(run: dict) -> bytes | None:
     """Horizontal bars: each stage's seconds, its timed steps stacked inside the bar."""
     stages = run.get("stages", {})
@@ -67,10 +76,9 @@ def stage_times(run: dict) -> bytes | None:
     names = list(stages)
     cached = False
     for y, key in enumerate(names):
-        total = float(stages[key]["seconds"])
+        total = stage_seconds(stages[key])
         steps = _steps(stages[key].get("summary", {}))
-        if stages[key].get("status") == "cached":
-            total, cached = sum(steps.values()), True  # the time of the run that made it
+        cached = cached or stages[key].get("status") == "cached"
         left = 0.0
         for j, (step, s) in enumerate(steps.items()):
             if s <= 0 or left + s > total * 1.001:
@@ -84,9 +92,7 @@ def stage_times(run: dict) -> bytes | None:
     ax.set_yticks(range(len(names)), names, fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("seconds (grey: not split into steps)")
-    ax.set_title(
-        "time per stage" + (" (cached stages: their steps when they ran)" if cached else "")
-    )
+    ax.set_title("time per stage" + (" (cached stages: when they ran)" if cached else ""))
     return _png(fig)
 
 
@@ -137,8 +143,9 @@ def kept_error(stores: dict[str, Path]) -> bytes | None:
         return None
     ax.set_yscale("log")
     ax.set_xlabel("conditions kept (dotted: the run's kept count)")
-    ax.set_ylabel(f"error of the next dropped ({attrs.get('error_unit', '')})")
-    ax.set_title("reconstruction error against kept count")
+    unit = attrs.get("error_unit", "")
+    ax.set_title(f"reconstruction error against kept count\n({unit})", fontsize=9)
+    ax.set_ylabel("error of the next dropped")
     ax.legend(fontsize=8)
     return _png(fig)
 

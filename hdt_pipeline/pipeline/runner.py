@@ -155,7 +155,8 @@ def run_plan(
 
     Returns
     -------
-    dict: per stage ``{"status": "ran"|"cached", "seconds", "summary"}``, plus totals.
+    dict: per stage ``{"status": "ran"|"cached", "seconds", "summary"}`` (a cached stage
+    also ``seconds_when_ran``: its seconds in the run that made it), plus totals.
 
     Every stage that will run is validated first: a bad parameter fails with
     nothing created or run.
@@ -172,6 +173,7 @@ def run_plan(
             result["stages"][s.key] = {
                 "status": "cached",
                 "seconds": 0.0,
+                "seconds_when_ran": prev.get("seconds"),
                 "summary": prev.get("summary", {}),
             }
             if log:
