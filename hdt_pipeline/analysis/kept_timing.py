@@ -23,8 +23,9 @@ from ..store import groups, open_store, read_group
 from .analyze import feature_step
 from .params import AnalysisParams
 
-#: fractions of the kept count timed by default (the kept count is the stage's own point)
-FRACTIONS = (1 / 16, 1 / 8, 1 / 4, 1 / 2)
+#: fractions of the kept count timed by default (the kept count is the stage's own point):
+#: together about half the stage's own feature step, which is what the report adds to a run
+FRACTIONS = (1 / 32, 1 / 16, 1 / 8, 1 / 4)
 
 
 def ranked_kept(ranking: np.ndarray, kept: np.ndarray) -> np.ndarray:
