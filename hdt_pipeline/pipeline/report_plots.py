@@ -109,11 +109,20 @@ def synthesis_metrics(run: dict) -> bytes | None:
     fig, ax = _figure()
     width = 0.8 / len(found)
     x = np.arange(len(names))
+    positive = True
     for i, (label, metrics) in enumerate(found.items()):
-        ax.bar(x + i * width, [metrics.get(m, np.nan) for m in names], width, label=label)
+        values = [metrics.get(m, np.nan) for m in names]
+        bars = ax.bar(x + i * width, values, width, label=label)
+        ax.bar_label(bars, [f"{v:.3g}" for v in values], fontsize=7)
+        positive = positive and all(v > 0 for v in values if np.isfinite(v))
+    if positive:  # the metrics span decades: each bar readable
+        ax.set_yscale("log")
     ax.set_xticks(x + 0.4 - width / 2, names, rotation=20, ha="right", fontsize=8)
-    ax.set_ylabel("value (lower is better but coherence_variance_kept)")
-    ax.set_title("synthesis metrics per synthesis")
+    ax.set_ylabel("value" + (" (log)" if positive else ""))
+    ax.set_title(
+        "synthesis metrics per synthesis (lower is better, but coherence_variance_kept)",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     return _png(fig)
 
