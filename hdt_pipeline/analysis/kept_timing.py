@@ -24,7 +24,8 @@ from .analyze import feature_step
 from .params import AnalysisParams
 
 #: fractions of the kept count timed by default (the kept count is the stage's own point):
-#: together about half the stage's own feature step, which is what the report adds to a run
+#: together about 0.75x the stage's own feature step on the demo (BENCHMARKS.md, view), what the
+#: report adds to a run
 FRACTIONS = (1 / 32, 1 / 16, 1 / 8, 1 / 4)
 
 
