@@ -2,12 +2,16 @@
 
 - :func:`stage_times`: each stage's seconds, split into its own timed steps
   where its summary has them (``seconds`` / ``timings`` dicts); a cached
-  stage shows the sum of its steps from the run that made it;
+  stage shows its time in the run that made it (:func:`stage_seconds`);
 - :func:`synthesis_metrics`: the quality metrics of every synthesis of the
   run, one group of bars per synthesis (labelled with its method);
 - :func:`kept_error`: the analysis's reconstruction error against the kept
   count per analysed material (labelled with its method): for each k, the
-  error score of the first condition the ranking drops when k are kept.
+  error score of the first condition the ranking drops when k are kept;
+- :func:`time_against_kept`: the paper's Fig. 7, the seconds of the feature
+  step synthesis matches on against the kept count (measured by
+  :func:`hdt_pipeline.analysis.kept_timing.time_against_kept`), with the
+  analysis stage's own point at its kept count.
 
 Each returns None when the run has nothing to draw.
 """
@@ -54,6 +58,15 @@ def _steps(summary: dict) -> dict[str, float]:
     return {}
 
 
+def stage_seconds(stage: dict) -> float:
+    """A stage's seconds for the time plot: this run's, or for a cached stage the run's that
+    made it (``seconds_when_ran``, else the sum of its timed steps)."""
+    if stage.get("status") != "cached":
+        return float(stage["seconds"])
+    made = stage.get("seconds_when_ran")
+    return float(made) if made is not None else sum(_steps(stage.get("summary", {})).values())
+
+
 def stage_times(run: dict) -> bytes | None:
     """Horizontal bars: each stage's seconds, its timed steps stacked inside the bar."""
     stages = run.get("stages", {})
@@ -63,10 +76,9 @@ def stage_times(run: dict) -> bytes | None:
     names = list(stages)
     cached = False
     for y, key in enumerate(names):
-        total = float(stages[key]["seconds"])
+        total = stage_seconds(stages[key])
         steps = _steps(stages[key].get("summary", {}))
-        if stages[key].get("status") == "cached":
-            total, cached = sum(steps.values()), True  # the time of the run that made it
+        cached = cached or stages[key].get("status") == "cached"
         left = 0.0
         for j, (step, s) in enumerate(steps.items()):
             if s <= 0 or left + s > total * 1.001:
@@ -80,9 +92,7 @@ def stage_times(run: dict) -> bytes | None:
     ax.set_yticks(range(len(names)), names, fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("seconds (grey: not split into steps)")
-    ax.set_title(
-        "time per stage" + (" (cached stages: their steps when they ran)" if cached else "")
-    )
+    ax.set_title("time per stage" + (" (cached stages: when they ran)" if cached else ""))
     return _png(fig)
 
 
@@ -99,11 +109,20 @@ def synthesis_metrics(run: dict) -> bytes | None:
     fig, ax = _figure()
     width = 0.8 / len(found)
     x = np.arange(len(names))
+    positive = True
     for i, (label, metrics) in enumerate(found.items()):
-        ax.bar(x + i * width, [metrics.get(m, np.nan) for m in names], width, label=label)
+        values = [metrics.get(m, np.nan) for m in names]
+        bars = ax.bar(x + i * width, values, width, label=label)
+        ax.bar_label(bars, [f"{v:.3g}" for v in values], fontsize=7)
+        positive = positive and all(v > 0 for v in values if np.isfinite(v))
+    if positive:  # the metrics span decades: each bar readable
+        ax.set_yscale("log")
     ax.set_xticks(x + 0.4 - width / 2, names, rotation=20, ha="right", fontsize=8)
-    ax.set_ylabel("value (lower is better but coherence_variance_kept)")
-    ax.set_title("synthesis metrics per synthesis")
+    ax.set_ylabel("value" + (" (log)" if positive else ""))
+    ax.set_title(
+        "synthesis metrics per synthesis (lower is better, but coherence_variance_kept)",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     return _png(fig)
 
@@ -133,7 +152,48 @@ def kept_error(stores: dict[str, Path]) -> bytes | None:
         return None
     ax.set_yscale("log")
     ax.set_xlabel("conditions kept (dotted: the run's kept count)")
-    ax.set_ylabel(f"error of the next dropped ({attrs.get('error_unit', '')})")
-    ax.set_title("reconstruction error against kept count")
+    unit = attrs.get("error_unit", "")
+    ax.set_title(f"reconstruction error against kept count\n({unit})", fontsize=9)
+    ax.set_ylabel("error of the next dropped")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def time_against_kept(timing: dict, label: str, stage_seconds: float | None) -> bytes | None:
+    """Seconds against kept conditions (log-log), the paper's Fig. 7.
+
+    Parameters
+    ----------
+    timing : :func:`hdt_pipeline.analysis.kept_timing.time_against_kept`'s result
+    label : the material and method, for the title
+    stage_seconds : the analysis stage's own ``seconds.features`` at its kept
+        count (None: not known); drawn as its own marker, and extrapolated
+        linearly in the kept count to every condition (dotted)
+    """
+    counts, seconds = timing["counts"], timing["seconds"]
+    if not counts and stage_seconds is None:
+        return None
+    fig, ax = _figure()
+    ax.loglog(counts, seconds, "o-", label="measured for this report")
+    kept, n = timing["kept"], timing["conditions"]
+    if stage_seconds is not None:
+        ax.loglog([kept], [stage_seconds], "*", ms=12, color="C3", label="the analysis stage")
+        if n > kept:
+            ax.loglog(
+                [kept, n], [stage_seconds, stage_seconds * n / kept], ":", color="C3",
+                label=f"extrapolated (linear) to all {n}",
+            )  # fmt: skip
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    ticks = sorted({*counts, kept, n})
+    ax.set_xticks(ticks, [str(t) for t in ticks], fontsize=8)
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    for which in ("major", "minor"):
+        getattr(ax.yaxis, f"set_{which}_formatter")(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.tick_params(axis="y", which="both", labelsize=8)
+    ax.set_xlabel("kept conditions (the first of the kept set in ranking order)")
+    ax.set_ylabel("seconds (wall)")
+    ax.set_title(f"feature step time against kept conditions: {label}", fontsize=9)
+    ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
     return _png(fig)
