@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
 import google_crc32c
-import numpy as np
 
 #: Read size of :func:`file_checksum`: small enough to stay in cache, 3-4x faster than 8 MB.
 _CHUNK = 256 << 10
@@ -18,10 +18,11 @@ def canonical_json(obj: Any) -> bytes:
     """Deterministic JSON bytes (sorted keys, no whitespace, numpy scalars as Python)."""
 
     def default(o: Any) -> Any:
-        if isinstance(o, np.generic):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
+        # numpy is not imported here: a numpy value exists only once numpy is loaded
+        # (a cached ``hdt run`` stamps its plan without it)
+        numpy = sys.modules.get("numpy")
+        if numpy is not None and isinstance(o, numpy.generic | numpy.ndarray):
+            return o.item() if isinstance(o, numpy.generic) else o.tolist()
         if isinstance(o, Path):
             return str(o)
         raise TypeError(f"not JSON serialisable: {type(o).__name__}")
@@ -54,10 +55,3 @@ def file_checksum(path: str | Path) -> str:
             crc = google_crc32c.extend(crc, buf[:n])
     return f"crc32c:{crc:08x}"
 
-
-def hash_array(a: np.ndarray) -> str:
-    """sha256 of an array's dtype, shape and C-order bytes."""
-    a = np.ascontiguousarray(a)
-    h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
-    h.update(a.tobytes())
-    return h.hexdigest()

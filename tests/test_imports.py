@@ -110,3 +110,15 @@ def test_a_stage_imports_no_other_stage(module):
     others = [f"hdt_pipeline.{stage}" for stage in STAGES if stage != own]
     assert [name for name in others if loaded(modules, name)] == []
     assert [name for name in STAGE_IMPORTS[module] if loaded(modules, name)] == []
+
+
+def test_planning_and_stamping_a_run_import_no_numpy():
+    """``hdt run`` with nothing changed plans and stamps without the numeric libraries."""
+    code = (
+        "from hdt_pipeline.pipeline.config import load_pipeline\n"
+        "from hdt_pipeline.pipeline.runner import stamps\n"
+        "print(len(stamps(load_pipeline('examples/demo.toml'))))"
+    )
+    modules, out = imported(code)
+    assert int(out) == 6
+    assert [lib for lib in ("numpy", *HEAVY) if loaded(modules, lib)] == []

@@ -5,8 +5,6 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-from tqdm import tqdm
-
 from ..progress import ProgressFn
 
 
@@ -16,17 +14,26 @@ class Context:
 
     ``progress(label)`` returns a :data:`~hdt_pipeline.progress.ProgressFn` that
     drives a tqdm bar on stderr; the bar appears only when the work lasts more
-    than a second, and only on a terminal.
+    than a second, and only on a terminal. The bar (and tqdm) is created on the
+    first report, so a command that reports nothing (a cached ``hdt run``) never
+    imports tqdm.
     """
 
     json: bool = False
     _bars: list = dataclasses.field(default_factory=list)
 
     def progress(self, label: str) -> ProgressFn:
-        bar = tqdm(desc=label, total=0, delay=1.0, file=sys.stderr, disable=None, leave=False)
-        self._bars.append(bar)
+        made = []
 
         def update(done: int, total: int, message: str = "") -> None:
+            if not made:
+                from tqdm import tqdm
+
+                made.append(
+                    tqdm(desc=label, total=0, delay=1.0, file=sys.stderr, disable=None, leave=False)
+                )
+                self._bars.append(made[0])
+            bar = made[0]
             if bar.total != total:
                 bar.total = total
             bar.n = done

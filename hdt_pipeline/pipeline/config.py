@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -105,7 +104,7 @@ def listed_images(source: Path) -> tuple[str, ...]:
     A folder of Bonn-named images has no list: the folder's own fingerprint
     (every file's size and mtime) covers them; a Bonn ``.zip`` or ``.btf`` is one file.
     """
-    from ..ingest.manifest import MANIFEST_NAME, load_manifest
+    from ..ingest.manifest import MANIFEST_NAME
 
     manifest = source if source.is_file() else source / MANIFEST_NAME
     if not manifest.is_file() or manifest.suffix.lower() in (".zip", ".btf"):
@@ -120,8 +119,11 @@ def listed_images(source: Path) -> tuple[str, ...]:
     except (OSError, ValueError, KeyError, TypeError):
         names = None
     if names and all(isinstance(n, str) and n for n in names):
-        base = str(manifest.parent)
-        return tuple(os.path.join(base, n) for n in names)
+        # joined as strings: os.path.join costs more than the stat of each image
+        base = str(manifest.parent).rstrip("/") + "/"
+        return tuple(n if n.startswith("/") else base + n for n in names)
+    from ..ingest.manifest import load_manifest
+
     return tuple(str(e.file) for e in load_manifest(manifest).entries)
 
 

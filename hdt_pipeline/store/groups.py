@@ -15,12 +15,13 @@ import json
 import warnings
 from collections.abc import Collection
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from .. import atomic
 from ..errors import StoreError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 ANALYSIS = "analysis"
 #: The parent of every synthesis group.
@@ -73,7 +74,9 @@ def write_group(
     target = store_path / name
     tmp = atomic.temp_sibling(target)
     try:
-        import zarr  # here, not at the top: the group names are read without zarr
+        # here, not at the top: the group names are read without numpy or zarr
+        import numpy as np
+        import zarr
 
         from ._integrity import checksums
 
@@ -117,6 +120,7 @@ def read_group(
     store_path = Path(store_path)
     if not has_group(store_path, name):
         raise StoreError(str(store_path), f"store has no {name!r} group", field=name)
+    import numpy as np
     import zarr
 
     from ._integrity import VerifyingStore
