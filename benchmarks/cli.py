@@ -7,16 +7,17 @@ peak resident set read from ``/proc/PID/status`` (``VmHWM``) while it runs.
 Commands
     ``--help``, then the chain a user runs: capture (towel, ``coarse`` grid,
     361 conditions at 128 px), ingest, analyze (keep 32), synthesize 512 x 512
-    with each method, map (the cushion), bake, render (1024 x 1024 of a UV
-    sphere of 204,800 triangles), ``hdt run`` with nothing changed (a
+    with each method, map (a UV sphere of 204,800 triangles, to a text
+    ``.usda`` and to a binary ``.usdc`` asset), bake, render 1024 x 1024 of
+    each asset, ``hdt run`` with nothing changed (a
     pipeline whose material is a manifest of 16,129 listed images), and
     ``hdt demo``. Each twice: *first run after install* (``NUMBA_CACHE_DIR`` an
     empty folder of its own, so every kernel the command calls compiles) and
     *warm* (the cache filled by an earlier run). Beside them the stage's own
     time from its summary (in process, the same warm run) and the ratio.
-    Targets: ``--help`` <= 0.3 s, synthesize quilt <= 1.5 s, ``run`` with
-    nothing changed <= 0.5 s, and every stage whole process <= 1.3 x in
-    process + 0.5 s.
+    Targets: ``--help`` <= 0.3 s, synthesize quilt <= 1.5 s, render <= 2 s,
+    ``run`` with nothing changed <= 0.5 s, and every stage whole process
+    <= 1.3 x in process + 0.5 s.
 
 Synthesis scaling
     ``hdt synthesize`` (default sampled metrics) at 512, 1024, 2048 and 4096
@@ -47,6 +48,7 @@ from .render import uv_sphere, write_obj
 METHODS = ("pixel", "quilt", "hybrid")
 HELP_TARGET_S = 0.3
 QUILT_TARGET_S = 1.5
+RENDER_TARGET_S = 2.0
 RUN_TARGET_S = 0.5
 #: whole process <= OVERHEAD_RATIO x in process + OVERHEAD_S
 OVERHEAD_RATIO = 1.3
@@ -179,6 +181,24 @@ height = 32
     return path
 
 
+def map_args(mesh: Path, store: Path, out: Path) -> list:
+    """``hdt map`` of the benchmark's mesh with the quilt tile, camera in front."""
+    return [
+        "map",
+        mesh,
+        "--store",
+        store,
+        "--synthesis",
+        "quilt",
+        "--out",
+        out,
+        "--camera-pos",
+        "0,0.6,2.9",
+        "--bake-size",
+        64,
+    ]
+
+
 def command_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
     """Whole process, first run and warm, against the stage's in-process time."""
     warm = workdir / "numba-warm"
@@ -212,42 +232,18 @@ def command_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tupl
         (f"synthesize {m}", ["synthesize", store, "--size", sz.tile, "--method", m], True)
         for m in METHODS
     ]
+    # the same asset as binary USD (crate): a text asset of 200k triangles alone
+    # takes 1.5 s to parse
+    crate = workdir / "a.usdc"
+    size = ["--width", sz.render, "--height", sz.render]
     commands += [
-        (
-            "map",
-            [
-                "map",
-                mesh,
-                "--store",
-                store,
-                "--synthesis",
-                "quilt",
-                "--out",
-                asset,
-                "--camera-pos",
-                "0,0.6,2.9",
-                "--bake-size",
-                64,
-            ],
-            True,
-        ),
-        ("bake", ["bake", asset, "--out", bake, "--size", 256], True),
-        (
-            "render",
-            [
-                "render",
-                asset,
-                "--out",
-                exr,
-                "--png",
-                png,
-                "--width",
-                sz.render,
-                "--height",
-                sz.render,
-            ],
-            True,
-        ),
+        (label, map_args(mesh, store, out), True)
+        for label, out in (("map", asset), ("map (.usdc asset)", crate))
+    ]
+    commands.append(("bake", ["bake", asset, "--out", bake, "--size", 256], True))
+    commands += [
+        (label, ["render", a, "--out", exr, "--png", png, *size], True)
+        for label, a in (("render", asset), ("render (.usdc asset)", crate))
     ]
     if sz.manifest_grid:
         big = workdir / "manifest"
@@ -309,6 +305,10 @@ def command_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tupl
         elif inproc is not None:
             checks[f"{label}: whole process <= {OVERHEAD_RATIO} x in process + {OVERHEAD_S} s"] = (
                 w.seconds <= OVERHEAD_RATIO * inproc + OVERHEAD_S
+            )
+        if label.startswith("render") and sz is not QUICK:
+            checks[f"{label} {sz.render} px <= {RENDER_TARGET_S} s whole process"] = (
+                w.seconds <= RENDER_TARGET_S
             )
         if label == "synthesize quilt" and sz is not QUICK:
             checks[f"synthesize {sz.tile} quilt <= {QUILT_TARGET_S} s whole process"] = (

@@ -54,4 +54,3 @@ def file_checksum(path: str | Path) -> str:
         while n := f.readinto(buf):
             crc = google_crc32c.extend(crc, buf[:n])
     return f"crc32c:{crc:08x}"
-

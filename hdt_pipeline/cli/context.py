@@ -15,8 +15,8 @@ class Context:
     ``progress(label)`` returns a :data:`~hdt_pipeline.progress.ProgressFn` that
     drives a tqdm bar on stderr; the bar appears only when the work lasts more
     than a second, and only on a terminal. The bar (and tqdm) is created on the
-    first report, so a command that reports nothing (a cached ``hdt run``) never
-    imports tqdm.
+    first report, and only on a terminal: a command that reports nothing (a
+    cached ``hdt run``) or reports off a terminal never imports tqdm.
     """
 
     json: bool = False
@@ -27,6 +27,9 @@ class Context:
 
         def update(done: int, total: int, message: str = "") -> None:
             if not made:
+                if not sys.stderr.isatty():  # tqdm would draw nothing (disable=None)
+                    made.append(None)
+                    return
                 from tqdm import tqdm
 
                 made.append(
@@ -34,6 +37,8 @@ class Context:
                 )
                 self._bars.append(made[0])
             bar = made[0]
+            if bar is None:
+                return
             if bar.total != total:
                 bar.total = total
             bar.n = done
