@@ -8,8 +8,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import jsonschema
-
 from .errors import SchemaError
 
 
@@ -33,6 +31,8 @@ def schema_findings(doc: Any, name: str, sep: str = "/") -> list[str]:
     ``field`` is the path to the value, its keys joined by ``sep`` (``images/3/file``
     for JSON documents; the pipeline passes ``"."``: a TOML key ``materials.towel.seed``).
     """
+    import jsonschema  # here: importing it costs a cached `hdt run` a third of its time
+
     validator = jsonschema.Draft202012Validator(load_schema(name))
     out = []
     for err in sorted(validator.iter_errors(doc), key=lambda e: list(map(str, e.absolute_path))):

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from hdt_pipeline.errors import InputError, ParameterError, SchemaError
-from hdt_pipeline.pipeline.config import STAGE_KINDS, load_pipeline
+from hdt_pipeline.pipeline import config
+from hdt_pipeline.pipeline.config import STAGE_KINDS, VALIDATED_KEY, load_pipeline
 from hdt_pipeline.pipeline.runner import run_plan
 from hdt_pipeline.pipeline.stages import STAGE_ADAPTERS, StageAdapter
 
@@ -129,7 +130,22 @@ def test_failed_stage_is_not_recorded(tmp_path):
     with pytest.raises(RuntimeError):
         run_plan(load_pipeline(path), runners)
     state = json.loads((tmp_path / "out" / ".hdt-run.json").read_text())
-    assert set(state) == {"towel/capture", "towel/ingest", "towel/analyze"}
+    assert set(state) - {VALIDATED_KEY} == {"towel/capture", "towel/ingest", "towel/analyze"}
+
+
+def test_a_document_the_last_run_validated_is_not_checked_again(tmp_path, monkeypatch):
+    path = write_pipeline(tmp_path)
+    run_plan(load_pipeline(path), fake_runners([]))
+    checked = []
+    real = config.validate
+    monkeypatch.setattr(config, "validate", lambda *a, **k: (checked.append(a[1]), real(*a, **k)))
+    assert len(load_pipeline(path).stages) == 6
+    assert checked == []
+    # an edit is checked, and a bad one fails as before
+    path.write_text(path.read_text().replace("size = 16", "size = 16\ncolour = 1", 1))
+    with pytest.raises(SchemaError, match="colour"):
+        load_pipeline(path)
+    assert checked == ["pipeline"]
 
 
 @pytest.mark.parametrize(

@@ -15,10 +15,17 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from .. import __version__
 from ..compute.params import ComputeParams
 from ..errors import InputError, ParameterError, SchemaError
-from ..schemas import validate
+from ..hashing import hash_json
+from ..schemas import schema_dir, validate
 from ..store import groups
+
+#: The run state of a work folder (``hdt run``'s stamps, :mod:`.runner`).
+STATE_FILE = ".hdt-run.json"
+#: Its key for the digest of the last pipeline document that passed the schema.
+VALIDATED_KEY = "validated-document"
 
 #: Stage kinds in pipeline order (``--force KIND`` reruns from a kind on).
 STAGE_KINDS = ("capture", "ingest", "analyze", "synthesize", "map", "render")
@@ -64,6 +71,8 @@ class Plan:
     stages: tuple[Stage, ...]
     skipped_materials: tuple[str, ...]
     compute: ComputeParams = dataclasses.field(default_factory=ComputeParams)
+    #: :func:`document_digest` of the validated document (None: built from a dict)
+    digest: str | None = None
 
     def stage(self, key: str) -> Stage:
         return next(s for s in self.stages if s.key == key)
@@ -86,6 +95,9 @@ def load_pipeline(path: str | Path, workdir: str | Path | None = None) -> Plan:
     ------
     InputError / SchemaError : unreadable TOML, schema violations, unknown bound material,
         missing input files.
+
+    The schema check is skipped for a document equal (:func:`document_digest`) to
+    the one the last ``hdt run`` in the same work folder checked.
     """
     path = Path(path)
     if not path.is_file():
@@ -94,8 +106,42 @@ def load_pipeline(path: str | Path, workdir: str | Path | None = None) -> Plan:
         doc = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SchemaError(str(path), f"not valid TOML: {exc}") from None
-    validate(doc, "pipeline", path, sep=".")
-    return plan_pipeline(doc, path, workdir)
+    digest = document_digest(doc)
+    if digest not in validated_digests(path.parent.resolve(), doc, workdir):
+        validate(doc, "pipeline", path, sep=".")
+    return dataclasses.replace(plan_pipeline(doc, path, workdir), digest=digest)
+
+
+def document_digest(doc: dict) -> str:
+    """sha256 of a pipeline document with the schema and toolkit version it is checked by."""
+    schema = (schema_dir() / "pipeline.schema.json").read_bytes()
+    return hash_json({"doc": doc, "schema": schema.decode(), "version": __version__})
+
+
+def work_folder(base: Path, doc: dict, workdir: str | Path | None) -> Path | None:
+    """Where a run of ``doc`` (a pipeline file in ``base``) writes; None when its
+    ``workdir`` is not even a string (the schema check then says so)."""
+    if workdir is not None:
+        return Path(workdir).resolve()
+    where = doc.get("workdir", "out")
+    return base / where if isinstance(where, str) else None
+
+
+def validated_digests(base: Path, doc: dict, workdir: str | Path | None) -> tuple[str, ...]:
+    """Digests (:func:`document_digest`) of the documents the last run in this work
+    folder had validated, or () when there is none to trust.
+
+    Only a document equal to one that passed the schema skips the check (the same
+    document, schema and toolkit give the same verdict): an edited file is checked.
+    """
+    work = work_folder(base, doc, workdir)
+    if work is None:
+        return ()
+    try:
+        recorded = json.loads((work / STATE_FILE).read_text()).get(VALIDATED_KEY)
+    except (OSError, ValueError, AttributeError):
+        return ()
+    return (recorded,) if isinstance(recorded, str) else ()
 
 
 def listed_images(source: Path) -> tuple[str, ...]:
@@ -137,7 +183,7 @@ def _file(base: Path, rel: str, pipeline: Path, field: str) -> Path:
 def plan_pipeline(doc: dict, path: Path, workdir: str | Path | None = None) -> Plan:
     """The stage plan of a validated pipeline document (see :func:`load_pipeline`)."""
     base = path.parent.resolve()
-    work = Path(workdir).resolve() if workdir is not None else base / doc.get("workdir", "out")
+    work = work_folder(base, doc, workdir)
     scene = doc["scene"]
     bound = scene["material"]
     if bound not in doc["materials"]:

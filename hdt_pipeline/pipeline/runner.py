@@ -8,9 +8,11 @@ of the last successful run live in ``WORKDIR/.hdt-run.json`` (written
 atomically after each stage). A stage is skipped when its stamp is unchanged
 and its outputs exist; changing one parameter changes that stage's stamp and
 so every stamp downstream of it.
-Planning and stamping import no stage module (only the ingest's manifest
-parser, to list a manifest's images), so a run with nothing to do takes a
-fraction of a second.
+Planning and stamping import no stage module and no numpy (only the ingest's
+manifest parser, to list a manifest's images); the state also records the
+digest of the pipeline document it ran (``config.VALIDATED_KEY``), so the same
+document is not checked against the schema again and a run with nothing to do
+imports no jsonschema either.
 """
 
 from __future__ import annotations
@@ -27,9 +29,7 @@ from .. import __version__, atomic
 from ..errors import InputError
 from ..hashing import canonical_json, hash_file, hash_json
 from ..progress import ProgressFn
-from .config import STAGE_KINDS, Plan, Stage
-
-STATE_FILE = ".hdt-run.json"
+from .config import STAGE_KINDS, STATE_FILE, VALIDATED_KEY, Plan, Stage
 
 
 def fingerprint(path: Path) -> dict:
@@ -165,6 +165,11 @@ def run_plan(
     stamp = stamps(plan)
     stale = stale_stages(plan, state, stamp, force)
     params = _validated(plan, adapters, stale)
+    if plan.digest is not None and state.get(VALIDATED_KEY) != plan.digest:
+        # the next run of this same document skips the schema check (config.load_pipeline)
+        state[VALIDATED_KEY] = plan.digest
+        if plan.workdir.is_dir():
+            atomic.write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
     result: dict[str, Any] = {"stages": {}, "skipped_materials": list(plan.skipped_materials)}
     for s in plan.stages:
         if s.key not in stale:
