@@ -148,6 +148,13 @@ def test_a_document_the_last_run_validated_is_not_checked_again(tmp_path, monkey
     assert checked == ["pipeline"]
 
 
+def test_a_toml_date_is_a_schema_error(tmp_path):
+    """A value JSON cannot hold has no digest: the document is checked, and fails."""
+    path = write_pipeline(tmp_path, PIPELINE.replace('workdir = "out"', "workdir = 2024-01-01"))
+    with pytest.raises(SchemaError, match="workdir"):
+        load_pipeline(path)
+
+
 @pytest.mark.parametrize(
     ("edit", "error", "match"),
     [

@@ -107,15 +107,19 @@ def load_pipeline(path: str | Path, workdir: str | Path | None = None) -> Plan:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SchemaError(str(path), f"not valid TOML: {exc}") from None
     digest = document_digest(doc)
-    if digest not in validated_digests(path.parent.resolve(), doc, workdir):
+    if digest is None or digest not in validated_digests(path.parent.resolve(), doc, workdir):
         validate(doc, "pipeline", path, sep=".")
     return dataclasses.replace(plan_pipeline(doc, path, workdir), digest=digest)
 
 
-def document_digest(doc: dict) -> str:
-    """sha256 of a pipeline document with the schema and toolkit version it is checked by."""
+def document_digest(doc: dict) -> str | None:
+    """sha256 of a pipeline document with the schema and toolkit version it is checked by;
+    None when the document holds a value JSON cannot (a TOML date, which the schema rejects)."""
     schema = (schema_dir() / "pipeline.schema.json").read_bytes()
-    return hash_json({"doc": doc, "schema": schema.decode(), "version": __version__})
+    try:
+        return hash_json({"doc": doc, "schema": schema.decode(), "version": __version__})
+    except TypeError:
+        return None
 
 
 def work_folder(base: Path, doc: dict, workdir: str | Path | None) -> Path | None:
