@@ -94,6 +94,11 @@ class FormatError(InputError):
     """A measured-data file or archive whose layout is wrong: signature, truncation, counts."""
 
 
+class ComputeError(InputError):
+    """Work the compute engine could not do: a task that lost more workers than the
+    scheduler retries, or a scheduler that cannot be reached (``file``: the scheduler)."""
+
+
 class NotImplementedStage(HdtError):
     """A stage or option that exists in the interface but not yet in the code."""
 

@@ -27,9 +27,12 @@ def rng() -> np.random.Generator:
 
 
 def run_hdt(
-    *args: str, env: dict | None = None, cwd: Path | None = None
+    *args: str, env: dict | None = None, cwd: Path | None = None, timeout: float | None = None
 ) -> subprocess.CompletedProcess:
-    """Run the ``hdt`` CLI in a subprocess: returns the completed process (text output)."""
+    """Run the ``hdt`` CLI in a subprocess: returns the completed process (text output).
+
+    ``timeout`` (s): past it the process is killed and the test fails.
+    """
     full_env = dict(os.environ)
     full_env.update(env or {})
     return subprocess.run(
@@ -39,6 +42,7 @@ def run_hdt(
         env=full_env,
         cwd=cwd,
         check=False,
+        timeout=timeout,
     )
 
 
@@ -56,3 +60,33 @@ def pytest_addoption(parser):
         default=False,
         help="rewrite the golden reference images in tests/golden/ instead of comparing",
     )
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """One real ``dask.distributed.LocalCluster`` of 2 worker processes for the whole run.
+
+    Started by the first test that asks for it (its start-up is paid once); one
+    retry for a task whose worker died (the default is 3), so the fault tests
+    stay quick.
+    """
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        with distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        ) as lc:
+            yield lc
+
+
+@pytest.fixture
+def on_cluster(dask_cluster):
+    """``ComputeParams`` naming the shared cluster's scheduler, once both workers are up."""
+    import distributed
+
+    from hdt_pipeline.compute import ComputeParams
+
+    with distributed.Client(dask_cluster.scheduler_address) as client:
+        client.wait_for_workers(2, timeout=60)
+    return ComputeParams(scheduler=dask_cluster.scheduler_address)

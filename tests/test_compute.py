@@ -1,7 +1,8 @@
 """The compute engine: the same bytes in process and on a real Dask cluster, and faults.
 
-One ``dask.distributed.LocalCluster`` of 2 worker processes serves the module;
-a worker plugin kills its worker process as a task of ours starts executing.
+The session's ``dask.distributed.LocalCluster`` of 2 worker processes
+(``dask_cluster`` in ``conftest.py``) serves the module; a worker plugin kills
+its worker process as a task of ours starts executing.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import hashlib
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hdt_pipeline.analysis import AnalysisParams, analyze
@@ -27,26 +29,6 @@ def file_digests(folder: Path) -> dict[str, str]:
         for p in sorted(folder.rglob("*"))
         if p.is_file()
     }
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    import dask
-
-    # one retry for a task whose worker died (the default is 3): the fault tests stay quick
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
-        with distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
-        ) as lc:
-            yield lc
-
-
-@pytest.fixture
-def on_cluster(cluster):
-    """ComputeParams naming the cluster's scheduler, once both workers are up."""
-    with distributed.Client(cluster.scheduler_address) as client:
-        client.wait_for_workers(2, timeout=60)
-    return ComputeParams(scheduler=cluster.scheduler_address)
 
 
 @pytest.fixture(scope="module")
@@ -68,17 +50,19 @@ def reference(btf, tmp_path_factory) -> Path:
 
 
 class KillOnce(distributed.WorkerPlugin):
-    """Kill the worker process as one of our tasks starts, once per marker file."""
+    """Kill the worker process as one of our tasks starts: once per marker file, or
+    (``every=True``) every time, touching the marker."""
 
     name = "hdt-kill"
 
-    def __init__(self, marker: str) -> None:
+    def __init__(self, marker: str, every: bool = False) -> None:
         self.marker = marker
+        self.every = every
 
     def transition(self, key, start, finish, **kwargs):
         name = key[0] if isinstance(key, tuple) else str(key)
         if finish == "executing" and name.startswith("_call-"):
-            if not os.path.exists(self.marker):
+            if self.every or not os.path.exists(self.marker):
                 Path(self.marker).touch()
                 os._exit(1)
 
@@ -119,6 +103,19 @@ def test_cluster_writes_the_same_store_and_analysis(btf, reference, on_cluster, 
         assert summary["scheduler"] == on_cluster.scheduler
         analyze(out, AnalysisParams(keep=12, method="greedy"))
     assert file_digests(out) == file_digests(reference)
+
+
+def test_a_task_that_raises_stops_the_stage_and_leaves_no_store(on_cluster, tmp_path, rng):
+    from tests.test_ingest_support import nothing_written, random_images, write_capture
+
+    pixels = random_images(rng, 5)
+    pixels[3][2, 5, 1] = np.nan  # found by the task that decodes it, on a worker
+    src = write_capture(tmp_path / "cap", pixels, dtype="float")
+    out = tmp_path / "store.hdt"
+    with session(on_cluster), pytest.raises(ImageError) as err:
+        ingest(src, out, IngestParams())
+    assert "tl030_pl240_tv030_pv060.exr" in err.value.file and "NaN" in str(err.value)
+    assert nothing_written(out)
 
 
 def test_local_threads_engine_writes_the_same_analysis(reference, tmp_path):
@@ -172,3 +169,26 @@ def test_a_worker_killed_mid_ingest_is_retried_and_the_store_is_whole(
             engine.client.unregister_worker_plugin(KillOnce.name)
     assert marker.exists()  # a worker did die
     assert file_digests(out) == file_digests(reference)
+
+
+@pytest.mark.slow
+def test_a_task_that_keeps_killing_workers_exits_2_in_one_line_and_leaves_no_store(
+    btf, on_cluster, tmp_path, hdt
+):
+    from tests.test_ingest_support import nothing_written
+
+    marker = tmp_path / "killed"
+    out = tmp_path / "store.hdt"
+    with distributed.Client(on_cluster.scheduler) as client:
+        client.register_plugin(KillOnce(str(marker), every=True))
+        try:
+            # a timeout: a run that hangs fails the test instead of the suite
+            done = hdt("ingest", btf, "--out", out, "--scheduler", on_cluster.scheduler, timeout=240)
+        finally:
+            client.unregister_worker_plugin(KillOnce.name)
+            client.wait_for_workers(2, timeout=60)
+    assert marker.exists()
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {on_cluster.scheduler}: a task ran on 2")
+    assert nothing_written(out)

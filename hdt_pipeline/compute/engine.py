@@ -17,6 +17,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
+from ..errors import ComputeError
 from .params import ComputeParams, parse_scheduler
 
 T = TypeVar("T")
@@ -85,6 +86,9 @@ class DaskEngine(Engine):
         self.workers = max(1, sum(client.nthreads().values()))
 
     def map(self, fn, items, window=None):
+        """As :meth:`Engine.map`; a task whose workers kept dying raises :class:`ComputeError`."""
+        from distributed import KilledWorker
+
         window = max(1, window or 2 * self.workers)
         # a task holding fn, not scattered data: a lost copy is recomputed, not lost
         remote_fn = self.client.submit(_identity, fn, pure=False)
@@ -96,6 +100,14 @@ class DaskEngine(Engine):
                     yield pending.popleft().result()
             while pending:
                 yield pending.popleft().result()
+        except KilledWorker as exc:
+            last = getattr(exc.last_worker, "address", exc.last_worker)
+            raise ComputeError(
+                self.name,
+                f"a task ran on {exc.allowed_failures + 1} workers and each died while running "
+                f"it (the last: {last}; distributed.scheduler.allowed-failures); the stage "
+                "stopped and wrote nothing",
+            ) from None
         finally:
             self.client.cancel([*pending, remote_fn])
 

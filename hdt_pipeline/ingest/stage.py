@@ -16,9 +16,14 @@ batch out tile by tile for the store, noting the empty tiles
 (:func:`store.tile_block`), while it is in their cache; the main thread passes
 them in the capture's order to a temporary store, whose shards it encodes
 itself (``StoreWriter(encode_shards=True)``), renamed into place only when
-every image passed. Memory stays bounded, whatever the number of images: at
-most 64 MB of decoded images in flight (:data:`WINDOW_BYTES`) plus two shards'
-worth held by the store writer (the one filling, the one being written). Each
+every image passed. On a Dask engine a task is one shard: it decodes the
+shard's images and writes the shard's file into the temporary store itself
+(:class:`_ShardTask`), and the client, given back only the checksums and
+digests, records them and commits, as the local path does: the same bytes.
+Memory stays bounded, whatever the number of images: at most 64 MB of
+decoded images in flight (:data:`WINDOW_BYTES`) plus two shards' worth held
+by the store writer (the one filling, the one being written); a Dask worker
+holds one shard's tiles per thread (128 conditions). Each
 decode stays in its worker thread (:func:`.stream.one_oiio_thread`):
 OpenImageIO's own pool split every small file over threads that the workers
 already keep busy, and its hand-offs cost a quarter of the ingest's CPU (``hdt
@@ -42,7 +47,7 @@ from ..compute import current
 from ..errors import ImageError
 from ..params import as_dict
 from ..progress import ProgressFn, report
-from ..store import StoreWriter, Tiles, tile_block
+from ..store import SHARD_CONDITIONS, ShardFiles, StoreWriter, Tiles, tile_block
 from .containers import Images
 from .halfpath import half_to_half, is_matrix
 from .manifest import Capture, Entry, load_capture
@@ -126,28 +131,38 @@ class _Job:
 
 
 @dataclasses.dataclass(frozen=True)
-class _RemoteJob:
-    """A :class:`_Job` that travels to a Dask worker: it names the capture, not open files.
+class _ShardTask:
+    """A Dask task's work: decode one shard's images and write the shard's file itself.
 
-    The worker opens the capture's :class:`Images` once (per process, cached)
-    and decodes with one OpenImageIO thread per task, as the local path does.
+    It names the capture, not open files: the worker opens the capture's
+    :class:`Images` once (per process, cached), decodes with one OpenImageIO
+    thread in batches of ``batch`` images (:class:`_Job`), and writes the
+    shard into the temporary store (:class:`~hdt_pipeline.store.ShardFiles`);
+    only the shard's checksum and the images' digests return to the client.
     """
 
     capture: Capture
     plan: Plan
     shape: tuple[int, int]
     params: IngestParams
-    tile: tuple[int, int]
+    files: ShardFiles
     resampled: bool
+    batch: int
 
-    def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[Tiles, list[str]]:
-        """As :meth:`_Job.__call__`."""
+    def __call__(self, item: tuple[int, tuple[Entry, ...]]) -> tuple[str | None, list[str]]:
+        """Shard ``shard``'s entries (its conditions, in order) -> (its checksum, their digests)."""
+        shard, entries = item
         images = _worker_images(
             self.capture, self.shape if self.resampled else None, self.params.filter
         )
-        job = _Job(self.plan, self.shape, self.params, self.tile, images)
+        job = _Job(self.plan, self.shape, self.params, self.files.chunks[1:3], images)
+        start, parts, digests = shard * SHARD_CONDITIONS, [], []
         with one_oiio_thread():
-            return job(batch)
+            for a in range(0, len(entries), self.batch):
+                tiles, batch_digests = job((start + a, entries[a : a + self.batch]))
+                parts.append(tiles)
+                digests += batch_digests
+        return self.files.write(shard, parts), digests
 
 
 #: The captures a worker process holds open: (source, resampled shape, filter) -> Images.
@@ -169,6 +184,14 @@ def _worker_images(capture: Capture, shape: tuple[int, int] | None, filter_name:
                 _OPEN.pop(next(iter(_OPEN))).close()
             _OPEN[key] = images
         return _OPEN[key]
+
+
+def _progress(progress: ProgressFn | None, capture: Capture, before: int, done: int) -> None:
+    """Report ``done`` images if going from ``before`` crossed a :data:`PROGRESS_UPDATES` step."""
+    n = len(capture.entries)
+    step = max(1, n // PROGRESS_UPDATES)
+    if done // step != before // step or done == n:
+        report(progress, done, n, capture.entries[done - 1].name)
 
 
 def combine_digests(capture: Capture, digests: list[str]) -> str:
@@ -293,22 +316,27 @@ def _ingest(
     engine = current(threads)
     window = max(2 * engine.workers, WINDOW_BYTES // (size * image_bytes))
     digests: list[str] = []
-    step = max(1, n // PROGRESS_UPDATES)
     with (
         StoreWriter(out, checked.conditions, (oh, ow, c), attrs, params.dtype, True) as writer,
         one_oiio_thread(),
     ):
-        tile = writer.chunks[1:3]
         if engine.local:
-            job = _Job(plan=checked, shape=(oh, ow), params=params, tile=tile, images=images)
+            job = _Job(checked, (oh, ow), params, writer.chunks[1:3], images)
+            for tiles, batch_digests in engine.map(job, batches, window):
+                writer.write_tiles(len(digests), tiles)
+                digests += batch_digests
+                _progress(progress, capture, len(digests) - len(batch_digests), len(digests))
         else:
-            job = _RemoteJob(capture, checked, (oh, ow), params, tile, resampled)
-        for tiles, batch_digests in engine.map(job, batches, window):
-            writer.write_tiles(len(digests), tiles)
-            done = len(digests) + len(batch_digests)
-            if done // step != len(digests) // step or done == n:
-                report(progress, done, n, capture.entries[done - 1].name)
-            digests += batch_digests
+            files = writer.shard_files()
+            task = _ShardTask(capture, checked, (oh, ow), params, files, resampled, size)
+            shards = [
+                (i, capture.entries[s : s + SHARD_CONDITIONS])
+                for i, s in enumerate(range(0, n, SHARD_CONDITIONS))
+            ]
+            for shard, (checksum, shard_digests) in enumerate(engine.map(task, shards)):
+                writer.shard_written(shard, checksum)
+                digests += shard_digests
+                _progress(progress, capture, len(digests) - len(shard_digests), len(digests))
         writer.attrs["provenance"]["inputs"]["images"] = combine_digests(capture, digests)
         store = writer.commit()
     seconds = time.perf_counter() - t0

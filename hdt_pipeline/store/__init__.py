@@ -89,6 +89,7 @@ _EXPORTS = {
     "open_store": "reader",
     "read_block": "reader",
     "read_conditions": "reader",
+    "ShardFiles": "writer",
     "StoreWriter": "writer",
     "BtfSource": "source",
     "TexelSource": "source",

@@ -249,9 +249,17 @@ def staging_buffer(
 
 
 def write_shard(
-    path: Path, parts: list[Tiles], chunks: tuple[int, ...], staging: np.ndarray | None
+    path: Path,
+    parts: list[Tiles],
+    chunks: tuple[int, ...],
+    staging: np.ndarray | None,
+    make_folder: bool = True,
 ) -> str | None:
     """Write one shard's file from its conditions' tiles (in order from the shard's first).
+
+    ``make_folder=False``: the file's folder must exist (a task of another
+    process writing into a temporary store fails, writing nothing, once the
+    store's writer has removed it).
 
     Returns
     -------
@@ -266,6 +274,7 @@ def write_shard(
     for piece in pieces:
         crc = google_crc32c.extend(crc, piece)
     crc = google_crc32c.extend(crc, trailer)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if make_folder:
+        path.parent.mkdir(parents=True, exist_ok=True)
     _write_pieces(path, pieces, trailer, staging)
     return f"crc32c:{crc:08x}"

@@ -12,6 +12,7 @@ page cache).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -116,6 +117,34 @@ class _EncodedShards:
             self.checksums[str(Path(key))] = crc
 
 
+@dataclasses.dataclass(frozen=True)
+class ShardFiles:
+    """Where tasks in other processes write the shards of a store being created (picklable).
+
+    From :meth:`StoreWriter.shard_files`; each task writes whole shards
+    (:meth:`write`) and hands the checksum back to the writer's process
+    (:meth:`StoreWriter.shard_written`), which records them at commit.
+
+    Attributes
+    ----------
+    folder : the store's temporary folder (on a file system every worker mounts)
+    chunks : the inner chunk (conditions, th, tw, C)
+    """
+
+    folder: Path
+    chunks: tuple[int, ...]
+
+    def write(self, shard: int, parts: list[Tiles]) -> str | None:
+        """Write shard ``shard`` from its conditions' tiles, in order from its first
+        (:func:`tile_block`); its checksum, None when all its texels are +0 (no file).
+
+        Raises
+        ------
+        FileNotFoundError : the temporary store is gone (its writer stopped); nothing written.
+        """
+        return _shards.write_shard(self.folder / shard_key(shard), parts, self.chunks, None, False)
+
+
 class StoreWriter:
     """Create a store through a temporary sibling; :meth:`commit` renames it into place.
 
@@ -135,7 +164,9 @@ class StoreWriter:
         its CRC-32C is then computed from those bytes, not by re-reading the
         file. Callers may then hand over conditions already laid out by
         :func:`tile_block` with :meth:`write_tiles`, kept uncopied until their
-        shard is written (a caller must not modify them after).
+        shard is written (a caller must not modify them after). Or tasks
+        elsewhere write whole shards through :meth:`shard_files`, reported in
+        order with :meth:`shard_written`.
     """
 
     def __init__(
@@ -241,6 +272,26 @@ class StoreWriter:
             )
         add = self._shards.add_tiles
         self._receive(tiles.conditions, lambda at, a, b: add(at, tiles.take(a, b)))
+
+    def shard_files(self) -> ShardFiles:
+        """The target tasks of other processes write whole shards to (``encode_shards``);
+        every shard's folder is created here, the files by the tasks."""
+        if not self._shards.takes_tiles:
+            raise StoreError(str(self.path), "shard_files needs encode_shards")
+        for shard in range(-(-self.n // SHARD_CONDITIONS)):
+            (self.tmp / shard_key(shard)).parent.mkdir(parents=True, exist_ok=True)
+        return ShardFiles(self.tmp, self.chunks)
+
+    def shard_written(self, shard: int, checksum: str | None) -> None:
+        """Shard ``shard`` was written through :meth:`shard_files` (shards in order, none
+        mixed with :meth:`write`); ``checksum`` is what :meth:`ShardFiles.write` returned."""
+        self._check_start(shard * SHARD_CONDITIONS)
+        if self._filled:
+            raise StoreError(str(self.path), "a shard is half filled by write()")
+        if checksum is not None:
+            self._shards.checksums[str(Path(shard_key(shard)))] = checksum
+        self._written = min(self.n, self._written + SHARD_CONDITIONS)
+        self._buf_start = self._written
 
     def _receive(self, k: int, add: Callable[[int, int, int], None]) -> None:
         """Hand ``k`` conditions to the strategy a shard at a time: ``add(at, a, b)`` gives
