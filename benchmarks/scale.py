@@ -1,9 +1,12 @@
 """``hdt bench scale``: a UBO2014-sized BTF through ingest and analysis, in process and on Dask.
 
 A procedural ``.btf`` (random rank-16 factors, :func:`benchmarks.formats.write_synthetic_btf`)
-on the UBO2014 grid (`ubo151`, 22,801 conditions) at 400 x 400 (``--quick``: the coarse grid at
-64 px) is ingested and analysed by ``hdt`` subprocesses with ``--scheduler inprocess``,
-``processes:1`` and ``processes:2`` (a local ``dask.distributed`` cluster). Per run:
+is ingested and analysed by ``hdt`` subprocesses with ``--scheduler inprocess``,
+``processes:1`` and ``processes:2`` (a local ``dask.distributed`` cluster): the medium grid
+(3,025 conditions) at 128 px, a size at which the cluster's start-up is not the whole time
+(``--quick``: the coarse grid at 64 px). The full run then ingests and analyses (ranking at
+64 texels high) the UBO2014-sized one, the UBO2014 grid (`ubo151`, 22,801 conditions) at
+400 x 400, in process: the peak RSS, the time and the disk of a real capture's size. Per run:
 wall time, the largest peak RSS of any process of the run (client and workers), the
 store's size on disk, and whether the store (ingest) and the analysis group are the
 in-process run's bytes. Parallel efficiency = t(1 worker) / (2 x t(2 workers)). The
@@ -28,9 +31,10 @@ from . import BenchResult, Table
 from .formats import write_synthetic_btf
 
 MB = 1024 * 1024
-#: (grid, px) of the full and the quick run.
-FULL = ("ubo151", 400)
+#: (grid, px) of the scaling runs, full and quick, and of the UBO2014-sized run (full only).
+SCALING = ("medium", 128)
 QUICK = ("coarse", 64)
+UBO_SIZED = ("ubo151", 400)
 SCHEDULERS = ("inprocess", "processes:1", "processes:2")
 #: Largest peak RSS of any one process (the issue's bound), bytes.
 RSS_LIMIT = 4 * 1024**3
@@ -76,8 +80,13 @@ def _load() -> float:
     return os.getloadavg()[0]
 
 
-def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    grid_name, px = QUICK if quick else FULL
+def _engines(grid_name: str, px: int, workdir: Path, progress: ProgressFn | None) -> tuple:
+    """Ingest and analyse one procedural .btf with every scheduler of :data:`SCHEDULERS`.
+
+    Returns
+    -------
+    (title, rows, checks, scaling rows)
+    """
     src = workdir / "ubo-sized.btf"
     t0 = time.perf_counter()
     btf_bytes = write_synthetic_btf(src, grid_name, px, 16)
@@ -87,7 +96,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     rows, ref, checks = [], {}, {}
     times: dict[tuple[str, str], float] = {}
     for i, sched in enumerate(SCHEDULERS):
-        report(progress, i, len(SCHEDULERS), sched)
+        report(progress, i, len(SCHEDULERS) + 1, sched)
         store = workdir / "store.hdt"  # one name: the analysis picture's title names it
         load0 = _load()
         ing = _measure(
@@ -109,57 +118,103 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         shutil.rmtree(store)
         times[(sched, "ingest")], times[(sched, "analyze")] = ing["seconds"], ana["seconds"]
         for stage, m, ok in (("ingest", ing, same[0]), ("analyze", ana, same[1])):
-            rows.append(
-                [
-                    stage,
-                    sched,
-                    m["seconds"],
-                    m["peak"] / MB,
-                    disk / MB,
-                    ok,
-                    f"{load0:.1f}-{load1:.1f}",
-                ]
-            )
+            load = f"{load0:.1f}-{load1:.1f}"
+            rows.append([stage, sched, m["seconds"], m["peak"] / MB, disk / MB, ok, load])
             checks[f"{stage} {sched}: same bytes as inprocess"] = ok
             checks[f"{stage} {sched}: peak RSS <= 4 GB per process"] = m["peak"] <= RSS_LIMIT
     src.unlink()
-    report(progress, len(SCHEDULERS), len(SCHEDULERS), "done")
     eff = []
     for stage in ("ingest", "analyze"):
         t_in, t1, t2 = (times[(s, stage)] for s in SCHEDULERS)
         eff.append([stage, t_in, t1, t2, t1 / t2, t1 / (2 * t2), t_in / t2])
-    return BenchResult(
-        stage="scale",
-        tables=[
-            Table(
-                title=f"{grid_name} grid, {grids.grid(grid_name).n} conditions x {px} x {px} "
-                f"(.btf {btf_bytes / MB:.1f} MB, written in {t_write:.1f} s): whole hdt processes",
-                columns=[
-                    "stage",
-                    "scheduler",
-                    "s",
-                    "peak RSS MB (largest process)",
-                    "store MB on disk",
-                    "same bytes",
-                    "load avg",
-                ],
-                rows=rows,
-                note="`--threads 2`; ingest stores float16; analyze --keep 64 --method adaptive. "
-                "Dask runs include starting the local cluster (about 2-4 s).",
-            ),
-            Table(
-                title="Scaling (local cluster of worker processes, one thread each)",
-                columns=[
-                    "stage",
-                    "inprocess s",
-                    "1 worker s",
-                    "2 workers s",
-                    "speed-up 1->2",
-                    "parallel efficiency",
-                    "inprocess / 2 workers",
-                ],
-                rows=eff,
-            ),
-        ],
-        checks=checks,
+    title = (
+        f"{grid_name} grid, {grids.grid(grid_name).n} conditions x {px} x {px} "
+        f"(.btf {btf_bytes / MB:.1f} MB, written in {t_write:.1f} s): whole hdt processes"
     )
+    return title, rows, checks, eff
+
+
+def ubo_sized(workdir: Path) -> tuple[list, dict]:
+    """The UBO2014-sized capture in process: ingest, then analyse ranking at 64 texels high.
+
+    Returns
+    -------
+    (rows, checks): per stage seconds, peak RSS, store on disk, load; the 4 GB check.
+    """
+    grid_name, px = UBO_SIZED
+    src, store = workdir / "ubo-sized.btf", workdir / "store.hdt"
+    write_synthetic_btf(src, grid_name, px, 16)
+    logs = workdir / "logs"
+    logs.mkdir(exist_ok=True)
+    rows, checks = [], {}
+    try:
+        for stage, args in (
+            ("ingest", ["ingest", src, "--out", store, "--threads", 2]),
+            ("analyze", ["analyze", store, "--keep", 64, "--resolution", 64]),
+        ):
+            load0 = _load()
+            m = _measure(args, logs / f"ubo-{stage}.log")
+            rows.append(
+                [
+                    stage,
+                    m["seconds"],
+                    m["peak"] / MB,
+                    _disk(store) / 1e9,
+                    f"{load0:.1f}-{_load():.1f}",
+                ]
+            )
+            checks[f"UBO2014-sized {stage}: peak RSS <= 4 GB"] = m["peak"] <= RSS_LIMIT
+    finally:  # 22 GB: never left behind
+        shutil.rmtree(store, ignore_errors=True)
+        src.unlink(missing_ok=True)
+    return rows, checks
+
+
+def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
+    title, rows, checks, eff = _engines(*(QUICK if quick else SCALING), workdir, progress)
+    tables = [
+        Table(
+            title=title,
+            columns=[
+                "stage",
+                "scheduler",
+                "s",
+                "peak RSS MB (largest process)",
+                "store MB on disk",
+                "same bytes",
+                "load avg",
+            ],
+            rows=rows,
+            note="`--threads 2`; ingest stores float16; analyze --keep 64 --method adaptive. "
+            "Dask runs include starting the local cluster (about 2-4 s).",
+        ),
+        Table(
+            title="Scaling (local cluster of worker processes, one thread each)",
+            columns=[
+                "stage",
+                "inprocess s",
+                "1 worker s",
+                "2 workers s",
+                "speed-up 1->2",
+                "parallel efficiency",
+                "inprocess / 2 workers",
+            ],
+            rows=eff,
+        ),
+    ]
+    if not quick:
+        report(progress, len(SCHEDULERS), len(SCHEDULERS) + 1, "UBO2014-sized")
+        ubo_rows, ubo_checks = ubo_sized(workdir)
+        checks.update(ubo_checks)
+        grid_name, px = UBO_SIZED
+        tables.append(
+            Table(
+                title=f"UBO2014-sized: {grid_name} grid, {grids.grid(grid_name).n} conditions x "
+                f"{px} x {px}, in process",
+                columns=["stage", "s", "peak RSS MB", "store GB on disk", "load avg"],
+                rows=ubo_rows,
+                note="ingest --threads 2 (float16); analyze --keep 64 --resolution 64",
+            )
+        )
+    report(progress, len(SCHEDULERS) + 1, len(SCHEDULERS) + 1, "done")
+    return BenchResult(stage="scale", tables=tables, checks=checks)
