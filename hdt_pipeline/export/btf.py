@@ -8,11 +8,15 @@ conditions at a time, so memory stays bounded by the sketch (conditions x
 file's XML names the working colour space, which ``hdt ingest`` and the
 renderer read back. The Bonn readers need the conditions to be a full
 view x light product; ``btf.hh`` (``btf-extractor``) also needs as many views
-as lights (it takes ``rows = lights^2``).
+as lights (it takes ``rows = lights^2``). The factorization's passes run one
+task per block on the compute engine (``--scheduler``); a Dask worker reads
+its blocks from the store by path (:class:`StoreBlocks`).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +27,22 @@ from ..formats.ubo2014_writer import write_btf
 from ..progress import ProgressFn
 from ..store import open_store, read_conditions
 from .params import ExportParams
+
+
+@dataclasses.dataclass(frozen=True)
+class StoreBlocks:
+    """``read(start, stop)``: conditions start..stop of the store at ``path``, (b, H, W, C)
+    float32; picklable, it opens the store once per process (a Dask worker's too)."""
+
+    path: Path
+
+    def __call__(self, start: int, stop: int) -> np.ndarray:
+        return read_conditions(_opened(self.path), np.arange(start, stop))
+
+
+@functools.lru_cache(maxsize=4)
+def _opened(path: Path):
+    return open_store(path)
 
 
 def export_btf(
@@ -51,7 +71,7 @@ def export_btf(
     colorspace = store.attrs["colorspace"]["working"]
     summary = write_btf(
         out,
-        lambda start, stop: read_conditions(store, np.arange(start, stop)),
+        StoreBlocks(store.path),
         store.conditions,
         components=params.components,
         max_error=params.max_error,

@@ -18,6 +18,15 @@ first K columns of ``U_c``, so its error is exact without another pass:
 Memory: ``Omega`` (texels x l), per channel ``Y`` (conditions x l) and ``B``
 (l x texels), all float64 (the error identity subtracts two close sums), plus one
 block of conditions (read as float32, one channel at a time in float64).
+
+Each pass is one task per block of conditions (:class:`_BlockProducts`: read
+the block, multiply) on the compute engine (:func:`hdt_pipeline.compute.current`:
+in process by default, or Dask workers, which then read the source
+themselves); the products are summed here in block order, so the factors are
+the same bytes on any engine. A task returns ``b x l`` (``A Omega``) or
+``l x texels`` (``Q^T A``) per channel; at most ``2 x workers`` are in flight.
+Every product and decomposition runs on one BLAS thread (:func:`one_blas_thread`):
+OpenBLAS's sums depend on its thread count, and the bytes must not.
 """
 
 from __future__ import annotations
@@ -26,7 +35,9 @@ import dataclasses
 from collections.abc import Callable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from ..compute import current
 from ..errors import ParameterError
 
 #: read(start, stop) -> (stop - start, H, W, C) float32 block of conditions.
@@ -62,13 +73,58 @@ class Sketch:
         return np.where(norm2 > 0, rel, 0.0)
 
 
-def _passes(read: BlockReader, n: int, block: int):
-    """Blocks of conditions as (start, stop, (C, b, P) float32 C-contiguous)."""
-    for start in range(0, n, block):
-        stop = min(n, start + block)
-        a = np.asarray(read(start, stop), dtype=np.float32)
-        b = a.shape[0]
-        yield start, stop, np.ascontiguousarray(a.reshape(b, -1, a.shape[-1]).transpose(2, 0, 1))
+def one_blas_thread() -> threadpool_limits:
+    """A context in which BLAS / LAPACK use one thread (restored after)."""
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _block(read: BlockReader, start: int, stop: int) -> np.ndarray:
+    """Conditions start..stop as (C, b, P) float32 C-contiguous."""
+    a = np.asarray(read(start, stop), dtype=np.float32)
+    b = a.shape[0]
+    return np.ascontiguousarray(a.reshape(b, -1, a.shape[-1]).transpose(2, 0, 1))
+
+
+@dataclasses.dataclass(frozen=True)
+class _BlockProducts:
+    """One pass's work on a block of conditions ``A_c`` (b x P per channel): a task.
+
+    With ``right`` (per channel P x l float64): ``A_c right_c`` and ``||A_c||^2``;
+    else the item's ``left`` (per channel b x l, rows of ``Q_c``): ``left_c^T A_c``.
+    """
+
+    read: BlockReader
+    right: list[np.ndarray] | None = None
+
+    def __call__(self, item: tuple[int, int, list[np.ndarray] | None]) -> list:
+        """(start, stop, left) -> per channel ``(A_c right_c, ||A_c||^2)`` or ``left_c^T A_c``."""
+        start, stop, left = item
+        a = _block(self.read, start, stop)
+        out = []
+        with one_blas_thread():
+            for c in range(a.shape[0]):
+                ac = a[c].astype(np.float64)
+                if left is None:
+                    out.append((ac @ self.right[c], float(np.einsum("ij,ij->", ac, ac))))
+                else:
+                    out.append(left[c].T @ ac)
+        return out
+
+
+def _passes(
+    read: BlockReader,
+    n: int,
+    block: int,
+    right: list[np.ndarray] | None = None,
+    q: list[np.ndarray] | None = None,
+):
+    """One pass over the blocks on the engine: (start, stop, :class:`_BlockProducts` result)."""
+    bounds = [(start, min(n, start + block)) for start in range(0, n, block)]
+    items = ((a, b, None if q is None else [qc[a:b] for qc in q]) for a, b in bounds)
+    for (start, stop), out in zip(
+        bounds, current().map(_BlockProducts(read, right), items), strict=True
+    ):
+        yield start, stop, out
 
 
 def _orth(y: np.ndarray) -> np.ndarray:
@@ -96,6 +152,12 @@ def sketch(
     power_iterations : extra pairs of passes that sharpen the spectrum
     block : conditions read at a time
     """
+    with one_blas_thread():
+        return _sketch(read, n, n_texels, n_channels, rank, power_iterations, seed, block, progress)
+
+
+def _sketch(read, n, n_texels, n_channels, rank, power_iterations, seed, block, progress) -> Sketch:
+    """:func:`sketch`'s passes (on one BLAS thread)."""
     rank = int(min(rank, n, n_texels))
     rng = np.random.default_rng(seed)
     omega = [rng.standard_normal((n_texels, rank))] * n_channels
@@ -110,30 +172,29 @@ def sketch(
 
     y = np.zeros((n_channels, n, rank))
     norm2 = np.zeros(n_channels)
-    for start, stop, a in _passes(read, n, block):
-        for c in range(n_channels):
-            ac = a[c].astype(np.float64)
-            y[c, start:stop] = ac @ omega[c]
-            norm2[c] += float(np.einsum("ij,ij->", ac, ac))
+    for start, stop, out in _passes(read, n, block, right=omega):
+        for c, (rows, sq) in enumerate(out):
+            y[c, start:stop] = rows
+            norm2[c] += sq
         tick(stop - start, "factorize: range")
     q = [_orth(y[c]) for c in range(n_channels)]
     for _ in range(power_iterations):
         z = np.zeros((n_channels, n_texels, rank))
-        for start, stop, a in _passes(read, n, block):
+        for start, stop, out in _passes(read, n, block, q=q):
             for c in range(n_channels):
-                z[c] += (q[c][start:stop].T @ a[c].astype(np.float64)).T
+                z[c] += out[c].T
             tick(stop - start, "factorize: power iteration")
         omega = [_orth(z[c]) for c in range(n_channels)]
         del z
-        for start, stop, a in _passes(read, n, block):
-            for c in range(n_channels):
-                y[c, start:stop] = a[c].astype(np.float64) @ omega[c]
+        for start, stop, out in _passes(read, n, block, right=omega):
+            for c, (rows, _) in enumerate(out):
+                y[c, start:stop] = rows
             tick(stop - start, "factorize: power iteration")
         q = [_orth(y[c]) for c in range(n_channels)]
     bmat = np.zeros((n_channels, rank, n_texels))
-    for start, stop, a in _passes(read, n, block):
+    for start, stop, out in _passes(read, n, block, q=q):
         for c in range(n_channels):
-            bmat[c] += q[c][start:stop].T @ a[c].astype(np.float64)
+            bmat[c] += out[c]
         tick(stop - start, "factorize: projection")
     u = np.empty((n_channels, n, rank))
     s = np.empty((n_channels, rank))

@@ -13,6 +13,7 @@ _EXPORTS = {
     "RenderParams": "params",
     "render": "render",
     "render_scene": "render",
+    "render_sequence": "sequence",
 }
 __all__ = sorted(_EXPORTS)
 lazy.exports(__name__, _EXPORTS)
