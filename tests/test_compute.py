@@ -183,12 +183,16 @@ def test_a_task_that_keeps_killing_workers_exits_2_in_one_line_and_leaves_no_sto
         client.register_plugin(KillOnce(str(marker), every=True))
         try:
             # a timeout: a run that hangs fails the test instead of the suite
-            done = hdt("ingest", btf, "--out", out, "--scheduler", on_cluster.scheduler, timeout=240)
+            done = hdt(
+                "ingest", btf, "--out", out, "--scheduler", on_cluster.scheduler, timeout=240
+            )
         finally:
             client.unregister_worker_plugin(KillOnce.name)
             client.wait_for_workers(2, timeout=60)
     assert marker.exists()
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"error: {on_cluster.scheduler}: a task ran on 2")
+    assert len(lines) == 1 and lines[0].startswith(
+        f"error: {on_cluster.scheduler}: a task ran on 2"
+    )
     assert nothing_written(out)

@@ -43,7 +43,9 @@ def test_export_btf_factorization_on_the_cluster_writes_the_same_file(store, on_
 @pytest.mark.slow  # each worker process loads USD and the render kernels: about 70 s loaded
 def test_frames_render_one_task_each_and_the_same_bytes_on_the_cluster(store, on_cluster, tmp_path):
     pts, faces, st = quad()
-    asset = write_asset(store.parent / "a.usda", store, pts, faces, st, eye=(0, 0, 3), target=(0, 0, 0))
+    asset = write_asset(
+        store.parent / "a.usda", store, pts, faces, st, eye=(0, 0, 3), target=(0, 0, 0)
+    )
     params = RenderParams(width=24, height=16, interp="nearest")
     frames = parse_frames("1:3")
     here = render_sequence(asset, params, frames, tmp_path / "here" / "f.exr")
