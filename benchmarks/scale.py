@@ -2,9 +2,10 @@
 
 A procedural ``.btf`` (random rank-16 factors, :func:`benchmarks.formats.write_synthetic_btf`)
 is ingested and analysed by ``hdt`` subprocesses with ``--scheduler inprocess``,
-``processes:1`` and ``processes:2`` (a local ``dask.distributed`` cluster): the medium grid
-(3,025 conditions) at 128 px, a size at which the cluster's start-up is not the whole time
-(``--quick``: the coarse grid at 64 px). The full run then ingests and analyses (ranking at
+``processes:1`` and ``processes:2`` (a local ``dask.distributed`` cluster), at sizes where
+the cluster's start-up is not the whole time: ingest on the medium grid (3,025 conditions)
+at 128 px, ingest and analysis on the coarse grid (361) at 128 px (``--quick``: the coarse
+grid at 64 px). The full run then ingests and analyses (ranking at
 64 texels high) the UBO2014-sized one, the UBO2014 grid (`ubo151`, 22,801 conditions) at
 400 x 400, in process: the peak RSS, the time and the disk of a real capture's size. Per run:
 wall time, the largest peak RSS of any process of the run (client and workers), the
@@ -31,9 +32,9 @@ from . import BenchResult, Table
 from .formats import write_synthetic_btf
 
 MB = 1024 * 1024
-#: (grid, px) of the scaling runs, full and quick, and of the UBO2014-sized run (full only).
-SCALING = ("medium", 128)
-QUICK = ("coarse", 64)
+#: (grid, px, analyse too) of the scaling runs, full and quick, and of the UBO2014-sized run.
+SCALING = (("medium", 128, False), ("coarse", 128, True))
+QUICK = (("coarse", 64, True),)
 UBO_SIZED = ("ubo151", 400)
 SCHEDULERS = ("inprocess", "processes:1", "processes:2")
 #: Largest peak RSS of any one process (the issue's bound), bytes.
@@ -80,8 +81,8 @@ def _load() -> float:
     return os.getloadavg()[0]
 
 
-def _engines(grid_name: str, px: int, workdir: Path, progress: ProgressFn | None) -> tuple:
-    """Ingest and analyse one procedural .btf with every scheduler of :data:`SCHEDULERS`.
+def _engines(grid_name: str, px: int, analyse: bool, workdir: Path) -> tuple:
+    """Ingest (and analyse) one procedural .btf with every scheduler of :data:`SCHEDULERS`.
 
     Returns
     -------
@@ -96,7 +97,6 @@ def _engines(grid_name: str, px: int, workdir: Path, progress: ProgressFn | None
     rows, ref, checks = [], {}, {}
     times: dict[tuple[str, str], float] = {}
     for i, sched in enumerate(SCHEDULERS):
-        report(progress, i, len(SCHEDULERS) + 1, sched)
         store = workdir / "store.hdt"  # one name: the analysis picture's title names it
         load0 = _load()
         ing = _measure(
@@ -104,9 +104,13 @@ def _engines(grid_name: str, px: int, workdir: Path, progress: ProgressFn | None
             logs / f"ingest-{i}.log",
         )
         disk = _disk(store)
-        ana = _measure(
-            ["analyze", store, "--keep", 64, "--method", "adaptive", "--scheduler", sched],
-            logs / f"analyze-{i}.log",
+        ana = (
+            _measure(
+                ["analyze", store, "--keep", 64, "--method", "adaptive", "--scheduler", sched],
+                logs / f"analyze-{i}.log",
+            )
+            if analyse
+            else None
         )
         load1 = _load()
         digests = (
@@ -116,22 +120,24 @@ def _engines(grid_name: str, px: int, workdir: Path, progress: ProgressFn | None
         ref = ref or {"store": digests[0], "analysis": digests[1]}
         same = (digests[0] == ref["store"], digests[1] == ref["analysis"])
         shutil.rmtree(store)
-        times[(sched, "ingest")], times[(sched, "analyze")] = ing["seconds"], ana["seconds"]
         for stage, m, ok in (("ingest", ing, same[0]), ("analyze", ana, same[1])):
+            if m is None:
+                continue
+            times[(sched, stage)] = m["seconds"]
             load = f"{load0:.1f}-{load1:.1f}"
             rows.append([stage, sched, m["seconds"], m["peak"] / MB, disk / MB, ok, load])
             checks[f"{stage} {sched}: same bytes as inprocess"] = ok
             checks[f"{stage} {sched}: peak RSS <= 4 GB per process"] = m["peak"] <= RSS_LIMIT
     src.unlink()
     eff = []
-    for stage in ("ingest", "analyze"):
+    for stage in ("ingest", "analyze")[: 1 + analyse]:
         t_in, t1, t2 = (times[(s, stage)] for s in SCHEDULERS)
         eff.append([stage, t_in, t1, t2, t1 / t2, t1 / (2 * t2), t_in / t2])
     title = (
         f"{grid_name} grid, {grids.grid(grid_name).n} conditions x {px} x {px} "
         f"(.btf {btf_bytes / MB:.1f} MB, written in {t_write:.1f} s): whole hdt processes"
     )
-    return title, rows, checks, eff
+    return title, rows, checks, [[f"{grid_name} {px} px", *row] for row in eff]
 
 
 def ubo_sized(workdir: Path) -> tuple[list, dict]:
@@ -171,26 +177,35 @@ def ubo_sized(workdir: Path) -> tuple[list, dict]:
 
 
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
-    title, rows, checks, eff = _engines(*(QUICK if quick else SCALING), workdir, progress)
-    tables = [
-        Table(
-            title=title,
-            columns=[
-                "stage",
-                "scheduler",
-                "s",
-                "peak RSS MB (largest process)",
-                "store MB on disk",
-                "same bytes",
-                "load avg",
-            ],
-            rows=rows,
-            note="`--threads 2`; ingest stores float16; analyze --keep 64 --method adaptive. "
-            "Dask runs include starting the local cluster (about 2-4 s).",
-        ),
+    tables, checks, eff = [], {}, []
+    sizes = QUICK if quick else SCALING
+    for i, (grid_name, px, analyse) in enumerate(sizes):
+        report(progress, i, len(sizes) + 1, f"{grid_name} {px} px")
+        title, rows, size_checks, size_eff = _engines(grid_name, px, analyse, workdir)
+        tables.append(
+            Table(
+                title=title,
+                columns=[
+                    "stage",
+                    "scheduler",
+                    "s",
+                    "peak RSS MB (largest process)",
+                    "store MB on disk",
+                    "same bytes",
+                    "load avg",
+                ],
+                rows=rows,
+                note="`--threads 2`; ingest stores float16; analyze --keep 64 --method adaptive. "
+                "Dask runs include starting the local cluster (about 2-4 s).",
+            )
+        )
+        checks.update({f"{grid_name} {px} px {k}": v for k, v in size_checks.items()})
+        eff += size_eff
+    tables.append(
         Table(
             title="Scaling (local cluster of worker processes, one thread each)",
             columns=[
+                "size",
                 "stage",
                 "inprocess s",
                 "1 worker s",
@@ -200,10 +215,10 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 "inprocess / 2 workers",
             ],
             rows=eff,
-        ),
-    ]
+        )
+    )
     if not quick:
-        report(progress, len(SCHEDULERS), len(SCHEDULERS) + 1, "UBO2014-sized")
+        report(progress, len(sizes), len(sizes) + 1, "UBO2014-sized")
         ubo_rows, ubo_checks = ubo_sized(workdir)
         checks.update(ubo_checks)
         grid_name, px = UBO_SIZED
@@ -216,5 +231,5 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 note="ingest --threads 2 (float16); analyze --keep 64 --resolution 64",
             )
         )
-    report(progress, len(SCHEDULERS) + 1, len(SCHEDULERS) + 1, "done")
+    report(progress, len(sizes) + 1, len(sizes) + 1, "done")
     return BenchResult(stage="scale", tables=tables, checks=checks)
