@@ -6,7 +6,7 @@ is ingested and analysed by ``hdt`` subprocesses with ``--scheduler inprocess``,
 the cluster's start-up is not the whole time: ingest on the medium grid (3,025 conditions)
 at 128 px, ingest and analysis on the coarse grid (361) at 128 px (``--quick``: the coarse
 grid at 64 px). The full run then ingests and analyses (ranking at
-64 texels high) the UBO2014-sized one, the UBO2014 grid (`ubo151`, 22,801 conditions) at
+50 texels high) the UBO2014-sized one, the UBO2014 grid (`ubo151`, 22,801 conditions) at
 400 x 400, in process: the peak RSS, the time and the disk of a real capture's size. Per run:
 wall time, the largest peak RSS of any process of the run (client and workers), the
 store's size on disk, and whether the store (ingest) and the analysis group are the
@@ -141,7 +141,7 @@ def _engines(grid_name: str, px: int, analyse: bool, workdir: Path) -> tuple:
 
 
 def ubo_sized(workdir: Path) -> tuple[list, dict]:
-    """The UBO2014-sized capture in process: ingest, then analyse ranking at 64 texels high.
+    """The UBO2014-sized capture in process: ingest, then analyse ranking at 50 texels high.
 
     Returns
     -------
@@ -156,7 +156,7 @@ def ubo_sized(workdir: Path) -> tuple[list, dict]:
     try:
         for stage, args in (
             ("ingest", ["ingest", src, "--out", store, "--threads", 2]),
-            ("analyze", ["analyze", store, "--keep", 64, "--resolution", 64]),
+            ("analyze", ["analyze", store, "--keep", 64, "--resolution", 50]),
         ):
             load0 = _load()
             m = _measure(args, logs / f"ubo-{stage}.log")
@@ -228,7 +228,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 f"{px} x {px}, in process",
                 columns=["stage", "s", "peak RSS MB", "store GB on disk", "load avg"],
                 rows=ubo_rows,
-                note="ingest --threads 2 (float16); analyze --keep 64 --resolution 64",
+                note="ingest --threads 2 (float16); analyze --keep 64 --resolution 50",
             )
         )
     report(progress, len(sizes) + 1, len(sizes) + 1, "done")
