@@ -37,12 +37,15 @@ browser:
 demo: $(STAMP)
 	$(BIN)/hdt demo --out demo_out
 
+# The suite runs on every core (pytest-xdist), a test file per worker so that a file's
+# module fixtures are built once; most tests wait on a child process (the CLI, Blender, Chromium).
+PYTEST_JOBS ?= auto
 test: $(STAMP) $(BLENDER_STAMP) browser
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -m "not slow" -q
+	$(BIN)/python -m pytest -m "not slow" -q -n $(PYTEST_JOBS) --dist loadfile
 
 test-all: $(STAMP) $(BLENDER_STAMP) browser
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(PYTEST_JOBS) --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
