@@ -58,6 +58,18 @@ def _open(path: str) -> oiio.ImageInput:
     return inp
 
 
+def check_orientation(path: str, orientation: int, field: str = "Orientation") -> None:
+    """Refuse an EXIF orientation other than 1 (upright): the pixels are stored rotated
+    or mirrored (ImageError naming ``field``)."""
+    if orientation != 1:
+        raise ImageError(
+            path,
+            f"EXIF orientation {orientation}: the pixels are stored rotated or mirrored; "
+            "expected 1 (upright): rotate the image upright first",
+            field=field,
+        )
+
+
 def _check_layout(path: str, spec: oiio.ImageSpec) -> None:
     """Refuse an image whose pixels would not land where they belong.
 
@@ -69,14 +81,7 @@ def _check_layout(path: str, spec: oiio.ImageSpec) -> None:
     - an EXIF orientation other than 1 (upright), as cameras write: the pixels
       are stored rotated or mirrored; rotate them upright first.
     """
-    orientation = spec.get_int_attribute("Orientation", 1)
-    if orientation != 1:
-        raise ImageError(
-            path,
-            f"EXIF orientation {orientation}: the pixels are stored rotated or mirrored; "
-            "expected 1 (upright): rotate the image upright first",
-            field="Orientation",
-        )
+    check_orientation(path, spec.get_int_attribute("Orientation", 1))
     data = (spec.x, spec.y, spec.width, spec.height)
     display = (spec.full_x, spec.full_y, spec.full_width, spec.full_height)
     if data != display:

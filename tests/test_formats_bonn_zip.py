@@ -70,7 +70,7 @@ def test_archive_lists_and_decodes_in_memory(tmp_path, light_only, ext, space):
     np.testing.assert_array_equal(listing.conditions, g.conditions)
     assert listing.ignored == ("wool/", "wool/readme.txt")
     with BonnZip(path) as z:
-        for i in (0, 17, 80):
+        for i in range(g.n):  # JPEG: Pillow from memory gives OIIO's very values, every member
             got = z.read(i)
             j = int(np.flatnonzero(perm == i)[0])
             assert got.shape == (6, 6, 3) and got.dtype == np.float32
@@ -203,3 +203,36 @@ def test_corrupt_member(tmp_path):
     with BonnZip(garbage) as z, pytest.raises(ImageError) as exc:
         z.read(0)
     assert exc.value.file == str(garbage) and exc.value.field == "tl000 pl000 tv000 pv000.hdr"
+
+
+def _oiio_jpeg(path: Path, pixels: np.ndarray, orientation: int = 1) -> bytes:
+    """An 8-bit JPEG written by OpenImageIO (grey when ``pixels`` has one channel)."""
+    import OpenImageIO as oiio
+
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, "uint8")
+    spec.attribute("Orientation", orientation)
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec)
+    assert out.write_image(np.round(pixels * 255).astype(np.uint8))
+    out.close()
+    return path.read_bytes()
+
+
+def test_grey_and_rotated_jpeg_members(tmp_path):
+    """A grey JPEG member decodes in memory as OIIO decodes the file (one channel); a rotated
+    one (EXIF orientation 6) is refused naming the archive and the member."""
+    from hdt_pipeline.formats.bonn_zip import decode_member
+
+    grey = np.random.default_rng(5).random((5, 7, 1))
+    blob = _oiio_jpeg(tmp_path / "g.jpg", grey)
+    got = decode_member(blob, "a.zip", "tl000 pl000 tv000 pv000.jpg")
+    assert got.shape == (5, 7, 1) and got.dtype == np.float32
+    np.testing.assert_array_equal(got, images.read_image(tmp_path / "g.jpg"))
+    rotated = _oiio_jpeg(tmp_path / "r.jpg", np.random.default_rng(6).random((4, 4, 3)), 6)
+    with pytest.raises(ImageError, match="EXIF orientation 6") as exc:
+        decode_member(rotated, "a.zip", "tl000 pl000 tv000 pv000.jpg")
+    assert exc.value.file == "a.zip" and exc.value.field == "tl000 pl000 tv000 pv000.jpg"
+    with pytest.raises(ImageError, match="truncated or corrupt") as exc:
+        decode_member(blob[: len(blob) // 2], "a.zip", "x.jpg")
+    assert exc.value.field == "x.jpg"

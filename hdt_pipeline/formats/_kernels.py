@@ -3,18 +3,23 @@
 numba cannot take float16 arrays, so half planes come in as their ``uint16`` bit
 patterns and are decoded through a 65,536-entry float32 table (one gather per
 scalar, no float32 copy of the plane).
+
+The kernels are serial: a read of one to a few conditions is a few million
+multiply-adds (about 3 ms a channel at 400 x 400 px, K = 32), less than what a
+thread pool costs to wake on a shared machine, and a serial sum is the same
+at any thread count.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 #: float32 value of every float16 bit pattern, (65536,) float32.
 HALF_TABLE = np.arange(65536, dtype=np.uint16).view(np.float16).astype(np.float32)
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(fastmath=True, cache=True)
 def dot_half_rows(
     bits: np.ndarray, table: np.ndarray, weights: np.ndarray, out: np.ndarray
 ) -> None:
@@ -28,7 +33,7 @@ def dot_half_rows(
     out : (b, P) float32, written
     """
     n_rows, k_count = bits.shape
-    for p in prange(n_rows):
+    for p in range(n_rows):
         for j in range(weights.shape[0]):
             s = np.float32(0.0)
             for k in range(k_count):
@@ -36,7 +41,7 @@ def dot_half_rows(
             out[j, p] = s
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(fastmath=True, cache=True)
 def dot_rows(factors: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
     """``out[j, p] = sum_k factors[p, k] * weights[j, k]`` for float32/float64 ``factors``.
 
@@ -47,7 +52,7 @@ def dot_rows(factors: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
     out : (b, P) float32, written (accumulated in float32)
     """
     n_rows, k_count = factors.shape
-    for p in prange(n_rows):
+    for p in range(n_rows):
         for j in range(weights.shape[0]):
             s = np.float32(0.0)
             for k in range(k_count):

@@ -15,15 +15,21 @@ grid when the directions lie on one (``ubo81`` for UBO2003 and ATRIUM: the full
 against the full product of the view and light directions present. Rows are
 ordered as that grid (view-major).
 
-Decoding: one member at a time, from memory: its bytes go into a file in RAM
+Decoding: one member at a time, from memory (:func:`decode_member`). An 8-bit
+grey or RGB JPEG is decoded from its bytes by Pillow (libjpeg-turbo), which
+gives the very values OpenImageIO gives the same file (``x * (1 / 255)`` of the
+same 8-bit decode; ``tests/test_formats_bonn_zip.py`` checks every member).
+Other members (HDR, and any other JPEG) go into a file in RAM
 (:func:`memory_file`: tmpfs, else a memfd; nothing on disk) that OpenImageIO
-reads, so archives decode exactly as the same images in a folder do.
+reads, as its Python bindings take no in-memory reader (IOProxy); so archives
+decode exactly as the same images in a folder do.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import io
 import os
 import re
 import tempfile
@@ -32,6 +38,7 @@ from pathlib import Path, PurePosixPath
 from zlib import error as zlib_error
 
 import numpy as np
+from PIL import ExifTags, Image, UnidentifiedImageError
 
 from .. import grids, images
 from ..colour_names import LINEAR_REC709, SRGB_REC709
@@ -220,6 +227,53 @@ def memory_file(data: bytes, suffix: str = ""):
         os.close(fd)
 
 
+#: Pillow modes decoded in memory: 8-bit grey and RGB (OIIO reads them the same way).
+_PILLOW_MODES = ("L", "RGB")
+_INV255 = np.float32(1.0 / 255.0)
+
+
+def _decode_jpeg(data: bytes, archive: str, name: str) -> np.ndarray | None:
+    """An 8-bit grey or RGB JPEG's pixels, (H, W, C) float32 in [0, 1]; None for any other
+    JPEG (left to OpenImageIO). Refuses a rotated EXIF orientation as
+    :func:`hdt_pipeline.images.read_image` does."""
+    try:
+        with Image.open(io.BytesIO(data), formats=("JPEG",)) as im:
+            if im.mode not in _PILLOW_MODES:
+                return None
+            images.check_orientation(
+                archive, int(im.getexif().get(ExifTags.Base.Orientation, 1)), field=name
+            )
+            im.load()
+            px = np.asarray(im)
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+        raise ImageError(
+            archive, f"cannot decode image (truncated or corrupt): {exc}", field=name
+        ) from None
+    out = px.astype(np.float32)
+    out *= _INV255
+    return out[:, :, None] if out.ndim == 2 else out
+
+
+def decode_member(data: bytes, archive: str, name: str) -> np.ndarray:
+    """Member ``name``'s pixels from its bytes, (H, W, C) float32 as encoded, row 0 the top.
+
+    Raises
+    ------
+    ImageError : the bytes do not decode as an image, or a rotated EXIF orientation
+        (file ``archive``, field ``name``).
+    """
+    suffix = PurePosixPath(name).suffix.lower()
+    if suffix == ".jpg":
+        px = _decode_jpeg(data, archive, name)
+        if px is not None:
+            return px
+    with memory_file(data, suffix) as mem:
+        try:
+            return images.read_image(mem)
+        except ImageError as exc:
+            raise ImageError(archive, exc.problem, field=name) from None
+
+
 class BonnZip:
     """An archive opened for reading (``with BonnZip(path) as z: z.read(i)``).
 
@@ -246,11 +300,7 @@ class BonnZip:
         """
         name = self.listing.members[index]
         data = member_bytes(self._zip, self.listing.path, name)
-        with memory_file(data, PurePosixPath(name).suffix) as mem:
-            try:
-                return images.read_image(mem)
-            except ImageError as exc:
-                raise ImageError(self.listing.path, exc.problem, field=name) from None
+        return decode_member(data, self.listing.path, name)
 
     def close(self) -> None:
         self._zip.close()

@@ -8,7 +8,8 @@ decoding threads read through, for every kind of source: a header and the
 pixels of one entry, and the digest that enters the provenance.
 
 Nothing is unpacked to disk: a zip member is read into memory and decoded from
-a file in RAM (:func:`hdt_pipeline.formats.bonn_zip.memory_file`, removed after),
+there (:func:`hdt_pipeline.formats.bonn_zip.decode_member`: a JPEG from its bytes,
+others from a file in RAM removed after),
 a ``.btf`` condition is decoded from the memory-mapped factors
 (:class:`~hdt_pipeline.formats.ubo2014_reader.BtfReader`). Memory per entry is
 one member's bytes or one decoded condition, so the ingest's bound holds.
@@ -149,8 +150,8 @@ class Images:
             with self._lock:  # one parallel decode at a time: it uses every core
                 return self._btf.read_condition(int(entry.member))
         if self._zip is not None:
-            with self._member(entry) as mem:
-                return self._located(entry, read_image, mem, keep_half)
+            data = self._member_bytes(entry)
+            return self._located(entry, bonn_zip.decode_member, data, str(entry.file), entry.member)
         return read_image(entry.file, keep_half)
 
     def digest(self, entry: Entry, mode: str) -> str:
@@ -169,10 +170,12 @@ class Images:
         st = entry.file.stat()
         return hashlib.sha256(f"{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()
 
-    def _member(self, entry: Entry):
+    def _member_bytes(self, entry: Entry) -> bytes:
         with self._lock:  # zipfile reads through one shared file position
-            data = bonn_zip.member_bytes(self._zip, str(entry.file), entry.member)
-        return bonn_zip.memory_file(data, Path(entry.member).suffix)
+            return bonn_zip.member_bytes(self._zip, str(entry.file), entry.member)
+
+    def _member(self, entry: Entry):
+        return bonn_zip.memory_file(self._member_bytes(entry), Path(entry.member).suffix)
 
     @staticmethod
     def _located(entry: Entry, fn, *args):
