@@ -447,3 +447,50 @@ def test_a_pipeline_material_may_be_a_bonn_file(tmp_path, light_only):
     g, px = light_only
     build_zip(tmp_path / "a.zip", g.conditions, px, ".hdr")
     assert listed_images(tmp_path / "a.zip") == ()  # the archive's own fingerprint covers it
+
+
+@pytest.mark.slow
+def test_layered_map_and_osl_package_take_a_btf(tmp_path, capsys):
+    """``hdt map`` on a USD asset (an override layer) and ``hdt package --target osl`` read a
+    ``.btf`` in place: the same bake and atlas as with the store ingested from it."""
+    from pxr import Usd, UsdGeom, Vt
+    from test_map_layered import CAMERA, zup_cm_scene
+
+    store = make_store(tmp_path / "m.hdt", "coarse", 8)
+    btf_path = tmp_path / "m.btf"
+    args = ("--format", "btf", "--components", "6", "--scalar", "float", "--out", btf_path)
+    assert hdt(capsys, "export", store, *args)[0] == 0
+    code, s = hdt(
+        capsys, "ingest", btf_path, "--out", tmp_path / "b.hdt", "--dtype", "float32",
+        "--working-space", LIN,
+    )  # fmt: skip
+    assert code == 0, s
+    scene = zup_cm_scene(tmp_path / "scene.usda")
+    stage = Usd.Stage.Open(str(scene))  # the OSL package's frame needs normals
+    for path in ("/World/seatA/mesh", "/World/seatB/mesh"):
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath(path))
+        n = len(mesh.GetPointsAttr().Get())
+        mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.tile([0, 0, 1], (n, 1)).astype("f4")))
+        mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    stage.GetRootLayer().Save()
+    cam = ",".join(map(str, CAMERA))
+    baked, atlas = {}, {}
+    for name, source in (("btf", btf_path), ("store", tmp_path / "b.hdt")):
+        out = tmp_path / name / "seats.usda"
+        out.parent.mkdir()
+        code, s = hdt(
+            capsys, "map", scene, "--store", source, "--out", out, "--camera-pos", cam,
+            "--light-dir", "0,0,1", "--bake-size", "16",
+        )  # fmt: skip
+        assert code == 0, s
+        assert s["layered"] and s["store"] == str(source)
+        baked[name] = read_image(s["texture"])
+        code, p = hdt(capsys, "package", out, "--target", "osl", "--out", tmp_path / f"{name}-osl")
+        assert code == 0, p
+        atlas[name] = read_image(tmp_path / f"{name}-osl" / "atlas.exr")
+        if name == "btf":
+            assert p["store_bytes"] == btf_path.stat().st_size
+            held = p["conditions_held"]
+    assert baked["btf"].std() > 0.01 and held == p["conditions_held"]
+    np.testing.assert_allclose(baked["btf"], baked["store"], rtol=2e-3, atol=2e-4)
+    np.testing.assert_allclose(atlas["btf"], atlas["store"], rtol=2e-3, atol=2e-4)

@@ -7,7 +7,8 @@ scalar, no float32 copy of the plane).
 The kernels are serial: a read of one to a few conditions is a few million
 multiply-adds (about 3 ms a channel at 400 x 400 px, K = 32), less than what a
 thread pool costs to wake on a shared machine, and a serial sum is the same
-at any thread count.
+at any thread count. They release the GIL, so the ingest's decoding threads
+read conditions side by side.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from numba import njit
 HALF_TABLE = np.arange(65536, dtype=np.uint16).view(np.float16).astype(np.float32)
 
 
-@njit(fastmath=True, cache=True)
+@njit(fastmath=True, cache=True, nogil=True)
 def dot_half_rows(
     bits: np.ndarray, table: np.ndarray, weights: np.ndarray, out: np.ndarray
 ) -> None:
@@ -41,7 +42,7 @@ def dot_half_rows(
             out[j, p] = s
 
 
-@njit(fastmath=True, cache=True)
+@njit(fastmath=True, cache=True, nogil=True)
 def dot_rows(factors: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
     """``out[j, p] = sum_k factors[p, k] * weights[j, k]`` for float32/float64 ``factors``.
 

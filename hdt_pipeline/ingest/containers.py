@@ -146,9 +146,8 @@ class Images:
 
     def pixels(self, entry: Entry, keep_half: bool = False) -> np.ndarray:
         """The entry's pixels, (H, W, C) float32 (or float16 with ``keep_half`` and a half file)."""
-        if self._btf is not None:
-            with self._lock:  # one parallel decode at a time: it uses every core
-                return self._btf.read_condition(int(entry.member))
+        if self._btf is not None:  # serial kernels without the GIL: threads side by side
+            return self._btf.read_condition(int(entry.member))
         if self._zip is not None:
             data = self._member_bytes(entry)
             return self._located(entry, bonn_zip.decode_member, data, str(entry.file), entry.member)

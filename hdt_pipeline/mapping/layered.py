@@ -48,7 +48,7 @@ from ..asset.writer import MeshOverride, write_override_layer
 from ..errors import MeshError, ParameterError
 from ..lookup.local_frame import unit
 from ..progress import ProgressFn, report
-from ..store import open_store
+from ..store import open_source
 from ..tiles import source_map
 from .angles import surface_angles
 from .bake import bake_texture
@@ -259,7 +259,7 @@ def map_layered(
         clock = now
         report(progress, done, steps, step)
 
-    store = open_store(store_path)
+    store = open_source(store_path)  # a store, or a .btf read in place
     source_map(store, params.synthesis)
     stage = open_usd(mesh_path)
     root = _owned_root(file, stage)

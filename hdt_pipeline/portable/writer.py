@@ -2,7 +2,7 @@
 
 Writes the package folder atomically (the layout: :mod:`hdt_pipeline.portable`):
 reads the asset (positions, normals and tangents are required: the shader
-builds its frame from them), opens the store its material names, builds the
+builds its frame from them), opens the store (or ``.btf``) its material names, builds the
 barycentric lookup (:mod:`hdt_pipeline.lookup.conditions`), picks the conditions
 (:mod:`.atlas`), writes the textures (:mod:`.textures`), the manifest, the
 shader ``hdt_btf.osl`` and a USD layer that adds the shader to the asset's
@@ -28,7 +28,7 @@ from ..errors import MeshError, StoreError
 from ..lookup.conditions import Barycentric, build_interpolation, tap_gains
 from ..progress import ProgressFn
 from ..schemas import validate
-from ..store import open_store
+from ..store import open_source
 from ..tiles import source_map
 from . import manifest as M
 from .atlas import (
@@ -168,7 +168,7 @@ def write_portable(
 
     scene = read_asset(asset_path, angles=False)
     check_asset(scene, asset_path)
-    store = open_store(scene.material.store)
+    store = open_source(scene.material.store)  # a store, or a .btf read in place
     colorspace = _working_colorspace(scene, store, asset_path)
     method = build_interpolation("barycentric", store.conditions)
     smap = source_map(store, scene.material.synthesis)
@@ -212,7 +212,11 @@ def write_portable(
         files = sorted(p.name for p in tmp.iterdir())
         size = sum(p.stat().st_size for p in tmp.iterdir())
     lap("write")
-    store_bytes = sum(p.stat().st_size for p in store.path.rglob("*") if p.is_file())
+    store_bytes = (
+        store.path.stat().st_size
+        if store.path.is_file()  # a .btf
+        else sum(p.stat().st_size for p in store.path.rglob("*") if p.is_file())
+    )
     return {
         "asset": str(asset_path),
         "out": str(out),
