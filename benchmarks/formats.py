@@ -7,11 +7,14 @@
    against OpenImageIO reading the same member bytes as files (page-cached); a
    ``.btf`` read condition by condition (:class:`~hdt_pipeline.formats.ubo2014_reader.
    BtfReader`) against numpy decoding the same half planes and multiplying them.
-   Target: ratio (plain time / ours) >= 0.7.
+   Times are the process's CPU seconds (every thread), ours and plain alternating,
+   the best of :data:`REPEATS`: on a shared machine the wall time of a loop is mostly
+   the time it waited for a core. Target: ratio (plain time / ours) >= 0.7.
 2. **Ingest memory**: ``hdt ingest`` of a zip and of a ``.btf`` with few and with many
    conditions, in subprocesses (peak RSS, :func:`benchmarks.memory.measure`); flat
    means the larger peak is within 25 % (and 32 MB) of the smaller.
-3. **Rate against error** on the towel (paper127 at 128 px: 16,129 x 128 x 128):
+3. **Rate against error** on the towel and the leather (paper127 at 128 px:
+   16,129 x 128 x 128 each):
    one randomized SVD sketch (rank 64 + 10, two passes) gives every K's factorization
    (the truncation is an orthogonal projection, so its error is exact from the
    singular values); each K is written as a half ``.btf`` and its bytes give the
@@ -25,14 +28,15 @@
 4. **A UBO2014-sized file**: 22,801 conditions (ubo151) x 400 x 400, K = 32, half,
    written from random factors directly (:func:`~hdt_pipeline.formats.
    ubo2014_writer.write_factors`, 35 MB): one condition read (target <= 50 ms, the
-   median of 21 after a warm-up), and ``hdt ingest --size 128`` of the whole file
-   with its peak RSS.
+   median wall time of 21 after a warm-up; the median CPU time beside it), and
+   ``hdt ingest --size 128`` of the whole file with its peak RSS.
 
 ``--quick`` shrinks every part (grids ``coarse``/``medium``, 32-100 px).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import time
 import zipfile
@@ -66,6 +70,8 @@ GOAL_ERROR = 0.03
 #: one-condition read of the UBO2014-sized file, seconds
 ONE_CONDITION_TARGET = 0.050
 KS = (4, 8, 16, 24, 32, 48, 64)
+#: the procedural materials of the rate/error table
+RATE_MATERIALS = ("towel", "leather")
 OVERSAMPLE = 10
 
 #: quick / full sizes
@@ -79,8 +85,8 @@ SIZES = {
         "btf_grid": "medium",
         "btf_px": 64,
         "btf_small": "coarse",
-        "towel_grid": "medium",
-        "towel_px": 32,
+        "rate_grid": "medium",
+        "rate_px": 32,
         "measured_ks": KS,
         "ubo_grid": "medium",
         "ubo_px": 100,
@@ -95,8 +101,8 @@ SIZES = {
         "btf_grid": "paper127",
         "btf_px": 128,
         "btf_small": "coarse",
-        "towel_grid": "paper127",
-        "towel_px": 128,
+        "rate_grid": "paper127",
+        "rate_px": 128,
         "measured_ks": (8, 32),
         "ubo_grid": "ubo151",
         "ubo_px": 400,
@@ -110,15 +116,21 @@ REPEATS = 5
 
 
 def _best_pair(ours, plain, repeats: int = REPEATS) -> tuple[float, float]:
-    """Best seconds of ``ours()`` and of ``plain()``, run alternately (the machine is shared:
-    alternating keeps a busy spell from landing on one side only)."""
+    """Best CPU seconds of ``ours()`` and of ``plain()``, run alternately (the machine is
+    shared: CPU time leaves out the waits for a core, and alternating keeps a busy spell
+    from landing on one side only)."""
     best = [float("inf"), float("inf")]
     for _ in range(repeats):
         for i, fn in enumerate((ours, plain)):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
+            best[i] = min(best[i], time.process_time() - t0)
     return best[0], best[1]
+
+
+def _load() -> str:
+    """The 1-minute load average, for the notes."""
+    return f"{os.getloadavg()[0]:.1f}"
 
 
 # --------------------------------------------------------------------------- test files
@@ -268,13 +280,14 @@ def _ingest_peaks(workdir: Path, sizes: dict) -> tuple[list, dict]:
 
 
 # --------------------------------------------------------------------------- 3. rate / error
-def _rate_error(workdir: Path, sizes: dict, progress: ProgressFn | None) -> tuple[list, dict, Path]:
+def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
+    """One material's rate/error rows (K = :data:`KS`, then the float16 store) and checks."""
     from hdt_pipeline.analysis import AnalysisParams, analyze
     from hdt_pipeline.analysis.reconstruction import reconstruction_error
     from hdt_pipeline.store import groups, read_group
 
-    grid_name, px = sizes["towel_grid"], sizes["towel_px"]
-    store_path = capture_store(workdir / "towel.hdt", "towel", grid_name, px)
+    grid_name, px = sizes["rate_grid"], sizes["rate_px"]
+    store_path = capture_store(workdir / f"{material}.hdt", material, grid_name, px)
     st = open_store(store_path)
     h, w, c = st.shape
     n, p = st.n, h * w
@@ -290,14 +303,13 @@ def _rate_error(workdir: Path, sizes: dict, progress: ProgressFn | None) -> tupl
         c,
         max(KS) + OVERSAMPLE,
         block=block,
-        progress=progress,
     )
     t_sketch = time.perf_counter() - t0
     kept_sq = np.cumsum(sk.s**2, axis=1)  # (C, l)
     total = sk.norm2.sum()
     files = {}
     for k in KS:
-        path = workdir / f"towel-k{k}.btf"
+        path = workdir / f"{material}-k{k}.btf"
         size = write_factors(
             path,
             truncated_factors(sk, (k,) * c, file_row),
@@ -321,20 +333,21 @@ def _rate_error(workdir: Path, sizes: dict, progress: ProgressFn | None) -> tupl
         sub = reconstruction_error(st, ranking[: m_of[k]])["rel_rmse"]
         rows.append([k, size / MB, f16_bytes / size, exact, measured, m_of[k], sub])
         path.unlink()
-    f16_err = _float16_error(st, grid_name, px)
-    plot = _plot_rate(rows, f16_err, workdir / "formats_rate.png", f"{grid_name} {n} x {px} px")
+    f16_err = _float16_error(st, material, px)
     best = [r for r in rows if r[2] >= GOAL_RATIO]
     checks = {
-        f"rate/error goal: ratio >= {GOAL_RATIO:g}:1 at relative RMSE <= {GOAL_ERROR:.0%}": bool(
+        f"{material} rate/error goal: ratio >= {GOAL_RATIO:g}:1 at relative RMSE <= "
+        f"{GOAL_ERROR:.0%}": bool(
             best and min(r[4] if r[4] is not None else r[3] for r in best) <= GOAL_ERROR
         ),
-        "factorized beats subsampling at the same bytes for every K": all(
+        f"{material}: factorized beats subsampling at the same bytes for every K": all(
             (r[4] if r[4] is not None else r[3]) < r[6] for r in rows
         ),
     }
     shutil.rmtree(store_path)
     rows.append(["float16 zarr (the store)", f16_bytes / MB, 1.0, f16_err, f16_err, n, 0.0])
-    return rows, {"checks": checks, "sketch_s": t_sketch, "n": n, "px": px, "grid": grid_name}, plot
+    info = {"checks": checks, "sketch_s": t_sketch, "n": n, "px": px, "grid": grid_name}
+    return rows, info
 
 
 def _file_error(path: Path, st, file_row: np.ndarray) -> float:
@@ -352,19 +365,28 @@ def _file_error(path: Path, st, file_row: np.ndarray) -> float:
     return float(np.sqrt(num / den))
 
 
-def _float16_error(st, grid_name: str, px: int) -> float:
+def _float16_error(st, material: str, px: int) -> float:
     """The float16 store against the float32 renders, on every 16th condition."""
     idx = np.arange(0, st.n, 16)
-    truth = render_conditions("towel", st.conditions[idx], px).astype(np.float64)
+    truth = render_conditions(material, st.conditions[idx], px).astype(np.float64)
     got = read_conditions(st, idx).astype(np.float64)
     return float(np.sqrt(((got - truth) ** 2).sum() / (truth**2).sum()))
 
 
-def _plot_rate(rows: list, f16_err: float, out: Path, what: str) -> Path:
+def _plot_rate(panels: list[tuple[str, list]], out: Path, what: str) -> Path:
+    """One log-log panel per material: (material, rows of :func:`_rate_error`)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.0, 4.2), dpi=100)
-    ax = fig.add_subplot(1, 1, 1)
+    fig = Figure(figsize=(6.0 * len(panels), 4.4), dpi=100)
+    for i, (material, rows) in enumerate(panels):
+        _rate_panel(fig.add_subplot(1, len(panels), i + 1), material, rows, what)
+    fig.tight_layout()
+    fig.savefig(out)
+    return out
+
+
+def _rate_panel(ax, material: str, rows: list, what: str) -> None:
+    *rows, (_, _, _, f16_err, *_rest) = rows
     ratio = [r[2] for r in rows]
     ax.plot(ratio, [r[3] for r in rows], "o-", label="factorized .btf (SVD error)")
     meas = [(r[2], r[4]) for r in rows if r[4] is not None]
@@ -382,12 +404,9 @@ def _plot_rate(rows: list, f16_err: float, out: Path, what: str) -> Path:
     ax.set_yscale("log")
     ax.set_xlabel("compression ratio against the float16 store")
     ax.set_ylabel("relative RMSE over every condition")
-    ax.set_title(f"Rate against error: towel, {what}", fontsize=10)
+    ax.set_title(f"Rate against error: {material}, {what}", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="center left")
-    fig.tight_layout()
-    fig.savefig(out)
-    return out
 
 
 # --------------------------------------------------------------------------- 4. UBO2014 size
@@ -401,11 +420,12 @@ def _ubo_sized(workdir: Path, sizes: dict) -> tuple[list, dict]:
     with BtfReader(path) as btf:
         t_open = time.perf_counter() - t0
         btf.read_condition(0)  # warm-up: kernels and the first pages
-        times = []
+        times, cpu = [], []
         for r in np.random.default_rng(2).integers(0, btf.header.n_conditions, 21):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             btf.read_condition(int(r))
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         n = btf.header.n_conditions
     store = workdir / "ubo-sized.hdt"
     logs = workdir / "logs"
@@ -423,12 +443,15 @@ def _ubo_sized(workdir: Path, sizes: dict) -> tuple[list, dict]:
         t_open,
         median * 1e3,
         max(times) * 1e3,
+        float(np.median(cpu)) * 1e3,
         sizes["ubo_size"],
         m.seconds,
         m.peak_rss / MB,
         store_mb,
     ]
-    return [row], {f"one condition of {n} x {px} px read in <= 50 ms": median <= 0.050}
+    return [row], {
+        f"one condition of {n} x {px} px read in <= 50 ms": median <= ONE_CONDITION_TARGET
+    }
 
 
 # --------------------------------------------------------------------------- run
@@ -445,8 +468,14 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     peaks, peak_checks = _ingest_peaks(workdir, sizes)
     checks.update(peak_checks)
     report(progress, 2, 4, "rate / error")
-    rate_rows, info, plot = _rate_error(workdir, sizes, None)
-    checks.update(info["checks"])
+    rates = {m: _rate_error(workdir, sizes, m) for m in RATE_MATERIALS}
+    for _rows, info in rates.values():
+        checks.update(info["checks"])
+    plot = _plot_rate(
+        [(m, rows) for m, (rows, _) in rates.items()],
+        workdir / "formats_rate.png",
+        f"{info['grid']} {info['n']} x {info['px']} px",
+    )
     report(progress, 3, 4, "UBO2014-sized file")
     ubo_rows, ubo_checks = _ubo_sized(workdir, sizes)
     checks.update(ubo_checks)
@@ -464,9 +493,10 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 "plain decode",
             ],
             rows=reads,
-            note=f"best of {REPEATS}, ours and plain alternating; ratio >= 1: ours is faster. "
-            "Zip members are read in place into a file in RAM (tmpfs); the plain loop reads "
-            "the same bytes from page-cached files.",
+            note=f"CPU seconds of the process, best of {REPEATS}, ours and plain alternating "
+            f"(load average {_load()}); ratio >= 1: ours is faster. Zip members are read in "
+            "place: a JPEG decoded from its bytes (Pillow), an HDR from a file in RAM (tmpfs) "
+            "for OIIO; the plain loop reads the same bytes from page-cached files.",
         ),
         Table(
             title="Ingest peak RSS against the number of conditions (subprocesses)",
@@ -474,27 +504,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             rows=peaks,
             note="RSS includes the interpreter and its libraries.",
         ),
-        Table(
-            title=f"Rate against error: towel, {info['grid']} ({info['n']} conditions) at "
-            f"{info['px']} px",
-            columns=[
-                "K",
-                "file MB",
-                "ratio vs float16",
-                "rel RMSE (SVD)",
-                "rel RMSE (file decoded)",
-                "subsampling: kept",
-                "subsampling rel RMSE",
-            ],
-            rows=rate_rows,
-            note=f"one sketch of rank {max(KS)} + {OVERSAMPLE} ({info['sketch_s']:.1f} s, two "
-            "passes) gives every K; rel RMSE = sqrt(sum (x - x_K)^2 / sum x^2) over every "
-            "texel, channel and condition, against the float16 store. 'file decoded': the half "
-            ".btf read back and compared on every condition. Subsampling: the greedy ranking's "
-            "top m conditions (m = the file's bytes / one condition's), the others interpolated "
-            "as the analysis does. float16 row: the store against the float32 renders (every "
-            "16th condition).",
-        ),
+        *(_rate_table(material, rows, info) for material, (rows, info) in rates.items()),
         Table(
             title="A UBO2014-sized file (random factors, written directly)",
             columns=[
@@ -504,13 +514,39 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
                 "open s",
                 "one condition ms (median)",
                 "max ms",
+                "one condition CPU ms (median)",
                 "ingest --size",
                 "ingest s",
                 "ingest peak RSS MB",
                 "store MB",
             ],
             rows=ubo_rows,
-            note="one condition: the median of 21 random conditions after one warm-up read.",
+            note="one condition: the median of 21 random conditions after one warm-up read "
+            f"(wall time; CPU time of the process beside it), load average {_load()}.",
         ),
     ]
     return BenchResult(stage="formats", tables=tables, checks=checks, plots=[str(plot)])
+
+
+def _rate_table(material: str, rows: list, info: dict) -> Table:
+    return Table(
+        title=f"Rate against error: {material}, {info['grid']} ({info['n']} conditions) at "
+        f"{info['px']} px",
+        columns=[
+            "K",
+            "file MB",
+            "ratio vs float16",
+            "rel RMSE (SVD)",
+            "rel RMSE (file decoded)",
+            "subsampling: kept",
+            "subsampling rel RMSE",
+        ],
+        rows=rows,
+        note=f"one sketch of rank {max(KS)} + {OVERSAMPLE} ({info['sketch_s']:.1f} s, two "
+        "passes) gives every K; rel RMSE = sqrt(sum (x - x_K)^2 / sum x^2) over every "
+        "texel, channel and condition, against the float16 store. 'file decoded': the half "
+        ".btf read back and compared on every condition. Subsampling: the greedy ranking's "
+        "top m conditions (m = the file's bytes / one condition's), the others interpolated "
+        "as the analysis does. float16 row: the store against the float32 renders (every "
+        "16th condition).",
+    )

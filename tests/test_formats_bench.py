@@ -1,4 +1,4 @@
-"""``hdt bench formats --quick`` runs and reports what issue 17 asks for (slow: about 2 min)."""
+"""``hdt bench formats --quick`` runs and reports what issue 17 asks for (slow: about 3 min)."""
 
 from __future__ import annotations
 
@@ -15,20 +15,27 @@ def test_quick_formats_benchmark(tmp_path, hdt):
     proc = hdt("bench", "formats", "--quick", "--json", "--workdir", tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     (result,) = json.loads(proc.stdout)["results"]
-    reads, peaks, rate, ubo = result["tables"]
+    reads, peaks, *rates, ubo = result["tables"]
+    assert [t["title"].split(",")[0] for t in rates] == [
+        "Rate against error: towel",
+        "Rate against error: leather",
+    ]
     assert [r[0] for r in reads["rows"]] == [
         "UBO2003 zip (JPEG)", "ATRIUM zip (HDR)", "UBO2014 .btf (DFMF, half, K = 32)",
     ]  # fmt: skip
     assert all(r[3] > 0 and r[4] > 0 and r[5] == pytest.approx(r[4] / r[3]) for r in reads["rows"])
     assert len(peaks["rows"]) == 4 and all(r[5] > 50 for r in peaks["rows"])  # MB, measured
-    ks = [r[0] for r in rate["rows"][:-1]]
-    assert ks == [4, 8, 16, 24, 32, 48, 64] and rate["rows"][-1][0] == "float16 zarr (the store)"
-    svd = np.array([r[3] for r in rate["rows"][:-1]])
-    assert np.all(np.diff(svd) < 0) and np.all(svd > 0)  # more components, less error
-    for r in rate["rows"][:-1]:  # quick: every K's half file decoded and compared too
-        assert r[4] == pytest.approx(r[3], rel=0.05, abs=1e-4)
-        assert r[2] > 1 and r[5] >= 1 and 0 < r[6] < 1
-    assert ubo["rows"][0][4] > 0 and ubo["rows"][0][8] > 50
-    assert len(result["checks"]) == 8
+    for rate in rates:
+        ks = [r[0] for r in rate["rows"][:-1]]
+        assert ks == [4, 8, 16, 24, 32, 48, 64]
+        assert rate["rows"][-1][0] == "float16 zarr (the store)"
+        svd = np.array([r[3] for r in rate["rows"][:-1]])
+        assert np.all(np.diff(svd) < 0) and np.all(svd > 0)  # more components, less error
+        for r in rate["rows"][:-1]:  # quick: every K's half file decoded and compared too
+            assert r[4] == pytest.approx(r[3], rel=0.05, abs=1e-4)
+            assert r[2] > 1 and r[5] >= 1 and 0 < r[6] < 1
+    (row,) = ubo["rows"]
+    assert row[4] > 0 and 0 < row[6] <= row[5] * 4 and row[9] > 50  # ms, CPU ms, peak MB
+    assert len(result["checks"]) == 10
     (plot,) = result["plots"]
     assert read_info(plot).width > 300

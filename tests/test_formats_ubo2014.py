@@ -537,3 +537,29 @@ def test_resampled_reader_is_the_resampled_conditions(tmp_path):
         assert not btf.linear
         with pytest.raises(FormatError, match="colour model 0"):
             btf.resampled(2, 2, resample)
+
+
+def test_sketch_is_its_per_block_kernels_over_any_blocks():
+    """The passes are :func:`range_block` rows stacked and the other kernels summed: any
+    block size gives the same factors (float tolerance), and the full-rank sketch is exact."""
+    from hdt_pipeline.formats import factorize
+
+    rng = np.random.default_rng(4)
+    data = rng.random((23, 5, 4, 3)).astype(np.float32)  # 23 conditions, 20 texels, 3 channels
+
+    def read(a, b):
+        return data[a:b]
+
+    sk = [factorize.sketch(read, 23, 20, 3, 8, power_iterations=1, block=b, seed=2) for b in (1, 7)]
+    for got in ("s", "norm2"):
+        np.testing.assert_allclose(getattr(sk[0], got), getattr(sk[1], got), rtol=1e-10)
+    a = np.ascontiguousarray(data.reshape(23, 20, 3).transpose(2, 0, 1))
+    y, norm2 = factorize.range_block(a, [np.eye(20)[:, :8]] * 3)
+    assert y.shape == (3, 23, 8) and np.allclose(y, a[:, :, :8])
+    np.testing.assert_allclose(norm2, (a.astype(np.float64) ** 2).sum(axis=(1, 2)))
+    q = [np.linalg.qr(a[c].astype(np.float64))[0] for c in range(3)]  # (23, 20) each
+    np.testing.assert_allclose(factorize.projection_block(q, a), factorize.corange_block(q, a)
+                               .transpose(0, 2, 1))  # fmt: skip
+    full = factorize.sketch(read, 23, 20, 3, 20, block=5)
+    back = np.einsum("cnk,ck,ckp->cnp", full.u, full.s, full.vt)
+    np.testing.assert_allclose(back, a, atol=1e-5)

@@ -75,6 +75,43 @@ def _orth(y: np.ndarray) -> np.ndarray:
     return np.linalg.qr(y, mode="reduced")[0]
 
 
+# Per-block kernels: each takes one block of conditions ``a`` ((C, b, P) float32, as
+# ``_passes`` yields it) and returns that block's share; a pass is their rows stacked
+# (range_block) or their sum in block order (corange_block, projection_block), so any
+# engine that maps them over blocks and reduces in order gives the same factors.
+def range_block(a: np.ndarray, omega: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The block's rows of ``Y_c = A_c Omega_c`` and its squared norm per channel.
+
+    Parameters
+    ----------
+    a : (C, b, P) float32, one block of conditions
+    omega : C arrays (P, l) float64
+
+    Returns
+    -------
+    y : (C, b, l) float64; norm2 : (C,) float64
+    """
+    y = np.empty((a.shape[0], a.shape[1], omega[0].shape[1]))
+    norm2 = np.empty(a.shape[0])
+    for c in range(a.shape[0]):
+        ac = a[c].astype(np.float64)
+        y[c] = ac @ omega[c]
+        norm2[c] = float(np.einsum("ij,ij->", ac, ac))
+    return y, norm2
+
+
+def corange_block(q_rows: list[np.ndarray], a: np.ndarray) -> np.ndarray:
+    """The block's share of ``A_c^T Q_c``: (C, P, l) float64, from ``q_rows`` C arrays
+    (b, l) (the block's rows of ``Q_c``) and ``a`` (C, b, P) float32."""
+    return np.stack([(q.T @ a[c].astype(np.float64)).T for c, q in enumerate(q_rows)])
+
+
+def projection_block(q_rows: list[np.ndarray], a: np.ndarray) -> np.ndarray:
+    """The block's share of ``B_c = Q_c^T A_c``: (C, l, P) float64 (arguments as
+    :func:`corange_block`)."""
+    return np.stack([q.T @ a[c].astype(np.float64) for c, q in enumerate(q_rows)])
+
+
 def sketch(
     read: BlockReader,
     n: int,
@@ -88,6 +125,9 @@ def sketch(
     progress: Progress | None = None,
 ) -> Sketch:
     """Randomized SVD of every channel of a source of ``n`` conditions.
+
+    The passes over the data call :func:`range_block`, :func:`corange_block` and
+    :func:`projection_block` on each block of conditions, in order.
 
     Parameters
     ----------
@@ -108,33 +148,31 @@ def sketch(
         if progress is not None:
             progress(done, total, what)
 
-    y = np.zeros((n_channels, n, rank))
-    norm2 = np.zeros(n_channels)
-    for start, stop, a in _passes(read, n, block):
-        for c in range(n_channels):
-            ac = a[c].astype(np.float64)
-            y[c, start:stop] = ac @ omega[c]
-            norm2[c] += float(np.einsum("ij,ij->", ac, ac))
-        tick(stop - start, "factorize: range")
+    def range_pass(what: str) -> tuple[np.ndarray, np.ndarray]:
+        y = np.zeros((n_channels, n, rank))
+        norm2 = np.zeros(n_channels)
+        for start, stop, a in _passes(read, n, block):
+            y[:, start:stop], block_norm2 = range_block(a, omega)
+            norm2 += block_norm2
+            tick(stop - start, what)
+        return y, norm2
+
+    def summed_pass(kernel, shape: tuple[int, ...], what: str) -> np.ndarray:
+        out = np.zeros(shape)
+        for start, stop, a in _passes(read, n, block):
+            out += kernel([qc[start:stop] for qc in q], a)
+            tick(stop - start, what)
+        return out
+
+    y, norm2 = range_pass("factorize: range")
     q = [_orth(y[c]) for c in range(n_channels)]
     for _ in range(power_iterations):
-        z = np.zeros((n_channels, n_texels, rank))
-        for start, stop, a in _passes(read, n, block):
-            for c in range(n_channels):
-                z[c] += (q[c][start:stop].T @ a[c].astype(np.float64)).T
-            tick(stop - start, "factorize: power iteration")
+        z = summed_pass(corange_block, (n_channels, n_texels, rank), "factorize: power iteration")
         omega = [_orth(z[c]) for c in range(n_channels)]
         del z
-        for start, stop, a in _passes(read, n, block):
-            for c in range(n_channels):
-                y[c, start:stop] = a[c].astype(np.float64) @ omega[c]
-            tick(stop - start, "factorize: power iteration")
+        y, _ = range_pass("factorize: power iteration")
         q = [_orth(y[c]) for c in range(n_channels)]
-    bmat = np.zeros((n_channels, rank, n_texels))
-    for start, stop, a in _passes(read, n, block):
-        for c in range(n_channels):
-            bmat[c] += q[c][start:stop].T @ a[c].astype(np.float64)
-        tick(stop - start, "factorize: projection")
+    bmat = summed_pass(projection_block, (n_channels, rank, n_texels), "factorize: projection")
     u = np.empty((n_channels, n, rank))
     s = np.empty((n_channels, rank))
     vt = np.empty((n_channels, rank, n_texels))
