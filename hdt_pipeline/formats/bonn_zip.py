@@ -240,17 +240,16 @@ def _decode_jpeg(data: bytes, archive: str, name: str) -> np.ndarray | None:
         with Image.open(io.BytesIO(data), formats=("JPEG",)) as im:
             if im.mode not in _PILLOW_MODES:
                 return None
-            images.check_orientation(
-                archive, int(im.getexif().get(ExifTags.Base.Orientation, 1)), field=name
-            )
+            if "exif" in im.info:  # parsing EXIF costs a tenth of a small decode: only if any
+                orientation = im.getexif().get(ExifTags.Base.Orientation, 1)
+                images.check_orientation(archive, int(orientation), field=name)
             im.load()
             px = np.asarray(im)
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         raise ImageError(
             archive, f"cannot decode image (truncated or corrupt): {exc}", field=name
         ) from None
-    out = px.astype(np.float32)
-    out *= _INV255
+    out = np.multiply(px, _INV255, dtype=np.float32)  # one pass: uint8 -> float32 * (1/255)
     return out[:, :, None] if out.ndim == 2 else out
 
 
