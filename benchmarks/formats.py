@@ -406,7 +406,7 @@ def _rate_panel(ax, material: str, rows: list, what: str) -> None:
     ax.set_ylabel("relative RMSE over every condition")
     ax.set_title(f"Rate against error: {material}, {what}", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="center left")
+    ax.legend(fontsize=8, loc="lower right")
 
 
 # --------------------------------------------------------------------------- 4. UBO2014 size

@@ -41,7 +41,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="OBJ, PLY, STL, OFF or USD mesh; a USD asset gets an override layer over it "
         "(--flatten: one self-contained asset)",
     )
-    p.add_argument("--store", required=True, help="the .hdt store whose BTF is mapped")
+    p.add_argument(
+        "--store",
+        required=True,
+        help="the .hdt store whose BTF is mapped, or a UBO2014 .btf file (with --synthesis none)",
+    )
     p.add_argument("--out", required=True, help="the asset to write (.usda, .usd, .usdc)")
     add_options(p, MapParams)
     light = dict(action=_LightAction, dest="lights", default=[])

@@ -1,12 +1,14 @@
-"""What the renderer, the bake and the tile gather read texels from: a store or a ``.btf``.
+"""What the renderer, the bake, the map and the tile gather read texels from: a store or a
+``.btf``.
 
 Those readers need only a small interface, :class:`TexelSource`: the
 conditions, the texel shape, the colour attributes and ``read_conditions``.
 A :class:`~.reader.Store` has it; :class:`BtfSource` gives a UBO2014 ``.btf``
 file (:mod:`hdt_pipeline.formats.ubo2014_reader`) the same interface, so a
-factorized delivery renders without being ingested. :func:`open_source` picks
-by path, and :func:`~.reader.read_conditions` dispatches to the source's own
-``read_conditions`` for anything that is not a store.
+factorized delivery renders, maps (``hdt map``, flattened or as a USD override
+layer) and packages (``hdt package --target osl``) without being ingested.
+:func:`open_source` picks by path, and :func:`~.reader.read_conditions`
+dispatches to the source's own ``read_conditions`` for anything that is not a store.
 
 A ``.btf`` holds no synthesis (``--synthesis none`` only), its values are in
 the colour space the writer declared in its XML (else linear Rec.709), under
