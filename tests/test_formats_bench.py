@@ -25,7 +25,7 @@ def test_quick_formats_benchmark(tmp_path, hdt):
     ]  # fmt: skip
     assert all(r[3] > 0 and r[4] > 0 and r[5] == pytest.approx(r[4] / r[3]) for r in reads["rows"])
     assert len(peaks["rows"]) == 4 and all(r[5] > 50 for r in peaks["rows"])  # MB, measured
-    for rate in rates:
+    for material, rate in zip(("towel", "leather"), rates, strict=True):
         ks = [r[0] for r in rate["rows"][:-1]]
         assert ks == [4, 8, 16, 24, 32, 48, 64]
         assert rate["rows"][-1][0] == "float16 zarr (the store)"
@@ -33,7 +33,10 @@ def test_quick_formats_benchmark(tmp_path, hdt):
         assert np.all(np.diff(svd) < 0) and np.all(svd > 0)  # more components, less error
         for r in rate["rows"][:-1]:  # quick: every K's half file decoded and compared too
             assert r[4] == pytest.approx(r[3], rel=0.05, abs=1e-4)
-            assert r[2] > 1 and r[5] >= 1 and 0 < r[6] < 1
+            assert r[2] > 1 and r[5] >= 1 and r[6] > 0
+            # the leather's glossy conditions interpolate from so few kept ones worse than
+            # zero would (relative RMSE above 1, BENCHMARKS.md formats); the towel's do not
+            assert material == "leather" or r[6] < 1
     (row,) = ubo["rows"]
     assert row[4] > 0 and 0 < row[6] <= row[5] * 4 and row[9] > 50  # ms, CPU ms, peak MB
     assert len(result["checks"]) == 10
