@@ -19,11 +19,12 @@ Memory: ``Omega`` (texels x l), per channel ``Y`` (conditions x l) and ``B``
 (l x texels), all float64 (the error identity subtracts two close sums), plus one
 block of conditions (read as float32, one channel at a time in float64).
 
-Each pass is one task per block of conditions (:class:`_BlockProducts`: read
-the block, multiply) on the compute engine (:func:`hdt_pipeline.compute.current`:
-in process by default, or Dask workers, which then read the source
-themselves); the products are summed here in block order, so the factors are
-the same bytes on any engine. A task returns ``b x l`` (``A Omega``) or
+Each pass is one task per block of conditions (:class:`_BlockTask`: read the
+block, apply :func:`range_block`, :func:`corange_block` or :func:`projection_block`)
+on the compute engine (:func:`hdt_pipeline.compute.current`: in process by
+default, or Dask workers, which then read the source themselves); the shares are
+stacked or summed here in block order, so the factors are the same bytes on any
+engine. A task returns ``b x l`` (``A Omega``), ``texels x l`` (``A^T Q``) or
 ``l x texels`` (``Q^T A``) per channel; at most ``2 x workers`` are in flight.
 Every product and decomposition runs on one BLAS thread (:func:`one_blas_thread`):
 OpenBLAS's sums depend on its thread count, and the bytes must not.
@@ -86,49 +87,74 @@ def _block(read: BlockReader, start: int, stop: int) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True)
-class _BlockProducts:
-    """One pass's work on a block of conditions ``A_c`` (b x P per channel): a task.
+class _BlockTask:
+    """One pass's work on a block of conditions, as a task: read it, apply a per-block kernel.
 
-    With ``right`` (per channel P x l float64): ``A_c right_c`` and ``||A_c||^2``;
-    else the item's ``left`` (per channel b x l, rows of ``Q_c``): ``left_c^T A_c``.
+    With ``omega`` the kernel is :func:`range_block` (item's rows unused); else ``kernel``
+    (:func:`corange_block` or :func:`projection_block`) on the item's rows of ``Q_c``.
     """
 
     read: BlockReader
-    right: list[np.ndarray] | None = None
+    kernel: Callable | None = None
+    omega: list[np.ndarray] | None = None
 
-    def __call__(self, item: tuple[int, int, list[np.ndarray] | None]) -> list:
-        """(start, stop, left) -> per channel ``(A_c right_c, ||A_c||^2)`` or ``left_c^T A_c``."""
-        start, stop, left = item
+    def __call__(self, item: tuple[int, int, list[np.ndarray] | None]):
+        """(start, stop, q_rows or None) -> the kernel's share of the block."""
+        start, stop, q_rows = item
         a = _block(self.read, start, stop)
-        out = []
         with one_blas_thread():
-            for c in range(a.shape[0]):
-                ac = a[c].astype(np.float64)
-                if left is None:
-                    out.append((ac @ self.right[c], float(np.einsum("ij,ij->", ac, ac))))
-                else:
-                    out.append(left[c].T @ ac)
-        return out
+            if self.omega is not None:
+                return range_block(a, self.omega)
+            return self.kernel(q_rows, a)
 
 
-def _passes(
-    read: BlockReader,
-    n: int,
-    block: int,
-    right: list[np.ndarray] | None = None,
-    q: list[np.ndarray] | None = None,
-):
-    """One pass over the blocks on the engine: (start, stop, :class:`_BlockProducts` result)."""
+def _passes(read: BlockReader, n: int, block: int, task: _BlockTask, q=None):
+    """One pass over the blocks on the engine: (start, stop, the task's share), in block order."""
     bounds = [(start, min(n, start + block)) for start in range(0, n, block)]
     items = ((a, b, None if q is None else [qc[a:b] for qc in q]) for a, b in bounds)
-    for (start, stop), out in zip(
-        bounds, current().map(_BlockProducts(read, right), items), strict=True
-    ):
+    for (start, stop), out in zip(bounds, current().map(task, items), strict=True):
         yield start, stop, out
 
 
 def _orth(y: np.ndarray) -> np.ndarray:
     return np.linalg.qr(y, mode="reduced")[0]
+
+
+# Per-block kernels: each takes one block of conditions ``a`` ((C, b, P) float32, as
+# ``_block`` reads it) and returns that block's share; a pass is their rows stacked
+# (range_block) or their sum in block order (corange_block, projection_block), so any
+# engine that maps them over blocks and reduces in order gives the same factors.
+def range_block(a: np.ndarray, omega: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The block's rows of ``Y_c = A_c Omega_c`` and its squared norm per channel.
+
+    Parameters
+    ----------
+    a : (C, b, P) float32, one block of conditions
+    omega : C arrays (P, l) float64
+
+    Returns
+    -------
+    y : (C, b, l) float64; norm2 : (C,) float64
+    """
+    y = np.empty((a.shape[0], a.shape[1], omega[0].shape[1]))
+    norm2 = np.empty(a.shape[0])
+    for c in range(a.shape[0]):
+        ac = a[c].astype(np.float64)
+        y[c] = ac @ omega[c]
+        norm2[c] = float(np.einsum("ij,ij->", ac, ac))
+    return y, norm2
+
+
+def corange_block(q_rows: list[np.ndarray], a: np.ndarray) -> np.ndarray:
+    """The block's share of ``A_c^T Q_c``: (C, P, l) float64, from ``q_rows`` C arrays
+    (b, l) (the block's rows of ``Q_c``) and ``a`` (C, b, P) float32."""
+    return np.stack([(q.T @ a[c].astype(np.float64)).T for c, q in enumerate(q_rows)])
+
+
+def projection_block(q_rows: list[np.ndarray], a: np.ndarray) -> np.ndarray:
+    """The block's share of ``B_c = Q_c^T A_c``: (C, l, P) float64 (arguments as
+    :func:`corange_block`)."""
+    return np.stack([q.T @ a[c].astype(np.float64) for c, q in enumerate(q_rows)])
 
 
 def sketch(
@@ -144,6 +170,9 @@ def sketch(
     progress: Progress | None = None,
 ) -> Sketch:
     """Randomized SVD of every channel of a source of ``n`` conditions.
+
+    The passes over the data call :func:`range_block`, :func:`corange_block` and
+    :func:`projection_block` on each block of conditions, in order.
 
     Parameters
     ----------
@@ -170,32 +199,33 @@ def _sketch(read, n, n_texels, n_channels, rank, power_iterations, seed, block, 
         if progress is not None:
             progress(done, total, what)
 
-    y = np.zeros((n_channels, n, rank))
-    norm2 = np.zeros(n_channels)
-    for start, stop, out in _passes(read, n, block, right=omega):
-        for c, (rows, sq) in enumerate(out):
-            y[c, start:stop] = rows
-            norm2[c] += sq
-        tick(stop - start, "factorize: range")
+    def range_pass(what: str) -> tuple[np.ndarray, np.ndarray]:
+        y = np.zeros((n_channels, n, rank))
+        norm2 = np.zeros(n_channels)
+        for start, stop, (rows, block_norm2) in _passes(
+            read, n, block, _BlockTask(read, omega=omega)
+        ):
+            y[:, start:stop] = rows
+            norm2 += block_norm2
+            tick(stop - start, what)
+        return y, norm2
+
+    def summed_pass(kernel, shape: tuple[int, ...], what: str) -> np.ndarray:
+        out = np.zeros(shape)
+        for start, stop, share in _passes(read, n, block, _BlockTask(read, kernel), q):
+            out += share
+            tick(stop - start, what)
+        return out
+
+    y, norm2 = range_pass("factorize: range")
     q = [_orth(y[c]) for c in range(n_channels)]
     for _ in range(power_iterations):
-        z = np.zeros((n_channels, n_texels, rank))
-        for start, stop, out in _passes(read, n, block, q=q):
-            for c in range(n_channels):
-                z[c] += out[c].T
-            tick(stop - start, "factorize: power iteration")
+        z = summed_pass(corange_block, (n_channels, n_texels, rank), "factorize: power iteration")
         omega = [_orth(z[c]) for c in range(n_channels)]
         del z
-        for start, stop, out in _passes(read, n, block, right=omega):
-            for c, (rows, _) in enumerate(out):
-                y[c, start:stop] = rows
-            tick(stop - start, "factorize: power iteration")
+        y, _ = range_pass("factorize: power iteration")
         q = [_orth(y[c]) for c in range(n_channels)]
-    bmat = np.zeros((n_channels, rank, n_texels))
-    for start, stop, out in _passes(read, n, block, q=q):
-        for c in range(n_channels):
-            bmat[c] += out[c]
-        tick(stop - start, "factorize: projection")
+    bmat = summed_pass(projection_block, (n_channels, rank, n_texels), "factorize: projection")
     u = np.empty((n_channels, n, rank))
     s = np.empty((n_channels, rank))
     vt = np.empty((n_channels, rank, n_texels))
