@@ -141,6 +141,26 @@ def _extra(penalty, nearby, spread, cy, cx, gy, gx, own):
     return penalty[cy, cx] + spread * uses
 
 
+@njit(cache=True)
+def _try(cand, cy, cx, gy, gx, y, x, best, by, bx):
+    """One candidate centre (cy, cx) of texel (y, x) against the best so far.
+
+    ``cand`` = (target, feats, penalty, nearby, spread, radius, wrap, oy, ox): what
+    :func:`search` compares with, (oy, ox) the texel's centre in the input
+    field. Returns the new (best, by, bx); the earlier candidate keeps a tie.
+    """
+    target, feats, penalty, nearby, spread, radius, wrap, oy, ox = cand
+    if cy == by and cx == bx:
+        return best, by, bx
+    pen = _extra(penalty, nearby, spread, cy, cx, gy, gx, cy == oy and cx == ox)
+    if pen >= best:
+        return best, by, bx
+    d = pen + patch_cost(target, feats, y, x, cy, cx, radius, wrap, best - pen)
+    if d < best:
+        return d, cy, cx
+    return best, by, bx
+
+
 @njit(cache=True, parallel=True)
 def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed, samples):
     """M-step: for each output texel, the exemplar patch nearest its target patch.
@@ -185,8 +205,8 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
         for x in range(wo):
             by = nnf[y, x, 0]
             bx = nnf[y, x, 1]
-            oy, ox = by, bx
             gy, gx = y // cell, x // cell
+            cand = (target, feats, penalty, nearby, spread, radius, wrap, by, bx)
             best = _extra(penalty, nearby, spread, by, bx, gy, gx, True)
             best += patch_cost(target, feats, y, x, by, bx, radius, wrap, np.inf)
             for j in range(4):
@@ -200,16 +220,7 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
                 cx = nnf[qy, qx, 1] - dx
                 if cy < lo_y or cy > hi_y or cx < lo_x or cx > hi_x:
                     continue
-                if cy == by and cx == bx:
-                    continue
-                pen = _extra(penalty, nearby, spread, cy, cx, gy, gx, cy == oy and cx == ox)
-                if pen >= best:
-                    continue
-                d = pen + patch_cost(target, feats, y, x, cy, cx, radius, wrap, best - pen)
-                if d < best:
-                    best = d
-                    by = cy
-                    bx = cx
+                best, by, bx = _try(cand, cy, cx, gy, gx, y, x, best, by, bx)
             span = max(h, w)
             for s in range(samples):
                 r = hash_uniform(seed, y * wo + x, s)
@@ -218,16 +229,7 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
                 cy = _clamp(by + ry, lo_y, hi_y)
                 cx = _clamp(bx + rx, lo_x, hi_x)
                 span = max(1, span // 2)
-                if cy == by and cx == bx:
-                    continue
-                pen = _extra(penalty, nearby, spread, cy, cx, gy, gx, cy == oy and cx == ox)
-                if pen >= best:
-                    continue
-                d = pen + patch_cost(target, feats, y, x, cy, cx, radius, wrap, best - pen)
-                if d < best:
-                    best = d
-                    by = cy
-                    bx = cx
+                best, by, bx = _try(cand, cy, cx, gy, gx, y, x, best, by, bx)
             out[y, x, 0] = by
             out[y, x, 1] = bx
             cost[y, x] = best
