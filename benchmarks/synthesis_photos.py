@@ -3,12 +3,13 @@
 Each photograph is cropped to :data:`CROP` x :data:`CROP` (its top-left corner),
 made a single-condition store and analysed with ``hdt analyze`` defaults, as a
 new user would; every method synthesizes a :data:`TILE` x :data:`TILE` tile
-(default parameters) for each seed, and Resynthesizer (the peer) fills the same
-tile from the same 8-bit pixels. Every tile is scored on the 8-bit exemplar's
-values: (a)-(c) of :mod:`hdt_pipeline.synthesis.metrics`, the perceptual
-statistic of :mod:`hdt_pipeline.synthesis.perceptual` and the visible
-repetition of :mod:`hdt_pipeline.synthesis.repetition` (the peer through the
-source map recovered from its pixels).
+(default parameters; :data:`EXTRA` adds rows with others) for each seed, and
+Resynthesizer (the peer) fills the same tile from the same 8-bit pixels.
+Every tile is scored on the 8-bit exemplar's values: (a)-(c) of
+:mod:`hdt_pipeline.synthesis.metrics`, the perceptual statistic of
+:mod:`hdt_pipeline.synthesis.perceptual` and the visible repetition of
+:mod:`hdt_pipeline.synthesis.repetition` (the peer through the source map
+recovered from its pixels).
 
 :data:`TUNING` are the photographs the constants of the new method and
 statistics were chosen on (by measuring and by looking); :data:`HELD_OUT` were
@@ -70,8 +71,14 @@ PHOTOS_ENV = "HDT_BENCH_PHOTOS"
 CROP = 128
 TILE = 512
 PEER = "Resynthesizer 1.2"
+#: Extra rows: label -> parameters, beside each method's defaults.
+EXTRA = {"hybrid, reuse 0, no jitter": {"method": "hybrid", "reuse": 0.0, "jitter": False}}
 #: The statistics of the table, all 0 = perfect.
 STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repetition")
+#: The statistics the default must be no worse than the peer on; visible repetition is judged
+#: against its threshold instead (the issue's goal: no worse on (a)-(c) and the perceptual
+#: statistic, and not visibly repetitive).
+AGAINST_PEER = STATISTICS[:4]
 #: (photograph, synthesizer) -> visibly repetitive, judged by looking at the seed-0 tiles
 #: of the tuning set (their contact sheets, photo_NAME.png).
 #: Only tiles looked at in full are listed; the texture-optimization tiles changed after
@@ -154,11 +161,12 @@ def run_photo(
     feats, _ = load_features(store, exemplar.shape[:2])
     distinct = distinctive_blocks(exemplar)
     results, shown = {}, {"exemplar": exemplar}
-    for method in SYNTHESIS_METHODS.names:
+    configs = {**{m: {"method": m} for m in SYNTHESIS_METHODS.names}, **EXTRA}
+    for method, extra in configs.items():
         report(progress, 0, 1, f"photographs: {name} {method}")
         rows = []
         for seed in range(seeds):
-            p = SynthesisParams(width=tile, height=tile, method=method, seed=seed)
+            p = SynthesisParams(width=tile, height=tile, seed=seed, **extra)
             t0 = time.perf_counter()
             smap = synthesize_map(feats, p)
             dt = time.perf_counter() - t0
@@ -228,10 +236,13 @@ def photos_table(
                     ]
                 )
             if PEER in res:
-                worse = [k for k in STATISTICS if res[default][k] > res[PEER][k]]
+                worse = [k for k in AGAINST_PEER if res[default][k] > res[PEER][k]]
+                against = "every statistic of (a)-(c) and perceptual"
+                against += "; worse on " * bool(worse)
                 checks[
-                    f"{label} {name}: the default ({default}) no worse than {PEER} on every "
-                    "statistic" + (f"; worse on {', '.join(worse)}" if worse else "")
+                    f"{label} {name}: the default ({default}) no worse than {PEER} on "
+                    + against
+                    + ", ".join(worse)
                 ] = not worse
             checks[f"{label} {name}: the default ({default}) not visibly repetitive (any seed)"] = (
                 res[default]["visible"] == 0

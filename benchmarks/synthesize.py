@@ -31,7 +31,7 @@ Methods x materials
 Fig. 10(c)
     ``towel`` on the paper's full grid (127 x 127 = 16,129 conditions) at
     64 x 64. Analyses keeping 16,129 / 2,048 / 256 conditions each feed the
-    hybrid synthesis of a 128 x 128 tile with the same 96 seeds (32 left the
+    synthesis, by every method, of a 128 x 128 tile with the same 96 seeds (32 left the
     standard error of a difference at ~3 %, too close to the 5 % tolerance); every
     tile is scored on the full BTF (the same seeded sample of 128 conditions
     for all), reported as mean +- standard error over the seeds. Target: every
@@ -284,49 +284,60 @@ def methods_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
 
 
 def fig10c_table(sz: Sizes, workdir: Path, progress: ProgressFn | None):
-    """Hybrid synthesis from analyses keeping fewer and fewer conditions."""
+    """Every method's synthesis from analyses keeping fewer and fewer conditions."""
     store = capture_store(workdir / "fig10c.hdt", "towel", sz.fig_grid, sz.fig_exemplar)
     n = open_store(store).n
     keeps = [n, round(n * 2048 / 16129), round(n * 256 / 16129)]
-    rows, means = [], []
+    means: dict[str, list[dict]] = {m: [] for m in METHODS}
+    analysis_s = []
     for i, keep in enumerate(keeps):
         report(progress, i, len(keeps), f"fig 10(c): keep {keep}")
         t0 = time.perf_counter()
         analysed(store, keep)
-        t_an = time.perf_counter() - t0
+        analysis_s.append(round(time.perf_counter() - t0, 1))
         res = _run_methods(
-            store, sz.fig_tile, sz.fig_seeds, sz.fig_patch, _configs("hybrid"), FIG10_CONDITIONS
+            store, sz.fig_tile, sz.fig_seeds, sz.fig_patch, _configs(*METHODS), FIG10_CONDITIONS
         )
-        r = res["hybrid"]
-        means.append(r)
-        rows.append(
-            [keep, *(f"{r[m]:.5f} +- {r[m + '_sem']:.5f}" for m in METRICS), round(t_an, 1)]
-        )
-    base = {m: max(means[0][m], 1e-12) for m in METRICS}
-    signed = {m: (means[2][m] - means[0][m]) / base[m] for m in METRICS}
-    # standard error of the difference of two independent means, relative
-    diff_se = {
-        m: float(np.hypot(means[0][m + "_sem"], means[2][m + "_sem"])) / base[m] for m in METRICS
-    }
+        for method in METHODS:
+            means[method].append(res[method])
+    rows, checks = [], {}
     label = f"{keeps[2]} vs {keeps[0]}: relative difference +- its standard error (+ = worse)"
-    rows.append([label, *(f"{signed[m]:+.1%} +- {diff_se[m]:.1%}" for m in METRICS), ""])
-    checks = {
-        f"fig 10(c): {keeps[2]} kept within 5 % of {keeps[0]} on {m}": abs(signed[m])
-        <= FIG10_TOLERANCE
-        for m in METRICS
-    }
+    for method in METHODS:
+        for keep, r, t_an in zip(keeps, means[method], analysis_s, strict=True):
+            rows.append(
+                [method, keep, *(f"{r[m]:.5f} +- {r[m + '_sem']:.5f}" for m in METRICS), t_an]
+            )
+        full, few = means[method][0], means[method][2]
+        base = {m: max(full[m], 1e-12) for m in METRICS}
+        signed = {m: (few[m] - full[m]) / base[m] for m in METRICS}
+        # standard error of the difference of two independent means, relative
+        diff_se = {m: float(np.hypot(full[m + "_sem"], few[m + "_sem"])) / base[m] for m in METRICS}
+        rows.append(
+            [method, label, *(f"{signed[m]:+.1%} +- {diff_se[m]:.1%}" for m in METRICS), ""]
+        )
+        for m in METRICS:
+            checks[f"fig 10(c), {method}: {keeps[2]} kept within 5 % of {keeps[0]} on {m}"] = (
+                abs(signed[m]) <= FIG10_TOLERANCE
+            )
     table = Table(
-        title=f"Fig. 10(c): hybrid synthesis from analyses keeping {keeps[0]:,} / {keeps[1]:,} / "
+        title=f"Fig. 10(c): synthesis from analyses keeping {keeps[0]:,} / {keeps[1]:,} / "
         f"{keeps[2]:,} conditions, scored on the full BTF",
-        columns=["kept", "(a) patch coherence", "(b) seam error", "(c) structure", "analysis s"],
+        columns=[
+            "method",
+            "kept",
+            "(a) patch coherence",
+            "(b) seam error",
+            "(c) structure",
+            "analysis s",
+        ],
         rows=rows,
         note=f"towel on grid {sz.fig_grid} ({n} conditions) at {sz.fig_exemplar}x"
         f"{sz.fig_exemplar}; {sz.fig_tile}x{sz.fig_tile} tiles, patch {sz.fig_patch}, overlap "
-        f"{sz.fig_patch // 3}; mean +- standard error over seeds 0..{sz.fig_seeds - 1} (the "
-        f"same seeds for every analysis); every tile scored on the same seeded sample of "
-        f"{FIG10_CONDITIONS} conditions of the full store. Different features change which "
-        "patches are drawn, so a difference within about two of its standard errors is seed "
-        "noise, not an effect of the analysis.",
+        f"{sz.fig_patch // 3}, otherwise default parameters; mean +- standard error over seeds "
+        f"0..{sz.fig_seeds - 1} (the same seeds for every analysis and method); every tile scored "
+        f"on the same seeded sample of {FIG10_CONDITIONS} conditions of the full store. Different "
+        "features change which patches are drawn, so a difference within about two of its "
+        "standard errors is seed noise, not an effect of the analysis.",
     )
     return table, checks
 

@@ -29,7 +29,7 @@ from hdt_pipeline.synthesis.metrics import (
 )
 from hdt_pipeline.synthesis.overlap import OverlapSearch
 from hdt_pipeline.synthesis.pixel import k_coherence
-from hdt_pipeline.synthesis.quilt import axis_layout
+from hdt_pipeline.synthesis.quilt import axis_layout, reuse_penalty
 from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.tiles import gather, tile_conditions
 
@@ -99,15 +99,56 @@ def test_any_size_gives_an_in_range_map(feats, method, size):
     assert smap[..., 1].min() >= 0 and smap[..., 1].max() < feats.shape[1]
 
 
-@pytest.mark.parametrize("length,wrap", [(37, False), (64, False), (12, False), (37, True)])
-def test_axis_layout_covers_the_output(length, wrap):
-    lay = axis_layout(length, 12, 4, wrap)
+@pytest.mark.parametrize(
+    "length,wrap,shift",
+    [(37, False, 0), (64, False, 0), (12, False, 0), (37, True, 0), (37, False, 3), (64, True, 7)],
+)
+def test_axis_layout_covers_the_output(length, wrap, shift):
+    lay = axis_layout(length, 12, 4, wrap, shift)
     assert lay.canvas >= length
-    assert lay.starts[0] == 0 and lay.starts[-1] + 12 >= (length if not wrap else 0)
-    assert np.all(lay.before[1:] >= 4)
+    covered = np.zeros(lay.canvas, bool)
+    for s0 in lay.starts:
+        covered[(s0 + np.arange(12)) % lay.canvas] = True
+    assert covered[:length].all()
+    assert np.all(np.diff(lay.starts) > 0) and np.all(lay.before[1:] >= 4)
     if wrap:
         assert lay.canvas == length and lay.after[-1] >= 4
         assert lay.before[1:].max() + lay.after[-1] <= 12
+        assert lay.starts[0] == shift
+    else:
+        assert lay.starts[0] == 0 and (shift == 0 or lay.starts[1] == shift)
+
+
+def test_reuse_penalty_is_the_shared_window_area(rng):
+    sources = rng.integers(0, 20, (5, 2))
+    got = reuse_penalty(sources, (20, 20), 6)
+    want = np.zeros((20, 20))
+    for qy in range(20):
+        for qx in range(20):
+            for sy, sx in sources:
+                a = np.zeros((30, 30), bool)
+                b = np.zeros((30, 30), bool)
+                a[qy : qy + 6, qx : qx + 6] = True
+                b[sy : sy + 6, sx : sx + 6] = True
+                want[qy, qx] += (a & b).sum() / 36
+    np.testing.assert_allclose(got, want)
+
+
+def _nearby_duplicates(smap: np.ndarray, cell: int) -> int:
+    """Texels of each ``cell x cell`` block whose source another texel of the block shares."""
+    keys = smap[..., 0].astype(np.int64) * 1000 + smap[..., 1]
+    h, w = keys.shape
+    blocks = keys.reshape(h // cell, cell, w // cell, cell).swapaxes(1, 2).reshape(-1, cell**2)
+    return sum(b.size - np.unique(b).size for b in blocks)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_reuse_cost_spreads_the_sources_of_nearby_patches(feats, seed):
+    base = {"width": 96, "height": 96, "method": "quilt", "seed": seed, **SMALL}
+    plain = synthesize_map(feats, SynthesisParams(**base, reuse=0.0))
+    spread = synthesize_map(feats, SynthesisParams(**base, reuse=0.3))
+    # within one exemplar side (32), fewer output texels show the same exemplar texel
+    assert _nearby_duplicates(spread, 32) < 0.85 * _nearby_duplicates(plain, 32)
 
 
 def test_patch_interiors_are_exemplar_copies(feats):

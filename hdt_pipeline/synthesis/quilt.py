@@ -2,9 +2,18 @@
 
 Patches of side ``patch`` are laid in raster order on a grid with ``overlap``
 texels shared between neighbours. Each new patch is drawn at random among the
-exemplar positions whose error over the already-filled texels of its window is
-within ``(1 + tolerance)`` of the best, then joined to its neighbours along a
-minimum-error boundary cut on every side it overlaps.
+exemplar positions whose cost is within ``(1 + tolerance)`` of the best, then
+joined to its neighbours along a minimum-error boundary cut on every side it
+overlaps. The cost is the error over the already-filled texels of its window
+plus, with ``reuse`` > 0, a penalty for taking again an exemplar region that a
+patch already placed nearby took (:func:`reuse_penalty`; an occurrence term in
+the spirit of Kaspar et al. 2015's spatial uniformity): on a small exemplar the
+overlap search alone keeps choosing the same few continuations, and the same
+region copied twice close together is the repetition an eye sees first.
+
+With ``jitter``, each row of patches after the first is shifted along by a
+random part of the step (:func:`axis_layout`), so that the patch corners do
+not line up into a lattice an eye follows across the tile.
 
 Output sizes that are not a multiple of the patch step are quilted on a
 slightly larger canvas and cropped. A tileable tile is quilted on a torus of
@@ -31,6 +40,10 @@ if TYPE_CHECKING:
     from .params import SynthesisParams
 
 
+#: A placed patch is nearby when its centre is at most this many exemplar sides (the larger) away.
+REUSE_REACH = 1.0
+
+
 @dataclasses.dataclass(frozen=True)
 class AxisLayout:
     """Where the patches start along one axis and how much they overlap.
@@ -49,22 +62,34 @@ class AxisLayout:
     after: np.ndarray
 
 
-def axis_layout(length: int, patch: int, overlap: int, wrap: bool) -> AxisLayout:
-    """Patch starts covering ``length`` texels (see the module docstring)."""
+def axis_layout(length: int, patch: int, overlap: int, wrap: bool, shift: int = 0) -> AxisLayout:
+    """Patch starts covering ``length`` texels (see the module docstring).
+
+    ``shift`` (in ``[0, patch - overlap)``) moves the layout along by that many
+    texels: on a torus every start moves (and the order starts again after the
+    wrap); otherwise the first patch stays at 0 and the rest follow a layout of
+    ``length - shift`` texels starting at ``shift``, so every overlap stays at
+    least ``overlap``.
+    """
     step = patch - overlap
     if wrap:
         n = math.ceil(length / step)
-        starts = (np.arange(n) * length) // n
+        starts = np.sort(((np.arange(n) * length) // n + shift) % length)
         canvas = length
     else:
         n = max(1, math.ceil((length - overlap) / step))
-        starts = np.arange(n) * step
+        if shift and n > 1:
+            rest = axis_layout(length - shift, patch, overlap, False)
+            starts = np.concatenate([[0], rest.starts + shift])
+            n = starts.size
+        else:
+            starts = np.arange(n) * step
         canvas = int(starts[-1]) + patch
     before = np.zeros(n, dtype=np.int64)
     before[1:] = patch - np.diff(starts)
     after = np.zeros(n, dtype=np.int64)
     if wrap:
-        after[-1] = patch - (length - starts[-1])
+        after[-1] = patch - (length - starts[-1] + starts[0])
     return AxisLayout(starts.astype(np.int64), canvas, before, after)
 
 
@@ -78,6 +103,42 @@ def check_patch_fits(feats: np.ndarray, params: SynthesisParams) -> None:
         )
 
 
+def reuse_penalty(sources: np.ndarray, shape: tuple[int, int], patch: int) -> np.ndarray:
+    """How much of each candidate's exemplar window nearby patches already took.
+
+    Parameters
+    ----------
+    sources : (n, 2) int, the exemplar positions (top-left) of the nearby placed patches
+    shape : (ny, nx), the candidate positions (exemplar size - patch + 1)
+    patch : the patch side
+
+    Returns
+    -------
+    (ny, nx) float64 >= 0: for each candidate, the sum over the nearby patches
+    of the area its ``patch x patch`` window shares with theirs, in patch areas
+    (1 = the same window once). The shared area is the product of the 1D
+    overlaps, so the sum is a product of per-axis overlap tables (``einsum``'s
+    own loops, not BLAS, so that the sum's order and bits do not depend on the
+    thread count).
+    """
+    p = float(patch)
+    rows = np.maximum(p - np.abs(np.arange(shape[0])[:, None] - sources[None, :, 0]), 0.0) / p
+    cols = np.maximum(p - np.abs(np.arange(shape[1])[:, None] - sources[None, :, 1]), 0.0) / p
+    return np.einsum("in,jn->ij", rows, cols)
+
+
+def _nearby(placed: list, y: int, x: int, reach: float, canvas: tuple[int, int], wrap: bool):
+    """The exemplar positions of the placed patches whose window centre is within ``reach``."""
+    if not placed:
+        return np.zeros((0, 2), np.int64)
+    arr = np.asarray(placed, np.int64)
+    dy = np.abs(arr[:, 0] - y)
+    dx = np.abs(arr[:, 1] - x)
+    if wrap:
+        dy, dx = np.minimum(dy, canvas[0] - dy), np.minimum(dx, canvas[1] - dx)
+    return arr[dy * dy + dx * dx <= reach * reach, 2:]
+
+
 def place_patches(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +147,7 @@ def place_patches(
     Parameters
     ----------
     feats : (H, W, K) float32, normalised exemplar features (mean energy 1)
-    params : the tile size, patch, overlap, tolerance, seed, tileable
+    params : the tile size, patch, overlap, tolerance, reuse, jitter, seed, tileable
 
     Returns
     -------
@@ -100,24 +161,36 @@ def place_patches(
     p = params.patch
     wrap = params.tileable
     rows_l = axis_layout(params.height, p, params.overlap, wrap)
-    cols_l = axis_layout(params.width, p, params.overlap, wrap)
-    hc, wc = rows_l.canvas, cols_l.canvas
+    step = p - params.overlap
+    shifts = rng.integers(0, step, rows_l.starts.size) if params.jitter else np.zeros(1, int)
+    shifts[0] = 0
+    row_cols = [axis_layout(params.width, p, params.overlap, wrap, int(s)) for s in shifts]
+    hc, wc = rows_l.canvas, max(c.canvas for c in row_cols)
     canvas = np.zeros((hc, wc, feats.shape[2]), np.float32)
     smap = np.zeros((hc, wc, 2), np.int32)
     filled = np.zeros((hc, wc), bool)
     over = np.zeros((hc, wc), np.float32)
     search = OverlapSearch(feats, p)
+    reach = REUSE_REACH * max(feats.shape[:2])
+    placed: list[tuple[int, int, int, int]] = []  # window (row, col) on the canvas, source
     n_rows = rows_l.starts.size
     for i, y0 in enumerate(rows_l.starts):
+        cols_l = row_cols[i % len(row_cols)]
         for j, x0 in enumerate(cols_l.starts):
             old, known = read_window(canvas, filled, y0, x0, p)
             if known.any():
-                err = search.errors(old, known)
-                best = float(err.min())
-                pool = np.flatnonzero(err.ravel() <= best * (1.0 + params.tolerance))
+                cost = search.errors(old, known)
+                if params.reuse > 0:
+                    near = _nearby(placed, y0, x0, reach, (hc, wc), wrap)
+                    # two unrelated texels are 2 apart (unit-energy features)
+                    unrelated = 2.0 * float(known.sum())
+                    cost = cost + params.reuse * unrelated * reuse_penalty(near, cost.shape, p)
+                best = float(cost.min())
+                pool = np.flatnonzero(cost.ravel() <= best * (1.0 + params.tolerance))
                 qy, qx = divmod(int(pool[rng.integers(pool.size)]), search.nx)
             else:
                 qy, qx = int(rng.integers(search.ny)), int(rng.integers(search.nx))
+            placed.append((int(y0), int(x0), qy, qx))
             diff = window_error(old, known, feats, qy, qx)
             widths = (rows_l.before[i], cols_l.before[j], rows_l.after[i], cols_l.after[j])
             take = cut_mask(diff, widths) | ~known
