@@ -61,8 +61,11 @@ def test_sampled_structure_reads_the_whole_tile_when_it_fits_a_window(vals):
 
 
 def test_sampled_structure_estimates_the_full_one(vals):
-    # windows of the tile see the same autocorrelation as the whole tile, near enough
-    smap = quilted(vals, 240, False)
+    # windows of the tile see the same autocorrelation as the whole tile, near enough;
+    # plain placement: on this 32 x 32 exemplar the reuse cost halves the blob lattice's
+    # structure, which leaves too little margin against noise for the second check
+    plain = {"reuse": 0.0, "jitter": False, **SMALL}
+    smap = synthesize_map(vals, SynthesisParams(width=240, height=240, method="quilt", **plain))
     lag = 16
     corners = M.windows(smap.shape[:2], M.WINDOW_LAGS * lag, M.SAMPLE_WINDOWS, False)
     full = M.structure_distance(vals, None, False, smap)
