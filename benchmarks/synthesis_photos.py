@@ -71,37 +71,35 @@ PHOTOS_ENV = "HDT_BENCH_PHOTOS"
 CROP = 128
 TILE = 512
 PEER = "Resynthesizer 1.2"
-#: Extra rows: label -> parameters, beside each method's defaults.
-EXTRA = {"hybrid, reuse 0, no jitter": {"method": "hybrid", "reuse": 0.0, "jitter": False}}
 #: The statistics of the table, all 0 = perfect.
 STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repetition")
 #: The statistics the default must be no worse than the peer on; visible repetition is judged
 #: against its threshold instead (the issue's goal: no worse on (a)-(c) and the perceptual
 #: statistic, and not visibly repetitive).
 AGAINST_PEER = STATISTICS[:4]
+#: The row of the hybrid method as it was before the reuse cost and the staggered rows
+#: (its tiles are the ones the calibration below judged).
+PLAIN_HYBRID = "hybrid, reuse 0, no jitter"
+#: Extra rows: label -> parameters, beside each method's defaults.
+EXTRA = {PLAIN_HYBRID: {"method": "hybrid", "reuse": 0.0, "jitter": False}}
 #: (photograph, synthesizer) -> visibly repetitive, judged by looking at the seed-0 tiles
 #: of the tuning set (their contact sheets, photo_NAME.png).
-#: Only tiles looked at in full are listed; the texture-optimization tiles changed after
-#: the calibration (they are judged in BENCHMARKS.md from this run's sheets instead).
+#: Only tiles looked at in full are listed. The quilting tiles judged for the calibration
+#: were made before the reuse cost and the staggered rows (BENCHMARKS.md keeps those
+#: verdicts); the hybrid ones are the plain-placement row's, which reproduces them.
 VERDICTS: dict[tuple[str, str], bool] = {
     ("grass", "pixel"): False,  # a faint diagonal grain, no copy stands out
-    ("grass", "quilt"): True,  # the bright leaves repeat in rows on a lattice
-    ("grass", "hybrid"): True,
+    ("grass", PLAIN_HYBRID): True,  # the bright leaves repeat in rows on a lattice
     ("grass", PEER): False,
     ("brick", "pixel"): True,  # one column of small bricks repeated side by side
-    ("brick", "quilt"): False,  # a brick wall: copies of bricks read as the wall's own period
-    ("brick", "hybrid"): False,
+    ("brick", PLAIN_HYBRID): False,  # a brick wall: copies of bricks read as its own period
     ("brick", PEER): False,
     ("metal", "pixel"): False,
-    ("metal", "quilt"): True,  # the same bright ridges recur every few hundred texels
-    ("metal", "hybrid"): True,
+    ("metal", PLAIN_HYBRID): True,  # the same bright ridges recur every few hundred texels
     ("metal", PEER): False,
     ("nuts", "pixel"): False,
-    ("nuts", "quilt"): True,  # the same group of three nuts recurs
-    ("reptil_skin", "quilt"): False,  # regular scales hide the copies
     ("reptil_skin", PEER): False,
     ("text", "pixel"): False,
-    ("text", "quilt"): True,  # "a function a function a function"
 }
 
 
