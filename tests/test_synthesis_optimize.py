@@ -195,7 +195,9 @@ def test_uniformity_spreads_the_exemplar_use(feats):
     for u in (0.0, 0.05):
         smap = synthesize_map(feats, SynthesisParams(**base, uniformity=u))
         flat = smap[..., 0].astype(np.int64) * feats.shape[1] + smap[..., 1]
-        counts.append(np.bincount(flat.ravel()).max())
+        # concentration of the use: the sum of squared use counts (the largest count alone
+        # moves by one texel either way since the quilted start spreads its sources too)
+        counts.append(int(np.sum(np.bincount(flat.ravel()) ** 2)))
     assert counts[1] < counts[0]
 
 
