@@ -77,29 +77,35 @@ STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repet
 #: against its threshold instead (the issue's goal: no worse on (a)-(c) and the perceptual
 #: statistic, and not visibly repetitive).
 AGAINST_PEER = STATISTICS[:4]
-#: The row of the hybrid method as it was before the reuse cost and the staggered rows
-#: (its tiles are the ones the calibration below judged).
-PLAIN_HYBRID = "hybrid, reuse 0, no jitter"
-#: Extra rows: label -> parameters, beside each method's defaults.
-EXTRA = {PLAIN_HYBRID: {"method": "hybrid", "reuse": 0.0, "jitter": False}}
+#: Extra rows: label -> parameters, beside each method's defaults: the patch methods with the
+#: reuse cost and staggered rows (off by default).
+EXTRA = {
+    "quilt --reuse 0.3 --jitter": {"method": "quilt", "reuse": 0.3, "jitter": True},
+    "hybrid --reuse 0.3 --jitter": {"method": "hybrid", "reuse": 0.3, "jitter": True},
+}
 #: (photograph, synthesizer) -> visibly repetitive, judged by looking at the seed-0 tiles
 #: of the tuning set (their contact sheets, photo_NAME.png).
-#: Only tiles looked at in full are listed. The quilting tiles judged for the calibration
-#: were made before the reuse cost and the staggered rows (BENCHMARKS.md keeps those
-#: verdicts); the hybrid ones are the plain-placement row's, which reproduces them.
+#: Only tiles looked at in full are listed; the texture-optimization tiles changed after
+#: the calibration (they are judged in BENCHMARKS.md from this run's sheets instead).
 VERDICTS: dict[tuple[str, str], bool] = {
     ("grass", "pixel"): False,  # a faint diagonal grain, no copy stands out
-    ("grass", PLAIN_HYBRID): True,  # the bright leaves repeat in rows on a lattice
+    ("grass", "quilt"): True,  # the bright leaves repeat in rows on a lattice
+    ("grass", "hybrid"): True,
     ("grass", PEER): False,
     ("brick", "pixel"): True,  # one column of small bricks repeated side by side
-    ("brick", PLAIN_HYBRID): False,  # a brick wall: copies of bricks read as its own period
+    ("brick", "quilt"): False,  # a brick wall: copies of bricks read as the wall's own period
+    ("brick", "hybrid"): False,
     ("brick", PEER): False,
     ("metal", "pixel"): False,
-    ("metal", PLAIN_HYBRID): True,  # the same bright ridges recur every few hundred texels
+    ("metal", "quilt"): True,  # the same bright ridges recur every few hundred texels
+    ("metal", "hybrid"): True,
     ("metal", PEER): False,
     ("nuts", "pixel"): False,
+    ("nuts", "quilt"): True,  # the same group of three nuts recurs
+    ("reptil_skin", "quilt"): False,  # regular scales hide the copies
     ("reptil_skin", PEER): False,
     ("text", "pixel"): False,
+    ("text", "quilt"): True,  # "a function a function a function"
 }
 
 

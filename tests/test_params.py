@@ -71,9 +71,6 @@ def test_options_take_defaults_from_the_dataclass():
     args = p.parse_args(["--k", "2", "--tileable", "--max-features", "8"])
     want = SynthesisParams(k=2, tileable=True, max_features=8)
     assert options.build(SynthesisParams, args) == want
-    # a switch that is on by default is turned off by --no-NAME
-    assert options.build(SynthesisParams, p.parse_args(["--no-jitter"])).jitter is False
-    assert options.build(SynthesisParams, p.parse_args(["--jitter"])).jitter is True
     text = p.format_help()
     assert "(default: 0.15; range [0, 2])" in text  # --threshold, from the field's metadata
     assert "hybrid: quilting" in text  # the registry's summaries

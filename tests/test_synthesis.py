@@ -203,11 +203,13 @@ import numpy as np
 from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.synthesis import SynthesisParams
 small, big = np.load(sys.argv[1]), np.load(sys.argv[2])
-jobs = [(small, 12, "pixel", False), (small, 12, "pixel", True), (small, 12, "hybrid", True),
-        (big, 16, "quilt", False), (big, 16, "hybrid", True)]
-for feats, patch, method, tileable in jobs:
+spread = {"reuse": 0.3, "jitter": True}
+jobs = [(small, 12, "pixel", False, {}), (small, 12, "pixel", True, {}),
+        (small, 12, "hybrid", True, {}), (big, 16, "quilt", False, {}),
+        (big, 16, "hybrid", True, {}), (big, 16, "hybrid", True, spread)]
+for feats, patch, method, tileable, extra in jobs:
     p = SynthesisParams(width=48, height=44, method=method, seed=5, tileable=tileable,
-                        patch=patch, overlap=4)
+                        patch=patch, overlap=4, **extra)
     print(method, tileable, hashlib.sha256(synthesize_map(feats, p).tobytes()).hexdigest())
 """
 
@@ -238,7 +240,7 @@ def test_byte_identical_across_thread_counts(feats, tmp_path):
             check=True,
         )
         outs.append(proc.stdout)
-    assert len(set(outs[0].splitlines())) == 5
+    assert len(set(outs[0].splitlines())) == 6
     assert outs[0] == outs[1]
 
 

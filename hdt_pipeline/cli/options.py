@@ -96,8 +96,8 @@ def add_options(
             continue
         kind = kinds[f.name][0]
         kw: dict[str, Any] = {"dest": f.name, "default": None, "help": _help(f)}
-        if kind is bool:  # a field that is on by default also takes --no-NAME
-            kw["action"] = argparse.BooleanOptionalAction if f.default is True else "store_true"
+        if kind is bool:
+            kw["action"] = "store_true"
         else:
             length = _vector_length(kind)
             kw["type"] = str if length else kind

@@ -56,19 +56,20 @@ class SynthesisParams:
         "error is within ``(1 + tolerance)`` of the best.",
     )
     reuse: float = param(
-        0.3,
+        0.0,
         "quilt, hybrid: cost of taking again an exemplar region a nearby patch took",
         lo=0.0,
         hi=4.0,
         notes="A candidate patch pays this much (times the overlap error of an unrelated\n"
         "patch) for each patch area its exemplar window shares with the windows of\n"
         "the patches already placed within an exemplar side of it; 0 = plain\n"
-        "Efros-Freeman quilting. The default is the smallest of 0.05, 0.2, 0.3, 0.5\n"
-        "that left no tuning photograph's hybrid tile visibly repetitive\n"
-        "(BENCHMARKS.md, synthesize).",
+        "Efros-Freeman quilting (the default: on the procedural BTF materials any\n"
+        "reuse cost loses patch coherence, see BENCHMARKS.md, synthesize). 0.3 with\n"
+        "``jitter`` is the smallest of 0.05, 0.2, 0.3, 0.5 that left no tuning\n"
+        "photograph's hybrid tile visibly repetitive.",
     )
     jitter: bool = param(
-        True,
+        False,
         "quilt, hybrid: shift each row of patches by a random part of the step",
         notes="Staggers the patch grid: the rows after the first start a random\n"
         "fraction of the patch step along, so that patch corners and the seams between\n"
