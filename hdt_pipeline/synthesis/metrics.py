@@ -124,12 +124,29 @@ def patch_coherence(
     variance_kept : float in [0, 1], fraction of the vectors' variance the projection
         keeps (:func:`~.features.pca_basis`)
     """
-    p = COHERENCE_PATCH
     h, w, d = exemplar.shape
     flat = exemplar.reshape(-1, d).astype(np.float64)
     mean, axes, kept = pca_basis(flat, COHERENCE_DIMS)
     proj_ex = ((flat - mean) @ axes).astype(np.float32).reshape(h, w, -1)
-    ho, wo = (tile if tile is not None else smap).shape[:2]
+    corners, rr, cc = _patch_grid((tile if tile is not None else smap).shape[:2], samples)
+    if tile is None:
+        patches = gather(exemplar, smap[rr, cc])
+    else:
+        patches = tile[rr, cc]
+    queries = ((patches.astype(np.float64) - mean) @ axes).astype(np.float32)
+    return _nearest_patch_value(proj_ex, queries, corners, smap), kept
+
+
+def _patch_grid(shape: tuple[int, int], samples: int) -> tuple[np.ndarray, ...]:
+    """The sampled non-overlapping patches of a tile of ``shape``.
+
+    Returns
+    -------
+    corners : (m, 2) int64 top-left corners, m <= ``samples`` (seeded, raster order)
+    rr, cc : (m, P, 1) and (m, 1, P) int64 indices of their texels (P = COHERENCE_PATCH)
+    """
+    p = COHERENCE_PATCH
+    ho, wo = shape
     ys, xs = np.meshgrid(np.arange(0, ho - p + 1, p), np.arange(0, wo - p + 1, p), indexing="ij")
     corners = np.stack([ys.ravel(), xs.ravel()], axis=1)
     rng = np.random.default_rng(METRIC_SEED)
@@ -139,17 +156,34 @@ def patch_coherence(
     offs = np.arange(p)
     rr = corners[:, 0, None, None] + offs[None, :, None]
     cc = corners[:, 1, None, None] + offs[None, None, :]
-    if tile is None:
-        patches = gather(exemplar, smap[rr, cc])
-    else:
-        patches = tile[rr, cc]
-    queries = ((patches.astype(np.float64) - mean) @ axes).astype(np.float32)
+    return corners, rr, cc
+
+
+def _nearest_patch_value(
+    proj_ex: np.ndarray, queries: np.ndarray, corners: np.ndarray, smap: np.ndarray | None
+) -> float:
+    """Mean nearest-patch SSD of projected query patches, normalised (metric (a)).
+
+    proj_ex : (H, W, k) float32 projected exemplar; queries : (m, P, P, k) float32;
+    smap, where given, names each search's starting patch.
+    """
+    p = COHERENCE_PATCH
     start = np.zeros((corners.shape[0], 2), np.int64)
     if smap is not None:
         start = smap[corners[:, 0], corners[:, 1]].astype(np.int64)
     ssd = nearest_patch_ssd(proj_ex, np.ascontiguousarray(queries), start)
-    value = float(np.mean(ssd)) / (p * p * 2.0 * _energy(proj_ex))
-    return value, kept
+    return float(np.mean(ssd)) / (p * p * 2.0 * _energy(proj_ex))
+
+
+def projected_coherence(proj_ex: np.ndarray, smap: np.ndarray, samples: int) -> float:
+    """Metric (a) from an exemplar already projected on its principal axes.
+
+    The tile is ``exemplar[smap]``, so its patches' projections are gathered
+    from ``proj_ex`` (H, W, k) float32; ``smap`` (Ho, Wo, 2) int32.
+    """
+    corners, rr, cc = _patch_grid(smap.shape[:2], samples)
+    queries = gather(proj_ex, smap[rr, cc])
+    return _nearest_patch_value(proj_ex, queries, corners, smap)
 
 
 def seam_map(exemplar: np.ndarray, smap: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -318,6 +352,25 @@ def structure_distance(
     corners : windows to estimate the tile's autocorrelation from
         (:func:`windows`); None: the whole tile
     """
+    var, per_channel = structure_terms(exemplar, tile, wrap, smap, corners)
+    weight = var / var.sum() if var.sum() > 0 else np.full(var.shape, 1.0 / var.size)
+    return float(np.sum(weight * per_channel))
+
+
+def structure_terms(
+    exemplar: np.ndarray,
+    tile: np.ndarray | None,
+    wrap: bool,
+    smap: np.ndarray | None = None,
+    corners: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Metric (c) per channel (arguments of :func:`structure_distance`).
+
+    Returns
+    -------
+    var : (D,) float64, each channel's variance in the exemplar (its weight)
+    per_channel : (D,) float64, its lag-weighted mean |autocorrelation difference|
+    """
     h, w = exemplar.shape[:2]
     shape = (tile if tile is not None else smap).shape[:2]
     if smap is None:
@@ -328,9 +381,8 @@ def structure_distance(
     lags = np.abs(np.arange(-lag, lag + 1))
     pairs = (h - lags)[:, None] * (w - lags)[None, :].astype(np.float64)
     var = np.var(exemplar.reshape(-1, exemplar.shape[-1]).astype(np.float64), axis=0)
-    weight = var / var.sum() if var.sum() > 0 else np.full(var.shape, 1.0 / var.size)
     per_channel = np.sum(np.abs(a_tile - a_ex) * pairs, axis=(1, 2)) / pairs.sum()
-    return float(np.sum(weight * per_channel))
+    return var, per_channel
 
 
 def edge_continuity(smap: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -24,6 +24,7 @@ from ..schemas import validate
 from ..store import groups, open_store, write_group
 from .features import load_features, normalise
 from .metrics import score
+from .metrics_blocks import score_blocks
 from .params import SynthesisParams
 from .registry import SYNTHESIS_METHODS
 
@@ -82,9 +83,10 @@ def synthesize(
     t0 = time.perf_counter()
     smap = synthesize_map(features, params, progress)
     t1 = time.perf_counter()
-    metrics = score(
-        store, smap, params.tileable, params.metric_conditions, params.metrics == "sample"
-    )
+    if params.metrics == "sample":
+        metrics = score(store, smap, params.tileable, params.metric_conditions, sample=True)
+    else:
+        metrics = score_blocks(store.path, smap, params.tileable, params.metric_conditions)
     t2 = time.perf_counter()
     p = as_dict(params)
     attrs = {
