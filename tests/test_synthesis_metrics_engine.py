@@ -47,7 +47,7 @@ def group_digests(store: Path, name: str) -> dict[str, str]:
     }
 
 
-def test_block_sums_are_the_whole_computation(store, smap):
+def test_block_sums_are_the_whole_computation(store, smap, monkeypatch):
     whole = M.score(open_store(store), smap, True, conditions=CONDITIONS)
     one = MB.score_blocks(store, smap, True, CONDITIONS)
     many = MB.score_blocks(store, smap, True, CONDITIONS, block_bytes=ONE_CONDITION)
@@ -55,11 +55,15 @@ def test_block_sums_are_the_whole_computation(store, smap):
     for key in ("seam_error", "structure", "repetition"):
         assert one[key] == pytest.approx(whole[key], rel=1e-12), key
         assert many[key] == pytest.approx(whole[key], rel=1e-12), key
-    # 36 dimensions, 16 columns of the range finder: the randomized PCA, close to the exact one
-    assert one["patch_coherence"] == pytest.approx(whole["patch_coherence"], rel=0.05)
-    assert many["patch_coherence"] == pytest.approx(whole["patch_coherence"], rel=0.05)
-    assert 0.5 < many["coherence_variance_kept"] <= 1.0
+    # 36 dimensions: the exact PCA, as score's
+    for key in ("patch_coherence", "coherence_variance_kept"):
+        assert many[key] == pytest.approx(whole[key], rel=1e-6), key
     assert many["conditions_scored"] == CONDITIONS and many["sampled"] is False
+    monkeypatch.setattr(MB, "EXACT_DIMS", 16)  # 16 columns for 36 dimensions: randomized
+    rand = MB.score_blocks(store, smap, True, CONDITIONS, block_bytes=ONE_CONDITION)
+    assert rand["patch_coherence"] == pytest.approx(whole["patch_coherence"], rel=0.05)
+    assert rand["coherence_variance_kept"] == pytest.approx(whole["coherence_variance_kept"], 0.01)
+    assert rand["seam_error"] == many["seam_error"]
     # a map that is not the exemplar scores worse on every metric that looks at values
     shifted = (smap + 5) % SIZE
     shifted[::7] = shifted[::7, ::-1]
@@ -71,6 +75,7 @@ def test_full_metrics_and_group_are_the_same_bytes_on_the_cluster(
     store, on_cluster, tmp_path, monkeypatch
 ):
     monkeypatch.setattr(MB, "BLOCK_BYTES", 3 * ONE_CONDITION)  # 4 tasks a pass
+    monkeypatch.setattr(MB, "EXACT_DIMS", 16)  # the randomized range finder: 3 passes
     here, there = (shutil.copytree(store, tmp_path / w / store.name) for w in ("here", "there"))
     params = SynthesisParams(width=40, height=40, method="quilt", metrics="full", **SMALL)
     a = synthesize(here, params, "full")
@@ -78,7 +83,9 @@ def test_full_metrics_and_group_are_the_same_bytes_on_the_cluster(
         b = synthesize(there, params, "full")
     assert a["metrics"] == b["metrics"]
     assert a["metrics"]["conditions_scored"] == CONDITIONS
-    assert group_digests(here, "full") == group_digests(there, "full")
+    digests = group_digests(here, "full")
+    assert "source_map/zarr.json" in digests or len(digests) > 1
+    assert digests == group_digests(there, "full")
 
 
 def test_synthesize_rejects_a_bad_scheduler_and_writes_nothing(store, tmp_path, hdt):

@@ -32,7 +32,9 @@ Two ways to score (``hdt synthesize --metrics sample|full``):
 
 ``full`` (:func:`score`, the benchmarks)
     (a)-(d) as above on ``conditions`` conditions (32 by default), every
-    texel of the tile.
+    texel of the tile. ``hdt synthesize`` computes them block by block of
+    conditions on the compute engine (:mod:`.metrics_blocks`): the same
+    numbers to rounding, past 128 dimensions with a randomized PCA for (a).
 ``sample`` (:func:`score` with ``sample=True``, the default of ``hdt synthesize``)
     the same metrics estimated from a seeded sample: :data:`SAMPLE_CONDITIONS`
     conditions, :data:`SAMPLE_PATCHES` patches for (a), and for (c) the
@@ -369,20 +371,27 @@ def structure_terms(
     Returns
     -------
     var : (D,) float64, each channel's variance in the exemplar (its weight)
-    per_channel : (D,) float64, its lag-weighted mean |autocorrelation difference|
+    per_channel : (D,) float64, its lag-weighted mean |autocorrelation difference|;
+        channels in groups of at most :data:`CHUNK_BYTES` of FFT work arrays
     """
     h, w = exemplar.shape[:2]
     shape = (tile if tile is not None else smap).shape[:2]
     if smap is None:
         smap = np.zeros((*shape, 2), np.int32)  # only its shape is read with a tile
     lag = max(1, min(h, w, *shape) // 2)
-    a_ex = autocorrelation(exemplar, lag, wrap=False)
-    a_tile = _tile_autocorrelation(exemplar, smap, tile, lag, wrap, corners)
     lags = np.abs(np.arange(-lag, lag + 1))
     pairs = (h - lags)[:, None] * (w - lags)[None, :].astype(np.float64)
-    var = np.var(exemplar.reshape(-1, exemplar.shape[-1]).astype(np.float64), axis=0)
-    per_channel = np.sum(np.abs(a_tile - a_ex) * pairs, axis=(1, 2)) / pairs.sum()
-    return var, per_channel
+    d = exemplar.shape[-1]
+    group = max(1, CHUNK_BYTES // (5 * 8 * (h + lag) * (w + lag)))
+    per_channel = []
+    for c0 in range(0, d, group):
+        ch = slice(c0, min(d, c0 + group))
+        a_ex = autocorrelation(exemplar[..., ch], lag, wrap=False)
+        part = None if tile is None else tile[..., ch]
+        a_tile = _tile_autocorrelation(exemplar[..., ch], smap, part, lag, wrap, corners)
+        per_channel.append(np.sum(np.abs(a_tile - a_ex) * pairs, axis=(1, 2)) / pairs.sum())
+    var = np.var(exemplar.reshape(-1, d).astype(np.float64), axis=0)
+    return var, np.concatenate(per_channel)
 
 
 def edge_continuity(smap: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarray]:

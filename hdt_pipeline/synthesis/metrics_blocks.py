@@ -22,17 +22,20 @@ What each metric of :mod:`.metrics` needs is a sum over the vectors' dimensions:
     seeded by the block's first condition), :data:`POWER_ITERATIONS` passes
     ``Y = sum_b X_b (X_b^T Q)``, then ``C = sum_b (X_b^T Q)^T (X_b^T Q)``
     (l x l); with ``C = W L W^T`` the projected exemplar is ``Q W_k L_k^(1/2)``.
-    With few dimensions this equals the exact PCA of :func:`~.metrics.score`
-    to rounding; with many it is the randomized estimate.
+    Up to :data:`EXACT_DIMS` dimensions (the default 32 conditions of RGB: 96)
+    ``l`` is all of them and ``Q`` spans every vector: the exact PCA, no power
+    iteration (:func:`~.metrics.score`'s to rounding where it reads every
+    texel, up to 8192); past it ``l = 16`` and the projection is the
+    randomized estimate.
 (d) repetition reads the source map only (the client).
 
-Passes over the data: ``2 + POWER_ITERATIONS``. Memory, per task: the block
-(at most 64 MB float32) and its centred float64 copy, the structure's FFT
-arrays (:data:`~.metrics.CHUNK_BYTES`), the source map, and ``texels x l``
-float64 in and out (l = 16: 20 MB at 400 x 400). Client: ``Y`` and ``Q``
-(``texels x l`` float64 each), ``2 x workers`` results in flight, the
-projected exemplar (texels x 8 float32). None of it grows with the number of
-conditions.
+Passes over the data: 2, or ``2 + POWER_ITERATIONS`` past :data:`EXACT_DIMS`.
+Memory, per task: the block (at most 64 MB float32) and its centred float64
+copy, the structure's FFT arrays (:data:`~.metrics.CHUNK_BYTES`), the source
+map, and ``texels x l`` float64 in and out (at 400 x 400: 20 MB for l = 16,
+at most 164 MB for l = 128). Client: ``Y`` and ``Q`` (``texels x l`` float64
+each), ``2 x workers`` results in flight, the projected exemplar (texels x 8
+float32). None of it grows with the number of conditions.
 """
 
 from __future__ import annotations
@@ -60,9 +63,11 @@ from .metrics import (
 
 #: Float32 texel vectors a task reads at once (whole conditions; at least one).
 BLOCK_BYTES = 64 * 2**20
-#: Extra columns of the range finder beyond the COHERENCE_DIMS kept.
+#: Up to this many dimensions (conditions x channels) the range finder takes them all: exact PCA.
+EXACT_DIMS = 128
+#: Past EXACT_DIMS: columns of the range finder beyond the COHERENCE_DIMS kept.
 OVERSAMPLE = 8
-#: Power iterations of the range finder (each one more pass over the conditions).
+#: Past EXACT_DIMS: power iterations of the range finder (one more pass each).
 POWER_ITERATIONS = 1
 
 
@@ -88,8 +93,9 @@ class _BlockSums:
     def vectors(self, conditions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(H, W, D_b) float32 vectors and their centred (H*W, D_b) float64 copy."""
         vals = texel_vectors(read_conditions(_opened(self.path), conditions))
-        flat = vals.reshape(-1, vals.shape[-1]).astype(np.float64)
-        return vals, flat - flat.mean(axis=0)
+        xc = vals.reshape(-1, vals.shape[-1]).astype(np.float64)
+        xc -= xc.mean(axis=0)
+        return vals, xc
 
     def __call__(self, item: tuple[np.ndarray, np.ndarray | None]) -> dict:
         """First pass: the sums of (b), (c) and ``X_b Omega_b``; then ``X_b X_b^T Q``, or
@@ -156,12 +162,14 @@ def score_blocks(
     h, w, channels = store.shape
     idx = sample_conditions(store.n, conditions)
     blocks = blocks_of(idx, h * w, channels, block_bytes or BLOCK_BYTES)
-    width = int(min(COHERENCE_DIMS + OVERSAMPLE, h * w, idx.size * channels))
+    dims = idx.size * channels
+    exact = dims <= EXACT_DIMS
+    width = int(min(dims if exact else COHERENCE_DIMS + OVERSAMPLE, h * w, dims))
     task = _BlockSums(store.path, np.ascontiguousarray(smap, np.int32), wrap, width)
     first = _pass(task, blocks, None)
     with one_blas_thread():
         q = np.linalg.qr(first["y"], mode="reduced")[0]
-        for _ in range(POWER_ITERATIONS):
+        for _ in range(0 if exact else POWER_ITERATIONS):
             q = np.linalg.qr(_pass(task, blocks, q)["y"], mode="reduced")[0]
         gram = _pass(dataclasses.replace(task, last=True), blocks, q)["c"]
         vals, vecs = np.linalg.eigh(gram)
@@ -169,13 +177,12 @@ def score_blocks(
     lam = np.clip(vals[order], 0.0, None)
     proj = (q @ vecs[:, order] * np.sqrt(lam)).astype(np.float32).reshape(h, w, -1)
     energy = first["squares"] / (h * w) or 1.0  # as metrics._energy: constant vectors
-    n_dims = idx.size * channels
     var = first["var"]
     edges = first["edges"] // len(blocks)  # every block counts the same edges
     return {
         "patch_coherence": projected_coherence(proj, smap, COHERENCE_SAMPLES),
         "seam_error": first["seam"] / (edges * 2.0 * energy) if edges else 0.0,
-        "structure": first["weighted"] / var if var > 0 else first["structure_sum"] / n_dims,
+        "structure": first["weighted"] / var if var > 0 else first["structure_sum"] / dims,
         "repetition": repetition(smap, (h, w), wrap),
         "coherence_variance_kept": float(lam.sum() / first["squares"])
         if first["squares"] > 0
