@@ -64,7 +64,7 @@ def test_block_sums_are_the_whole_computation(store, smap, monkeypatch):
     assert rand["patch_coherence"] == pytest.approx(whole["patch_coherence"], rel=0.05)
     assert rand["coherence_variance_kept"] == pytest.approx(whole["coherence_variance_kept"], 0.01)
     assert rand["seam_error"] == many["seam_error"]
-    # a map that is not the exemplar scores worse on every metric that looks at values
+    # a map with more jumps (shifted, every 7th row mirrored) has the larger seam error
     shifted = (smap + 5) % SIZE
     shifted[::7] = shifted[::7, ::-1]
     worse = MB.score_blocks(store, shifted, True, CONDITIONS, block_bytes=ONE_CONDITION)
