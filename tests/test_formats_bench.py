@@ -34,8 +34,10 @@ def test_quick_formats_benchmark(tmp_path, hdt):
         for r in rate["rows"][:-1]:  # quick: every K's half file decoded and compared too
             assert r[4] == pytest.approx(r[3], rel=0.05, abs=1e-4)
             assert r[2] > 1 and r[5] >= 1 and r[6] > 0
-            # the leather's glossy conditions interpolate from so few kept ones worse than
-            # zero would (relative RMSE above 1, BENCHMARKS.md formats); the towel's do not
+            # the leather may exceed 1, the towel may not: the ranking keeps the leather's
+            # specular peaks, and with so few kept they are the only taps of many dim
+            # conditions; the blend is right (convex, exact on a Lambertian BTF:
+            # tests/test_analysis_reconstruction.py), see analysis/reconstruction.py
             assert material == "leather" or r[6] < 1
     (row,) = ubo["rows"]
     assert row[4] > 0 and 0 < row[6] <= row[5] * 4 and row[9] > 50  # ms, CPU ms, peak MB

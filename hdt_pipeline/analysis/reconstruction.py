@@ -6,6 +6,18 @@ restricted to kept conditions; the nearest kept condition when none is a
 neighbour); kept conditions are reproduced exactly. The figure of merit is the
 relative RMSE over the full BTF:
 ``sqrt(sum (x - x_hat)^2 / sum x^2)`` over every texel, channel and condition.
+
+The blend is convex in the BRDF domain (each tap divided by its light cosine),
+so a Lambertian BTF is rebuilt exactly from any kept set; it is no bound on the
+error of a glossy one. A ranking keeps the conditions that interpolate worst,
+on a glossy material the specular peaks, and with few kept the peaks are the
+only taps of many dim conditions. On the procedural leather (medium grid, 32 px,
+16 to 128 of 3025 conditions kept by the greedy ranking) the kept conditions are
+2.6 to 5 times their view's median brightness, a quarter to over half of the
+dropped ones are rebuilt from taps all over 3 times brighter than themselves,
+and the relative RMSE is 1.5 to 5, worse than predicting zero (0.6 to 0.94);
+the cosine gain (up to 3.9 on that grid) accounts for a factor of about 1.4,
+and the adaptive and uniform rankings' kept sets fare no better.
 """
 
 from __future__ import annotations
