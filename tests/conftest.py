@@ -26,6 +26,16 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
 
 
+def thread_env(threads: int | str) -> dict[str, str]:
+    """Environment variables that give a subprocess ``threads`` numba and BLAS threads.
+
+    The determinism tests run a command at 1 and at 2 threads of both: numba's
+    parallel kernels and OpenBLAS (or an OpenMP BLAS) split their work by them.
+    """
+    n = str(threads)
+    return {"NUMBA_NUM_THREADS": n, "OPENBLAS_NUM_THREADS": n, "OMP_NUM_THREADS": n}
+
+
 def run_hdt(
     *args: str, env: dict | None = None, cwd: Path | None = None, timeout: float | None = None
 ) -> subprocess.CompletedProcess:

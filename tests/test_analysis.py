@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import thread_env
 
 from hdt_pipeline.analysis import AnalysisParams, analyze
 from hdt_pipeline.analysis.features import distance_agreement, principal_components
@@ -230,7 +231,7 @@ def test_same_bytes_at_any_thread_count(tmp_path, hdt):
             "--keep",
             "50",
             "--json",
-            env={"NUMBA_NUM_THREADS": threads},
+            env=thread_env(threads),
         )
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout)["kept"] == 50

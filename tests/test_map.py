@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import thread_env
 from pxr import Gf, Usd, UsdGeom, UsdLux, UsdValidation
 
 from hdt_pipeline.asset import Light, contract
@@ -420,7 +421,7 @@ def test_cli_map_is_deterministic_across_thread_counts(hdt, store, tmp_path):
         out = tmp_path / threads / "c.usda"
         r = hdt(
             "map", CUSHION, "--store", store, "--out", out, "--bake-size", "48",
-            env={"NUMBA_NUM_THREADS": threads},
+            env=thread_env(threads),
         )  # fmt: skip
         assert r.returncode == 0, r.stderr
         outs.append((out.read_bytes(), (out.parent / "c.baked.exr").read_bytes()))

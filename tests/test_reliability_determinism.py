@@ -2,7 +2,8 @@
 
 A small case goes through every stage's CLI (capture coarse 16 px -> ingest
 -> analyze -> synthesize -> map a cushion -> render 48 px) twice, in fresh
-folders, once with ``NUMBA_NUM_THREADS=1`` and once with 2; every file written
+folders, once with one numba and one BLAS thread (``NUMBA_NUM_THREADS=1``,
+``OPENBLAS_NUM_THREADS=1``) and once with 2 of each; every file written
 (capture images and manifest, store arrays and attributes, analysis, source
 map, USD asset, baked texture, render EXR and PNG) must be the same bytes.
 Identical results from two runs at different thread counts show both
@@ -23,6 +24,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import thread_env
 
 from hdt_pipeline.mapping.cushion import cushion_mesh, write_obj
 
@@ -60,7 +62,7 @@ RUNNER = (
 def run_chain(folder: Path, threads: int) -> None:
     folder.mkdir()
     write_obj(folder / "cushion.obj", cushion_mesh(segments=8))
-    env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
+    env = {**os.environ, **thread_env(threads)}
     proc = subprocess.run(
         [sys.executable, "-c", RUNNER, json.dumps(CHAIN)],
         cwd=folder,
@@ -125,7 +127,7 @@ def test_demo_outputs_are_byte_identical_across_thread_counts(tmp_path):
         out = tmp_path / f"demo{threads}"
         proc = subprocess.run(
             [sys.executable, "-m", "hdt_pipeline.cli.main", "demo", "--out", str(out)],
-            env={**os.environ, "NUMBA_NUM_THREADS": str(threads)},
+            env={**os.environ, **thread_env(threads)},
             capture_output=True,
             text=True,
             check=False,

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import thread_env
 from test_render_support import analytic_btf, make_store, quad, write_asset
 
 from benchmarks.render import uv_sphere
@@ -650,7 +651,7 @@ def test_same_image_at_one_and_two_threads(tmp_path, hdt):
             "300",
             "--height",
             "200",
-            env={"NUMBA_NUM_THREADS": n},
+            env=thread_env(n),
         )
         assert r.returncode == 0, r.stderr
         outs.append(out.read_bytes())

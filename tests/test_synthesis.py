@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import thread_env
 
 from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.errors import ParameterError, StoreError
@@ -180,9 +181,7 @@ def test_byte_identical_across_thread_counts(feats, tmp_path):
     np.save(tmp_path / "big.npy", big.astype(np.float32))
     outs = []
     for threads in ("1", "2"):
-        env = dict(os.environ)
-        for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-            env[var] = threads
+        env = {**os.environ, **thread_env(threads)}
         proc = subprocess.run(
             [
                 sys.executable,

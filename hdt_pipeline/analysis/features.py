@@ -18,6 +18,7 @@ import dataclasses
 import numpy as np
 from scipy import stats
 
+from ..threads import on_one_blas_thread
 from . import _kernels
 
 #: Below this vector length the principal components are computed exactly.
@@ -76,6 +77,7 @@ def _fix_signs(components: np.ndarray) -> np.ndarray:
     return components * np.where(signs == 0, 1.0, signs)[:, None]
 
 
+@on_one_blas_thread
 def principal_components(vectors: np.ndarray, k: int, seed: int) -> Projection:
     """Project texel vectors on their first ``k`` principal components.
 
@@ -143,6 +145,7 @@ def _pair_distances(vectors: np.ndarray, a: np.ndarray, b: np.ndarray, chunk: in
     return l2, l1
 
 
+@on_one_blas_thread
 def distance_agreement(
     vectors: np.ndarray, features: np.ndarray, pairs: int, seed: int
 ) -> dict[str, float]:

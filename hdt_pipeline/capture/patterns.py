@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..threads import on_one_blas_thread
+
 
 def pixel_uv(size: int) -> tuple[np.ndarray, np.ndarray]:
     """Texture coordinates of the pixel centres: ``u, v`` (size, size) float64."""
@@ -33,6 +35,7 @@ def smoothstep(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
     return t * t * (3.0 - 2.0 * t)
 
 
+@on_one_blas_thread
 def band_noise(
     size: int, rng: np.random.Generator, low: int, high: int, slope: float = 1.0
 ) -> np.ndarray:

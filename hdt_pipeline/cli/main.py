@@ -25,6 +25,7 @@ from types import ModuleType
 
 from .. import __version__
 from ..errors import HdtError, NotImplementedStage
+from ..threads import one_blas_thread
 from . import options
 from .context import Context
 
@@ -131,7 +132,10 @@ def main(argv: list[str] | None = None) -> int:
         mod = _load(args.command)
         if mod is None:
             raise NotImplementedStage(f"hdt {args.command}: this stage is not implemented yet")
-        summary = mod.run(args, ctx)
+        # held by this (the main) thread for the whole command, so that no worker
+        # thread's limit can lift it while another computes (hdt_pipeline/threads.py)
+        with one_blas_thread():
+            summary = mod.run(args, ctx)
         _print_summary(summary or {}, args.json)
         return 0
     except HdtError as exc:  # InputError (exit 2) and the other deliberate errors

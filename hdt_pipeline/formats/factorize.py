@@ -25,8 +25,9 @@ in process by default, or Dask workers, which then read the source
 themselves); the products are summed here in block order, so the factors are
 the same bytes on any engine. A task returns ``b x l`` (``A Omega``) or
 ``l x texels`` (``Q^T A``) per channel; at most ``2 x workers`` are in flight.
-Every product and decomposition runs on one BLAS thread (:func:`one_blas_thread`):
-OpenBLAS's sums depend on its thread count, and the bytes must not.
+Every product and decomposition runs on one BLAS thread
+(:func:`hdt_pipeline.threads.one_blas_thread`, held by the thread that runs the
+passes): OpenBLAS's sums depend on its thread count, and the bytes must not.
 """
 
 from __future__ import annotations
@@ -35,10 +36,10 @@ import dataclasses
 from collections.abc import Callable
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..compute import current
 from ..errors import ParameterError
+from ..threads import one_blas_thread
 
 #: read(start, stop) -> (stop - start, H, W, C) float32 block of conditions.
 BlockReader = Callable[[int, int], np.ndarray]
@@ -71,11 +72,6 @@ class Sketch:
         with np.errstate(invalid="ignore", divide="ignore"):
             rel = np.sqrt(np.clip(norm2 - kept, 0.0, None) / norm2)
         return np.where(norm2 > 0, rel, 0.0)
-
-
-def one_blas_thread() -> threadpool_limits:
-    """A context in which BLAS / LAPACK use one thread (restored after)."""
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _block(read: BlockReader, start: int, stop: int) -> np.ndarray:

@@ -44,6 +44,7 @@ import numpy as np
 
 from .. import grids
 from ..errors import FormatError
+from ..threads import on_one_blas_thread
 from ._kernels import HALF_TABLE, dot_half_rows, dot_rows
 from .ubo2014_layout import (
     COLOR_MODEL_RGB,
@@ -211,6 +212,7 @@ class BtfReader:
             )
         return np.where(idx < 0, idx + n, idx)
 
+    @on_one_blas_thread
     def read_conditions(self, index) -> np.ndarray:
         """Conditions ``index`` (int or sequence of file rows), decoded.
 
@@ -239,6 +241,7 @@ class BtfReader:
         """One condition, (height, width, n_channels) float32."""
         return self.read_conditions([index])[0]
 
+    @on_one_blas_thread
     def read_texels(self, rows: slice, cols: slice, conditions=None) -> np.ndarray:
         """A block of texels under many conditions, decoding only those S*V rows.
 

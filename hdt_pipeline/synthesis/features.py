@@ -14,8 +14,10 @@ import numpy as np
 from ..errors import StoreError
 from ..hashing import hash_json
 from ..store import groups, has_group, read_group
+from ..threads import on_one_blas_thread
 
 
+@on_one_blas_thread
 def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, np.ndarray, float]:
     """Mean and leading principal axes of the rows of ``x``, and the variance they keep.
 
@@ -54,6 +56,7 @@ def pca_basis(x: np.ndarray, k: int, max_rows: int = 8192) -> tuple[np.ndarray, 
     return mean, vecs * flip, kept
 
 
+@on_one_blas_thread
 def principal_components(x: np.ndarray, k: int) -> np.ndarray:
     """Rows of ``x`` (n, d) projected onto their ``k`` leading principal axes: (n, k') float32."""
     mean, axes, _ = pca_basis(x, k)

@@ -56,6 +56,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..store import Store, read_conditions
+from ..threads import on_one_blas_thread
 from ..tiles import gather
 from ..tiles import texel_vectors as tile_vectors
 from ._kernels import coherent_labels, continuity, nearest_patch_ssd, seam_costs, seam_sums
@@ -101,6 +102,7 @@ def _energy(vals: np.ndarray) -> float:
     return e if e > 0 else 1.0
 
 
+@on_one_blas_thread
 def patch_coherence(
     exemplar: np.ndarray,
     tile: np.ndarray | None,

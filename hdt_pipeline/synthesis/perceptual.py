@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
+from ..threads import on_one_blas_thread
 from .features import pca_basis
 
 #: Principal components of the texel values compared (colour, or the leading BTF components).
@@ -89,6 +90,7 @@ def scale_vectors(components: np.ndarray, wavelength: float) -> np.ndarray:
     return inner.reshape(-1, stack.shape[-1])
 
 
+@on_one_blas_thread
 def sliced_wasserstein(a: np.ndarray, b: np.ndarray, directions: np.ndarray) -> float:
     """Mean squared quantile difference of two point sets along unit directions.
 
@@ -114,6 +116,7 @@ def _directions(d: int) -> np.ndarray:
     return v / np.linalg.norm(v, axis=0, keepdims=True)
 
 
+@on_one_blas_thread
 def perceptual_distance(exemplar: np.ndarray, tile: np.ndarray) -> float:
     """The statistic of the module docstring: 0 = the same texture statistics.
 

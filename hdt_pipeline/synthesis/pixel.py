@@ -30,7 +30,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
-from threadpoolctl import threadpool_limits
 
 from ..progress import ProgressFn, report
 from ._kernels import refine_pixels
@@ -97,10 +96,9 @@ def k_coherence(feats: np.ndarray, k: int, radius: int) -> np.ndarray:
     if k == 0:
         return np.zeros((h, w, 0), np.int32)
     lead = np.ascontiguousarray(feats[:, :, :KCOH_CHANNELS])
-    # one BLAS thread: these products are too small to share, and OpenBLAS's idle
-    # threads spin for the rest of the call (a sixth of the synthesis's CPU; same bytes)
-    with threadpool_limits(1, user_api="blas"):
-        vec = principal_components(neighbourhood_vectors(lead, radius), KCOH_DIMS)
+    # on one BLAS thread (the PCA's): the products are too small to share, and
+    # OpenBLAS's idle threads would spin for the rest of the call
+    vec = principal_components(neighbourhood_vectors(lead, radius), KCOH_DIMS)
     m = radius if min(h, w) - 2 * radius >= 2 else 0
     rows, cols = np.meshgrid(np.arange(m, h - m), np.arange(m, w - m), indexing="ij")
     pool = (rows * w + cols).ravel()

@@ -35,6 +35,7 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
+from ..threads import on_one_blas_thread
 from .features import pca_basis
 
 #: A copy block's side as a fraction of the exemplar's smaller side.
@@ -121,6 +122,7 @@ def copy_texels(smap: np.ndarray, side: int, wrap: bool) -> np.ndarray:
     return same
 
 
+@on_one_blas_thread
 def distinctive_blocks(exemplar: np.ndarray) -> np.ndarray:
     """Which exemplar blocks have no look-alike elsewhere in the exemplar.
 

@@ -1,0 +1,49 @@
+"""One BLAS thread for the numeric work whose sums reach an output.
+
+OpenBLAS splits a product's or a decomposition's sums by its thread count, so
+the same inputs give other last bits at 1 and at 2 threads (measured: tall
+``(n, d) @ (d, k)`` products in float32 and float64, ``A.T @ v``, ``eigh``,
+complex products); the outputs must be the same bytes at any thread count.
+BLAS threads buy little here besides: the stages parallelise over blocks,
+texels and frames themselves (numba, the compute engine).
+
+OpenBLAS's pthreads build has one thread pool per process, and threadpoolctl
+lets only the thread that set a limit first change it (a limit entered by
+another thread meanwhile does nothing) and restores the old count on exit. A
+limit entered in one worker thread can thus be lifted by it while another
+worker still computes: hold it in the thread that starts the parallel work.
+``hdt`` does, for the whole command (:func:`hdt_pipeline.cli.main.main`); the
+kernels below take it too (:func:`on_one_blas_thread`), for callers of the
+Python API and for Dask worker processes (one thread each).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import ParamSpec, TypeVar
+
+from threadpoolctl import threadpool_limits
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def one_blas_thread() -> threadpool_limits:
+    """A context in which BLAS / LAPACK use one thread (the old count restored after).
+
+    Every BLAS library loaded when it is entered is limited (numpy's and
+    scipy's OpenBLAS are two).
+    """
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def on_one_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:
+    """Decorator: ``fn`` runs inside :func:`one_blas_thread` (about 2 ms a call)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with one_blas_thread():
+            return fn(*args, **kwargs)
+
+    return wrapper
