@@ -47,8 +47,8 @@ from pathlib import Path
 import numpy as np
 
 from ..compute import current
-from ..formats.factorize import one_blas_thread
 from ..store import open_store, read_conditions
+from ..threads import one_blas_thread
 from ._kernels import seam_sums
 from .metrics import (
     COHERENCE_DIMS,
