@@ -182,3 +182,17 @@ def test_btf_hh_needs_as_many_views_as_lights(tmp_path):
         load_like_btf_hh(path)
     with BtfReader(path) as ours:  # our reader takes it
         assert ours.header.n_conditions == 19
+
+
+def test_btf_hh_loads_a_logluv_file(tmp_path):
+    """Colour model 11 changes only the header's model number: ``LoadBTF``'s checks pass."""
+    g = grids.grid("coarse")
+    path = tmp_path / "leather.btf"
+    texels = render_conditions("leather", g.conditions, 8)[:, :6, :5]
+    write_btf(path, texels, g.conditions, components=3, color_model="logluv")
+    hh = load_like_btf_hh(path)
+    assert hh["color_model"] == 11 and hh["data_size"] == 2 and hh["components"] == [3, 3, 3]
+    with BtfReader(path) as ours:
+        for c in range(3):
+            u, sxv = ours.factors(c)
+            np.testing.assert_array_equal(hh["u"][c].astype(np.float32), u)

@@ -77,6 +77,7 @@ def export_btf(
         max_error=params.max_error,
         max_components=params.max_components,
         scalar=params.scalar,
+        color_model=params.color_model,
         xml=colorspace_xml(colorspace),
         progress=progress,
     )

@@ -12,6 +12,8 @@ from ..pixel_types import PIXEL_TYPES
 FORMATS = ("image", "btf")
 #: Scalar types of a factorized ``.btf``.
 SCALARS = ("half", "float")
+#: Colour models of a factorized ``.btf`` (UBO2014 models 0 and 11).
+COLOR_MODELS = ("rgb", "logluv")
 
 
 @parameters
@@ -50,6 +52,13 @@ class ExportParams:
         64, "btf: most components per channel with --max-error", lo=1, hi=4096, integer=True
     )
     scalar: str = param("half", "btf: scalar type of the factors", choices=SCALARS)
+    color_model: str = param(
+        "rgb",
+        "btf: what is factorized: rgb (UBO2014 colour model 0, the linear channels) or "
+        "logluv (model 11: log luminance, chroma / luminance; errors measured after "
+        "decoding, one more pass)",
+        choices=COLOR_MODELS,
+    )
     colorspace: str | None = param(
         None,
         "OCIO colour space of the file (default: the working space for float files, "

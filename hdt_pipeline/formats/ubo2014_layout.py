@@ -517,6 +517,7 @@ def encode_dfmf_header(
     channel_names: tuple[str, ...],
     components: int,
     cosine_flag: bool,
+    color_model: int = COLOR_MODEL_RGB,
     xml: str = "",
     measurement_setup: str = "",
     image_sensor: str = "",
@@ -529,7 +530,8 @@ def encode_dfmf_header(
     ----------
     views, lights : (n, 2) float (inclination, azimuth) radians
     components : the largest per-channel component count
-    Colour model 0 (RGB), mean 0, identity transform, no rotations.
+    color_model : 0 (RGB) or 11 (log-luminance + chroma / Y, 3 channels)
+    Colour mean 0, identity transform (neither used by models 0 and 11), no rotations.
     """
     names = [n.encode("latin-1") for n in channel_names]
     xml_raw = xml.encode("utf-8")
@@ -553,7 +555,7 @@ def encode_dfmf_header(
         dirs.append(v.tobytes() + light_table)
     tail = [
         struct.pack("<III", width, height, 0),
-        struct.pack("<Ii", components, COLOR_MODEL_RGB),
+        struct.pack("<Ii", components, color_model),
         np.zeros(3, "<f4").tobytes(),
         np.eye(3, dtype="<f4").tobytes(),
     ]

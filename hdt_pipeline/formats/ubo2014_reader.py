@@ -26,9 +26,8 @@ The local frame's x axis is taken as the texture's u axis (columns, rightwards).
 
 Values
 ------
-Decoded as btflib does: colour model 11 (``Ylog_UdivY_VdivY``):
-``Y = exp(c0) - 1e-5``, ``U = c1 * (Y + 1e-5)``, ``V = c2 * (Y + 1e-5)``, then the
-fixed YUV -> RGB matrix (no clamping); then, if the dynamic range was reduced
+Decoded as btflib does: colour model 11 (``Ylog_UdivY_VdivY``) by
+:func:`~.color_models.decode_logluv`; then, if the dynamic range was reduced
 (FMF1), ``x = exp(x) - 1e-5``. The toolkit's values include cos(theta_light):
 when the file's cosine flag is 0 the decoded values are multiplied by it.
 """
@@ -45,6 +44,7 @@ import numpy as np
 from .. import grids
 from ..errors import FormatError
 from ._kernels import HALF_TABLE, dot_half_rows, dot_rows
+from .color_models import DRR_EPS, decode_logluv
 from .ubo2014_layout import (
     COLOR_MODEL_RGB,
     COLOR_MODEL_YLOG_UV_DIV_Y,
@@ -53,12 +53,6 @@ from .ubo2014_layout import (
     parse_header,
 )
 
-#: Epsilon of the Bonn log encodings (``drr_eps`` in btflib).
-DRR_EPS = 1e-5
-#: YUV -> RGB matrix of the Bonn colour models (rows: R, G, B).
-YUV_TO_RGB = np.array(
-    [[1.0, 0.0, 1.13983], [1.0, -0.39465, -0.5806], [1.0, 2.03211, 0.0]], dtype=np.float32
-)
 #: Up to this many conditions a read runs the fused kernels; more decode S*V once and use BLAS.
 _KERNEL_ROWS = 4
 #: Angular tolerance (radians) for recognising a named direction set.
@@ -268,12 +262,7 @@ class BtfReader:
         """Colour model, dynamic range and cosine of (b, P, C) dot products, in place."""
         h = self.header
         if h.color_model == COLOR_MODEL_YLOG_UV_DIV_Y:
-            y = np.exp(raw[..., 0]) - np.float32(DRR_EPS)
-            scale = y + np.float32(DRR_EPS)
-            raw[..., 0] = y
-            raw[..., 1] *= scale
-            raw[..., 2] *= scale
-            raw[...] = raw @ YUV_TO_RGB.T
+            decode_logluv(raw)
         if h.dynamic_range_reduction:
             np.exp(raw, out=raw)
             raw -= np.float32(DRR_EPS)

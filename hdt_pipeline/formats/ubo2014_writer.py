@@ -3,7 +3,10 @@
 The source (conditions x H x W x C, the toolkit's convention: values include
 cos(theta_light), so the cosine flag is 1) is factorized per channel by the
 streaming randomized SVD of :mod:`.factorize` and written with colour model 0
-(plain channels), no dynamic-range reduction, half or float scalars, the
+(plain channels, ``color_model="rgb"``) or 11 (``"logluv"``: log luminance and
+chroma / Y, :mod:`.color_models`; the SVD then runs on the encoded channels and
+the error is measured after decoding, one more pass), no dynamic-range
+reduction (an FMF1 feature, not of DFMF), half or float scalars, the
 signature ``!DFMF08FCR`` and meta-data version 4, as btflib's
 ``write_ubo_dfmf.m`` writes. The conditions must be a full view x light
 product; U's rows are written view-major (file row ``v * n_lights + l``)
@@ -22,10 +25,14 @@ import numpy as np
 from .. import atomic, grids
 from ..errors import InputError, ParameterError
 from . import factorize
+from .color_models import COLOR_MODEL_NUMBERS, decode_logluv, encode_logluv
+from .decoded_error import decoded_errors
 from .ubo2014_layout import encode_dfmf_header, encode_planes_header
 
 #: ``scalar`` argument -> (scalar size in bytes, dtype).
 SCALARS = {"half": (2, np.dtype("<f2")), "float": (4, np.dtype("<f4"))}
+#: K tried with ``max_error`` through a non-linear colour model (and ``max_components``).
+K_LADDER = (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024)
 
 
 def product_layout(conditions: np.ndarray, where: str = "conditions"):
@@ -80,7 +87,7 @@ def _block_reader(source, shape: tuple[int, int, int, int]) -> factorize.BlockRe
     return read
 
 
-def _check_params(components, max_error, max_components: int, scalar: str) -> None:
+def _check_params(components, max_error, max_components: int, scalar: str, color_model) -> None:
     if (components is None) == (max_error is None):
         raise ParameterError("components", "give exactly one of components and max_error")
     if components is not None:
@@ -95,6 +102,65 @@ def _check_params(components, max_error, max_components: int, scalar: str) -> No
         raise ParameterError("max_components", f"expected >= 1, got {max_components}")
     if scalar not in SCALARS:
         raise ParameterError("scalar", f"expected one of {', '.join(SCALARS)}, got {scalar!r}")
+    if color_model not in COLOR_MODEL_NUMBERS:
+        raise ParameterError(
+            "color_model",
+            f"expected one of {', '.join(COLOR_MODEL_NUMBERS)}, got {color_model!r}",
+            value=color_model,
+        )
+
+
+def _encoded(read: factorize.BlockReader) -> factorize.BlockReader:
+    """``read`` with its linear RGB blocks encoded as colour model 11's channels."""
+
+    def read_encoded(start: int, stop: int) -> np.ndarray:
+        return encode_logluv(read(start, stop))
+
+    return read_encoded
+
+
+def _logluv_components(
+    sk: factorize.Sketch,
+    read: factorize.BlockReader,
+    components,
+    max_error: float | None,
+    k_cap: int,
+    scalar: str,
+    block: int,
+) -> tuple[tuple[int, ...], np.ndarray]:
+    """Per-channel K and its decoded linear-RGB relative RMSE per channel, for colour model 11.
+
+    The factors are rounded to the file's scalars first, so the errors are the file's.
+    With ``max_error`` every channel gets the least K of :data:`K_LADDER` (up to
+    ``k_cap``) whose decoded error meets it in every channel (the channels decode together).
+
+    Raises
+    ------
+    ParameterError : ``max_error`` not reached at ``k_cap`` (field ``max_error``).
+    """
+    n_channels, rank = sk.s.shape
+    top = int(min(k_cap, rank))
+    dtype = SCALARS[scalar][1]
+    u = [sk.u[c, :, :top].astype(dtype) for c in range(n_channels)]
+    sxv = [(sk.vt[c, :top].T * sk.s[c, :top]).astype(dtype) for c in range(n_channels)]
+    if components is not None:
+        ks = (components,) * n_channels if np.isscalar(components) else tuple(components)
+        candidates = [tuple(int(min(k, top)) for k in ks)]
+    else:
+        ladder = sorted({k for k in K_LADDER if k < top} | {top})
+        candidates = [(k,) * n_channels for k in ladder]
+    rel = decoded_errors(read, sk.u.shape[1], u, sxv, candidates, decode_logluv, block=block)
+    if components is not None:
+        return candidates[0], rel[0]
+    ok = np.flatnonzero(rel.max(axis=1) <= max_error)
+    if ok.size == 0:
+        raise ParameterError(
+            "max_error",
+            f"relative RMSE {max_error:g} (decoded linear RGB, colour model logluv) not reached "
+            f"with {top} components (best {rel[-1].max():.3g}); raise max_components",
+            value=max_error,
+        )
+    return candidates[ok[0]], rel[ok[0]]
 
 
 def truncated_factors(
@@ -119,6 +185,7 @@ def write_factors(
     width: int,
     channel_names: tuple[str, ...],
     scalar: str = "half",
+    color_model: str = "rgb",
     xml: str = "",
 ) -> int:
     """Write per-channel factors as a DFMF ``.btf``, atomically; returns the file's bytes.
@@ -128,6 +195,12 @@ def write_factors(
     factors : per channel ``(S (K,), U (n_views * n_lights, K) in file rows,
         S*V (height * width, K))``, any float dtype (converted to ``scalar``)
     views, lights : (n, 2) (inclination, azimuth) radians
+    color_model : "rgb" (model 0) or "logluv" (model 11: the factors are of
+        :func:`~.color_models.encode_logluv`'s channels)
+
+    The singular values are informative in DFMF (S*V holds them; btflib and
+    ``btf.hh`` drop them on reading): in half files those beyond the half range
+    (log-luminance channels of large textures) are written as the largest half.
 
     Raises
     ------
@@ -145,6 +218,7 @@ def write_factors(
                 f"expected {(n, k)} and {(height * width, k)}",
                 field="factors",
             )
+        sv = np.minimum(sv, np.finfo(dtype).max)
         arrays = [np.asarray(a).astype(dtype) for a in (sv, u, sxv)]
         if not all(np.all(np.isfinite(a)) for a in arrays):
             raise InputError(
@@ -162,6 +236,7 @@ def write_factors(
         channel_names=channel_names,
         components=max(sv.shape[0] for sv, _, _ in factors),
         cosine_flag=True,
+        color_model=COLOR_MODEL_NUMBERS[color_model],
         xml=xml,
         measurement_setup="hdt_pipeline",
     )
@@ -184,6 +259,7 @@ def write_btf(
     max_error: float | None = None,
     max_components: int = 64,
     scalar: str = "half",
+    color_model: str = "rgb",
     channel_names: tuple[str, ...] | None = None,
     xml: str = "",
     oversample: int = 10,
@@ -205,6 +281,9 @@ def write_btf(
     max_error : the largest relative RMSE ``||A - A_K|| / ||A||`` per channel,
         K chosen per channel (at most ``max_components``)
     scalar : "half" or "float"
+    color_model : "rgb" (colour model 0; the error is exact from the singular values)
+        or "logluv" (11, 3 channels; ``max_error`` then holds for the decoded linear
+        values, K from :data:`K_LADDER`, measured in one more pass over the source)
     xml : the meta data's XML (e.g. :func:`~.ubo2014_layout.colorspace_xml`)
     oversample, power_iterations, seed : randomized SVD (sketch size K + oversample;
         2 + 2 * power_iterations passes over the source)
@@ -213,7 +292,8 @@ def write_btf(
     Returns
     -------
     dict : path, n_conditions, views, lights, height, width, channels, scalar,
-        components (per channel), rel_error (per channel, of the factorization),
+        color_model, components (per channel), rel_error (per channel, of the
+        decoded values against the source),
         passes, bytes, btf_hh_loadable (as many views as lights: ``btf.hh`` needs it).
 
     Raises
@@ -222,7 +302,7 @@ def write_btf(
     InputError : conditions not a full product, a source block of the wrong shape,
         non-finite values, values beyond the half range. Nothing is left on disk.
     """
-    _check_params(components, max_error, max_components, scalar)
+    _check_params(components, max_error, max_components, scalar, color_model)
     views, lights, file_row = product_layout(conditions)
     n = file_row.size
     first = np.asarray(source(0, 1) if callable(source) else source[0:1], dtype=np.float32)
@@ -235,6 +315,10 @@ def write_btf(
     )
     if len(names) != n_channels:
         raise ParameterError("channel_names", f"{len(names)} names for {n_channels} channels")
+    if color_model == "logluv" and n_channels != 3:
+        raise ParameterError(
+            "color_model", f"logluv needs 3 (RGB) channels, the source has {n_channels}"
+        )
     p = height * width
     k_cap = (
         max(components)
@@ -242,8 +326,9 @@ def write_btf(
         else (components if components is not None else max_components)
     )
     block = max(1, min(n, memory_bytes // max(1, p * n_channels * 4)))
+    read = _block_reader(source, (n, height, width, n_channels))
     sk = factorize.sketch(
-        _block_reader(source, (n, height, width, n_channels)),
+        read if color_model == "rgb" else _encoded(read),
         n,
         p,
         n_channels,
@@ -253,8 +338,12 @@ def write_btf(
         block=block,
         progress=progress,
     )
-    ks = factorize.choose_components(sk, components, max_error)
-    rel = sk.relative_errors()
+    if color_model == "rgb":
+        ks = factorize.choose_components(sk, components, max_error)
+        rel = [float(sk.relative_errors()[c, k - 1]) for c, k in enumerate(ks)]
+    else:
+        ks, rel_k = _logluv_components(sk, read, components, max_error, int(k_cap), scalar, block)
+        rel = [float(r) for r in rel_k]
     target = Path(target)
     write_factors(
         target,
@@ -265,6 +354,7 @@ def write_btf(
         width=width,
         channel_names=names,
         scalar=scalar,
+        color_model=color_model,
         xml=xml,
     )
     return {
@@ -276,9 +366,10 @@ def write_btf(
         "width": int(width),
         "channels": list(names),
         "scalar": scalar,
+        "color_model": color_model,
         "components": list(ks),
-        "rel_error": [float(rel[c, k - 1]) for c, k in enumerate(ks)],
-        "passes": sk.passes,
+        "rel_error": rel,
+        "passes": sk.passes + int(color_model != "rgb"),
         "bytes": target.stat().st_size,
         # btf.hh (btf-extractor's C++ reader) takes rows = lights^2 and refuses other files
         "btf_hh_loadable": bool(views.shape[0] == lights.shape[0]),

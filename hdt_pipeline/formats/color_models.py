@@ -1,0 +1,61 @@
+"""The Bonn UBO2014 colour models: what a DFMF file's channels hold, both ways.
+
+Colour model 0 stores the channels as they are. Colour model 11
+(``Ylog_UdivY_VdivY`` in btflib) stores, per texel and condition, from linear
+RGB: ``YUV = RGB_TO_YUV @ RGB``, then ``c0 = log(Y + eps)``, ``c1 = U / (Y + eps)``,
+``c2 = V / (Y + eps)`` (``eps`` = :data:`DRR_EPS`); decoding is ``Y = exp(c0) - eps``,
+``U = c1 (Y + eps)``, ``V = c2 (Y + eps)``, ``RGB = YUV_TO_RGB @ YUV`` (no clamping),
+as btflib's decoder does. Luminance below zero (possible in a wide-gamut working
+space) is clipped to 0 before the log, so such a texel does not round-trip exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Epsilon of the Bonn log encodings (``drr_eps`` in btflib).
+DRR_EPS = 1e-5
+#: YUV -> RGB matrix of the Bonn colour models (rows: R, G, B).
+YUV_TO_RGB = np.array(
+    [[1.0, 0.0, 1.13983], [1.0, -0.39465, -0.5806], [1.0, 2.03211, 0.0]], dtype=np.float32
+)
+#: Its inverse (float64), RGB -> YUV.
+RGB_TO_YUV = np.linalg.inv(YUV_TO_RGB.astype(np.float64))
+#: ``--color-model`` name -> the DFMF header's colour model number.
+COLOR_MODEL_NUMBERS = {"rgb": 0, "logluv": 11}
+
+
+def encode_logluv(rgb: np.ndarray) -> np.ndarray:
+    """Linear RGB -> colour model 11's channels.
+
+    Parameters
+    ----------
+    rgb : (..., 3) float, linear RGB
+
+    Returns
+    -------
+    (..., 3) float32: log(Y + eps), U / (Y + eps), V / (Y + eps)
+    """
+    yuv = np.asarray(rgb, dtype=np.float64) @ RGB_TO_YUV.T
+    scale = np.maximum(yuv[..., 0], 0.0) + DRR_EPS
+    out = np.empty(yuv.shape, np.float32)
+    out[..., 0] = np.log(scale)
+    out[..., 1] = yuv[..., 1] / scale
+    out[..., 2] = yuv[..., 2] / scale
+    return out
+
+
+def decode_logluv(raw: np.ndarray) -> np.ndarray:
+    """Colour model 11's channels -> linear RGB, in place.
+
+    Parameters
+    ----------
+    raw : (..., 3) float32, written with the decoded RGB (and returned)
+    """
+    y = np.exp(raw[..., 0]) - np.float32(DRR_EPS)
+    scale = y + np.float32(DRR_EPS)
+    raw[..., 0] = y
+    raw[..., 1] *= scale
+    raw[..., 2] *= scale
+    raw[...] = raw @ YUV_TO_RGB.T
+    return raw
