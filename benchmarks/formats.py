@@ -50,6 +50,7 @@ from hdt_pipeline.capture.render import render_conditions
 from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
 from hdt_pipeline.formats import factorize
 from hdt_pipeline.formats.bonn_zip import BonnZip, member_name
+from hdt_pipeline.formats.color_models import encode_logluv
 from hdt_pipeline.formats.ubo2014_reader import BtfReader
 from hdt_pipeline.formats.ubo2014_writer import product_layout, truncated_factors, write_factors
 from hdt_pipeline.progress import ProgressFn, report
@@ -305,6 +306,30 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
         block=block,
     )
     t_sketch = time.perf_counter() - t0
+    # colour model 11: the same sketch on the encoded channels, every K decoded from its file
+    sk_log = factorize.sketch(
+        lambda a, b: encode_logluv(read_conditions(st, np.arange(a, b))),
+        n,
+        p,
+        c,
+        max(KS) + OVERSAMPLE,
+        block=block,
+    )
+    log_err = {}
+    for k in KS:
+        path = workdir / f"{material}-logluv-k{k}.btf"
+        write_factors(
+            path,
+            truncated_factors(sk_log, (k,) * c, file_row),
+            views=views,
+            lights=lights,
+            height=h,
+            width=w,
+            channel_names=("R", "G", "B"),
+            color_model="logluv",
+        )
+        log_err[k] = _file_error(path, st, file_row)
+        path.unlink()
     kept_sq = np.cumsum(sk.s**2, axis=1)  # (C, l)
     total = sk.norm2.sum()
     files = {}
@@ -331,23 +356,33 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
         exact = float(np.sqrt(max(total - kept_sq[:, k - 1].sum(), 0.0) / total))
         measured = _file_error(path, st, file_row) if k in sizes["measured_ks"] else None
         sub = reconstruction_error(st, ranking[: m_of[k]])["rel_rmse"]
-        rows.append([k, size / MB, f16_bytes / size, exact, measured, m_of[k], sub])
+        rows.append([k, size / MB, f16_bytes / size, exact, measured, log_err[k], m_of[k], sub])
         path.unlink()
     f16_err = _float16_error(st, material, px)
     best = [r for r in rows if r[2] >= GOAL_RATIO]
     checks = {
         f"{material} rate/error goal: ratio >= {GOAL_RATIO:g}:1 at relative RMSE <= "
-        f"{GOAL_ERROR:.0%}": bool(
-            best and min(r[4] if r[4] is not None else r[3] for r in best) <= GOAL_ERROR
+        f"{GOAL_ERROR:.0%} (either colour model)": bool(
+            best and min(min(_rgb_error(r), r[5]) for r in best) <= GOAL_ERROR
         ),
         f"{material}: factorized beats subsampling at the same bytes for every K": all(
-            (r[4] if r[4] is not None else r[3]) < r[6] for r in rows
+            _rgb_error(r) < r[7] for r in rows
+        ),
+        f"{material}: rgb (model 0) beats logluv (model 11) for every K": all(
+            _rgb_error(r) < r[5] for r in rows
         ),
     }
     shutil.rmtree(store_path)
-    rows.append(["float16 zarr (the store)", f16_bytes / MB, 1.0, f16_err, f16_err, n, 0.0])
+    rows.append(
+        ["float16 zarr (the store)", f16_bytes / MB, 1.0, f16_err, f16_err, f16_err, n, 0.0]
+    )
     info = {"checks": checks, "sketch_s": t_sketch, "n": n, "px": px, "grid": grid_name}
     return rows, info
+
+
+def _rgb_error(row: list) -> float:
+    """A rate row's colour-model-0 error: the file's decoded one where measured, else the SVD's."""
+    return row[4] if row[4] is not None else row[3]
 
 
 def _file_error(path: Path, st, file_row: np.ndarray) -> float:
@@ -388,11 +423,12 @@ def _plot_rate(panels: list[tuple[str, list]], out: Path, what: str) -> Path:
 def _rate_panel(ax, material: str, rows: list, what: str) -> None:
     *rows, (_, _, _, f16_err, *_rest) = rows
     ratio = [r[2] for r in rows]
-    ax.plot(ratio, [r[3] for r in rows], "o-", label="factorized .btf (SVD error)")
+    ax.plot(ratio, [r[3] for r in rows], "o-", label="factorized .btf, rgb (model 0), SVD error")
     meas = [(r[2], r[4]) for r in rows if r[4] is not None]
     if meas:
-        ax.plot(*zip(*meas, strict=True), "kx", ms=9, label="factorized .btf, file decoded")
-    ax.plot(ratio, [r[6] for r in rows], "s--", label="subsampling + interpolation, same bytes")
+        ax.plot(*zip(*meas, strict=True), "kx", ms=9, label="factorized .btf, rgb, file decoded")
+    ax.plot(ratio, [r[5] for r in rows], "v-", label="factorized .btf, logluv (model 11), decoded")
+    ax.plot(ratio, [r[7] for r in rows], "s--", label="subsampling + interpolation, same bytes")
     ax.plot([1.0], [f16_err], "D", label="float16 store (vs float32)")
     for r in rows:
         ax.annotate(
@@ -536,8 +572,9 @@ def _rate_table(material: str, rows: list, info: dict) -> Table:
             "K",
             "file MB",
             "ratio vs float16",
-            "rel RMSE (SVD)",
-            "rel RMSE (file decoded)",
+            "rel RMSE rgb (SVD)",
+            "rel RMSE rgb (file decoded)",
+            "rel RMSE logluv (file decoded)",
             "subsampling: kept",
             "subsampling rel RMSE",
         ],
@@ -548,5 +585,8 @@ def _rate_table(material: str, rows: list, info: dict) -> Table:
         ".btf read back and compared on every condition. Subsampling: the greedy ranking's "
         "top m conditions (m = the file's bytes / one condition's), the others interpolated "
         "as the analysis does. float16 row: the store against the float32 renders (every "
-        "16th condition).",
+        "16th condition). rgb: UBO2014 colour model 0 (the linear channels factorized); "
+        "logluv: colour model 11 (log luminance, chroma / luminance factorized, its own "
+        f"sketch of rank {max(KS)} + {OVERSAMPLE}), every K's half file decoded to linear RGB "
+        f"and compared on every condition; load average {_load()}.",
     )

@@ -33,12 +33,12 @@ def test_quick_formats_benchmark(tmp_path, hdt):
         assert np.all(np.diff(svd) < 0) and np.all(svd > 0)  # more components, less error
         for r in rate["rows"][:-1]:  # quick: every K's half file decoded and compared too
             assert r[4] == pytest.approx(r[3], rel=0.05, abs=1e-4)
-            assert r[2] > 1 and r[5] >= 1 and r[6] > 0
+            assert r[2] > 1 and 0 < r[5] < 1 and r[6] >= 1 and r[7] > 0  # r[5]: logluv
             # the leather's glossy conditions interpolate from so few kept ones worse than
             # zero would (relative RMSE above 1, BENCHMARKS.md formats); the towel's do not
-            assert material == "leather" or r[6] < 1
+            assert material == "leather" or r[7] < 1
     (row,) = ubo["rows"]
     assert row[4] > 0 and 0 < row[6] <= row[5] * 4 and row[9] > 50  # ms, CPU ms, peak MB
-    assert len(result["checks"]) == 10
+    assert len(result["checks"]) == 12
     (plot,) = result["plots"]
     assert read_info(plot).width > 300

@@ -78,3 +78,12 @@ def test_logluv_needs_three_channels(tmp_path, leather):
     with pytest.raises(ParameterError, match="color_model"):
         write_btf(tmp_path / "f.btf", four, conditions, components=2, color_model="logluv")
     assert not (tmp_path / "f.btf").exists()
+
+
+def test_export_params_take_the_color_model():
+    from hdt_pipeline.export.params import ExportParams
+
+    assert ExportParams(format="btf", components=2).color_model == "rgb"
+    assert ExportParams(format="btf", components=2, color_model="logluv").color_model == "logluv"
+    with pytest.raises(ParameterError, match="color_model"):
+        ExportParams(format="btf", components=2, color_model="yuv")
