@@ -196,3 +196,5 @@ def test_btf_hh_loads_a_logluv_file(tmp_path):
         for c in range(3):
             u, sxv = ours.factors(c)
             np.testing.assert_array_equal(hh["u"][c].astype(np.float32), u)
+            flipped = sxv.reshape(6, 5, 3)[::-1].reshape(30, 3)  # btf.hh's bottom-up rows
+            np.testing.assert_array_equal(hh["sxv"][c].astype(np.float32), flipped)
