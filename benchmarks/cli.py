@@ -37,6 +37,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -116,16 +117,19 @@ def run_hdt(
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
     argv = [*hdt_command(), *map(str, args), *(["--json"] if json_out else [])]
     peak = 0
-    with open(log, "w") as err:
+    # stdout to a file, not a pipe: nobody reads a pipe while the command runs (a full one
+    # would stall it), and no pipe is left open afterwards
+    with open(log, "w") as err, tempfile.TemporaryFile() as stdout:
         t0 = time.perf_counter()
         proc = subprocess.Popen(
-            argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=err, env=env, cwd=cwd
+            argv, stdin=subprocess.DEVNULL, stdout=stdout, stderr=err, env=env, cwd=cwd
         )
         while proc.poll() is None:
             peak = max(peak, _peak(proc.pid))
             time.sleep(POLL_S)
         seconds = time.perf_counter() - t0
-        out = proc.stdout.read().decode()
+        stdout.seek(0)
+        out = stdout.read().decode()
     if proc.returncode != 0:
         raise RuntimeError(f"hdt {args[0]} exited {proc.returncode} (log: {log})")
     return Run(seconds, peak, json.loads(out) if json_out and out.strip() else None)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -72,14 +73,10 @@ def pytest_addoption(parser):
     )
 
 
-@pytest.fixture(scope="session")
-def dask_cluster():
-    """One real ``dask.distributed.LocalCluster`` of 2 worker processes for the whole run.
-
-    Started by the first test that asks for it (its start-up is paid once); one
-    retry for a task whose worker died (the default is 3), so the fault tests
-    stay quick.
-    """
+@contextlib.contextmanager
+def _local_cluster():
+    """A real ``dask.distributed.LocalCluster`` of 2 worker processes, one retry for a task
+    whose worker died (the default is 3), so the fault tests stay quick."""
     distributed = pytest.importorskip("distributed")
     import dask
 
@@ -88,6 +85,24 @@ def dask_cluster():
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as lc:
             yield lc
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """One :func:`_local_cluster` for the whole run, started by the first test that asks
+    for it (its start-up is paid once)."""
+    with _local_cluster() as lc:
+        yield lc
+
+
+@pytest.fixture
+def own_cluster():
+    """``ComputeParams`` of a :func:`_local_cluster` of the test's own, for a test that
+    leaves its workers dead (the shared one's nannies may not bring them back)."""
+    from hdt_pipeline.compute import ComputeParams
+
+    with _local_cluster() as lc:
+        yield ComputeParams(scheduler=lc.scheduler_address)
 
 
 @pytest.fixture

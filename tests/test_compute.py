@@ -173,26 +173,21 @@ def test_a_worker_killed_mid_ingest_is_retried_and_the_store_is_whole(
 
 @pytest.mark.slow
 def test_a_task_that_keeps_killing_workers_exits_2_in_one_line_and_leaves_no_store(
-    btf, on_cluster, tmp_path, hdt
+    btf, own_cluster, tmp_path, hdt
 ):
     from tests.test_ingest_support import nothing_written
 
     marker = tmp_path / "killed"
     out = tmp_path / "store.hdt"
-    with distributed.Client(on_cluster.scheduler) as client:
+    with distributed.Client(own_cluster.scheduler) as client:
+        client.wait_for_workers(2, timeout=60)
         client.register_plugin(KillOnce(str(marker), every=True))
-        try:
-            # a timeout: a run that hangs fails the test instead of the suite
-            done = hdt(
-                "ingest", btf, "--out", out, "--scheduler", on_cluster.scheduler, timeout=240
-            )
-        finally:
-            client.unregister_worker_plugin(KillOnce.name)
-            client.wait_for_workers(2, timeout=60)
+        # a timeout: a run that hangs fails the test instead of the suite
+        done = hdt("ingest", btf, "--out", out, "--scheduler", own_cluster.scheduler, timeout=240)
     assert marker.exists()
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(
-        f"error: {on_cluster.scheduler}: a task ran on 2"
+        f"error: {own_cluster.scheduler}: a task ran on 2"
     )
     assert nothing_written(out)
