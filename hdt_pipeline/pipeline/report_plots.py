@@ -74,9 +74,12 @@ def stage_times(run: dict) -> bytes | None:
         return None
     fig, ax = _figure()
     names = list(stages)
+    totals = [stage_seconds(stages[key]) for key in names]
+    # a step's name goes inside its segment when it fits: about 100 characters of the
+    # 7 pt labels span the axis, which spans the longest stage
+    per_char = max(totals, default=0.0) / 100
     cached = False
-    for y, key in enumerate(names):
-        total = stage_seconds(stages[key])
+    for y, (key, total) in enumerate(zip(names, totals, strict=True)):
         steps = _steps(stages[key].get("summary", {}))
         cached = cached or stages[key].get("status") == "cached"
         left = 0.0
@@ -84,7 +87,7 @@ def stage_times(run: dict) -> bytes | None:
             if s <= 0 or left + s > total * 1.001:
                 continue
             ax.barh(y, s, left=left, color=f"C{j % 10}", edgecolor="white")
-            if s > 0.08 * total:
+            if s > (len(step) + 1) * per_char:
                 ax.text(left + s / 2, y, step, ha="center", va="center", fontsize=7)
             left += s
         ax.barh(y, total - left, left=left, color="#bbbbbb", edgecolor="white")
