@@ -43,7 +43,7 @@ import numpy as np
 
 from .. import grids
 from ..errors import FormatError
-from ..threads import on_one_blas_thread
+from ..threads import on_one_blas_thread, one_blas_thread
 from ._kernels import HALF_TABLE, dot_half_rows, dot_rows
 from .color_models import DRR_EPS, decode_logluv
 from .ubo2014_layout import (
@@ -206,9 +206,12 @@ class BtfReader:
             )
         return np.where(idx < 0, idx + n, idx)
 
-    @on_one_blas_thread
     def read_conditions(self, index) -> np.ndarray:
         """Conditions ``index`` (int or sequence of file rows), decoded.
+
+        A few rows go through the serial kernels, more through one BLAS product (on
+        one BLAS thread: the limit costs about 1 ms, a tenth of a one-condition read,
+        so only the product pays it).
 
         Returns
         -------
@@ -227,7 +230,8 @@ class BtfReader:
                     dot_rows(ch.sxv, w, out)
                 raw[:, :, c] = out
             else:
-                raw[:, :, c] = w @ _decode(ch.sxv, ch.half).T
+                with one_blas_thread():
+                    raw[:, :, c] = w @ _decode(ch.sxv, ch.half).T
         out = self._decode_values(raw, idx)
         return out.reshape(idx.size, self.height, self.width, self.n_channels)
 
