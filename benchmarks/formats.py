@@ -315,36 +315,30 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
         max(KS) + OVERSAMPLE,
         block=block,
     )
-    log_err = {}
-    for k in KS:
-        path = workdir / f"{material}-logluv-k{k}.btf"
-        write_factors(
+
+    def write_k(sketch, k: int, color_model: str) -> tuple[Path, int]:
+        """The rank-k file of ``sketch`` in the working folder: (path, bytes)."""
+        path = workdir / f"{material}-{color_model}-k{k}.btf"
+        size = write_factors(
             path,
-            truncated_factors(sk_log, (k,) * c, file_row),
+            truncated_factors(sketch, (k,) * c, file_row),
             views=views,
             lights=lights,
             height=h,
             width=w,
             channel_names=("R", "G", "B"),
-            color_model="logluv",
+            color_model=color_model,
         )
+        return path, size
+
+    log_err = {}
+    for k in KS:
+        path, _ = write_k(sk_log, k, "logluv")
         log_err[k] = _file_error(path, st, file_row)
         path.unlink()
     kept_sq = np.cumsum(sk.s**2, axis=1)  # (C, l)
     total = sk.norm2.sum()
-    files = {}
-    for k in KS:
-        path = workdir / f"{material}-k{k}.btf"
-        size = write_factors(
-            path,
-            truncated_factors(sk, (k,) * c, file_row),
-            views=views,
-            lights=lights,
-            height=h,
-            width=w,
-            channel_names=("R", "G", "B"),
-        )
-        files[k] = (path, size)
+    files = {k: write_k(sk, k, "rgb") for k in KS}
     # the analysis's subsampling at the same bytes: top m of one greedy ranking
     m_of = {k: max(1, min(n - 1, files[k][1] // one_condition)) for k in KS}
     analyze(store_path, AnalysisParams(keep=max(m_of.values()), method="greedy", refine=0))
