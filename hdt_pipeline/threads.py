@@ -12,14 +12,19 @@ lets only the thread that set a limit first change it (a limit entered by
 another thread meanwhile does nothing) and restores the old count on exit. A
 limit entered in one worker thread can thus be lifted by it while another
 worker still computes: hold it in the thread that starts the parallel work.
-``hdt`` does, for the whole command (:func:`hdt_pipeline.cli.main.main`); the
-kernels below take it too (:func:`on_one_blas_thread`), for callers of the
-Python API and for Dask worker processes (one thread each).
+``hdt`` does, for the whole command (:func:`hdt_pipeline.cli.main.main`). A
+limit reaches only the libraries loaded when it is entered, and a command loads
+numpy lazily, so ``hdt`` also sets ``OPENBLAS_NUM_THREADS=1`` before anything
+loads OpenBLAS (:func:`one_blas_thread_at_load`; its child processes, Dask
+workers included, inherit it). The kernels below take the limit too
+(:func:`on_one_blas_thread`), for callers of the Python API.
 """
 
 from __future__ import annotations
 
 import functools
+import os
+import sys
 from collections.abc import Callable
 from typing import ParamSpec, TypeVar
 
@@ -36,6 +41,17 @@ def one_blas_thread() -> threadpool_limits:
     scipy's OpenBLAS are two).
     """
     return threadpool_limits(limits=1, user_api="blas")
+
+
+def one_blas_thread_at_load() -> None:
+    """One OpenBLAS thread for every OpenBLAS this process (or a child) loads from now on.
+
+    OpenBLAS reads ``OPENBLAS_NUM_THREADS`` once, when it loads; a value the caller
+    set is replaced, since the thread count must not change the bytes. Does
+    nothing once numpy is loaded: :func:`one_blas_thread` limits what is loaded.
+    """
+    if "numpy" not in sys.modules:
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
 def on_one_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:

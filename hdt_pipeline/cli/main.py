@@ -25,7 +25,7 @@ from types import ModuleType
 
 from .. import __version__
 from ..errors import HdtError, NotImplementedStage
-from ..threads import one_blas_thread
+from ..threads import one_blas_thread, one_blas_thread_at_load
 from . import options
 from .context import Context
 
@@ -128,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser([command] if command in COMMANDS else [])
     args = parser.parse_args(argv)
     ctx = Context(json=args.json)
+    one_blas_thread_at_load()
     try:
         mod = _load(args.command)
         if mod is None:
