@@ -96,15 +96,30 @@ def replace(tmp: Path, target: Path) -> None:
 
 
 @contextlib.contextmanager
-def writing(target: str | Path, *, folder: bool = False) -> Iterator[Path]:
+def writing(
+    target: str | Path, *, folder: bool = False, in_place: bool = False
+) -> Iterator[Path]:
     """Write ``target`` through a temporary sibling: ``with writing(t) as tmp: <write tmp>``.
 
     The parent folder is created; with ``folder=True`` the temporary is created as
     an empty folder. On a normal exit the temporary replaces ``target``; on an
     exception it is removed and ``target`` is left as it was.
+
+    ``in_place=True`` is for a file inside the temporary folder of an enclosing
+    ``writing(folder=True)``, whose final rename is the atomic step: the file is
+    written as ``target`` itself (removed on an exception), and the folder is not
+    scanned for stale siblings, which for thousands of files in one folder cost
+    time quadratic in their number.
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
+    if in_place:
+        try:
+            yield target
+        except BaseException:
+            remove(target)
+            raise
+        return
     tmp = temp_sibling(target)
     if folder:
         tmp.mkdir()

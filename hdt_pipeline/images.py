@@ -214,6 +214,7 @@ def write_image(
     *,
     config: str = DEFAULT_CONFIG,
     attributes: dict[str, str] | None = None,
+    in_place: bool = False,
 ) -> Path:
     """Write (H, W, C) pixels, tagged with ``colorspace``, atomically.
 
@@ -225,6 +226,9 @@ def write_image(
     colorspace : OCIO name written into ``oiio:ColorSpace``
     dtype : "half", "float", "uint8" or "uint16" (the file's pixel type)
     attributes : extra string metadata
+    in_place : ``path`` is already a temporary of an enclosing
+        :func:`~hdt_pipeline.atomic.writing` (its temporary file, or a file in its
+        temporary folder): written directly
     """
     path = Path(path)
     px = np.asarray(pixels, dtype=np.float32)
@@ -246,7 +250,7 @@ def write_image(
         spec.attribute("png:compressionLevel", PNG_COMPRESSION)
     for k, v in (attributes or {}).items():
         spec.attribute(k, v)
-    with atomic.writing(path) as tmp:
+    with atomic.writing(path, in_place=in_place) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
             raise ImageError(str(path), f"cannot write this format: {_one_line(oiio.geterror())}")

@@ -54,3 +54,18 @@ def test_leftovers_of_dead_writers_are_removed_live_ones_kept(tmp_path):
     assert not dead.exists() and not moved.exists()
     assert live.exists() and other.exists()
     assert fresh.name.startswith(f".s.hdt.tmp-{os.getpid()}-") and not fresh.exists()
+
+
+def test_files_of_a_folder_in_writing_go_in_place_and_a_failed_one_is_removed(tmp_path, monkeypatch):
+    target = tmp_path / "cap"
+    scanned = []
+    monkeypatch.setattr(atomic, "stale_siblings", lambda t: scanned.append(t) or [])
+    with atomic.writing(target, folder=True) as tmp:
+        with atomic.writing(tmp / "a.exr", in_place=True) as f:
+            assert f == tmp / "a.exr"
+            f.write_bytes(b"a")
+        with pytest.raises(RuntimeError), atomic.writing(tmp / "b.exr", in_place=True) as f:
+            f.write_bytes(b"half")
+            raise RuntimeError("killed")
+    assert [p.name for p in target.iterdir()] == ["a.exr"]
+    assert scanned == [target]  # the folder's own sibling scan only, none per file

@@ -94,7 +94,7 @@ STAGE_IMPORTS = {
     "hdt_pipeline.capture.writer": ("hdt_pipeline.asset", "pxr", "matplotlib", "zarr"),
     "hdt_pipeline.ingest.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "scipy.spatial"),
     "hdt_pipeline.export.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "numba"),
-    "hdt_pipeline.analysis.analyze": ("hdt_pipeline.asset", "pxr", "OpenImageIO"),
+    "hdt_pipeline.analysis.analyze": ("hdt_pipeline.asset", "pxr", "OpenImageIO", "scipy.stats"),
     "hdt_pipeline.synthesis.synthesize": ("hdt_pipeline.asset", "pxr", "matplotlib", "scipy.stats"),
     "hdt_pipeline.mapping.map": ("matplotlib",),
     "hdt_pipeline.mapping.bake_asset": ("matplotlib", "xatlas", "pymeshlab"),

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy import stats
 
 from ..threads import on_one_blas_thread
 from . import _kernels
@@ -189,10 +188,27 @@ def _correlation(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.corrcoef(x, y)[0, 1])
 
 
+def average_ranks(x: np.ndarray) -> np.ndarray:
+    """(n,) float64 ranks 1..n of ``x`` (n,), ties given their mean rank.
+
+    What ``scipy.stats.rankdata(x)`` gives; written here because importing
+    ``scipy.stats`` alone costs every ``hdt analyze`` about 0.7 s (#16).
+    """
+    order = np.argsort(x, kind="stable")
+    xs = x[order]
+    first = np.r_[True, xs[1:] != xs[:-1]]
+    starts = np.flatnonzero(first)
+    counts = np.diff(np.r_[starts, x.size])
+    ranks = np.empty(x.size, np.float64)
+    ranks[order] = np.repeat(starts + (counts + 1) / 2, counts)
+    return ranks
+
+
 def _rank_correlation(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation of (n,) ``x`` and ``y``."""
     if x.size < 2 or np.std(x) == 0 or np.std(y) == 0:
         return 1.0 if np.allclose(x, y) else 0.0
-    return float(stats.spearmanr(x, y).statistic)
+    return _correlation(average_ranks(x), average_ranks(y))
 
 
 def exact_sad(vectors: np.ndarray) -> np.ndarray:

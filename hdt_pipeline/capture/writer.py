@@ -145,7 +145,9 @@ def _write_batch(
         images = convert(images, LINEAR_REC709, ff.colorspace)
     t1 = time.perf_counter()
     for name, img in zip(names, images, strict=True):
-        write_image(tmp / name, img, ff.colorspace, ff.dtype, attributes=FILE_METADATA)
+        write_image(
+            tmp / name, img, ff.colorspace, ff.dtype, attributes=FILE_METADATA, in_place=True
+        )
     return index.size, t1 - t0, time.perf_counter() - t1
 
 

@@ -140,7 +140,7 @@ def write_tagged(out: Path, pixels: np.ndarray, colorspace: str, depth: str, con
     InputError : the format cannot declare ``colorspace`` (nothing is left on disk).
     """
     with atomic.writing(out) as tmp:
-        write_image(tmp, pixels, colorspace, depth, config=config)
+        write_image(tmp, pixels, colorspace, depth, config=config, in_place=True)
         tag, iid = recorded_colorspace(tmp)
         read_back = load_config(config).getColorSpace(tag) if tag else None
         ok = read_back is not None and read_back.getName() == colorspace
