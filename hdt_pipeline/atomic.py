@@ -96,9 +96,7 @@ def replace(tmp: Path, target: Path) -> None:
 
 
 @contextlib.contextmanager
-def writing(
-    target: str | Path, *, folder: bool = False, in_place: bool = False
-) -> Iterator[Path]:
+def writing(target: str | Path, *, folder: bool = False, in_place: bool = False) -> Iterator[Path]:
     """Write ``target`` through a temporary sibling: ``with writing(t) as tmp: <write tmp>``.
 
     The parent folder is created; with ``folder=True`` the temporary is created as

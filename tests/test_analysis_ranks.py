@@ -17,4 +17,3 @@ def test_average_ranks_and_spearman_match_scipy(ties):
     np.testing.assert_array_equal(features.average_ranks(x), stats.rankdata(x))
     want = stats.spearmanr(x, y).statistic
     assert features._rank_correlation(x, y) == pytest.approx(want, abs=1e-12)
-

@@ -56,7 +56,7 @@ def test_leftovers_of_dead_writers_are_removed_live_ones_kept(tmp_path):
     assert fresh.name.startswith(f".s.hdt.tmp-{os.getpid()}-") and not fresh.exists()
 
 
-def test_files_of_a_folder_in_writing_go_in_place_and_a_failed_one_is_removed(tmp_path, monkeypatch):
+def test_files_in_a_folder_being_written_go_in_place(tmp_path, monkeypatch):
     target = tmp_path / "cap"
     scanned = []
     monkeypatch.setattr(atomic, "stale_siblings", lambda t: scanned.append(t) or [])

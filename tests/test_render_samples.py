@@ -74,3 +74,26 @@ def test_samples_must_be_a_square():
     with pytest.raises(ParameterError, match="square"):
         RenderParams(8, 8, samples=3)
     assert RenderParams(8, 8).samples == 4
+
+
+def test_batches_of_a_frame_read_each_condition_once_and_match_one_batch(minified, monkeypatch):
+    import importlib
+
+    from hdt_pipeline.lookup import shading
+
+    render_module = importlib.import_module("hdt_pipeline.render.render")
+
+    scene, store = minified
+    params = RenderParams(SIZE, SIZE, samples=4, interp="cubic")
+    whole, _ = render_scene(scene, store, params)  # one batch of 4 x 24^2 samples
+    reads = []
+    real = shading.read_conditions
+    monkeypatch.setattr(
+        shading, "read_conditions", lambda s, rows: reads.append(rows) or real(s, rows)
+    )
+    monkeypatch.setattr(render_module, "BATCH_SAMPLES", SIZE * SIZE)  # a batch per offset
+    batched, stats = render_scene(scene, store, params)
+    assert len(render_module._sample_batches([None] * 4, SIZE * SIZE)) == 4
+    rows = np.concatenate(reads)
+    assert rows.size == np.unique(rows).size == stats["conditions_read"]
+    np.testing.assert_array_equal(batched, whole)

@@ -126,10 +126,39 @@ def evaluate(
     return values, int(used.size)
 
 
-def _gained_texels(texels, gains: np.ndarray) -> np.ndarray:
-    """Conditions (k, H, W, C) times their gains (k,) -> (H, W, k, C) float32, texel-major."""
-    gained = np.asarray(texels, dtype=np.float32) * gains.astype(np.float32)[:, None, None, None]
-    return np.ascontiguousarray(gained.transpose(1, 2, 0, 3))
+class Texels:
+    """The conditions read so far for one frame, gained and texel-major, kept across lookups.
+
+    A frame's sample batches (sub-pixel offsets) use nearly the same conditions:
+    each is read from the store and rearranged once, the first time a batch
+    needs it. The row order of :attr:`texels` is the order rows were first
+    needed; the shading kernel addresses rows through :meth:`rows_for`, so the
+    values do not depend on it.
+
+    Parameters
+    ----------
+    store : the store the rows are read from
+    """
+
+    def __init__(self, store: Store) -> None:
+        self.store = store
+        self.rows = np.empty(0, np.int64)
+        h, w, c = store.shape
+        #: (H, W, k, C) float32, the k rows in :attr:`rows` times their tap gains
+        self.texels = np.empty((h, w, 0, c), np.float32)
+
+    def rows_for(self, used: np.ndarray) -> np.ndarray:
+        """Read the rows of ``used`` (ascending int64) not held yet; (n,) int64 row -> texel row."""
+        missing = np.setdiff1d(used, self.rows, assume_unique=True)
+        if missing.size:
+            gains = tap_gains(self.store.conditions[missing]).astype(np.float32)
+            raw = np.asarray(read_conditions(self.store, missing), np.float32)
+            raw = raw * gains[:, None, None, None]
+            self.texels = np.concatenate((self.texels, raw.transpose(1, 2, 0, 3)), axis=2)
+            self.rows = np.concatenate((self.rows, missing))
+        row_of = np.zeros(self.store.n, np.int64)
+        row_of[self.rows] = np.arange(self.rows.size)
+        return row_of
 
 
 def evaluate_rows(
@@ -140,6 +169,7 @@ def evaluate_rows(
     view: np.ndarray,
     light: np.ndarray,
     scale: np.ndarray,
+    texels: Texels | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """BTF values of queries, reading only the conditions they use.
 
@@ -150,6 +180,8 @@ def evaluate_rows(
     st : (m, 2) tile coordinates; view : (m, 3), light : (m, L, 3) unit local vectors
     scale : (m, L, C) per-light irradiance factor (0 skips the light there); the
         query light's cosine is applied here
+    texels : the conditions already read for this frame (:class:`Texels`, extended
+        here); None reads those of this call only
 
     Returns
     -------
@@ -160,9 +192,8 @@ def evaluate_rows(
     # the exact cosine of each query light (its local z), the taps' own divided out
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
     used = np.flatnonzero(_kernels.used_rows(*factors, scale, store.n))
-    texels = read_conditions(store, used)
-    row_of = np.zeros(store.n, np.int64)
-    row_of[used] = np.arange(used.size)
+    texels = Texels(store) if texels is None else texels
+    row_of = texels.rows_for(used)
     values = _kernels.shade(
         np.ascontiguousarray(st, dtype=np.float64),
         taps.a_idx,
@@ -171,7 +202,7 @@ def evaluate_rows(
         taps.b_w,
         row_of[taps.table],  # the texel row of every pair (those of unread rows: unused)
         scale,
-        _gained_texels(texels, tap_gains(store.conditions[used])),
+        texels.texels,
         np.ascontiguousarray(smap, dtype=np.int32),
     )
     return values, used

@@ -43,7 +43,7 @@ from ..asset import Scene, contract, read_asset
 from ..colour import canonical_colorspace
 from ..errors import StoreError
 from ..lookup.conditions import build_interpolation
-from ..lookup.shading import evaluate_rows, shading_inputs
+from ..lookup.shading import Texels, evaluate_rows, shading_inputs
 from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..raster import rasterize
@@ -115,6 +115,7 @@ def render_scene(
     image = np.zeros((n_pixels, 4), np.float64)
     used = np.zeros(store.n, bool)
     covered_any = np.zeros(n_pixels, bool)
+    texels = Texels(store)  # read once for every batch
     for done, batch in enumerate(batches):
         pix, face, bary = [], [], []
         for off in batch:
@@ -131,7 +132,7 @@ def render_scene(
         shading = shading_inputs(scene, face, bary, params.angles, channels)
         lap("angles", 3)
         values, rows = evaluate_rows(
-            store, smap, method, shading.st, shading.view, shading.light, shading.scale
+            store, smap, method, shading.st, shading.view, shading.light, shading.scale, texels
         )
         used[rows] = True
         lap("lookup", 4)
