@@ -1,7 +1,8 @@
 """Export a store as a factorized UBO2014 ``.btf`` (``hdt export --format btf``).
 
-The store's texels (working colour space, cosine included) are factorized per
-channel by the streaming randomized SVD and written as a DFMF file
+The store's texels (working colour space, cosine included) are factorized by
+the streaming randomized SVD (per channel, DFMF; or all channels in one, FMF1,
+optionally of log values: the dynamic-range reduction) and written as a ``.btf`` file
 (:func:`hdt_pipeline.formats.ubo2014_writer.write_btf`), reading a block of
 conditions at a time, so memory stays bounded by the sketch (conditions x
 (K + 10) and (K + 10) x texels per channel, float64) plus one block. The
@@ -51,7 +52,7 @@ def export_btf(
     out: str | Path,
     progress: ProgressFn | None = None,
 ) -> dict:
-    """Write every condition of a store as a DFMF ``.btf``, atomically.
+    """Write every condition of a store as a DFMF or FMF1 ``.btf``, atomically.
 
     Returns
     -------
@@ -78,6 +79,8 @@ def export_btf(
         max_components=params.max_components,
         scalar=params.scalar,
         color_model=params.color_model,
+        layout=params.layout,
+        dynamic_range=params.dynamic_range,
         xml=colorspace_xml(colorspace),
         progress=progress,
     )

@@ -14,6 +14,10 @@ FORMATS = ("image", "btf")
 SCALARS = ("half", "float")
 #: Colour models of a factorized ``.btf`` (UBO2014 models 0 and 11).
 COLOR_MODELS = ("rgb", "logluv")
+#: Layouts of a factorized ``.btf``: per-channel factorizations, or one for all (FMF1).
+LAYOUTS = ("dfmf", "fmf")
+#: Dynamic ranges of a factorized ``.btf``: the values, or FMF1's log(x + 1e-5).
+DYNAMIC_RANGES = ("linear", "log")
 
 
 @parameters
@@ -59,6 +63,19 @@ class ExportParams:
         "decoding, one more pass)",
         choices=COLOR_MODELS,
     )
+    layout: str | None = param(
+        None,
+        "btf: dfmf (one factorization per channel) or fmf (one for every channel, FMF1; "
+        "rgb only, errors measured after decoding, one more pass); default fmf with "
+        "--dynamic-range log, else dfmf",
+        choices=LAYOUTS,
+    )
+    dynamic_range: str = param(
+        "linear",
+        "btf: linear (the values) or log (FMF1's dynamic-range reduction: log(x + 1e-5) is "
+        "factorized, readers decode exp(.) - 1e-5; needs the fmf layout)",
+        choices=DYNAMIC_RANGES,
+    )
     colorspace: str | None = param(
         None,
         "OCIO colour space of the file (default: the working space for float files, "
@@ -79,6 +96,14 @@ class ExportParams:
                 raise ParameterError(
                     "components", "--format btf needs exactly one of --components and --max-error"
                 )
+            if self.layout == "dfmf" and self.dynamic_range == "log":
+                raise ParameterError(
+                    "dynamic_range", "the dfmf layout has no dynamic-range field: use --layout fmf"
+                )
+            if self.layout == "fmf" and self.color_model != "rgb":
+                raise ParameterError(
+                    "color_model", "the fmf layout has no colour-model field: rgb only"
+                )
             extra = [
                 name
                 for name in ("condition", "synthesis", "colorspace", "bit_depth")
@@ -95,6 +120,10 @@ class ExportParams:
             raise ParameterError(
                 "components" if self.components is not None else "max_error",
                 "only for --format btf",
+            )
+        if self.layout is not None or self.dynamic_range != "linear":
+            raise ParameterError(
+                "layout" if self.layout is not None else "dynamic_range", "only for --format btf"
             )
         if c is None:
             raise ParameterError("condition", "--format image needs a condition")

@@ -7,6 +7,10 @@ RGB: ``YUV = RGB_TO_YUV @ RGB``, then ``c0 = log(Y + eps)``, ``c1 = U / (Y + eps
 ``U = c1 (Y + eps)``, ``V = c2 (Y + eps)``, ``RGB = YUV_TO_RGB @ YUV`` (no clamping),
 as btflib's decoder does. Luminance below zero (possible in a wide-gamut working
 space) is clipped to 0 before the log, so such a texel does not round-trip exactly.
+
+The FMF1 dynamic-range reduction stores every channel as ``log(x + eps)`` and
+decodes ``exp(.) - eps`` (btflib's ``restore_dynamic_range.m``, ``btf.hh``'s
+``BTFFetchSpectrum``); values below zero are clipped to 0 before the log too.
 """
 
 from __future__ import annotations
@@ -58,4 +62,31 @@ def decode_logluv(raw: np.ndarray) -> np.ndarray:
     raw[..., 1] *= scale
     raw[..., 2] *= scale
     raw[...] = raw @ YUV_TO_RGB.T
+    return raw
+
+
+def reduce_dynamic_range(values: np.ndarray) -> np.ndarray:
+    """Linear values -> the FMF1 dynamic-range reduction's ``log(max(x, 0) + eps)``.
+
+    Parameters
+    ----------
+    values : (...) float, linear
+
+    Returns
+    -------
+    (...) float32
+    """
+    x = np.maximum(np.asarray(values, dtype=np.float64), 0.0) + DRR_EPS
+    return np.log(x).astype(np.float32)
+
+
+def restore_dynamic_range(raw: np.ndarray) -> np.ndarray:
+    """``exp(raw) - eps``, in place (the inverse of :func:`reduce_dynamic_range`).
+
+    Parameters
+    ----------
+    raw : (...) float32, written with the linear values (and returned)
+    """
+    np.exp(raw, out=raw)
+    raw -= np.float32(DRR_EPS)
     return raw

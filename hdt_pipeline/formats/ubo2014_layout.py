@@ -33,10 +33,19 @@ DFMF body
     (= n_views * n_lights), ``u32 cols`` (= width * height), ``K_c`` singular values,
     U (``rows x K_c``, components fastest), S*V (``cols x K_c``).
 FMF body
-    FMF1 only: ``u8 header_version``; >= 1: ``u32 dynamic_range_reduction``;
-    >= 2: ``2 x u32`` height-map size + that many ``u16``. Then ``u32 K``,
-    ``u8 scalar_size``, ``u32 K`` again, ``u32 rows`` (= n_channels * n_views *
-    n_lights, channel fastest), ``u32 cols``, ``K`` singular values, U, S*V.
+    FMF1 only: ``u8 header_version``; >= 1: ``u32 dynamic_range_reduction``
+    (non-zero: the factorized values are ``log(x + 1e-5)``, decoded
+    ``exp(.) - 1e-5``, btflib's ``restore_dynamic_range.m`` and
+    ``BTFFetchSpectrum``); >= 2: ``u32 width, u32 height`` of a height map, then
+    ``width * height`` half scalars, row-major (btflib writes ``0, 0``: none).
+    Then ``u32 K``, ``u8 scalar_size``, ``u32 K`` again, ``u32 rows``, ``u32 cols``,
+    ``K`` singular values, U (``rows x K``), S*V (``cols x K``). Two orientations
+    (btflib's ``decode_fmf_texture.m`` tells them by ``rows``):
+    ``rows = n_views * n_lights * n_channels`` (row ``condition * n_channels + c``)
+    and ``cols = width * height``: the conditions in U (the one ``btf.hh`` loads);
+    or ``rows = width * height * n_channels`` (row ``texel * n_channels + c``) and
+    ``cols = n_views * n_lights``: the texels in U (``fmf_transposed``). When both
+    counts agree the first is taken, as btflib does.
 
 The file ends with the last plane; trailing bytes are an error (as in both
 reference readers).
@@ -63,6 +72,10 @@ SIGNATURES: dict[bytes, tuple[str, bool]] = {
 UNSUPPORTED_SIGNATURES: dict[bytes, str] = {b"!PVF06FC": "PVF", b"!BDIF06R2!": "BDI"}
 #: The signature the writer uses (DFMF with an (empty) rotation table, as btflib writes).
 DFMF_SIGNATURE = b"!DFMF08FCR"
+#: The FMF1 signature the writer uses (with an (empty) rotation table, as btflib writes).
+FMF1_SIGNATURE = b"!FMF12FCER"
+#: The FMF header version the writer uses (dynamic-range flag and height map present).
+FMF_HEADER_VERSION = 2
 
 #: Colour models decoded: 0 plain channels, 11 log-luminance with chroma divided by Y.
 COLOR_MODEL_RGB = 0
@@ -128,6 +141,8 @@ class BtfHeader:
     color_model : 0 or 11 (DFMF; always 0 for FMF)
     color_mean : (3,) float64, color_transform : (3, 3) float64 (stored, unused by 0 and 11)
     dynamic_range_reduction : non-zero: values are stored as log(x + 1e-5) (FMF1 only)
+    height_map : (h, w) float32 FMF1 height map ((0, 0) if none; informative)
+    fmf_transposed : FMF only: U's rows are texels x channels, S*V's rows conditions
     components : the header's component count (DFMF: the largest per channel)
     planes : one :class:`Planes` per channel (DFMF) or one shared by all (FMF)
     """
@@ -153,6 +168,8 @@ class BtfHeader:
     color_mean: np.ndarray
     color_transform: np.ndarray
     dynamic_range_reduction: int
+    height_map: np.ndarray
+    fmf_transposed: bool
     components: int
     planes: tuple[Planes, ...]
 
@@ -391,12 +408,15 @@ def _dfmf_body(cur: _Cursor, n_channels: int, n_rows: int, n_cols: int) -> dict:
         "color_mean": mean,
         "color_transform": transform,
         "dynamic_range_reduction": 0,
+        "height_map": np.zeros((0, 0), np.float32),
+        "fmf_transposed": False,
         "planes": tuple(planes),
     }
 
 
 def _fmf_body(cur: _Cursor, fmf1: bool, n_channels: int, n_rows: int, n_cols: int) -> dict:
     drr = 0
+    height_map = np.zeros((0, 0), np.float32)
     if fmf1:
         version = cur.u8("fmf.header_version")
         if version >= 3:
@@ -409,7 +429,10 @@ def _fmf_body(cur: _Cursor, fmf1: bool, n_channels: int, n_rows: int, n_cols: in
             drr = cur.u32("fmf.dynamic_range_reduction")
         if version >= 2:
             hw, hh = cur.unpack("II", "fmf.height_map_size")
-            cur.skip(2 * hw * hh, "fmf.height_map")
+            cur.need(2 * hw * hh, "fmf.height_map")
+            bits = np.frombuffer(cur.buf, "<u2", count=hw * hh, offset=cur.pos)
+            height_map = bits.view(np.float16).astype(np.float32).reshape(hh, hw)
+            cur.pos += 2 * hw * hh
     components = cur.u32("components")
     size = _scalar_size(cur, cur.u8("scalar_size"), "scalar_size")
     k = cur.u32("fmf.components")
@@ -420,15 +443,24 @@ def _fmf_body(cur: _Cursor, fmf1: bool, n_channels: int, n_rows: int, n_cols: in
             field="fmf.components",
         )
     rows = cur.u32("rows")
-    _check_count(cur, rows, n_rows * n_channels, "rows", "rows (conditions x channels)")
     cols = cur.u32("cols")
-    _check_count(cur, cols, n_cols, "cols", "columns (texels)")
+    transposed = (rows, cols) != (n_rows * n_channels, n_cols)
+    if transposed and (rows, cols) != (n_cols * n_channels, n_rows):
+        raise FormatError(
+            cur.path,
+            f"{rows} x {cols} factor rows x columns; expected "
+            f"{n_rows * n_channels} x {n_cols} (conditions x channels, texels) or "
+            f"{n_cols * n_channels} x {n_rows} (texels x channels, conditions)",
+            field="rows",
+        )
     return {
         "components": components,
         "color_model": COLOR_MODEL_RGB,
         "color_mean": np.zeros(3),
         "color_transform": np.eye(3),
         "dynamic_range_reduction": drr,
+        "height_map": height_map,
+        "fmf_transposed": transposed,
         "planes": (_planes(cur, "planes", size, k, rows, cols),),
     }
 
@@ -508,31 +540,22 @@ def _fixed(text: str, field: str) -> bytes:
     return raw.ljust(_SETUP_CHARS, b"\0")
 
 
-def encode_dfmf_header(
+def _common_header(
+    signature: bytes,
     *,
     views: np.ndarray,
     lights: np.ndarray,
     width: int,
     height: int,
     channel_names: tuple[str, ...],
-    components: int,
     cosine_flag: bool,
-    color_model: int = COLOR_MODEL_RGB,
-    xml: str = "",
-    measurement_setup: str = "",
-    image_sensor: str = "",
-    light_source: str = "",
-    ppmm: float = 1.0,
+    xml: str,
+    measurement_setup: str,
+    image_sensor: str,
+    light_source: str,
+    ppmm: float,
 ) -> bytes:
-    """Bytes of a DFMF file up to its first channel (signature ``!DFMF08FCR``, meta version 4).
-
-    Parameters
-    ----------
-    views, lights : (n, 2) float (inclination, azimuth) radians
-    components : the largest per-channel component count
-    color_model : 0 (RGB) or 11 (log-luminance + chroma / Y, 3 channels)
-    Colour mean 0, identity transform (neither used by models 0 and 11), no rotations.
-    """
+    """Signature, meta data (version 4), direction tables, texture size, no rotations."""
     names = [n.encode("latin-1") for n in channel_names]
     xml_raw = xml.encode("utf-8")
     body = [
@@ -553,13 +576,98 @@ def encode_dfmf_header(
     dirs = [struct.pack("<I", views.shape[0])]
     for v in np.asarray(views, "<f4"):
         dirs.append(v.tobytes() + light_table)
+    return signature + meta + b"".join(dirs) + struct.pack("<III", width, height, 0)
+
+
+def encode_dfmf_header(
+    *,
+    components: int,
+    color_model: int = COLOR_MODEL_RGB,
+    views: np.ndarray,
+    lights: np.ndarray,
+    width: int,
+    height: int,
+    channel_names: tuple[str, ...],
+    cosine_flag: bool,
+    xml: str = "",
+    measurement_setup: str = "",
+    image_sensor: str = "",
+    light_source: str = "",
+    ppmm: float = 1.0,
+) -> bytes:
+    """Bytes of a DFMF file up to its first channel (signature ``!DFMF08FCR``, meta version 4).
+
+    Parameters
+    ----------
+    views, lights : (n, 2) float (inclination, azimuth) radians
+    components : the largest per-channel component count
+    color_model : 0 (RGB) or 11 (log-luminance + chroma / Y, 3 channels)
+    Colour mean 0, identity transform (neither used by models 0 and 11), no rotations.
+    """
+    common = _common_header(
+        DFMF_SIGNATURE,
+        views=views,
+        lights=lights,
+        width=width,
+        height=height,
+        channel_names=channel_names,
+        cosine_flag=cosine_flag,
+        xml=xml,
+        measurement_setup=measurement_setup,
+        image_sensor=image_sensor,
+        light_source=light_source,
+        ppmm=ppmm,
+    )
     tail = [
-        struct.pack("<III", width, height, 0),
         struct.pack("<Ii", components, color_model),
         np.zeros(3, "<f4").tobytes(),
         np.eye(3, dtype="<f4").tobytes(),
     ]
-    return DFMF_SIGNATURE + meta + b"".join(dirs) + b"".join(tail)
+    return common + b"".join(tail)
+
+
+def encode_fmf_header(
+    *,
+    components: int,
+    scalar_size: int,
+    rows: int,
+    cols: int,
+    dynamic_range_reduction: bool,
+    views: np.ndarray,
+    lights: np.ndarray,
+    width: int,
+    height: int,
+    channel_names: tuple[str, ...],
+    cosine_flag: bool,
+    xml: str = "",
+    measurement_setup: str = "",
+    image_sensor: str = "",
+    light_source: str = "",
+    ppmm: float = 1.0,
+) -> bytes:
+    """Bytes of an FMF1 file up to its singular values, as btflib's ``write_ubo_fmf.m``.
+
+    Signature :data:`FMF1_SIGNATURE`, meta version 4, FMF header version 2
+    (dynamic-range reduction flag, an empty height map), then ``K``, the scalar
+    size, ``K``, ``rows`` and ``cols`` of the one factorization (either orientation:
+    the module docstring).
+    """
+    common = _common_header(
+        FMF1_SIGNATURE,
+        views=views,
+        lights=lights,
+        width=width,
+        height=height,
+        channel_names=channel_names,
+        cosine_flag=cosine_flag,
+        xml=xml,
+        measurement_setup=measurement_setup,
+        image_sensor=image_sensor,
+        light_source=light_source,
+        ppmm=ppmm,
+    )
+    fmf = struct.pack("<BIII", FMF_HEADER_VERSION, int(bool(dynamic_range_reduction)), 0, 0)
+    return common + fmf + struct.pack("<IBIII", components, scalar_size, components, rows, cols)
 
 
 def encode_planes_header(scalar_size: int, components: int, rows: int, cols: int) -> bytes:

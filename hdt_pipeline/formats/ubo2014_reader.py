@@ -1,7 +1,9 @@
 """Lazy reader of UBO2014 ``.btf`` files (DFMF, FMF0, FMF1), memory-mapped.
 
 A texel ``p`` under a condition ``r`` is, per channel ``c``, the K-term dot
-product ``U_c[r] . SxV_c[p]`` of the file's factor planes; nothing is decoded
+product ``U_c[r] . SxV_c[p]`` of the file's factor planes (FMF: ``U_c`` is every
+``n_channels``-th row of the one U from ``c``, and ``SxV_c`` the shared S*V; a
+transposed FMF file, texels in U, swaps the two planes' roles); nothing is decoded
 but the rows a request touches (one condition: one row of U and all of S*V;
 a block of texels: those rows of S*V and all of U).
 
@@ -45,7 +47,7 @@ from .. import grids
 from ..errors import FormatError
 from ..threads import on_one_blas_thread, one_blas_thread
 from ._kernels import HALF_TABLE, dot_half_rows, dot_rows
-from .color_models import DRR_EPS, decode_logluv
+from .color_models import decode_logluv, restore_dynamic_range
 from .ubo2014_layout import (
     COLOR_MODEL_RGB,
     COLOR_MODEL_YLOG_UV_DIV_Y,
@@ -138,11 +140,13 @@ class BtfReader:
                 sxv = self._plane(pl, pl.sxv_offset, pl.cols)
                 out.append(_Channel(u=u, sxv=sxv, half=pl.scalar_size == 2))
         else:
+            # one factorization; the channels interleaved in the rows of U
             (pl,) = h.planes
-            u = self._plane(pl, pl.u_offset, pl.rows).reshape(h.n_conditions, h.n_channels, -1)
+            u = self._plane(pl, pl.u_offset, pl.rows).reshape(-1, h.n_channels, pl.components)
             sxv = self._plane(pl, pl.sxv_offset, pl.cols)
             for c in range(h.n_channels):
-                out.append(_Channel(u=u[:, c, :], sxv=sxv, half=pl.scalar_size == 2))
+                cond, texel = (sxv, u[:, c, :]) if h.fmf_transposed else (u[:, c, :], sxv)
+                out.append(_Channel(u=cond, sxv=texel, half=pl.scalar_size == 2))
         return tuple(out)
 
     def factors(self, channel: int) -> tuple[np.ndarray, np.ndarray]:
@@ -271,8 +275,7 @@ class BtfReader:
         if h.color_model == COLOR_MODEL_YLOG_UV_DIV_Y:
             decode_logluv(raw)
         if h.dynamic_range_reduction:
-            np.exp(raw, out=raw)
-            raw -= np.float32(DRR_EPS)
+            restore_dynamic_range(raw)
         if not h.cosine_flag:
             raw *= self._cos_light[idx][:, None, None]
         return raw
