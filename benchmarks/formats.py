@@ -52,7 +52,14 @@ from hdt_pipeline.formats import factorize
 from hdt_pipeline.formats.bonn_zip import BonnZip, member_name
 from hdt_pipeline.formats.color_models import encode_logluv
 from hdt_pipeline.formats.ubo2014_reader import BtfReader
-from hdt_pipeline.formats.ubo2014_writer import product_layout, truncated_factors, write_factors
+from hdt_pipeline.formats.ubo2014_writer import (
+    fmf_rows,
+    product_layout,
+    truncated_factors,
+    truncated_fmf_factors,
+    write_factors,
+    write_fmf_factors,
+)
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import open_store, read_conditions
 
@@ -282,10 +289,13 @@ def _ingest_peaks(workdir: Path, sizes: dict) -> tuple[list, dict]:
 
 # --------------------------------------------------------------------------- 3. rate / error
 def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
-    """One material's rate/error rows (K = :data:`KS`, then the float16 store) and checks."""
-    from hdt_pipeline.analysis import AnalysisParams, analyze
+    """One material's rate/error rows (K = :data:`KS`, then the float16 store) and checks.
+
+    Row: K, file MB, ratio, rgb SVD error, rgb file error (measured K only), logluv
+    file error, FMF ratio, FMF SVD error, FMF file error (measured K only), kept m,
+    subsampling error of the ranking's top m, of ``hdt analyze --keep m``'s set.
+    """
     from hdt_pipeline.analysis.reconstruction import reconstruction_error
-    from hdt_pipeline.store import groups, read_group
 
     grid_name, px = sizes["rate_grid"], sizes["rate_px"]
     store_path = capture_store(workdir / f"{material}.hdt", material, grid_name, px)
@@ -295,88 +305,156 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
     one_condition = p * c * 2
     f16_bytes = n * one_condition
     views, lights, file_row = product_layout(st.conditions)
+    geometry = {
+        "views": views,
+        "lights": lights,
+        "height": h,
+        "width": w,
+        "channel_names": ("R", "G", "B"),
+    }
     block = max(1, (64 * MB) // (p * c * 4))
+
+    def read(a: int, b: int) -> np.ndarray:
+        return read_conditions(st, np.arange(a, b))
+
     t0 = time.perf_counter()
-    sk = factorize.sketch(
-        lambda a, b: read_conditions(st, np.arange(a, b)),
-        n,
-        p,
-        c,
-        max(KS) + OVERSAMPLE,
-        block=block,
-    )
+    sk = factorize.sketch(read, n, p, c, max(KS) + OVERSAMPLE, block=block)
     t_sketch = time.perf_counter() - t0
     # colour model 11: the same sketch on the encoded channels, every K decoded from its file
     sk_log = factorize.sketch(
-        lambda a, b: encode_logluv(read_conditions(st, np.arange(a, b))),
-        n,
-        p,
-        c,
-        max(KS) + OVERSAMPLE,
-        block=block,
+        lambda a, b: encode_logluv(read(a, b)), n, p, c, max(KS) + OVERSAMPLE, block=block
     )
+    # FMF: one factorization of the (conditions x channels) x texels matrix
+    sk_fmf = factorize.sketch(fmf_rows(read, c), n * c, p, 1, max(KS) + OVERSAMPLE, block=block * c)
 
-    def write_k(sketch, k: int, color_model: str) -> tuple[Path, int]:
+    def write_k(sketch, k: int, layout: str) -> tuple[Path, int]:
         """The rank-k file of ``sketch`` in the working folder: (path, bytes)."""
-        path = workdir / f"{material}-{color_model}-k{k}.btf"
-        size = write_factors(
-            path,
-            truncated_factors(sketch, (k,) * c, file_row),
-            views=views,
-            lights=lights,
-            height=h,
-            width=w,
-            channel_names=("R", "G", "B"),
-            color_model=color_model,
-        )
+        path = workdir / f"{material}-{layout}-k{k}.btf"
+        if layout == "fmf":
+            size = write_fmf_factors(
+                path, truncated_fmf_factors(sketch, k, file_row, c), **geometry
+            )
+        else:
+            size = write_factors(
+                path, truncated_factors(sketch, (k,) * c, file_row), color_model=layout, **geometry
+            )
         return path, size
 
-    log_err = {}
-    for k in KS:
-        path, _ = write_k(sk_log, k, "logluv")
-        log_err[k] = _file_error(path, st, file_row)
+    def measured(sketch, k: int, layout: str, decode: bool = True) -> tuple[float | None, int]:
+        """The rank-k file's decoded error (if ``decode``) and bytes; the file is removed."""
+        path, size = write_k(sketch, k, layout)
+        err = _file_error(path, st, file_row) if decode else None
         path.unlink()
-    kept_sq = np.cumsum(sk.s**2, axis=1)  # (C, l)
-    total = sk.norm2.sum()
+        return err, size
+
+    log_err = {k: measured(sk_log, k, "logluv")[0] for k in KS}
+    fmf = {k: measured(sk_fmf, k, "fmf", k in sizes["measured_ks"]) for k in KS}
     files = {k: write_k(sk, k, "rgb") for k in KS}
-    # the analysis's subsampling at the same bytes: top m of one greedy ranking
+    # the analysis's subsampling at the same bytes: m = the file's bytes / one condition's
     m_of = {k: max(1, min(n - 1, files[k][1] // one_condition)) for k in KS}
-    analyze(store_path, AnalysisParams(keep=max(m_of.values()), method="greedy", refine=0))
-    arrays, _ = read_group(store_path, groups.ANALYSIS)
-    ranking = np.asarray(arrays["ranking"], np.int64)
+    ranking, refined, same_as_analyze = _subsampling_sets(
+        store_path, st, sorted(set(m_of.values()))
+    )
     rows = []
     for k in KS:
         path, size = files[k]
-        exact = float(np.sqrt(max(total - kept_sq[:, k - 1].sum(), 0.0) / total))
-        measured = _file_error(path, st, file_row) if k in sizes["measured_ks"] else None
-        sub = reconstruction_error(st, ranking[: m_of[k]])["rel_rmse"]
-        rows.append([k, size / MB, f16_bytes / size, exact, measured, log_err[k], m_of[k], sub])
+        m = m_of[k]
+        rows.append(
+            [
+                k,
+                size / MB,
+                f16_bytes / size,
+                _svd_error(sk, k),
+                _file_error(path, st, file_row) if k in sizes["measured_ks"] else None,
+                log_err[k],
+                f16_bytes / fmf[k][1],
+                _svd_error(sk_fmf, k),
+                fmf[k][0],
+                m,
+                reconstruction_error(st, ranking[:m])["rel_rmse"],
+                reconstruction_error(st, refined[m])["rel_rmse"],
+            ]
+        )
         path.unlink()
     f16_err = _float16_error(st, material, px)
-    best = [r for r in rows if r[2] >= GOAL_RATIO]
     checks = {
         f"{material} rate/error goal: ratio >= {GOAL_RATIO:g}:1 at relative RMSE <= "
-        f"{GOAL_ERROR:.0%} (either colour model)": bool(
-            best and min(min(_rgb_error(r), r[5]) for r in best) <= GOAL_ERROR
-        ),
-        f"{material}: factorized beats subsampling at the same bytes for every K": all(
-            _rgb_error(r) < r[7] for r in rows
-        ),
+        f"{GOAL_ERROR:.0%} (any layout or colour model)": _goal_met(rows),
+        f"{material}: factorized beats subsampling (analyze --keep m) at the same bytes "
+        "for every K": all(_rgb_error(r) < r[11] for r in rows),
         f"{material}: rgb (model 0) beats logluv (model 11) for every K": all(
             _rgb_error(r) < r[5] for r in rows
         ),
+        f"{material}: one factorization (fmf) has less error than one per channel (rgb) at "
+        "the same bytes (fmf interpolated in log-log) for every K": _fmf_beats_rgb(rows),
+        f"{material}: the subsampling sets are hdt analyze --keep m's": same_as_analyze,
     }
     shutil.rmtree(store_path)
-    rows.append(
-        ["float16 zarr (the store)", f16_bytes / MB, 1.0, f16_err, f16_err, f16_err, n, 0.0]
-    )
+    f16_row = ["float16 zarr (the store)", f16_bytes / MB, 1.0, f16_err, f16_err, f16_err]
+    rows.append([*f16_row, 1.0, f16_err, f16_err, n, 0.0, 0.0])
     info = {"checks": checks, "sketch_s": t_sketch, "n": n, "px": px, "grid": grid_name}
     return rows, info
+
+
+def _svd_error(sk: factorize.Sketch, k: int) -> float:
+    """Relative RMSE of the rank-k truncation over every channel, exact from the singular values."""
+    kept = float((sk.s[:, :k] ** 2).sum())
+    total = float(sk.norm2.sum())
+    return float(np.sqrt(max(total - kept, 0.0) / total))
+
+
+def _goal_met(rows: list) -> bool:
+    """Some file (dfmf rgb, logluv or fmf) of ratio >= :data:`GOAL_RATIO` within the error."""
+    errors = [min(_rgb_error(r), r[5]) for r in rows if r[2] >= GOAL_RATIO]
+    errors += [_fmf_error(r) for r in rows if r[6] >= GOAL_RATIO]
+    return bool(errors and min(errors) <= GOAL_ERROR)
+
+
+def _fmf_beats_rgb(rows: list) -> bool:
+    """The FMF error curve, interpolated in log-log at each rgb file's ratio, lies below it
+    (rgb files outside the FMF curve's ratios are not compared)."""
+    x = np.log([r[6] for r in rows])[::-1]  # ascending ratio
+    y = np.log([_fmf_error(r) for r in rows])[::-1]
+    inside = [r for r in rows if x[0] <= np.log(r[2]) <= x[-1]]
+    return bool(inside) and all(
+        np.exp(np.interp(np.log(r[2]), x, y)) < _rgb_error(r) for r in inside
+    )
+
+
+def _subsampling_sets(
+    store_path: Path, st, ms: list[int]
+) -> tuple[np.ndarray, dict[int, np.ndarray], bool]:
+    """The greedy ranking, and for every m the kept set ``hdt analyze --keep m --method greedy``
+    gives (the ranking's top m refined by exchanges, the analysis's defaults), from one
+    ranking pass; and whether the smallest m's set equals a real ``analyze`` run's."""
+    from hdt_pipeline.analysis import AnalysisParams, analyze
+    from hdt_pipeline.analysis.analyze import rank_conditions, ranking_factor
+    from hdt_pipeline.analysis.interpolation import Neighbourhood
+    from hdt_pipeline.analysis.ranking import select
+    from hdt_pipeline.analysis.refine import refine, refine_factor
+    from hdt_pipeline.store import groups, read_group
+
+    params = AnalysisParams(keep=ms[0], method="greedy")
+    factor = ranking_factor(st.shape, params.resolution)
+    ranked = rank_conditions(st, "greedy", factor, None, refine_factor(st.shape, factor))
+    nb = Neighbourhood.from_grid(st.grid)
+    refined = {
+        m: refine(select(ranked.ranking, m), ranked.coarse, nb, params.refine).kept for m in ms
+    }
+    analyze(store_path, params)
+    arrays, _ = read_group(store_path, groups.ANALYSIS)
+    same = bool(np.array_equal(np.asarray(arrays["kept"], np.int64), refined[ms[0]]))
+    return ranked.ranking.order.astype(np.int64), refined, same
 
 
 def _rgb_error(row: list) -> float:
     """A rate row's colour-model-0 error: the file's decoded one where measured, else the SVD's."""
     return row[4] if row[4] is not None else row[3]
+
+
+def _fmf_error(row: list) -> float:
+    """A rate row's FMF error: the file's decoded one where measured, else the SVD's."""
+    return row[8] if row[8] is not None else row[7]
 
 
 def _file_error(path: Path, st, file_row: np.ndarray) -> float:
@@ -422,7 +500,11 @@ def _rate_panel(ax, material: str, rows: list, what: str) -> None:
     if meas:
         ax.plot(*zip(*meas, strict=True), "kx", ms=9, label="factorized .btf, rgb, file decoded")
     ax.plot(ratio, [r[5] for r in rows], "v-", label="factorized .btf, logluv (model 11), decoded")
-    ax.plot(ratio, [r[7] for r in rows], "s--", label="subsampling + interpolation, same bytes")
+    ax.plot(
+        [r[6] for r in rows], [r[7] for r in rows], "^-", label="factorized .btf, fmf (one for RGB)"
+    )
+    ax.plot(ratio, [r[10] for r in rows], "s:", label="subsampling: ranking's top m, same bytes")
+    ax.plot(ratio, [r[11] for r in rows], "s--", label="subsampling: analyze --keep m, same bytes")
     ax.plot([1.0], [f16_err], "D", label="float16 store (vs float32)")
     for r in rows:
         ax.annotate(
@@ -569,18 +651,26 @@ def _rate_table(material: str, rows: list, info: dict) -> Table:
             "rel RMSE rgb (SVD)",
             "rel RMSE rgb (file decoded)",
             "rel RMSE logluv (file decoded)",
+            "fmf ratio vs float16",
+            "rel RMSE fmf (SVD)",
+            "rel RMSE fmf (file decoded)",
             "subsampling: kept",
-            "subsampling rel RMSE",
+            "subsampling rel RMSE (ranking's top m)",
+            "subsampling rel RMSE (analyze --keep m)",
         ],
         rows=rows,
         note=f"one sketch of rank {max(KS)} + {OVERSAMPLE} ({info['sketch_s']:.1f} s, two "
         "passes) gives every K; rel RMSE = sqrt(sum (x - x_K)^2 / sum x^2) over every "
         "texel, channel and condition, against the float16 store. 'file decoded': the half "
-        ".btf read back and compared on every condition. Subsampling: the greedy ranking's "
-        "top m conditions (m = the file's bytes / one condition's), the others interpolated "
-        "as the analysis does. float16 row: the store against the float32 renders (every "
-        "16th condition). rgb: UBO2014 colour model 0 (the linear channels factorized); "
-        "logluv: colour model 11 (log luminance, chroma / luminance factorized, its own "
-        f"sketch of rank {max(KS)} + {OVERSAMPLE}), every K's half file decoded to linear RGB "
-        f"and compared on every condition; load average {_load()}.",
+        ".btf read back and compared on every condition. rgb: DFMF, UBO2014 colour model 0 "
+        "(each linear channel factorized); logluv: colour model 11 (log luminance, chroma / "
+        f"luminance factorized, its own sketch of rank {max(KS)} + {OVERSAMPLE}), every K's "
+        "half file decoded to linear RGB and compared on every condition; fmf: the FMF1 "
+        "layout (`--layout fmf`: one factorization of the (conditions x channels) x texels "
+        "matrix, one S*V for the three channels, so fewer bytes at the same K; its own "
+        "sketch). Subsampling at the rgb file's bytes (m = the file's bytes / one "
+        "condition's, the others interpolated as the analysis does): the greedy ranking's "
+        "top m as it is, and the set `hdt analyze --keep m --method greedy` keeps (that top "
+        "m refined by exchanges, the default 4 sweeps). float16 row: the store against the "
+        f"float32 renders (every 16th condition); load average {_load()}.",
     )

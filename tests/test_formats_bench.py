@@ -33,14 +33,18 @@ def test_quick_formats_benchmark(tmp_path, hdt):
         assert np.all(np.diff(svd) < 0) and np.all(svd > 0)  # more components, less error
         for r in rate["rows"][:-1]:  # quick: every K's half file decoded and compared too
             assert r[4] == pytest.approx(r[3], rel=0.05, abs=1e-4)
-            assert r[2] > 1 and 0 < r[5] < 1 and r[6] >= 1 and r[7] > 0  # r[5]: logluv
+            assert r[2] > 1 and 0 < r[5] < 1  # r[5]: logluv
+            # fmf: one S*V for the three channels, more ratio at the same K; its file too
+            assert r[6] > r[2] and r[8] == pytest.approx(r[7], rel=0.05, abs=1e-4)
+            assert r[9] >= 1 and r[10] > 0 and r[11] > 0  # kept, top m, analyze --keep m
             # the leather may exceed 1, the towel may not: the ranking keeps the leather's
             # specular peaks, and with so few kept they are the only taps of many dim
             # conditions; the blend is right (convex, exact on a Lambertian BTF:
             # tests/test_analysis_reconstruction.py), see analysis/reconstruction.py
-            assert material == "leather" or r[7] < 1
+            assert material == "leather" or r[10] < 1
+    assert all(passed for name, passed in result["checks"].items() if "analyze --keep m's" in name)
     (row,) = ubo["rows"]
     assert row[4] > 0 and 0 < row[6] <= row[5] * 4 and row[9] > 50  # ms, CPU ms, peak MB
-    assert len(result["checks"]) == 12
+    assert len(result["checks"]) == 16
     (plot,) = result["plots"]
     assert read_info(plot).width > 300

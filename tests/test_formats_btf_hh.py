@@ -1,12 +1,16 @@
 """Our ``.btf`` files as the Bonn C++ reader (``btf.hh``, shipped by ``btf-extractor``) reads them.
 
 ``load_like_btf_hh`` is a minimal, independent reading that follows ``LoadBTF``'s
-steps for a DFMF file field by field, with the checks that make it return
+steps for a DFMF or FMF file field by field, with the checks that make it return
 ``nullptr`` (signature bytes, the meta-data size, one light table for every view,
-``rows == LightCount * LightCount``, ``cols == Width * Height``, one scalar size for
-every channel, nothing after the last plane). ``fetch`` is ``BTFFetchSpectrum`` for
-colour model 0 without dynamic-range reduction: ``lv = view * LightCount + light``,
-``xy = y * Width + x`` after ``LoadBTF`` flipped the rows to a bottom-up origin.
+DFMF ``rows == LightCount * LightCount`` and one scalar size for every channel,
+FMF ``rows == LightCount * LightCount * ChannelCount`` and FMF header version < 3,
+``cols == Width * Height``, nothing after the last plane). FMF keeps one U whose
+row ``lv * ChannelCount + c`` is channel ``c`` (``Offsets[c] = c * K * DataSize``,
+``UElementStride = ChannelCount * DataSize``) and one S*V for every channel.
+``fetch`` is ``BTFFetchSpectrum`` for colour model 0: ``lv = view * LightCount +
+light``, ``xy = y * Width + x`` after ``LoadBTF`` flipped the rows to a bottom-up
+origin, then ``exp(x) - 1e-5`` when ``DynamicRangeReduction`` is set.
 """
 
 from __future__ import annotations
@@ -43,14 +47,16 @@ def load_like_btf_hh(path: Path) -> dict:
         pos += size
         return out
 
-    if buf[:1] != b"!" or buf[1:5] != b"DFMF" or buf[5:9] != b"08FC":
+    tail = {b"DFMF": b"08FC", b"FMF1": b"2FCE", b"FMF0": b"6FC"}.get(buf[1:5])
+    if buf[:1] != b"!" or tail is None or buf[5 : 5 + len(tail)] != tail:
         raise NotLoadable("signature")
-    pos = 9
+    layout = buf[1:5].decode()
+    pos = 5 + len(tail)
     rotations = buf[pos : pos + 1] == b"R"
     pos += int(rotations)
     start = pos
     size, version, *_, ppmm, _r, _g, _b = take("II80s80s80sf3f")
-    out = {"version": version, "ppmm": ppmm}
+    out = {"version": version, "ppmm": ppmm, "layout": layout}
     out["cosine"] = take("I")[0] if version > 1 else 0
     if version > 2:
         n = take("I")[0]
@@ -84,6 +90,54 @@ def load_like_btf_hh(path: Path) -> dict:
     if rotations:
         n_rot = take("I")[0]
         pos += 36 * n_rot
+    if layout == "DFMF":
+        color_model, data_size, u_planes, sxv_planes, ks = _dfmf_planes(
+            take, channels, light_count, width, height
+        )
+        drr = 0
+    else:
+        color_model, drr = 0, 0
+        if layout == "FMF1":
+            header_version = take("B")[0]
+            if header_version >= 1:
+                drr = take("I")[0]
+            if header_version >= 2:
+                hw, hh = take("II")
+                take(f"{hw * hh}H")
+            if header_version >= 3:
+                raise NotLoadable("FMF header version")
+        k0, data_size, k1 = take("IBI")
+        k = max(1, min(k0, k1))
+        rows, cols = take("II")
+        take(f"{k * data_size}s")  # the singular values, read and dropped
+        if rows != light_count * light_count * channels or cols != width * height:
+            raise NotLoadable(f"rows {rows} (expected {light_count**2 * channels}) or cols {cols}")
+        dtype = {2: "<f2", 4: "<f4", 8: "<f8"}[data_size]
+        u = np.frombuffer(bytes(take(f"{rows * k * data_size}s")[0]), dtype).reshape(rows, k)
+        sxv = np.frombuffer(bytes(take(f"{cols * k * data_size}s")[0]), dtype)
+        sxv = sxv.reshape(height, width, k)[::-1].reshape(cols, k)  # "Flip origin"
+        u_planes = [u[c::channels] for c in range(channels)]
+        sxv_planes, ks = [sxv] * channels, [k] * channels
+    if pos != len(buf):
+        raise NotLoadable("bytes after the last plane")
+    out.update(
+        views=np.array(views),
+        lights=lights,
+        width=width,
+        height=height,
+        components=ks,
+        color_model=color_model,
+        data_size=data_size,
+        u=u_planes,
+        sxv=sxv_planes,
+        light_count=light_count,
+        drr=drr,
+    )
+    return out
+
+
+def _dfmf_planes(take, channels: int, light_count: int, width: int, height: int):
+    """DFMF after the rotations: (colour model, data size, U planes, S*V planes, K per channel)."""
     _num_components, color_model = take("Ii")
     take("3f")
     take("9f")
@@ -101,41 +155,26 @@ def load_like_btf_hh(path: Path) -> dict:
         if rows != rows_expected or cols != cols_expected:
             raise NotLoadable(f"rows {rows} (expected {rows_expected}) or cols {cols}")
         dtype = {2: "<f2", 4: "<f4", 8: "<f8"}[scalar]
-        pos += k * scalar  # the singular values, read and dropped
-        u = np.frombuffer(buf, dtype, rows * k, pos).reshape(rows, k)
-        pos += rows * k * scalar
-        sxv = np.frombuffer(buf, dtype, cols * k, pos).reshape(height, width, k)
-        pos += cols * k * scalar
+        take(f"{k * scalar}s")  # the singular values, read and dropped
+        u = np.frombuffer(bytes(take(f"{rows * k * scalar}s")[0]), dtype).reshape(rows, k)
+        sxv = np.frombuffer(bytes(take(f"{cols * k * scalar}s")[0]), dtype)
         u_planes.append(u)
-        sxv_planes.append(sxv[::-1].reshape(cols, k))  # "Flip origin"
+        sxv_planes.append(sxv.reshape(height, width, k)[::-1].reshape(cols, k))  # "Flip origin"
         ks.append(k)
-    if pos != len(buf):
-        raise NotLoadable("bytes after the last plane")
-    out.update(
-        views=np.array(views),
-        lights=lights,
-        width=width,
-        height=height,
-        components=ks,
-        color_model=color_model,
-        data_size=data_size,
-        u=u_planes,
-        sxv=sxv_planes,
-        light_count=light_count,
-    )
-    return out
+    return color_model, data_size, u_planes, sxv_planes, ks
 
 
 def fetch(btf: dict, light: int, view: int, x: int, y: int) -> np.ndarray:
     """``BTFFetchSpectrum(btf, light, view, x, y)`` for colour model 0, float32 sums."""
     lv = view * btf["light_count"] + light
     xy = y * btf["width"] + x
-    return np.array(
+    out = np.array(
         [
             np.dot(u[lv].astype(np.float32), s[xy].astype(np.float32))
             for u, s in zip(btf["u"], btf["sxv"], strict=True)
         ]
     )
+    return np.exp(out) - np.float32(1e-5) if btf["drr"] else out
 
 
 @pytest.fixture(scope="module")
@@ -198,3 +237,30 @@ def test_btf_hh_loads_a_logluv_file(tmp_path):
             np.testing.assert_array_equal(hh["u"][c].astype(np.float32), u)
             flipped = sxv.reshape(6, 5, 3)[::-1].reshape(30, 3)  # btf.hh's bottom-up rows
             np.testing.assert_array_equal(hh["sxv"][c].astype(np.float32), flipped)
+
+
+@pytest.mark.parametrize("dynamic_range", ["log", "linear"])
+def test_btf_hh_loads_our_fmf_file_and_reads_our_values(tmp_path, dynamic_range):
+    """FMF1 with and without the dynamic-range reduction: ``LoadBTF``'s FMF checks pass,
+    ``BTFFetchSpectrum`` (shared S*V, interleaved U, ``exp(x) - 1e-5``) gives our values."""
+    g = grids.grid("coarse")
+    texels = render_conditions("leather", g.conditions, 8)[:, 1:7, 2:7]
+    path = tmp_path / "leather.btf"
+    write_btf(path, texels, g.conditions, components=4, layout="fmf", dynamic_range=dynamic_range)
+    hh = load_like_btf_hh(path)
+    assert hh["layout"] == "FMF1" and hh["drr"] == (dynamic_range == "log")
+    assert hh["data_size"] == 2 and hh["components"] == [4, 4, 4] and hh["cosine"] == 1
+    with BtfReader(path) as ours:
+        for c in range(3):
+            u, sxv = ours.factors(c)
+            np.testing.assert_array_equal(hh["u"][c].astype(np.float32), u)
+            flipped = sxv.reshape(6, 5, 4)[::-1].reshape(30, 4)
+            np.testing.assert_array_equal(hh["sxv"][c].astype(np.float32), flipped)
+        rng = np.random.default_rng(1)
+        for _ in range(20):
+            v, li = rng.integers(0, hh["light_count"], 2)
+            x, y = rng.integers(0, 5), rng.integers(0, 6)
+            img = ours.read_condition(int(v * hh["light_count"] + li))
+            np.testing.assert_allclose(
+                fetch(hh, li, v, x, y), img[6 - 1 - y, x], rtol=1e-5, atol=1e-6
+            )

@@ -19,7 +19,7 @@ from hdt_pipeline import atomic, grids
 from hdt_pipeline.capture.render import render_conditions
 from hdt_pipeline.errors import FormatError, InputError, ParameterError
 from hdt_pipeline.formats.ubo2014_reader import BtfReader
-from hdt_pipeline.formats.ubo2014_writer import write_btf
+from hdt_pipeline.formats.ubo2014_writer import K_LADDER, write_btf, write_fmf_factors
 
 EPS = 1e-5
 YUV2RGB = np.array([[1.0, 0.0, 1.13983], [1.0, -0.39465, -0.5806], [1.0, 2.03211, 0.0]])
@@ -51,12 +51,15 @@ def build_btf(
     fmf_header_version: int | None = None,
     drr: int = 0,
     height_map: tuple[int, int] = (0, 0),
+    fmf_transposed: bool = False,
     scale: float = 0.3,
     seed: int = 0,
 ) -> dict:
     """Write a .btf file; returns its factors as float64 (after rounding to the file's scalars).
 
-    Returns ``{"u": [per channel (n, K)], "sxv": [per channel (P, K)], "views", "lights"}``.
+    Returns ``{"u": [per channel (n, K)], "sxv": [per channel (P, K)], "views", "lights",
+    "height_map": (h, w)}``; ``height_map`` is (width, height) of the FMF1 height map,
+    ``fmf_transposed`` puts the texels in the rows of U (btflib's other FMF orientation).
     """
     rng = np.random.default_rng(seed)
     views = _dirs(3, rng) if views is None else views
@@ -89,6 +92,7 @@ def build_btf(
     if rotations:
         out.append(struct.pack("<I", 1) + np.eye(3, dtype="<f4").tobytes())
     us, sxvs = [], []
+    hmap_out = np.zeros((0, 0), np.float32)
     if layout == "DFMF":
         out.append(struct.pack("<Ii", max(ks) if header_k is None else header_k, color_model))
         out.append(np.zeros(3, "<f4").tobytes() + np.eye(3, dtype="<f4").tobytes())
@@ -108,19 +112,23 @@ def build_btf(
                 out.append(struct.pack("<I", drr))
             if fmf_header_version >= 2:
                 out.append(struct.pack("<II", *height_map))
-                out.append(np.zeros(height_map[0] * height_map[1], "<u2").tobytes())
+                hmap = (np.arange(height_map[0] * height_map[1]) / 4).astype("<f2")
+                out.append(hmap.tobytes())
+                hmap_out = hmap.astype(np.float32).reshape(height_map[1], height_map[0])
         k = ks[0]
         size = scalar_sizes[0]
         dt = SCALAR[size]
+        rows, cols = (p * n_ch, n) if fmf_transposed else (n * n_ch, p)
         out.append(struct.pack("<IBI", k if header_k is None else header_k, size, k))
-        out.append(struct.pack("<II", n * n_ch, p))
-        u = (rng.standard_normal((n * n_ch, k)) * scale).astype(dt)
-        sxv = (rng.standard_normal((p, k)) * scale).astype(dt)
+        out.append(struct.pack("<II", rows, cols))
+        u = (rng.standard_normal((rows, k)) * scale).astype(dt)
+        sxv = (rng.standard_normal((cols, k)) * scale).astype(dt)
         out.append(np.ones(k, dt).tobytes() + u.tobytes() + sxv.tobytes())
-        us = [u.astype(np.float64)[c::n_ch] for c in range(n_ch)]
-        sxvs = [sxv.astype(np.float64)] * n_ch
+        per_channel = [u.astype(np.float64)[c::n_ch] for c in range(n_ch)]
+        shared = [sxv.astype(np.float64)] * n_ch
+        us, sxvs = (shared, per_channel) if fmf_transposed else (per_channel, shared)
     path.write_bytes(b"".join(out))
-    return {"u": us, "sxv": sxvs, "views": views, "lights": lights}
+    return {"u": us, "sxv": sxvs, "views": views, "lights": lights, "height_map": hmap_out}
 
 
 def reference(f: dict, r: int, *, color_model=0, drr=0, cosine=True, height=4, width=5):
@@ -158,6 +166,13 @@ VARIANTS = {
     "fmf1-drr-off": {"layout": "FMF", "fmf_header_version": 1, "drr": 0},
     "fmf1-drr-on": {"layout": "FMF", "fmf_header_version": 1, "drr": 1},
     "fmf1-heightmap": {"layout": "FMF", "fmf_header_version": 2, "drr": 1, "height_map": (3, 2)},
+    "fmf1-transposed-drr": {
+        "layout": "FMF",
+        "fmf_header_version": 1,
+        "drr": 1,
+        "fmf_transposed": True,
+    },
+    "fmf0-transposed-half": {"layout": "FMF", "fmf_transposed": True, "scalar_sizes": (2,)},
 }
 
 
@@ -182,6 +197,8 @@ def test_header_fields(variant):
         assert h.cosine_flag == (kw.get("cosine", True) and h.version > 1)
         assert h.color_model == kw.get("color_model", 0)
         assert h.dynamic_range_reduction == kw.get("drr", 0)
+        assert h.fmf_transposed == kw.get("fmf_transposed", False)
+        np.testing.assert_array_equal(h.height_map, f["height_map"])
         assert h.ppmm == 2.5
         assert h.measurement_setup == "setup"
         assert h.xml == ("<xml/> " if h.version > 2 else "")
@@ -381,6 +398,10 @@ def test_writer_max_error_unreachable(tmp_path, towel):
         ({"components": 0}, "expected >= 1"),
         ({"max_error": 1.5}, "expected in"),
         ({"components": 2, "scalar": "double"}, "expected one of"),
+        ({"components": 2, "layout": "dfmf", "dynamic_range": "log"}, "no dynamic-range field"),
+        ({"components": 2, "layout": "fmf", "color_model": "logluv"}, "no colour-model field"),
+        ({"components": (2, 3, 2), "layout": "fmf"}, "one K for every channel"),
+        ({"components": 2, "dynamic_range": "sqrt"}, "expected one of"),
     ],
 )
 def test_writer_bad_parameters(tmp_path, towel, kw, match):
@@ -400,6 +421,91 @@ def test_writer_bad_source_block(tmp_path, towel):
         write_btf(tmp_path / "s.btf", read, cond, components=2, memory_bytes=1)
     assert exc.value.file == "source" and exc.value.field == "texels"
     _nothing_left(tmp_path, "s.btf")
+
+
+# --------------------------------------------------------------------------- FMF writer
+def _low_rank_fmf(rng, log: bool, rank=4, h=6, w=7):
+    """A source of rank ``rank`` as one (conditions x channels) x texels matrix (FMF's),
+    of its values or (``log``) of their log(x + eps)."""
+    cond, _ = _low_rank(rng, h=h, w=w)
+    a = np.einsum("nck,pk->npc", rng.random((cond.shape[0], 3, rank)), rng.random((h * w, rank)))
+    a = np.exp(-a) - EPS if log else a
+    return cond, a.reshape(-1, h, w, 3).astype(np.float32)
+
+
+@pytest.mark.parametrize("dynamic_range", ["linear", "log"])
+def test_fmf_writer_round_trip(tmp_path, rng, dynamic_range):
+    cond, src = _low_rank_fmf(rng, dynamic_range == "log")
+    perm = rng.permutation(src.shape[0])
+    out = write_btf(
+        tmp_path / "f.btf",
+        src[perm],
+        cond[perm],
+        components=4,
+        scalar="float",
+        layout="fmf",
+        dynamic_range=dynamic_range,
+    )
+    assert out["layout"] == "fmf" and out["components"] == [4, 4, 4]
+    assert max(out["rel_error"]) < 1e-5 and out["passes"] == 3
+    with BtfReader(tmp_path / "f.btf") as btf:
+        h = btf.header
+        assert (h.layout, h.signature, h.cosine_flag) == ("FMF", "!FMF12FCER", True)
+        assert h.dynamic_range_reduction == (dynamic_range == "log")
+        assert not h.fmf_transposed and h.height_map.shape == (0, 0)
+        order = [grids.grid_from_conditions(btf.conditions).find(*c) for c in cond[perm]]
+        back = btf.read_conditions(range(h.n_conditions))[order]
+        np.testing.assert_allclose(back, src[perm], rtol=1e-4, atol=1e-5)
+        # one S*V for every channel, each channel its own rows of U
+        (_, sxv0), (_, sxv2) = btf.factors(0), btf.factors(2)
+        np.testing.assert_array_equal(sxv0, sxv2)
+
+
+@pytest.mark.parametrize("scalar", ["half", "float"])
+def test_fmf_writer_error_is_the_decoded_files(tmp_path, towel, scalar):
+    """``rel_error`` is the file's decoded scene-linear values against the source."""
+    cond, src = towel
+    a = src.astype(np.float64)
+    norm = np.sqrt(np.sum(a**2, axis=(0, 1, 2)))
+    for k in (2, 6):
+        out = write_btf(
+            tmp_path / "d.btf", src, cond, components=k, scalar=scalar, dynamic_range="log"
+        )
+        assert out["layout"] == "fmf" and out["components"] == [k] * 3
+        with BtfReader(tmp_path / "d.btf") as btf:
+            back = btf.read_conditions(range(btf.header.n_conditions)).astype(np.float64)
+        measured = np.sqrt(np.sum((back - a) ** 2, axis=(0, 1, 2))) / norm
+        np.testing.assert_allclose(out["rel_error"], measured, rtol=1e-3, atol=1e-6)
+        assert max(measured) < 0.5
+
+
+def test_fmf_writer_max_error_picks_least_k_of_the_ladder(tmp_path, towel):
+    cond, src = towel
+    out = write_btf(tmp_path / "e.btf", src, cond, max_error=0.03, dynamic_range="log")
+    k = out["components"][0]
+    assert max(out["rel_error"]) <= 0.03 and out["components"] == [k] * 3
+    lower = max(x for x in K_LADDER if x < k)
+    fewer = write_btf(tmp_path / "f.btf", src, cond, components=lower, dynamic_range="log")
+    assert max(fewer["rel_error"]) > 0.03
+
+
+def test_write_fmf_factors_transposed(tmp_path, rng):
+    """btflib's other FMF orientation (texels in U), written by our plane writer."""
+    views, lights = _dirs(3, rng), _dirs(2, rng)
+    n, h, w, k = 6, 3, 4, 2
+    s_vals, u, sxv = np.ones(k), rng.standard_normal((h * w * 3, k)), rng.standard_normal((n, k))
+    geometry = dict(views=views, lights=lights, height=h, width=w, channel_names=("R", "G", "B"))
+    write_fmf_factors(
+        tmp_path / "t.btf", (s_vals, u, sxv), transposed=True, scalar="float", **geometry
+    )
+    with BtfReader(tmp_path / "t.btf") as btf:
+        assert btf.header.fmf_transposed and btf.header.dynamic_range_reduction == 0
+        want = np.einsum("pck,nk->npc", u.reshape(h * w, 3, k), sxv).reshape(n, h, w, 3)
+        np.testing.assert_allclose(btf.read_conditions(range(n)), want, rtol=1e-5, atol=1e-5)
+    with pytest.raises(InputError, match="expected") as exc:
+        write_fmf_factors(tmp_path / "x.btf", (s_vals, u, sxv), **geometry)
+    assert exc.value.field == "factors"
+    _nothing_left(tmp_path, "x.btf")
 
 
 # --------------------------------------------------------------------------- bad inputs
@@ -499,6 +605,13 @@ def test_wrong_counts_and_meta_size(tmp_path):
     bad[rows_at : rows_at + 4] = struct.pack("<I", 13)
     path.write_bytes(bytes(bad))
     _fail(path, "channels[0].rows", "13 rows")
+    build_btf(path, layout="FMF")
+    fmf = bytearray(path.read_bytes())
+    with BtfReader(path) as btf:
+        rows_at = btf.header.planes[0].s_offset - 8
+    fmf[rows_at : rows_at + 4] = struct.pack("<I", 13)
+    path.write_bytes(bytes(fmf))
+    _fail(path, "rows", r"13 x 20 factor rows x columns; expected 36 x 20 .* or 60 x 12")
     bad = bytearray(data)
     bad[10:14] = struct.pack("<I", struct.unpack("<I", data[10:14])[0] + 4)
     path.write_bytes(bytes(bad))

@@ -149,6 +149,24 @@ def test_export_btf_from_the_command_line_reads_back(tmp_path, capsys, towel_sto
         assert st.attrs["colorspace"]["working"] in btf.header.xml
 
 
+def test_export_btf_dynamic_range_reduction(tmp_path, capsys, towel_store):
+    """``--dynamic-range log`` writes FMF1 with the flag set; the stated error is the
+    decoded file's against the store."""
+    out = tmp_path / "d.btf"
+    args = ["--format", "btf", "--components", "5", "--dynamic-range", "log", "--out", out]
+    code, s = hdt(capsys, "export", towel_store, *args)
+    assert code == 0, s
+    assert (s["layout"], s["dynamic_range"], s["components"]) == ("fmf", "log", [5, 5, 5])
+    st = open_store(towel_store)
+    with BtfReader(out) as btf:
+        assert btf.header.signature == "!FMF12FCER" and btf.header.dynamic_range_reduction == 1
+        got = btf.read_conditions(np.arange(btf.header.n_conditions)).astype(np.float64)
+        a = read_conditions(st, _rows_of(st.conditions, btf.conditions)).astype(np.float64)
+    for c in range(3):
+        rel = np.linalg.norm(got[..., c] - a[..., c]) / np.linalg.norm(a[..., c])
+        assert rel == pytest.approx(s["rel_error"][c], rel=1e-3, abs=1e-5)
+
+
 def _rows_of(store_conditions: np.ndarray, file_conditions: np.ndarray) -> list[int]:
     """Store row of each file row (the file is view-major, the store in grid order)."""
     g = grids.grid_from_conditions(store_conditions)
@@ -174,6 +192,15 @@ def test_export_btf_max_error_and_bad_options(tmp_path, capsys, towel_store):
         (["--format", "btf", "--components", "4", "--condition", "0"], "--condition"),
         (["--condition", "0", "--components", "4"], "--components"),
         (["--format", "btf", "--components", "0"], "--components"),
+        (
+            ["--format", "btf", "--components", "2", "--layout", "dfmf", "--dynamic-range", "log"],
+            "--dynamic-range",
+        ),
+        (
+            ["--format", "btf", "--components", "2", "--layout", "fmf", "--color-model", "logluv"],
+            "--color-model",
+        ),
+        (["--condition", "0", "--dynamic-range", "log"], "--dynamic-range"),
     ]:
         out = tmp_path / "bad"
         out.mkdir(exist_ok=True)

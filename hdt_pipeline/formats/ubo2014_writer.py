@@ -160,7 +160,7 @@ def _encoded(read: factorize.BlockReader, encode) -> factorize.BlockReader:
     return read_encoded
 
 
-def _interleaved(read: factorize.BlockReader, n_channels: int) -> factorize.BlockReader:
+def fmf_rows(read: factorize.BlockReader, n_channels: int) -> factorize.BlockReader:
     """``read`` as one channel of ``n * n_channels`` rows, row ``condition * n_channels + c``
     (the FMF matrix); every block must start and stop on a condition."""
 
@@ -491,7 +491,7 @@ def write_btf(
     factored = read if encode is None else _encoded(read, encode)
     fmf = layout == "fmf"
     sk = factorize.sketch(
-        _interleaved(factored, n_channels) if fmf else factored,
+        fmf_rows(factored, n_channels) if fmf else factored,
         n * n_channels if fmf else n,
         p,
         1 if fmf else n_channels,
