@@ -177,6 +177,19 @@ def fetch(btf: dict, light: int, view: int, x: int, y: int) -> np.ndarray:
     return np.exp(out) - np.float32(1e-5) if btf["drr"] else out
 
 
+def _fetches_match(hh: dict, ours: BtfReader, seed: int) -> None:
+    """20 random ``BTFFetchSpectrum`` calls against our reader's conditions."""
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        v, li = rng.integers(0, hh["light_count"], 2)
+        x, y = rng.integers(0, hh["width"]), rng.integers(0, hh["height"])
+        img = ours.read_condition(int(v * hh["light_count"] + li))
+        # btf.hh counts y from the bottom row; we count rows from the top
+        np.testing.assert_allclose(
+            fetch(hh, li, v, x, y), img[hh["height"] - 1 - y, x], rtol=1e-5, atol=1e-6
+        )
+
+
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
     g = grids.grid("coarse")
@@ -199,15 +212,7 @@ def test_btf_hh_loads_our_file_and_reads_our_values(written):
             np.testing.assert_allclose(stored[:, 0], table[:, 0], atol=1e-6)
             d = np.angle(np.exp(1j * (stored[:, 1] - table[:, 1])))
             np.testing.assert_allclose(d[table[:, 0] > 0], 0.0, atol=1e-6)
-        rng = np.random.default_rng(0)
-        for _ in range(20):
-            v, li = rng.integers(0, hh["light_count"], 2)
-            x, y = rng.integers(0, 5), rng.integers(0, 6)
-            img = ours.read_condition(int(v * hh["light_count"] + li))
-            # btf.hh counts y from the bottom row; we count rows from the top
-            np.testing.assert_allclose(
-                fetch(hh, li, v, x, y), img[6 - 1 - y, x], rtol=1e-5, atol=1e-6
-            )
+        _fetches_match(hh, ours, seed=0)
 
 
 def test_btf_hh_needs_as_many_views_as_lights(tmp_path):
@@ -256,11 +261,4 @@ def test_btf_hh_loads_our_fmf_file_and_reads_our_values(tmp_path, dynamic_range)
             np.testing.assert_array_equal(hh["u"][c].astype(np.float32), u)
             flipped = sxv.reshape(6, 5, 4)[::-1].reshape(30, 4)
             np.testing.assert_array_equal(hh["sxv"][c].astype(np.float32), flipped)
-        rng = np.random.default_rng(1)
-        for _ in range(20):
-            v, li = rng.integers(0, hh["light_count"], 2)
-            x, y = rng.integers(0, 5), rng.integers(0, 6)
-            img = ours.read_condition(int(v * hh["light_count"] + li))
-            np.testing.assert_allclose(
-                fetch(hh, li, v, x, y), img[6 - 1 - y, x], rtol=1e-5, atol=1e-6
-            )
+        _fetches_match(hh, ours, seed=1)

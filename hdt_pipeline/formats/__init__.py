@@ -12,5 +12,6 @@
 ``factorize``
     A streaming randomized SVD (conditions x texels, per channel, two passes).
 ``ubo2014_writer``
-    Writes a store-like source as a DFMF file the Bonn readers load.
+    Writes a store-like source as a DFMF or FMF1 file the Bonn readers load
+    (FMF1 optionally with the dynamic-range reduction).
 """

@@ -549,11 +549,11 @@ def _common_header(
     height: int,
     channel_names: tuple[str, ...],
     cosine_flag: bool,
-    xml: str,
-    measurement_setup: str,
-    image_sensor: str,
-    light_source: str,
-    ppmm: float,
+    xml: str = "",
+    measurement_setup: str = "",
+    image_sensor: str = "",
+    light_source: str = "",
+    ppmm: float = 1.0,
 ) -> bytes:
     """Signature, meta data (version 4), direction tables, texture size, no rotations."""
     names = [n.encode("latin-1") for n in channel_names]
@@ -579,51 +579,24 @@ def _common_header(
     return signature + meta + b"".join(dirs) + struct.pack("<III", width, height, 0)
 
 
-def encode_dfmf_header(
-    *,
-    components: int,
-    color_model: int = COLOR_MODEL_RGB,
-    views: np.ndarray,
-    lights: np.ndarray,
-    width: int,
-    height: int,
-    channel_names: tuple[str, ...],
-    cosine_flag: bool,
-    xml: str = "",
-    measurement_setup: str = "",
-    image_sensor: str = "",
-    light_source: str = "",
-    ppmm: float = 1.0,
-) -> bytes:
+def encode_dfmf_header(*, components: int, color_model: int = COLOR_MODEL_RGB, **common) -> bytes:
     """Bytes of a DFMF file up to its first channel (signature ``!DFMF08FCR``, meta version 4).
 
     Parameters
     ----------
-    views, lights : (n, 2) float (inclination, azimuth) radians
     components : the largest per-channel component count
     color_model : 0 (RGB) or 11 (log-luminance + chroma / Y, 3 channels)
+    common : the keywords of :func:`_common_header` (views, lights (n, 2) float
+        (inclination, azimuth) radians, width, height, channel_names, cosine_flag,
+        xml, measurement_setup, image_sensor, light_source, ppmm)
     Colour mean 0, identity transform (neither used by models 0 and 11), no rotations.
     """
-    common = _common_header(
-        DFMF_SIGNATURE,
-        views=views,
-        lights=lights,
-        width=width,
-        height=height,
-        channel_names=channel_names,
-        cosine_flag=cosine_flag,
-        xml=xml,
-        measurement_setup=measurement_setup,
-        image_sensor=image_sensor,
-        light_source=light_source,
-        ppmm=ppmm,
-    )
     tail = [
         struct.pack("<Ii", components, color_model),
         np.zeros(3, "<f4").tobytes(),
         np.eye(3, dtype="<f4").tobytes(),
     ]
-    return common + b"".join(tail)
+    return _common_header(DFMF_SIGNATURE, **common) + b"".join(tail)
 
 
 def encode_fmf_header(
@@ -633,41 +606,18 @@ def encode_fmf_header(
     rows: int,
     cols: int,
     dynamic_range_reduction: bool,
-    views: np.ndarray,
-    lights: np.ndarray,
-    width: int,
-    height: int,
-    channel_names: tuple[str, ...],
-    cosine_flag: bool,
-    xml: str = "",
-    measurement_setup: str = "",
-    image_sensor: str = "",
-    light_source: str = "",
-    ppmm: float = 1.0,
+    **common,
 ) -> bytes:
     """Bytes of an FMF1 file up to its singular values, as btflib's ``write_ubo_fmf.m``.
 
     Signature :data:`FMF1_SIGNATURE`, meta version 4, FMF header version 2
     (dynamic-range reduction flag, an empty height map), then ``K``, the scalar
     size, ``K``, ``rows`` and ``cols`` of the one factorization (either orientation:
-    the module docstring).
+    the module docstring). ``common``: as :func:`encode_dfmf_header`.
     """
-    common = _common_header(
-        FMF1_SIGNATURE,
-        views=views,
-        lights=lights,
-        width=width,
-        height=height,
-        channel_names=channel_names,
-        cosine_flag=cosine_flag,
-        xml=xml,
-        measurement_setup=measurement_setup,
-        image_sensor=image_sensor,
-        light_source=light_source,
-        ppmm=ppmm,
-    )
     fmf = struct.pack("<BIII", FMF_HEADER_VERSION, int(bool(dynamic_range_reduction)), 0, 0)
-    return common + fmf + struct.pack("<IBIII", components, scalar_size, components, rows, cols)
+    sizes = struct.pack("<IBIII", components, scalar_size, components, rows, cols)
+    return _common_header(FMF1_SIGNATURE, **common) + fmf + sizes
 
 
 def encode_planes_header(scalar_size: int, components: int, rows: int, cols: int) -> bytes:
