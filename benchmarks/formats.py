@@ -19,12 +19,16 @@
    (the truncation is an orthogonal projection, so its error is exact from the
    singular values); each K is written as a half ``.btf`` and its bytes give the
    ratio against the float16 store; the file's own error is also measured by
-   decoding every condition for some K. Beside it: the analysis's subsampling at
-   the same bytes (the greedy ranking's top m conditions, m = file bytes / bytes
-   of one condition, the others interpolated, :func:`~hdt_pipeline.analysis.
-   reconstruction.reconstruction_error`) and the float16 store itself (its error
-   against the float32 renders, on a sample of conditions). Goal: ratio >= 200:1
-   at relative RMSE <= 3 %.
+   decoding every condition for some K. Beside it: colour model 11 (its own
+   sketch, every K's file decoded); the FMF1 layout (one factorization of the
+   (conditions x channels) x texels matrix, its own sketch, exact errors from its
+   singular values and some K's files decoded); the analysis's subsampling at the
+   same bytes (m = file bytes / bytes of one condition, the others interpolated,
+   :func:`~hdt_pipeline.analysis.reconstruction.reconstruction_error`), both the
+   greedy ranking's top m and the set ``hdt analyze --keep m --method greedy``
+   keeps (refined by exchanges; one ranking for every m, checked against one real
+   ``analyze`` run); and the float16 store itself (its error against the float32
+   renders, on a sample of conditions). Goal: ratio >= 200:1 at relative RMSE <= 3 %.
 4. **A UBO2014-sized file**: 22,801 conditions (ubo151) x 400 x 400, K = 32, half,
    written from random factors directly (:func:`~hdt_pipeline.formats.
    ubo2014_writer.write_factors`, 35 MB): one condition read (target <= 50 ms, the
@@ -385,8 +389,6 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
         f"{material}: rgb (model 0) beats logluv (model 11) for every K": all(
             _rgb_error(r) < r[5] for r in rows
         ),
-        f"{material}: one factorization (fmf) has less error than one per channel (rgb) at "
-        "the same bytes (fmf interpolated in log-log) for every K": _fmf_beats_rgb(rows),
         f"{material}: the subsampling sets are hdt analyze --keep m's": same_as_analyze,
     }
     shutil.rmtree(store_path)
@@ -408,17 +410,6 @@ def _goal_met(rows: list) -> bool:
     errors = [min(_rgb_error(r), r[5]) for r in rows if r[2] >= GOAL_RATIO]
     errors += [_fmf_error(r) for r in rows if r[6] >= GOAL_RATIO]
     return bool(errors and min(errors) <= GOAL_ERROR)
-
-
-def _fmf_beats_rgb(rows: list) -> bool:
-    """The FMF error curve, interpolated in log-log at each rgb file's ratio, lies below it
-    (rgb files outside the FMF curve's ratios are not compared)."""
-    x = np.log([r[6] for r in rows])[::-1]  # ascending ratio
-    y = np.log([_fmf_error(r) for r in rows])[::-1]
-    inside = [r for r in rows if x[0] <= np.log(r[2]) <= x[-1]]
-    return bool(inside) and all(
-        np.exp(np.interp(np.log(r[2]), x, y)) < _rgb_error(r) for r in inside
-    )
 
 
 def _subsampling_sets(

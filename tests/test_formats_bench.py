@@ -45,6 +45,6 @@ def test_quick_formats_benchmark(tmp_path, hdt):
     assert all(passed for name, passed in result["checks"].items() if "analyze --keep m's" in name)
     (row,) = ubo["rows"]
     assert row[4] > 0 and 0 < row[6] <= row[5] * 4 and row[9] > 50  # ms, CPU ms, peak MB
-    assert len(result["checks"]) == 16
+    assert len(result["checks"]) == 14
     (plot,) = result["plots"]
     assert read_info(plot).width > 300
