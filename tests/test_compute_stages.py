@@ -30,9 +30,12 @@ def store(tmp_path_factory) -> Path:
     return make_store(tmp_path_factory.mktemp("st") / "m.hdt", "coarse", 16)
 
 
-def test_export_btf_factorization_on_the_cluster_writes_the_same_file(store, on_cluster, tmp_path):
+@pytest.mark.parametrize("variant", [{}, {"dynamic_range": "log"}])  # DFMF; FMF1 of log values
+def test_export_btf_factorization_on_the_cluster_writes_the_same_file(
+    store, on_cluster, tmp_path, variant
+):
     # a small memory budget: many blocks, so several tasks per pass
-    params = ExportParams(format="btf", components=5, scalar="float", max_components=8)
+    params = ExportParams(format="btf", components=5, scalar="float", max_components=8, **variant)
     here = export(store, params, tmp_path / "here.btf")
     with session(on_cluster):
         there = export(store, params, tmp_path / "there.btf")
