@@ -543,6 +543,15 @@ def test_truncated_planes(tmp_path, layout, field):
     _fail(path, field, "truncated")
 
 
+def test_height_map_larger_than_the_file(tmp_path):
+    path = tmp_path / "h.btf"
+    build_btf(path, layout="FMF", fmf_header_version=2, drr=1, height_map=(3, 2))
+    data = path.read_bytes()
+    at = data.index(struct.pack("<III", 1, 3, 2)) + 4  # after the dynamic-range flag
+    path.write_bytes(data[:at] + struct.pack("<II", 3000, 2000) + data[at + 8 :])
+    _fail(path, "fmf.height_map", "truncated")
+
+
 def test_trailing_bytes(tmp_path):
     path = tmp_path / "t.btf"
     build_btf(path)
