@@ -162,6 +162,10 @@ def test_export_btf_dynamic_range_reduction(tmp_path, capsys, towel_store):
         assert btf.header.signature == "!FMF12FCER" and btf.header.dynamic_range_reduction == 1
         got = btf.read_conditions(np.arange(btf.header.n_conditions)).astype(np.float64)
         a = read_conditions(st, _rows_of(st.conditions, btf.conditions)).astype(np.float64)
+        for c in range(3):  # every value is exp(the file's rank-5 product) - 1e-5
+            u, sxv = btf.factors(c)
+            want = np.exp(u.astype(np.float64) @ sxv.T.astype(np.float64)) - 1e-5
+            np.testing.assert_allclose(got[..., c], want.reshape(-1, 8, 8), rtol=1e-5, atol=1e-7)
     for c in range(3):
         rel = np.linalg.norm(got[..., c] - a[..., c]) / np.linalg.norm(a[..., c])
         assert rel == pytest.approx(s["rel_error"][c], rel=1e-3, abs=1e-5)
