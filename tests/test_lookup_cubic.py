@@ -14,7 +14,7 @@ from hdt_pipeline.asset import read_asset
 from hdt_pipeline.errors import ParameterError
 from hdt_pipeline.grids import directions, grid, to_vector
 from hdt_pipeline.lookup.conditions import build_interpolation, tap_gains
-from hdt_pipeline.lookup.rings import RingSet
+from hdt_pipeline.lookup.rings import TURN_FRACTION, RingSet
 from hdt_pipeline.lookup.shading import shading_inputs
 from hdt_pipeline.raster import rasterize
 from hdt_pipeline.render import RenderParams, render_scene
@@ -38,22 +38,30 @@ def hermite(knots, values, x, has_first=True, has_last=True):
     )
 
 
-def ring_value(theta_deg, ring, values, phi):
-    """A ring's periodic Catmull-Rom in phi of ``values`` (one per direction)."""
+def ring_value(theta_deg, ring, value, phi):
+    """A ring's periodic Catmull-Rom in phi of ``value(direction, turn)``, ``turn`` the
+    query's phi minus the knot's (0 for a ring of one direction)."""
     members, phis = ring
     if len(members) == 1:
-        return values[members[0]]
+        return value(members[0], 0.0)
     n = len(members)
     k = max([j for j in range(n) if phis[j] <= phi], default=-1)
     knots, vals = [], []
     for r in range(k - 1, k + 3):
         knots.append(phis[r % n] + 2 * np.pi * (r // n))
-        vals.append(values[members[r % n]])
+        vals.append(value(members[r % n], phi - knots[-1]))
     return hermite(knots, vals, phi)
 
 
 def reference_value(dirs, values, theta, phi):
-    """Plain separable Catmull-Rom of per-direction ``values`` at (theta, phi)."""
+    """Plain separable Catmull-Rom at (theta, phi) of per-direction ``values`` (n,), or
+    of ``values(direction, turn)`` (a callable, see :func:`ring_value`)."""
+    if not callable(values):
+        table = values
+
+        def values(i, turn):
+            return table[i]
+
     key = np.round(np.degrees(dirs[:, 0]), 4)
     rings = []
     for t in np.unique(key):
@@ -99,6 +107,35 @@ def test_ring_taps_match_the_plain_reference(name, rng):
     expect = [reference_value(dirs, values, t, p) for t, p in q]
     np.testing.assert_allclose(got, expect, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-12)
+
+
+def relative_reference(view_dirs, light_dirs, table, values, q):
+    """Plain ``cubic`` (relative azimuth) of per-condition ``values`` at q (4,) radians:
+    the light's Catmull-Rom of, for each light tap, the view's at phi_v - f turn."""
+
+    def at_light(j, turn):
+        return reference_value(view_dirs, values[table[:, j]], q[0], q[1] - TURN_FRACTION * turn)
+
+    return reference_value(light_dirs, at_light, q[2], q[3])
+
+
+@pytest.mark.parametrize("name", ["medium", "ubo81"])
+def test_relative_cubic_matches_the_plain_reference(name, rng):
+    g = grid(name)
+    method = build_interpolation("cubic", g.conditions)
+    q = np.stack(
+        [rng.uniform(0, np.radians(80), (2, 12)), rng.uniform(0, 2 * np.pi, (2, 12))], -1
+    )
+    q = np.concatenate([q[0], q[1]], axis=1)
+    q[0, 2] = 0.0  # the light at the pole
+    q[1, 2] = np.radians(7.0)  # between the pole and the first ring (the mirror)
+    values = rng.random(g.n)
+    idx, w = method.taps(to_vector(q[:, 0], q[:, 1]), to_vector(q[:, 2], q[:, 3])[:, None])
+    got = np.sum(values[idx[:, 0]] * w[:, 0], axis=1)
+    views, lights = np.array(g.views), np.array(g.lights)
+    expect = [relative_reference(views, lights, method.condition_of, values, c) for c in q]
+    np.testing.assert_allclose(got, expect, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(w.sum(axis=-1), 1.0, atol=1e-12)
 
 
 def test_cubic_is_exact_on_samples_and_reproduces_a_linear_function_of_theta():
@@ -199,3 +236,32 @@ def test_cubic_beats_barycentric_on_a_smooth_btf(rng):
         )
         errors[mode] = np.sqrt(np.mean((np.sum(values[idx[:, 0]] * w[:, 0], 1) - truth) ** 2))
     assert errors["cubic"] < 0.5 * errors["barycentric"], errors
+
+
+def test_relative_azimuth_halves_the_error_at_an_isotropic_peak(rng):
+    """On an isotropic lobe (GGX-like in the half-vector, alpha 0.3, over a floor),
+    queried within a few degrees of the mirror direction, ``cubic`` (the view turned
+    with each light tap) has about half ``cubic-absolute``'s error on the medium grid
+    (measured 0.040 against 0.077 relative RMSE)."""
+
+    def lobe(c):
+        h = to_vector(c[:, 0], c[:, 1]) + to_vector(c[:, 2], c[:, 3])
+        cos2 = h[:, 2] ** 2 / np.sum(h * h, axis=1)
+        return 0.2 + np.exp(-(1.0 - cos2) / cos2 / 0.3**2)
+
+    n = 200
+    tl = rng.uniform(np.radians(20), np.radians(60), n)
+    pl = rng.uniform(0, 2 * np.pi, n)
+    tv = tl + np.radians(rng.uniform(-5, 5, n))
+    pv = (pl + np.pi + np.radians(rng.uniform(-8, 8, n))) % (2 * np.pi)
+    q = np.stack([tv, pv, tl, pl], 1)
+    g = grid("medium")
+    values = lobe(g.conditions)
+    errors = {}
+    for mode in ("cubic-absolute", "cubic"):
+        idx, w = build_interpolation(mode, g.conditions).taps(
+            to_vector(q[:, 0], q[:, 1]), to_vector(q[:, 2], q[:, 3])[:, None]
+        )
+        est = np.sum(values[idx[:, 0]] * w[:, 0], axis=1)
+        errors[mode] = np.sqrt(np.mean((est - lobe(q)) ** 2) / np.mean(lobe(q) ** 2))
+    assert errors["cubic"] < 0.65 * errors["cubic-absolute"], errors

@@ -414,7 +414,7 @@ def test_render_taps_weights_sum_to_one(render_methods, name, queries):
     assert idx.shape == w.shape and idx.shape[:2] == (q.shape[0], 1)
     assert ((idx >= 0) & (idx < conditions.shape[0])).all()
     # cubic's Catmull-Rom lobes go negative (the shading clamps the blend); no other's do
-    assert np.isfinite(w).all() and (name == "cubic" or (w >= -1e-12).all())
+    assert np.isfinite(w).all() and (name.startswith("cubic") or (w >= -1e-12).all())
     np.testing.assert_allclose(w.sum(axis=-1), 1.0, atol=1e-9)
 
 

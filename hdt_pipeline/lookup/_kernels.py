@@ -23,6 +23,8 @@ SNAP_EPS = 1e-9
 #: An angle (radians) within SNAP_ANGLE of a ring's theta or a sample's phi is on it
 #: (measured tables such as ubo151 hold a ring's thetas to float32, ~6e-7 rad apart).
 SNAP_ANGLE = 1e-6
+TWO_PI = 2.0 * np.pi
+INV_TWO_PI = 1.0 / TWO_PI
 
 
 @njit(cache=True)
@@ -228,47 +230,140 @@ def catmull_rom(k0, k1, k2, k3, has0, has3, x):
 
 @njit(cache=True)
 def _wrap(r, count):
-    """``r mod count`` and the number of whole turns ``floor(r / count)``."""
-    turns = r // count
-    return r - turns * count, turns
+    """``r mod count`` and the number of whole turns ``floor(r / count)``, for
+    ``-count <= r < 2 count`` (no integer division: it is the hot loop's cost)."""
+    if r < 0:
+        return r + count, -1
+    if r >= count:
+        return r - count, 1
+    return r, 0
 
 
 @njit(cache=True)
-def _ring_phi_taps(phis, members, start, count, phase, slot, w_ring, q, idx, w):
-    """The 4 Catmull-Rom taps in phi of one ring (periodic), scaled by ``w_ring``,
-    into row ``q`` of ``idx`` and ``w``."""
-    if count == 1:
-        idx[q, 4 * slot] = members[start]
-        w[q, 4 * slot] = w_ring
-        return
-    # k: the last sample at or below phase (-1: below the first, wrapping); bisection
-    lo, hi = 0, count
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if phis[start + mid] <= phase:
-            lo = mid + 1
-        else:
-            hi = mid
-    k = lo - 1
+def phi_knots(phis, start, count, phase):
+    """The 4 samples of a ring (count >= 2) around ``phase`` in [0, 2 pi): their
+    positions in ``phis`` and their phis unwrapped around ``phase`` (ascending)."""
+    # k: the last sample at or below phase (-1: below the first, wrapping); guessed
+    # as on an evenly spaced ring, then walked to the samples (exact on any ring)
+    two_pi = 2.0 * np.pi
+    k = int(np.floor((phase - phis[start]) * (count / two_pi)))
+    k = min(max(k, -1), count - 1)
+    while k + 1 < count and phis[start + k + 1] <= phase:
+        k += 1
+    while k >= 0 and phis[start + k] > phase:
+        k -= 1
     j0, t0 = _wrap(k - 1, count)
     j1, t1 = _wrap(k, count)
     j2, t2 = _wrap(k + 1, count)
     j3, t3 = _wrap(k + 2, count)
-    two_pi = 2.0 * np.pi
-    cw = catmull_rom(
-        phis[start + j0] + two_pi * t0,
-        phis[start + j1] + two_pi * t1,
-        phis[start + j2] + two_pi * t2,
-        phis[start + j3] + two_pi * t3,
-        True,
-        True,
-        phase,
+    return (
+        (start + j0, start + j1, start + j2, start + j3),
+        (
+            phis[start + j0] + two_pi * t0,
+            phis[start + j1] + two_pi * t1,
+            phis[start + j2] + two_pi * t2,
+            phis[start + j3] + two_pi * t3,
+        ),
     )
+
+
+@njit(cache=True)
+def _ring_phi_taps(phis, members, start, count, phase, slot, w_ring, q, idx, w, turn):
+    """The 4 Catmull-Rom taps in phi of one ring (periodic), scaled by ``w_ring``,
+    into row ``q`` of ``idx`` and ``w``; ``turn``: the query's phase minus each tap's
+    phi (0 for the pole, a ring of one direction)."""
     base = 4 * slot
-    idx[q, base], w[q, base] = members[start + j0], w_ring * cw[0]
-    idx[q, base + 1], w[q, base + 1] = members[start + j1], w_ring * cw[1]
-    idx[q, base + 2], w[q, base + 2] = members[start + j2], w_ring * cw[2]
-    idx[q, base + 3], w[q, base + 3] = members[start + j3], w_ring * cw[3]
+    if count == 1:
+        idx[q, base] = members[start]
+        w[q, base] = w_ring
+        turn[q, base] = 0.0  # the pole: every azimuth is its own
+        return
+    at, knots = phi_knots(phis, start, count, phase)
+    cw = catmull_rom(knots[0], knots[1], knots[2], knots[3], True, True, phase)
+    for c in range(4):
+        turn[q, base + c] = phase - knots[c]
+        idx[q, base + c] = members[at[c]]
+        w[q, base + c] = w_ring * cw[c]
+
+
+@njit(cache=True)
+def _angles(vx, vy, vz):
+    """theta and phi (0 at the pole) of a unit vector."""
+    rho = np.sqrt(vx * vx + vy * vy)
+    return np.arctan2(rho, vz), (np.arctan2(vy, vx) if rho > 0.0 else 0.0)
+
+
+@njit(cache=True)
+def _wrap_phase(a):
+    """``a`` mod 2 pi, in [0, 2 pi] (2 pi only by rounding)."""
+    return a - TWO_PI * np.floor(a * INV_TWO_PI)
+
+
+@njit(cache=True)
+def _theta_taps(theta, ring_theta, first):
+    """The ring ``i`` at or below ``theta`` and the Catmull-Rom weights of rings
+    ``i - 1 .. i + 2`` (weight 1 on ring ``i`` beyond the outer or inner ring)."""
+    n_rings = ring_theta.shape[0]
+    if theta >= ring_theta[n_rings - 1] or n_rings == 1:
+        return n_rings - 1, (0.0, 1.0, 0.0, 0.0)
+    if theta <= ring_theta[first]:
+        return first, (0.0, 1.0, 0.0, 0.0)
+    i = first
+    while ring_theta[i + 1] <= theta:
+        i += 1
+    has0 = i >= 1
+    has3 = i + 2 < n_rings
+    tw = catmull_rom(
+        ring_theta[i - 1] if has0 else 0.0,
+        ring_theta[i],
+        ring_theta[i + 1],
+        ring_theta[i + 2] if has3 else 0.0,
+        has0,
+        has3,
+        theta,
+    )
+    return i, tw
+
+
+@njit(cache=True)
+def _ring_taps_at(
+    theta,
+    phi,
+    ring_theta,
+    ring_start,
+    ring_count,
+    ring_shift,
+    first,
+    phis,
+    members,
+    w_scale,
+    q,
+    idx,
+    w,
+    turn,
+):
+    """The 16 taps of direction (theta, phi) into row ``q`` (each weight times ``w_scale``)."""
+    n_rings = ring_theta.shape[0]
+    i, tw = _theta_taps(theta, ring_theta, first)
+    for slot in range(4):
+        r = i - 1 + slot
+        wr = tw[slot]
+        if wr == 0.0 or r < 0 or r >= n_rings:
+            continue
+        phase = _wrap_phase(phi + ring_shift[r])
+        _ring_phi_taps(
+            phis,
+            members,
+            ring_start[r],
+            ring_count[r],
+            phase,
+            slot,
+            wr * w_scale,
+            q,
+            idx,
+            w,
+            turn,
+        )
 
 
 @njit(cache=True, parallel=True)
@@ -289,45 +384,34 @@ def ring_taps(vectors, ring_theta, ring_start, ring_count, ring_shift, first, ph
     Returns
     -------
     idx : (m, 16) int64 direction taps, 4 rings x 4 phi (unused: index 0, weight 0);
-    w : (m, 16) float64 weights summing to 1 (negative lobes included)
+    w : (m, 16) float64 weights summing to 1 (negative lobes included);
+    turn : (m, 16) float64 the query's azimuth on the tap's ring minus the tap's own
+        (radians; the rotation about the normal that takes the tap onto the query's
+        azimuth, :mod:`..relative`)
     """
     m = vectors.shape[0]
-    n_rings = ring_theta.shape[0]
     idx = np.zeros((m, 16), np.int64)
     w = np.zeros((m, 16))
+    turn = np.zeros((m, 16))
     for q in prange(m):
-        vx, vy, vz = vectors[q, 0], vectors[q, 1], vectors[q, 2]
-        rho = np.sqrt(vx * vx + vy * vy)
-        theta = np.arctan2(rho, vz)
-        phi = np.arctan2(vy, vx) if rho > 0.0 else 0.0
-        if theta >= ring_theta[n_rings - 1] or n_rings == 1:
-            i, tw = n_rings - 1, (0.0, 1.0, 0.0, 0.0)
-        elif theta <= ring_theta[first]:
-            i, tw = first, (0.0, 1.0, 0.0, 0.0)
-        else:
-            i = first
-            while ring_theta[i + 1] <= theta:
-                i += 1
-            has0 = i >= 1
-            has3 = i + 2 < n_rings
-            tw = catmull_rom(
-                ring_theta[i - 1] if has0 else 0.0,
-                ring_theta[i],
-                ring_theta[i + 1],
-                ring_theta[i + 2] if has3 else 0.0,
-                has0,
-                has3,
-                theta,
-            )
-        for slot in range(4):
-            r = i - 1 + slot
-            wr = tw[slot]
-            if wr == 0.0 or r < 0 or r >= n_rings:
-                continue
-            phase = phi + ring_shift[r]
-            phase -= 2.0 * np.pi * np.floor(phase / (2.0 * np.pi))
-            _ring_phi_taps(phis, members, ring_start[r], ring_count[r], phase, slot, wr, q, idx, w)
-    return idx, w
+        theta, phi = _angles(vectors[q, 0], vectors[q, 1], vectors[q, 2])
+        _ring_taps_at(
+            theta,
+            phi,
+            ring_theta,
+            ring_start,
+            ring_count,
+            ring_shift,
+            first,
+            phis,
+            members,
+            1.0,
+            q,
+            idx,
+            w,
+            turn,
+        )
+    return idx, w, turn
 
 
 @njit(cache=True)
@@ -396,6 +480,74 @@ def used_rows(a_idx, a_w, b_idx, b_w, table, scale, n):
 SHADE_BLOCK = 256
 
 
+@njit(cache=True)
+def bilinear_corners(st, p, texels, smap):
+    """The four source texel blocks (k, C) around sample ``p`` of ``st`` (tile units,
+    wrapping) through the source map, and their bilinear weights: (t00, t01, t10, t11,
+    w00, w01, w10, w11)."""
+    ho, wo = smap.shape[0], smap.shape[1]
+    u = (st[p, 0] - np.floor(st[p, 0])) * wo - 0.5
+    v = (1.0 - (st[p, 1] - np.floor(st[p, 1]))) * ho - 0.5
+    c0 = np.floor(u)
+    r0 = np.floor(v)
+    fx = u - c0
+    fy = v - r0
+    ca = (int(c0) % wo + wo) % wo
+    cb = (ca + 1) % wo
+    ra = (int(r0) % ho + ho) % ho
+    rb = (ra + 1) % ho
+    return (
+        texels[smap[ra, ca, 0], smap[ra, ca, 1]],
+        texels[smap[ra, cb, 0], smap[ra, cb, 1]],
+        texels[smap[rb, ca, 0], smap[rb, ca, 1]],
+        texels[smap[rb, cb, 0], smap[rb, cb, 1]],
+        (1.0 - fy) * (1.0 - fx),
+        (1.0 - fy) * fx,
+        fy * (1.0 - fx),
+        fy * fx,
+    )
+
+
+@njit(cache=True)
+def blend_pairs(corners, pair_row, pair_w, n, n_ch):
+    """One light's blend of texel rows ``pair_row[:n]`` with weights ``pair_w[:n]`` at
+    the bilinear ``corners`` (:func:`bilinear_corners`), each channel clamped at 0:
+    (v0, v1, v2) (v1 = v2 = 0 when C = 1). The rows are summed at each corner (one
+    corner's texel block at a time stays in cache), then the corners blended."""
+    t00, t01, t10, t11, w00, w01, w10, w11 = corners
+    s00 = s01 = s10 = s11 = 0.0
+    if n_ch != 3:
+        for i in range(n):
+            t = pair_row[i]
+            wk = pair_w[i]
+            s00 += wk * t00[t, 0]
+            s01 += wk * t01[t, 0]
+            s10 += wk * t10[t, 0]
+            s11 += wk * t11[t, 0]
+        return max(w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11, 0.0), 0.0, 0.0
+    g00 = g01 = g10 = g11 = 0.0
+    k00 = k01 = k10 = k11 = 0.0
+    for i in range(n):
+        t = pair_row[i]
+        wk = pair_w[i]
+        s00 += wk * t00[t, 0]
+        s01 += wk * t01[t, 0]
+        s10 += wk * t10[t, 0]
+        s11 += wk * t11[t, 0]
+        g00 += wk * t00[t, 1]
+        g01 += wk * t01[t, 1]
+        g10 += wk * t10[t, 1]
+        g11 += wk * t11[t, 1]
+        k00 += wk * t00[t, 2]
+        k01 += wk * t01[t, 2]
+        k10 += wk * t10[t, 2]
+        k11 += wk * t11[t, 2]
+    v0 = max(w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11, 0.0)
+    v1 = max(w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11, 0.0)
+    v2 = max(w00 * k00 + w01 * k01 + w10 * k10 + w11 * k11, 0.0)
+    return v0, v1, v2
+
+
 @njit(cache=True, parallel=True)
 def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
     """Sum of the lights' BTF values at each pixel, bilinear over the tile.
@@ -427,33 +579,16 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
     m, n_lights, kb = b_idx.shape
     ka = a_idx.shape[2]
     per_light = a_idx.shape[1] > 1
-    ho, wo = smap.shape[0], smap.shape[1]
     n_ch = texels.shape[3]
     out = np.zeros((m, n_ch), np.float32)
     n_blocks = (m + SHADE_BLOCK - 1) // SHADE_BLOCK
     for blk in prange(n_blocks):
         b_row = np.empty(kb, np.int64)  # the light taps of non-zero weight
         b_wt = np.empty(kb)
+        pair_row = np.empty(ka * kb, np.int64)  # the texel rows of one light's blend
+        pair_w = np.empty(ka * kb)
         for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
-            u = (st[p, 0] - np.floor(st[p, 0])) * wo - 0.5
-            v = (1.0 - (st[p, 1] - np.floor(st[p, 1]))) * ho - 0.5
-            c0 = np.floor(u)
-            r0 = np.floor(v)
-            fx = u - c0
-            fy = v - r0
-            ca = (int(c0) % wo + wo) % wo
-            cb = (ca + 1) % wo
-            ra = (int(r0) % ho + ho) % ho
-            rb = (ra + 1) % ho
-            # the four source texels and their bilinear weights
-            t00 = texels[smap[ra, ca, 0], smap[ra, ca, 1]]
-            t01 = texels[smap[ra, cb, 0], smap[ra, cb, 1]]
-            t10 = texels[smap[rb, ca, 0], smap[rb, ca, 1]]
-            t11 = texels[smap[rb, cb, 0], smap[rb, cb, 1]]
-            w00 = (1.0 - fy) * (1.0 - fx)
-            w01 = (1.0 - fy) * fx
-            w10 = fy * (1.0 - fx)
-            w11 = fy * fx
+            corners = bilinear_corners(st, p, texels, smap)
             acc0 = acc1 = acc2 = 0.0
             for li in range(n_lights):
                 if not _lit(scale, p, li):
@@ -465,38 +600,21 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
                         b_row[nb] = b_idx[p, li, b]
                         b_wt[nb] = b_w[p, li, b]
                         nb += 1
-                # the blend at each corner (00, 01, 10, 11) of channels 0, 1, 2 (C is 1 or 3)
-                s00 = s01 = s10 = s11 = 0.0
-                g00 = g01 = g10 = g11 = 0.0
-                k00 = k01 = k10 = k11 = 0.0
+                n = 0
                 for a in range(ka):
                     wa = a_w[p, la, a]
                     if wa == 0.0:
                         continue
                     row_a = rows[a_idx[p, la, a]]
                     for j in range(nb):
-                        t = row_a[b_row[j]]
-                        wk = wa * b_wt[j]
-                        s00 += wk * t00[t, 0]
-                        s01 += wk * t01[t, 0]
-                        s10 += wk * t10[t, 0]
-                        s11 += wk * t11[t, 0]
-                        if n_ch == 3:
-                            g00 += wk * t00[t, 1]
-                            g01 += wk * t01[t, 1]
-                            g10 += wk * t10[t, 1]
-                            g11 += wk * t11[t, 1]
-                            k00 += wk * t00[t, 2]
-                            k01 += wk * t01[t, 2]
-                            k10 += wk * t10[t, 2]
-                            k11 += wk * t11[t, 2]
-                v0 = w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11
-                acc0 += scale[p, li, 0] * max(v0, 0.0)
+                        pair_row[n] = row_a[b_row[j]]
+                        pair_w[n] = wa * b_wt[j]
+                        n += 1
+                v0, v1, v2 = blend_pairs(corners, pair_row, pair_w, n, n_ch)
+                acc0 += scale[p, li, 0] * v0
                 if n_ch == 3:
-                    v1 = w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11
-                    v2 = w00 * k00 + w01 * k01 + w10 * k10 + w11 * k11
-                    acc1 += scale[p, li, 1] * max(v1, 0.0)
-                    acc2 += scale[p, li, 2] * max(v2, 0.0)
+                    acc1 += scale[p, li, 1] * v1
+                    acc2 += scale[p, li, 2] * v2
             out[p, 0] = acc0
             if n_ch == 3:
                 out[p, 1] = acc1

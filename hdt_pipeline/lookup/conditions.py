@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, to_vector
+from . import _kernels
 from .registry import IDW_K, IDW_POWER, INTERPOLATIONS
 from .triangulation import DirectionTriangulation
 
@@ -104,6 +105,17 @@ class Taps:
             np.zeros(one.shape, np.int64),
             one,
             np.arange(n, dtype=np.int64)[:, None],
+        )
+
+    def used_rows(self, scale: np.ndarray, n: int) -> np.ndarray:
+        """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C), all 0 = off)."""
+        return _kernels.used_rows(self.a_idx, self.a_w, self.b_idx, self.b_w, self.table, scale, n)
+
+    def shade(self, st, row_of, scale, texels, smap) -> np.ndarray:
+        """The lights' blend (m, C) float32 (:func:`._kernels.shade`; ``row_of`` (n,)
+        int64 the texel row of each condition read)."""
+        return _kernels.shade(
+            st, self.a_idx, self.a_w, self.b_idx, self.b_w, row_of[self.table], scale, texels, smap
         )
 
     def expand(self) -> tuple[np.ndarray, np.ndarray]:

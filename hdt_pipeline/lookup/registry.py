@@ -34,6 +34,12 @@ INTERPOLATIONS = Registry(
     MethodSpec(
         "cubic",
         "hdt_pipeline.lookup.rings:Cubic.build",
-        "4x4 view x 4x4 light Catmull-Rom taps over theta rings and phi (ring grids only)",
+        "4x4 light Catmull-Rom taps over theta rings and phi, each with 4x4 view taps at "
+        "the view's azimuth relative to it (ring grids only)",
+    ),
+    MethodSpec(
+        "cubic-absolute",
+        "hdt_pipeline.lookup.rings:CubicAbsolute.build",
+        "4x4 view x 4x4 light Catmull-Rom taps over theta rings and absolute phi (ring grids only)",
     ),
 )

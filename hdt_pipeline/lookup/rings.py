@@ -29,11 +29,16 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..grids import ANGLE_DECIMALS_DEG, Grid
-from . import _kernels
-from .conditions import DirectionProduct
+from . import _kernels, _relative
+from .conditions import DirectionProduct, product_table
 
 #: The fewest directions a ring other than the pole may have.
 MIN_RING = 3
+#: ``cubic`` turns the view by this fraction of each light tap's turn (the
+#: relative-azimuth rule; 1 = fully relative, 0 = ``cubic-absolute``). Half way keeps
+#: the gain at the specular peak and most of the texture's own azimuth (measured on
+#: the procedural materials, ``docs/interpolation.md``).
+TURN_FRACTION = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,6 +96,11 @@ class RingSet:
 
     def locate(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Direction taps (m, 16) int64 and weights (m, 16) float64 of unit vectors (m, 3)."""
+        return self.locate_turns(vectors)[:2]
+
+    def locate_turns(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`locate` and each tap's turn (m, 16) float64: the query's azimuth minus
+        the tap's, radians (:func:`._kernels.ring_taps`)."""
         return _kernels.ring_taps(
             np.ascontiguousarray(vectors, dtype=np.float64),
             self.ring_theta,
@@ -102,13 +112,90 @@ class RingSet:
             self.members,
         )
 
+    def rings_of(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The theta part of the taps of unit vectors (m, 3): ring (m,) int64, weights
+        (m, 4) of rings ``ring - 1 .. ring + 2``, and phi (m,) (:func:`._relative.view_rings`)."""
+        return _relative.view_rings(
+            np.ascontiguousarray(vectors, dtype=np.float64), self.ring_theta, self.first
+        )
+
+    @property
+    def phi_layout(self) -> tuple:
+        """(ring_shift, ring_start, ring_count, phis): what the phi taps read."""
+        return (self.ring_shift, self.ring_start, self.ring_count, self.phis)
+
 
 @dataclasses.dataclass(frozen=True)
-class Cubic(DirectionProduct):
-    """16 view taps x 16 light taps over the ring sets of the view and light directions."""
+class CubicAbsolute(DirectionProduct):
+    """16 view taps x 16 light taps over the ring sets of the view and light directions,
+    each at its own absolute azimuth (``cubic-absolute``)."""
 
     SET = RingSet
-    NAME = "cubic"
+    NAME = "cubic-absolute"
+
+    views: RingSet
+    lights: RingSet
+    condition_of: np.ndarray  # (n_views, n_lights) int64 condition row
+
+    @classmethod
+    def build(cls, grid: Grid) -> CubicAbsolute:
+        return cls.from_grid(grid)
+
+
+@dataclasses.dataclass(frozen=True)
+class RelativeTaps:
+    """``cubic``'s taps of m queries and L lights, the view's phi taps left to the kernels.
+
+    view_ring : (m,) int64, view_tw : (m, 4) float64, view_phi : (m,) float64 (the
+    view's :meth:`RingSet.rings_of`); l_idx, l_w, l_turn : (m, L, 16) the light taps,
+    weights and turns (:meth:`RingSet.locate_turns`); views : the view set;
+    table : (n_views, n_lights) int64 condition row.
+    """
+
+    view_ring: np.ndarray
+    view_tw: np.ndarray
+    view_phi: np.ndarray
+    l_idx: np.ndarray
+    l_w: np.ndarray
+    l_turn: np.ndarray
+    views: RingSet
+    table: np.ndarray
+
+    def _parts(self) -> tuple:
+        return (
+            self.view_ring,
+            self.view_tw,
+            self.view_phi,
+            self.l_idx,
+            self.l_w,
+            self.l_turn,
+            self.views.phi_layout,
+        )
+
+    def _ring_rows(self, table: np.ndarray) -> np.ndarray:
+        """(n_lights, N) int64 ``table[view, light]`` with views in the rings' layout."""
+        return np.ascontiguousarray(table[self.views.members].T)
+
+    def expand(self) -> tuple[np.ndarray, np.ndarray]:
+        """Condition taps idx (m, L, 256) int64 and weights (m, L, 256) (unused: weight 0)."""
+        return _relative.condition_taps(*self._parts(), self._ring_rows(self.table))
+
+    def used_rows(self, scale: np.ndarray, n: int) -> np.ndarray:
+        """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C))."""
+        return _relative.used_rows(*self._parts(), self._ring_rows(self.table), scale, n)
+
+    def shade(self, st, row_of, scale, texels, smap) -> np.ndarray:
+        """The lights' blend (m, C) float32 (:func:`._relative.shade`; ``row_of`` (n,)
+        int64 the texel row of each condition read)."""
+        return _relative.shade(
+            st, *self._parts(), self._ring_rows(row_of[self.table]), scale, texels, smap
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Cubic:
+    """``cubic``: the light's 16 ring taps, and for each the view's 16 ring taps at
+    the view's azimuth turned with that light tap (the relative-azimuth rule)."""
 
     views: RingSet
     lights: RingSet
@@ -116,4 +203,26 @@ class Cubic(DirectionProduct):
 
     @classmethod
     def build(cls, grid: Grid) -> Cubic:
-        return cls.from_grid(grid)
+        return cls(
+            RingSet.build(grid.views, "view"),
+            RingSet.build(grid.lights, "light"),
+            product_table(grid, "cubic"),
+        )
+
+    def factored(self, view: np.ndarray, light: np.ndarray) -> RelativeTaps:
+        """The taps of view (m, 3) and light (m, L, 3) unit vectors (the shading's form)."""
+        m, n_lights = light.shape[:2]
+        li, lw, lt = self.lights.locate_turns(light.reshape(-1, 3))
+        shape = (m, n_lights, li.shape[-1])
+        return RelativeTaps(
+            *self.views.rings_of(view),
+            li.reshape(shape),
+            lw.reshape(shape),
+            TURN_FRACTION * lt.reshape(shape),
+            self.views,
+            self.condition_of,
+        )
+
+    def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Condition taps and weights (m, L, 256) of view (m, 3) and light (m, L, 3)."""
+        return self.factored(view, light).expand()

@@ -156,20 +156,15 @@ def evaluate_rows(
     values : (m, C) float32; used : (k,) int64 the condition rows read, ascending
     """
     taps = method.factored(view, light)
-    factors = (taps.a_idx, taps.a_w, taps.b_idx, taps.b_w, taps.table)
     # the exact cosine of each query light (its local z), the taps' own divided out
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
-    used = np.flatnonzero(_kernels.used_rows(*factors, scale, store.n))
+    used = np.flatnonzero(taps.used_rows(scale, store.n))
     texels = read_conditions(store, used)
     row_of = np.zeros(store.n, np.int64)
     row_of[used] = np.arange(used.size)
-    values = _kernels.shade(
+    values = taps.shade(
         np.ascontiguousarray(st, dtype=np.float64),
-        taps.a_idx,
-        taps.a_w,
-        taps.b_idx,
-        taps.b_w,
-        row_of[taps.table],  # the texel row of every pair (those of unread rows: unused)
+        row_of,  # the texel row of every condition (those of unread rows: unused)
         scale,
         _gained_texels(texels, tap_gains(store.conditions[used])),
         np.ascontiguousarray(smap, dtype=np.int32),

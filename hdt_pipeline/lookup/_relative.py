@@ -1,0 +1,254 @@
+"""Numba kernels of ``cubic``'s relative-azimuth rule (:mod:`.rings`): the view taps of
+each light tap are taken at the view's azimuth turned with that light tap.
+
+A query (view, light) gets its 16 light taps ``j`` (:func:`._kernels.ring_taps`),
+each with its ``turn_j`` (the query light's azimuth minus the tap's). For light tap
+``j`` the view is turned by ``-turn_j`` about the normal and gets its own 16 view
+taps there; condition ``(view tap, light tap j)`` has weight ``w_view * w_j``. The
+view's theta weights do not depend on the turn (computed once a query,
+:func:`view_rings`); its phi taps do, so they are computed in the kernels, never
+stored (256 condition taps a light would be 4 KiB a sample).
+
+Determinism: every kernel writes one output row per query (``used_rows`` one mark
+row per block, or-ed in block order) and never reduces across queries.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ._kernels import (
+    SHADE_BLOCK,
+    SNAP_ANGLE,
+    USED_BLOCK,
+    _angles,
+    _lit,
+    _theta_taps,
+    _wrap,
+    _wrap_phase,
+    bilinear_corners,
+    blend_pairs,
+    catmull_rom,
+    phi_knots,
+)
+
+#: Condition taps of one query light: 16 light taps x 16 view taps.
+PAIRS = 256
+
+
+@njit(cache=True, parallel=True)
+def view_rings(vectors, ring_theta, first):
+    """The theta part of the view taps: (m,) int64 ring ``i`` (slots are rings
+    ``i - 1 .. i + 2``), (m, 4) float64 their weights, (m,) float64 the view's phi."""
+    m = vectors.shape[0]
+    ring = np.zeros(m, np.int64)
+    tw = np.zeros((m, 4))
+    phi = np.zeros(m)
+    for q in prange(m):
+        theta, phi[q] = _angles(vectors[q, 0], vectors[q, 1], vectors[q, 2])
+        i, w = _theta_taps(theta, ring_theta, first)
+        ring[q] = i
+        tw[q, 0], tw[q, 1], tw[q, 2], tw[q, 3] = w
+    return ring, tw, phi
+
+
+@njit(cache=True)
+def pairs(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, pair_row, pair_w):
+    """The condition taps of one query light into ``pair_row`` / ``pair_w``; returns their count.
+
+    ring, tw (4,), phi : the view's :func:`view_rings`; l_idx, l_w, l_turn : (16,) its
+    light taps, weights and the turns to apply; views : the view ring set's
+    (ring_shift, ring_start, ring_count, phis); ring_rows : (n_lights, N) int64 the
+    row of the pair (view at position ``i`` of the rings' layout, light). Taps of
+    weight 0 are left out.
+    """
+    ring_shift, ring_start, ring_count, phis = views
+    n_rings = ring_start.shape[0]
+    n = 0
+    for j in range(l_idx.shape[0]):
+        wl = l_w[j]
+        if wl == 0.0:
+            continue
+        rows = ring_rows[l_idx[j]]
+        for slot in range(4):
+            r = ring - 1 + slot
+            if tw[slot] == 0.0 or r < 0 or r >= n_rings:
+                continue
+            wv = tw[slot] * wl
+            start, count = ring_start[r], ring_count[r]
+            if count == 1:
+                pair_row[n] = rows[start]
+                pair_w[n] = wv
+                n += 1
+                continue
+            phase = _wrap_phase(phi - l_turn[j] + ring_shift[r])
+            at, k = phi_knots(phis, start, count, phase)
+            cw = catmull_rom(k[0], k[1], k[2], k[3], True, True, phase)
+            for c in range(4):
+                if cw[c] != 0.0:
+                    pair_row[n] = rows[at[c]]
+                    pair_w[n] = wv * cw[c]
+                    n += 1
+    return n
+
+
+@njit(cache=True, parallel=True)
+def condition_taps(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows):
+    """All condition taps: (m, L, PAIRS) int64 rows (of ``ring_rows``) and float64
+    weights (unused: row 0, weight 0). View parts (m,), (m, 4), (m,); light parts
+    (m, L, 16); the rest as :func:`pairs`."""
+    m, n_lights = l_idx.shape[0], l_idx.shape[1]
+    idx = np.zeros((m, n_lights, PAIRS), np.int64)
+    w = np.zeros((m, n_lights, PAIRS))
+    for q in prange(m):
+        for li in range(n_lights):
+            pairs(
+                ring[q],
+                tw[q],
+                phi[q],
+                l_idx[q, li],
+                l_w[q, li],
+                l_turn[q, li],
+                views,
+                ring_rows,
+                idx[q, li],
+                w[q, li],
+            )
+    return idx, w
+
+
+#: Length of a :func:`_row_key`: 4 view slots, 16 light taps, 16 x 4 phi brackets.
+KEY = 4 + 16 + 64
+
+
+@njit(cache=True)
+def _row_key(ring, tw, phi, l_idx, l_turn, lit, views, key):
+    """What decides the rows :func:`pairs` gives (not their weights), into ``key`` (KEY,)
+    int64: the view's rings (-1 unused), the light taps (-1: weight 0, ``lit[j]``
+    False) and per (light tap, view ring) the phi bracket: ``3 * position of its
+    second sample + s``, s = 1 / 2 when the turned phase is on that sample / the next
+    (Catmull-Rom snaps: that one tap), 0 otherwise (all four); -1 unused, 0 the pole."""
+    ring_shift, ring_start, ring_count, phis = views
+    n_rings = ring_start.shape[0]
+    for slot in range(4):
+        r = ring - 1 + slot
+        key[slot] = r if tw[slot] != 0.0 and r >= 0 and r < n_rings else -1
+    for j in range(16):
+        key[4 + j] = l_idx[j] if lit[j] else -1
+        for slot in range(4):
+            e = 20 + 4 * j + slot
+            r = key[slot]
+            if key[4 + j] < 0 or r < 0:
+                key[e] = -1
+            elif ring_count[r] == 1:
+                key[e] = 0
+            else:
+                phase = _wrap_phase(phi - l_turn[j] + ring_shift[r])
+                at, k = phi_knots(phis, ring_start[r], ring_count[r], phase)
+                snap = 1 if phase - k[1] <= SNAP_ANGLE else (2 if k[2] - phase <= SNAP_ANGLE else 0)
+                key[e] = 3 * at[1] + snap
+
+
+@njit(cache=True)
+def _mark_key(key, views, ring_rows, marks):
+    """Set ``marks[row]`` for every row of a :func:`_row_key`."""
+    _, ring_start, ring_count, _ = views
+    for j in range(16):
+        if key[4 + j] < 0:
+            continue
+        rows = ring_rows[key[4 + j]]
+        for slot in range(4):
+            e = key[20 + 4 * j + slot]
+            if e < 0:
+                continue
+            r = key[slot]
+            start, count = ring_start[r], ring_count[r]
+            if count == 1:
+                marks[rows[start]] = True
+                continue
+            second, snap = e // 3, e % 3
+            for c in range(4):
+                if snap == 0 or snap == c:
+                    pos, _ = _wrap(second - start - 1 + c, count)
+                    marks[rows[start + pos]] = True
+
+
+@njit(cache=True, parallel=True)
+def used_rows(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, n):
+    """(n,) bool: the rows (of ``ring_rows``) that a condition tap of a lit light points at
+    (:func:`._kernels.used_rows` of these taps; scale (m, L, C), all 0 = off).
+
+    A sample whose :func:`_row_key` is its predecessor's (same light) marks nothing
+    new and is skipped. The marks are those of :func:`pairs` (a Catmull-Rom weight
+    that came out exactly 0 off a sample would be marked: read, never used).
+    """
+    m, n_lights = l_idx.shape[0], l_idx.shape[1]
+    n_blocks = (m + USED_BLOCK - 1) // USED_BLOCK
+    marks = np.zeros((n_blocks, n), np.bool_)
+    for blk in prange(n_blocks):
+        key = np.empty(KEY, np.int64)
+        prev = np.full((n_lights, KEY), -2, np.int64)  # -2: no predecessor yet
+        lit = np.empty(16, np.bool_)
+        for p in range(blk * USED_BLOCK, min((blk + 1) * USED_BLOCK, m)):
+            for li in range(n_lights):
+                if not _lit(scale, p, li):
+                    continue
+                for j in range(16):
+                    lit[j] = l_w[p, li, j] != 0.0
+                _row_key(ring[p], tw[p], phi[p], l_idx[p, li], l_turn[p, li], lit, views, key)
+                same = True
+                for e in range(KEY):
+                    if key[e] != prev[li, e]:
+                        same = False
+                        prev[li, e] = key[e]
+                if not same:
+                    _mark_key(key, views, ring_rows, marks[blk])
+    used = np.zeros(n, np.bool_)
+    for blk in range(n_blocks):
+        used |= marks[blk]
+    return used
+
+
+@njit(cache=True, parallel=True)
+def shade(st, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, texels, smap):
+    """:func:`._kernels.shade` of these taps: the lights' BTF values (m, C) float32.
+
+    ``ring_rows`` (:func:`pairs`) holds texel rows (those of the pairs :func:`used_rows`
+    marks), the other arguments as there and in :func:`pairs`.
+    """
+    m, n_lights = l_idx.shape[0], l_idx.shape[1]
+    n_ch = texels.shape[3]
+    out = np.zeros((m, n_ch), np.float32)
+    n_blocks = (m + SHADE_BLOCK - 1) // SHADE_BLOCK
+    for blk in prange(n_blocks):
+        pair_row = np.empty(PAIRS, np.int64)
+        pair_w = np.empty(PAIRS)
+        for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
+            corners = bilinear_corners(st, p, texels, smap)
+            acc0 = acc1 = acc2 = 0.0
+            for li in range(n_lights):
+                if not _lit(scale, p, li):
+                    continue
+                k = pairs(
+                    ring[p],
+                    tw[p],
+                    phi[p],
+                    l_idx[p, li],
+                    l_w[p, li],
+                    l_turn[p, li],
+                    views,
+                    ring_rows,
+                    pair_row,
+                    pair_w,
+                )
+                v0, v1, v2 = blend_pairs(corners, pair_row, pair_w, k, n_ch)
+                acc0 += scale[p, li, 0] * v0
+                if n_ch == 3:
+                    acc1 += scale[p, li, 1] * v1
+                    acc2 += scale[p, li, 2] * v2
+            out[p, 0] = acc0
+            if n_ch == 3:
+                out[p, 1] = acc1
+                out[p, 2] = acc2
+    return out
