@@ -123,9 +123,7 @@ def relative_reference(view_dirs, light_dirs, table, values, q):
 def test_relative_cubic_matches_the_plain_reference(name, rng):
     g = grid(name)
     method = build_interpolation("cubic", g.conditions)
-    q = np.stack(
-        [rng.uniform(0, np.radians(80), (2, 12)), rng.uniform(0, 2 * np.pi, (2, 12))], -1
-    )
+    q = np.stack([rng.uniform(0, np.radians(80), (2, 12)), rng.uniform(0, 2 * np.pi, (2, 12))], -1)
     q = np.concatenate([q[0], q[1]], axis=1)
     q[0, 2] = 0.0  # the light at the pole
     q[1, 2] = np.radians(7.0)  # between the pole and the first ring (the mirror)
