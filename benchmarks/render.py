@@ -18,6 +18,12 @@ Accuracy
     with its bootstrap standard error over the queries: a few near-mirror queries
     hold much of the squared error, so a small query set gives a noisy ratio.
 
+Turn fraction
+    ``cubic`` turns the view with each light tap by a fraction of the tap's azimuth
+    step (:mod:`hdt_pipeline.lookup.rings`): its error at 0 (``cubic-absolute``'s
+    interpolant), the default and 1, for the glossy lacquer and the textured
+    leather, weave and towel on the medium grid, against their oracles as above.
+
 Pixel filtering
     The demo's towel (128 px, coarse grid) on the demo cushion, rendered at 256 x 256
     with 1, 4 and 16 samples a pixel against the 1024 x 1024 one-sample render
@@ -30,7 +36,7 @@ Speed
     rendered at 1024 x 1024 (512 x 512 with ``--quick``), one sample a pixel, with
     each interpolation mode; cold = the first frame in the process, warm = the best
     of the next ones. The fraction of conditions read is reported. Baselines in the
-    same run: ``nearest``, and ``barycentric`` for ``cubic``.
+    same run: ``nearest``, and ``barycentric`` for ``cubic`` and ``cubic-absolute``.
 """
 
 from __future__ import annotations
@@ -48,7 +54,7 @@ from hdt_pipeline.store import open_store
 from . import BenchResult, Table
 
 MATERIAL = "lacquer"
-MODES = ("nearest", "idw", "barycentric", "cubic")
+MODES = ("nearest", "idw", "barycentric", "cubic-absolute", "cubic")
 #: Frame-time target of the issue, seconds, warm, for the full-size frame.
 TARGET_SECONDS = 1.0
 #: cubic's error at most this fraction of barycentric's on the coarse ring grid (goal).
@@ -157,7 +163,7 @@ def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> t
         else ["medium-light", "coarse", RINGS61, "medium", "ubo81", "paper127"]
     )
     rng = np.random.default_rng(7)
-    rows, ratios, biases = [], {}, {}
+    rows, ratios, absolute, biases = [], {}, {}, {}
     for i, name in enumerate(grids):
         report(progress, i, len(grids), f"accuracy {name}")
         store = open_store(_bench_store(workdir / f"{name}.hdt", name, size))
@@ -174,6 +180,9 @@ def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> t
             rows.append([name, store.n, mode, *errors[mode], seconds / n_queries * 1000])
             biases[f"{name} {mode}"] = abs(errors[mode][2])
         ratios[name] = _ratio_and_error(images["cubic"], images["barycentric"], truth, rng)
+        absolute[name] = _ratio_and_error(
+            images["cubic-absolute"], images["barycentric"], truth, rng
+        )
     table = Table(
         title=f"render: BTF error off the grid vs the oracle ({MATERIAL}: Lambert + GGX "
         f"roughness 0.35, {size} px, {n_queries} random conditions, theta <= 60 deg)",
@@ -184,6 +193,8 @@ def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> t
         f"{PEAK_DEG:g} deg of the normal. cubic / barycentric rel RMSE (bootstrap standard "
         "error over the queries): "
         + ", ".join(f"{k} {r:.2f} +- {e:.2f}" for k, (r, e) in ratios.items())
+        + "; cubic-absolute / barycentric: "
+        + ", ".join(f"{k} {r:.2f} +- {e:.2f}" for k, (r, e) in absolute.items())
         + ". `-light` grids keep the view at the normal.",
     )
     checks = {
@@ -191,6 +202,60 @@ def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> t
         <= CUBIC_ERROR_RATIO,
         "cubic rel RMSE below barycentric on every grid": all(r < 1.0 for r, _ in ratios.values()),
         f"|bias| <= {MAX_BIAS:.1%} for every mode and grid": max(biases.values()) <= MAX_BIAS,
+    }
+    return table, checks
+
+
+#: Materials of the turn-fraction table (the glossy one and the textured ones).
+TURN_MATERIALS = ("lacquer", "leather", "weave", "towel")
+#: cubic's turn fractions compared (0: cubic-absolute's interpolant; the default between).
+TURNS = (0.0, 0.5, 1.0)
+
+
+def turn_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
+    """cubic's error vs the fraction of each light tap's turn given to the view, per
+    material, on the medium grid: what the relative-azimuth rule gains at the
+    specular peak and costs where a texture depends on the view's own azimuth."""
+    from hdt_pipeline.grids import grid_from_conditions
+    from hdt_pipeline.lookup.rings import TURN_FRACTION, Cubic
+
+    size = 8 if quick else 16
+    n_queries = 150 if quick else 300
+    rng = np.random.default_rng(11)
+    queries = _off_grid_queries(n_queries, False, rng)
+    peak = _in_peak(queries)
+    rows, errors = [], {}
+    for i, material in enumerate(TURN_MATERIALS):
+        report(progress, i, len(TURN_MATERIALS), f"turn {material}")
+        store = open_store(
+            capture_store(workdir / f"turn-{material}.hdt", material, "medium", size)
+        )
+        truth = render_conditions(material, queries, size)
+        grid = grid_from_conditions(store.conditions)
+        for turn in TURNS:
+            images = _lookup(store, Cubic.build(grid, turn), queries, size)
+            errors[material, turn] = _errors(images, truth, peak)
+            rows.append([material, turn, *errors[material, turn]])
+    table = Table(
+        title=f"render: cubic's turn fraction (the view turned by this fraction of each light "
+        f"tap's azimuth step) per material, medium grid, {size} px, {n_queries} random "
+        "conditions, theta <= 60 deg",
+        columns=["material", "turn", "rel RMSE", "rel RMSE peak", "bias"],
+        rows=rows,
+        note=f"turn 0 is cubic-absolute's interpolant, {TURN_FRACTION:g} the default (cubic). "
+        "lacquer: Lambert + GGX 0.35 on an almost flat print (its peak turns with the light); "
+        "leather, weave, towel: relief whose shadows and masking depend on the view's own "
+        "azimuth. Same lookup as the accuracy table.",
+    )
+
+    def err(material, turn):
+        return errors[material, turn][0]
+
+    checks = {
+        f"cubic (turn {TURN_FRACTION:g}) no worse than turn 0 or 1 on every material by more "
+        "than 5 %": all(
+            err(m, TURN_FRACTION) <= 1.05 * min(err(m, 0.0), err(m, 1.0)) for m in TURN_MATERIALS
+        ),
     }
     return table, checks
 
@@ -374,6 +439,7 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
             ]
         )
     ratio = times["cubic"] / times["barycentric"]
+    ratio_absolute = times["cubic-absolute"] / times["barycentric"]
     checks = {
         "conditions read < total (barycentric)": rows[MODES.index("barycentric")][5] < 1.0,
         f"cubic frame <= {CUBIC_TIME_RATIO:g} x barycentric": ratio <= CUBIC_TIME_RATIO,
@@ -396,7 +462,8 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
         ],
         rows=rows,
         note=f"barycentric / nearest warm time: {times['barycentric'] / times['nearest']:.2f}; "
-        f"cubic / barycentric: {ratio:.2f}. Cold = first frame of the process (kernels loaded "
+        f"cubic / barycentric: {ratio:.2f}; cubic-absolute / barycentric: "
+        f"{ratio_absolute:.2f}. Cold = first frame of the process (kernels loaded "
         "from numba's cache, store read).",
     )
     return table, checks
@@ -404,10 +471,11 @@ def speed_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tupl
 
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
     acc, checks = accuracy_table(quick, workdir, progress)
+    turns, turn_checks = turn_table(quick, workdir, progress)
     filtering, filter_checks = filtering_table(quick, workdir, progress)
     speed, speed_checks = speed_table(quick, workdir, progress)
     return BenchResult(
         stage="render",
-        tables=[acc, filtering, speed],
-        checks={**checks, **filter_checks, **speed_checks},
+        tables=[acc, turns, filtering, speed],
+        checks={**checks, **turn_checks, **filter_checks, **speed_checks},
     )

@@ -1,4 +1,5 @@
-"""``cubic``: separable Catmull-Rom interpolation over directions that lie on theta rings.
+"""``cubic`` and ``cubic-absolute``: separable Catmull-Rom interpolation over
+directions that lie on theta rings.
 
 A set of directions is a *ring set* when, grouped by theta (rounded degrees,
 ``grids.ANGLE_DECIMALS_DEG``), every ring but the pole holds at least
@@ -14,11 +15,29 @@ rings of different phi counts. A query direction ``(theta, phi)`` gets:
 - on each of those rings, the periodic non-uniform Catmull-Rom weights in phi of
   the four samples around the query's phi (the pole: its one direction).
 
-That is 4 x 4 = 16 direction taps; a condition's taps are the product of its
-view taps and its light taps (256, of which the shading skips those of weight
-0). Weights sum to 1 and are exact on samples; the negative lobes can ring, so
-the shading clamps each light's blend at 0. A scattered set (or a store missing
-a view-light pair) is refused with a clear error: use ``barycentric``.
+That is 4 x 4 = 16 direction taps, each with its *turn*: the query's azimuth on
+the tap's ring minus the tap's own (0 for the pole).
+
+``cubic-absolute``: a condition's taps are the product of its view taps and its
+light taps (256). Each is interpolated at its own absolute azimuth, so between two
+light taps the specular peak (at the mirror direction, which turns with the light)
+sits at different view azimuths: on a ring grid with 30 deg steps, about the
+lobe's half width, the light blend smears it.
+
+``cubic`` (the relative-azimuth rule): for each light tap ``j`` the view taps are
+taken at the view's azimuth turned by ``-TURN_FRACTION * turn_j``, so the relative
+azimuth the peak depends on moves only ``(1 - TURN_FRACTION) * turn_j`` across the
+light blend; the part of the texture that depends on the view's own azimuth moves
+``TURN_FRACTION * turn_j``. Half way (0.5) keeps all of the gain at the peak of
+the glossy lacquer and loses nothing on the towel, whose relief makes its images
+depend on the view's own azimuth (fully relative, 1, costs it 40 %): see
+``docs/interpolation.md``. A query on a sample still gets that sample alone (its
+turn is 0). The view's phi taps, which depend on the light tap, are computed in
+the kernels (:mod:`._relative`), never stored.
+
+Weights sum to 1 and are exact on samples; the negative lobes can ring, so the
+shading clamps each light's blend at 0. A scattered set (or a store missing a
+view-light pair) is refused with a clear error: use ``barycentric``.
 """
 
 from __future__ import annotations
@@ -35,9 +54,7 @@ from .conditions import DirectionProduct, product_table
 #: The fewest directions a ring other than the pole may have.
 MIN_RING = 3
 #: ``cubic`` turns the view by this fraction of each light tap's turn (the
-#: relative-azimuth rule; 1 = fully relative, 0 = ``cubic-absolute``). Half way keeps
-#: the gain at the specular peak and most of the texture's own azimuth (measured on
-#: the procedural materials, ``docs/interpolation.md``).
+#: relative-azimuth rule; 1 = fully relative, 0 = ``cubic-absolute``'s interpolant).
 TURN_FRACTION = 0.5
 
 
@@ -148,7 +165,8 @@ class RelativeTaps:
 
     view_ring : (m,) int64, view_tw : (m, 4) float64, view_phi : (m,) float64 (the
     view's :meth:`RingSet.rings_of`); l_idx, l_w, l_turn : (m, L, 16) the light taps,
-    weights and turns (:meth:`RingSet.locate_turns`); views : the view set;
+    weights and turns to apply (:meth:`RingSet.locate_turns` times the method's
+    fraction); views : the view set;
     table : (n_views, n_lights) int64 condition row.
     """
 
@@ -195,18 +213,21 @@ class RelativeTaps:
 @dataclasses.dataclass(frozen=True)
 class Cubic:
     """``cubic``: the light's 16 ring taps, and for each the view's 16 ring taps at
-    the view's azimuth turned with that light tap (the relative-azimuth rule)."""
+    the view's azimuth turned by ``turn`` times that light tap's turn (the
+    relative-azimuth rule; ``turn`` 0 is ``cubic-absolute``'s interpolant)."""
 
     views: RingSet
     lights: RingSet
     condition_of: np.ndarray  # (n_views, n_lights) int64 condition row
+    turn: float = TURN_FRACTION
 
     @classmethod
-    def build(cls, grid: Grid) -> Cubic:
+    def build(cls, grid: Grid, turn: float = TURN_FRACTION) -> Cubic:
         return cls(
             RingSet.build(grid.views, "view"),
             RingSet.build(grid.lights, "light"),
             product_table(grid, "cubic"),
+            turn,
         )
 
     def factored(self, view: np.ndarray, light: np.ndarray) -> RelativeTaps:
@@ -218,7 +239,7 @@ class Cubic:
             *self.views.rings_of(view),
             li.reshape(shape),
             lw.reshape(shape),
-            TURN_FRACTION * lt.reshape(shape),
+            self.turn * lt.reshape(shape),
             self.views,
             self.condition_of,
         )
