@@ -325,47 +325,6 @@ def _theta_taps(theta, ring_theta, first):
     return i, tw
 
 
-@njit(cache=True)
-def _ring_taps_at(
-    theta,
-    phi,
-    ring_theta,
-    ring_start,
-    ring_count,
-    ring_shift,
-    first,
-    phis,
-    members,
-    w_scale,
-    q,
-    idx,
-    w,
-    turn,
-):
-    """The 16 taps of direction (theta, phi) into row ``q`` (each weight times ``w_scale``)."""
-    n_rings = ring_theta.shape[0]
-    i, tw = _theta_taps(theta, ring_theta, first)
-    for slot in range(4):
-        r = i - 1 + slot
-        wr = tw[slot]
-        if wr == 0.0 or r < 0 or r >= n_rings:
-            continue
-        phase = _wrap_phase(phi + ring_shift[r])
-        _ring_phi_taps(
-            phis,
-            members,
-            ring_start[r],
-            ring_count[r],
-            phase,
-            slot,
-            wr * w_scale,
-            q,
-            idx,
-            w,
-            turn,
-        )
-
-
 @njit(cache=True, parallel=True)
 def ring_taps(vectors, ring_theta, ring_start, ring_count, ring_shift, first, phis, members):
     """Separable Catmull-Rom taps (theta rings x phi) of unit directions.
@@ -393,24 +352,18 @@ def ring_taps(vectors, ring_theta, ring_start, ring_count, ring_shift, first, ph
     idx = np.zeros((m, 16), np.int64)
     w = np.zeros((m, 16))
     turn = np.zeros((m, 16))
+    n_rings = ring_theta.shape[0]
     for q in prange(m):
         theta, phi = _angles(vectors[q, 0], vectors[q, 1], vectors[q, 2])
-        _ring_taps_at(
-            theta,
-            phi,
-            ring_theta,
-            ring_start,
-            ring_count,
-            ring_shift,
-            first,
-            phis,
-            members,
-            1.0,
-            q,
-            idx,
-            w,
-            turn,
-        )
+        i, tw = _theta_taps(theta, ring_theta, first)
+        for slot in range(4):
+            r = i - 1 + slot
+            if tw[slot] == 0.0 or r < 0 or r >= n_rings:
+                continue
+            phase = _wrap_phase(phi + ring_shift[r])
+            _ring_phi_taps(
+                phis, members, ring_start[r], ring_count[r], phase, slot, tw[slot], q, idx, w, turn
+            )
     return idx, w, turn
 
 
@@ -509,6 +462,13 @@ def bilinear_corners(st, p, texels, smap):
 
 
 @njit(cache=True)
+def add_light(acc, scale, v):
+    """``acc[c] += scale[c] * v[c]`` over the channels of ``scale`` (C,) (``v``: (3,) tuple)."""
+    for c in range(scale.shape[0]):
+        acc[c] += scale[c] * v[c]
+
+
+@njit(cache=True)
 def blend_pairs(corners, pair_row, pair_w, n, n_ch):
     """One light's blend of texel rows ``pair_row[:n]`` with weights ``pair_w[:n]`` at
     the bilinear ``corners`` (:func:`bilinear_corners`), each channel clamped at 0:
@@ -516,15 +476,6 @@ def blend_pairs(corners, pair_row, pair_w, n, n_ch):
     corner's texel block at a time stays in cache), then the corners blended."""
     t00, t01, t10, t11, w00, w01, w10, w11 = corners
     s00 = s01 = s10 = s11 = 0.0
-    if n_ch != 3:
-        for i in range(n):
-            t = pair_row[i]
-            wk = pair_w[i]
-            s00 += wk * t00[t, 0]
-            s01 += wk * t01[t, 0]
-            s10 += wk * t10[t, 0]
-            s11 += wk * t11[t, 0]
-        return max(w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11, 0.0), 0.0, 0.0
     g00 = g01 = g10 = g11 = 0.0
     k00 = k01 = k10 = k11 = 0.0
     for i in range(n):
@@ -534,15 +485,18 @@ def blend_pairs(corners, pair_row, pair_w, n, n_ch):
         s01 += wk * t01[t, 0]
         s10 += wk * t10[t, 0]
         s11 += wk * t11[t, 0]
-        g00 += wk * t00[t, 1]
-        g01 += wk * t01[t, 1]
-        g10 += wk * t10[t, 1]
-        g11 += wk * t11[t, 1]
-        k00 += wk * t00[t, 2]
-        k01 += wk * t01[t, 2]
-        k10 += wk * t10[t, 2]
-        k11 += wk * t11[t, 2]
+        if n_ch == 3:
+            g00 += wk * t00[t, 1]
+            g01 += wk * t01[t, 1]
+            g10 += wk * t10[t, 1]
+            g11 += wk * t11[t, 1]
+            k00 += wk * t00[t, 2]
+            k01 += wk * t01[t, 2]
+            k10 += wk * t10[t, 2]
+            k11 += wk * t11[t, 2]
     v0 = max(w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11, 0.0)
+    if n_ch != 3:
+        return v0, 0.0, 0.0
     v1 = max(w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11, 0.0)
     v2 = max(w00 * k00 + w01 * k01 + w10 * k10 + w11 * k11, 0.0)
     return v0, v1, v2
@@ -587,9 +541,10 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
         b_wt = np.empty(kb)
         pair_row = np.empty(ka * kb, np.int64)  # the texel rows of one light's blend
         pair_w = np.empty(ka * kb)
+        acc = np.empty(3)  # the lights' sum at one pixel
         for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
             corners = bilinear_corners(st, p, texels, smap)
-            acc0 = acc1 = acc2 = 0.0
+            acc[:] = 0.0
             for li in range(n_lights):
                 if not _lit(scale, p, li):
                     continue
@@ -610,13 +565,6 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
                         pair_row[n] = row_a[b_row[j]]
                         pair_w[n] = wa * b_wt[j]
                         n += 1
-                v0, v1, v2 = blend_pairs(corners, pair_row, pair_w, n, n_ch)
-                acc0 += scale[p, li, 0] * v0
-                if n_ch == 3:
-                    acc1 += scale[p, li, 1] * v1
-                    acc2 += scale[p, li, 2] * v2
-            out[p, 0] = acc0
-            if n_ch == 3:
-                out[p, 1] = acc1
-                out[p, 2] = acc2
+                add_light(acc, scale[p, li], blend_pairs(corners, pair_row, pair_w, n, n_ch))
+            out[p] = acc[:n_ch]
     return out

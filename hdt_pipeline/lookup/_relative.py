@@ -27,6 +27,7 @@ from ._kernels import (
     _theta_taps,
     _wrap,
     _wrap_phase,
+    add_light,
     bilinear_corners,
     blend_pairs,
     catmull_rom,
@@ -224,9 +225,10 @@ def shade(st, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, texels
     for blk in prange(n_blocks):
         pair_row = np.empty(PAIRS, np.int64)
         pair_w = np.empty(PAIRS)
+        acc = np.empty(3)  # the lights' sum at one pixel
         for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
             corners = bilinear_corners(st, p, texels, smap)
-            acc0 = acc1 = acc2 = 0.0
+            acc[:] = 0.0
             for li in range(n_lights):
                 if not _lit(scale, p, li):
                     continue
@@ -242,13 +244,6 @@ def shade(st, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, texels
                     pair_row,
                     pair_w,
                 )
-                v0, v1, v2 = blend_pairs(corners, pair_row, pair_w, k, n_ch)
-                acc0 += scale[p, li, 0] * v0
-                if n_ch == 3:
-                    acc1 += scale[p, li, 1] * v1
-                    acc2 += scale[p, li, 2] * v2
-            out[p, 0] = acc0
-            if n_ch == 3:
-                out[p, 1] = acc1
-                out[p, 2] = acc2
+                add_light(acc, scale[p, li], blend_pairs(corners, pair_row, pair_w, k, n_ch))
+            out[p] = acc[:n_ch]
     return out
