@@ -28,9 +28,9 @@ lobe's half width, the light blend smears it.
 taken at the view's azimuth turned by ``-TURN_FRACTION * turn_j``, so the relative
 azimuth the peak depends on moves only ``(1 - TURN_FRACTION) * turn_j`` across the
 light blend; the part of the texture that depends on the view's own azimuth moves
-``TURN_FRACTION * turn_j``. Half way (0.5) keeps all of the gain at the peak of
-the glossy lacquer and loses nothing on the towel, whose relief makes its images
-depend on the view's own azimuth (fully relative, 1, costs it 40 %): see
+``TURN_FRACTION * turn_j``. Half way (0.5) keeps the gain at the peak of the
+glossy lacquer and costs nothing on the towel, whose relief makes its images
+depend on the view's own azimuth (fully relative, 1, costs it 36 %): see
 ``docs/interpolation.md``. A query on a sample still gets that sample alone (its
 turn is 0). The view's phi taps, which depend on the light tap, are computed in
 the kernels (:mod:`._relative`), never stored.

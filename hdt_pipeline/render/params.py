@@ -25,9 +25,11 @@ class RenderParams:
         "condition interpolation (see hdt_pipeline.lookup.conditions and .rings)",
         choices=INTERPOLATIONS,
         notes="The default by the accuracy and time table of ``hdt bench render``\n"
-        "(``BENCHMARKS.md``): cubic has a third of barycentric's error on a ring grid\n"
-        "at about twice its frame time. It needs directions on theta rings and every\n"
-        "view-light pair; a store that has not says so (use ``barycentric``, ``idw``).",
+        "(``BENCHMARKS.md``): cubic (the view turned half way with each light tap,\n"
+        "``docs/interpolation.md``) has 0.2-0.5 of barycentric's error on the ring grids\n"
+        "at 2.5x its frame time; cubic-absolute 0.35-0.7 at 1.7x. Both need directions\n"
+        "on theta rings and every view-light pair; a store that has not says so (use\n"
+        "``barycentric``, ``idw``).",
     )
     samples: int = param(
         4,
