@@ -16,8 +16,8 @@ Commands
     *warm* (the cache filled by an earlier run). Beside them the stage's own
     time from its summary (in process, the same warm run) and the ratio.
     Targets: ``--help`` <= 0.3 s, synthesize quilt <= 1.5 s, render <= 2 s,
-    ``run`` with nothing changed <= 0.5 s, and every stage whole process
-    <= 1.3 x in process + 0.5 s.
+    ``run`` with nothing changed <= 0.5 s, every stage whole process
+    <= 1.3 x in process + 0.5 s, and ``hdt demo`` <= 60 s first run, <= 20 s warm.
 
 Synthesis scaling
     ``hdt synthesize`` (default sampled metrics) at 512, 1024, 2048 and 4096
@@ -51,6 +51,9 @@ HELP_TARGET_S = 0.3
 QUILT_TARGET_S = 1.5
 RENDER_TARGET_S = 2.0
 RUN_TARGET_S = 0.5
+#: ``hdt demo`` (the stages of ``make demo``): first run after install, and warm
+DEMO_FIRST_TARGET_S = 60.0
+DEMO_WARM_TARGET_S = 20.0
 #: whole process <= OVERHEAD_RATIO x in process + OVERHEAD_S
 OVERHEAD_RATIO = 1.3
 OVERHEAD_S = 0.5
@@ -314,6 +317,11 @@ def command_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tupl
             checks[f"{label} {sz.render} px <= {RENDER_TARGET_S} s whole process"] = (
                 w.seconds <= RENDER_TARGET_S
             )
+        if label == "demo":
+            checks[f"hdt demo first run <= {DEMO_FIRST_TARGET_S:.0f} s"] = first is not None and (
+                first <= DEMO_FIRST_TARGET_S
+            )
+            checks[f"hdt demo warm <= {DEMO_WARM_TARGET_S:.0f} s"] = w.seconds <= DEMO_WARM_TARGET_S
         if label == "synthesize quilt" and sz is not QUICK:
             checks[f"synthesize {sz.tile} quilt <= {QUILT_TARGET_S} s whole process"] = (
                 w.seconds <= QUILT_TARGET_S
