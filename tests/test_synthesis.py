@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import thread_env
+from test_synthesis_remedy import blotches
 
 from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.errors import ParameterError, StoreError
@@ -203,7 +204,9 @@ import hashlib, sys
 import numpy as np
 from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.synthesis import SynthesisParams
-small, big = np.load(sys.argv[1]), np.load(sys.argv[2])
+from hdt_pipeline.synthesis.quilt import place_patches
+from hdt_pipeline.synthesis.remedy import remedied
+small, big, blotchy = (np.load(a) for a in sys.argv[1:4])
 spread = {"reuse": 0.3, "jitter": True}
 jobs = [(small, 12, "pixel", False, {}), (small, 12, "pixel", True, {}),
         (small, 12, "hybrid", True, {}), (big, 16, "quilt", False, {}),
@@ -212,6 +215,10 @@ for feats, patch, method, tileable, extra in jobs:
     p = SynthesisParams(width=48, height=44, method=method, seed=5, tileable=tileable,
                         patch=patch, overlap=4, **extra)
     print(method, tileable, hashlib.sha256(synthesize_map(feats, p).tobytes()).hexdigest())
+# the automatic remedy at work (a reuse cost chosen): the same bytes at any thread count
+p = SynthesisParams(width=80, height=80, method="hybrid", seed=1, patch=10, overlap=3)
+reuse = remedied(blotchy, p, place_patches)[2]
+print("auto", reuse, hashlib.sha256(synthesize_map(blotchy, p).tobytes()).hexdigest())
 """
 
 
@@ -222,6 +229,7 @@ def test_byte_identical_across_thread_counts(feats, tmp_path):
     assert not OverlapSearch(feats, 12).use_fft(12 * 4 * 2)
     np.save(tmp_path / "f.npy", feats)
     np.save(tmp_path / "big.npy", big.astype(np.float32))
+    np.save(tmp_path / "blotchy.npy", blotches())
     outs = []
     for threads in ("1", "2"):
         env = {**os.environ, **thread_env(threads)}
@@ -232,6 +240,7 @@ def test_byte_identical_across_thread_counts(feats, tmp_path):
                 _DETERMINISM,
                 str(tmp_path / "f.npy"),
                 str(tmp_path / "big.npy"),
+                str(tmp_path / "blotchy.npy"),
             ],
             capture_output=True,
             text=True,
@@ -239,7 +248,9 @@ def test_byte_identical_across_thread_counts(feats, tmp_path):
             check=True,
         )
         outs.append(proc.stdout)
-    assert len(set(outs[0].splitlines())) == 6
+    lines = outs[0].splitlines()
+    assert len(set(lines)) == 7
+    assert float(lines[-1].split()[1]) > 0  # the remedy engaged
     assert outs[0] == outs[1]
 
 

@@ -46,9 +46,9 @@ from scipy import ndimage
 from ..progress import ProgressFn, report
 from ._optimize_kernels import remap, search, vote
 from .features import principal_components
-from .metrics import autocorrelation
 from .pixel import pyramid, upsample
 from .quilt import place_patches
+from .remedy import off_centre_autocorrelation
 
 if TYPE_CHECKING:
     from .params import SynthesisParams
@@ -221,7 +221,8 @@ def _clamp_centres(nnf: np.ndarray, exemplar: tuple[int, int], radius: int) -> n
 
 
 def quilted_start(level: Level, params: SynthesisParams) -> np.ndarray:
-    """The coarsest level's starting field: a quilted map of that level (seeded)."""
+    """The coarsest level's starting field: a quilted map of that level (seeded; plain
+    placement unless ``reuse`` is given)."""
     side = min(level.feats.shape[:2])
     patch = max(4, min(side, round(START_PATCH * side)))
     start = dataclasses.replace(
@@ -230,6 +231,7 @@ def quilted_start(level: Level, params: SynthesisParams) -> np.ndarray:
         height=level.height,
         patch=patch,
         overlap=max(1, patch // 3),
+        reuse=0.0 if params.reuse is None else params.reuse,
         tileable=params.tileable and min(level.width, level.height) >= patch + patch // 3,
     )
     smap, _ = place_patches(level.feats, start)
@@ -252,17 +254,12 @@ def iterations_at(level: int, iterations: int) -> int:
 def regularity(feats: np.ndarray) -> float:
     """How periodic the exemplar is: the highest autocorrelation away from the central peak.
 
-    The normalised autocorrelation of the leading feature channel
-    (:func:`~.metrics.autocorrelation`, lags up to half the exemplar) has a
-    central peak, the connected region of positive values around lag 0; the
-    result is its maximum outside that region: near 0 for stochastic textures,
-    near 1 for a texture that repeats a cell.
+    The normalised autocorrelation of the leading feature channel, lags up to
+    half the exemplar, outside its central peak
+    (:func:`~.remedy.off_centre_autocorrelation`): near 0 for stochastic
+    textures, near 1 for a texture that repeats a cell.
     """
-    h, w = feats.shape[:2]
-    lag = max(1, min(h, w) // 2)
-    ac = autocorrelation(feats[:, :, :1], lag, wrap=False)[0]
-    labels, _ = ndimage.label(ac > 0)
-    away = labels != labels[lag, lag]
+    ac, away = off_centre_autocorrelation(feats)
     return float(ac[away].max()) if away.any() else 0.0
 
 

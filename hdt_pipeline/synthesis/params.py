@@ -55,18 +55,19 @@ class SynthesisParams:
         notes="Efros-Freeman: a patch is drawn at random among those whose overlap\n"
         "error is within ``(1 + tolerance)`` of the best.",
     )
-    reuse: float = param(
-        0.0,
-        "quilt, hybrid: cost of taking again an exemplar region a nearby patch took",
+    reuse: float | None = param(
+        None,
+        "quilt, hybrid: cost of taking again an exemplar region a nearby patch took "
+        "(unset: chosen per exemplar)",
         lo=0.0,
         hi=4.0,
         notes="A candidate patch pays this much (times the overlap error of an unrelated\n"
         "patch) for each patch area its exemplar window shares with the windows of\n"
         "the patches already placed within an exemplar side of it; 0 = plain\n"
-        "Efros-Freeman quilting (the default: on the procedural BTF materials any\n"
-        "reuse cost loses patch coherence, see BENCHMARKS.md, synthesize). 0.3 with\n"
-        "``jitter`` is the smallest of 0.05, 0.2, 0.3, 0.5 that left no tuning\n"
-        "photograph's hybrid tile visibly repetitive.",
+        "Efros-Freeman quilting. None (the default) lets\n"
+        ":func:`~hdt_pipeline.synthesis.remedy.remedied` choose: plain on an exemplar\n"
+        "that is a 2D lattice or when the plain map is not visibly repetitive, else\n"
+        "the lightest of 0.1, 0.2, 0.3 (with ``jitter``) whose map is not.",
     )
     jitter: bool = param(
         False,

@@ -10,6 +10,10 @@ patch already placed nearby took (:func:`reuse_penalty`; an occurrence term in
 the spirit of Kaspar et al. 2015's spatial uniformity): on a small exemplar the
 overlap search alone keeps choosing the same few continuations, and the same
 region copied twice close together is the repetition an eye sees first.
+With ``reuse`` unset (None, the default) the cost is chosen per exemplar and
+tile by :mod:`.remedy`: plain placement on a lattice or when the plain map is
+not visibly repetitive, else the lightest cost of a short ladder that removes
+the repetition.
 
 With ``jitter``, each row of patches after the first is shifted along by a
 random part of the step (:func:`axis_layout`), so that the patch corners do
@@ -35,6 +39,7 @@ from ..progress import ProgressFn, report
 from ._kernels import paste_patch, read_window, window_error
 from .mincut import cut_mask
 from .overlap import OverlapSearch
+from .remedy import remedied
 
 if TYPE_CHECKING:
     from .params import SynthesisParams
@@ -147,7 +152,8 @@ def place_patches(
     Parameters
     ----------
     feats : (H, W, K) float32, normalised exemplar features (mean energy 1)
-    params : the tile size, patch, overlap, tolerance, reuse, jitter, seed, tileable
+    params : the tile size, patch, overlap, tolerance, reuse, jitter, seed,
+        tileable; ``reuse`` None: chosen by :func:`~.remedy.remedied`
 
     Returns
     -------
@@ -157,6 +163,16 @@ def place_patches(
         (so ~1 for unrelated texels); 0 outside the overlaps.
     """
     check_patch_fits(feats, params)
+    if params.reuse is None:
+        smap, over, _ = remedied(feats, params, _place, progress)
+        return smap, over
+    return _place(feats, params, progress)
+
+
+def _place(
+    feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`place_patches` with an explicit ``params.reuse``."""
     rng = np.random.default_rng(params.seed)
     p = params.patch
     wrap = params.tileable

@@ -123,7 +123,7 @@ def copy_texels(smap: np.ndarray, side: int, wrap: bool) -> np.ndarray:
 
 
 @on_one_blas_thread
-def distinctive_blocks(exemplar: np.ndarray) -> np.ndarray:
+def distinctive_blocks(exemplar: np.ndarray, stride: int = DESCRIPTOR_STRIDE) -> np.ndarray:
     """Which exemplar blocks have no look-alike elsewhere in the exemplar.
 
     Each ``side x side`` block (:func:`copy_side`) is described by the means of
@@ -136,12 +136,14 @@ def distinctive_blocks(exemplar: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     exemplar : (H, W, D) float texel values
+    stride : the grid the blocks are described on (the search is quadratic in
+        the number of blocks: a larger stride bounds its cost on large exemplars)
 
     Returns
     -------
     (H, W) bool, indexed by the block's centre texel; blocks are described on
-    a grid of stride :data:`DESCRIPTOR_STRIDE` and each texel takes the nearest
-    one whose block lies inside the exemplar.
+    a grid of stride ``stride`` and each texel takes the nearest one whose
+    block lies inside the exemplar.
     """
     h, w, d = exemplar.shape
     side = copy_side((h, w))
@@ -156,7 +158,7 @@ def distinctive_blocks(exemplar: np.ndarray) -> np.ndarray:
         np.clip(np.arange(h), a, max(a, h - side + a)),
         np.clip(np.arange(w), a, max(a, w - side + a)),
     )
-    cy, cx = _on_stride(cy), _on_stride(cx)
+    cy, cx = _on_stride(cy, stride), _on_stride(cx, stride)
     ys, xs = np.meshgrid(np.unique(cy), np.unique(cx), indexing="ij")
     ys, xs = ys.ravel(), xs.ravel()
     offs = np.arange(DESCRIPTOR_CELLS) * cell - a + cell // 2
@@ -172,11 +174,11 @@ def distinctive_blocks(exemplar: np.ndarray) -> np.ndarray:
     return grid[cy[:, None], cx[None, :]]
 
 
-def _on_stride(c: np.ndarray) -> np.ndarray:
-    """Coordinates moved to the nearest multiple of :data:`DESCRIPTOR_STRIDE` from ``c[0]``."""
+def _on_stride(c: np.ndarray, stride: int) -> np.ndarray:
+    """Coordinates moved to the nearest multiple of ``stride`` from ``c.min()``."""
     lo, hi = int(c.min()), int(c.max())
-    snapped = lo + np.round((c - lo) / DESCRIPTOR_STRIDE).astype(np.int64) * DESCRIPTOR_STRIDE
-    return np.minimum(snapped, lo + ((hi - lo) // DESCRIPTOR_STRIDE) * DESCRIPTOR_STRIDE)
+    snapped = lo + np.round((c - lo) / stride).astype(np.int64) * stride
+    return np.minimum(snapped, lo + ((hi - lo) // stride) * stride)
 
 
 def _nearest_apart(vec: np.ndarray, ys: np.ndarray, xs: np.ndarray, side: int) -> np.ndarray:

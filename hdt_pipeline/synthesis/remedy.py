@@ -1,0 +1,136 @@
+"""The automatic repetition remedy of quilting and hybrid (``reuse`` left unset, the default).
+
+Plain Efros-Freeman placement on a small exemplar keeps choosing the same few
+continuations, and the tile repeats distinctive exemplar regions close
+together (:mod:`.repetition`); the reuse cost and staggered rows of
+:mod:`.quilt` remove that repetition but break the cells of a periodic
+texture (a woven lattice, a printed pattern). The rule, per exemplar and tile:
+
+1. **a lattice keeps the plain placement.** The exemplar is a lattice when its
+   autocorrelation (leading feature, lags up to half the exemplar) has strong
+   peaks, at least :data:`LATTICE`, in two directions at least
+   :data:`LATTICE_ANGLE` degrees apart (:func:`lattice_strength`): copies
+   repeated at its periods are the texture's own regularity, and the plain
+   overlap search continues its cells.
+2. **otherwise the plain patch map is measured**: when its visible repetition
+   (:func:`~.repetition.visible_repetition` on the features' distinctive
+   blocks) is above :data:`TARGET`, the patches are placed again
+   with the reuse cost of each rung of :data:`LADDER` (with staggered rows)
+   in turn, and the first map that is not visibly repetitive is kept (the
+   last rung's if none): the lightest cost that removes the repetition, since
+   every rung costs patch coherence.
+
+Everything is deterministic: the rungs reuse the tile's seed, the measure
+has no randomness.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy import ndimage
+
+from .metrics import autocorrelation
+from .repetition import DESCRIPTOR_STRIDE, distinctive_blocks, visible_repetition
+
+if TYPE_CHECKING:
+    from .params import SynthesisParams
+
+#: Autocorrelation both lattice directions reach for the exemplar to count as a lattice:
+#: chosen on the procedural BTF materials and the tuning photographs (towel 0.59, weave
+#: 0.91, brick 0.72 are lattices; reptile skin 0.45, text 0.36, nuts 0.00 are not).
+LATTICE = 0.5
+#: Two peak directions at least this many degrees apart span a lattice.
+LATTICE_ANGLE = 30.0
+#: Visible repetition a remedied map must get below: :data:`~.repetition.VISIBLE` (0.22) less
+#: a margin, as the features' distinctive blocks differ from those of the colour values the
+#: benchmark scores (nuts' plain map: 0.21 on its features, 0.36 on its colours).
+TARGET = 0.15
+#: Reuse costs tried in turn (each with staggered rows) on a visibly repetitive plain map.
+LADDER = (0.1, 0.2, 0.3)
+#: The distinctive blocks are described on at most about this many grid points per side.
+MAX_DESCRIPTOR_GRID = 64
+
+
+def off_centre_autocorrelation(feats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The leading feature's autocorrelation and the lags outside its central peak.
+
+    Parameters
+    ----------
+    feats : (H, W, K) float features
+
+    Returns
+    -------
+    ac : (2 L + 1, 2 L + 1) float64, normalised autocorrelation for lags in
+        ``[-L, L]^2``, ``L = min(H, W) // 2`` (:func:`~.metrics.autocorrelation`)
+    away : same shape, bool: outside the central peak (the connected region of
+        positive values around lag 0)
+    """
+    h, w = feats.shape[:2]
+    lag = max(1, min(h, w) // 2)
+    ac = autocorrelation(feats[:, :, :1], lag, wrap=False)[0]
+    labels, _ = ndimage.label(ac > 0)
+    return ac, labels != labels[lag, lag]
+
+
+def lattice_strength(feats: np.ndarray) -> float:
+    """The weaker of the two strongest autocorrelation peaks in independent directions.
+
+    The first peak is the highest autocorrelation outside the central peak
+    (:func:`off_centre_autocorrelation`); the second the highest at a lag whose
+    direction is at least :data:`LATTICE_ANGLE` from the first's (up to sign).
+    Near 1 for a texture repeating a cell on a 2D lattice (or a stripe pattern,
+    constant along its stripes), low for a stochastic texture; 0 when there is
+    no second direction.
+    """
+    ac, away = off_centre_autocorrelation(feats)
+    if not away.any():
+        return 0.0
+    lag = ac.shape[0] // 2
+    dy, dx = np.mgrid[-lag : lag + 1, -lag : lag + 1].astype(np.float64)
+    first = int(np.argmax(np.where(away, ac, -np.inf)))
+    fy, fx = dy.flat[first], dx.flat[first]
+    cos = np.abs(dy * fy + dx * fx) / np.maximum(np.hypot(dy, dx) * math.hypot(fy, fx), 1e-12)
+    other = away & (cos < math.cos(math.radians(LATTICE_ANGLE)))
+    if not other.any():
+        return 0.0
+    return float(min(ac.flat[first], ac[other].max()))
+
+
+def descriptor_stride(shape: tuple[int, int]) -> int:
+    """Grid stride of the distinctive blocks: :data:`~.repetition.DESCRIPTOR_STRIDE`, larger
+    on exemplars over ``2 x MAX_DESCRIPTOR_GRID`` texels a side (bounds the quadratic search)."""
+    return max(DESCRIPTOR_STRIDE, math.ceil(max(shape) / MAX_DESCRIPTOR_GRID))
+
+
+def remedied(feats: np.ndarray, params: SynthesisParams, place, progress=None):
+    """Patches placed by ``place`` with the reuse cost chosen by the module's rule.
+
+    Parameters
+    ----------
+    feats : (H, W, K) float32 normalised features
+    params : the tile's parameters; ``params.reuse`` None (the rule decides)
+    place : ``(feats, params, progress) -> (source_map, overlap_error)``, the
+        placement of :func:`~.quilt.place_patches` with an explicit ``reuse``
+
+    Returns
+    -------
+    source_map, overlap_error : what ``place`` returned for the chosen cost
+    reuse : float, the cost chosen (0.0: the plain placement)
+    """
+    plain = dataclasses.replace(params, reuse=0.0)
+    smap, over = place(feats, plain, progress)
+    if lattice_strength(feats) >= LATTICE:
+        return smap, over, 0.0
+    distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
+    reuse = 0.0
+    for rung in LADDER:
+        if visible_repetition(smap, distinct, params.tileable).score <= TARGET:
+            break
+        reuse = rung
+        tried = dataclasses.replace(params, reuse=rung, jitter=True)
+        smap, over = place(feats, tried, progress)
+    return smap, over, reuse

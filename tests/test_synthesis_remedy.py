@@ -1,0 +1,86 @@
+"""The automatic repetition remedy (``reuse`` unset): a lattice keeps the plain placement,
+a repetitive plain map of a stochastic exemplar gets the lightest reuse cost that helps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from hdt_pipeline.synthesis import SynthesisParams
+from hdt_pipeline.synthesis.features import normalise
+from hdt_pipeline.synthesis.quilt import place_patches
+from hdt_pipeline.synthesis.remedy import (
+    LADDER,
+    LATTICE,
+    TARGET,
+    descriptor_stride,
+    lattice_strength,
+    remedied,
+)
+from hdt_pipeline.synthesis.repetition import distinctive_blocks, visible_repetition
+from hdt_pipeline.synthesis.synthesize import synthesize_map
+
+SIZE = 40
+JOB = {"width": 80, "height": 80, "patch": 10, "overlap": 3}
+
+
+def blotches(seed: int = 0) -> np.ndarray:
+    """A stochastic exemplar: smooth noise, every region distinctive; (SIZE, SIZE, 3) float32."""
+    rng = np.random.default_rng(seed)
+    x = ndimage.gaussian_filter(rng.normal(size=(SIZE, SIZE, 3)), (2, 2, 0), mode="wrap")
+    return normalise(x.astype(np.float32), 16)
+
+
+def woven(seed: int = 0, cell: int = 10) -> np.ndarray:
+    """A periodic exemplar: a cell repeated on a square lattice over faint noise."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:SIZE, 0:SIZE] * (2 * np.pi / cell)
+    base = np.stack([np.sin(yy) * np.sin(xx), np.cos(xx), np.cos(yy)], axis=-1)
+    return normalise((base + 0.2 * rng.normal(size=base.shape)).astype(np.float32), 16)
+
+
+def test_lattice_strength_tells_a_lattice_from_noise():
+    assert lattice_strength(woven()) >= LATTICE
+    assert lattice_strength(blotches()) < 0.2
+
+
+@pytest.mark.parametrize("method", ["quilt", "hybrid"])
+def test_a_lattice_gets_the_plain_placement_byte_for_byte(method):
+    feats = woven()
+    auto = synthesize_map(feats, SynthesisParams(method=method, seed=3, **JOB))
+    plain = synthesize_map(feats, SynthesisParams(method=method, seed=3, reuse=0.0, **JOB))
+    np.testing.assert_array_equal(auto, plain)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_repetitive_stochastic_exemplar_gets_the_remedy(seed):
+    feats = blotches()
+    distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
+    params = SynthesisParams(method="quilt", seed=seed, **JOB)
+    plain, _ = place_patches(feats, SynthesisParams(method="quilt", seed=seed, reuse=0.0, **JOB))
+    before = visible_repetition(plain, distinct).score
+    assert before > TARGET  # the plain map repeats what the remedy is for
+    smap, _, reuse = remedied(feats, params, place_patches)
+    assert reuse in LADDER
+    after = visible_repetition(smap, distinct).score
+    assert after < 0.5 * before
+    # the default goes the same way
+    np.testing.assert_array_equal(synthesize_map(feats, params), smap)
+
+
+def test_a_plain_map_without_repetition_is_kept():
+    feats = blotches()
+    # a tile smaller than the exemplar: a handful of patches, nothing repeated
+    small = {**JOB, "width": 24, "height": 24}
+    smap, _, reuse = remedied(feats, SynthesisParams(seed=0, **small), place_patches)
+    assert reuse == 0.0
+    plain, _ = place_patches(feats, SynthesisParams(seed=0, reuse=0.0, **small))
+    np.testing.assert_array_equal(smap, plain)
+
+
+def test_an_explicit_reuse_bypasses_the_rule():
+    feats = blotches()
+    given = synthesize_map(feats, SynthesisParams(method="quilt", seed=0, reuse=0.0, **JOB))
+    auto = synthesize_map(feats, SynthesisParams(method="quilt", seed=0, **JOB))
+    assert not np.array_equal(given, auto)
