@@ -35,10 +35,12 @@ from hdt_pipeline.contact_sheet import contact_sheet
 from hdt_pipeline.images import read_image
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.synthesis import SynthesisParams
-from hdt_pipeline.synthesis.features import load_features
+from hdt_pipeline.synthesis.features import load_features, normalise
 from hdt_pipeline.synthesis.metrics import score_vectors
 from hdt_pipeline.synthesis.perceptual import perceptual_distance
-from hdt_pipeline.synthesis.registry import SYNTHESIS_METHODS
+from hdt_pipeline.synthesis.quilt import place_patches
+from hdt_pipeline.synthesis.registry import PATCHES, SYNTHESIS_METHODS
+from hdt_pipeline.synthesis.remedy import lattice_strength, remedied
 from hdt_pipeline.synthesis.repetition import VISIBLE, distinctive_blocks, visible_repetition
 from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.tiles import gather
@@ -77,35 +79,42 @@ STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repet
 #: against its threshold instead (the issue's goal: no worse on (a)-(c) and the perceptual
 #: statistic, and not visibly repetitive).
 AGAINST_PEER = STATISTICS[:4]
-#: Extra rows: label -> parameters, beside each method's defaults: the patch methods with the
-#: reuse cost and staggered rows (off by default).
+#: Extra rows: label -> parameters, beside each method's defaults (whose patch methods choose
+#: their reuse cost per exemplar, :mod:`hdt_pipeline.synthesis.remedy`): hybrid with the
+#: plain placement (the default before that rule, which the verdicts below judged) and with the
+#: fixed remedy of the second pass.
+PLAIN = {m: f"{m} --reuse 0 (plain)" for m in ("quilt", "hybrid")}
 EXTRA = {
-    "quilt --reuse 0.3 --jitter": {"method": "quilt", "reuse": 0.3, "jitter": True},
+    **{label: {"method": m, "reuse": 0.0} for m, label in PLAIN.items()},
     "hybrid --reuse 0.3 --jitter": {"method": "hybrid", "reuse": 0.3, "jitter": True},
 }
 #: (photograph, synthesizer) -> visibly repetitive, judged by looking at the seed-0 tiles
-#: of the tuning set (their contact sheets, photo_NAME.png).
+#: of the tuning set (their contact sheets, photo_NAME.png); quilt and hybrid were judged
+#: with the plain placement, their rows :data:`PLAIN`.
 #: Only tiles looked at in full are listed; the texture-optimization tiles changed after
 #: the calibration (they are judged in BENCHMARKS.md from this run's sheets instead).
 VERDICTS: dict[tuple[str, str], bool] = {
     ("grass", "pixel"): False,  # a faint diagonal grain, no copy stands out
-    ("grass", "quilt"): True,  # the bright leaves repeat in rows on a lattice
-    ("grass", "hybrid"): True,
+    ("grass", PLAIN["quilt"]): True,  # the bright leaves repeat in rows on a lattice
+    ("grass", PLAIN["hybrid"]): True,
     ("grass", PEER): False,
     ("brick", "pixel"): True,  # one column of small bricks repeated side by side
-    ("brick", "quilt"): False,  # a brick wall: copies of bricks read as the wall's own period
-    ("brick", "hybrid"): False,
+    (
+        "brick",
+        PLAIN["quilt"],
+    ): False,  # a wall: copies of bricks read as its own period
+    ("brick", PLAIN["hybrid"]): False,
     ("brick", PEER): False,
     ("metal", "pixel"): False,
-    ("metal", "quilt"): True,  # the same bright ridges recur every few hundred texels
-    ("metal", "hybrid"): True,
+    ("metal", PLAIN["quilt"]): True,  # the same bright ridges recur every few hundred texels
+    ("metal", PLAIN["hybrid"]): True,
     ("metal", PEER): False,
     ("nuts", "pixel"): False,
-    ("nuts", "quilt"): True,  # the same group of three nuts recurs
-    ("reptil_skin", "quilt"): False,  # regular scales hide the copies
+    ("nuts", PLAIN["quilt"]): True,  # the same group of three nuts recurs
+    ("reptil_skin", PLAIN["quilt"]): False,  # regular scales hide the copies
     ("reptil_skin", PEER): False,
     ("text", "pixel"): False,
-    ("text", "quilt"): True,  # "a function a function a function"
+    ("text", PLAIN["quilt"]): True,  # "a function a function a function"
 }
 
 
@@ -140,6 +149,17 @@ def _mean(rows: list[dict]) -> dict:
     return out
 
 
+def remedy_label(feats: np.ndarray, tile: int, seeds: int) -> str:
+    """What the automatic remedy chose for the default tiles: the lattice strength, the reuse
+    cost of each seed (``feats`` the raw analysis features)."""
+    f = normalise(feats, SynthesisParams().max_features)
+    chosen = [
+        remedied(f, SynthesisParams(width=tile, height=tile, seed=s), place_patches)[2]
+        for s in range(seeds)
+    ]
+    return f"lattice {lattice_strength(f):.2f}, reuse {'/'.join(f'{c:g}' for c in chosen)}"
+
+
 def run_photo(
     name: str,
     path: Path,
@@ -157,6 +177,7 @@ def run_photo(
     Returns
     -------
     results : synthesizer -> mean statistics, time and the count of visibly repetitive tiles
+        (the default patch method's row also holds ``remedy``, :func:`remedy_label`)
     sheet : the contact sheet (exemplar, each method's seed-0 tile, the peer's)
     """
     ex8 = photo_8bit(path, crop)
@@ -179,6 +200,9 @@ def run_photo(
             if seed == 0:
                 shown[method] = (image, rows[0])
         results[method] = _mean(rows)
+    default = SynthesisParams().method
+    if SYNTHESIS_METHODS.spec(default).can(PATCHES):
+        results[default]["remedy"] = remedy_label(feats, tile, seeds)
     report(progress, 0, 1, f"photographs: {name} peer")
     got = run_resynthesizer(ex8, tile)
     if not isinstance(got, str):
@@ -233,7 +257,7 @@ def photos_table(
                 rows.append(
                     [
                         name,
-                        who,
+                        f"{who} ({r['remedy']})" if "remedy" in r else who,
                         *(_cell(r[k]) for k in STATISTICS),
                         f"{r['visible']}/{seeds if who != PEER else 1}",
                         round(r["time_s"], 3),

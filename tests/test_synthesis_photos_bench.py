@@ -21,7 +21,9 @@ def test_photos_table_reports_every_synthesizer_and_checks(tmp_path, monkeypatch
     ]
     assert "tuning set" in tables[0].title and "held-out set" in tables[1].title
     who = [row[1] for row in tables[0].rows]
-    assert who[:4] == ["pixel", "quilt", "hybrid", "optimize"]
+    assert [w.split(" (")[0] for w in who[:4]] == ["pixel", "quilt", "hybrid", "optimize"]
+    assert "reuse" in who[2]  # the default's row says what the automatic remedy chose
+    assert sp.PLAIN["hybrid"] in who
     for row in tables[0].rows + tables[1].rows:
         assert all(float(v) >= 0 for v in row[2:7])
         assert 0 <= float(row[6]) <= 1
