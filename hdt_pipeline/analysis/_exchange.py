@@ -18,6 +18,11 @@ the residual.
 
 Every loop runs in an order fixed by the data alone, so the result does not
 depend on the thread count.
+
+No kernel here takes a flag, and integer constants reach other kernels as
+``np.int64(...)``: numba compiles a callee once per literal value it is passed
+(and once for a variable's first literal value during type inference), so a
+literal argument costs a whole compilation of the callee on the first run.
 """
 
 from __future__ import annotations
@@ -78,9 +83,10 @@ def _can_enter(c, b, own, other, pos, sector, sup, cnt):
 
 
 @njit(cache=True)
-def _users(a, adding, nbargs, secs, state, out):
-    """Dropped conditions whose support may change when ``a`` leaves or joins the kept set.
+def _users(a, nbargs, secs, state, out):
+    """Dropped conditions whose support may change now that ``a`` has left or joined the kept set.
 
+    ``a`` has joined if ``alive[a]``, else left.
     Leaving: those whose support holds ``a``. Joining: the dropped conditions
     of ``a``'s view row and light column it can enter (:func:`_can_enter`; all
     fallback users among them), and every other fallback user at least as near
@@ -89,6 +95,7 @@ def _users(a, adding, nbargs, secs, state, out):
     vi, li, cond_index, _, _, _, _, pv, pl, _ = nbargs
     vsec, lsec = secs
     alive, sup, _, cnt, fb, _ = state
+    adding = alive[a]
     nv, nl = cond_index.shape
     m = 0
     v = vi[a]
@@ -127,10 +134,21 @@ def _users(a, adding, nbargs, secs, state, out):
 
 
 @njit(cache=True)
+def _copy_row(dst, i, src, j):
+    """``dst[i] = src[j]`` for 2-d arrays, element by element.
+
+    (A row assignment would compile numba's shape-mismatch error formatting
+    into every kernel that makes one, seconds of the first run.)
+    """
+    for t in range(dst.shape[1]):
+        dst[i, t] = src[j, t]
+
+
+@njit(cache=True)
 def _sq_error(X, c, sup, supw, cnt, tmp):
     if cnt[c] == 0:
         return 0.0
-    _, rq = _residual_row(X, c, sup[c], supw[c], 0, cnt[c], tmp)
+    _, rq = _residual_row(X, c, sup[c], supw[c], np.int64(0), cnt[c], tmp)
     return rq
 
 
@@ -147,8 +165,8 @@ def _update(X, targets, m, force, nbargs, state, saved, dist, tmp):
     delta = 0.0
     for i in range(m):
         c = targets[i]
-        s_sup[i] = sup[c]
-        s_w[i] = supw[c]
+        _copy_row(s_sup, i, sup, c)
+        _copy_row(s_w, i, supw, c)
         s_cnt[i] = cnt[c]
         s_fb[i] = fb[c]
         s_err[i] = err[c]
@@ -174,8 +192,8 @@ def _restore(targets, m, state, saved):
     s_sup, s_w, s_cnt, s_fb, s_err = saved
     for i in range(m):
         c = targets[i]
-        sup[c] = s_sup[i]
-        supw[c] = s_w[i]
+        _copy_row(sup, c, s_sup, i)
+        _copy_row(supw, c, s_w, i)
         cnt[c] = s_cnt[i]
         fb[c] = s_fb[i]
         err[c] = s_err[i]
@@ -211,19 +229,26 @@ def _worst(err, alive, k, out):
 
 
 @njit(cache=True)
-def _join_delta(X, b, nbargs, secs, state, work, keep):
-    """Change of the total when dropped ``b`` joins the kept set; undone unless ``keep``."""
+def _join(X, b, nbargs, secs, state, work):
+    """Let dropped ``b`` join: (change of the total, count of users updated, saved in ``work``)."""
     alive, _, _, _, _, err = state
     out, saved, dist, tmp = work
     alive[b] = True
     err_b = err[b]
     err[b] = 0.0
-    m = _users(b, True, nbargs, secs, state, out)
-    delta = _update(X, out, m, 0, nbargs, state, saved, dist, tmp) - err_b
-    if not keep:
-        _restore(out, m, state, saved)
-        err[b] = err_b
-        alive[b] = False
+    m = _users(b, nbargs, secs, state, out)
+    return _update(X, out, m, np.int64(0), nbargs, state, saved, dist, tmp) - err_b, m
+
+
+@njit(cache=True)
+def _join_delta(X, b, nbargs, secs, state, work):
+    """Change of the total if dropped ``b`` joined the kept set; the state is left as it was."""
+    alive, _, _, _, _, err = state
+    err_b = err[b]
+    delta, m = _join(X, b, nbargs, secs, state, work)
+    _restore(work[0], m, state, work[1])
+    err[b] = err_b
+    alive[b] = False
     return delta
 
 
@@ -286,21 +311,21 @@ def exchange(
             # a leaves: it and the users of its support are interpolated anew
             alive[a] = False
             out_a[0] = a
-            m_a = 1 + _users(a, False, nbargs, secs, state, out_a[1:])
-            d_a = _update(X, out_a, m_a, 1, nbargs, state, saved_a, dist, tmp)
+            m_a = 1 + _users(a, nbargs, secs, state, out_a[1:])
+            d_a = _update(X, out_a, m_a, np.int64(1), nbargs, state, saved_a, dist, tmp)
             _worst(err, alive, candidates, cand)
-            best_b = -1
+            best_b = np.int64(-1)
             best_total = total * (1.0 - MIN_GAIN)
             for i in range(candidates):
                 b = cand[i]
                 if b < 0 or b == a:
                     continue
-                t_b = total + d_a + _join_delta(X, b, nbargs, secs, state, work_b, False)
+                t_b = total + d_a + _join_delta(X, b, nbargs, secs, state, work_b)
                 if t_b < best_total:
                     best_total = t_b
                     best_b = b
             if best_b >= 0:
-                total += d_a + _join_delta(X, best_b, nbargs, secs, state, work_b, True)
+                total += d_a + _join(X, best_b, nbargs, secs, state, work_b)[0]
                 moved += 1
                 continue
             _restore(out_a, m_a, state, saved_a)

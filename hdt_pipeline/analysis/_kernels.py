@@ -18,6 +18,12 @@ condition, -1 where the set has no such condition.
 Every sum is accumulated in float64 in an order fixed by the data alone
 (``prange`` only over independent outputs), so results are byte-identical at any
 thread count.
+
+Integer constants and loop indices reach other kernels as ``np.int64``: numba
+compiles a callee once per argument type, and a literal (``0``, a counter's
+first value during type inference) or a ``prange`` index (``uint64`` in the
+parallel loop's body, ``int64`` before) is a type of its own, each costing a
+whole compilation on the first run.
 """
 
 from __future__ import annotations
@@ -86,7 +92,8 @@ def residual_sums(X, indptr, nbr, w, sad, sq, energy):
         sum x^2 (the last for every condition, supported or not)
     """
     n = X.shape[0]
-    for c in prange(n):
+    for q in prange(n):
+        c = np.int64(q)
         energy[c] += _energy(X, c)
         a = indptr[c]
         b = indptr[c + 1]
@@ -258,7 +265,7 @@ def _refresh_errors(X, affected, n_aff, sup, supw, cnt, err, tmp):
     T = X.shape[1]
     for i in range(n_aff):
         c = affected[i]
-        ra, _ = _residual_row(X, c, sup[c], supw[c], 0, cnt[c], tmp)
+        ra, _ = _residual_row(X, c, sup[c], supw[c], np.int64(0), cnt[c], tmp)
         err[c] = ra / T
 
 
@@ -309,7 +316,7 @@ def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl
         order[step] = best
         drop_error[best] = best_e
         alive[best] = False
-        n_aff = 0
+        n_aff = np.int64(0)
         v = vi[best]
         l = li[best]
         for k in range(nl + nv):
