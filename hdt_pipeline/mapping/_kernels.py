@@ -4,6 +4,10 @@ Every kernel runs serially in element order (the angle kernels take a few
 milliseconds for 100k vertices, so threads would buy nothing), so results
 are the same bit for bit at any thread count. Plain-loop references live
 in ``tests/test_map_kernels.py``.
+
+Vectors are handled as their three scalar components, not as small arrays:
+numba compiles each array expression and row assignment into loops of its own
+(with its shape-mismatch error formatting), seconds of the first run.
 """
 
 from __future__ import annotations
@@ -21,17 +25,23 @@ PARALLEL_EPS = 1e-12
 
 
 @njit(cache=True)
+def _edge(points, a, b):
+    """``points[b] - points[a]`` as three scalars (in the points' dtype)."""
+    return points[b, 0] - points[a, 0], points[b, 1] - points[a, 1], points[b, 2] - points[a, 2]
+
+
+@njit(cache=True)
 def vertex_normals(points, faces):
     """Area-weighted vertex normals: (V, 3) float64 unit (0, 1, 0 where undefined)."""
     n_v = points.shape[0]
     acc = np.zeros((n_v, 3))
     for f in range(faces.shape[0]):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        e1 = points[b] - points[a]
-        e2 = points[c] - points[a]
-        nx = e1[1] * e2[2] - e1[2] * e2[1]
-        ny = e1[2] * e2[0] - e1[0] * e2[2]
-        nz = e1[0] * e2[1] - e1[1] * e2[0]
+        e1x, e1y, e1z = _edge(points, a, b)
+        e2x, e2y, e2z = _edge(points, a, c)
+        nx = e1y * e2z - e1z * e2y
+        ny = e1z * e2x - e1x * e2z
+        nz = e1x * e2y - e1y * e2x
         for v in (a, b, c):
             acc[v, 0] += nx
             acc[v, 1] += ny
@@ -39,7 +49,8 @@ def vertex_normals(points, faces):
     for v in range(n_v):
         length = math.sqrt(acc[v, 0] ** 2 + acc[v, 1] ** 2 + acc[v, 2] ** 2)
         if length > 0.0:
-            acc[v] /= length
+            for k in range(3):
+                acc[v, k] /= length
         else:
             acc[v, 0], acc[v, 1], acc[v, 2] = 0.0, 1.0, 0.0
     return acc
@@ -59,9 +70,8 @@ def accumulate_uv_gradients(points, faces, corner_wedge, st, n_wedges):
     degenerate = 0
     for f in range(faces.shape[0]):
         w0, w1, w2 = corner_wedge[3 * f], corner_wedge[3 * f + 1], corner_wedge[3 * f + 2]
-        p0, p1, p2 = points[faces[f, 0]], points[faces[f, 1]], points[faces[f, 2]]
-        e1 = p1 - p0
-        e2 = p2 - p0
+        e1x, e1y, e1z = _edge(points, faces[f, 0], faces[f, 1])
+        e2x, e2y, e2z = _edge(points, faces[f, 0], faces[f, 2])
         du1, dv1 = st[w1, 0] - st[w0, 0], st[w1, 1] - st[w0, 1]
         du2, dv2 = st[w2, 0] - st[w0, 0], st[w2, 1] - st[w0, 1]
         det = du1 * dv2 - du2 * dv1
@@ -69,35 +79,57 @@ def accumulate_uv_gradients(points, faces, corner_wedge, st, n_wedges):
         if scale == 0.0 or abs(det) <= 1e-12 * scale * scale:
             degenerate += 1
             continue
-        t = (e1 * dv2 - e2 * dv1) / det
-        b = (e2 * du1 - e1 * du2) / det
-        cx = e1[1] * e2[2] - e1[2] * e2[1]
-        cy = e1[2] * e2[0] - e1[0] * e2[2]
-        cz = e1[0] * e2[1] - e1[1] * e2[0]
+        tx, ty, tz = (
+            (e1x * dv2 - e2x * dv1) / det,
+            (e1y * dv2 - e2y * dv1) / det,
+            (e1z * dv2 - e2z * dv1) / det,
+        )
+        bx, by, bz = (
+            (e2x * du1 - e1x * du2) / det,
+            (e2y * du1 - e1y * du2) / det,
+            (e2z * du1 - e1z * du2) / det,
+        )
+        cx = e1y * e2z - e1z * e2y
+        cy = e1z * e2x - e1x * e2z
+        cz = e1x * e2y - e1y * e2x
         area = 0.5 * math.sqrt(cx * cx + cy * cy + cz * cz)
-        tl = math.sqrt(t[0] ** 2 + t[1] ** 2 + t[2] ** 2)
-        bl = math.sqrt(b[0] ** 2 + b[1] ** 2 + b[2] ** 2)
+        tl = math.sqrt(tx**2 + ty**2 + tz**2)
+        bl = math.sqrt(bx**2 + by**2 + bz**2)
         if tl == 0.0 or bl == 0.0:
             degenerate += 1
             continue
+        ts = area / tl
+        bs = area / bl
         for w in (w0, w1, w2):
-            t_acc[w] += t * (area / tl)
-            b_acc[w] += b * (area / bl)
+            t_acc[w, 0] += tx * ts
+            t_acc[w, 1] += ty * ts
+            t_acc[w, 2] += tz * ts
+            b_acc[w, 0] += bx * bs
+            b_acc[w, 1] += by * bs
+            b_acc[w, 2] += bz * bs
     return t_acc, b_acc, degenerate
 
 
 @njit(cache=True)
-def _any_perpendicular(n):
-    """A unit vector perpendicular to unit ``n`` (from the axis least aligned with it)."""
-    ax, ay, az = abs(n[0]), abs(n[1]), abs(n[2])
+def _any_perpendicular(nx, ny, nz):
+    """Unit vector (3 scalars) perpendicular to unit ``n``, from the axis least aligned with it."""
+    ax, ay, az = abs(nx), abs(ny), abs(nz)
     if ax <= ay and ax <= az:
         # cross(n, x)
-        v = np.array([0.0, n[2], -n[1]])
+        vx, vy, vz = 0.0, nz, -ny
     elif ay <= az:
-        v = np.array([-n[2], 0.0, n[0]])
+        vx, vy, vz = -nz, 0.0, nx
     else:
-        v = np.array([n[1], -n[0], 0.0])
-    return v / math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        vx, vy, vz = ny, -nx, 0.0
+    length = math.sqrt(vx**2 + vy**2 + vz**2)
+    return vx / length, vy / length, vz / length
+
+
+@njit(cache=True)
+def _along(acc, w, nx, ny, nz):
+    """``acc[w] - n (n . acc[w])`` as three scalars: acc[w] made perpendicular to unit n."""
+    d = nx * acc[w, 0] + ny * acc[w, 1] + nz * acc[w, 2]
+    return acc[w, 0] - nx * d, acc[w, 1] - ny * d, acc[w, 2] - nz * d
 
 
 @njit(cache=True)
@@ -115,36 +147,31 @@ def orthonormal_tangents(t_acc, b_acc, wedge_normal):
     signs = np.ones(n_w)
     fallback = 0
     for w in range(n_w):
-        n = wedge_normal[w]
-        t = t_acc[w] - n * (n[0] * t_acc[w, 0] + n[1] * t_acc[w, 1] + n[2] * t_acc[w, 2])
-        tl = math.sqrt(t[0] ** 2 + t[1] ** 2 + t[2] ** 2)
+        nx, ny, nz = wedge_normal[w, 0], wedge_normal[w, 1], wedge_normal[w, 2]
+        tx, ty, tz = _along(t_acc, w, nx, ny, nz)
+        tl = math.sqrt(tx**2 + ty**2 + tz**2)
         ref = math.sqrt(t_acc[w, 0] ** 2 + t_acc[w, 1] ** 2 + t_acc[w, 2] ** 2)
         if tl <= 1e-9 * ref or tl == 0.0:
             # no usable s gradient: rotate the t gradient, or take any perpendicular
-            b = b_acc[w] - n * (n[0] * b_acc[w, 0] + n[1] * b_acc[w, 1] + n[2] * b_acc[w, 2])
-            bl = math.sqrt(b[0] ** 2 + b[1] ** 2 + b[2] ** 2)
+            bx, by, bz = _along(b_acc, w, nx, ny, nz)
+            bl = math.sqrt(bx**2 + by**2 + bz**2)
             if bl > 0.0:
-                b = b / bl
+                bx, by, bz = bx / bl, by / bl, bz / bl
                 # T = cross(B, N): then cross(N, T) = B, sign +1
-                t = np.array(
-                    [
-                        b[1] * n[2] - b[2] * n[1],
-                        b[2] * n[0] - b[0] * n[2],
-                        b[0] * n[1] - b[1] * n[0],
-                    ]
-                )
+                tx, ty, tz = by * nz - bz * ny, bz * nx - bx * nz, bx * ny - by * nx
             else:
-                t = _any_perpendicular(n)
+                tx, ty, tz = _any_perpendicular(nx, ny, nz)
             fallback += 1
-            tangents[w] = t
-            continue
-        t = t / tl
-        tangents[w] = t
-        cx = n[1] * t[2] - n[2] * t[1]
-        cy = n[2] * t[0] - n[0] * t[2]
-        cz = n[0] * t[1] - n[1] * t[0]
-        if cx * b_acc[w, 0] + cy * b_acc[w, 1] + cz * b_acc[w, 2] < 0.0:
-            signs[w] = -1.0
+        else:
+            tx, ty, tz = tx / tl, ty / tl, tz / tl
+            cx = ny * tz - nz * ty
+            cy = nz * tx - nx * tz
+            cz = nx * ty - ny * tx
+            if cx * b_acc[w, 0] + cy * b_acc[w, 1] + cz * b_acc[w, 2] < 0.0:
+                signs[w] = -1.0
+        tangents[w, 0] = tx
+        tangents[w, 1] = ty
+        tangents[w, 2] = tz
     return tangents, signs, fallback
 
 

@@ -17,7 +17,10 @@ triangle.
 Determinism: ``rasterize`` runs bands of rows in parallel, each band visiting
 the triangles in their fixed order and keeping a fragment only if it is
 strictly nearer (larger ``1/w``) than what the band holds: depth ties go to the
-lower triangle index whatever the thread count.
+lower triangle index whatever the thread count. Triangle setup and corner
+interpolation run serially: they take tens of milliseconds for 200k triangles
+or a 1024x1024 frame, less than a second thread costs on a loaded machine, and
+a parallel loop costs seconds of compilation on the first run.
 
 Tie rule: a pixel centre on an edge (edge function 0) is inside the triangle,
 so a centre on an edge shared by two triangles is drawn by both, and the depth
@@ -67,7 +70,7 @@ def _clip_near(cam, near, out_pos, out_bary):
     return n
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def setup_triangles(cam, width, height, fx, fy, near, cull, dx, dy):
     """Project, cull and clip every triangle.
 
@@ -91,7 +94,7 @@ def setup_triangles(cam, width, height, fx, fy, near, cull, dx, dy):
     screen = np.zeros((n, 2, 3, 3))
     bary = np.zeros((n, 2, 3, 3))
     count = np.zeros(n, np.int64)
-    for t in prange(n):
+    for t in range(n):
         p = cam[t]
         if cull != 0:
             ax, ay, az = p[1, 0] - p[0, 0], p[1, 1] - p[0, 1], p[1, 2] - p[0, 2]
@@ -211,13 +214,13 @@ def rasterize(screen, bary, count, width, height, far):
     return face, out_bary, inv_w
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def interpolate_corners(corner, face, bary):
     """Per-corner values (T, 3, D) at pixels: (m, D) = sum_k bary[:, k] * corner[face, k]."""
     m = face.shape[0]
     d = corner.shape[2]
     out = np.zeros((m, d))
-    for q in prange(m):
+    for q in range(m):
         f = face[q]
         for c in range(d):
             out[q, c] = (

@@ -105,10 +105,13 @@ def _frame(face: np.ndarray, bary: np.ndarray, inv_w: np.ndarray) -> Frame:
 def interpolate(corner: np.ndarray, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
     """Per-corner attribute (T, 3, ...) at pixels with triangle ``face`` (m,) and ``bary`` (m, 3).
 
-    Returns (m, ...) float64.
+    Returns (m, ...) float64. ``face`` is passed on as int32 (:attr:`Frame.face`'s dtype)
+    whatever its integer dtype, so that the kernel is compiled once.
     """
     flat = np.ascontiguousarray(corner, dtype=np.float64).reshape(corner.shape[0], 3, -1)
     out = _kernels.interpolate_corners(
-        flat, np.ascontiguousarray(face), np.ascontiguousarray(bary, dtype=np.float64)
+        flat,
+        np.ascontiguousarray(face, dtype=np.int32),
+        np.ascontiguousarray(bary, dtype=np.float64),
     )
     return out.reshape(face.shape[0], *corner.shape[2:])
