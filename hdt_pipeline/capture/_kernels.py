@@ -41,6 +41,22 @@ def sample(img, x, y):
 
 
 @njit(cache=True)
+def _relief(height):
+    """(lowest, highest) of a finite (N, N) height field, in its dtype.
+
+    A plain loop: numba's ``ndarray.min``/``max`` compile for a second or more.
+    """
+    lo = height[0, 0]
+    hi = height[0, 0]
+    for r in range(height.shape[0]):
+        for c in range(height.shape[1]):
+            v = height[r, c]
+            lo = min(lo, v)
+            hi = max(hi, v)
+    return lo, hi
+
+
+@njit(cache=True)
 def _view_row(height, normal, albedo, view, z_ref, hmin, hmax, r, hit, n_out, a_out):
     """One image row of :func:`view_maps`: hit (N, 2), n_out and a_out (N, 3)."""
     n = height.shape[0]
@@ -106,8 +122,7 @@ def view_maps(height, normal, albedo, views, z_ref, hit, n_out, a_out):
     a_out : (m, N, N, 3) float32 out, albedo there
     """
     n = height.shape[0]
-    hmin = height.min()
-    hmax = height.max()
+    hmin, hmax = _relief(height)
     for q in prange(views.shape[0] * n):
         i = q // n
         r = q % n
@@ -175,8 +190,7 @@ def shadow_maps(height, lights, half_width, out):
     out : (m, N, N) float32 out, 1 lit, 0 in shadow
     """
     n = height.shape[0]
-    hmin = height.min()
-    hmax = height.max()
+    hmin, hmax = _relief(height)
     for q in prange(lights.shape[0] * n):
         i = q // n
         r = q % n
