@@ -64,13 +64,19 @@ def ref_broken(smap, y, x, cy, cx, wrap, causal):
     )
 
 
+#: The texels whose sources propose candidates, in the kernel's order (ties go to the
+#: first proposed): the 3x3 block in raster order, starting from the centre and wrapping.
+PROPOSERS = [divmod((j + 4) % 9, 3) for j in range(9)]
+PROPOSERS = [(a - 1, b - 1) for a, b in PROPOSERS]
+
+
 def ref_refine(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0):
     smap = smap.copy()
     ho, wo = smap.shape[:2]
     h, w, _ = feats.shape
     for y, x in pixels:
         cands = []
-        for dy, dx in [(0, 0)] + [(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b]:
+        for dy, dx in PROPOSERS:
             py, px = y + dy, x + dx
             if wrap:
                 py, px = py % ho, px % wo
@@ -178,6 +184,30 @@ def test_refine_pixels_matches_loops(rng, wrap, causal, penalty):
     changed = K.refine_pixels(got, feats, kcoh, pixels, 2, wrap, causal, penalty)
     np.testing.assert_array_equal(got, expect)
     assert changed > 0
+
+
+@pytest.mark.parametrize("wrap,causal", [(False, False), (True, False), (True, True)])
+def test_refine_pixels_pruning_keeps_the_choice_of_a_plain_scan(rng, wrap, causal):
+    # the kernel orders candidates by their penalty and prunes them with bounds from
+    # summaries of the features; the plain scan takes the first proposed of the
+    # cheapest. Small integer features make exact ties common (the first must still
+    # win) and 5 channels make the summary bound differ from the distance itself.
+    for _ in range(3):
+        feats = rng.integers(0, 3, (8, 9, 5)).astype(np.float32)
+        smap = np.stack([rng.integers(0, 8, (6, 7)), rng.integers(0, 9, (6, 7))], -1)
+        smap = smap.astype(np.int32)
+        smap[1:4, 2:6] = np.stack(np.indices((3, 4)), -1) + np.array([2, 3])
+        kcoh = rng.integers(0, 8 * 9, (8, 9, 3)).astype(np.int32)
+        pixels = np.argwhere(np.ones((6, 7), bool)).astype(np.int32)
+        expect = ref_refine(smap, feats, kcoh, pixels, 2, wrap, causal, 1.0)
+        got = smap.copy()
+        K.refine_pixels(got, feats, kcoh, pixels, 2, wrap, causal, 1.0)
+        np.testing.assert_array_equal(got, expect)
+    feats = rng.normal(size=(8, 9, 5)).astype(np.float32)
+    expect = ref_refine(smap, feats, kcoh, pixels, 2, wrap, causal, 0.5)
+    got = smap.copy()
+    K.refine_pixels(got, feats, kcoh, pixels, 2, wrap, causal, 0.5)
+    np.testing.assert_array_equal(got, expect)
 
 
 def test_coherence_penalty_changes_the_choice(rng):

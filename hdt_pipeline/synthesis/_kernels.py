@@ -171,13 +171,31 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, 
     h, w, nf = feats.shape
     kk = kcoh.shape[2]
     side = 2 * radius + 1
-    cand = np.empty((9 * (kk + 1), 2), np.int32)
+    # the candidates after the current source: (row, col, proposal number), by bound
+    cand = np.empty((9 * (kk + 1), 3), np.int32)
+    bound = np.empty(9 * (kk + 1), np.float64)
     # the compared neighbours of the current texel: offsets and their features,
     # gathered once per texel (the same for every candidate)
-    offs = np.empty((side * side, 2), np.int32)
+    offs = np.empty((side * side, 3), np.int32)
     near = np.empty((side * side, nf), np.float32)
+    # the exemplar as texel-major rows, and each compared neighbour's offset in them
+    # (an interior candidate's neighbour q is row ``cy * W + cx + qoff[q]``)
+    rows = feats.reshape(h * w, nf)
+    qoff = np.empty(side * side, np.int64)
+    # the k-coherence sets as (row, col), divided once rather than per candidate
+    krow = np.empty((h, w, kk), np.int32)
+    kcol = np.empty((h, w, kk), np.int32)
+    for i in range(h):
+        for j in range(w):
+            for m in range(kk):
+                krow[i, j, m] = kcoh[i, j, m] // w
+                kcol[i, j, m] = kcoh[i, j, m] % w
     # the 8 neighbours' sources (penalty) and whether each counts
     ring = np.empty((8, 4), np.int32)
+    # cheap lower bounds of the distances (:func:`_loses`): the summaries of the
+    # exemplar texels and of the compared neighbours' sources
+    summ = _summaries(rows)
+    nsum = np.empty((side * side, 3), np.float64)
     # candidate de-duplication: seen[flat exemplar index] == t when proposed for texel t
     seen = np.full(h * w, -1, np.int32)
     changed = 0
@@ -189,9 +207,28 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, 
                 continue
             if not causal:
                 dirty[y, x] = False
+        nn = _window(smap, feats, y, x, radius, wrap, causal, offs, near)
+        for q in range(nn):
+            qoff[q] = offs[q, 0] * w + offs[q, 1]
+        nr = 0
+        if penalty > 0.0:
+            nr = _ring(smap, y, x, wrap, causal, ring)
+        for q in range(nn):
+            for c in range(3):
+                nsum[q, c] = summ[offs[q, 2], c]
+        # the current source is the first candidate (the centre's own, m = -1): none
+        # beats a cost of 0 (ties keep the earlier), so a texel that continues all
+        # its neighbours exactly is done
+        by = smap[y, x, 0]
+        bx = smap[y, x, 1]
+        best = _cost(rows, h, w, near, offs, qoff, nn, ring, nr, penalty, by, bx, radius, np.inf)
+        if best == 0.0:
+            continue
+        seen[by * w + bx] = t
+        # the others, numbered in the order they are proposed, with their penalty (a
+        # lower bound of their cost); those already above the best cannot win
         n = 0
         for j in range(9):
-            # centre first so that it wins ties
             dy = (j + 4) % 9 // 3 - 1
             dx = (j + 4) % 9 % 3 - 1
             py, px, inside = _neighbour(smap, y + dy, x + dx, wrap)
@@ -204,47 +241,42 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, 
                     cy = ny - dy
                     cx = nx - dx
                 else:
-                    flat = kcoh[ny, nx, m]
-                    cy = flat // w - dy
-                    cx = flat % w - dx
-                if cy < 0 or cy >= h or cx < 0 or cx >= w:
+                    cy = krow[ny, nx, m] - dy
+                    cx = kcol[ny, nx, m] - dx
+                if cy < 0 or cy >= h or cx < 0 or cx >= w or seen[cy * w + cx] == t:
                     continue
-                if seen[cy * w + cx] != t:
-                    seen[cy * w + cx] = t
-                    cand[n, 0] = cy
-                    cand[n, 1] = cx
+                seen[cy * w + cx] = t
+                lb = penalty * _broken(ring, nr, cy, cx) if nr > 0 else 0.0
+                if lb <= best:
+                    # insertion by lower bound, stable: equal bounds keep their order
+                    i = n
+                    while i > 0 and bound[i - 1] > lb:
+                        cand[i] = cand[i - 1]
+                        bound[i] = bound[i - 1]
+                        i -= 1
+                    cand[i, 0] = cy
+                    cand[i, 1] = cx
+                    cand[i, 2] = n + 1
+                    bound[i] = lb
                     n += 1
-        nn = _window(smap, feats, y, x, radius, wrap, causal, offs, near)
-        nr = 0
-        if penalty > 0.0:
-            nr = _ring(smap, y, x, wrap, causal, ring)
-        best = np.inf
-        by = smap[y, x, 0]
-        bx = smap[y, x, 1]
+        # cheapest bound first so that the best drops early and prunes the rest;
+        # the winner is still the first proposed among the lowest costs: a
+        # candidate proposed before the current winner also wins a tie
+        bi = 0
         for i in range(n):
+            if bound[i] > best:
+                break
             cy = cand[i, 0]
             cx = cand[i, 1]
-            d = 0.0
-            if nr > 0:
-                d = penalty * _broken(ring, nr, cy, cx)
-            if d >= best:
+            limit = best if cand[i, 2] > bi else np.nextafter(best, np.inf)
+            if _loses(summ, nsum, offs, qoff, nn, h, w, cy, cx, radius, bound[i], limit):
                 continue
-            interior = cy >= radius and cy < h - radius and cx >= radius and cx < w - radius
-            for q in range(nn):
-                if interior:
-                    ey = cy + offs[q, 0]
-                    ex = cx + offs[q, 1]
-                else:
-                    ey = _clamp(cy + offs[q, 0], h - 1)
-                    ex = _clamp(cx + offs[q, 1], w - 1)
-                d += _sq_dist(near, q, feats, ey, ex)
-                # d only grows: once it reaches the best the candidate has lost
-                if d >= best:
-                    break
-            if d < best:
+            d = _cost(rows, h, w, near, offs, qoff, nn, ring, nr, penalty, cy, cx, radius, limit)
+            if d < limit:
                 best = d
-                by = cy
-                bx = cx
+                bi = cand[i, 2]
+                by = cand[i, 0]
+                bx = cand[i, 1]
         if by != smap[y, x, 0] or bx != smap[y, x, 1]:
             changed += 1
             smap[y, x, 0] = by
@@ -252,6 +284,98 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, 
             if dirty is not None:
                 _mark(dirty, y, x, radius, wrap)
     return changed
+
+
+@njit(cache=True)
+def _cost(rows, h, w, near, offs, qoff, nn, ring, nr, penalty, cy, cx, radius, best):
+    """Matching cost of exemplar texel (cy, cx) for the output texel :func:`_window` described.
+
+    ``penalty`` per neighbour of ``ring[:nr]`` it does not continue, plus the
+    squared feature distances to ``near[:nn]``, summed in their order; ``rows``
+    is the (h, w) exemplar as (h * w, K) float32 rows and ``qoff`` the flat
+    offsets of ``offs``. The sum stops once it reaches ``best`` (it only grows:
+    the candidate has lost), so the result is exact below ``best`` and some
+    value >= ``best`` otherwise.
+    """
+    d = 0.0
+    if nr > 0:
+        d = penalty * _broken(ring, nr, cy, cx)
+    if d >= best:
+        return d
+    interior = cy >= radius and cy < h - radius and cx >= radius and cx < w - radius
+    base = cy * w + cx
+    for q in range(nn):
+        if interior:
+            e = base + qoff[q]
+        else:
+            e = _clamp(cy + offs[q, 0], h - 1) * w + _clamp(cx + offs[q, 1], w - 1)
+        # the neighbour's own source: its term is exactly 0 and d stays as it is
+        if e == offs[q, 2]:
+            continue
+        d += _sq_dist(near, q, rows, e)
+        if d >= best:
+            break
+    return d
+
+
+#: Relative and absolute slack of :func:`_loses`: far above the rounding of the
+#: float32 distances (about 1e-6 relative), so a pruned candidate has truly lost.
+_SLACK_REL = 1e-4
+_SLACK_ABS = 1e-9
+
+
+@njit(cache=True)
+def _summaries(rows):
+    """Per exemplar texel: its first two features and the norm of the others.
+
+    Parameters
+    ----------
+    rows : (n, K) float32
+
+    Returns
+    -------
+    (n, 3) float64 : ``f[0], f[1], ||f[2:]||`` (0 for the features K lacks).
+    """
+    n, nf = rows.shape
+    out = np.zeros((n, 3), np.float64)
+    for e in range(n):
+        for c in range(min(nf, 2)):
+            out[e, c] = rows[e, c]
+        r = 0.0
+        for c in range(2, nf):
+            r += float(rows[e, c]) ** 2
+        out[e, 2] = np.sqrt(r)
+    return out
+
+
+@njit(cache=True)
+def _loses(summ, nsum, offs, qoff, nn, h, w, cy, cx, radius, start, limit):
+    """Whether candidate (cy, cx) certainly costs at least ``limit`` (:func:`_cost`).
+
+    A lower bound of each squared distance from the texels' summaries
+    (:func:`_summaries`): ``||a - b||^2 >= (a0 - b0)^2 + (a1 - b1)^2 +
+    (||a[2:]|| - ||b[2:]||)^2`` (reverse triangle inequality), added to ``start``
+    (the candidate's penalty). It prunes only with a slack far above rounding,
+    so skipping the exact cost never changes a choice.
+    """
+    interior = cy >= radius and cy < h - radius and cx >= radius and cx < w - radius
+    base = cy * w + cx
+    lb = start
+    reach = (limit + _SLACK_ABS) / (1.0 - _SLACK_REL)
+    for q in range(nn):
+        if interior:
+            e = base + qoff[q]
+        else:
+            e = _clamp(cy + offs[q, 0], h - 1) * w + _clamp(cx + offs[q, 1], w - 1)
+        if e == offs[q, 2]:
+            continue
+        a = nsum[q, 0] - summ[e, 0]
+        b = nsum[q, 1] - summ[e, 1]
+        r = nsum[q, 2] - summ[e, 2]
+        lb += a * a + b * b + r * r
+        if lb >= reach:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -265,11 +389,11 @@ def _mark(dirty, y, x, radius, wrap):
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def _sq_dist(near, q, feats, ey, ex):
-    """Squared distance of ``near[q]`` and ``feats[ey, ex]`` (float32, summed in any order)."""
+def _sq_dist(near, q, rows, e):
+    """Squared distance of ``near[q]`` and ``rows[e]`` (float32, summed in any order)."""
     acc = np.float32(0.0)
     for c in range(near.shape[1]):
-        diff = near[q, c] - feats[ey, ex, c]
+        diff = near[q, c] - rows[e, c]
         acc += diff * diff
     return acc
 
@@ -278,8 +402,9 @@ def _sq_dist(near, q, feats, ey, ex):
 def _window(smap, feats, y, x, radius, wrap, causal, offs, near):
     """The neighbours of output texel (y, x) that matching compares, in raster order.
 
-    Fills ``offs[:n]`` (int32 (dy, dx)) and ``near[:n]`` (float32, the features
-    of their current sources) and returns n: the ``(2 radius + 1)^2 - 1``
+    Fills ``offs[:n]`` (int32 (dy, dx, flat index ``row * W + col`` of their
+    current source)) and ``near[:n]`` (float32, the features of those sources)
+    and returns n: the ``(2 radius + 1)^2 - 1``
     neighbours, less those outside the tile (unless ``wrap``) and, when
     ``causal``, those at or after (y, x) in raster order once wrapped.
     """
@@ -308,6 +433,7 @@ def _window(smap, feats, y, x, radius, wrap, causal, offs, near):
             gx = smap[qy, qx, 1]
             offs[n, 0] = oy
             offs[n, 1] = ox
+            offs[n, 2] = gy * feats.shape[1] + gx
             for c in range(nf):
                 near[n, c] = feats[gy, gx, c]
             n += 1
