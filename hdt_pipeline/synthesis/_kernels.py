@@ -286,6 +286,18 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, 
     return changed
 
 
+@njit(cache=True, inline="always")
+def _compared(offs, qoff, q, cy, cx, h, w, interior):
+    """Flat index of the exemplar texel candidate (cy, cx) compares with neighbour q.
+
+    ``row * w + col`` of (cy, cx) + ``offs[q, :2]``, clamped into the (h, w)
+    exemplar unless the candidate is ``interior`` (at least radius from the border).
+    """
+    if interior:
+        return cy * w + cx + qoff[q]
+    return _clamp(cy + offs[q, 0], h - 1) * w + _clamp(cx + offs[q, 1], w - 1)
+
+
 @njit(cache=True)
 def _cost(rows, h, w, near, offs, qoff, nn, ring, nr, penalty, cy, cx, radius, best):
     """Matching cost of exemplar texel (cy, cx) for the output texel :func:`_window` described.
@@ -303,12 +315,8 @@ def _cost(rows, h, w, near, offs, qoff, nn, ring, nr, penalty, cy, cx, radius, b
     if d >= best:
         return d
     interior = cy >= radius and cy < h - radius and cx >= radius and cx < w - radius
-    base = cy * w + cx
     for q in range(nn):
-        if interior:
-            e = base + qoff[q]
-        else:
-            e = _clamp(cy + offs[q, 0], h - 1) * w + _clamp(cx + offs[q, 1], w - 1)
+        e = _compared(offs, qoff, q, cy, cx, h, w, interior)
         # the neighbour's own source: its term is exactly 0 and d stays as it is
         if e == offs[q, 2]:
             continue
@@ -359,14 +367,10 @@ def _loses(summ, nsum, offs, qoff, nn, h, w, cy, cx, radius, start, limit):
     so skipping the exact cost never changes a choice.
     """
     interior = cy >= radius and cy < h - radius and cx >= radius and cx < w - radius
-    base = cy * w + cx
     lb = start
     reach = (limit + _SLACK_ABS) / (1.0 - _SLACK_REL)
     for q in range(nn):
-        if interior:
-            e = base + qoff[q]
-        else:
-            e = _clamp(cy + offs[q, 0], h - 1) * w + _clamp(cx + offs[q, 1], w - 1)
+        e = _compared(offs, qoff, q, cy, cx, h, w, interior)
         if e == offs[q, 2]:
             continue
         a = nsum[q, 0] - summ[e, 0]
