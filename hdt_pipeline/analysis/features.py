@@ -192,7 +192,7 @@ def average_ranks(x: np.ndarray) -> np.ndarray:
     """(n,) float64 ranks 1..n of ``x`` (n,), ties given their mean rank.
 
     What ``scipy.stats.rankdata(x)`` gives; written here because importing
-    ``scipy.stats`` alone costs every ``hdt analyze`` about 0.7 s (#16).
+    ``scipy.stats`` alone costs every ``hdt analyze`` about 0.6 s of CPU (#16).
     """
     order = np.argsort(x, kind="stable")
     xs = x[order]
