@@ -169,7 +169,7 @@ def locate(vectors, vertices, simplices, transform, neighbors, hull_edges):
     n_blocks = (m + LOCATE_BLOCK - 1) // LOCATE_BLOCK
     for b in prange(n_blocks):
         bc = np.empty(3)
-        hint = 0
+        hint = np.int64(0)
         for q in range(b * LOCATE_BLOCK, min((b + 1) * LOCATE_BLOCK, m)):
             vx, vy = vectors[q, 0], vectors[q, 1]
             rho = np.sqrt(vx * vx + vy * vy)
@@ -391,6 +391,27 @@ def _same_taps(a_idx, a_w, b_idx, b_w, p, la, li):
     return True
 
 
+@njit(cache=True)
+def any_row(marks):
+    """(b, n) bool -> (n,) bool: whether any row marks each column (element loops:
+    an array ``|=`` would compile numba's broadcasting and shape-error code)."""
+    used = np.zeros(marks.shape[1], np.bool_)
+    for blk in range(marks.shape[0]):
+        for r in range(marks.shape[1]):
+            if marks[blk, r]:
+                used[r] = True
+    return used
+
+
+@njit(cache=True)
+def store_sum(out, p, acc):
+    """``out[p] = acc[:C]`` and then ``acc[:] = 0`` (C = ``out.shape[1]``), by elements."""
+    for c in range(out.shape[1]):
+        out[p, c] = acc[c]
+    for c in range(acc.shape[0]):
+        acc[c] = 0.0
+
+
 #: Pixels per independent block of ``used_rows`` (each block marks its own rows).
 USED_BLOCK = 16384
 
@@ -423,10 +444,7 @@ def used_rows(a_idx, a_w, b_idx, b_w, table, scale, n):
                     for b in range(kb):
                         if b_w[p, li, b] != 0.0:
                             marks[blk, row[b_idx[p, li, b]]] = True
-    used = np.zeros(n, np.bool_)
-    for blk in range(n_blocks):
-        used |= marks[blk]
-    return used
+    return any_row(marks)
 
 
 #: Pixels per block of :func:`shade` (each block has its own scratch of light taps).
@@ -541,10 +559,9 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
         b_wt = np.empty(kb)
         pair_row = np.empty(ka * kb, np.int64)  # the texel rows of one light's blend
         pair_w = np.empty(ka * kb)
-        acc = np.empty(3)  # the lights' sum at one pixel
+        acc = np.zeros(3)  # the lights' sum at one pixel
         for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
             corners = bilinear_corners(st, p, texels, smap)
-            acc[:] = 0.0
             for li in range(n_lights):
                 if not _lit(scale, p, li):
                     continue
@@ -555,7 +572,7 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
                         b_row[nb] = b_idx[p, li, b]
                         b_wt[nb] = b_w[p, li, b]
                         nb += 1
-                n = 0
+                n = np.int64(0)
                 for a in range(ka):
                     wa = a_w[p, la, a]
                     if wa == 0.0:
@@ -566,5 +583,5 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
                         pair_w[n] = wa * b_wt[j]
                         n += 1
                 add_light(acc, scale[p, li], blend_pairs(corners, pair_row, pair_w, n, n_ch))
-            out[p] = acc[:n_ch]
+            store_sum(out, p, acc)
     return out

@@ -28,10 +28,12 @@ from ._kernels import (
     _wrap,
     _wrap_phase,
     add_light,
+    any_row,
     bilinear_corners,
     blend_pairs,
     catmull_rom,
     phi_knots,
+    store_sum,
 )
 
 #: Condition taps of one query light: 16 light taps x 16 view taps.
@@ -205,10 +207,7 @@ def used_rows(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, n):
                         prev[li, e] = key[e]
                 if not same:
                     _mark_key(key, views, ring_rows, marks[blk])
-    used = np.zeros(n, np.bool_)
-    for blk in range(n_blocks):
-        used |= marks[blk]
-    return used
+    return any_row(marks)
 
 
 @njit(cache=True, parallel=True)
@@ -225,10 +224,9 @@ def shade(st, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, texels
     for blk in prange(n_blocks):
         pair_row = np.empty(PAIRS, np.int64)
         pair_w = np.empty(PAIRS)
-        acc = np.empty(3)  # the lights' sum at one pixel
+        acc = np.zeros(3)  # the lights' sum at one pixel
         for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
             corners = bilinear_corners(st, p, texels, smap)
-            acc[:] = 0.0
             for li in range(n_lights):
                 if not _lit(scale, p, li):
                     continue
@@ -245,5 +243,5 @@ def shade(st, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, texels
                     pair_w,
                 )
                 add_light(acc, scale[p, li], blend_pairs(corners, pair_row, pair_w, k, n_ch))
-            out[p] = acc[:n_ch]
+            store_sum(out, p, acc)
     return out

@@ -123,7 +123,7 @@ def broken_neighbours(smap, y, x, cy, cx, wrap, causal):
     int in [0, 8].
     """
     ring = np.empty((8, 4), np.int32)
-    return _broken(ring, _ring(smap, y, x, wrap, causal, ring), cy, cx)
+    return _broken(ring, _ring(smap, y, x, wrap, causal, ring), np.int64(cy), np.int64(cx))
 
 
 @njit(cache=True)
@@ -684,6 +684,7 @@ def nearest_patch_ssd(exemplar, queries, start):
     nx = w - p + 1
     out = np.empty(n, np.float64)
     for i in prange(n):
+        q = np.int64(i)  # one callee signature (a prange index is uint64 in the body)
         sy = min(max(start[i, 0], 0), ny - 1)
         sx = min(max(start[i, 1], 0), nx - 1)
         best = np.inf
@@ -697,7 +698,7 @@ def nearest_patch_ssd(exemplar, queries, start):
             acc = 0.0
             for r in range(p):
                 for c in range(p):
-                    acc += _patch_row_ssd(queries, i, r, c, exemplar, y + r, x + c)
+                    acc += _patch_row_ssd(queries, q, r, c, exemplar, y + r, x + c)
                 if acc >= best:
                     break
             if acc < best:
