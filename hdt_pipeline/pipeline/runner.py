@@ -29,6 +29,7 @@ from .. import __version__, atomic
 from ..errors import InputError
 from ..hashing import canonical_json, hash_file, hash_json
 from ..progress import ProgressFn
+from . import warmup
 from .config import STAGE_KINDS, STATE_FILE, VALIDATED_KEY, Plan, Stage
 
 
@@ -145,6 +146,7 @@ def run_plan(
     force: str | None = None,
     progress: ProgressFn | None = None,
     log: Callable[[str], None] | None = None,
+    warm_ahead: bool = True,
 ) -> dict[str, Any]:
     """Run the stages that need it.
 
@@ -152,6 +154,8 @@ def run_plan(
     ----------
     adapters : stage kind -> :class:`~hdt_pipeline.pipeline.stages.StageAdapter`
     force : a stage kind; that kind and everything after it in pipeline order rerun
+    warm_ahead : on a cold numba cache, compile the later stages' kernels in a
+        second process meanwhile (:mod:`hdt_pipeline.pipeline.warmup`)
 
     Returns
     -------
@@ -172,28 +176,31 @@ def run_plan(
         if plan.workdir.is_dir():
             atomic.write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
     result: dict[str, Any] = {"stages": {}, "skipped_materials": list(plan.skipped_materials)}
-    for s in plan.stages:
-        if s.key not in stale:
-            prev = state[s.key]
-            result["stages"][s.key] = {
-                "status": "cached",
-                "seconds": 0.0,
-                "seconds_when_ran": prev.get("seconds"),
-                "summary": prev.get("summary", {}),
-            }
+    kinds = [plan.stage(k).kind for k in stale] if warm_ahead else []
+    with warmup.ahead(kinds) as reached:
+        for s in plan.stages:
+            if s.key not in stale:
+                prev = state[s.key]
+                result["stages"][s.key] = {
+                    "status": "cached",
+                    "seconds": 0.0,
+                    "seconds_when_ran": prev.get("seconds"),
+                    "summary": prev.get("summary", {}),
+                }
+                if log:
+                    log(f"{s.key}: up to date")
+                continue
             if log:
-                log(f"{s.key}: up to date")
-            continue
-        if log:
-            log(f"{s.key}: running")
-        plan.workdir.mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        with _reported(plan, s, adapters[s.kind], building=False):
-            summary = adapters[s.kind].run(s, plan, params[s.key], progress)
-        seconds = time.perf_counter() - t0
-        state[s.key] = {"stamp": stamp[s.key], "summary": summary, "seconds": seconds}
-        atomic.write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
-        result["stages"][s.key] = {"status": "ran", "seconds": seconds, "summary": summary}
+                log(f"{s.key}: running")
+            reached(s.kind)
+            plan.workdir.mkdir(parents=True, exist_ok=True)
+            t0 = time.perf_counter()
+            with _reported(plan, s, adapters[s.kind], building=False):
+                summary = adapters[s.kind].run(s, plan, params[s.key], progress)
+            seconds = time.perf_counter() - t0
+            state[s.key] = {"stamp": stamp[s.key], "summary": summary, "seconds": seconds}
+            atomic.write_bytes(plan.workdir / STATE_FILE, canonical_json(state))
+            result["stages"][s.key] = {"status": "ran", "seconds": seconds, "summary": summary}
     result["seconds"] = time.perf_counter() - t_all
     result["ran"] = [k for k, v in result["stages"].items() if v["status"] == "ran"]
     result["cached"] = [k for k, v in result["stages"].items() if v["status"] == "cached"]

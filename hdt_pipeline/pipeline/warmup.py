@@ -1,0 +1,268 @@
+"""Compile the numba kernels of a run's later stages ahead, in a second process.
+
+On a cold numba cache (the first run after install) every ``cache=True`` kernel
+compiles on its first call, on one core. :func:`ahead` starts a helper process
+(``python -m hdt_pipeline.pipeline.warmup``) that compiles, by
+``dispatcher.compile(signature)``, the kernels the run's later stages will call,
+last stage first, while this process runs the first ones: when the run reaches
+such a stage its kernels load from the cache. numba writes each cache file
+atomically (a temporary file, then ``os.replace``), so a kernel is either in
+the cache whole or not at all.
+
+The kernels and signatures of each stage kind are those the demo pipeline
+compiles, recorded in ``hdt_pipeline/_data/jit_kernels.json`` by
+``python -m hdt_pipeline.pipeline.warmup --record FILE`` (one group per kernel
+module, under the first stage kind that calls it). The two processes never
+compile a kernel of the same module at once: numba updates a function's cache
+index by read, modify, write, and two processes adding different signatures
+of one function at the same moment can pair an index entry with the other's
+code. So the helper asks before each stage kind and compiles only kinds this
+process has not reached; when this process reaches the kind the helper is
+compiling, it ends the helper first (milliseconds: the helper's unfinished
+kernel is simply compiled here). This process never waits on the helper.
+
+A warm cache costs nothing: the index files are read (the stage modules are
+imported, as the run does anyway) and no process is started.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import json
+import os
+import subprocess
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .config import STAGE_KINDS
+
+#: the recorded kernels, per stage kind (see module docstring)
+MANIFEST = "jit_kernels.json"
+
+
+#: a manifest file to use instead of the packaged one (one :func:`record` wrote)
+MANIFEST_ENV = "HDT_JIT_KERNELS"
+
+
+def load_manifest() -> dict[str, list[dict]]:
+    """Stage kind -> ``[{"module", "functions": {name: [signature, ...]}}, ...]``."""
+    path = os.environ.get(MANIFEST_ENV)
+    if path:
+        text = Path(path).read_text()
+    else:
+        text = (resources.files("hdt_pipeline") / "_data" / MANIFEST).read_text()
+    return json.loads(text)["stages"]
+
+
+def encode_type(t: Any) -> list:
+    """A numba argument type as JSON: ``["array", dtype, ndim, layout, readonly]``,
+    ``["scalar", dtype]`` or ``["omitted", default]``."""
+    from numba.core import types
+
+    if isinstance(t, types.Array):
+        return ["array", str(t.dtype), t.ndim, t.layout, not t.mutable]
+    if isinstance(t, types.Omitted):
+        return ["omitted", t.value]
+    if isinstance(t, types.Boolean | types.Integer | types.Float | types.Complex):
+        return ["scalar", str(t)]
+    raise TypeError(f"no JSON form for the numba type {t!r}")
+
+
+def decode_type(spec: list) -> Any:
+    """The numba type of an :func:`encode_type` form."""
+    import numpy as np
+    from numba import from_dtype
+    from numba.core import types
+
+    kind, *rest = spec
+    if kind == "array":
+        dtype, ndim, layout, readonly = rest
+        return types.Array(from_dtype(np.dtype(dtype)), ndim, layout, readonly=readonly)
+    if kind == "omitted":
+        return types.Omitted(rest[0])
+    return from_dtype(np.dtype(rest[0]))
+
+
+def kernels(group: dict) -> Iterator[tuple[Any, tuple]]:
+    """``(dispatcher, argument types)`` of one manifest group (imports its module)."""
+    module = importlib.import_module(group["module"])
+    for name, signatures in group["functions"].items():
+        dispatcher = getattr(module, name)
+        for sig in signatures:
+            yield dispatcher, tuple(decode_type(t) for t in sig)
+
+
+def is_cached(dispatcher: Any, sig: tuple) -> bool:
+    """Whether numba's cache holds ``sig`` for ``dispatcher`` (reads its index, loads nothing)."""
+    cache = dispatcher._cache
+    key = cache._index_key(sig, dispatcher.targetctx.codegen())
+    return key in cache._cache_file._load_index()
+
+
+def _cold_kinds(kinds: list[str], manifest: dict) -> list[str]:
+    """The kinds among ``kinds`` with a recorded kernel missing from the cache."""
+    cold = []
+    for kind in kinds:
+        for group in manifest.get(kind, []):
+            if not all(is_cached(d, sig) for d, sig in kernels(group)):
+                cold.append(kind)
+                break
+    return cold
+
+
+class _Helper:
+    """This process's side of the helper: grants stage kinds, ends it when one is reached."""
+
+    def __init__(self, kinds: list[str]) -> None:
+        package_parent = str(Path(__file__).resolve().parents[2])
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_parent, env.get("PYTHONPATH")]))
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", __name__, *reversed(kinds)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env=env,
+        )
+        self._lock = threading.Lock()
+        self._reached = -1  # the highest stage index this process has started
+        self._granted: int | None = None  # the stage index the helper is compiling
+        self._answering = threading.Thread(target=self._answer, daemon=True)
+        self._answering.start()
+
+    def _answer(self) -> None:
+        for line in self._proc.stdout:
+            index = STAGE_KINDS.index(line.strip())
+            with self._lock:
+                grant = index > self._reached
+                self._granted = index if grant else None
+                with contextlib.suppress(OSError):
+                    self._proc.stdin.write("yes\n" if grant else "no\n")
+                    self._proc.stdin.flush()
+
+    def reached(self, kind: str) -> None:
+        """This process starts a stage of ``kind``: the helper must not be compiling it."""
+        with self._lock:
+            self._reached = max(self._reached, STAGE_KINDS.index(kind))
+            stop = self._granted is not None and self._granted <= self._reached
+            if stop:
+                # ended here, under the lock, so that it cannot write that kind's cache
+                # files once this process compiles them
+                self._proc.terminate()
+                self._proc.wait()
+        if stop:
+            self.close()
+
+    def close(self) -> None:
+        """End the helper (if it still runs) and release its pipes."""
+        if self._proc.poll() is None:
+            self._proc.terminate()
+        self._proc.wait()
+        self._answering.join()
+        self._proc.stdin.close()
+        self._proc.stdout.close()
+
+
+@contextlib.contextmanager
+def ahead(kinds: list[str]) -> Iterator[Callable[[str], None]]:
+    """Compile the kernels of ``kinds[1:]`` ahead while the caller runs the stages in order.
+
+    ``kinds`` are the kinds of the stages the caller will run, in order; the
+    context yields ``reached(kind)``, to call as each stage starts. Nothing is
+    started (and numba is not imported) when there is no later kind or the
+    cache already holds their kernels.
+    """
+    later = list(dict.fromkeys(k for k in kinds[1:] if k != kinds[0]))
+    cold = _cold_kinds(later, load_manifest()) if later else []
+    if not cold:
+        yield lambda kind: None
+        return
+    helper = _Helper(cold)
+    try:
+        yield helper.reached
+    finally:
+        helper.close()
+
+
+def _compile_ahead(kinds: list[str]) -> None:
+    """The helper process: compile each kind's kernels, after this process's owner allows it."""
+    with contextlib.suppress(OSError):
+        os.nice(10)  # the run's own stages come first
+    manifest = load_manifest()
+    for kind in kinds:
+        print(kind, flush=True)
+        if sys.stdin.readline().strip() != "yes":
+            return
+        for group in manifest.get(kind, []):
+            for dispatcher, sig in kernels(group):
+                dispatcher.compile(sig)
+
+
+def record(out: Path) -> dict:
+    """Run the demo pipeline on an empty numba cache and write the kernels each stage kind compiles.
+
+    Only the kernels called from Python are listed (their callees compile with
+    them); each module goes under the first stage kind that calls it.
+    """
+    import tempfile
+
+    if "numba" in sys.modules:
+        raise RuntimeError("record() must run before numba is imported (it empties the cache)")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")
+        from numba.core import event
+
+        from .config import load_pipeline
+        from .demo import DEMO_PIPELINE, examples_dir
+        from .runner import run_plan
+        from .stages import STAGE_ADAPTERS
+
+        current = {"kind": None, "depth": 0}
+        modules: dict[str, tuple[str, dict[str, list]]] = {}
+
+        class Listener(event.Listener):
+            def on_start(self, ev: event.Event) -> None:
+                current["depth"] += 1
+
+            def on_end(self, ev: event.Event) -> None:
+                current["depth"] -= 1
+                fn = ev.data["dispatcher"].py_func
+                if current["depth"] or not fn.__module__.startswith("hdt_pipeline."):
+                    return
+                functions = modules.setdefault(fn.__module__, (current["kind"], {}))[1]
+                sig = [encode_type(t) for t in ev.data["args"]]
+                if sig not in functions.setdefault(fn.__name__, []):
+                    functions[fn.__name__].append(sig)
+
+        def tracked(kind: str, run: Callable) -> Callable:
+            def wrapped(*args: Any) -> Any:
+                current["kind"] = kind
+                return run(*args)
+
+            return wrapped
+
+        adapters = {
+            k: type(a)(a.build, tracked(k, a.run), a.keys) for k, a in STAGE_ADAPTERS.items()
+        }
+        event.register("numba:compile", Listener())
+        plan = load_pipeline(examples_dir() / DEMO_PIPELINE, workdir=Path(tmp) / "demo")
+        run_plan(plan, adapters, warm_ahead=False)
+    stages: dict[str, list] = {k: [] for k in STAGE_KINDS}
+    for module, (kind, functions) in modules.items():
+        stages[kind].append({"module": module, "functions": functions})
+    doc = {"stages": {k: v for k, v in stages.items() if v}}
+    out.write_text(json.dumps(doc, indent=1) + "\n")
+    return doc
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--record"]:
+        record(Path(sys.argv[2]))
+    else:
+        _compile_ahead(sys.argv[1:])
