@@ -192,8 +192,6 @@ def ahead(kinds: list[str]) -> Iterator[Callable[[str], None]]:
 
 def _compile_ahead(kinds: list[str]) -> None:
     """The helper process: compile each kind's kernels, after this process's owner allows it."""
-    with contextlib.suppress(OSError):
-        os.nice(10)  # the run's own stages come first
     manifest = load_manifest()
     for kind in kinds:
         print(kind, flush=True)
