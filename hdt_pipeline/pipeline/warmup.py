@@ -192,6 +192,11 @@ def ahead(kinds: list[str]) -> Iterator[Callable[[str], None]]:
 
 def _compile_ahead(kinds: list[str]) -> None:
     """The helper process: compile each kind's kernels, after this process's owner allows it."""
+    # the lowest priority: on an otherwise idle machine the helper still gets the core the
+    # run's compiling leaves free, but never parks one of the run's own parallel threads
+    # (a parallel region waits at its barrier for its slowest thread)
+    with contextlib.suppress(OSError):
+        os.nice(19)
     manifest = load_manifest()
     for kind in kinds:
         print(kind, flush=True)
