@@ -11,14 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import thread_env
-from test_synthesis_remedy import blotches
+from scipy import ndimage
+from test_synthesis_remedy import JOB, blotches
 
 from hdt_pipeline.capture import store_from_texels
 from hdt_pipeline.errors import ParameterError, StoreError
 from hdt_pipeline.grids import grid
 from hdt_pipeline.schemas import validate
 from hdt_pipeline.store import check_store, open_store, read_group, write_group
-from hdt_pipeline.synthesis import SYNTHESIS_METHODS, SynthesisParams, synthesize
+from hdt_pipeline.synthesis import SYNTHESIS_METHODS, SynthesisParams, remedy, synthesize
 from hdt_pipeline.synthesis.features import normalise, principal_components
 from hdt_pipeline.synthesis.metrics import (
     coherent_regions,
@@ -426,3 +427,21 @@ def test_repetition_sees_verbatim_copies():
     rng = np.random.default_rng(1)
     noise = np.stack([rng.integers(0, 32, (40, 40)), rng.integers(0, 32, (40, 40))], -1)
     assert repetition(noise.astype(np.int32), (32, 32), wrap=False) == 0.0
+
+
+def test_the_synthesis_group_records_the_parameters_as_run(tmp_path):
+    """The reuse the remedy chose is in the group's params (the provenance keeps the
+    request); synthesizing again with those params gives the same map."""
+    rng = np.random.default_rng(1)
+    noise = ndimage.gaussian_filter(rng.normal(size=(2, 40, 40, 3)), (0, 2, 2, 0), mode="wrap")
+    store = make_store(tmp_path / "blotches.hdt", (1.0 + 0.3 * noise).astype(np.float32))
+    synthesize(store, SynthesisParams(method="quilt", seed=0, **JOB), name="auto")
+    arrays, attrs = read_group(store, "synthesis/auto")
+    assert attrs["provenance"]["params"]["reuse"] is None  # as asked
+    chosen = attrs["params"]["reuse"]
+    assert chosen in remedy.LADDER and attrs["params"]["jitter"] is True
+    fixed = SynthesisParams(**attrs["params"])
+    synthesize(store, fixed, name="fixed")
+    np.testing.assert_array_equal(
+        read_group(store, "synthesis/fixed")[0]["source_map"], arrays["source_map"]
+    )

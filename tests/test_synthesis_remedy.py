@@ -19,7 +19,7 @@ from hdt_pipeline.synthesis.remedy import (
     remedied,
 )
 from hdt_pipeline.synthesis.repetition import distinctive_blocks, visible_repetition
-from hdt_pipeline.synthesis.synthesize import synthesize_map
+from hdt_pipeline.synthesis.synthesize import run_method, synthesize_map
 
 SIZE = 40
 JOB = {"width": 80, "height": 80, "patch": 10, "overlap": 3}
@@ -84,3 +84,14 @@ def test_an_explicit_reuse_bypasses_the_rule():
     given = synthesize_map(feats, SynthesisParams(method="quilt", seed=0, reuse=0.0, **JOB))
     auto = synthesize_map(feats, SynthesisParams(method="quilt", seed=0, **JOB))
     assert not np.array_equal(given, auto)
+
+
+@pytest.mark.parametrize("method", ["quilt", "hybrid"])
+def test_the_chosen_reuse_is_reported_and_reproduces_the_map(method):
+    feats = blotches()
+    asked = SynthesisParams(method=method, seed=0, **JOB)
+    smap, as_run = run_method(feats, asked)
+    assert asked.reuse is None and as_run.reuse in LADDER and as_run.jitter
+    again, same = run_method(feats, as_run)
+    np.testing.assert_array_equal(again, smap)
+    assert same == as_run

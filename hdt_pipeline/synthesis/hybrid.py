@@ -22,7 +22,7 @@ from ..progress import ProgressFn, report
 from ._kernels import refine_pixels
 from .metrics import edge_continuity
 from .pixel import k_coherence
-from .quilt import place_patches
+from .quilt import patches_as_run
 
 if TYPE_CHECKING:
     from .params import SynthesisParams
@@ -51,9 +51,10 @@ def near_seams(smap: np.ndarray, radius: int, wrap: bool) -> np.ndarray:
 
 def hybrid(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
-) -> np.ndarray:
-    """Patch placement plus pixel re-synthesis of bad overlaps: (height, width, 2) int32."""
-    smap, over = place_patches(feats, params, progress)
+) -> tuple[np.ndarray, SynthesisParams]:
+    """Patch placement plus pixel re-synthesis of bad overlaps: (height, width, 2) int32,
+    and the parameters as run (:func:`~.quilt.patches_as_run`)."""
+    smap, over, as_run = patches_as_run(feats, params, progress)
     near = near_seams(smap, SEAM_BAND, params.tileable)
     marked = np.argwhere((over > params.threshold) & near).astype(np.int32)
     if marked.size:
@@ -61,4 +62,4 @@ def hybrid(
         for it in range(params.passes):
             refine_pixels(smap, feats, kcoh, marked, params.radius, params.tileable, False)
             report(progress, it + 1, params.passes, "re-synthesizing overlaps")
-    return smap
+    return smap, as_run

@@ -282,8 +282,9 @@ def random_start(level: Level, params: SynthesisParams) -> np.ndarray:
 
 def optimize(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
-) -> np.ndarray:
-    """Self-tuning texture optimization: (height, width, 2) int32 source map."""
+) -> tuple[np.ndarray, SynthesisParams]:
+    """Self-tuning texture optimization: (height, width, 2) int32 source map, and ``params``
+    (the start it chose, :func:`chosen_start`, follows from them)."""
     levels = _levels(feats, params)
     top = len(levels) - 1
     nnf = (quilted_start if chosen_start(feats, params) == "quilt" else random_start)(
@@ -313,4 +314,4 @@ def optimize(
             weight = (cost / unrelated + 1e-3) ** ((ROBUST_R - 2.0) / 2.0)
             done += 1
             report(progress, done, total, f"level {lvl}")
-    return nnf
+    return nnf, params

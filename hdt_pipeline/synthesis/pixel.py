@@ -140,8 +140,9 @@ def upsample(smap: np.ndarray, height: int, width: int, exemplar: tuple[int, int
 
 def pixel(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
-) -> np.ndarray:
-    """Multi-resolution k-coherent pixel synthesis: (height, width, 2) int32 source map."""
+) -> tuple[np.ndarray, SynthesisParams]:
+    """Multi-resolution k-coherent pixel synthesis: (height, width, 2) int32 source map,
+    and ``params`` (nothing is chosen automatically)."""
     rng = np.random.default_rng(params.seed)
     levels = pyramid(feats, params.levels)
     top = len(levels) - 1
@@ -170,4 +171,4 @@ def pixel(
                 smap, f, kcoh, order, params.radius, params.tileable, causal, penalty, dirty
             )
             report(progress, (top - lvl) * params.passes + it + 1, total, f"level {lvl}")
-    return smap
+    return smap, params

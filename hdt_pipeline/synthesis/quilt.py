@@ -162,11 +162,23 @@ def place_patches(
         squared feature distance between the patches that met there, halved
         (so ~1 for unrelated texels); 0 outside the overlaps.
     """
+    smap, over, _ = patches_as_run(feats, params, progress)
+    return smap, over
+
+
+def patches_as_run(
+    feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
+) -> tuple[np.ndarray, np.ndarray, SynthesisParams]:
+    """:func:`place_patches`, and the parameters as run: ``reuse`` and ``jitter`` as
+    :func:`~.remedy.remedied` chose them when ``reuse`` is None (running again with
+    these gives the same map), else ``params`` itself."""
     check_patch_fits(feats, params)
     if params.reuse is None:
-        smap, over, _ = remedied(feats, params, _place, progress)
-        return smap, over
-    return _place(feats, params, progress)
+        smap, over, reuse = remedied(feats, params, _place, progress)
+        as_run = dataclasses.replace(params, reuse=reuse, jitter=params.jitter or reuse > 0)
+        return smap, over, as_run
+    smap, over = _place(feats, params, progress)
+    return smap, over, params
 
 
 def _place(
@@ -217,6 +229,7 @@ def _place(
 
 def quilt(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
-) -> np.ndarray:
-    """Efros-Freeman quilting: (height, width, 2) int32 source map."""
-    return place_patches(feats, params, progress)[0]
+) -> tuple[np.ndarray, SynthesisParams]:
+    """Efros-Freeman quilting: (height, width, 2) int32 source map, and the parameters as run."""
+    smap, _, as_run = patches_as_run(feats, params, progress)
+    return smap, as_run

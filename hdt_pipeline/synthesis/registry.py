@@ -2,8 +2,9 @@
 
 Each method's ``run`` (imported on first use) takes
 ``(features (H, W, K) float32, params, progress)`` and returns the source map
-``(params.height, params.width, 2)`` int32 of (row, col) into the exemplar;
-:func:`~.synthesize.synthesize_map` dispatches on ``params.method``. Capability
+``(params.height, params.width, 2)`` int32 of (row, col) into the exemplar and the
+parameters as run (the automatic choices filled in, e.g. the ``reuse`` of
+:mod:`.remedy`); :func:`~.synthesize.run_method` dispatches on ``params.method``. Capability
 ``"patches"``: the method places patches (it uses ``patch`` and ``overlap``, and a
 tileable tile must hold ``patch + overlap``).
 """

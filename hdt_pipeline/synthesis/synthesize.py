@@ -2,7 +2,8 @@
 
 The group holds one array, ``source_map`` (Ho, Wo, 2) int32 of (row, col) into
 the exemplar (see :mod:`hdt_pipeline.tiles`), and attributes validated by
-``schemas/synthesis.schema.json``: the parameters, the quality metrics
+``schemas/synthesis.schema.json``: the parameters as run (the method's automatic
+choices filled in; the provenance keeps them as asked), the quality metrics
 (sampled or full, :mod:`.metrics`) and the provenance (hash of the analysis it
 was matched on); wall-clock timings go to the summary only, so the store stays
 byte-reproducible.
@@ -32,9 +33,9 @@ SCHEMA = "hdt.synthesis/1"
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
-def synthesize_map(
+def run_method(
     features: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
-) -> np.ndarray:
+) -> tuple[np.ndarray, SynthesisParams]:
     """Run the method ``params.method`` on raw analysis features.
 
     Parameters
@@ -44,10 +45,19 @@ def synthesize_map(
 
     Returns
     -------
-    (params.height, params.width, 2) int32 source map, every entry inside the exemplar.
+    source_map : (params.height, params.width, 2) int32, every entry inside the exemplar
+    as_run : the parameters with the method's automatic choices filled in (the
+        ``reuse`` and ``jitter`` of :mod:`.remedy`); running with them gives the same map
     """
     feats = normalise(features, params.max_features)
     return SYNTHESIS_METHODS.spec(params.method).run(feats, params, progress)
+
+
+def synthesize_map(
+    features: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
+) -> np.ndarray:
+    """:func:`run_method`'s source map alone: (params.height, params.width, 2) int32."""
+    return run_method(features, params, progress)[0]
 
 
 def synthesize(
@@ -81,22 +91,22 @@ def synthesize(
     store = open_store(store_path)
     features, analysis_hash = load_features(store.path, store.shape[:2])
     t0 = time.perf_counter()
-    smap = synthesize_map(features, params, progress)
+    smap, as_run = run_method(features, params, progress)
     t1 = time.perf_counter()
     if params.metrics == "sample":
         metrics = score(store, smap, params.tileable, params.metric_conditions, sample=True)
     else:
         metrics = score_blocks(store.path, smap, params.tileable, params.metric_conditions)
     t2 = time.perf_counter()
-    p = as_dict(params)
+    asked = as_dict(params)
     attrs = {
         "schema": SCHEMA,
-        "params": p,
+        "params": as_dict(as_run),
         "exemplar": {"height": store.shape[0], "width": store.shape[1]},
         "metrics": metrics,
         "provenance": {
             "stage": "synthesize",
-            "params": p,
+            "params": asked,
             "inputs": {
                 "analysis": analysis_hash,
                 "texels": hash_json(store.attrs.get("checksums", {})),
