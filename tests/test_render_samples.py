@@ -91,9 +91,12 @@ def test_batches_of_a_frame_read_each_condition_once_and_match_one_batch(minifie
     monkeypatch.setattr(
         shading, "read_conditions", lambda s, rows: reads.append(rows) or real(s, rows)
     )
-    monkeypatch.setattr(render_module, "BATCH_SAMPLES", SIZE * SIZE)  # a batch per offset
+    monkeypatch.setattr(render_module, "BATCH_SAMPLES", SIZE * SIZE)  # a quarter of the pixels
     batched, stats = render_scene(scene, store, params)
-    assert len(render_module._sample_batches([None] * 4, SIZE * SIZE)) == 4
+    pix = np.repeat(np.arange(SIZE * SIZE), 4)
+    parts = render_module._pixel_batches(pix, SIZE * SIZE, 4)
+    assert [p.stop - p.start for p in parts] == [SIZE * SIZE] * 4
+    assert len(reads) > 1  # a later batch read the conditions the first did not need
     rows = np.concatenate(reads)
     assert rows.size == np.unique(rows).size == stats["conditions_read"]
     np.testing.assert_array_equal(batched, whole)

@@ -169,7 +169,7 @@ def locate(vectors, vertices, simplices, transform, neighbors, hull_edges):
     n_blocks = (m + LOCATE_BLOCK - 1) // LOCATE_BLOCK
     for b in prange(n_blocks):
         bc = np.empty(3)
-        hint = 0
+        hint = np.int64(0)
         for q in range(b * LOCATE_BLOCK, min((b + 1) * LOCATE_BLOCK, m)):
             vx, vy = vectors[q, 0], vectors[q, 1]
             rho = np.sqrt(vx * vx + vy * vy)
@@ -434,10 +434,10 @@ SHADE_BLOCK = 256
 
 
 @njit(cache=True)
-def bilinear_corners(st, p, texels, smap):
-    """The four source texel blocks (k, C) around sample ``p`` of ``st`` (tile units,
-    wrapping) through the source map, and their bilinear weights: (t00, t01, t10, t11,
-    w00, w01, w10, w11)."""
+def bilinear_texels(st, p, smap):
+    """The exemplar texels of the four bilinear corners around sample ``p`` of ``st``
+    (tile units, wrapping) through the source map, and their weights: (y00, x00, y01,
+    x01, y10, x10, y11, x11, w00, w01, w10, w11)."""
     ho, wo = smap.shape[0], smap.shape[1]
     u = (st[p, 0] - np.floor(st[p, 0])) * wo - 0.5
     v = (1.0 - (st[p, 1] - np.floor(st[p, 1]))) * ho - 0.5
@@ -450,14 +450,35 @@ def bilinear_corners(st, p, texels, smap):
     ra = (int(r0) % ho + ho) % ho
     rb = (ra + 1) % ho
     return (
-        texels[smap[ra, ca, 0], smap[ra, ca, 1]],
-        texels[smap[ra, cb, 0], smap[ra, cb, 1]],
-        texels[smap[rb, ca, 0], smap[rb, ca, 1]],
-        texels[smap[rb, cb, 0], smap[rb, cb, 1]],
+        smap[ra, ca, 0],
+        smap[ra, ca, 1],
+        smap[ra, cb, 0],
+        smap[ra, cb, 1],
+        smap[rb, ca, 0],
+        smap[rb, ca, 1],
+        smap[rb, cb, 0],
+        smap[rb, cb, 1],
         (1.0 - fy) * (1.0 - fx),
         (1.0 - fy) * fx,
         fy * (1.0 - fx),
         fy * fx,
+    )
+
+
+@njit(cache=True)
+def bilinear_corners(st, p, texels, smap):
+    """The four source texel blocks (k, C) around sample ``p`` (:func:`bilinear_texels`)
+    and their bilinear weights: (t00, t01, t10, t11, w00, w01, w10, w11)."""
+    y00, x00, y01, x01, y10, x10, y11, x11, w00, w01, w10, w11 = bilinear_texels(st, p, smap)
+    return (
+        texels[y00, x00],
+        texels[y01, x01],
+        texels[y10, x10],
+        texels[y11, x11],
+        w00,
+        w01,
+        w10,
+        w11,
     )
 
 

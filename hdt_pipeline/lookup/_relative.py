@@ -27,9 +27,7 @@ from ._kernels import (
     _theta_taps,
     _wrap,
     _wrap_phase,
-    add_light,
-    bilinear_corners,
-    blend_pairs,
+    bilinear_texels,
     catmull_rom,
     phi_knots,
 )
@@ -211,39 +209,136 @@ def used_rows(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, n):
     return used
 
 
+@njit(cache=True)
+def _group_texels(st, s0, s1, smap, where, pos, bw):
+    """The distinct exemplar texels the bilinear corners of samples ``s0:s1`` read:
+    into ``pos`` (n, 2) their (y, x), ``where[s - s0, c]`` the one of corner ``c``
+    of sample ``s``, ``bw[s - s0, c]`` its bilinear weight; returns n."""
+    n = 0
+    ys = np.empty(4, np.int64)
+    xs = np.empty(4, np.int64)
+    for s in range(s0, s1):
+        q = s - s0
+        ys[0], xs[0], ys[1], xs[1], ys[2], xs[2], ys[3], xs[3], w0, w1, w2, w3 = bilinear_texels(
+            st, s, smap
+        )
+        bw[q, 0], bw[q, 1], bw[q, 2], bw[q, 3] = w0, w1, w2, w3
+        for c in range(4):
+            y, x = ys[c], xs[c]
+            at = n
+            for e in range(n):
+                if pos[e, 0] == y and pos[e, 1] == x:
+                    at = e
+                    break
+            if at == n:
+                pos[n, 0], pos[n, 1] = y, x
+                n += 1
+            where[q, c] = at
+    return n
+
+
+@njit(cache=True)
+def _blend_four(texels, pos, e, n_pos, pair_row, pair_w, k, n_ch, sums):
+    """``sums[e:e + 4]`` (C of 3 columns): the blend of texel rows ``pair_row[:k]``
+    with weights ``pair_w[:k]`` at distinct texels ``pos[e:e + 4]`` (fewer at the
+    end of the ``n_pos``), the four summed side by side (twelve independent sums)."""
+    t0 = texels[pos[e, 0], pos[e, 1]]
+    t1 = texels[pos[min(e + 1, n_pos - 1), 0], pos[min(e + 1, n_pos - 1), 1]]
+    t2 = texels[pos[min(e + 2, n_pos - 1), 0], pos[min(e + 2, n_pos - 1), 1]]
+    t3 = texels[pos[min(e + 3, n_pos - 1), 0], pos[min(e + 3, n_pos - 1), 1]]
+    s0 = s1 = s2 = s3 = 0.0
+    g0 = g1 = g2 = g3 = 0.0
+    b0 = b1 = b2 = b3 = 0.0
+    for i in range(k):
+        t = pair_row[i]
+        wk = pair_w[i]
+        s0 += wk * t0[t, 0]
+        s1 += wk * t1[t, 0]
+        s2 += wk * t2[t, 0]
+        s3 += wk * t3[t, 0]
+        if n_ch == 3:
+            g0 += wk * t0[t, 1]
+            g1 += wk * t1[t, 1]
+            g2 += wk * t2[t, 1]
+            g3 += wk * t3[t, 1]
+            b0 += wk * t0[t, 2]
+            b1 += wk * t1[t, 2]
+            b2 += wk * t2[t, 2]
+            b3 += wk * t3[t, 2]
+    found = ((s0, g0, b0), (s1, g1, b1), (s2, g2, b2), (s3, g3, b3))
+    for j in range(min(4, n_pos - e)):
+        for c in range(3):
+            sums[e + j, c] = found[j][c]
+
+
 @njit(cache=True, parallel=True)
-def shade(st, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, texels, smap):
+def shade(st, start, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, texels, smap):
     """:func:`._kernels.shade` of these taps: the lights' BTF values (m, C) float32.
 
-    ``ring_rows`` (:func:`pairs`) holds texel rows (those of the pairs :func:`used_rows`
-    marks), the other arguments as there and in :func:`pairs`.
+    The taps are those of groups of samples (G groups; the view parts (G,), (G, 4),
+    (G,), the light parts (G, L, 16)): the samples of group ``g`` are
+    ``start[g]:start[g + 1]`` ((G + 1,) int64, ascending) of ``st`` (m, 2) and
+    ``scale`` (m, L, C). A group's condition taps (:func:`pairs`) are listed once;
+    each distinct exemplar texel its samples' bilinear corners read is blended once
+    (the rows summed in the taps' order), then each sample blends its four corners,
+    clamps each light at 0, scales and adds: a group of one sample is the plain
+    per-sample estimate, bit for bit. ``ring_rows`` (:func:`pairs`) holds texel rows
+    (those of the pairs :func:`used_rows` marks).
     """
-    m, n_lights = l_idx.shape[0], l_idx.shape[1]
+    n_groups = start.shape[0] - 1
+    m, n_lights = st.shape[0], l_idx.shape[1]
     n_ch = texels.shape[3]
+    most = 1
+    for g in range(n_groups):
+        most = max(most, start[g + 1] - start[g])
     out = np.zeros((m, n_ch), np.float32)
-    n_blocks = (m + SHADE_BLOCK - 1) // SHADE_BLOCK
+    n_blocks = (n_groups + SHADE_BLOCK - 1) // SHADE_BLOCK
     for blk in prange(n_blocks):
         pair_row = np.empty(PAIRS, np.int64)
         pair_w = np.empty(PAIRS)
-        acc = np.empty(3)  # the lights' sum at one pixel
-        for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
-            corners = bilinear_corners(st, p, texels, smap)
-            acc[:] = 0.0
+        where = np.empty((most, 4), np.int64)
+        bw = np.empty((most, 4))
+        pos = np.empty((4 * most, 2), np.int64)
+        sums = np.empty((4 * most, 3))  # each distinct texel's blend of the rows
+        acc = np.empty((most, 3))  # the lights' sum at each sample
+        for g in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, n_groups)):
+            s0, s1 = start[g], start[g + 1]
+            n_pos = _group_texels(st, s0, s1, smap, where, pos, bw)
+            acc[: s1 - s0] = 0.0
             for li in range(n_lights):
-                if not _lit(scale, p, li):
+                lit = False
+                for s in range(s0, s1):
+                    lit = lit or _lit(scale, s, li)
+                if not lit:
                     continue
                 k = pairs(
-                    ring[p],
-                    tw[p],
-                    phi[p],
-                    l_idx[p, li],
-                    l_w[p, li],
-                    l_turn[p, li],
+                    ring[g],
+                    tw[g],
+                    phi[g],
+                    l_idx[g, li],
+                    l_w[g, li],
+                    l_turn[g, li],
                     views,
                     ring_rows,
                     pair_row,
                     pair_w,
                 )
-                add_light(acc, scale[p, li], blend_pairs(corners, pair_row, pair_w, k, n_ch))
-            out[p] = acc[:n_ch]
+                for e in range(0, n_pos, 4):
+                    _blend_four(texels, pos, e, n_pos, pair_row, pair_w, k, n_ch, sums)
+                for s in range(s0, s1):
+                    if not _lit(scale, s, li):
+                        continue
+                    q = s - s0
+                    a, b, c, d = where[q, 0], where[q, 1], where[q, 2], where[q, 3]
+                    for ch in range(n_ch):
+                        v = (
+                            bw[q, 0] * sums[a, ch]
+                            + bw[q, 1] * sums[b, ch]
+                            + bw[q, 2] * sums[c, ch]
+                            + bw[q, 3] * sums[d, ch]
+                        )
+                        acc[q, ch] += scale[s, li, ch] * max(v, 0.0)
+            for s in range(s0, s1):
+                for ch in range(n_ch):
+                    out[s, ch] = acc[s - s0, ch]
     return out

@@ -111,12 +111,15 @@ class Taps:
         """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C), all 0 = off)."""
         return _kernels.used_rows(self.a_idx, self.a_w, self.b_idx, self.b_w, self.table, scale, n)
 
-    def shade(self, st, row_of, scale, texels, smap) -> np.ndarray:
-        """The lights' blend (m, C) float32 (:func:`._kernels.shade`; ``row_of`` (n,)
-        int64 the texel row of each condition read)."""
-        return _kernels.shade(
-            st, self.a_idx, self.a_w, self.b_idx, self.b_w, row_of[self.table], scale, texels, smap
-        )
+    def shade(self, st, start, row_of, scale, texels, smap) -> np.ndarray:
+        """The lights' blend (m, C) float32 at samples ``st`` (m, 2), those of group ``g``
+        (``start[g]:start[g + 1]``, (G + 1,) int64) with its taps (:func:`._kernels.shade`;
+        ``row_of`` (n,) int64 the texel row of each condition read)."""
+        parts = (self.a_idx, self.a_w, self.b_idx, self.b_w)
+        if start.size - 1 != st.shape[0]:  # groups of several samples: their taps repeated
+            group = np.repeat(np.arange(start.size - 1), np.diff(start))
+            parts = tuple(np.ascontiguousarray(x[group]) for x in parts)
+        return _kernels.shade(st, *parts, row_of[self.table], scale, texels, smap)
 
     def expand(self) -> tuple[np.ndarray, np.ndarray]:
         """Condition taps idx (m, L, Ka * Kb) int64 and weights (m, L, Ka * Kb), a-major."""

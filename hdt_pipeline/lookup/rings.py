@@ -202,11 +202,12 @@ class RelativeTaps:
         """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C))."""
         return _relative.used_rows(*self._parts(), self._ring_rows(self.table), scale, n)
 
-    def shade(self, st, row_of, scale, texels, smap) -> np.ndarray:
-        """The lights' blend (m, C) float32 (:func:`._relative.shade`; ``row_of`` (n,)
-        int64 the texel row of each condition read)."""
+    def shade(self, st, start, row_of, scale, texels, smap) -> np.ndarray:
+        """The lights' blend (m, C) float32 at samples ``st`` (m, 2) of these taps' groups
+        ``start`` (G + 1,) (:func:`._relative.shade`; ``row_of`` (n,) int64 the texel row
+        of each condition read)."""
         return _relative.shade(
-            st, *self._parts(), self._ring_rows(row_of[self.table]), scale, texels, smap
+            st, start, *self._parts(), self._ring_rows(row_of[self.table]), scale, texels, smap
         )
 
 

@@ -161,6 +161,58 @@ class Texels:
         return row_of
 
 
+#: The samples of one pixel share its angular taps when each of their view and light
+#: directions is within this angle (radians) of the pixel's mean direction.
+SHARE_ANGLE = float(np.radians(0.25))
+
+
+def shared_directions(
+    view: np.ndarray, light: np.ndarray, start: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The directions the samples of each group share (one pixel's samples, say).
+
+    A group of several samples takes the normalised mean of their view directions
+    and of each light's, if every sample's direction is within :data:`SHARE_ANGLE`
+    of it; otherwise each of its samples is a group of its own. A group of one
+    sample keeps that sample's directions as they are (bit for bit).
+
+    Parameters
+    ----------
+    view : (m, 3), light : (m, L, 3) float64 unit local vectors of the samples
+    start : (G + 1,) int64 ascending, the samples of group g are ``start[g]:start[g + 1]``
+
+    Returns
+    -------
+    start : (G' + 1,) int64 the groups after splitting; view : (G', 3), light : (G', L, 3)
+    """
+    m = view.shape[0]
+    first = start[:-1]
+    size = np.diff(start)
+    if np.all(size == 1):
+        return start, view, light
+
+    def mean_unit(x: np.ndarray) -> np.ndarray:
+        total = np.add.reduceat(x, first, axis=0)
+        norm = np.sqrt(np.sum(total * total, axis=-1, keepdims=True))
+        return total / np.maximum(norm, 1e-300)
+
+    v_mean, l_mean = mean_unit(view), mean_unit(light)
+    group = np.repeat(np.arange(first.size), size)
+    cos_limit = np.cos(SHARE_ANGLE)
+    close = np.sum(view * v_mean[group], axis=-1) >= cos_limit
+    close &= np.all(np.sum(light * l_mean[group], axis=-1) >= cos_limit, axis=-1)
+    keep = np.logical_and.reduceat(close, first) & (size > 1)  # groups that share
+    opens = np.ones(m, bool)  # samples that open a group
+    opens[keep[group] & (np.arange(m) != first[group])] = False
+    new_first = np.flatnonzero(opens)
+    owner = group[new_first]
+    shared = keep[owner]
+    g_view, g_light = view[new_first], light[new_first]
+    g_view[shared] = v_mean[owner[shared]]
+    g_light[shared] = l_mean[owner[shared]]
+    return np.append(new_first, m).astype(np.int64), g_view, g_light
+
+
 def evaluate_rows(
     store: Store,
     smap: np.ndarray,
@@ -170,6 +222,7 @@ def evaluate_rows(
     light: np.ndarray,
     scale: np.ndarray,
     texels: Texels | None = None,
+    start: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """BTF values of queries, reading only the conditions they use.
 
@@ -182,19 +235,26 @@ def evaluate_rows(
         query light's cosine is applied here
     texels : the conditions already read for this frame (:class:`Texels`, extended
         here); None reads those of this call only
+    start : (G + 1,) int64 groups of queries that may share their condition taps
+        (the samples of a pixel, :func:`shared_directions`); None: every query alone
 
     Returns
     -------
     values : (m, C) float32; used : (k,) int64 the condition rows read, ascending
     """
-    taps = method.factored(view, light)
+    m = st.shape[0]
+    start = np.arange(m + 1, dtype=np.int64) if start is None else start
+    start, g_view, g_light = shared_directions(view, light, start)
+    taps = method.factored(g_view, g_light)
     # the exact cosine of each query light (its local z), the taps' own divided out
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
-    used = np.flatnonzero(taps.used_rows(scale, store.n))
+    lit = scale if start.size == m + 1 else np.add.reduceat(np.abs(scale), start[:-1], axis=0)
+    used = np.flatnonzero(taps.used_rows(lit, store.n))
     texels = Texels(store) if texels is None else texels
     row_of = texels.rows_for(used)
     values = taps.shade(
         np.ascontiguousarray(st, dtype=np.float64),
+        start,
         row_of,  # the texel row of every condition (those of unread rows: unused)
         scale,
         texels.texels,

@@ -33,6 +33,7 @@ the terminator fades over one triangle as per-vertex shading does.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from pathlib import Path
@@ -69,20 +70,26 @@ def working_colorspace(scene: Scene, store: Store) -> str:
     return working
 
 
-#: Most samples shaded in one lookup (bounds the taps' memory: ~0.5 KiB a sample for cubic).
+#: Most samples shaded in one lookup (bounds the taps' memory).
 BATCH_SAMPLES = 2**20
 
 
-def _sample_batches(offsets: list, n_pixels: int) -> list[list]:
-    """The sub-pixel offsets grouped so that a group shades at most BATCH_SAMPLES samples."""
-    per = max(1, BATCH_SAMPLES // max(n_pixels, 1))
-    return [offsets[i : i + per] for i in range(0, len(offsets), per)]
+def _pixel_batches(pix: np.ndarray, n_pixels: int, samples: int) -> list[slice]:
+    """Slices of the pixel-sorted samples ``pix`` (m,) of whole pixels, each of at most
+    BATCH_SAMPLES samples (or one pixel's)."""
+    per = max(1, BATCH_SAMPLES // samples)
+    cuts = np.append(np.searchsorted(pix, np.arange(0, n_pixels, per)), pix.size)
+    return [slice(int(a), int(b)) for a, b in itertools.pairwise(cuts) if b > a]
 
 
 def render_scene(
     scene: Scene, store: Store, params: RenderParams, progress: ProgressFn | None = None
 ) -> tuple[np.ndarray, dict]:
     """Render a scene already read.
+
+    The samples of a pixel share its condition taps when their directions agree
+    (:func:`hdt_pipeline.lookup.shading.shared_directions`); with one sample a pixel
+    every sample is its own, as in the bake.
 
     Returns
     -------
@@ -111,43 +118,46 @@ def render_scene(
         ((i + 0.5) / side - 0.5, (j + 0.5) / side - 0.5) for j in range(side) for i in range(side)
     ]
     n_pixels = params.height * params.width
-    batches = _sample_batches(offsets, n_pixels)
+    pix, face, bary = [], [], []
+    for off in offsets:
+        frame = rasterize(scene.points, scene.camera, params.width, params.height, scene.cull, off)
+        covered = np.flatnonzero(frame.covered)
+        pix.append(covered)
+        face.append(frame.face.ravel()[covered])
+        bary.append(frame.bary.reshape(-1, 3)[covered])
+    order = np.argsort(np.concatenate(pix), kind="stable")  # pixel-major, offsets in order
+    pix, face, bary = (np.concatenate(x)[order] for x in (pix, face, bary))
+    lap("raster", 2)
     image = np.zeros((n_pixels, 4), np.float64)
     used = np.zeros(store.n, bool)
-    covered_any = np.zeros(n_pixels, bool)
     texels = Texels(store)  # read once for every batch
-    for done, batch in enumerate(batches):
-        pix, face, bary = [], [], []
-        for off in batch:
-            frame = rasterize(
-                scene.points, scene.camera, params.width, params.height, scene.cull, off
-            )
-            covered = np.flatnonzero(frame.covered)
-            pix.append(covered)
-            face.append(frame.face.ravel()[covered])
-            bary.append(frame.bary.reshape(-1, 3)[covered])
-        parts = pix
-        pix, face, bary = (np.concatenate(x) for x in (pix, face, bary))
-        lap("raster", 2)
-        shading = shading_inputs(scene, face, bary, params.angles, channels)
+    for part in _pixel_batches(pix, n_pixels, len(offsets)):
+        p = pix[part]
+        first = np.flatnonzero(np.diff(p, prepend=-1))  # the pixels' first samples
+        shading = shading_inputs(scene, face[part], bary[part], params.angles, channels)
         lap("angles", 3)
         values, rows = evaluate_rows(
-            store, smap, method, shading.st, shading.view, shading.light, shading.scale, texels
+            store,
+            smap,
+            method,
+            shading.st,
+            shading.view,
+            shading.light,
+            shading.scale,
+            texels,
+            np.append(first, p.size).astype(np.int64),
         )
         used[rows] = True
         lap("lookup", 4)
         rgb = values if channels == 3 else np.repeat(values, 3, axis=1)
-        start = 0
-        for covered in parts:  # a pixel once per pass: plain fancy-index adds
-            stop = start + covered.size
-            image[covered, :3] += rgb[start:stop]
-            image[covered, 3] += 1.0
-            start = stop
-        covered_any[pix] = True
-        lap("compose", 5 if done == len(batches) - 1 else 4)
+        # a pixel's samples summed in offset order
+        image[p[first], :3] += np.add.reduceat(rgb.astype(np.float64), first, axis=0)
+        image[p[first], 3] += np.diff(np.append(first, p.size))
+        lap("compose", 4)
+    report(progress, 5, 5, "compose")
     image = (image / len(offsets)).astype(np.float32)
     stats = {
-        "pixels_covered": int(covered_any.sum()),
+        "pixels_covered": int(np.count_nonzero(np.diff(pix)) + min(pix.size, 1)),
         "samples": params.samples,
         "conditions_read": int(used.sum()),
         "conditions_total": store.n,
