@@ -589,3 +589,65 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
                 add_light(acc, scale[p, li], blend_pairs(corners, pair_row, pair_w, n, n_ch))
             out[p] = acc[:n_ch]
     return out
+
+
+@njit(cache=True)
+def _mean_direction(vectors, s0, s1, out):
+    """The normalised sum of unit vectors ``vectors[s0:s1]`` (m, 3) into ``out`` (3,);
+    False when they cancel out."""
+    x = y = z = 0.0
+    for s in range(s0, s1):
+        x += vectors[s, 0]
+        y += vectors[s, 1]
+        z += vectors[s, 2]
+    n = np.sqrt(x * x + y * y + z * z)
+    if n == 0.0:
+        return False
+    out[0], out[1], out[2] = x / n, y / n, z / n
+    return True
+
+
+@njit(cache=True)
+def _all_near(vectors, s0, s1, mean, cos_limit):
+    """Every one of ``vectors[s0:s1]`` has a cosine of at least ``cos_limit`` with ``mean``."""
+    for s in range(s0, s1):
+        if vectors[s, 0] * mean[0] + vectors[s, 1] * mean[1] + vectors[s, 2] * mean[2] < cos_limit:
+            return False
+    return True
+
+
+@njit(cache=True)
+def share_directions(view, lights, start, cos_limit):
+    """The directions the samples of each group share (:func:`..shading.shared_directions`).
+
+    Parameters
+    ----------
+    view : (m, 3) float64 unit vectors; lights : (L, m, 3) float64 unit vectors, a light a slab
+    start : (G + 1,) int64 ascending group bounds; cos_limit : float
+
+    Returns
+    -------
+    start : (G' + 1,) int64; view : (G', 3); lights : (L, G', 3) float64
+    """
+    n_lights, m = lights.shape[0], view.shape[0]
+    bounds = np.empty(m + 1, np.int64)
+    g_view = np.empty((m, 3))
+    g_lights = np.empty((n_lights, m, 3))
+    mean = np.empty((n_lights + 1, 3))
+    n = 0
+    for g in range(start.shape[0] - 1):
+        s0, s1 = start[g], start[g + 1]
+        share = s1 - s0 > 1 and _mean_direction(view, s0, s1, mean[0])
+        share = share and _all_near(view, s0, s1, mean[0], cos_limit)
+        for li in range(n_lights):
+            share = share and _mean_direction(lights[li], s0, s1, mean[li + 1])
+            share = share and _all_near(lights[li], s0, s1, mean[li + 1], cos_limit)
+        for s in range(s0, s0 + 1 if share else s1):
+            bounds[n] = s
+            for c in range(3):
+                g_view[n, c] = mean[0, c] if share else view[s, c]
+                for li in range(n_lights):
+                    g_lights[li, n, c] = mean[li + 1, c] if share else lights[li, s, c]
+            n += 1
+    bounds[n] = m
+    return bounds[: n + 1].copy(), g_view[:n].copy(), g_lights[:, :n].copy()

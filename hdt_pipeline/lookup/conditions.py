@@ -37,15 +37,18 @@ pair of its directions. A single view (light-only store) counts as weight 1.
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, to_vector
 from . import _kernels
 from .registry import IDW_K, IDW_POWER, INTERPOLATIONS
 from .triangulation import DirectionTriangulation
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 #: Distance below which a query is on a stored condition (radians-ish, chord units).
 EXACT_DISTANCE = 1e-9
@@ -153,6 +156,8 @@ class KNearest:
 
     @classmethod
     def build(cls, grid: Grid, k: int, power: float) -> KNearest:
+        from scipy.spatial import cKDTree  # here: cubic renders need no scipy.spatial
+
         return cls(cKDTree(_condition_vectors(grid.conditions)), min(k, grid.n), power)
 
     def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -163,7 +163,7 @@ class Texels:
 
 #: The samples of one pixel share its angular taps when each of their view and light
 #: directions is within this angle (radians) of the pixel's mean direction.
-SHARE_ANGLE = float(np.radians(0.25))
+SHARE_ANGLE = float(np.radians(0.5))
 
 
 def shared_directions(
@@ -185,32 +185,15 @@ def shared_directions(
     -------
     start : (G' + 1,) int64 the groups after splitting; view : (G', 3), light : (G', L, 3)
     """
-    m = view.shape[0]
-    first = start[:-1]
-    size = np.diff(start)
-    if np.all(size == 1):
+    if start.size == view.shape[0] + 1:  # every sample alone
         return start, view, light
-
-    def mean_unit(x: np.ndarray) -> np.ndarray:
-        total = np.add.reduceat(x, first, axis=0)
-        norm = np.sqrt(np.sum(total * total, axis=-1, keepdims=True))
-        return total / np.maximum(norm, 1e-300)
-
-    v_mean, l_mean = mean_unit(view), mean_unit(light)
-    group = np.repeat(np.arange(first.size), size)
-    cos_limit = np.cos(SHARE_ANGLE)
-    close = np.sum(view * v_mean[group], axis=-1) >= cos_limit
-    close &= np.all(np.sum(light * l_mean[group], axis=-1) >= cos_limit, axis=-1)
-    keep = np.logical_and.reduceat(close, first) & (size > 1)  # groups that share
-    opens = np.ones(m, bool)  # samples that open a group
-    opens[keep[group] & (np.arange(m) != first[group])] = False
-    new_first = np.flatnonzero(opens)
-    owner = group[new_first]
-    shared = keep[owner]
-    g_view, g_light = view[new_first], light[new_first]
-    g_view[shared] = v_mean[owner[shared]]
-    g_light[shared] = l_mean[owner[shared]]
-    return np.append(new_first, m).astype(np.int64), g_view, g_light
+    bounds, g_view, g_lights = _kernels.share_directions(
+        np.ascontiguousarray(view, dtype=np.float64),
+        np.ascontiguousarray(np.moveaxis(light, 1, 0), dtype=np.float64),
+        np.ascontiguousarray(start, dtype=np.int64),
+        float(np.cos(SHARE_ANGLE)),
+    )
+    return bounds, g_view, np.ascontiguousarray(np.moveaxis(g_lights, 0, 1))
 
 
 def evaluate_rows(

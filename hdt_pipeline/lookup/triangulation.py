@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError
 
 from ..errors import ParameterError
 from ..grids import ANGLE_DECIMALS_DEG, polar_plane
@@ -162,6 +161,8 @@ class DirectionTriangulation:
     @classmethod
     def build(cls, dirs: np.ndarray, what: str) -> DirectionTriangulation:
         """Over ``dirs`` (n, 2) theta, phi radians; ``what`` names them in errors."""
+        from scipy.spatial import Delaunay, QhullError  # here: only barycentric builds one
+
         xy = np.ascontiguousarray(polar_plane(dirs[:, 0], dirs[:, 1]))
         if xy.shape[0] == 1:
             z = np.zeros((0, 3), np.int32)

@@ -118,15 +118,18 @@ def render_scene(
         ((i + 0.5) / side - 0.5, (j + 0.5) / side - 0.5) for j in range(side) for i in range(side)
     ]
     n_pixels = params.height * params.width
-    pix, face, bary = [], [], []
-    for off in offsets:
-        frame = rasterize(scene.points, scene.camera, params.width, params.height, scene.cull, off)
-        covered = np.flatnonzero(frame.covered)
-        pix.append(covered)
-        face.append(frame.face.ravel()[covered])
-        bary.append(frame.bary.reshape(-1, 3)[covered])
-    order = np.argsort(np.concatenate(pix), kind="stable")  # pixel-major, offsets in order
-    pix, face, bary = (np.concatenate(x)[order] for x in (pix, face, bary))
+    frames = [
+        rasterize(scene.points, scene.camera, params.width, params.height, scene.cull, off)
+        for off in offsets
+    ]
+    faces = np.stack([f.face.ravel() for f in frames])  # (N, H * W)
+    pix, sub = np.nonzero(faces.T >= 0)  # pixel-major, each pixel's offsets in order
+    face = faces[sub, pix]
+    bary = np.empty((pix.size, 3))
+    for k, f in enumerate(frames):
+        mine = sub == k
+        bary[mine] = f.bary.reshape(-1, 3)[pix[mine]]
+    del frames, faces
     lap("raster", 2)
     image = np.zeros((n_pixels, 4), np.float64)
     used = np.zeros(store.n, bool)
