@@ -8,11 +8,13 @@ Steps (each timed in the summary):
    barycentrics per sample; ``samples`` N = s x s per pixel, one at the centre of
    each of s x s equal sub-squares (stratified), the frame rasterized once per
    sub-pixel offset;
-3. per visible pixel: texture coordinates and the BTF angles of the view and of
-   every light, either interpolated from the asset's per-vertex angle primvars
-   (``angles="vertex"``, the paper's way) or computed from the interpolated
-   position, normal and tangent (``angles="pixel"``);
-4. condition taps and weights (:mod:`hdt_pipeline.lookup.conditions`);
+3. per covered sample (ordered pixel by pixel): texture coordinates and the BTF
+   angles of the view and of every light, either interpolated from the asset's
+   per-vertex angle primvars (``angles="vertex"``, the paper's way) or computed
+   from the interpolated position, normal and tangent (``angles="pixel"``);
+4. condition taps and weights (:mod:`hdt_pipeline.lookup.conditions`), one set a
+   pixel when its samples' directions agree within
+   :data:`hdt_pipeline.lookup.shading.SHARE_ANGLE` (``docs/interpolation.md``);
 5. read *only* the conditions some pixel uses (``conditions_read`` of
    ``conditions_total`` in the summary);
 6. gather: each tap's texel through the synthesis source map, the tile
