@@ -129,7 +129,7 @@ def evaluate(
 class Texels:
     """The conditions read so far for one frame, gained and texel-major, kept across lookups.
 
-    A frame's sample batches (sub-pixel offsets) use nearly the same conditions:
+    A frame's sample batches (ranges of pixels) use nearly the same conditions:
     each is read from the store and rearranged once, the first time a batch
     needs it. The row order of :attr:`texels` is the order rows were first
     needed; the shading kernel addresses rows through :meth:`rows_for`, so the
@@ -161,6 +161,41 @@ class Texels:
         return row_of
 
 
+#: The samples of one pixel share its angular taps when each of their view and light
+#: directions is within this angle (radians) of the pixel's mean direction.
+SHARE_ANGLE = float(np.radians(0.5))
+
+
+def shared_directions(
+    view: np.ndarray, light: np.ndarray, start: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The directions the samples of each group share (one pixel's samples, say).
+
+    A group of several samples takes the normalised mean of their view directions
+    and of each light's, if every sample's direction is within :data:`SHARE_ANGLE`
+    of it; otherwise each of its samples is a group of its own. A group of one
+    sample keeps that sample's directions as they are (bit for bit).
+
+    Parameters
+    ----------
+    view : (m, 3), light : (m, L, 3) float64 unit local vectors of the samples
+    start : (G + 1,) int64 ascending, the samples of group g are ``start[g]:start[g + 1]``
+
+    Returns
+    -------
+    start : (G' + 1,) int64 the groups after splitting; view : (G', 3), light : (G', L, 3)
+    """
+    if start.size == view.shape[0] + 1:  # every sample alone
+        return start, view, light
+    bounds, g_view, g_lights = _kernels.share_directions(
+        np.ascontiguousarray(view, dtype=np.float64),
+        np.ascontiguousarray(np.moveaxis(light, 1, 0), dtype=np.float64),
+        np.ascontiguousarray(start, dtype=np.int64),
+        float(np.cos(SHARE_ANGLE)),
+    )
+    return bounds, g_view, np.ascontiguousarray(np.moveaxis(g_lights, 0, 1))
+
+
 def evaluate_rows(
     store: Store,
     smap: np.ndarray,
@@ -170,6 +205,7 @@ def evaluate_rows(
     light: np.ndarray,
     scale: np.ndarray,
     texels: Texels | None = None,
+    start: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """BTF values of queries, reading only the conditions they use.
 
@@ -182,19 +218,26 @@ def evaluate_rows(
         query light's cosine is applied here
     texels : the conditions already read for this frame (:class:`Texels`, extended
         here); None reads those of this call only
+    start : (G + 1,) int64 groups of queries that may share their condition taps
+        (the samples of a pixel, :func:`shared_directions`); None: every query alone
 
     Returns
     -------
     values : (m, C) float32; used : (k,) int64 the condition rows read, ascending
     """
-    taps = method.factored(view, light)
+    m = st.shape[0]
+    start = np.arange(m + 1, dtype=np.int64) if start is None else start
+    start, g_view, g_light = shared_directions(view, light, start)
+    taps = method.factored(g_view, g_light)
     # the exact cosine of each query light (its local z), the taps' own divided out
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
-    used = np.flatnonzero(taps.used_rows(scale, store.n))
+    lit = scale if start.size == m + 1 else np.add.reduceat(np.abs(scale), start[:-1], axis=0)
+    used = np.flatnonzero(taps.used_rows(lit, store.n))
     texels = Texels(store) if texels is None else texels
     row_of = texels.rows_for(used)
     values = taps.shade(
         np.ascontiguousarray(st, dtype=np.float64),
+        start,
         row_of,  # the texel row of every condition (those of unread rows: unused)
         scale,
         texels.texels,
