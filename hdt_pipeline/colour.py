@@ -60,6 +60,7 @@ def canonical_colorspace(name: str, config: str = DEFAULT_CONFIG, where: str | N
     return cs.getName()
 
 
+@cache
 def interop_id(name: str, config: str = DEFAULT_CONFIG) -> str:
     """The colour space's interop ID (e.g. ``lin_ap1_scene``), or "" if it has none."""
     cs = load_config(config).getColorSpace(name)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import OpenImageIO as oiio
 import pytest
 
 from hdt_pipeline import colour, colour_names, images
@@ -54,6 +55,8 @@ def test_exr_capture_files_manifest_and_oracle(tmp_path):
         path = out / doc["images"][k]["file"]
         info = images.read_info(path)
         assert info.dtype == "half"
+        # uncompressed: the cheapest to write and to ingest (writer.EXR_METADATA)
+        assert oiio.ImageInput.open(str(path)).spec().get_string_attribute("compression") == "none"
         assert colour.canonical_colorspace(info.colorspace) == colour_names.LINEAR_REC709
         want = oracle[k].astype(np.float16).astype(np.float32)
         np.testing.assert_array_equal(images.read_image(path), want)

@@ -53,6 +53,10 @@ PARALLEL_PIXELS = 2**26
 #: Metadata of every image; an empty DateTime keeps OpenEXR from stamping the
 #: time, so the same capture gives the same bytes.
 FILE_METADATA = {"DateTime": "", "Software": f"hdt_pipeline {__version__} capture"}
+#: What an EXR capture image adds: its pixels uncompressed. At 128 px, zip took
+#: 2.2 of the 3.3 ms of CPU a file cost to write, and 0.7 ms against 0.3 ms to
+#: decode in ingest, for files 28 % smaller (72 against 100 kB; docs/pitfalls.md).
+EXR_METADATA = {**FILE_METADATA, "compression": "none"}
 
 
 def angle_text(degrees: float) -> str:
@@ -144,10 +148,9 @@ def _write_batch(
     if ff.colorspace != LINEAR_REC709:
         images = convert(images, LINEAR_REC709, ff.colorspace)
     t1 = time.perf_counter()
+    meta = EXR_METADATA if ff.ext == "exr" else FILE_METADATA
     for name, img in zip(names, images, strict=True):
-        write_image(
-            tmp / name, img, ff.colorspace, ff.dtype, attributes=FILE_METADATA, in_place=True
-        )
+        write_image(tmp / name, img, ff.colorspace, ff.dtype, attributes=meta, in_place=True)
     return index.size, t1 - t0, time.perf_counter() - t1
 
 
