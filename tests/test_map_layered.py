@@ -250,6 +250,9 @@ def test_render_and_bake_read_the_layered_asset(layered, tmp_path):
     assert result["pixels_covered"] > 500
     baked = bake_asset(out, BakeParams(size=32), tmp_path / "b.exr")
     assert baked["coverage"] > 0.5
+    # the stage's time is all of it, the read of the asset included (as render's)
+    assert set(baked["seconds"]) == {"read", "bake", "write"}
+    assert all(v > 0 for v in baked["seconds"].values())
 
 
 def test_package_holds_the_layer_and_the_asset_it_sublayers(layered, tmp_path):

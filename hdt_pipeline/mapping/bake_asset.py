@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from ..asset import read_asset
@@ -35,16 +36,21 @@ def bake_asset(
 
     Returns
     -------
-    dict : ``asset``, ``texture``, ``store``, ``synthesis``, ``colorspace``, and the bake info.
+    dict : ``asset``, ``texture``, ``store``, ``synthesis``, ``colorspace``, the bake info,
+    and ``seconds`` per step (``read``: the asset and the store, ``bake``, ``write``).
     """
     suffix = Path(out_path).suffix.lower()
     if suffix not in FORMATS:
         raise ParameterError("out", f"expected one of {', '.join(FORMATS)}, got {out_path}")
+    t0 = time.perf_counter()
     scene = read_asset(asset_path, params.time)
     material = scene.material
     store = open_source(material.store)
+    t1 = time.perf_counter()
     pixels, info = bake_texture(scene, store, params.size, progress=progress)
+    t2 = time.perf_counter()
     write_image(out_path, pixels, material.working_colorspace, FORMATS[suffix])
+    steps = {"read": t1 - t0, "bake": t2 - t1, "write": time.perf_counter() - t2}
     return {
         "asset": str(asset_path),
         "texture": str(out_path),
@@ -52,4 +58,5 @@ def bake_asset(
         "synthesis": material.synthesis,
         "colorspace": material.working_colorspace,
         **info,
+        "seconds": {k: round(v, 4) for k, v in steps.items()},
     }
