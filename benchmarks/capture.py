@@ -19,6 +19,7 @@ import OpenImageIO as oiio
 
 from hdt_pipeline.capture import CaptureParams, capture, preview_sheet, render_conditions
 from hdt_pipeline.capture.render import iter_render
+from hdt_pipeline.capture.writer import EXR_METADATA
 from hdt_pipeline.grids import grid
 from hdt_pipeline.progress import ProgressFn
 
@@ -32,7 +33,8 @@ TARGET_SECONDS = 60.0
 
 
 def _plain_write_loop(image: np.ndarray, count: int, folder: Path) -> float:
-    """Seconds to write ``image`` ``count`` times as half-float zip EXR, one after another."""
+    """Seconds to write ``image`` ``count`` times as half-float EXR, one after another,
+    compressed as the capture's (``writer.EXR_METADATA``)."""
     folder.mkdir(parents=True, exist_ok=True)
     h, w, c = image.shape
     px = np.ascontiguousarray(image, dtype=np.float32)
@@ -40,7 +42,7 @@ def _plain_write_loop(image: np.ndarray, count: int, folder: Path) -> float:
     for i in range(count):
         path = str(folder / f"{i}.exr")
         spec = oiio.ImageSpec(w, h, c, oiio.HALF)
-        spec.attribute("compression", "zip")
+        spec.attribute("compression", EXR_METADATA["compression"])
         out = oiio.ImageOutput.create(path)
         out.open(path, spec)
         out.write_image(px)
