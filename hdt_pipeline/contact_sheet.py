@@ -97,4 +97,14 @@ def _display(
         raise InputError(str(path), f"image {k}: expected (H, W, 3) or (H, W), got {px.shape}")
     if px.shape[2] == 1:
         px = np.repeat(px, 3, axis=2)
-    return to_display(px * np.float32(2.0**exposure), colorspace, config=config)
+    px = px * np.float32(2.0**exposure)
+    # an image on a plain canvas (an exemplar at a tile's scale) goes through the
+    # transform once for the canvas and once for the box that differs from it
+    differs = np.any(px != px[0, 0], axis=2)
+    rows, cols = np.flatnonzero(differs.any(axis=1)), np.flatnonzero(differs.any(axis=0))
+    out = np.empty_like(px)
+    out[...] = to_display(px[:1, :1], colorspace, config=config)
+    if rows.size:
+        box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+        out[box] = to_display(px[box], colorspace, config=config)
+    return out

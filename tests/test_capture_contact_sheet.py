@@ -38,3 +38,20 @@ def test_preview_sheet_of_two_materials(tmp_path):
     path = preview_sheet(["towel", "weave"], 24, tmp_path / "p.png")
     px = read_image(path)
     assert px.std() > 0.05
+
+
+def test_an_image_on_a_plain_canvas_shows_as_if_transformed_whole():
+    from pathlib import Path
+
+    from hdt_pipeline.colour import to_display
+    from hdt_pipeline.colour_names import DEFAULT_CONFIG, LINEAR_REC709
+    from hdt_pipeline.contact_sheet import _display
+
+    rng = np.random.default_rng(3)
+    canvas = np.full((40, 48, 3), 0.07, np.float32)
+    canvas[9:20, 30:41] = rng.random((11, 11, 3), dtype=np.float32) * 4.0
+    for img in (canvas, np.full((5, 6, 3), 0.5, np.float32), rng.random((7, 9, 3), np.float32)):
+        got = _display(img, 0, LINEAR_REC709, 1.0, DEFAULT_CONFIG, Path("s.png"))
+        want = to_display(img * np.float32(2.0), LINEAR_REC709, config=DEFAULT_CONFIG)
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(got, want)
