@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import OpenImageIO as oiio
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, UsdValidation, Vt
 from test_map import make_store
@@ -253,6 +254,8 @@ def test_render_and_bake_read_the_layered_asset(layered, tmp_path):
     # the stage's time is all of it, the read of the asset included (as render's)
     assert set(baked["seconds"]) == {"read", "bake", "write"}
     assert all(v > 0 for v in baked["seconds"].values())
+    spec = oiio.ImageInput.open(str(tmp_path / "b.exr")).spec()  # no clock in the file
+    assert spec.get_string_attribute("DateTime") == "2000:01:01 00:00:00"
 
 
 def test_package_holds_the_layer_and_the_asset_it_sublayers(layered, tmp_path):

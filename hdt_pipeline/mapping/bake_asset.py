@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from .. import __version__
 from ..asset import read_asset
 from ..errors import ParameterError
 from ..images import write_image
@@ -15,6 +16,8 @@ from .params import BakeParams
 
 #: scene-linear formats the bake is written in, with their pixel types
 FORMATS = {".exr": "half", ".tif": "float", ".tiff": "float"}
+#: a fixed DateTime: OIIO would stamp the clock, and the same bake must give the same bytes
+METADATA = {"DateTime": "2000:01:01 00:00:00", "Software": f"hdt_pipeline {__version__} bake"}
 
 
 def bake_asset(
@@ -49,7 +52,9 @@ def bake_asset(
     t1 = time.perf_counter()
     pixels, info = bake_texture(scene, store, params.size, progress=progress)
     t2 = time.perf_counter()
-    write_image(out_path, pixels, material.working_colorspace, FORMATS[suffix])
+    write_image(
+        out_path, pixels, material.working_colorspace, FORMATS[suffix], attributes=METADATA
+    )
     steps = {"read": t1 - t0, "bake": t2 - t1, "write": time.perf_counter() - t2}
     return {
         "asset": str(asset_path),
