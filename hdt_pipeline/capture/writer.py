@@ -4,7 +4,7 @@ Layout of ``OUT/``
 ------------------
 ``tl{theta_light}_pl{phi_light}_tv{theta_view}_pv{phi_view}.{exr|png}``
     one image per condition (Bonn/UTIA naming; angles in degrees, integers
-    when integral, else one decimal). EXR: half float, linear Rec.709
+    when integral, else one decimal). EXR: half float, uncompressed, linear Rec.709
     (:data:`~hdt_pipeline.colour_names.LINEAR_REC709`). PNG: 16-bit, sRGB-encoded
     Rec.709 (:data:`~hdt_pipeline.colour_names.SRGB_REC709`), values above 1 clipped.
 ``capture.json``
