@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
+from .. import __version__
 from ..asset import read_asset
 from ..errors import ParameterError
 from ..images import write_image
@@ -14,6 +16,8 @@ from .params import BakeParams
 
 #: scene-linear formats the bake is written in, with their pixel types
 FORMATS = {".exr": "half", ".tif": "float", ".tiff": "float"}
+#: a fixed DateTime: OIIO would stamp the clock, and the same bake must give the same bytes
+METADATA = {"DateTime": "2000:01:01 00:00:00", "Software": f"hdt_pipeline {__version__} bake"}
 
 
 def bake_asset(
@@ -35,16 +39,23 @@ def bake_asset(
 
     Returns
     -------
-    dict : ``asset``, ``texture``, ``store``, ``synthesis``, ``colorspace``, and the bake info.
+    dict : ``asset``, ``texture``, ``store``, ``synthesis``, ``colorspace``, the bake info,
+    and ``seconds`` per step (``read``: the asset and the store, ``bake``, ``write``).
     """
     suffix = Path(out_path).suffix.lower()
     if suffix not in FORMATS:
         raise ParameterError("out", f"expected one of {', '.join(FORMATS)}, got {out_path}")
+    t0 = time.perf_counter()
     scene = read_asset(asset_path, params.time)
     material = scene.material
     store = open_source(material.store)
+    t1 = time.perf_counter()
     pixels, info = bake_texture(scene, store, params.size, progress=progress)
-    write_image(out_path, pixels, material.working_colorspace, FORMATS[suffix])
+    t2 = time.perf_counter()
+    write_image(
+        out_path, pixels, material.working_colorspace, FORMATS[suffix], attributes=METADATA
+    )
+    steps = {"read": t1 - t0, "bake": t2 - t1, "write": time.perf_counter() - t2}
     return {
         "asset": str(asset_path),
         "texture": str(out_path),
@@ -52,4 +63,5 @@ def bake_asset(
         "synthesis": material.synthesis,
         "colorspace": material.working_colorspace,
         **info,
+        "seconds": {k: round(v, 4) for k, v in steps.items()},
     }
