@@ -15,9 +15,11 @@ Layout of ``OUT/``
 The whole directory is written into a hidden temporary sibling and renamed
 into place at the end: a killed run leaves the previous capture or none.
 Large captures are spread over worker processes (one per CPU), each rendering
-and writing whole batches of views: OpenImageIO's EXR writer does not run
-concurrently in threads, and writing dominates the cost. Each process holds
-one batch (about :data:`~.render.BATCH_BYTES`) plus the shadow maps.
+and writing whole batches of views, as writing dominates the cost. A smaller
+capture stays in one process, which writes each batch's files in
+:data:`WRITE_THREADS` threads while it renders the next batch (OpenImageIO
+releases the interpreter while it writes): at most two batches are held (about
+:data:`~.render.BATCH_BYTES` each) plus the shadow maps.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import json
 import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import numba
@@ -57,6 +59,8 @@ FILE_METADATA = {"DateTime": "", "Software": f"hdt_pipeline {__version__} captur
 #: 2.2 of the 3.3 ms of CPU a file cost to write, and 0.7 ms against 0.3 ms to
 #: decode in ingest, for files 28 % smaller (72 against 100 kB; docs/pitfalls.md).
 EXR_METADATA = {**FILE_METADATA, "compression": "none"}
+#: Threads writing the files of one process's batches (while it renders the next batch).
+WRITE_THREADS = 2
 
 
 def angle_text(degrees: float) -> str:
@@ -135,23 +139,53 @@ def _check_out(out_dir: Path) -> None:
         )
 
 
-def _write_batch(
-    scene: Scene, index: np.ndarray, names: list[str], tmp: Path, fmt: str
-) -> tuple[int, float, float]:
-    """Render conditions ``index`` and write them as ``tmp / names[k]``.
-
-    Returns (conditions written, render seconds, write seconds).
-    """
+def _rendered(scene: Scene, index: np.ndarray, fmt: str) -> tuple[np.ndarray, float]:
+    """Conditions ``index`` rendered and encoded for ``fmt``: (n, S, S, C) float32, seconds."""
     t0 = time.perf_counter()
     images = render_batch(scene, index)
     ff = FORMATS[fmt]
     if ff.colorspace != LINEAR_REC709:
         images = convert(images, LINEAR_REC709, ff.colorspace)
-    t1 = time.perf_counter()
+    return images, time.perf_counter() - t0
+
+
+def _write_file(path: Path, image: np.ndarray, fmt: str) -> float:
+    """Write one capture image (S, S, C) float32 in place; returns the seconds it took."""
+    t0 = time.perf_counter()
+    ff = FORMATS[fmt]
     meta = EXR_METADATA if ff.ext == "exr" else FILE_METADATA
-    for name, img in zip(names, images, strict=True):
-        write_image(tmp / name, img, ff.colorspace, ff.dtype, attributes=meta, in_place=True)
-    return index.size, t1 - t0, time.perf_counter() - t1
+    write_image(path, image, ff.colorspace, ff.dtype, attributes=meta, in_place=True)
+    return time.perf_counter() - t0
+
+
+def _write_batch(
+    scene: Scene, index: np.ndarray, names: list[str], tmp: Path, fmt: str
+) -> tuple[int, float, float]:
+    """Render conditions ``index`` and write them as ``tmp / names[k]`` (a worker's batch).
+
+    Returns (conditions written, render seconds, write seconds).
+    """
+    images, render_s = _rendered(scene, index, fmt)
+    write_s = sum(_write_file(tmp / n, img, fmt) for n, img in zip(names, images, strict=True))
+    return index.size, render_s, write_s
+
+
+def _overlapped(scene: Scene, work, names: list[str], tmp: Path, fmt: str):
+    """One process's capture: each batch's files written by :data:`WRITE_THREADS` threads
+    while the next batch renders. Yields (conditions written, render s, write s summed over
+    the threads) per batch, once its files are all written."""
+    with ThreadPoolExecutor(WRITE_THREADS) as writers:
+        pending: list[Future] = []
+        for index in work:
+            images, render_s = _rendered(scene, index, fmt)
+            if pending:
+                yield len(pending), 0.0, sum(f.result() for f in pending)
+            pending = [
+                writers.submit(_write_file, tmp / names[k], img, fmt)
+                for k, img in zip(index, images, strict=True)
+            ]
+            yield 0, render_s, 0.0
+        yield len(pending), 0.0, sum(f.result() for f in pending)
 
 
 #: the scene of a worker process, set once by :func:`_init_worker`
@@ -207,8 +241,7 @@ def capture(params: CaptureParams, out_dir: str | Path, progress: ProgressFn | N
     with atomic.writing(out_dir, folder=True) as tmp:
         if n_workers == 1:
             scene = build_scene(material, g, size, seed)
-            results = (_write_batch(scene, i, [names[k] for k in i], tmp, fmt) for i in work)
-            for count, r_s, w_s in results:
+            for count, r_s, w_s in _overlapped(scene, work, names, tmp, fmt):
                 done, render_s, write_s = done + count, render_s + r_s, write_s + w_s
                 report(progress, done, g.n, "capture")
         else:
