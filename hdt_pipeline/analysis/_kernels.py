@@ -39,15 +39,20 @@ TIE_RTOL = 1e-9
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
 def _residual(X, c, nbr, w, start, stop, s, e, tmp):
-    """(sum |d|, sum d^2) of ``d = sum_j w[j] X[nbr[j], s:e] - X[c, s:e]`` (float64)."""
+    """(sum |d|, sum d^2) of ``d = sum_j w[j] X[nbr[j], s:e] - X[c, s:e]`` (float64).
+
+    Each row is taken as a contiguous slice: indexing ``X[row, s + t]`` instead
+    kept LLVM from vectorising the loops (a scalar load per value, 3x slower).
+    """
     m = e - s
+    xc = X[c, s:e]
     for t in range(m):
-        tmp[t] = -X[c, s + t]
+        tmp[t] = -xc[t]
     for j in range(start, stop):
         wj = w[j]
-        row = nbr[j]
+        xr = X[nbr[j], s:e]
         for t in range(m):
-            tmp[t] += wj * X[row, s + t]
+            tmp[t] += wj * xr[t]
     acc_a = 0.0
     acc_q = 0.0
     for t in range(m):
