@@ -3,7 +3,10 @@
 Conventions shared by every kernel
 ----------------------------------
 ``X`` is a condition-major texel matrix ``(n_conditions, T)`` float32, ``T`` =
-texels x channels of one condition (or of one block of texels). Supports of
+texels x channels of one condition (or of one block of texels), or uint16
+holding the bits of float16 texels (a float16 store read as it is,
+:func:`hdt_pipeline.halfbits.kernel_view`): every read goes through
+:func:`~hdt_pipeline.halfbits.as_float32`, exact, so both give the same sums. Supports of
 interpolation are CSR triplets ``indptr (n+1,) int64, nbr (nnz,) int64,
 w (nnz,) float32``: condition ``c`` is interpolated as
 ``sum_j w[j] * X[nbr[j]]`` for ``j in indptr[c]:indptr[c+1]``; an empty support
@@ -31,6 +34,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..halfbits import as_float32
+
 #: Texel values of one condition handled per pass over all conditions (cache blocking).
 SUB_BLOCK = 256
 #: Relative tolerance under which two candidates of a sector are equally near.
@@ -47,12 +52,12 @@ def _residual(X, c, nbr, w, start, stop, s, e, tmp):
     m = e - s
     xc = X[c, s:e]
     for t in range(m):
-        tmp[t] = -xc[t]
+        tmp[t] = -as_float32(xc[t])
     for j in range(start, stop):
         wj = w[j]
         xr = X[nbr[j], s:e]
         for t in range(m):
-            tmp[t] += wj * xr[t]
+            tmp[t] += wj * as_float32(xr[t])
     acc_a = 0.0
     acc_q = 0.0
     for t in range(m):
@@ -80,7 +85,7 @@ def _energy(X, c):
     """sum X[c]^2 in float64."""
     acc = 0.0
     for t in range(X.shape[1]):
-        v = np.float64(X[c, t])
+        v = np.float64(as_float32(X[c, t]))
         acc += v * v
     return acc
 
@@ -91,7 +96,7 @@ def residual_sums(X, indptr, nbr, w, sad, sq, energy):
 
     Parameters
     ----------
-    X : (n, T) float32, one block of texels under every condition
+    X : (n, T) float32 or float16 bits, one block of texels under every condition
     indptr, nbr, w : CSR support of each condition (empty = skipped)
     sad, sq, energy : (n,) float64, accumulated in place: sum |d|, sum d^2 and
         sum x^2 (the last for every condition, supported or not)
@@ -112,7 +117,8 @@ def residual_sums(X, indptr, nbr, w, sad, sq, energy):
 
 @njit(cache=True, parallel=True, nogil=True)
 def box_filter(src, factor, out):
-    """Mean of each ``factor x factor`` box: src (n, h, w, C) -> out (n, h/f, w/f, C) float32.
+    """Mean of each ``factor x factor`` box: src (n, h, w, C) float32 or float16 bits ->
+    out (n, h/f, w/f, C) float32.
 
     Sums in float64 in a fixed order; conditions are independent outputs.
     """
@@ -125,7 +131,7 @@ def box_filter(src, factor, out):
                     acc = 0.0
                     for dy in range(factor):
                         for dx in range(factor):
-                            acc += src[c, y * factor + dy, x * factor + dx, k]
+                            acc += as_float32(src[c, y * factor + dy, x * factor + dx, k])
                     out[c, y, x, k] = np.float32(acc * scale)
 
 
@@ -287,7 +293,7 @@ def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl
 
     Parameters
     ----------
-    X : (n, T) float32, every condition's texels (at the ranking resolution)
+    X : (n, T) float32 or float16 bits, every condition's texels (at the ranking resolution)
     err0 : (n,) float64, initial mean absolute residuals from all other conditions
 
     Returns

@@ -106,6 +106,8 @@ class Ranked:
     seconds_pass, seconds_rank : wall time of the streaming pass (with the
         neighbour search) and of the ranking method after it
     coarse : (n, h, w, C) float32 texels at the refinement resolution, if asked for
+    texels : (n, H, W, C) every condition's texels at the store's full resolution
+        (float32, or float16 as stored), when the method collected them there
     """
 
     error: np.ndarray
@@ -113,6 +115,7 @@ class Ranked:
     seconds_pass: float
     seconds_rank: float
     coarse: np.ndarray | None = None
+    texels: np.ndarray | None = None
 
 
 def rank_conditions(
@@ -148,11 +151,12 @@ def rank_conditions(
     t1 = time.perf_counter()
     texels = None if res.texels is None else res.texels.reshape(store.n, -1)
     ranking = spec.run(MethodInput(error, nb, texels))
-    return Ranked(error, ranking, t1 - t0, time.perf_counter() - t1, res.coarse)
+    full = res.texels if factor == 1 else None
+    return Ranked(error, ranking, t1 - t0, time.perf_counter() - t1, res.coarse, full)
 
 
 def feature_step(
-    store: Store, kept: np.ndarray, params: AnalysisParams
+    store: Store, kept: np.ndarray, params: AnalysisParams, texels: np.ndarray | None = None
 ) -> tuple[np.ndarray, feat.Projection, dict[str, float]]:
     """The features synthesis matches on, over the conditions ``kept``: the step
     ``seconds.features`` of :func:`analyze` times (and
@@ -163,6 +167,9 @@ def feature_step(
     store : the opened store
     kept : (k,) int64 condition indices, ascending
     params : uses ``features``, ``seed`` and ``pairs``
+    texels : (n, H, W, C) every condition's texels as read from ``store``
+        (:attr:`Ranked.texels`), or None: the kept ones are read from the store
+        (the same values either way)
 
     Returns
     -------
@@ -170,7 +177,8 @@ def feature_step(
     proj : :class:`~.features.Projection` on ``params.features`` components
     agreement : :func:`~.features.distance_agreement` of the projection
     """
-    vectors = texel_vectors(read_conditions(store, kept))
+    chosen = read_conditions(store, kept) if texels is None else texels[kept].astype(np.float32)
+    vectors = texel_vectors(chosen)
     proj = feat.principal_components(vectors, params.features, params.seed)
     agreement = feat.distance_agreement(vectors, proj.features, params.pairs, params.seed)
     return vectors, proj, agreement
@@ -235,10 +243,12 @@ def analyze(
     if refining and ranked.coarse is not None:
         refined = refine(ranked_kept, ranked.coarse, nb, params.refine)
         kept = refined.kept
+    full = ranked.texels
     del ranked
 
     t0 = time.perf_counter()
-    vectors, proj, agreement = feature_step(store, kept, params)
+    vectors, proj, agreement = feature_step(store, kept, params, full)
+    del full
     t_feat = time.perf_counter() - t0
     k_eff = proj.components.shape[0]
 

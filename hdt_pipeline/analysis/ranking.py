@@ -27,6 +27,7 @@ import dataclasses
 
 import numpy as np
 
+from ..halfbits import kernel_view
 from . import _kernels
 from .interpolation import Neighbourhood
 
@@ -56,8 +57,8 @@ class MethodInput:
     ----------
     error : (n,) float64, each condition's error from all its neighbours
     neighbourhood : :class:`Neighbourhood` of the grid
-    texels : (n, T) float32 at the ranking resolution, or None if the method
-        does not need them (capability ``"texels"``)
+    texels : (n, T) float32 or float16 at the ranking resolution, or None if the
+        method does not need them (capability ``"texels"``)
     """
 
     error: np.ndarray
@@ -76,7 +77,7 @@ def rank_greedy(inp: MethodInput) -> Ranking:
     if inp.texels is None:
         raise ValueError("greedy ranking needs the texels")
     drop, drop_error = _kernels.greedy_order(
-        inp.texels, inp.error.astype(np.float64), *inp.neighbourhood.kernel_args()
+        kernel_view(inp.texels), inp.error.astype(np.float64), *inp.neighbourhood.kernel_args()
     )
     return Ranking(drop[::-1].copy(), drop_error)
 

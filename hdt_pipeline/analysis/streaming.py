@@ -2,7 +2,8 @@
 
 The texels are read tile by tile (:func:`read_tile`: the texels of a tile
 under *all* conditions, the tile aligned with the store's 64 x 64 inner
-chunks, read shard by shard into a reused buffer), optionally box-filtered
+chunks, read shard by shard into a reused buffer; a float16 store's texels
+stay float16, :func:`~hdt_pipeline.halfbits.texel_dtype`), optionally box-filtered
 down to the ranking resolution, and handed to the numba kernel, which
 accumulates each condition's residual against its interpolation while the
 whole tile is in memory. The next tile is read in a background thread while
@@ -22,6 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from ..compute import current
+from ..halfbits import kernel_view, texel_dtype
 from ..progress import ProgressFn, report
 from ..store import INNER_TILE, SHARD_CONDITIONS, Store, open_store
 from . import _kernels
@@ -39,7 +41,9 @@ class Residuals:
     energy : float, sum of x^2 over every texel, channel and condition
     energies : (n,) float64, sum of x^2 of each condition
     values : int, texel values per condition (texels x channels at the pass's resolution)
-    texels : (n, Hr, Wr, C) float32 at the pass's resolution, if collected
+    texels : (n, Hr, Wr, C) at the pass's resolution, if collected: float32, or
+        float16 as stored (a float16 store at full resolution,
+        :func:`~hdt_pipeline.halfbits.texel_dtype`)
     coarse : (n, Hc, Wc, C) float32 box-filtered by ``coarse_factor``, if asked for
     seconds : float, wall time of the pass
     """
@@ -71,13 +75,14 @@ def large_buffer(count: int, dtype: type = np.float32) -> np.ndarray:
 
 
 def downsample(block: np.ndarray, factor: int, out: np.ndarray | None = None) -> np.ndarray:
-    """Box filter: (n, h, w, C) float32 -> (n, h/factor, w/factor, C) float32 (into ``out``)."""
+    """Box filter: (n, h, w, C) float32 or float16 -> (n, h/factor, w/factor, C) float32
+    (into ``out``); ``factor`` 1 returns ``block`` itself."""
     if factor == 1:
         return block
     n, h, w, c = block.shape
     if out is None:
         out = np.empty((n, h // factor, w // factor, c), np.float32)
-    _kernels.box_filter(block, factor, out)
+    _kernels.box_filter(kernel_view(block), factor, out)
     return out
 
 
@@ -95,12 +100,13 @@ def read_tile(store: Store, rows: slice, cols: slice, flat: np.ndarray) -> np.nd
     """A tile of texels under every condition, read shard by shard into ``flat``.
 
     Same values as :func:`hdt_pipeline.store.read_block`, without one huge
-    selection and its fresh float32 copy: each shard's part arrives as a small
-    float16 piece and is converted into the reused buffer.
+    selection and its fresh copy: each shard's part arrives as a small piece
+    and is copied (converted, if ``flat`` is float32 and the store float16)
+    into the reused buffer.
 
     Returns
     -------
-    (n, h, w, C) float32, a C-contiguous view of ``flat``.
+    (n, h, w, C) of ``flat``'s dtype, a C-contiguous view of ``flat``.
     """
     arr = store.texels()
     h = rows.stop - rows.start
@@ -123,8 +129,8 @@ def _block_sums(
 ) -> np.ndarray:
     """Add one tile's residuals into ``sums`` (sad, sq, energy: (n,) float64).
 
-    ``block`` (n, h, w, C) float32 is first box-filtered by ``factor`` (into
-    ``small_buf`` if given); returns the block at the pass's resolution.
+    ``block`` (n, h, w, C) float32 or float16 is first box-filtered by ``factor``
+    (into ``small_buf`` if given); returns the block at the pass's resolution.
     """
     n, bh, bw, c = block.shape
     if factor > 1:
@@ -132,7 +138,9 @@ def _block_sums(
         if small_buf is not None:
             out = small_buf[: block.size // factor**2].reshape(n, bh // factor, bw // factor, c)
         block = downsample(block, factor, out)
-    _kernels.residual_sums(block.reshape(n, -1), support.indptr, support.nbr, support.weight, *sums)
+    _kernels.residual_sums(
+        kernel_view(block.reshape(n, -1)), support.indptr, support.nbr, support.weight, *sums
+    )
     return block
 
 
@@ -156,7 +164,8 @@ class _RemoteBlock:
         store = _worker_store(self.path)
         rows, cols = tile
         n, c = store.n, store.shape[2]
-        flat = np.empty(n * (rows.stop - rows.start) * (cols.stop - cols.start) * c, np.float32)
+        size = n * (rows.stop - rows.start) * (cols.stop - cols.start) * c
+        flat = np.empty(size, texel_dtype(store.dtype))
         block = read_tile(store, rows, cols, flat)
         sums = (np.zeros(n), np.zeros(n), np.zeros(n))
         block = _block_sums(block, self.support, self.factor, None, sums)
@@ -216,7 +225,8 @@ def stream_residuals(
     tiles = blocks(h, w, coarse_factor or factor)
     kept = None
     if collect:
-        kept = large_buffer(n * (h // factor) * (w // factor) * c).reshape(
+        dtype = texel_dtype(store.dtype) if factor == 1 else np.float32
+        kept = large_buffer(n * (h // factor) * (w // factor) * c, dtype).reshape(
             n, h // factor, w // factor, c
         )
     coarse = cf = None
@@ -269,7 +279,7 @@ def _local_pass(store, support, factor, tiles, sums, collect, cf):
     n, c = store.n, store.shape[2]
     th, tw = tiles[0][0].stop, tiles[0][1].stop
     size = n * th * tw * c
-    buffers = [large_buffer(size) for _ in range(min(2, len(tiles)))]
+    buffers = [large_buffer(size, texel_dtype(store.dtype)) for _ in range(min(2, len(tiles)))]
     small_buf = large_buffer(size // factor**2) if factor > 1 else None
     with ThreadPoolExecutor(max_workers=1) as pool:
         pending = pool.submit(read_tile, store, *tiles[0], buffers[0])

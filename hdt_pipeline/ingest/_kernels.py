@@ -1,57 +1,26 @@
 """numba kernels of the half-float fast path (see :mod:`.halfpath`).
 
-numba's CPU target takes no float16 arrays, so half pixels travel as their
-uint16 bit patterns; two LLVM intrinsics convert a bit pattern to float32
-(exact) and a float32 to the nearest half (round to nearest even, overflow
-to inf), which LLVM lowers to the CPU's conversion instructions (F16C on
-x86-64, native on arm64): :data:`HALF_NATIVE` says whether this CPU has them.
+Half pixels travel as their uint16 bit patterns and are converted by the
+intrinsics of :mod:`hdt_pipeline.halfbits` (exact to float32, round to nearest
+even back to half), which need the CPU's conversion instructions:
+:data:`HALF_NATIVE` says whether this CPU has them.
 :func:`any_nonfinite` needs no conversion and runs everywhere.
 """
 
 from __future__ import annotations
 
-import platform
-
-import llvmlite.binding as llvm
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
+
+from ..halfbits import HALF_NATIVE
+from ..halfbits import float_to_half as _float_to_half
+from ..halfbits import half_to_float as _half_to_float
+
+__all__ = ["HALF_NATIVE", "any_nonfinite", "rgb_matrix_to_half"]
 
 _MAGNITUDE = 0x7FFF
 _CARRY = 0x0400
 _SIGN = 0x8000
-
-
-def _native_half() -> bool:
-    machine = platform.machine().lower()
-    if machine in ("aarch64", "arm64"):
-        return True
-    return machine in ("x86_64", "amd64") and bool(llvm.get_host_cpu_features().get("f16c"))
-
-
-#: True when the CPU converts half floats in hardware (else the matrix kernel is not used).
-HALF_NATIVE = _native_half()
-
-
-@intrinsic
-def _half_to_float(typingctx, bits):
-    """uint16 bits of a half -> float32 (exact)."""
-
-    def codegen(context, builder, signature, args):
-        return builder.fpext(builder.bitcast(args[0], ir.HalfType()), ir.FloatType())
-
-    return types.float32(types.uint16), codegen
-
-
-@intrinsic
-def _float_to_half(typingctx, value):
-    """float32 -> uint16 bits of the nearest half (ties to even; beyond the range: inf)."""
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(builder.fptrunc(args[0], ir.HalfType()), ir.IntType(16))
-
-    return types.uint16(types.float32), codegen
 
 
 @njit(cache=True, nogil=True)
