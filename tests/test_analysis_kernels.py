@@ -14,6 +14,7 @@ from hdt_pipeline.analysis.interpolation import (
 from hdt_pipeline.analysis.ranking import MethodInput
 from hdt_pipeline.analysis.registry import ANALYSIS_METHODS
 from hdt_pipeline.grids import grid
+from hdt_pipeline.halfbits import HALF_NATIVE, kernel_view
 
 
 # --------------------------------------------------------------------------- weights
@@ -209,3 +210,27 @@ def test_box_filter_equals_plain_loops(rng):
                 ref[c, y, x] = src[c, 4 * y : 4 * y + 4, 4 * x : 4 * x + 4].mean(axis=(0, 1))
     assert got.dtype == np.float32 and np.allclose(got, ref, rtol=1e-6)
     assert downsample(src, 1) is src
+
+
+@pytest.mark.skipif(not HALF_NATIVE, reason="float16 texels stay float32 without F16C")
+def test_float16_texels_as_bits_give_the_float32_sums_to_the_bit(rng):
+    """A float16 store's texels reach the kernels as their uint16 bits: every sum is
+    the one of the same values as float32, bit for bit (pass, box filter, greedy)."""
+    from hdt_pipeline.analysis.streaming import downsample
+
+    g = grid("coarse")
+    nb = Neighbourhood.from_grid(g)
+    half = rng.random((g.n, 4, 4, 3), dtype=np.float32).astype(np.float16)
+    single = half.astype(np.float32)
+    sup = nb.supports(np.ones(g.n, bool))
+    sums = {}
+    for name, X in (("half", half), ("single", single)):
+        out = np.zeros(g.n), np.zeros(g.n), np.zeros(g.n)
+        flat = kernel_view(X.reshape(g.n, -1))
+        _kernels.residual_sums(flat, sup.indptr, sup.nbr, sup.weight, *out)
+        order, drop = _kernels.greedy_order(flat, out[0] / flat.shape[1], *nb.kernel_args())
+        sums[name] = (*out, order, drop, downsample(X, 2))
+    assert kernel_view(half).dtype == np.uint16 and kernel_view(single) is single
+    for a, b in zip(sums["half"], sums["single"], strict=True):
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    assert sums["half"][0].min() > 0  # the residuals are not trivially zero

@@ -89,12 +89,20 @@ def test_a_command_help_imports_no_stage_module():
 
 #: stage module -> what importing it must not import besides the other stages: the
 #: asset contract where no USD is read or written, and the libraries of work it does not
-#: do (matplotlib only where a picture is drawn: analysis' importance.png).
+#: do (matplotlib only where a picture is drawn, and imported there: the analysis'
+#: importance.png imports it in the thread that draws it).
 STAGE_IMPORTS = {
     "hdt_pipeline.capture.writer": ("hdt_pipeline.asset", "pxr", "matplotlib", "zarr"),
     "hdt_pipeline.ingest.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "scipy.spatial"),
     "hdt_pipeline.export.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "numba"),
-    "hdt_pipeline.analysis.analyze": ("hdt_pipeline.asset", "pxr", "OpenImageIO", "scipy.stats"),
+    "hdt_pipeline.analysis.analyze": (
+        "hdt_pipeline.asset",
+        "pxr",
+        "OpenImageIO",
+        "scipy.stats",
+        "scipy.spatial",
+        "matplotlib",
+    ),
     "hdt_pipeline.synthesis.synthesize": ("hdt_pipeline.asset", "pxr", "matplotlib", "scipy.stats"),
     "hdt_pipeline.mapping.map": ("matplotlib",),
     "hdt_pipeline.mapping.bake_asset": ("matplotlib", "xatlas", "pymeshlab"),

@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,6 @@ from . import features as feat
 from .budget import select_within
 from .interpolation import Neighbourhood
 from .params import DEFAULT_KEEP_MAX, AnalysisParams
-from .plot import importance_png
 from .ranking import MethodInput, Ranking, select
 from .refine import refine, refine_factor
 from .registry import ANALYSIS_METHODS, REFINE, TEXELS
@@ -184,6 +184,14 @@ def feature_step(
     return vectors, proj, agreement
 
 
+def _picture(grid, error: np.ndarray, kept: np.ndarray, title: str) -> bytes:
+    """The importance picture's PNG bytes (:func:`.plot.importance_png`); matplotlib is
+    imported here, by the thread that draws it, not by whoever imports this module."""
+    from .plot import importance_png
+
+    return importance_png(grid, error, kept, title)
+
+
 def analyze(
     store_path: str | Path, params: AnalysisParams, progress: ProgressFn | None = None
 ) -> dict:
@@ -246,6 +254,12 @@ def analyze(
     full = ranked.texels
     del ranked
 
+    # matplotlib draws the picture (mostly Python) while numpy and BLAS compute the
+    # features (mostly without the GIL): on two cores the picture then costs no time
+    drawing = ThreadPoolExecutor(max_workers=1)
+    title = f"{Path(store_path).name}: {params.method}"
+    picture = drawing.submit(_picture, grid, error, kept, title)
+    drawing.shutdown(wait=False)
     t0 = time.perf_counter()
     vectors, proj, agreement = feature_step(store, kept, params, full)
     del full
@@ -299,9 +313,9 @@ def analyze(
         attrs["sad_agreement"] = sad_agree
     validate(attrs, "analysis", Path(store_path) / groups.ANALYSIS)
     t0 = time.perf_counter()
-    picture = importance_png(grid, error, kept, f"{Path(store_path).name}: {params.method}")
+    png = picture.result()
     group = write_group(store_path, groups.ANALYSIS, arrays, attrs)
-    atomic.write_bytes(group / groups.IMPORTANCE_PICTURE, picture)
+    atomic.write_bytes(group / groups.IMPORTANCE_PICTURE, png)
     t_write = time.perf_counter() - t0
 
     top = ranking.order[: min(5, n)]

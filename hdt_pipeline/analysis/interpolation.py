@@ -37,7 +37,7 @@ product metric ``sqrt(d_view^2 + d_light^2)`` (weight 1).
 *The cosine factored out*, as the renderer does: captures hold ``cos(theta_light)``,
 so each neighbour is divided by its own light cosine and the blend multiplied
 by the target's, i.e. ``w_j`` times ``cos(theta_l) / cos(theta_l_j)`` (with the
-lookup's horizon guard, :func:`hdt_pipeline.lookup.conditions.tap_gains`). On
+lookup's horizon guard, :func:`hdt_pipeline.lookup.gains.tap_gains`). On
 the procedural materials at 32 px (medium grid; coarse for weave), rebuilding
 the dropped half of the conditions, this cut the relative RMSE of the dropped
 conditions from 0.31 to 0.029 (towel, adaptive ranking), 0.090 to 0.022 (towel,
@@ -57,7 +57,7 @@ import dataclasses
 import numpy as np
 
 from ..grids import Grid, polar_plane
-from ..lookup.conditions import tap_gains
+from ..lookup.gains import tap_gains
 from . import _kernels
 
 #: Polar-plane distance (radians) under which a query is on a sample.
@@ -198,7 +198,7 @@ class Neighbourhood:
     vcand, vdist, lcand, ldist : sector tables of views and lights (:func:`sector_table`)
     pv, pl : (n_views, 2), (n_lights, 2) float64 polar-plane positions
     gain : (n,) float64 ``1 / max(cos theta_light, COS_GUARD)`` of each condition
-        (:func:`hdt_pipeline.lookup.conditions.tap_gains`): the blend is of the
+        (:func:`hdt_pipeline.lookup.gains.tap_gains`): the blend is of the
         captures divided by their light cosine, times the target's cosine
     """
 

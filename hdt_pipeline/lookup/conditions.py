@@ -44,25 +44,13 @@ from scipy.spatial import cKDTree
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, to_vector
 from . import _kernels
+from .gains import COS_GUARD as COS_GUARD
+from .gains import tap_gains as tap_gains
 from .registry import IDW_K, IDW_POWER, INTERPOLATIONS
 from .triangulation import DirectionTriangulation
 
 #: Distance below which a query is on a stored condition (radians-ish, chord units).
 EXACT_DISTANCE = 1e-9
-#: Horizon guard of the cosine: a tap's texels are divided by max(cos theta_light, COS_GUARD).
-COS_GUARD = float(np.cos(np.radians(85.0)))
-
-
-def tap_gains(conditions: np.ndarray) -> np.ndarray:
-    """(n,) float64 ``1 / max(cos theta_light, COS_GUARD)`` of condition rows (n, 4) radians.
-
-    Captures hold ``cos(theta_light)`` (``docs/conventions.md``); the shading divides
-    every tap by its own cosine, blends, and multiplies by the exact cosine of the
-    query light (:func:`.shading.evaluate`), so the interpolation blends the BRDF-like
-    part only. Taps lit within 5 degrees of the horizon are divided by cos 85 deg
-    instead of their own (tiny) cosine, which would amplify their noise without bound.
-    """
-    return 1.0 / np.maximum(np.cos(np.asarray(conditions, dtype=np.float64)[:, 2]), COS_GUARD)
 
 
 @dataclasses.dataclass(frozen=True)
