@@ -280,7 +280,7 @@ def _refresh_errors(X, affected, n_aff, sup, supw, cnt, err, tmp):
         err[c] = ra / T
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def greedy_order(X, err0, vi, li, cond_index, vcand, vdist, lcand, ldist, pv, pl, gain):
     """Greedy removal: repeatedly drop the alive condition best reproduced by the others.
 

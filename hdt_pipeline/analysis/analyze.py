@@ -28,8 +28,10 @@ the measured error of the kept set (:mod:`.budget`).
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -124,6 +126,7 @@ def rank_conditions(
     factor: int = 1,
     progress: ProgressFn | None = None,
     coarse_factor: int | None = None,
+    meanwhile: Callable[[], object] | None = None,
 ) -> Ranked:
     """Every condition's interpolation error and the method's ranking, in one streaming pass.
 
@@ -134,6 +137,8 @@ def rank_conditions(
     factor : box-filter factor of the ranking resolution (:func:`ranking_factor`)
     coarse_factor : also collect the texels box-filtered by this factor
         (:func:`~.refine.refine_factor`) for the refinement
+    meanwhile : called after the streaming pass, before the ranking method (whose
+        kernels release the GIL): where to start work for another thread
     """
     t0 = time.perf_counter()
     spec = ANALYSIS_METHODS.spec(method)
@@ -148,6 +153,8 @@ def rank_conditions(
         progress=progress,
     )
     error = res.sad / res.values
+    if meanwhile is not None:
+        meanwhile()
     t1 = time.perf_counter()
     texels = None if res.texels is None else res.texels.reshape(store.n, -1)
     ranking = spec.run(MethodInput(error, nb, texels))
@@ -184,12 +191,13 @@ def feature_step(
     return vectors, proj, agreement
 
 
-def _picture(grid, error: np.ndarray, kept: np.ndarray, title: str) -> bytes:
-    """The importance picture's PNG bytes (:func:`.plot.importance_png`); matplotlib is
-    imported here, by the thread that draws it, not by whoever imports this module."""
-    from .plot import importance_png
+#: The module that draws ``importance.png`` (matplotlib): imported by the drawing thread.
+PLOT_MODULE = f"{__package__}.plot"
 
-    return importance_png(grid, error, kept, title)
+
+def _picture(grid, error: np.ndarray, kept: np.ndarray, title: str) -> bytes:
+    """The importance picture's PNG bytes (:func:`.plot.importance_png`)."""
+    return importlib.import_module(PLOT_MODULE).importance_png(grid, error, kept, title)
 
 
 def analyze(
@@ -235,7 +243,17 @@ def analyze(
     grid = store.grid
     refining = spec.can(REFINE) and params.refine > 0 and keep is not None
     coarse_factor = refine_factor(store.shape, factor) if refining else None
-    ranked = rank_conditions(store, params.method, factor, progress, coarse_factor)
+    # one thread for the picture: it imports matplotlib while the ranking method runs
+    # (its kernels release the GIL), and draws while numpy and BLAS compute the features
+    drawing = ThreadPoolExecutor(max_workers=1)
+    ranked = rank_conditions(
+        store,
+        params.method,
+        factor,
+        progress,
+        coarse_factor,
+        meanwhile=lambda: drawing.submit(importlib.import_module, PLOT_MODULE),
+    )
     error, ranking = ranked.error, ranked.ranking
     ranked_pass, ranked_rank = ranked.seconds_pass, ranked.seconds_rank
     nb = Neighbourhood.from_grid(grid)
@@ -254,9 +272,6 @@ def analyze(
     full = ranked.texels
     del ranked
 
-    # matplotlib draws the picture (mostly Python) while numpy and BLAS compute the
-    # features (mostly without the GIL): on two cores the picture then costs no time
-    drawing = ThreadPoolExecutor(max_workers=1)
     title = f"{Path(store_path).name}: {params.method}"
     picture = drawing.submit(_picture, grid, error, kept, title)
     drawing.shutdown(wait=False)
