@@ -52,9 +52,7 @@ def bake_asset(
     t1 = time.perf_counter()
     pixels, info = bake_texture(scene, store, params.size, progress=progress)
     t2 = time.perf_counter()
-    write_image(
-        out_path, pixels, material.working_colorspace, FORMATS[suffix], attributes=METADATA
-    )
+    write_image(out_path, pixels, material.working_colorspace, FORMATS[suffix], attributes=METADATA)
     steps = {"read": t1 - t0, "bake": t2 - t1, "write": time.perf_counter() - t2}
     return {
         "asset": str(asset_path),
