@@ -28,8 +28,11 @@ the measured error of the kept set (:mod:`.budget`).
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +49,6 @@ from . import features as feat
 from .budget import select_within
 from .interpolation import Neighbourhood
 from .params import DEFAULT_KEEP_MAX, AnalysisParams
-from .plot import importance_png
 from .ranking import MethodInput, Ranking, select
 from .refine import refine, refine_factor
 from .registry import ANALYSIS_METHODS, REFINE, TEXELS
@@ -106,6 +108,8 @@ class Ranked:
     seconds_pass, seconds_rank : wall time of the streaming pass (with the
         neighbour search) and of the ranking method after it
     coarse : (n, h, w, C) float32 texels at the refinement resolution, if asked for
+    texels : (n, H, W, C) every condition's texels at the store's full resolution
+        (float32, or float16 as stored), when the method collected them there
     """
 
     error: np.ndarray
@@ -113,6 +117,7 @@ class Ranked:
     seconds_pass: float
     seconds_rank: float
     coarse: np.ndarray | None = None
+    texels: np.ndarray | None = None
 
 
 def rank_conditions(
@@ -121,6 +126,7 @@ def rank_conditions(
     factor: int = 1,
     progress: ProgressFn | None = None,
     coarse_factor: int | None = None,
+    meanwhile: Callable[[], object] | None = None,
 ) -> Ranked:
     """Every condition's interpolation error and the method's ranking, in one streaming pass.
 
@@ -131,6 +137,8 @@ def rank_conditions(
     factor : box-filter factor of the ranking resolution (:func:`ranking_factor`)
     coarse_factor : also collect the texels box-filtered by this factor
         (:func:`~.refine.refine_factor`) for the refinement
+    meanwhile : called after the streaming pass, before the ranking method (whose
+        kernels release the GIL): where to start work for another thread
     """
     t0 = time.perf_counter()
     spec = ANALYSIS_METHODS.spec(method)
@@ -145,14 +153,17 @@ def rank_conditions(
         progress=progress,
     )
     error = res.sad / res.values
+    if meanwhile is not None:
+        meanwhile()
     t1 = time.perf_counter()
     texels = None if res.texels is None else res.texels.reshape(store.n, -1)
     ranking = spec.run(MethodInput(error, nb, texels))
-    return Ranked(error, ranking, t1 - t0, time.perf_counter() - t1, res.coarse)
+    full = res.texels if factor == 1 else None
+    return Ranked(error, ranking, t1 - t0, time.perf_counter() - t1, res.coarse, full)
 
 
 def feature_step(
-    store: Store, kept: np.ndarray, params: AnalysisParams
+    store: Store, kept: np.ndarray, params: AnalysisParams, texels: np.ndarray | None = None
 ) -> tuple[np.ndarray, feat.Projection, dict[str, float]]:
     """The features synthesis matches on, over the conditions ``kept``: the step
     ``seconds.features`` of :func:`analyze` times (and
@@ -163,6 +174,9 @@ def feature_step(
     store : the opened store
     kept : (k,) int64 condition indices, ascending
     params : uses ``features``, ``seed`` and ``pairs``
+    texels : (n, H, W, C) every condition's texels as read from ``store``
+        (:attr:`Ranked.texels`), or None: the kept ones are read from the store
+        (the same values either way)
 
     Returns
     -------
@@ -170,10 +184,20 @@ def feature_step(
     proj : :class:`~.features.Projection` on ``params.features`` components
     agreement : :func:`~.features.distance_agreement` of the projection
     """
-    vectors = texel_vectors(read_conditions(store, kept))
+    chosen = read_conditions(store, kept) if texels is None else texels[kept].astype(np.float32)
+    vectors = texel_vectors(chosen)
     proj = feat.principal_components(vectors, params.features, params.seed)
     agreement = feat.distance_agreement(vectors, proj.features, params.pairs, params.seed)
     return vectors, proj, agreement
+
+
+#: The module that draws ``importance.png`` (matplotlib): imported by the drawing thread.
+PLOT_MODULE = f"{__package__}.plot"
+
+
+def _picture(grid, error: np.ndarray, kept: np.ndarray, title: str) -> bytes:
+    """The importance picture's PNG bytes (:func:`.plot.importance_png`)."""
+    return importlib.import_module(PLOT_MODULE).importance_png(grid, error, kept, title)
 
 
 def analyze(
@@ -219,7 +243,17 @@ def analyze(
     grid = store.grid
     refining = spec.can(REFINE) and params.refine > 0 and keep is not None
     coarse_factor = refine_factor(store.shape, factor) if refining else None
-    ranked = rank_conditions(store, params.method, factor, progress, coarse_factor)
+    # one thread for the picture: it imports matplotlib while the ranking method runs
+    # (its kernels release the GIL), and draws while numpy and BLAS compute the features
+    drawing = ThreadPoolExecutor(max_workers=1)
+    ranked = rank_conditions(
+        store,
+        params.method,
+        factor,
+        progress,
+        coarse_factor,
+        meanwhile=lambda: drawing.submit(importlib.import_module, PLOT_MODULE),
+    )
     error, ranking = ranked.error, ranked.ranking
     ranked_pass, ranked_rank = ranked.seconds_pass, ranked.seconds_rank
     nb = Neighbourhood.from_grid(grid)
@@ -235,10 +269,15 @@ def analyze(
     if refining and ranked.coarse is not None:
         refined = refine(ranked_kept, ranked.coarse, nb, params.refine)
         kept = refined.kept
+    full = ranked.texels
     del ranked
 
+    title = f"{Path(store_path).name}: {params.method}"
+    picture = drawing.submit(_picture, grid, error, kept, title)
+    drawing.shutdown(wait=False)
     t0 = time.perf_counter()
-    vectors, proj, agreement = feature_step(store, kept, params)
+    vectors, proj, agreement = feature_step(store, kept, params, full)
+    del full
     t_feat = time.perf_counter() - t0
     k_eff = proj.components.shape[0]
 
@@ -289,9 +328,9 @@ def analyze(
         attrs["sad_agreement"] = sad_agree
     validate(attrs, "analysis", Path(store_path) / groups.ANALYSIS)
     t0 = time.perf_counter()
-    picture = importance_png(grid, error, kept, f"{Path(store_path).name}: {params.method}")
+    png = picture.result()
     group = write_group(store_path, groups.ANALYSIS, arrays, attrs)
-    atomic.write_bytes(group / groups.IMPORTANCE_PICTURE, picture)
+    atomic.write_bytes(group / groups.IMPORTANCE_PICTURE, png)
     t_write = time.perf_counter() - t0
 
     top = ranking.order[: min(5, n)]

@@ -37,32 +37,23 @@ pair of its directions. A single view (light-only store) counts as weight 1.
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, to_vector
 from . import _kernels
+from .gains import COS_GUARD as COS_GUARD
+from .gains import tap_gains as tap_gains
 from .registry import IDW_K, IDW_POWER, INTERPOLATIONS
 from .triangulation import DirectionTriangulation
 
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
+
 #: Distance below which a query is on a stored condition (radians-ish, chord units).
 EXACT_DISTANCE = 1e-9
-#: Horizon guard of the cosine: a tap's texels are divided by max(cos theta_light, COS_GUARD).
-COS_GUARD = float(np.cos(np.radians(85.0)))
-
-
-def tap_gains(conditions: np.ndarray) -> np.ndarray:
-    """(n,) float64 ``1 / max(cos theta_light, COS_GUARD)`` of condition rows (n, 4) radians.
-
-    Captures hold ``cos(theta_light)`` (``docs/conventions.md``); the shading divides
-    every tap by its own cosine, blends, and multiplies by the exact cosine of the
-    query light (:func:`.shading.evaluate`), so the interpolation blends the BRDF-like
-    part only. Taps lit within 5 degrees of the horizon are divided by cos 85 deg
-    instead of their own (tiny) cosine, which would amplify their noise without bound.
-    """
-    return 1.0 / np.maximum(np.cos(np.asarray(conditions, dtype=np.float64)[:, 2]), COS_GUARD)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,12 +102,15 @@ class Taps:
         """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C), all 0 = off)."""
         return _kernels.used_rows(self.a_idx, self.a_w, self.b_idx, self.b_w, self.table, scale, n)
 
-    def shade(self, st, row_of, scale, texels, smap) -> np.ndarray:
-        """The lights' blend (m, C) float32 (:func:`._kernels.shade`; ``row_of`` (n,)
-        int64 the texel row of each condition read)."""
-        return _kernels.shade(
-            st, self.a_idx, self.a_w, self.b_idx, self.b_w, row_of[self.table], scale, texels, smap
-        )
+    def shade(self, st, start, row_of, scale, texels, smap) -> np.ndarray:
+        """The lights' blend (m, C) float32 at samples ``st`` (m, 2), those of group ``g``
+        (``start[g]:start[g + 1]``, (G + 1,) int64) with its taps (:func:`._kernels.shade`;
+        ``row_of`` (n,) int64 the texel row of each condition read)."""
+        parts = (self.a_idx, self.a_w, self.b_idx, self.b_w)
+        if start.size - 1 != st.shape[0]:  # groups of several samples: their taps repeated
+            group = np.repeat(np.arange(start.size - 1), np.diff(start))
+            parts = tuple(np.ascontiguousarray(x[group]) for x in parts)
+        return _kernels.shade(st, *parts, row_of[self.table], scale, texels, smap)
 
     def expand(self) -> tuple[np.ndarray, np.ndarray]:
         """Condition taps idx (m, L, Ka * Kb) int64 and weights (m, L, Ka * Kb), a-major."""
@@ -150,6 +144,8 @@ class KNearest:
 
     @classmethod
     def build(cls, grid: Grid, k: int, power: float) -> KNearest:
+        from scipy.spatial import cKDTree  # here: cubic renders need no scipy.spatial
+
         return cls(cKDTree(_condition_vectors(grid.conditions)), min(k, grid.n), power)
 
     def taps(self, view: np.ndarray, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
