@@ -18,7 +18,7 @@ from hdt_pipeline.pipeline import warmup
 from hdt_pipeline.pipeline.config import STAGE_KINDS
 
 PROBE = textwrap.dedent(
-    '''
+    """
     import numpy as np
     from numba import njit
 
@@ -29,7 +29,7 @@ PROBE = textwrap.dedent(
         for i in range(x.shape[0]):
             acc += x[i] * k
         return acc
-    '''
+    """
 )
 PROBE_SIG = [[["array", "float64", 1, "C", False], ["scalar", "int64"]]]
 
