@@ -508,36 +508,46 @@ def add_light(acc, scale, v):
 
 
 @njit(cache=True)
-def blend_pairs(corners, pair_row, pair_w, n, n_ch):
-    """One light's blend of texel rows ``pair_row[:n]`` with weights ``pair_w[:n]`` at
-    the bilinear ``corners`` (:func:`bilinear_corners`), each channel clamped at 0:
-    (v0, v1, v2) (v1 = v2 = 0 when C = 1). The rows are summed at each corner (one
-    corner's texel block at a time stays in cache), then the corners blended."""
-    t00, t01, t10, t11, w00, w01, w10, w11 = corners
-    s00 = s01 = s10 = s11 = 0.0
-    g00 = g01 = g10 = g11 = 0.0
-    k00 = k01 = k10 = k11 = 0.0
+def sum_four(t0, t1, t2, t3, pair_row, pair_w, n, n_ch):
+    """The rows ``pair_row[:n]`` of four texel blocks ``t0..t3`` ((k, C) float32 each)
+    weighted by ``pair_w[:n]``, the four blocks summed side by side (twelve independent
+    sums, one block's rows in cache at a time): ((r, g, b) of ``t0``, ... of ``t3``), the
+    g and b sums 0 when C = 1."""
+    s0 = s1 = s2 = s3 = 0.0
+    g0 = g1 = g2 = g3 = 0.0
+    b0 = b1 = b2 = b3 = 0.0
     for i in range(n):
         t = pair_row[i]
         wk = pair_w[i]
-        s00 += wk * t00[t, 0]
-        s01 += wk * t01[t, 0]
-        s10 += wk * t10[t, 0]
-        s11 += wk * t11[t, 0]
+        s0 += wk * t0[t, 0]
+        s1 += wk * t1[t, 0]
+        s2 += wk * t2[t, 0]
+        s3 += wk * t3[t, 0]
         if n_ch == 3:
-            g00 += wk * t00[t, 1]
-            g01 += wk * t01[t, 1]
-            g10 += wk * t10[t, 1]
-            g11 += wk * t11[t, 1]
-            k00 += wk * t00[t, 2]
-            k01 += wk * t01[t, 2]
-            k10 += wk * t10[t, 2]
-            k11 += wk * t11[t, 2]
-    v0 = max(w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11, 0.0)
+            g0 += wk * t0[t, 1]
+            g1 += wk * t1[t, 1]
+            g2 += wk * t2[t, 1]
+            g3 += wk * t3[t, 1]
+            b0 += wk * t0[t, 2]
+            b1 += wk * t1[t, 2]
+            b2 += wk * t2[t, 2]
+            b3 += wk * t3[t, 2]
+    return (s0, g0, b0), (s1, g1, b1), (s2, g2, b2), (s3, g3, b3)
+
+
+@njit(cache=True)
+def blend_pairs(corners, pair_row, pair_w, n, n_ch):
+    """One light's blend of texel rows ``pair_row[:n]`` with weights ``pair_w[:n]`` at
+    the bilinear ``corners`` (:func:`bilinear_corners`), each channel clamped at 0:
+    (v0, v1, v2) (v1 = v2 = 0 when C = 1). The rows are summed at each corner
+    (:func:`sum_four`), then the corners blended."""
+    t00, t01, t10, t11, w00, w01, w10, w11 = corners
+    c00, c01, c10, c11 = sum_four(t00, t01, t10, t11, pair_row, pair_w, n, n_ch)
+    v0 = max(w00 * c00[0] + w01 * c01[0] + w10 * c10[0] + w11 * c11[0], 0.0)
     if n_ch != 3:
         return v0, 0.0, 0.0
-    v1 = max(w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11, 0.0)
-    v2 = max(w00 * k00 + w01 * k01 + w10 * k10 + w11 * k11, 0.0)
+    v1 = max(w00 * c00[1] + w01 * c01[1] + w10 * c10[1] + w11 * c11[1], 0.0)
+    v2 = max(w00 * c00[2] + w01 * c01[2] + w10 * c10[2] + w11 * c11[2], 0.0)
     return v0, v1, v2
 
 

@@ -31,6 +31,7 @@ from ._kernels import (
     bilinear_texels,
     catmull_rom,
     phi_knots,
+    sum_four,
 )
 
 #: Condition taps of one query light: 16 light taps x 16 view taps.
@@ -244,26 +245,7 @@ def _blend_four(texels, pos, e, n_pos, pair_row, pair_w, k, n_ch, sums):
     t1 = texels[pos[min(e + 1, n_pos - 1), 0], pos[min(e + 1, n_pos - 1), 1]]
     t2 = texels[pos[min(e + 2, n_pos - 1), 0], pos[min(e + 2, n_pos - 1), 1]]
     t3 = texels[pos[min(e + 3, n_pos - 1), 0], pos[min(e + 3, n_pos - 1), 1]]
-    s0 = s1 = s2 = s3 = 0.0
-    g0 = g1 = g2 = g3 = 0.0
-    b0 = b1 = b2 = b3 = 0.0
-    for i in range(k):
-        t = pair_row[i]
-        wk = pair_w[i]
-        s0 += wk * t0[t, 0]
-        s1 += wk * t1[t, 0]
-        s2 += wk * t2[t, 0]
-        s3 += wk * t3[t, 0]
-        if n_ch == 3:
-            g0 += wk * t0[t, 1]
-            g1 += wk * t1[t, 1]
-            g2 += wk * t2[t, 1]
-            g3 += wk * t3[t, 1]
-            b0 += wk * t0[t, 2]
-            b1 += wk * t1[t, 2]
-            b2 += wk * t2[t, 2]
-            b3 += wk * t3[t, 2]
-    found = ((s0, g0, b0), (s1, g1, b1), (s2, g2, b2), (s3, g3, b3))
+    found = sum_four(t0, t1, t2, t3, pair_row, pair_w, k, n_ch)
     for j in range(min(4, n_pos - e)):
         for c in range(3):
             sums[e + j, c] = found[j][c]
