@@ -148,6 +148,8 @@ def stage_seconds(summary: dict | None) -> float | None:
         return float(summary["seconds_total"])
     sec = summary.get("seconds")
     if isinstance(sec, dict):
+        if isinstance(sec.get("total"), int | float):  # the whole of its steps (analyze)
+            return float(sec["total"])
         return float(sum(v for v in sec.values() if isinstance(v, int | float)))
     return float(sec) if isinstance(sec, int | float) else None
 

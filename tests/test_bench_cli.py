@@ -12,6 +12,8 @@ def test_stage_seconds_reads_each_summary_form():
     assert cli.stage_seconds({"timings": {"synthesis_s": 1.0, "metrics_s": 0.25}}) == 1.25
     assert cli.stage_seconds({"seconds": {"read": 0.5, "bake": 1.0}}) == 1.5
     assert cli.stage_seconds({"seconds": {"setup": 1.0}, "seconds_total": 3.0}) == 3.0
+    # analyze: its steps and their total, which is not added to them again
+    assert cli.stage_seconds({"seconds": {"ranking": 1.0, "write": 0.5, "total": 1.75}}) == 1.75
     assert cli.stage_seconds({"store": "x"}) is None and cli.stage_seconds(None) is None
 
 
