@@ -38,11 +38,10 @@ from hdt_pipeline.synthesis import SynthesisParams
 from hdt_pipeline.synthesis.features import load_features, normalise
 from hdt_pipeline.synthesis.metrics import score_vectors
 from hdt_pipeline.synthesis.perceptual import perceptual_distance
-from hdt_pipeline.synthesis.quilt import place_patches
 from hdt_pipeline.synthesis.registry import PATCHES, SYNTHESIS_METHODS
-from hdt_pipeline.synthesis.remedy import lattice_strength, remedied
+from hdt_pipeline.synthesis.remedy import lattice_strength
 from hdt_pipeline.synthesis.repetition import VISIBLE, distinctive_blocks, visible_repetition
-from hdt_pipeline.synthesis.synthesize import synthesize_map
+from hdt_pipeline.synthesis.synthesize import run_method
 from hdt_pipeline.tiles import gather
 
 from . import Table
@@ -149,14 +148,10 @@ def _mean(rows: list[dict]) -> dict:
     return out
 
 
-def remedy_label(feats: np.ndarray, tile: int, seeds: int) -> str:
-    """What the automatic remedy chose for the default tiles: the lattice strength, the reuse
-    cost of each seed (``feats`` the raw analysis features)."""
+def remedy_label(feats: np.ndarray, chosen: list[float]) -> str:
+    """What the automatic remedy chose for the default tiles: the lattice strength of the
+    raw analysis features ``feats`` and the reuse cost each seed ran with (``chosen``)."""
     f = normalise(feats, SynthesisParams().max_features)
-    chosen = [
-        remedied(f, SynthesisParams(width=tile, height=tile, seed=s), place_patches)[2]
-        for s in range(seeds)
-    ]
     return f"lattice {lattice_strength(f):.2f}, reuse {'/'.join(f'{c:g}' for c in chosen)}"
 
 
@@ -185,16 +180,17 @@ def run_photo(
     store = store_of(workdir / f"photo_{name}.hdt", exemplar, name)
     feats, _ = load_features(store, exemplar.shape[:2])
     distinct = distinctive_blocks(exemplar)
-    results, shown = {}, {"exemplar": exemplar}
+    results, shown, reuse = {}, {"exemplar": exemplar}, {}
     configs = {**{m: {"method": m} for m in SYNTHESIS_METHODS.names}, **EXTRA}
     for method, extra in configs.items():
         report(progress, 0, 1, f"photographs: {name} {method}")
-        rows = []
+        rows, reuse[method] = [], []
         for seed in range(seeds):
             p = SynthesisParams(width=tile, height=tile, seed=seed, **extra)
             t0 = time.perf_counter()
-            smap = synthesize_map(feats, p)
+            smap, as_run = run_method(feats, p)
             dt = time.perf_counter() - t0
+            reuse[method].append(as_run.reuse)
             image = gather(exemplar, smap)
             rows.append({**tile_statistics(exemplar, distinct, smap, image), "time_s": dt})
             if seed == 0:
@@ -202,7 +198,7 @@ def run_photo(
         results[method] = _mean(rows)
     default = SynthesisParams().method
     if SYNTHESIS_METHODS.spec(default).can(PATCHES):
-        results[default]["remedy"] = remedy_label(feats, tile, seeds)
+        results[default]["remedy"] = remedy_label(feats, reuse[default])
     report(progress, 0, 1, f"photographs: {name} peer")
     got = run_resynthesizer(ex8, tile)
     if not isinstance(got, str):
