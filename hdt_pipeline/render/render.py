@@ -84,6 +84,16 @@ def _pixel_batches(pix: np.ndarray, n_pixels: int, samples: int) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in itertools.pairwise(cuts) if b > a]
 
 
+def _barycentrics(frames: list, pix: np.ndarray, sub: np.ndarray) -> np.ndarray:
+    """(m, 3) float64 barycentrics of samples at pixels ``pix`` (m,) of the frames
+    ``frames[sub]`` (one rasterized frame per sub-pixel offset), gathered for one batch."""
+    bary = np.empty((pix.size, 3))
+    for k, f in enumerate(frames):
+        mine = sub == k
+        bary[mine] = f.bary.reshape(-1, 3)[pix[mine]]
+    return bary
+
+
 def render_scene(
     scene: Scene, store: Store, params: RenderParams, progress: ProgressFn | None = None
 ) -> tuple[np.ndarray, dict]:
@@ -127,11 +137,7 @@ def render_scene(
     faces = np.stack([f.face.ravel() for f in frames])  # (N, H * W)
     pix, sub = np.nonzero(faces.T >= 0)  # pixel-major, each pixel's offsets in order
     face = faces[sub, pix]
-    bary = np.empty((pix.size, 3))
-    for k, f in enumerate(frames):
-        mine = sub == k
-        bary[mine] = f.bary.reshape(-1, 3)[pix[mine]]
-    del frames, faces
+    del faces
     lap("raster", 2)
     image = np.zeros((n_pixels, 4), np.float64)
     used = np.zeros(store.n, bool)
@@ -139,7 +145,9 @@ def render_scene(
     for part in _pixel_batches(pix, n_pixels, len(offsets)):
         p = pix[part]
         first = np.flatnonzero(np.diff(p, prepend=-1))  # the pixels' first samples
-        shading = shading_inputs(scene, face[part], bary[part], params.angles, channels)
+        shading = shading_inputs(
+            scene, face[part], _barycentrics(frames, pix[part], sub[part]), params.angles, channels
+        )
         lap("angles", 3)
         values, rows = evaluate_rows(
             store,
