@@ -8,6 +8,7 @@ import pytest
 from test_ingest_support import random_images, write_capture
 
 from hdt_pipeline import colour, colour_names, images
+from hdt_pipeline.halfbits import HALF_NATIVE
 from hdt_pipeline.ingest import IngestParams, containers, ingest, stage
 from hdt_pipeline.ingest import _kernels as k
 from hdt_pipeline.ingest.halfpath import half_to_half, is_identity, rgb_matrix
@@ -20,7 +21,7 @@ LINEAR, SRGB, CFG = (
     colour_names.DEFAULT_CONFIG,
 )
 #: the kernels need the CPU's half conversions; elsewhere ingest takes the general path
-needs_half = pytest.mark.skipif(not k.HALF_NATIVE, reason="no hardware half conversion")
+needs_half = pytest.mark.skipif(not HALF_NATIVE, reason="no hardware half conversion")
 
 
 def _halves(rng, n: int) -> np.ndarray:

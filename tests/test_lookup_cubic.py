@@ -13,7 +13,8 @@ from test_render_support import analytic_btf, make_store, quad, write_asset
 from hdt_pipeline.asset import read_asset
 from hdt_pipeline.errors import ParameterError
 from hdt_pipeline.grids import directions, grid, to_vector
-from hdt_pipeline.lookup.conditions import build_interpolation, tap_gains
+from hdt_pipeline.lookup.conditions import build_interpolation
+from hdt_pipeline.lookup.gains import tap_gains
 from hdt_pipeline.lookup.rings import TURN_FRACTION, RingSet
 from hdt_pipeline.lookup.shading import shading_inputs
 from hdt_pipeline.raster import rasterize

@@ -3,7 +3,7 @@
 Half pixels travel as their uint16 bit patterns and are converted by the
 intrinsics of :mod:`hdt_pipeline.halfbits` (exact to float32, round to nearest
 even back to half), which need the CPU's conversion instructions:
-:data:`HALF_NATIVE` says whether this CPU has them.
+:data:`~hdt_pipeline.halfbits.HALF_NATIVE` says whether this CPU has them.
 :func:`any_nonfinite` needs no conversion and runs everywhere.
 """
 
@@ -12,11 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..halfbits import HALF_NATIVE
 from ..halfbits import float_to_half as _float_to_half
 from ..halfbits import half_to_float as _half_to_float
-
-__all__ = ["HALF_NATIVE", "any_nonfinite", "rgb_matrix_to_half"]
 
 _MAGNITUDE = 0x7FFF
 _CARRY = 0x0400

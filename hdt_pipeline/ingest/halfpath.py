@@ -23,7 +23,8 @@ import numpy as np
 import PyOpenColorIO as ocio
 
 from ..colour import convert, load_config
-from ._kernels import HALF_NATIVE, any_nonfinite, rgb_matrix_to_half
+from ..halfbits import HALF_NATIVE
+from ._kernels import any_nonfinite, rgb_matrix_to_half
 
 #: Probe pixels: the unit vectors, grey, and random values over the half range.
 _PROBE_SEED = 20261213

@@ -565,7 +565,7 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
         :func:`used_rows` marks are read)
     scale : (m, L, C) float64 per-light factor (all 0 = light off: not read)
     texels : (H, W, k, C) float32 the conditions read from the store, each times its
-        gain (the inverse of its light cosine, :func:`~..conditions.tap_gains`),
+        gain (the inverse of its light cosine, :func:`~.gains.tap_gains`),
         texel-major (the taps of one pixel read one contiguous block per texel)
     smap : (Ho, Wo, 2) int32 source map of the tile into the exemplar
 

@@ -44,8 +44,6 @@ import numpy as np
 from ..errors import ParameterError
 from ..grids import Grid, grid_from_conditions, to_vector
 from . import _kernels
-from .gains import COS_GUARD as COS_GUARD
-from .gains import tap_gains as tap_gains
 from .registry import IDW_K, IDW_POWER, INTERPOLATIONS
 from .triangulation import DirectionTriangulation
 

@@ -11,7 +11,7 @@ tile (:func:`._kernels.shade`), the lights added up.
 The cosine is factored out of the interpolation: captures hold
 ``cos(theta_light)``, which blends badly (linear weights undershoot the curve),
 so every tap is divided by its own light cosine
-(:func:`.conditions.tap_gains`, with its horizon guard), the blend clamped at 0
+(:func:`.gains.tap_gains`, with its horizon guard), the blend clamped at 0
 and multiplied by the exact cosine of the query light (its local ``z``), in every
 interpolation mode. A query on a stored condition still reads that condition
 back (the two cosines cancel).
@@ -27,7 +27,7 @@ from ..asset import Scene
 from ..raster import interpolate
 from ..store import Store, read_conditions
 from . import _kernels
-from .conditions import tap_gains
+from .gains import tap_gains
 from .local_frame import local_frame, to_local, unit
 
 

@@ -24,7 +24,7 @@ texel centres, without filtering.
 ``cells.exr`` (float, Raw, width = light directions, height = view directions)
     Channel 0: the atlas cell of each (view, light) pair, -1 where not held;
     channel 1: the gain of the cell's condition, ``1 / max(cos theta_light, cos 85 deg)``
-    (:func:`hdt_pipeline.lookup.conditions.tap_gains`): the shader divides each tap's
+    (:func:`hdt_pipeline.lookup.gains.tap_gains`): the shader divides each tap's
     cosine out, blends, clamps at 0 and multiplies by the query light's exact cosine,
     as the lookup does (:mod:`hdt_pipeline.lookup.shading`).
 ``hdt_btf.osl``

@@ -25,7 +25,8 @@ from ..asset import contract as C
 from ..asset import read_asset
 from ..colour import canonical_colorspace
 from ..errors import MeshError, StoreError
-from ..lookup.conditions import Barycentric, build_interpolation, tap_gains
+from ..lookup.conditions import Barycentric, build_interpolation
+from ..lookup.gains import tap_gains
 from ..progress import ProgressFn
 from ..schemas import validate
 from ..store import open_source

@@ -22,7 +22,8 @@ import numpy as np
 
 from ..asset import Scene
 from ..errors import InputError
-from ..lookup.conditions import Barycentric, build_interpolation, tap_gains
+from ..lookup.conditions import Barycentric, build_interpolation
+from ..lookup.gains import tap_gains
 from ..portable.atlas import fill_atlas, grid_directions, light_usage
 from ..portable.lookup_maps import direction_map
 from ..progress import ProgressFn
