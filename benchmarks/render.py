@@ -18,6 +18,20 @@ Accuracy
     with its bootstrap standard error over the queries: a few near-mirror queries
     hold much of the squared error, so a small query set gives a noisy ratio.
 
+Bias
+    The bias of the table's queries comes with its bootstrap standard error over
+    them (a query's signed error is large next to the mean: 600 queries leave
+    nearest's bias uncertain by about 0.8 %). So that the check can decide, the
+    bias is estimated again over ``BIAS_QUERIES`` more queries of the same
+    distribution from the conditions' mean images: the lookup is linear in the
+    texels, so the mean of its image is the blend of the taps' mean images times
+    the query's cosine (exact but for the clamp at 0, which the table's queries
+    show moves the bias by less than 1e-5), against the oracle's mean image. A
+    mode's bias is within ``MAX_BIAS`` only if ``|bias| + 2 s.e.`` is. The same
+    estimate over queries uniform in solid angle (the table's are uniform in theta,
+    ``1 / sin theta`` denser near the normal per steradian) shows how much the
+    bias depends on where the queries are.
+
 Turn fraction
     ``cubic`` turns the view with each light tap by a fraction of the tap's azimuth
     step (:mod:`hdt_pipeline.lookup.rings`): its error at 0 (``cubic-absolute``'s
@@ -71,6 +85,12 @@ RINGS61 = "rings61"
 QUERY_BATCH = 128
 #: Bootstrap resamples of the queries for the standard error of the error ratio.
 BOOTSTRAP = 200
+#: Queries of the bias estimate from mean images (full run; a quarter with --quick).
+BIAS_QUERIES = 20000
+#: Seed of the bias's bootstrap draws and queries (apart: the table's queries stay put).
+BIAS_SEED = 23
+#: Queries a batch of the mean-image estimate (cubic's 256 taps each).
+BIAS_BATCH = 2000
 
 
 def _rings61() -> Grid:
@@ -88,8 +108,16 @@ def _bench_store(path: Path, name: str, size: int) -> Path:
     return store_from_texels(path, g.conditions, render_conditions(MATERIAL, g.conditions, size))
 
 
-def _off_grid_queries(n: int, light_only: bool, rng: np.random.Generator) -> np.ndarray:
-    q = np.stack([rng.uniform(0, np.radians(60), (2, n)), rng.uniform(0, 2 * np.pi, (2, n))], -1)
+def _off_grid_queries(
+    n: int, light_only: bool, rng: np.random.Generator, solid_angle: bool = False
+) -> np.ndarray:
+    """(n, 4) random conditions, theta <= 60 deg: uniform in theta and phi, or
+    (``solid_angle``) uniform over that cap of the hemisphere."""
+    if solid_angle:
+        theta = np.arccos(rng.uniform(np.cos(np.radians(60)), 1.0, (2, n)))
+    else:
+        theta = rng.uniform(0, np.radians(60), (2, n))
+    q = np.stack([theta, rng.uniform(0, 2 * np.pi, (2, n))], -1)
     cond = np.concatenate([q[0], q[1]], axis=1)
     if light_only:
         cond[:, :2] = 0.0
@@ -123,6 +151,55 @@ def _ratio_and_error(
     return float(np.sqrt(e.sum() / b.sum())), float(boot.std())
 
 
+def _ratio_of_sums(num: np.ndarray, den: np.ndarray, draws: np.ndarray) -> tuple[float, float]:
+    """``sum(num) / sum(den)`` of per-query values (q,) and its bootstrap standard
+    error over the queries (``draws`` (B, q) int resampled query indices)."""
+    boot = num[draws].sum(axis=1) / den[draws].sum(axis=1)
+    return float(num.sum() / den.sum()), float(boot.std())
+
+
+def _image_sums(images: np.ndarray) -> np.ndarray:
+    """(q,) float64 sum of each query's image (q, ...)."""
+    return np.sum(images, axis=tuple(range(1, images.ndim)), dtype=np.float64)
+
+
+def _condition_means(store) -> np.ndarray:
+    """(n,) float64 each condition's texels summed over channels, averaged over pixels,
+    times its tap gain (the value the lookup blends), read in chunks."""
+    from hdt_pipeline.lookup.gains import tap_gains
+    from hdt_pipeline.store import read_conditions
+
+    rows = np.arange(store.n)
+    means = np.concatenate(
+        [
+            np.asarray(read_conditions(store, part), np.float64).mean(axis=(1, 2)).sum(axis=1)
+            for part in np.array_split(rows, -(-store.n // 2048))
+        ]
+    )
+    return means * tap_gains(store.conditions)
+
+
+def _mean_lookup(method, gained_means: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """(q,) the mean over pixels of the lookup's image at ``queries`` (q, 4), channels
+    summed, unclamped: the taps' blend of ``gained_means`` (:func:`_condition_means`)
+    times the query light's cosine (the lookup is linear in the texels)."""
+    out = []
+    for q in np.array_split(queries, -(-queries.shape[0] // BIAS_BATCH)):
+        idx, w = method.taps(to_vector(q[:, 0], q[:, 1]), to_vector(q[:, 2], q[:, 3])[:, None])
+        out.append(np.cos(q[:, 2]) * np.einsum("qk,qk->q", w[:, 0], gained_means[idx[:, 0]]))
+    return np.concatenate(out)
+
+
+def _oracle_means(queries: np.ndarray, size: int) -> np.ndarray:
+    """(q,) the oracle's image at each query, channels summed, averaged over pixels."""
+    return np.concatenate(
+        [
+            _image_sums(render_conditions(MATERIAL, q, size)) / (size * size)
+            for q in np.array_split(queries, -(-queries.shape[0] // BIAS_BATCH))
+        ]
+    )
+
+
 def _lookup(store, method, queries: np.ndarray, size: int) -> np.ndarray:
     """Images (q, size, size, C) of store conditions looked up at ``queries`` (q, 4),
     texel centres, through the renderer's lookup, QUERY_BATCH queries a call."""
@@ -151,47 +228,106 @@ def _lookup(store, method, queries: np.ndarray, size: int) -> np.ndarray:
     return np.concatenate(out)
 
 
+def _large_biases(methods: dict, means: np.ndarray, queries: np.ndarray, size: int, rng):
+    """mode -> (bias, s.e.) at ``queries`` (q, 4) from the conditions' gained mean
+    images ``means`` (:func:`_condition_means`, :func:`_mean_lookup`), against the
+    oracle's mean images; the standard error over BOOTSTRAP resamples of the queries."""
+    truth = _oracle_means(queries, size)
+    draws = rng.integers(0, queries.shape[0], (BOOTSTRAP, queries.shape[0]))
+    return {
+        mode: _ratio_of_sums(_mean_lookup(method, means, queries) - truth, truth, draws)
+        for mode, method in methods.items()
+    }
+
+
 def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> tuple[Table, dict]:
-    """Relative error, peak error and bias vs interpolation mode vs grid."""
+    """Relative error, peak error and bias (with its standard errors) vs mode vs grid."""
     from hdt_pipeline.lookup.conditions import build_interpolation
 
     size = 16 if quick else 32
     n_queries = 300 if quick else 600
+    n_large = BIAS_QUERIES if size > 16 else BIAS_QUERIES // 4
     grids = (
         ["coarse", RINGS61]
         if quick
         else ["medium-light", "coarse", RINGS61, "medium", "ubo81", "paper127"]
     )
     rng = np.random.default_rng(7)
-    rows, ratios, absolute, biases = [], {}, {}, {}
+    bias_rng = np.random.default_rng(BIAS_SEED)  # apart, so rng's query sets stay put
+    rows, ratios, absolute, large, sphere, clamp = [], {}, {}, {}, {}, 0.0
     for i, name in enumerate(grids):
         report(progress, i, len(grids), f"accuracy {name}")
         store = open_store(_bench_store(workdir / f"{name}.hdt", name, size))
-        queries = _off_grid_queries(n_queries, name.endswith("-light"), rng)
+        light_only = name.endswith("-light")
+        queries = _off_grid_queries(n_queries, light_only, rng)
         truth = render_conditions(MATERIAL, queries, size)
+        truth_sums = _image_sums(truth)
         peak = _in_peak(queries)
-        errors, images = {}, {}
-        for mode in MODES:
-            method = build_interpolation(mode, store.conditions)
+        draws = bias_rng.integers(0, n_queries, (BOOTSTRAP, n_queries))
+        means = _condition_means(store)
+        methods = {mode: build_interpolation(mode, store.conditions) for mode in MODES}
+        for out, solid_angle in ((large, False), (sphere, True)):
+            fresh = _off_grid_queries(n_large, light_only, bias_rng, solid_angle)
+            out[name] = _large_biases(methods, means, fresh, size, bias_rng)
+        images = {}
+        for mode, method in methods.items():
             t0 = time.perf_counter()
             images[mode] = _lookup(store, method, queries, size)
             seconds = time.perf_counter() - t0
-            errors[mode] = _errors(images[mode], truth, peak)
-            rows.append([name, store.n, mode, *errors[mode], seconds / n_queries * 1000])
-            biases[f"{name} {mode}"] = abs(errors[mode][2])
+            errors = _errors(images[mode], truth, peak)
+            diff = _image_sums(images[mode]) - truth_sums
+            _, bias_se = _ratio_of_sums(diff, truth_sums, draws)
+            unclamped = _mean_lookup(method, means, queries) * size * size - truth_sums
+            clamp = max(clamp, abs(unclamped.sum() / truth_sums.sum() - errors[2]))
+            ms = seconds / n_queries * 1000
+            rows.append([name, store.n, mode, *errors, bias_se, *large[name][mode], ms])
         ratios[name] = _ratio_and_error(images["cubic"], images["barycentric"], truth, rng)
         absolute[name] = _ratio_and_error(
             images["cubic-absolute"], images["barycentric"], truth, rng
         )
+    within = {
+        f"{g} {m}": abs(b) + 2 * e <= MAX_BIAS
+        for g, per in large.items()
+        for m, (b, e) in per.items()
+    }
+    beyond = [
+        f"{g} {m} {b:+.2%}"
+        for g, per in large.items()
+        for m, (b, e) in per.items()
+        if abs(b) - 2 * e > MAX_BIAS
+    ]
     table = Table(
         title=f"render: BTF error off the grid vs the oracle ({MATERIAL}: Lambert + GGX "
         f"roughness 0.35, {size} px, {n_queries} random conditions, theta <= 60 deg)",
-        columns=["grid", "conditions", "interp", "rel RMSE", "rel RMSE peak", "bias", "ms/query"],
+        columns=[
+            "grid",
+            "conditions",
+            "interp",
+            "rel RMSE",
+            "rel RMSE peak",
+            "bias",
+            "bias s.e.",
+            f"bias, {n_large} queries",
+            "its s.e.",
+            "ms/query",
+        ],
         rows=rows,
         note="Evaluated through the renderer's lookup (taps, store read, source map, bilinear, "
         f"the cosine factored out), {QUERY_BATCH} queries a call. Peak: half-vector within "
-        f"{PEAK_DEG:g} deg of the normal. cubic / barycentric rel RMSE (bootstrap standard "
-        "error over the queries): "
+        f"{PEAK_DEG:g} deg of the normal. Bias: sum(ours - oracle) / sum(oracle), s.e. its "
+        f"bootstrap standard error over the queries; 'bias, {n_large} queries': the same "
+        "over fresh queries of the same distribution, from the conditions' mean images "
+        "(the lookup's mean image is the blend of its taps' mean images; the clamp at 0, "
+        f"which this leaves out, moves the table's biases by at most {clamp:.1e}). "
+        f"Within {MAX_BIAS:.1%} means |bias| + 2 s.e. within it ({n_large} queries): "
+        f"{sum(within.values())} of {len(within)}; beyond it by more than 2 s.e.: "
+        + (", ".join(beyond) or "none")
+        + f". The same bias over {n_large} queries uniform in solid angle (theta <= 60 deg): "
+        + "; ".join(
+            f"{g} " + ", ".join(f"{m} {b:+.2%} +- {e:.2%}" for m, (b, e) in per.items())
+            for g, per in sphere.items()
+        )
+        + ". cubic / barycentric rel RMSE (bootstrap standard error over the queries): "
         + ", ".join(f"{k} {r:.2f} +- {e:.2f}" for k, (r, e) in ratios.items())
         + "; cubic-absolute / barycentric: "
         + ", ".join(f"{k} {r:.2f} +- {e:.2f}" for k, (r, e) in absolute.items())
@@ -201,7 +337,9 @@ def accuracy_table(quick: bool, workdir: Path, progress: ProgressFn | None) -> t
         f"cubic rel RMSE <= {CUBIC_ERROR_RATIO:g} x barycentric on {RINGS61}": ratios[RINGS61][0]
         <= CUBIC_ERROR_RATIO,
         "cubic rel RMSE below barycentric on every grid": all(r < 1.0 for r, _ in ratios.values()),
-        f"|bias| <= {MAX_BIAS:.1%} for every mode and grid": max(biases.values()) <= MAX_BIAS,
+        f"|bias| + 2 s.e. <= {MAX_BIAS:.1%} for every mode and grid ({n_large} queries)": all(
+            within.values()
+        ),
     }
     return table, checks
 
