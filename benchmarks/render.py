@@ -190,11 +190,12 @@ def _mean_lookup(method, gained_means: np.ndarray, queries: np.ndarray) -> np.nd
     return np.concatenate(out)
 
 
-def _oracle_means(queries: np.ndarray, size: int) -> np.ndarray:
-    """(q,) the oracle's image at each query, channels summed, averaged over pixels."""
+def _oracle_means(queries: np.ndarray, size: int, material=MATERIAL) -> np.ndarray:
+    """(q,) the oracle's image of ``material`` (a name or its parameters) at each query,
+    channels summed, averaged over pixels."""
     return np.concatenate(
         [
-            _image_sums(render_conditions(MATERIAL, q, size)) / (size * size)
+            _image_sums(render_conditions(material, q, size)) / (size * size)
             for q in np.array_split(queries, -(-queries.shape[0] // BIAS_BATCH))
         ]
     )

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from benchmarks import render as bench
-from hdt_pipeline.capture import capture_store
+from hdt_pipeline.capture import capture_store, render_conditions, store_from_texels
+from hdt_pipeline.grids import grid
 from hdt_pipeline.lookup.conditions import build_interpolation
 from hdt_pipeline.store import open_store
 
@@ -33,6 +34,31 @@ def test_mean_image_lookup_is_the_mean_of_the_lookup(tmp_path, mode):
     np.testing.assert_allclose(means, full, rtol=2e-5)
     oracle = bench._oracle_means(queries, 8)
     assert not np.allclose(means, oracle, rtol=1e-3)  # off the grid: an interpolation error
+
+
+def test_a_lambertian_store_has_no_bias_and_the_glossy_lobe_has_on_the_coarse_grid(tmp_path):
+    """Images ``albedo * cos(theta_light)``: the cosine factored out, every mode blends
+    a constant, so the mean-image bias is float16's; the glossy lacquer's is not."""
+    conditions = grid("coarse").conditions
+    queries = bench._off_grid_queries(4000, False, np.random.default_rng(3))
+    draws = np.random.default_rng(4).integers(0, 4000, (100, 4000))
+    albedo = np.random.default_rng(5).uniform(0.1, 0.6, (8, 8, 3))
+    lambert = albedo * np.cos(conditions[:, 2])[:, None, None, None]
+    glossy = render_conditions(bench.MATERIAL, conditions, 8)
+    exact = albedo.mean(axis=(0, 1)).sum() * np.cos(queries[:, 2])
+    for name, texels, truth, modes in (
+        ("lambert", lambert, exact, ("nearest", "idw", "barycentric", "cubic")),
+        ("glossy", glossy, bench._oracle_means(queries, 8), ("cubic",)),
+    ):
+        store = open_store(store_from_texels(tmp_path / f"{name}.hdt", conditions, texels))
+        means = bench._condition_means(store)
+        for mode in modes:
+            est = bench._mean_lookup(build_interpolation(mode, conditions), means, queries)
+            bias, se = bench._ratio_of_sums(est - truth, truth, draws)
+            if name == "lambert":
+                assert abs(bias) < 2e-4, mode  # float16 texels
+            else:  # the coarse grid under-samples the lobe (BENCHMARKS.md, render)
+                assert bias - 2 * se > 3e-3
 
 
 def test_solid_angle_queries_are_uniform_over_the_cap():
