@@ -21,7 +21,7 @@ from hdt_pipeline.lookup.conditions import (
     DirectionTriangulation,
     build_interpolation,
 )
-from hdt_pipeline.raster import focal_scales, interpolate, rasterize
+from hdt_pipeline.raster import focal_scales, interpolate, project, rasterize
 from hdt_pipeline.render import RenderParams, render, render_scene
 from hdt_pipeline.store import open_store
 from hdt_pipeline.tiles import identity_map
@@ -143,6 +143,31 @@ def test_near_plane_clipping_keeps_the_visible_part():
     assert np.array_equal(frame.face[clear], face[clear])
     inside = clear & (face >= 0)
     np.testing.assert_allclose(frame.bary[inside], bary[inside], atol=2e-3)
+
+
+def test_a_band_of_rows_is_those_rows_of_the_whole_frame_bit_for_bit(rng):
+    """Bands of rows at several sub-pixel offsets at once (one triangle crossing the
+    near plane, others overlapping, bands not on the kernel's 8-row blocks) against
+    each whole frame rasterized alone."""
+    tris = rng.uniform(-1, 1, (40, 3, 3))
+    tris[0] = [[-1.0, -1.0, 1.5], [1.0, -1.0, 1.5], [0.0, 1.0, -4.0]]
+    cam = camera_at((0.3, 0.2, 1.2), (0, 0, 0), vfov_deg=80, near=0.2)
+    offsets = np.array([(-0.25, -0.25), (0.25, -0.25), (1 / 3, 0.4), (0.0, 0.0)])
+    screen = project(tris, cam, 23, 29, cull=0)
+    whole = [screen.frame(tuple(o)) for o in offsets]
+    assert all(f.covered.sum() > 200 for f in whole)
+    assert len({f.face.tobytes() for f in whole}) == len(offsets)  # the offsets matter
+    for row0, row1 in ((0, 29), (0, 1), (3, 14), (13, 29), (28, 29)):
+        face, bary, inv_w = screen.band(offsets, row0, row1)
+        assert face.shape == (4, row1 - row0, 23)
+        for k, f in enumerate(whole):
+            assert face[k].tobytes() == f.face[row0:row1].tobytes()
+            assert bary[k].tobytes() == f.bary[row0:row1].tobytes()
+            np.testing.assert_array_equal(
+                1.0 / inv_w[k][face[k] >= 0], f.depth[row0:row1][f.covered[row0:row1]]
+            )
+    single = rasterize(tris, cam, 23, 29, cull=0, offset=(1 / 3, 0.4))
+    assert single.face.tobytes() == whole[2].face.tobytes()
 
 
 def test_depth_ties_go_to_the_first_triangle():

@@ -76,27 +76,42 @@ def test_samples_must_be_a_square():
     assert RenderParams(8, 8).samples == 4
 
 
-def test_batches_of_a_frame_read_each_condition_once_and_match_one_batch(minified, monkeypatch):
-    import importlib
+@pytest.mark.parametrize("rows", [1, 5])
+def test_bands_of_rows_give_the_one_band_image_bit_for_bit(minified, monkeypatch, rows):
+    """Bands of 1 row and of 5 (not dividing the 24 rows; the last band is short),
+    at 1 thread, against one band at 2: the same bytes (a seam, a lost or doubled
+    row or a band's coverage off would show), each condition read once."""
+    import numba
 
     from hdt_pipeline.lookup import shading
 
-    render_module = importlib.import_module("hdt_pipeline.render.render")
-
     scene, store = minified
     params = RenderParams(SIZE, SIZE, samples=4, interp="cubic")
-    whole, _ = render_scene(scene, store, params)  # one batch of 4 x 24^2 samples
+    whole, whole_stats = render_scene(scene, store, params, rows=SIZE)
+    alpha = whole[..., 3]
+    assert np.any((alpha > 0) & (alpha < 1)) and np.any(alpha == 0) and np.any(alpha == 1)
     reads = []
     real = shading.read_conditions
-    monkeypatch.setattr(
-        shading, "read_conditions", lambda s, rows: reads.append(rows) or real(s, rows)
-    )
-    monkeypatch.setattr(render_module, "BATCH_SAMPLES", SIZE * SIZE)  # a quarter of the pixels
-    batched, stats = render_scene(scene, store, params)
-    pix = np.repeat(np.arange(SIZE * SIZE), 4)
-    parts = render_module._pixel_batches(pix, SIZE * SIZE, 4)
-    assert [p.stop - p.start for p in parts] == [SIZE * SIZE] * 4
-    assert len(reads) > 1  # a later batch read the conditions the first did not need
-    rows = np.concatenate(reads)
-    assert rows.size == np.unique(rows).size == stats["conditions_read"]
-    np.testing.assert_array_equal(batched, whole)
+    monkeypatch.setattr(shading, "read_conditions", lambda s, r: reads.append(r) or real(s, r))
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        banded, stats = render_scene(scene, store, params, rows=rows)
+    finally:
+        numba.set_num_threads(threads)
+    assert len(reads) > 1  # a later band read the conditions the first did not need
+    read = np.concatenate(reads)
+    assert read.size == np.unique(read).size == stats["conditions_read"]
+    assert banded.tobytes() == whole.tobytes()
+    assert stats["pixels_covered"] == whole_stats["pixels_covered"] == np.count_nonzero(alpha)
+    assert stats["conditions_read"] == whole_stats["conditions_read"]
+
+
+def test_the_default_band_holds_whole_rows_of_at_most_band_samples():
+    import importlib
+
+    render_module = importlib.import_module("hdt_pipeline.render.render")
+    band = render_module.band_rows
+    assert band(1024, 4) == render_module.BAND_SAMPLES // 4096 == 256
+    assert band(4096, 16) * 4096 * 16 <= render_module.BAND_SAMPLES
+    assert band(16384, 64) == 1  # a row of the largest frame at the most samples

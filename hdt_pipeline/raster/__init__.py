@@ -6,8 +6,10 @@ from .. import lazy
 #: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
 _EXPORTS = {
     "Frame": "frame",
+    "ScreenTriangles": "frame",
     "focal_scales": "frame",
     "interpolate": "frame",
+    "project": "frame",
     "rasterize": "frame",
     "rasterize_uv": "frame",
 }

@@ -14,13 +14,18 @@ each sub-vertex carries its barycentric coordinates in the original triangle,
 so every fragment reports perspective-correct barycentrics of the *original*
 triangle.
 
-Determinism: ``rasterize`` runs bands of rows in parallel, each band visiting
-the triangles in their fixed order and keeping a fragment only if it is
-strictly nearer (larger ``1/w``) than what the band holds: depth ties go to the
-lower triangle index whatever the thread count. Triangle setup and corner
-interpolation run serially: they take tens of milliseconds for 200k triangles
-or a 1024x1024 frame, less than a second thread costs on a loaded machine, and
-a parallel loop costs seconds of compilation on the first run.
+The set-up triangles do not depend on the sample offset: ``rasterize`` moves
+them by each offset and snaps as it draws, so one setup serves every sub-pixel
+frame, and it draws any band of rows (the renderer's working set is one band).
+
+Determinism: ``rasterize`` runs bands of BAND_ROWS rows (times the sample offsets)
+in parallel, each band visiting the triangles that may reach it in their fixed
+order and keeping a fragment only if it is strictly nearer (larger ``1/w``) than
+what the band holds: depth ties go to the lower triangle index whatever the
+thread count or the rows asked for. Triangle setup and corner interpolation run
+serially: they take tens of milliseconds for 200k triangles or a 1024x1024
+frame, less than a second thread costs on a loaded machine, and a parallel loop
+costs seconds of compilation on the first run.
 
 Tie rule: a pixel centre on an edge (edge function 0) is inside the triangle,
 so a centre on an edge shared by two triangles is drawn by both, and the depth
@@ -71,8 +76,8 @@ def _clip_near(cam, near, out_pos, out_bary):
 
 
 @njit(cache=True)
-def setup_triangles(cam, width, height, fx, fy, near, cull, dx, dy):
-    """Project, cull and clip every triangle.
+def setup_triangles(cam, width, height, fx, fy, near, cull):
+    """Project, cull and clip every triangle (once for every sample offset).
 
     Parameters
     ----------
@@ -81,12 +86,11 @@ def setup_triangles(cam, width, height, fx, fy, near, cull, dx, dy):
     fx, fy : focal scales (``x_ndc = fx * x / w``)
     near : near clipping distance
     cull : +1 keep counter-clockwise (as seen) faces, -1 clockwise ones, 0 keep all
-    dx, dy : sample offset from the pixel centres, pixels (the triangles move by
-        ``-(dx, dy)`` before snapping, so each pixel is sampled at centre + offset)
 
     Returns
     -------
-    screen : (T, 2, 3, 3) float64, per sub-triangle and vertex ``(x, y, w)``
+    screen : (T, 2, 3, 3) float64, per sub-triangle and vertex ``(x, y, w)``, x and y
+        not snapped yet (:func:`rasterize` moves them by the sample offset and snaps)
     bary : (T, 2, 3, 3) float64, per sub-vertex its barycentrics in the triangle
     count : (T,) int64 number of sub-triangles (0 = culled or clipped away)
     """
@@ -112,10 +116,8 @@ def setup_triangles(cam, width, height, fx, fy, near, cull, dx, dy):
         sy = np.empty(4)
         for i in range(m):
             w = -poly[i, 2]
-            x = (0.5 + 0.5 * fx * poly[i, 0] / w) * width - dx
-            y = (0.5 - 0.5 * fy * poly[i, 1] / w) * height - dy
-            sx[i] = np.round(x * SUBPIXEL) / SUBPIXEL
-            sy[i] = np.round(y * SUBPIXEL) / SUBPIXEL
+            sx[i] = (0.5 + 0.5 * fx * poly[i, 0] / w) * width
+            sy[i] = (0.5 - 0.5 * fy * poly[i, 1] / w) * height
         k = 0
         for f in range(1, m - 1):
             for v, src in enumerate((0, f, f + 1)):
@@ -135,9 +137,19 @@ def _edge(ax, ay, bx, by, px, py):
 
 
 @njit(cache=True)
-def _scan(tri, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_w):
-    """Draw sub-triangle ``k`` of triangle ``tri`` into rows [row0, row1)."""
-    s = screen[tri, k]
+def _snap(screen, tri, k, dx, dy, s):
+    """Sub-triangle ``k`` of triangle ``tri`` moved by ``-(dx, dy)`` (the pixels are
+    sampled at centre + offset) and snapped to 1 / SUBPIXEL, into ``s`` (3, 3) ``(x, y, w)``."""
+    for v in range(3):
+        s[v, 0] = np.round((screen[tri, k, v, 0] - dx) * SUBPIXEL) / SUBPIXEL
+        s[v, 1] = np.round((screen[tri, k, v, 1] - dy) * SUBPIXEL) / SUBPIXEL
+        s[v, 2] = screen[tri, k, v, 2]
+
+
+@njit(cache=True)
+def _scan(s, tb, tri, far_inv, row0, row1, base, width, face, out_bary, inv_w):
+    """Draw the snapped sub-triangle ``s`` (3, 3) of triangle ``tri``, its corners'
+    barycentrics ``tb`` (3, 3), into image rows [row0, row1), held at ``y - base``."""
     ax, ay, aw = s[0, 0], s[0, 1], s[0, 2]
     bx, by, bw = s[1, 0], s[1, 1], s[1, 2]
     cx, cy, cw = s[2, 0], s[2, 1], s[2, 2]
@@ -156,6 +168,7 @@ def _scan(tri, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_
     y1 = min(int(np.ceil(max(ay, by, cy) - 0.5)), row1 - 1)
     for y in range(y0, y1 + 1):
         py = y + 0.5
+        r = y - base
         for x in range(x0, x1 + 1):
             px = x + 0.5
             e0 = _edge(bx, by, cx, cy, px, py)
@@ -167,50 +180,92 @@ def _scan(tri, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_
             q1 = e1 / (area * bw)
             q2 = e2 / (area * cw)
             iw = 1.0 / aw if flat else q0 + q1 + q2
-            if iw <= inv_w[y, x] or iw < far_inv:
+            if iw <= inv_w[r, x] or iw < far_inv:
                 continue
-            inv_w[y, x] = iw
-            face[y, x] = tri
+            inv_w[r, x] = iw
+            face[r, x] = tri
             for c in range(3):
-                out_bary[y, x, c] = (
-                    q0 * bary[tri, k, 0, c] + q1 * bary[tri, k, i1, c] + q2 * bary[tri, k, i2, c]
-                ) / iw
+                out_bary[r, x, c] = (q0 * tb[0, c] + q1 * tb[i1, c] + q2 * tb[i2, c]) / iw
 
 
-@njit(cache=True, parallel=True)
-def rasterize(screen, bary, count, width, height, far):
-    """Z-buffered rasterization of set-up triangles.
-
-    Returns
-    -------
-    face : (height, width) int32, triangle index per pixel, -1 = background
-    out_bary : (height, width, 3) float64 perspective-correct barycentrics
-    inv_w : (height, width) float64, 1 / depth (0 = background)
-    """
-    face = np.full((height, width), -1, np.int32)
-    out_bary = np.zeros((height, width, 3))
-    inv_w = np.zeros((height, width))
+@njit(cache=True)
+def _bins(screen, count, row0, row1):
+    """The triangles that may reach each band of BAND_ROWS rows of [row0, row1) at any
+    sample offset (|offset| < 1 pixel), in index order: (n_bins + 1,) int64 starts into
+    (k,) int64 triangle indices. A triangle's unsnapped rows are widened by 2 on each
+    side, more than an offset and the snapping move them; a triangle whose rows are
+    not finite is listed in every band (its scan decides)."""
     n = screen.shape[0]
-    ymin = np.empty(n)
-    ymax = np.empty(n)
-    for t in prange(n):
+    n_bins = (row1 - row0 + BAND_ROWS - 1) // BAND_ROWS
+    first = np.zeros(n, np.int64)
+    last = np.full(n, -1, np.int64)
+    starts = np.zeros(n_bins + 1, np.int64)
+    for t in range(n):
+        if count[t] == 0:
+            continue
         lo, hi = np.inf, -np.inf
         for k in range(count[t]):
             for v in range(3):
                 lo = min(lo, screen[t, k, v, 1])
                 hi = max(hi, screen[t, k, v, 1])
-        ymin[t] = lo
-        ymax[t] = hi
-    n_bands = (height + BAND_ROWS - 1) // BAND_ROWS
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            first[t], last[t] = 0, n_bins - 1
+        elif hi + 2.0 >= row0 and lo - 2.0 < row1:
+            first[t] = (int(np.floor(max(lo - 2.0, row0))) - row0) // BAND_ROWS
+            last[t] = (int(np.ceil(min(hi + 2.0, row1 - 1))) - row0) // BAND_ROWS
+        for b in range(first[t], last[t] + 1):
+            starts[b + 1] += 1
+    for b in range(n_bins):
+        starts[b + 1] += starts[b]
+    fill = starts[:-1].copy()
+    tris = np.empty(starts[n_bins], np.int64)
+    for t in range(n):
+        for b in range(first[t], last[t] + 1):
+            tris[fill[b]] = t
+            fill[b] += 1
+    return starts, tris
+
+
+@njit(cache=True, parallel=True)
+def rasterize(screen, bary, count, offsets, row0, row1, width, far):
+    """Z-buffered rasterization of set-up triangles (:func:`setup_triangles`), image rows
+    [row0, row1) at each sample offset.
+
+    Parameters
+    ----------
+    offsets : (N, 2) float64 ``(dx, dy)``, each |.| < 1, where in each pixel to sample,
+        from its centre, in pixels (x right, y down)
+
+    Returns (R = row1 - row0)
+    -------
+    face : (N, R, width) int32, triangle index per pixel, -1 = background
+    out_bary : (N, R, width, 3) float64 perspective-correct barycentrics
+    inv_w : (N, R, width) float64, 1 / depth (0 = background)
+
+    A pixel's values do not depend on the rows asked for with it: any band of a
+    frame is those rows of the whole frame, bit for bit.
+    """
+    n_off = offsets.shape[0]
+    rows = row1 - row0
+    face = np.full((n_off, rows, width), -1, np.int32)
+    out_bary = np.zeros((n_off, rows, width, 3))
+    inv_w = np.zeros((n_off, rows, width))
+    starts, tris = _bins(screen, count, row0, row1)
+    n_bins = starts.shape[0] - 1
     far_inv = 1.0 / far
-    for b in prange(n_bands):
-        row0 = b * BAND_ROWS
-        row1 = min(row0 + BAND_ROWS, height)
-        for t in range(n):
-            if count[t] == 0 or ymax[t] < row0 or ymin[t] > row1:
-                continue
+    for item in prange(n_bins * n_off):
+        b, o = np.int64(item) // n_off, np.int64(item) % n_off
+        lo = row0 + b * BAND_ROWS
+        hi = min(lo + BAND_ROWS, row1)
+        dx, dy = offsets[o, 0], offsets[o, 1]
+        s = np.empty((3, 3))
+        for e in range(starts[b], starts[b + 1]):
+            t = tris[e]
             for k in range(count[t]):
-                _scan(t, k, screen, bary, far_inv, row0, row1, width, face, out_bary, inv_w)
+                _snap(screen, t, k, dx, dy, s)
+                _scan(
+                    s, bary[t, k], t, far_inv, lo, hi, row0, width, face[o], out_bary[o], inv_w[o]
+                )
     return face, out_bary, inv_w
 
 

@@ -1,5 +1,6 @@
 """The one rasterizer: which triangle each pixel centre sees, for the renderer's camera
-(:func:`rasterize`) and for the bake's UV layout (:func:`rasterize_uv`).
+(:func:`rasterize`, or :func:`project` once and then any band of rows of any
+sub-pixel frame) and for the bake's UV layout (:func:`rasterize_uv`).
 
 The output is a visibility buffer (:class:`Frame`): per pixel the triangle
 index and its perspective-correct barycentric coordinates. Any per-corner
@@ -47,6 +48,76 @@ def focal_scales(camera: Camera, width: int, height: int) -> tuple[float, float]
     return fy * height / width, fy
 
 
+@dataclasses.dataclass(frozen=True)
+class ScreenTriangles:
+    """Triangles projected, culled and clipped for one camera and image size
+    (:func:`project`), before any sample offset: any band of rows of any sub-pixel
+    frame is drawn from them (:meth:`band`).
+
+    Attributes
+    ----------
+    screen : (T, 2, 3, 3) float64 per sub-triangle and vertex ``(x, y, w)`` in pixels, unsnapped
+    bary : (T, 2, 3, 3) float64 per sub-vertex its barycentrics in the triangle
+    count : (T,) int64 sub-triangles (0 = culled or clipped away)
+    width, height : image size in pixels
+    far : far clipping distance
+    """
+
+    screen: np.ndarray
+    bary: np.ndarray
+    count: np.ndarray
+    width: int
+    height: int
+    far: float
+
+    def band(
+        self, offsets: np.ndarray, row0: int, row1: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows [row0, row1) of the frames sampled at ``offsets`` (N, 2) ``(dx, dy)``
+        (|.| < 1 pixel, x right, y down, from the pixel centres).
+
+        Returns face (N, R, W) int32 (-1 = background), bary (N, R, W, 3) float64 and
+        inv_w (N, R, W) float64 (0 = background), R = row1 - row0: those rows of the
+        whole frames, bit for bit.
+        """
+        return _kernels.rasterize(
+            self.screen,
+            self.bary,
+            self.count,
+            np.ascontiguousarray(np.reshape(offsets, (-1, 2)), dtype=np.float64),
+            int(row0),
+            int(row1),
+            self.width,
+            float(self.far),
+        )
+
+    def frame(self, offset: tuple[float, float] = (0.0, 0.0)) -> Frame:
+        """The whole frame sampled at ``offset``."""
+        face, bary, inv_w = self.band(np.array([offset]), 0, self.height)
+        return _frame(face[0], bary[0], inv_w[0])
+
+
+def project(
+    points: np.ndarray, camera: Camera, width: int, height: int, cull: int
+) -> ScreenTriangles:
+    """The triangles as the camera sees them, set up for :meth:`ScreenTriangles.band`.
+
+    Parameters
+    ----------
+    points : (T, 3, 3) float world positions of the triangle corners
+    camera : the camera
+    width, height : image size in pixels
+    cull : +1 / -1 cull back faces for right- / left-handed winding, 0 none
+    """
+    to_cam = camera.to_camera
+    cam = np.ascontiguousarray(points @ to_cam[:3, :3].T + to_cam[:3, 3], dtype=np.float64)
+    fx, fy = focal_scales(camera, width, height)
+    screen, bary, count = _kernels.setup_triangles(
+        cam, width, height, fx, fy, camera.near, int(cull)
+    )
+    return ScreenTriangles(screen, bary, count, width, height, camera.far)
+
+
 def rasterize(
     points: np.ndarray,
     camera: Camera,
@@ -55,24 +126,13 @@ def rasterize(
     cull: int,
     offset: tuple[float, float] = (0.0, 0.0),
 ) -> Frame:
-    """Z-buffered rasterization.
+    """Z-buffered rasterization of one frame (:func:`project`, then the whole frame).
 
-    Parameters
-    ----------
-    points : (T, 3, 3) float world positions of the triangle corners
-    camera : the camera
-    width, height : image size in pixels
-    cull : +1 / -1 cull back faces for right- / left-handed winding, 0 none
-    offset : (dx, dy) where in each pixel to sample, from its centre, in pixels
-        (x right, y down); the supersampling's sub-pixel positions
+    ``offset`` : (dx, dy) where in each pixel to sample, from its centre, in pixels
+    (x right, y down); the supersampling's sub-pixel positions. Other parameters as
+    :func:`project`.
     """
-    to_cam = camera.to_camera
-    cam = np.ascontiguousarray(points @ to_cam[:3, :3].T + to_cam[:3, 3], dtype=np.float64)
-    fx, fy = focal_scales(camera, width, height)
-    screen, bary, count = _kernels.setup_triangles(
-        cam, width, height, fx, fy, camera.near, int(cull), float(offset[0]), float(offset[1])
-    )
-    return _frame(*_kernels.rasterize(screen, bary, count, width, height, camera.far))
+    return project(points, camera, width, height, cull).frame(offset)
 
 
 def rasterize_uv(corner_xy: np.ndarray, width: int, height: int) -> Frame:
@@ -89,11 +149,12 @@ def rasterize_uv(corner_xy: np.ndarray, width: int, height: int) -> Frame:
     """
     n = corner_xy.shape[0]
     screen = np.ones((n, 2, 3, 3))
+    # snapped here as before; the kernel's snap of a snapped corner is the identity
     screen[:, 0, :, :2] = np.round(np.asarray(corner_xy) * _kernels.SUBPIXEL) / _kernels.SUBPIXEL
     bary = np.zeros((n, 2, 3, 3))
     bary[:, 0] = np.eye(3)
     count = np.ones(n, np.int64)
-    return _frame(*_kernels.rasterize(screen, bary, count, width, height, np.inf))
+    return ScreenTriangles(screen, bary, count, width, height, np.inf).frame()
 
 
 def _frame(face: np.ndarray, bary: np.ndarray, inv_w: np.ndarray) -> Frame:

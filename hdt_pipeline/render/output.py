@@ -1,14 +1,17 @@
 """Write a rendered frame: a float EXR in the working space and an 8-bit PNG
 through an OCIO display/view transform, both tagged with their colour space.
 
-The PNG pixels are computed before anything is written (an unknown display or
-view fails first), and a failed PNG write removes the EXR of the same call, so
-a call leaves both files or neither. The files carry a fixed ``DateTime``, so
+An unknown display or view fails before anything is written, and a failure
+after the EXR's write started (the PNG's pixels are converted meanwhile, or the
+PNG write) removes the EXR of the same call, so a call leaves both files or
+neither. The files carry a fixed ``DateTime``, so
 the same frame gives the same bytes.
 """
 
 from __future__ import annotations
 
+import contextlib
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -39,10 +42,33 @@ def display_colorspace(display: str, view: str, config: str) -> str:
     return name if cfg.getColorSpace(name) is not None else display
 
 
-def png_pixels(image: np.ndarray, colorspace: str, display: str, view: str, config: str):
-    """RGBA (H, W, 4) scene-linear -> display-encoded RGBA float32 in [0, 1]."""
-    rgb = to_display(image[..., :3], colorspace, display, view, config)
-    return np.concatenate([rgb, image[..., 3:4]], axis=-1)
+#: Pixels a display transform converts at a time (bounds the PNG's extra memory).
+DISPLAY_CHUNK = 2**18
+
+
+def png_pixels(
+    image: np.ndarray, colorspace: str, display: str, view: str, config: str, workers: int = 1
+) -> np.ndarray:
+    """RGBA (H, W, 4) scene-linear -> display-encoded RGBA float32 in [0, 1].
+
+    Converted in bands of rows of about DISPLAY_CHUNK pixels, by ``workers`` threads
+    (OCIO releases the interpreter lock); the transform is per pixel, so the bytes do
+    not depend on the bands or the threads.
+    """
+    h, w = image.shape[:2]
+    out = np.empty((h, w, 4), np.float32)
+    rows = max(1, DISPLAY_CHUNK // max(w, 1))
+
+    def band(row0: int) -> None:
+        part = image[row0 : row0 + rows]
+        out[row0 : row0 + rows, :, :3] = to_display(
+            part[..., :3], colorspace, display, view, config
+        )
+
+    with ThreadPoolExecutor(max(1, workers), thread_name_prefix="hdt-display") as pool:
+        list(pool.map(band, range(0, h, rows)))
+    out[..., 3] = image[..., 3]
+    return out
 
 
 def write_outputs(
@@ -53,13 +79,29 @@ def write_outputs(
     config: str,
     display: str,
     view: str,
+    workers: int = 1,
 ) -> dict:
-    """Write the EXR (float RGBA) and the optional PNG; returns their paths."""
-    png = None
-    if out_png is not None:
-        png_cs = display_colorspace(display, view, config)
-        png = png_pixels(image, colorspace, display, view, config)
-    exr_path = write_image(out_exr, image, colorspace, "float", config=config, attributes=METADATA)
+    """Write the EXR (float RGBA) and the optional PNG; returns their paths.
+
+    The EXR is written in a thread while ``workers`` threads convert the PNG's
+    pixels (:func:`png_pixels`; OpenImageIO and OCIO release the interpreter lock);
+    a failure after it started removes it.
+    """
+    png_cs = display_colorspace(display, view, config) if out_png is not None else None
+    with ThreadPoolExecutor(1, thread_name_prefix="hdt-exr") as pool:
+        exr = pool.submit(
+            write_image, out_exr, image, colorspace, "float", config=config, attributes=METADATA
+        )
+        try:
+            png = None
+            if out_png is not None:
+                png = png_pixels(image, colorspace, display, view, config, workers)
+            exr_path = exr.result()
+        except BaseException:
+            if not exr.cancel():  # started: remove what it wrote (a failed write left nothing)
+                with contextlib.suppress(Exception):
+                    Path(exr.result()).unlink(missing_ok=True)
+            raise
     out = {"out": str(exr_path), "png": None}
     if png is not None:
         try:

@@ -6,8 +6,10 @@ Steps (each timed in the summary):
    material names;
 2. rasterize (:mod:`hdt_pipeline.raster`): triangle and perspective-correct
    barycentrics per sample; ``samples`` N = s x s per pixel, one at the centre of
-   each of s x s equal sub-squares (stratified), the frame rasterized once per
-   sub-pixel offset;
+   each of s x s equal sub-squares (stratified), the triangles set up once and
+   every sub-pixel frame drawn band by band of image rows; steps 3 to 7 run on one
+   band at a time (:data:`BAND_SAMPLES` samples), so the working set does not grow
+   with the picture;
 3. per covered sample (ordered pixel by pixel): texture coordinates and the BTF
    angles of the view and of every light, either interpolated from the asset's
    per-vertex angle primvars (``angles="vertex"``, the paper's way) or computed
@@ -35,11 +37,11 @@ the terminator fades over one triangle as per-vertex shading does.
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from ..asset import Scene, contract, read_asset
@@ -49,7 +51,7 @@ from ..lookup.conditions import build_interpolation
 from ..lookup.shading import Texels, evaluate_rows, shading_inputs
 from ..params import as_dict
 from ..progress import ProgressFn, report
-from ..raster import rasterize
+from ..raster import project
 from ..store import Store, open_source
 from ..tiles import source_map
 from .output import write_outputs
@@ -72,36 +74,33 @@ def working_colorspace(scene: Scene, store: Store) -> str:
     return working
 
 
-#: Most samples shaded in one lookup (bounds the taps' memory).
-BATCH_SAMPLES = 2**20
+#: Most sub-pixel samples (covered or not) in one band of rows: the render's working set.
+BAND_SAMPLES = 2**20
 
 
-def _pixel_batches(pix: np.ndarray, n_pixels: int, samples: int) -> list[slice]:
-    """Slices of the pixel-sorted samples ``pix`` (m,) of whole pixels, each of at most
-    BATCH_SAMPLES samples (or one pixel's)."""
-    per = max(1, BATCH_SAMPLES // samples)
-    cuts = np.append(np.searchsorted(pix, np.arange(0, n_pixels, per)), pix.size)
-    return [slice(int(a), int(b)) for a, b in itertools.pairwise(cuts) if b > a]
-
-
-def _barycentrics(frames: list, pix: np.ndarray, sub: np.ndarray) -> np.ndarray:
-    """(m, 3) float64 barycentrics of samples at pixels ``pix`` (m,) of the frames
-    ``frames[sub]`` (one rasterized frame per sub-pixel offset), gathered for one batch."""
-    bary = np.empty((pix.size, 3))
-    for k, f in enumerate(frames):
-        mine = sub == k
-        bary[mine] = f.bary.reshape(-1, 3)[pix[mine]]
-    return bary
+def band_rows(width: int, samples: int) -> int:
+    """Rows of a band: as many as hold at most BAND_SAMPLES samples, at least one."""
+    return max(1, BAND_SAMPLES // (width * samples))
 
 
 def render_scene(
-    scene: Scene, store: Store, params: RenderParams, progress: ProgressFn | None = None
+    scene: Scene,
+    store: Store,
+    params: RenderParams,
+    progress: ProgressFn | None = None,
+    rows: int | None = None,
 ) -> tuple[np.ndarray, dict]:
-    """Render a scene already read.
+    """Render a scene already read, band by band of ``rows`` image rows (default
+    :func:`band_rows`); the image does not depend on the band size.
 
     The samples of a pixel share its condition taps when their directions agree
     (:func:`hdt_pipeline.lookup.shading.shared_directions`); with one sample a pixel
-    every sample is its own, as in the bake.
+    every sample is its own, as in the bake. A band holds whole pixels, so a pixel's
+    samples are always grouped together.
+
+    Memory: besides the scene, the set-up triangles ((T, 2, 3, 3) float64 twice)
+    and the image, one band at a time: its sub-pixel frames (36 bytes a sample)
+    and the shading of its covered samples, at most BAND_SAMPLES of them by default.
 
     Returns
     -------
@@ -115,7 +114,7 @@ def render_scene(
     seconds = {}
     clock = time.perf_counter()
 
-    def lap(name: str, done: int) -> None:
+    def lap(name: str, done: float) -> None:
         nonlocal clock
         now = time.perf_counter()
         seconds[name] = round(seconds.get(name, 0.0) + now - clock, 4)
@@ -126,57 +125,66 @@ def render_scene(
     method = build_interpolation(params.interp, store.conditions)
     lap("setup", 1)
     side = math.isqrt(params.samples)
-    offsets = [
-        ((i + 0.5) / side - 0.5, (j + 0.5) / side - 0.5) for j in range(side) for i in range(side)
-    ]
-    n_pixels = params.height * params.width
-    frames = [
-        rasterize(scene.points, scene.camera, params.width, params.height, scene.cull, off)
-        for off in offsets
-    ]
-    faces = np.stack([f.face.ravel() for f in frames])  # (N, H * W)
-    pix, sub = np.nonzero(faces.T >= 0)  # pixel-major, each pixel's offsets in order
-    face = faces[sub, pix]
-    del faces
-    lap("raster", 2)
-    image = np.zeros((n_pixels, 4), np.float64)
+    offsets = np.array(
+        [((i + 0.5) / side - 0.5, (j + 0.5) / side - 0.5) for j in range(side) for i in range(side)]
+    )
+    n_sub = len(offsets)
+    height, width = params.height, params.width
+    screen = project(scene.points, scene.camera, width, height, scene.cull)
+    lap("raster", 1)
+    image = np.empty((height, width, 4), np.float32)
     used = np.zeros(store.n, bool)
-    texels = Texels(store)  # read once for every batch
-    for part in _pixel_batches(pix, n_pixels, len(offsets)):
-        p = pix[part]
-        first = np.flatnonzero(np.diff(p, prepend=-1))  # the pixels' first samples
-        shading = shading_inputs(
-            scene, face[part], _barycentrics(frames, pix[part], sub[part]), params.angles, channels
-        )
-        lap("angles", 3)
-        values, rows = evaluate_rows(
-            store,
-            smap,
-            method,
-            shading.st,
-            shading.view,
-            shading.light,
-            shading.scale,
-            texels,
-            np.append(first, p.size).astype(np.int64),
-        )
-        used[rows] = True
-        lap("lookup", 4)
-        rgb = values if channels == 3 else np.repeat(values, 3, axis=1)
-        # a pixel's samples summed in offset order
-        image[p[first], :3] += np.add.reduceat(rgb.astype(np.float64), first, axis=0)
-        image[p[first], 3] += np.diff(np.append(first, p.size))
-        lap("compose", 4)
+    texels = Texels(store)  # read once for every band
+    covered = 0
+    rows = rows or band_rows(width, n_sub)
+    for row0 in range(0, height, rows):
+        row1 = min(row0 + rows, height)
+        part = 1 + 3 * row1 / height
+        face, bary, _ = screen.band(offsets, row0, row1)  # (N, R, W), (N, R, W, 3)
+        n_pixels = (row1 - row0) * width
+        faces = face.reshape(n_sub, n_pixels)
+        pix, sub = np.nonzero(faces.T >= 0)  # pixel-major, each pixel's offsets in order
+        lap("raster", part)
+        sums = np.zeros((n_pixels, 4), np.float64)
+        if pix.size:
+            first = np.flatnonzero(np.diff(pix, prepend=-1))  # the pixels' first samples
+            covered += first.size
+            shading = shading_inputs(
+                scene,
+                faces[sub, pix],
+                bary.reshape(n_sub, n_pixels, 3)[sub, pix],
+                params.angles,
+                channels,
+            )
+            lap("angles", part)
+            values, rows_read = evaluate_rows(
+                store,
+                smap,
+                method,
+                shading.st,
+                shading.view,
+                shading.light,
+                shading.scale,
+                texels,
+                np.append(first, pix.size).astype(np.int64),
+            )
+            used[rows_read] = True
+            lap("lookup", part)
+            rgb = values if channels == 3 else np.repeat(values, 3, axis=1)
+            # a pixel's samples summed in offset order
+            sums[pix[first], :3] += np.add.reduceat(rgb.astype(np.float64), first, axis=0)
+            sums[pix[first], 3] += np.diff(np.append(first, pix.size))
+        image[row0:row1] = (sums / n_sub).astype(np.float32).reshape(row1 - row0, width, 4)
+        lap("compose", part)
     report(progress, 5, 5, "compose")
-    image = (image / len(offsets)).astype(np.float32)
     stats = {
-        "pixels_covered": int(np.count_nonzero(np.diff(pix)) + min(pix.size, 1)),
+        "pixels_covered": covered,
         "samples": params.samples,
         "conditions_read": int(used.sum()),
         "conditions_total": store.n,
         "seconds": seconds,
     }
-    return image.reshape(params.height, params.width, 4), stats
+    return image, stats
 
 
 def render(
@@ -213,6 +221,7 @@ def render(
         store.attrs["colorspace"]["config"],
         params.display,
         params.view,
+        numba.get_num_threads(),
     )
     return {
         "asset": str(asset_path),
