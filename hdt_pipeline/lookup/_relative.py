@@ -237,16 +237,64 @@ def _group_texels(st, s0, s1, smap, where, pos, bw):
 
 
 @njit(cache=True)
+def _sum_two(t0, t1, pair_row, pair_w, n, n_ch):
+    """:func:`._kernels.sum_four` of two texel blocks (the same sums, in the same order)."""
+    s0 = s1 = 0.0
+    g0 = g1 = 0.0
+    b0 = b1 = 0.0
+    for i in range(n):
+        t = pair_row[i]
+        wk = pair_w[i]
+        s0 += wk * t0[t, 0]
+        s1 += wk * t1[t, 0]
+        if n_ch == 3:
+            g0 += wk * t0[t, 1]
+            g1 += wk * t1[t, 1]
+            b0 += wk * t0[t, 2]
+            b1 += wk * t1[t, 2]
+    return (s0, g0, b0), (s1, g1, b1)
+
+
+@njit(cache=True)
+def _sum_one(t0, pair_row, pair_w, n, n_ch):
+    """:func:`._kernels.sum_four` of one texel block (the same sums, in the same order)."""
+    s0 = g0 = b0 = 0.0
+    for i in range(n):
+        t = pair_row[i]
+        wk = pair_w[i]
+        s0 += wk * t0[t, 0]
+        if n_ch == 3:
+            g0 += wk * t0[t, 1]
+            b0 += wk * t0[t, 2]
+    return s0, g0, b0
+
+
+@njit(cache=True)
 def _blend_four(texels, pos, e, n_pos, pair_row, pair_w, k, n_ch, sums):
     """``sums[e:e + 4]`` (C of 3 columns): the blend of texel rows ``pair_row[:k]``
     with weights ``pair_w[:k]`` at distinct texels ``pos[e:e + 4]`` (fewer at the
-    end of the ``n_pos``), the four summed side by side (twelve independent sums)."""
+    end of the ``n_pos``), the four summed side by side (twelve independent sums).
+    A tail of one or two texels is summed alone (:func:`_sum_one`, :func:`_sum_two`:
+    a group's 6 or 9 texels, the commonest counts, would otherwise blend 2 or 3
+    repeats)."""
+    left = n_pos - e
     t0 = texels[pos[e, 0], pos[e, 1]]
-    t1 = texels[pos[min(e + 1, n_pos - 1), 0], pos[min(e + 1, n_pos - 1), 1]]
-    t2 = texels[pos[min(e + 2, n_pos - 1), 0], pos[min(e + 2, n_pos - 1), 1]]
+    if left == 1:
+        one = _sum_one(t0, pair_row, pair_w, k, n_ch)
+        for c in range(3):
+            sums[e, c] = one[c]
+        return
+    t1 = texels[pos[e + 1, 0], pos[e + 1, 1]]
+    if left == 2:
+        f0, f1 = _sum_two(t0, t1, pair_row, pair_w, k, n_ch)
+        for c in range(3):
+            sums[e, c] = f0[c]
+            sums[e + 1, c] = f1[c]
+        return
+    t2 = texels[pos[e + 2, 0], pos[e + 2, 1]]
     t3 = texels[pos[min(e + 3, n_pos - 1), 0], pos[min(e + 3, n_pos - 1), 1]]
     found = sum_four(t0, t1, t2, t3, pair_row, pair_w, k, n_ch)
-    for j in range(min(4, n_pos - e)):
+    for j in range(min(4, left)):
         for c in range(3):
             sums[e + j, c] = found[j][c]
 
