@@ -129,8 +129,8 @@ def evaluate(
 class Texels:
     """The conditions read so far for one frame, gained and texel-major, kept across lookups.
 
-    A frame's sample batches (ranges of pixels) use nearly the same conditions:
-    each is read from the store and rearranged once, the first time a batch
+    A frame's bands of rows (the renderer's, :mod:`hdt_pipeline.render.render`) use nearly the
+    same conditions: each is read from the store and rearranged once, the first time a band
     needs it. The row order of :attr:`texels` is the order rows were first
     needed; the shading kernel addresses rows through :meth:`rows_for`, so the
     values do not depend on it.
