@@ -114,7 +114,7 @@ def render_scene(
     seconds = {}
     clock = time.perf_counter()
 
-    def lap(name: str, done: float) -> None:
+    def lap(name: str, done: int) -> None:
         nonlocal clock
         now = time.perf_counter()
         seconds[name] = round(seconds.get(name, 0.0) + now - clock, 4)
@@ -139,7 +139,7 @@ def render_scene(
     rows = rows or band_rows(width, n_sub)
     for row0 in range(0, height, rows):
         row1 = min(row0 + rows, height)
-        part = 1 + 3 * row1 / height
+        part = 1 + 3 * row1 // height  # progress: 1 .. 4 of 5 through the bands
         face, bary, _ = screen.band(offsets, row0, row1)  # (N, R, W), (N, R, W, 3)
         n_pixels = (row1 - row0) * width
         faces = face.reshape(n_sub, n_pixels)
