@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import json
+import signal
 import sys
 import textwrap
 import time
@@ -118,4 +119,36 @@ def test_reached_stage_is_not_compiled_by_the_helper(probe):
         reached("capture")
         reached("analyze")  # before the helper asks: it is refused and exits by itself
         assert reached.__self__._proc.wait(timeout=60) == 0
+    assert not warmup.is_cached(dispatcher, sig)
+
+
+def _granted(helper, seconds=60.0) -> bool:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if helper._granted is not None:
+            return True
+        time.sleep(0.001)
+    return False
+
+
+def test_reaching_the_kind_the_helper_compiles_waits_for_it(probe):
+    dispatcher, sig = probe
+    with warmup.ahead(["capture", "analyze"]) as reached:
+        reached("capture")
+        assert _granted(reached.__self__)
+        reached("analyze")  # returns once the helper has compiled the kind
+        assert warmup.is_cached(dispatcher, sig)
+        assert reached.__self__._proc.wait(timeout=60) == 0  # it finished, it was not ended
+    assert dispatcher.signatures == []
+
+
+def test_a_starved_helper_is_ended_not_waited_for(probe, monkeypatch):
+    dispatcher, sig = probe
+    monkeypatch.setattr(warmup, "WAIT_CHECK_S", 0.01)
+    monkeypatch.setattr(warmup, "_cpu_seconds", lambda pid: 1.0)  # no CPU progress
+    with warmup.ahead(["capture", "analyze"]) as reached:
+        reached("capture")
+        assert _granted(reached.__self__)
+        reached("analyze")
+        assert reached.__self__._proc.returncode == -signal.SIGTERM
     assert not warmup.is_cached(dispatcher, sig)

@@ -17,9 +17,12 @@ compile a kernel of the same module at once: numba updates a function's cache
 index by read, modify, write, and two processes adding different signatures
 of one function at the same moment can pair an index entry with the other's
 code. So the helper asks before each stage kind and compiles only kinds this
-process has not reached; when this process reaches the kind the helper is
-compiling, it ends the helper first (milliseconds: the helper's unfinished
-kernel is simply compiled here). This process never waits on the helper.
+process has not reached. When this process reaches the kind the helper is
+compiling, it waits for the helper to finish that kind (its kernels then load
+from the cache) as long as the helper keeps at least :data:`MIN_SHARE` of a
+core; a helper starved by other work is ended instead (its unfinished kernels
+are simply compiled here). Waiting is never slower than compiling the kind here
+while the helper is that fast: it has already done part of the work.
 
 A warm cache costs nothing: the index files are read (the stage modules are
 imported, as the run does anyway) and no process is started.
@@ -34,6 +37,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from importlib import resources
 from pathlib import Path
@@ -47,6 +51,11 @@ MANIFEST = "jit_kernels.json"
 
 #: a manifest file to use instead of the packaged one (one :func:`record` wrote)
 MANIFEST_ENV = "HDT_JIT_KERNELS"
+
+#: the least CPU share (of one core) the helper must get while this process waits for it
+MIN_SHARE = 0.5
+#: seconds between two checks of the helper's CPU time while this process waits for it
+WAIT_CHECK_S = 0.5
 
 
 def load_manifest() -> dict[str, list[dict]]:
@@ -115,8 +124,18 @@ def _cold_kinds(kinds: list[str], manifest: dict) -> list[str]:
     return cold
 
 
+def _cpu_seconds(pid: int) -> float | None:
+    """CPU seconds (user + system) process ``pid`` has used (``/proc``); None if unreadable."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat.rsplit(")", 1)[1].split()  # fields from the third (state) on
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 class _Helper:
-    """This process's side of the helper: grants stage kinds, ends it when one is reached."""
+    """This process's side of the helper: grants kinds, waits for (or ends) it at a reached one."""
 
     def __init__(self, kinds: list[str]) -> None:
         package_parent = str(Path(__file__).resolve().parents[2])
@@ -130,27 +149,51 @@ class _Helper:
             text=True,
             env=env,
         )
-        self._lock = threading.Lock()
+        self._changed = threading.Condition()
         self._reached = -1  # the highest stage index this process has started
         self._granted: int | None = None  # the stage index the helper is compiling
         self._answering = threading.Thread(target=self._answer, daemon=True)
         self._answering.start()
 
     def _answer(self) -> None:
+        # a request for the next kind means the granted one is compiled
         for line in self._proc.stdout:
             index = STAGE_KINDS.index(line.strip())
-            with self._lock:
+            with self._changed:
                 grant = index > self._reached
                 self._granted = index if grant else None
                 with contextlib.suppress(OSError):
                     self._proc.stdin.write("yes\n" if grant else "no\n")
                     self._proc.stdin.flush()
+                self._changed.notify_all()
+        with self._changed:
+            self._granted = None
+            self._changed.notify_all()
+
+    def _compiling_reached(self) -> bool:
+        return self._granted is not None and self._granted <= self._reached
+
+    def _wait_while_progressing(self) -> bool:
+        """Wait (lock held) until the helper leaves the reached kind; False if it stops getting
+        :data:`MIN_SHARE` of a core first."""
+        last_t, last_cpu = time.monotonic(), _cpu_seconds(self._proc.pid)
+        while self._compiling_reached():
+            if last_cpu is None:
+                return False
+            self._changed.wait(WAIT_CHECK_S)
+            t, cpu = time.monotonic(), _cpu_seconds(self._proc.pid)
+            if t - last_t < WAIT_CHECK_S or not self._compiling_reached():
+                continue
+            if cpu is None or cpu - last_cpu < MIN_SHARE * (t - last_t):
+                return False
+            last_t, last_cpu = t, cpu
+        return True
 
     def reached(self, kind: str) -> None:
         """This process starts a stage of ``kind``: the helper must not be compiling it."""
-        with self._lock:
+        with self._changed:
             self._reached = max(self._reached, STAGE_KINDS.index(kind))
-            stop = self._granted is not None and self._granted <= self._reached
+            stop = self._compiling_reached() and not self._wait_while_progressing()
             if stop:
                 # ended here, under the lock, so that it cannot write that kind's cache
                 # files once this process compiles them
