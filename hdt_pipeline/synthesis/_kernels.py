@@ -251,7 +251,8 @@ def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, 
                     # insertion by lower bound, stable: equal bounds keep their order
                     i = n
                     while i > 0 and bound[i - 1] > lb:
-                        cand[i] = cand[i - 1]
+                        for c in range(3):  # element by element: a row store compiles slowly
+                            cand[i, c] = cand[i - 1, c]
                         bound[i] = bound[i - 1]
                         i -= 1
                     cand[i, 0] = cy
