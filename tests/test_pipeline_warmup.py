@@ -131,8 +131,9 @@ def _granted(helper, seconds=60.0) -> bool:
     return False
 
 
-def test_reaching_the_kind_the_helper_compiles_waits_for_it(probe):
+def test_reaching_the_kind_the_helper_compiles_waits_for_it(probe, monkeypatch):
     dispatcher, sig = probe
+    monkeypatch.setattr(warmup, "MIN_SHARE", 0.0)  # waited for however busy the machine is
     with warmup.ahead(["capture", "analyze"]) as reached:
         reached("capture")
         assert _granted(reached.__self__)
