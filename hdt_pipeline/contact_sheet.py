@@ -56,15 +56,40 @@ def contact_sheet(
     ------
     InputError : no images, labels of another count, or an image of a bad shape.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     path = Path(path)
+    _check_labels(images, labels, path)
+    shown = [
+        display_image(img, colorspace, exposure, config, k, path) for k, img in enumerate(images)
+    ]
+    return write_sheet(shown, labels, path, columns=columns, title=title, cell_inches=cell_inches)
+
+
+def _check_labels(images: Sequence, labels: Sequence[str], path: Path) -> None:
     if len(images) == 0 or len(images) != len(labels):
         raise InputError(
             str(path), f"need one label per image, got {len(images)} images, {len(labels)} labels"
         )
-    shown = [_display(img, i, colorspace, exposure, config, path) for i, img in enumerate(images)]
+
+
+def write_sheet(
+    shown: Sequence[np.ndarray],
+    labels: Sequence[str],
+    path: str | Path,
+    *,
+    columns: int | None = None,
+    title: str | None = None,
+    cell_inches: float = 2.0,
+) -> Path:
+    """Write the grid of images already through the display transform (atomically).
+
+    ``shown``: (H, W, 3) float32 in [0, 1], as :func:`display_image` returns them;
+    the other parameters as :func:`contact_sheet` takes them. Returns the PNG's path.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    path = Path(path)
+    _check_labels(shown, labels, path)
     cols = columns or math.ceil(math.sqrt(len(shown)))
     rows = math.ceil(len(shown) / cols)
     top = 0.35 if title else 0.0
@@ -86,10 +111,25 @@ def contact_sheet(
     return path
 
 
-def _display(
-    img: np.ndarray, k: int, colorspace: str, exposure: float, config: str, path: Path
+def display_image(
+    img: np.ndarray,
+    colorspace: str = LINEAR_REC709,
+    exposure: float = 0.0,
+    config: str = DEFAULT_CONFIG,
+    k: int = 0,
+    path: Path | None = None,
 ) -> np.ndarray:
-    """One image through the display transform: (H, W, 3) float32 in [0, 1]."""
+    """One scene-linear image through the display transform: (H, W, 3) float32 in [0, 1].
+
+    ``img`` as :func:`contact_sheet` takes one; ``k`` and ``path`` name it in the
+    error. The transform works pixel by pixel, so a display-referred image may be
+    rearranged afterwards (a tile gathered from its exemplar's displayed texels is
+    the displayed tile).
+
+    Raises
+    ------
+    InputError : a shape other than (H, W), (H, W, 1) or (H, W, 3).
+    """
     px = np.asarray(img, dtype=np.float32)
     if px.ndim == 2:
         px = px[:, :, None]
@@ -97,14 +137,4 @@ def _display(
         raise InputError(str(path), f"image {k}: expected (H, W, 3) or (H, W), got {px.shape}")
     if px.shape[2] == 1:
         px = np.repeat(px, 3, axis=2)
-    px = px * np.float32(2.0**exposure)
-    # an image on a plain canvas (an exemplar at a tile's scale) goes through the
-    # transform once for the canvas and once for the box that differs from it
-    differs = np.any(px != px[0, 0], axis=2)
-    rows, cols = np.flatnonzero(differs.any(axis=1)), np.flatnonzero(differs.any(axis=0))
-    out = np.empty_like(px)
-    out[...] = to_display(px[:1, :1], colorspace, config=config)
-    if rows.size:
-        box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
-        out[box] = to_display(px[box], colorspace, config=config)
-    return out
+    return to_display(px * np.float32(2.0**exposure), colorspace, config=config)

@@ -40,18 +40,21 @@ def test_preview_sheet_of_two_materials(tmp_path):
     assert px.std() > 0.05
 
 
-def test_an_image_on_a_plain_canvas_shows_as_if_transformed_whole():
-    from pathlib import Path
-
+def test_synthesis_cells_show_as_if_each_image_were_transformed_whole():
     from hdt_pipeline.colour import to_display
     from hdt_pipeline.colour_names import DEFAULT_CONFIG, LINEAR_REC709
-    from hdt_pipeline.contact_sheet import _display
+    from hdt_pipeline.synthesis.sheet import displayed_cells
+    from hdt_pipeline.tiles import gather
 
     rng = np.random.default_rng(3)
-    canvas = np.full((40, 48, 3), 0.07, np.float32)
-    canvas[9:20, 30:41] = rng.random((11, 11, 3), dtype=np.float32) * 4.0
-    for img in (canvas, np.full((5, 6, 3), 0.5, np.float32), rng.random((7, 9, 3), np.float32)):
-        got = _display(img, 0, LINEAR_REC709, 1.0, DEFAULT_CONFIG, Path("s.png"))
-        want = to_display(img * np.float32(2.0), LINEAR_REC709, config=DEFAULT_CONFIG)
-        assert got.shape == want.shape
-        np.testing.assert_array_equal(got, want)
+    texels = rng.random((2, 6, 5, 3), dtype=np.float32) * 4.0
+    smap = np.stack([rng.integers(0, 6, (9, 11)), rng.integers(0, 5, (9, 11))], -1)
+    cells = displayed_cells(texels, smap.astype(np.int32), LINEAR_REC709, -1.0)
+    gain = np.float32(0.5)
+    for k, tex in enumerate(texels):
+        canvas = np.full((9, 11, 3), 0.3 * float(tex.mean()), np.float32)
+        canvas[1:7, 3:8] = tex
+        tile = gather(tex, smap)
+        for got, scene in ((cells[2 * k], canvas), (cells[2 * k + 1], tile)):
+            want = to_display(scene * gain, LINEAR_REC709, config=DEFAULT_CONFIG)
+            np.testing.assert_array_equal(got, want)
