@@ -24,10 +24,10 @@ from ..asset import Scene
 from ..errors import InputError
 from ..lookup.conditions import Barycentric, build_interpolation
 from ..lookup.gains import tap_gains
-from ..portable.atlas import fill_atlas, grid_directions, light_usage
+from ..portable.atlas import BATCH, grid_directions, light_usage
 from ..portable.lookup_maps import direction_map
-from ..progress import ProgressFn
-from ..store import Store, groups, has_group, read_group
+from ..progress import ProgressFn, report
+from ..store import Store, groups, has_group, read_conditions, read_group
 from ..tiles import source_map
 
 #: largest side of one atlas layer (texels): WebGL2 guarantees 2048, software GL 8192
@@ -88,15 +88,24 @@ def pack_layers(n_cells: int, height: int, width: int) -> tuple[int, int, int]:
     return columns, rows, -(-n_cells // (columns * rows))
 
 
-def _layered(atlas: np.ndarray, n_cells: int, shape, packing) -> np.ndarray:
-    """(layers, rows * H, columns * W, 3) float16 from the one-row-per-cell atlas."""
-    h, w = shape
-    columns, rows, layers = packing
-    out = np.zeros((layers, rows * h, columns * w, 3), np.float16)
-    for k in range(n_cells):
-        layer, rest = divmod(k, columns * rows)
-        r, c = divmod(rest, columns)
-        out[layer, r * h : (r + 1) * h, c * w : (c + 1) * w] = atlas[k * h : (k + 1) * h]
+def fill_layers(store: Store, rows: np.ndarray, packing, progress: ProgressFn | None) -> np.ndarray:
+    """(layers, rows * H, columns * W, 3) float16: condition ``rows[k]`` in cell k, the
+    cells filled row by row, layer by layer (``packing``: :func:`pack_layers`'s).
+
+    Read in batches of :data:`~hdt_pipeline.portable.atlas.BATCH` conditions, each
+    written straight into its cell (a float16 store's texels as stored).
+    """
+    h, w, c = store.shape
+    columns, n_rows, layers = packing
+    out = np.zeros((layers, n_rows * h, columns * w, 3), np.float16)
+    for lo in range(0, rows.size, BATCH):
+        texels = read_conditions(store, rows[lo : lo + BATCH])
+        for k, tex in enumerate(texels, start=lo):
+            layer, rest = divmod(k, columns * n_rows)
+            r, col = divmod(rest, columns)
+            cell = np.s_[layer, r * h : (r + 1) * h, col * w : (col + 1) * w]
+            out[cell] = tex if c == 3 else tex[..., :1]
+        report(progress, min(lo + BATCH, rows.size), rows.size, "atlas")
     return out
 
 
@@ -127,7 +136,7 @@ def viewer_data(
     cells = method.condition_of
     h, w, _ = store.shape
     packing = pack_layers(rows.size, h, w)
-    atlas = _layered(fill_atlas(store, rows, 1, progress), rows.size, (h, w), packing)
+    atlas = fill_layers(store, rows, packing, progress)
     smap = source_map(store, synthesis).astype(np.float32)
     # the lookup's own gain of each cell's condition (its horizon guard included)
     gains = tap_gains(store.conditions[rows])[cells]

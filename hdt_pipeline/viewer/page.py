@@ -15,6 +15,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import re
 import time
 from importlib import resources
 from pathlib import Path
@@ -37,11 +38,35 @@ STUDIO_CAMERA = ((0.0, 0.0, 3.4), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 40.0)
 STUDIO_LIGHT = {"kind": "distant", "vector": [0.4, 0.55, 0.73], "radiance": [1.0, 1.0, 1.0]}
 
 
-def _encoded(a: np.ndarray) -> dict:
-    a = np.ascontiguousarray(a)
-    dtype = "float16" if a.dtype == np.float16 else "float32"
-    raw = a.astype(np.float16 if dtype == "float16" else np.float32).tobytes()
-    return {"dtype": dtype, "shape": list(a.shape), "b64": base64.b64encode(raw).decode("ascii")}
+#: a ``b64`` value the page's JSON holds in place of an array's bytes, spliced in as it is written
+_BLOB = re.compile(r'"b64":"@blob(\d+)"')
+
+
+class _Blobs(list):
+    """The base64 bytes of a page's arrays, in the order :meth:`encoded` met them."""
+
+    def encoded(self, a: np.ndarray) -> dict:
+        """``{dtype, shape, b64}`` of an array (float16 kept, anything else as float32),
+        its ``b64`` a placeholder for the bytes kept here."""
+        a = np.ascontiguousarray(a, np.float16 if a.dtype == np.float16 else np.float32)
+        self.append(base64.b64encode(a.view(np.uint8).reshape(-1)))
+        return {"dtype": str(a.dtype), "shape": list(a.shape), "b64": f"@blob{len(self) - 1}"}
+
+    def write(self, out, text: str) -> None:
+        """Write ``text`` (UTF-8) with each placeholder's JSON pair given its bytes.
+
+        base64 holds neither quotes nor ``</``: the bytes need no JSON or HTML
+        escaping, so the file is the page with the strings embedded whole, without
+        building it as one string.
+        """
+        parts = _BLOB.split(text)
+        if len(parts) != 2 * len(self) + 1:
+            raise ValueError(f"{len(self)} arrays, {len(parts) // 2} placeholders in the page")
+        for k, part in enumerate(parts):
+            if k % 2:
+                out.write(b'"b64":"' + self[int(part)] + b'"')
+            else:
+                out.write(part.encode("utf-8"))
 
 
 def _camera(pos, target, up, fov_deg: float) -> dict:
@@ -63,9 +88,13 @@ def asset_camera(scene) -> dict:
     return _camera(pos, pos + depth * forward, up, scene.camera.fov_deg)
 
 
-def _studio(shape: dict) -> dict:
+#: the shapes every page holds (an asset's page adds its mesh)
+STUDIO_SHAPES = {"sphere": geometry.sphere, "plane": geometry.plane}
+
+
+def _studio(shape: dict, blobs: _Blobs) -> dict:
     return {
-        **{k: _encoded(v) for k, v in shape.items()},
+        **{k: blobs.encoded(v) for k, v in shape.items()},
         "camera": _camera(*STUDIO_CAMERA),
         "cull": 1,
     }
@@ -102,15 +131,17 @@ def write_viewer(
     source, out = Path(source), Path(out)
     store, synthesis, scene = _open(source, params)
     data = viewer_data(store, synthesis, params.budget, params.map_size, scene, progress)
-    shapes = {"sphere": _studio(geometry.sphere()), "plane": _studio(geometry.plane())}
+    blobs = _Blobs()
+    arrays = {k: blobs.encoded(v) for k, v in data.arrays.items()}
+    shapes = {name: _studio(shape(), blobs) for name, shape in STUDIO_SHAPES.items()}
     lights = [dict(STUDIO_LIGHT)]
     if scene is not None:
-        mesh = {k: _encoded(v) for k, v in geometry.mesh(scene).items()}
+        mesh = {k: blobs.encoded(v) for k, v in geometry.mesh(scene).items()}
         shapes["mesh"] = {**mesh, "camera": asset_camera(scene), "cull": int(scene.cull)}
         lights = light_parameters(scene, store.shape[2])
     doc = {
         "meta": data.meta,
-        "arrays": {k: _encoded(v) for k, v in data.arrays.items()},
+        "arrays": arrays,
         "shapes": shapes,
         "lights": lights,
         "initial_shape": "mesh" if scene is not None else "sphere",
@@ -127,8 +158,8 @@ def write_viewer(
             script=folder.joinpath("viewer.js").read_text(),
         )
     )
-    with atomic.writing(out) as tmp:
-        tmp.write_text(html)
+    with atomic.writing(out) as tmp, tmp.open("wb") as f:
+        blobs.write(f, html)
     return {
         "source": str(source),
         "out": str(out),
