@@ -80,3 +80,32 @@ def test_a_cached_stage_is_drawn_with_its_seconds_when_it_ran():
     assert stage_seconds({"status": "ran", "seconds": 4.0, **steps}) == 4.0
     assert stage_seconds({"status": "cached", "seconds": 0.0, "seconds_when_ran": 5.5}) == 5.5
     assert stage_seconds({"status": "cached", "seconds": 0.0, **steps}) == 3.0  # older state
+
+
+def test_the_demo_reuses_its_fig7_curve_only_for_a_cached_analysis_of_the_same_stamp(
+    tmp_path, monkeypatch
+):
+    from hdt_pipeline.analysis import kept_timing as timing_module
+    from hdt_pipeline.pipeline import demo
+    from hdt_pipeline.pipeline.config import load_pipeline
+
+    measured = []
+
+    def fake(store_path):
+        measured.append(store_path)
+        return {"conditions": 10, "kept": 4, "counts": [1, 2], "seconds": [0.1, len(measured)]}
+
+    monkeypatch.setattr(timing_module, "time_against_kept", fake)
+    plan = load_pipeline(demo.examples_dir() / demo.DEMO_PIPELINE, workdir=tmp_path)
+    key = "towel/analyze"
+    ran, cached = ({"stages": {key: {"status": s}}} for s in ("ran", "cached"))
+    first, reused = demo.kept_timing(plan, ran, key, tmp_path / "s.hdt")
+    assert not reused and first["seconds"] == [0.1, 1]
+    assert demo.kept_timing(plan, cached, key, tmp_path / "s.hdt") == (first, True)
+    assert demo.kept_timing(plan, ran, key, tmp_path / "s.hdt")[1] is False  # the stage reran
+    saved = tmp_path / demo.KEPT_TIMING
+    saved.write_text(saved.read_text().replace('"stamp": "', '"stamp": "other'))
+    assert demo.kept_timing(plan, cached, key, tmp_path / "s.hdt")[0]["seconds"] == [0.1, 3]
+    saved.write_text("not json")
+    assert demo.kept_timing(plan, cached, key, tmp_path / "s.hdt")[1] is False
+    assert len(measured) == 4

@@ -8,26 +8,37 @@ importance plot of the analysis, the exemplar-vs-tile contact sheet, and
 viewer and plots each stage's time, the analysis's error against kept count and
 the synthesis metrics, and the feature step's time against kept conditions
 (the paper's Fig. 7: :mod:`hdt_pipeline.analysis.kept_timing`, timed on the
-run's store; those seconds live in ``report.html`` and the returned summary
-only, like every stage's seconds).
+run's store; those seconds live in ``report.html``, the returned summary and
+``DIR/.hdt-kept-timing.json`` only, like every stage's seconds). A rerun whose
+analysis is cached (the same stamp) shows the curve an earlier report measured
+on that analysis, as a cached stage shows its seconds when it ran.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 
+from .. import atomic
 from ..progress import ProgressFn
-from .config import load_pipeline, material_store
+from .config import Plan, load_pipeline, material_store
 from .report import write_report
-from .runner import run_plan
+from .runner import run_plan, stamps
 from .stages import STAGE_ADAPTERS
 
 DEMO_PIPELINE = "demo.toml"
 #: the viewer page (``hdt view``) the report embeds
 VIEWER = "view.html"
+#: the Fig. 7 curve last measured in the run folder, with the stamp of the analysis it timed
+KEPT_TIMING = ".hdt-kept-timing.json"
+#: the Fig. 7 curve's legend, measured now or reused (:func:`kept_timing`)
+CURVE_SOURCE = {
+    False: "measured for this report",
+    True: "measured for an earlier report of this analysis",
+}
 
 
 def examples_dir() -> Path:
@@ -36,6 +47,30 @@ def examples_dir() -> Path:
     if packaged.is_dir():
         return packaged
     return Path(__file__).resolve().parents[2] / "examples"
+
+
+def kept_timing(plan: Plan, result: dict, analysis: str, store_path: Path) -> tuple[dict, bool]:
+    """The Fig. 7 curve of the run's analysis: ``(timing, reused)``.
+
+    Measured (:func:`~hdt_pipeline.analysis.kept_timing.time_against_kept`) and
+    kept in :data:`KEPT_TIMING`, unless the analysis stage ``analysis`` was cached
+    and that file holds a curve measured on the analysis of the same stamp: then
+    that curve (``reused`` True). An unreadable file is measured over.
+    """
+    from ..analysis.kept_timing import time_against_kept
+
+    path = plan.workdir / KEPT_TIMING
+    stamp = stamps(plan)[analysis]
+    if result["stages"][analysis]["status"] == "cached" and path.is_file():
+        try:
+            saved = json.loads(path.read_text())
+            if saved["stamp"] == stamp:
+                return saved["timing"], True
+        except (ValueError, KeyError, TypeError):
+            pass  # not a curve this function wrote: measure it again
+    timing = time_against_kept(store_path)
+    atomic.write_bytes(path, json.dumps({"stamp": stamp, "timing": timing}).encode())
+    return timing, False
 
 
 def run_demo(
@@ -74,12 +109,12 @@ def run_demo(
         ("importance.png", "conditions on the polar plane, coloured by interpolation error"),
         ("contact_sheet.png", "exemplar and synthesized tile under several conditions"),
     ]
-    from ..analysis.kept_timing import time_against_kept
     from ..viewer import ViewParams, write_viewer
     from . import report_plots
 
     write_viewer(plan.workdir / "asset.usda", plan.workdir / VIEWER, ViewParams())
-    timing = time_against_kept(store_path)
+    timing, reused = kept_timing(plan, result, f"{material}/analyze", store_path)
+    source = CURVE_SOURCE[reused]
     analysis = result["stages"][f"{material}/analyze"]["summary"]
     stage_seconds = analysis.get("seconds", {}).get("features")
     plots = [
@@ -91,14 +126,14 @@ def run_demo(
         (report_plots.synthesis_metrics(result), "synthesis metrics per synthesis"),
         (
             report_plots.time_against_kept(
-                timing, f"{material} ({analysis.get('method')})", stage_seconds
+                timing, f"{material} ({analysis.get('method')})", stage_seconds, source
             ),
             "the paper's Fig. 7: time of the feature step synthesis matches on "
             "(read, texel vectors, principal components, distance check) against kept conditions",
         ),
     ]
     measured = zip(timing["counts"], timing["seconds"], strict=True)
-    rows = [[k, s, "measured for this report"] for k, s in measured]
+    rows = [[k, s, source] for k, s in measured]
     if stage_seconds is not None:
         rows.append([timing["kept"], stage_seconds, "the analysis stage (seconds.features)"])
     write_report(
@@ -130,5 +165,5 @@ def run_demo(
         "cached": result["cached"],
         "seconds": result["seconds"],
         "stage_seconds": {k: v["seconds"] for k, v in result["stages"].items()},
-        "time_against_kept": timing,
+        "time_against_kept": {**timing, "reused": reused},
     }

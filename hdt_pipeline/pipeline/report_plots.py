@@ -162,7 +162,9 @@ def kept_error(stores: dict[str, Path]) -> bytes | None:
     return _png(fig)
 
 
-def time_against_kept(timing: dict, label: str, stage_seconds: float | None) -> bytes | None:
+def time_against_kept(
+    timing: dict, label: str, stage_seconds: float | None, source: str = "measured for this report"
+) -> bytes | None:
     """Seconds against kept conditions (log-log), the paper's Fig. 7.
 
     Parameters
@@ -172,12 +174,13 @@ def time_against_kept(timing: dict, label: str, stage_seconds: float | None) -> 
     stage_seconds : the analysis stage's own ``seconds.features`` at its kept
         count (None: not known); drawn as its own marker, and extrapolated
         linearly in the kept count to every condition (dotted)
+    source : the legend of the measured curve (when and for what it was measured)
     """
     counts, seconds = timing["counts"], timing["seconds"]
     if not counts and stage_seconds is None:
         return None
     fig, ax = _figure()
-    ax.loglog(counts, seconds, "o-", label="measured for this report")
+    ax.loglog(counts, seconds, "o-", label=source)
     kept, n = timing["kept"], timing["conditions"]
     if stage_seconds is not None:
         ax.loglog([kept], [stage_seconds], "*", ms=12, color="C3", label="the analysis stage")
