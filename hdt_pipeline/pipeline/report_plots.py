@@ -31,19 +31,18 @@ def _png(fig) -> bytes:
     buf = io.BytesIO()
     fig.tight_layout()
     fig.savefig(buf, format="png", dpi=DPI)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return buf.getvalue()
 
 
 def _figure():
-    import matplotlib
+    """A figure on its own Agg canvas and its one axes (no pyplot: no global figure
+    manager, nothing to close)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(figsize=SIZE)
+    fig = Figure(figsize=SIZE)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots()
 
 
 def _steps(summary: dict) -> dict[str, float]:
@@ -149,9 +148,6 @@ def kept_error(stores: dict[str, Path]) -> bytes | None:
         ax.axvline(attrs.get("keep", 0), color="grey", lw=0.8, ls=":")
         drawn = True
     if not drawn:
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
         return None
     ax.set_yscale("log")
     ax.set_xlabel("conditions kept (dotted: the run's kept count)")
