@@ -31,19 +31,18 @@ def _png(fig) -> bytes:
     buf = io.BytesIO()
     fig.tight_layout()
     fig.savefig(buf, format="png", dpi=DPI)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return buf.getvalue()
 
 
 def _figure():
-    import matplotlib
+    """A figure on its own Agg canvas and its one axes (no pyplot: no global figure
+    manager, nothing to close)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(figsize=SIZE)
+    fig = Figure(figsize=SIZE)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots()
 
 
 def _steps(summary: dict) -> dict[str, float]:
@@ -149,9 +148,6 @@ def kept_error(stores: dict[str, Path]) -> bytes | None:
         ax.axvline(attrs.get("keep", 0), color="grey", lw=0.8, ls=":")
         drawn = True
     if not drawn:
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
         return None
     ax.set_yscale("log")
     ax.set_xlabel("conditions kept (dotted: the run's kept count)")
@@ -162,7 +158,9 @@ def kept_error(stores: dict[str, Path]) -> bytes | None:
     return _png(fig)
 
 
-def time_against_kept(timing: dict, label: str, stage_seconds: float | None) -> bytes | None:
+def time_against_kept(
+    timing: dict, label: str, stage_seconds: float | None, source: str = "measured for this report"
+) -> bytes | None:
     """Seconds against kept conditions (log-log), the paper's Fig. 7.
 
     Parameters
@@ -172,12 +170,13 @@ def time_against_kept(timing: dict, label: str, stage_seconds: float | None) -> 
     stage_seconds : the analysis stage's own ``seconds.features`` at its kept
         count (None: not known); drawn as its own marker, and extrapolated
         linearly in the kept count to every condition (dotted)
+    source : the legend of the measured curve (when and for what it was measured)
     """
     counts, seconds = timing["counts"], timing["seconds"]
     if not counts and stage_seconds is None:
         return None
     fig, ax = _figure()
-    ax.loglog(counts, seconds, "o-", label="measured for this report")
+    ax.loglog(counts, seconds, "o-", label=source)
     kept, n = timing["kept"], timing["conditions"]
     if stage_seconds is not None:
         ax.loglog([kept], [stage_seconds], "*", ms=12, color="C3", label="the analysis stage")
