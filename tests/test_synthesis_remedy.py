@@ -95,3 +95,23 @@ def test_the_chosen_reuse_is_reported_and_reproduces_the_map(method):
     again, same = run_method(feats, as_run)
     np.testing.assert_array_equal(again, smap)
     assert same == as_run
+
+
+def test_the_hybrid_rule_judges_its_resynthesized_maps():
+    """The hybrid's rung is the first whose map, seams re-synthesized, is at or below TARGET.
+
+    Seed 2: the quilted plain map is above TARGET, the re-synthesized one below (0.18), so
+    a rule judging the quilted maps would take the 0.1 rung.
+    """
+    feats = blotches()
+    distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
+    _, as_run = run_method(feats, SynthesisParams(method="hybrid", seed=2, **JOB))
+    quilted, _ = place_patches(feats, SynthesisParams(seed=2, reuse=0.0, **JOB))
+    assert visible_repetition(quilted, distinct).score > TARGET
+    rungs = (0.0, *LADDER)
+    scores = []
+    for rung in rungs:
+        p = SynthesisParams(method="hybrid", seed=2, reuse=rung, jitter=rung > 0, **JOB)
+        scores.append(visible_repetition(synthesize_map(feats, p), distinct).score)
+    first = next((r for r, s in zip(rungs, scores, strict=True) if s <= TARGET), LADDER[-1])
+    assert as_run.reuse == first

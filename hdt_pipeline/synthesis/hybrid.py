@@ -53,13 +53,20 @@ def hybrid(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
 ) -> tuple[np.ndarray, SynthesisParams]:
     """Patch placement plus pixel re-synthesis of bad overlaps: (height, width, 2) int32,
-    and the parameters as run (:func:`~.quilt.patches_as_run`)."""
-    smap, over, as_run = patches_as_run(feats, params, progress)
-    near = near_seams(smap, SEAM_BAND, params.tileable)
-    marked = np.argwhere((over > params.threshold) & near).astype(np.int32)
-    if marked.size:
-        kcoh = k_coherence(feats, params.k, params.radius)
-        for it in range(params.passes):
-            refine_pixels(smap, feats, kcoh, marked, params.radius, params.tileable, False)
-            report(progress, it + 1, params.passes, "re-synthesizing overlaps")
+    and the parameters as run (:func:`~.quilt.patches_as_run`; the remedy measures
+    each placed map after its re-synthesis)."""
+    kcoh: list[np.ndarray] = []  # the k-coherence sets, computed once when first needed
+
+    def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
+        near = near_seams(smap, SEAM_BAND, p.tileable)
+        marked = np.argwhere((over > p.threshold) & near).astype(np.int32)
+        if not marked.size:
+            return
+        if not kcoh:
+            kcoh.append(k_coherence(feats, p.k, p.radius))
+        for it in range(p.passes):
+            refine_pixels(smap, feats, kcoh[0], marked, p.radius, p.tileable, False)
+            report(progress, it + 1, p.passes, "re-synthesizing overlaps")
+
+    smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)
     return smap, as_run

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -167,17 +168,32 @@ def place_patches(
 
 
 def patches_as_run(
-    feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
+    feats: np.ndarray,
+    params: SynthesisParams,
+    progress: ProgressFn | None = None,
+    finish: Callable[[np.ndarray, np.ndarray, SynthesisParams], None] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, SynthesisParams]:
     """:func:`place_patches`, and the parameters as run: ``reuse`` and ``jitter`` as
     :func:`~.remedy.remedied` chose them when ``reuse`` is None (running again with
-    these gives the same map), else ``params`` itself."""
+    these gives the same map), else ``params`` itself.
+
+    ``finish(source_map, overlap_error, params)``, where given, completes every placed
+    map in place (the hybrid's seam re-synthesis) before the remedy measures it: the
+    rule judges the map the method returns.
+    """
     check_patch_fits(feats, params)
+
+    def place(f: np.ndarray, p: SynthesisParams, prog: ProgressFn | None):
+        smap, over = _place(f, p, prog)
+        if finish is not None:
+            finish(smap, over, p)
+        return smap, over
+
     if params.reuse is None:
-        smap, over, reuse = remedied(feats, params, _place, progress)
+        smap, over, reuse = remedied(feats, params, place, progress)
         as_run = dataclasses.replace(params, reuse=reuse, jitter=params.jitter or reuse > 0)
         return smap, over, as_run
-    smap, over = _place(feats, params, progress)
+    smap, over = place(feats, params, progress)
     return smap, over, params
 
 

@@ -18,7 +18,9 @@ texture (a woven lattice, a printed pattern). The rule, per exemplar and tile:
    with the reuse cost of each rung of :data:`LADDER` (with staggered rows)
    in turn, and the first map that is not visibly repetitive is kept (the
    last rung's if none): the lightest cost that removes the repetition, since
-   every rung costs patch coherence.
+   every rung costs patch coherence. Each map is measured as the method
+   returns it (the hybrid's after its seam re-synthesis, which breaks some
+   copies: the quilted map alone overstates its repetition).
 
 Everything is deterministic: the rungs reuse the tile's seed, the measure
 has no randomness.
@@ -46,9 +48,11 @@ LATTICE = 0.5
 #: Two peak directions at least this many degrees apart span a lattice.
 LATTICE_ANGLE = 30.0
 #: Visible repetition a remedied map must get below: :data:`~.repetition.VISIBLE` (0.22) less
-#: a margin, as the features' distinctive blocks differ from those of the colour values the
-#: benchmark scores (nuts' plain map: 0.21 on its features, 0.36 on its colours).
-TARGET = 0.15
+#: a margin for the features' distinctive blocks differing from those of the colour values
+#: the benchmark scores (on the tuning photographs' hybrid maps the two scores agree to
+#: 0.001). 0.15 before the maps were measured after the hybrid's re-synthesis: it pushed
+#: text to the 0.3 rung, which breaks its lines of letters (BENCHMARKS.md, fourth pass).
+TARGET = 0.2
 #: Reuse costs tried in turn (each with staggered rows) on a visibly repetitive plain map.
 LADDER = (0.1, 0.2, 0.3)
 #: The distinctive blocks are described on at most about this many grid points per side.
