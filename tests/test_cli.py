@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
 import types
 
@@ -77,3 +79,39 @@ def test_subprocess_check_on_missing_store(hdt, tmp_path):
     proc = hdt("check", tmp_path / "none.hdt")
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"error: {tmp_path / 'none.hdt'}: no store here"
+
+
+#: A module object whose deletion (the interpreter's finalization) writes a line, then a
+#: command run by ``main`` as the program or with explicit arguments, and an exit handler.
+FINALIZED = """
+import atexit, os, sys
+class Noisy:
+    def __del__(self, write=os.write):
+        write(1, b"finalized\\n")
+keep = Noisy()
+from hdt_pipeline.cli.main import main
+atexit.register(lambda: os.write(1, b"handler\\n"))
+sys.argv = ["hdt", "check", "missing.hdt"]
+code = {call}
+sys.exit(code)
+"""
+
+
+@pytest.mark.parametrize(
+    ("call", "lines"),
+    [("main()", ["handler"]), ("main(sys.argv[1:])", ["handler", "finalized"])],
+    ids=["program", "arguments"],
+)
+def test_the_program_ends_without_finalization(tmp_path, call, lines):
+    """Run as the program, ``hdt`` skips the interpreter's finalization once the exit
+    handlers ran, keeping the command's exit code; called with arguments it does not."""
+    proc = subprocess.run(
+        [sys.executable, "-c", FINALIZED.format(call=call)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
+    assert proc.returncode == 2
+    assert proc.stdout.splitlines() == lines
+    assert proc.stderr.startswith("error: ")

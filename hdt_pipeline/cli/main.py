@@ -15,6 +15,8 @@ a parameter shown as its flag ``error: --keep: <problem>``, no traceback);
 from __future__ import annotations
 
 import argparse
+import atexit
+import contextlib
 import importlib
 import json
 import os
@@ -122,8 +124,44 @@ def _print_summary(summary: dict, as_json: bool) -> None:
         sys.stdout.write(f"{key}: {value}\n")
 
 
+#: the exit code of the command, once :func:`main` ran one as the program (no ``argv``)
+_PROGRAM_EXIT: list[int] = []
+
+
+def _end_process() -> None:
+    """End the process at once after ``hdt`` ran a command: no interpreter finalization.
+
+    Registered on import, before numba and the libraries register theirs, so it runs
+    last of the exit handlers: the command's threads are joined by then, its files
+    written, closed and renamed, the other handlers run. Finalization would only free
+    the 100,000+ objects the libraries' imports made, its collector's passes over them
+    costing 0.3-0.6 s of every command (#16), memory the system takes back anyway.
+    (Freezing the collector instead leaves OpenImageIO's objects alive, and its binding
+    library reports them as leaks on stderr.)
+    """
+    if _PROGRAM_EXIT:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        os._exit(_PROGRAM_EXIT[0])
+
+
+atexit.register(_end_process)
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
+    """Run ``hdt ARGV`` and return its exit code.
+
+    Without ``argv`` this is the program (the process's arguments): the process then
+    ends without the interpreter's finalization once it exits (:func:`_end_process`).
+    """
+    code = _command(sys.argv[1:] if argv is None else list(argv))
+    if argv is None:
+        _PROGRAM_EXIT.append(code)
+    return code
+
+
+def _command(argv: list[str]) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser([command] if command in COMMANDS else [])
     args = parser.parse_args(argv)
