@@ -35,6 +35,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..halfbits import as_float32
+from ..numba_blas import preload
+
+preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
 
 #: Texel values of one condition handled per pass over all conditions (cache blocking).
 SUB_BLOCK = 256

@@ -15,6 +15,10 @@ import math
 
 from numba import njit, prange
 
+from ..numba_blas import preload
+
+preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+
 
 @njit(cache=True, inline="always")
 def _taps(x, y, n):

@@ -14,6 +14,9 @@ from numba import njit
 
 from ..halfbits import float_to_half as _float_to_half
 from ..halfbits import half_to_float as _half_to_float
+from ..numba_blas import preload
+
+preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
 
 _MAGNITUDE = 0x7FFF
 _CARRY = 0x0400
