@@ -90,10 +90,18 @@ def test_a_command_help_imports_no_stage_module():
 #: stage module -> what importing it must not import besides the other stages: the
 #: asset contract where no USD is read or written, and the libraries of work it does not
 #: do (matplotlib only where a picture is drawn, and imported there: the analysis'
-#: importance.png imports it in the thread that draws it).
+#: importance.png imports it in the thread that draws it; the readers of zip archives
+#: and .btf files only where one is ingested).
 STAGE_IMPORTS = {
     "hdt_pipeline.capture.writer": ("hdt_pipeline.asset", "pxr", "matplotlib", "zarr"),
-    "hdt_pipeline.ingest.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "scipy.spatial"),
+    "hdt_pipeline.ingest.stage": (
+        "hdt_pipeline.asset",
+        "pxr",
+        "matplotlib",
+        "scipy.spatial",
+        "hdt_pipeline.formats",  # a zip's or a .btf's reader, imported where one is read
+        "PIL",
+    ),
     "hdt_pipeline.export.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "numba"),
     "hdt_pipeline.analysis.analyze": (
         "hdt_pipeline.asset",

@@ -22,6 +22,9 @@ the filter): the same values up to rounding, at a fraction of the cost.
 Colour: a zip's ``.jpg`` members are sRGB-encoded, its ``.hdr`` members linear
 Rec.709; a ``.btf`` holds the colour space our writer names in its XML, else
 linear Rec.709. ``--colorspace`` overrides either.
+
+The format modules are imported where a zip or a ``.btf`` is read: a folder or a
+manifest of files needs neither Pillow nor the ``.btf`` layout and its kernels (#16).
 """
 
 from __future__ import annotations
@@ -36,9 +39,6 @@ import numpy as np
 
 from ..colour_names import LINEAR_REC709
 from ..errors import ImageError
-from ..formats import bonn_zip
-from ..formats.ubo2014_layout import declared_colorspace
-from ..formats.ubo2014_reader import BtfReader
 from ..hashing import file_checksum
 from ..images import ImageInfo, read_image, read_info
 from .manifest import OPTION, Capture, Entry
@@ -75,6 +75,8 @@ def scan_container(path: str | Path, colorspace: str | None = None) -> Capture:
     path = Path(path)
     given = (colorspace, OPTION) if colorspace else None
     if path.suffix.lower() == ".zip":
+        from ..formats import bonn_zip
+
         listing = bonn_zip.list_archive(path)
         cs, cs_from = given or (listing.colorspace, FROM_FORMAT)
         with zipfile.ZipFile(path) as zf:
@@ -89,6 +91,9 @@ def scan_container(path: str | Path, colorspace: str | None = None) -> Capture:
             digest=hashlib.sha256(listed).hexdigest(),
             ignored=listing.ignored,
         )
+    from ..formats.ubo2014_layout import declared_colorspace
+    from ..formats.ubo2014_reader import BtfReader
+
     with BtfReader(path) as btf:
         cs, cs_from = given or (declared_colorspace(btf.header) or LINEAR_REC709, FROM_FORMAT)
         entries = _entries(path, btf.conditions, list(range(btf.header.n_conditions)), cs, cs_from)
@@ -113,7 +118,11 @@ class Images:
         self.kind = capture.kind
         self._lock = threading.Lock()
         self._zip = zipfile.ZipFile(capture.source) if capture.kind == "archive" else None
-        self._btf = BtfReader(capture.source) if capture.kind == "btf" else None
+        self._btf = None
+        if capture.kind == "btf":
+            from ..formats.ubo2014_reader import BtfReader
+
+            self._btf = BtfReader(capture.source)
 
     def resample_factors(self, shape: tuple[int, int], filter_name: str) -> bool:
         """Have a ``.btf``'s conditions come out at ``shape`` by resampling its S*V
@@ -149,8 +158,10 @@ class Images:
         if self._btf is not None:  # serial kernels without the GIL: threads side by side
             return self._btf.read_condition(int(entry.member))
         if self._zip is not None:
+            from ..formats.bonn_zip import decode_member
+
             data = self._member_bytes(entry)
-            return self._located(entry, bonn_zip.decode_member, data, str(entry.file), entry.member)
+            return self._located(entry, decode_member, data, str(entry.file), entry.member)
         return read_image(entry.file, keep_half)
 
     def digest(self, entry: Entry, mode: str) -> str:
@@ -170,11 +181,15 @@ class Images:
         return hashlib.sha256(f"{st.st_size}:{st.st_mtime_ns}".encode()).hexdigest()
 
     def _member_bytes(self, entry: Entry) -> bytes:
+        from ..formats.bonn_zip import member_bytes
+
         with self._lock:  # zipfile reads through one shared file position
-            return bonn_zip.member_bytes(self._zip, str(entry.file), entry.member)
+            return member_bytes(self._zip, str(entry.file), entry.member)
 
     def _member(self, entry: Entry):
-        return bonn_zip.memory_file(self._member_bytes(entry), Path(entry.member).suffix)
+        from ..formats.bonn_zip import memory_file
+
+        return memory_file(self._member_bytes(entry), Path(entry.member).suffix)
 
     @staticmethod
     def _located(entry: Entry, fn, *args):
