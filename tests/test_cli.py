@@ -82,15 +82,16 @@ def test_subprocess_check_on_missing_store(hdt, tmp_path):
 
 
 #: A module object whose deletion (the interpreter's finalization) writes a line, then a
-#: command run by ``main`` as the program or with explicit arguments, and an exit handler.
+#: command run by ``main`` as the program or with explicit arguments, and an exit handler
+#: writing how often the oldest generation is collected.
 FINALIZED = """
-import atexit, os, sys
+import atexit, gc, os, sys
 class Noisy:
     def __del__(self, write=os.write):
         write(1, b"finalized\\n")
 keep = Noisy()
 from hdt_pipeline.cli.main import main
-atexit.register(lambda: os.write(1, b"handler\\n"))
+atexit.register(lambda: os.write(1, f"handler {{gc.get_threshold()[2]}}\\n".encode()))
 sys.argv = ["hdt", "check", "missing.hdt"]
 code = {call}
 sys.exit(code)
@@ -99,12 +100,13 @@ sys.exit(code)
 
 @pytest.mark.parametrize(
     ("call", "lines"),
-    [("main()", ["handler"]), ("main(sys.argv[1:])", ["handler", "finalized"])],
+    [("main()", ["handler 100"]), ("main(sys.argv[1:])", ["handler 10", "finalized"])],
     ids=["program", "arguments"],
 )
 def test_the_program_ends_without_finalization(tmp_path, call, lines):
-    """Run as the program, ``hdt`` skips the interpreter's finalization once the exit
-    handlers ran, keeping the command's exit code; called with arguments it does not."""
+    """Run as the program, ``hdt`` collects its oldest generation less often and skips the
+    interpreter's finalization once the exit handlers ran, keeping the command's exit code;
+    called with arguments it changes neither."""
     proc = subprocess.run(
         [sys.executable, "-c", FINALIZED.format(call=call)],
         capture_output=True,

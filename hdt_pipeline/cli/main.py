@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import atexit
 import contextlib
+import gc
 import importlib
 import json
 import os
@@ -126,6 +127,11 @@ def _print_summary(summary: dict, as_json: bool) -> None:
 
 #: the exit code of the command, once :func:`main` ran one as the program (no ``argv``)
 _PROGRAM_EXIT: list[int] = []
+#: Collections of the middle generation between two of the oldest (Python's default: 10).
+#: A command's imports leave 100,000+ long-lived objects, none of them garbage, which
+#: every collection of the oldest generation walks: two or three during a command's
+#: imports, 50-90 ms each (#16). Cycles that outlive two younger collections wait longer.
+OLDEST_GENERATION_EVERY = 100
 
 
 def _end_process() -> None:
@@ -152,9 +158,14 @@ atexit.register(_end_process)
 def main(argv: list[str] | None = None) -> int:
     """Run ``hdt ARGV`` and return its exit code.
 
-    Without ``argv`` this is the program (the process's arguments): the process then
-    ends without the interpreter's finalization once it exits (:func:`_end_process`).
+    Without ``argv`` this is the program (the process's arguments): its oldest
+    generation of objects is collected less often (:data:`OLDEST_GENERATION_EVERY`),
+    and the process ends without the interpreter's finalization once it exits
+    (:func:`_end_process`).
     """
+    if argv is None:
+        young, middle, _ = gc.get_threshold()
+        gc.set_threshold(young, middle, OLDEST_GENERATION_EVERY)
     code = _command(sys.argv[1:] if argv is None else list(argv))
     if argv is None:
         _PROGRAM_EXIT.append(code)
