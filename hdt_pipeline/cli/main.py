@@ -141,7 +141,7 @@ def _end_process() -> None:
     last of the exit handlers: the command's threads are joined by then, its files
     written, closed and renamed, the other handlers run. Finalization would only free
     the 100,000+ objects the libraries' imports made, its collector's passes over them
-    costing 0.3-0.6 s of every command (#16), memory the system takes back anyway.
+    costing 0.3-0.7 s of every command (#16), memory the system takes back anyway.
     (Freezing the collector instead leaves OpenImageIO's objects alive, and its binding
     library reports them as leaks on stderr.)
     """
