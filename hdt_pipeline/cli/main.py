@@ -15,6 +15,9 @@ a parameter shown as its flag ``error: --keep: <problem>``, no traceback);
 from __future__ import annotations
 
 import argparse
+import atexit
+import contextlib
+import gc
 import importlib
 import json
 import os
@@ -122,8 +125,54 @@ def _print_summary(summary: dict, as_json: bool) -> None:
         sys.stdout.write(f"{key}: {value}\n")
 
 
+#: the exit code of the command, once :func:`main` ran one as the program (no ``argv``)
+_PROGRAM_EXIT: list[int] = []
+#: Collections of the middle generation between two of the oldest (Python's default: 10).
+#: A command's imports leave 100,000+ long-lived objects, none of them garbage, which
+#: every collection of the oldest generation walks: two or three during a command's
+#: imports, 50-90 ms each (#16). Cycles that outlive two younger collections wait longer.
+OLDEST_GENERATION_EVERY = 100
+
+
+def _end_process() -> None:
+    """End the process at once after ``hdt`` ran a command: no interpreter finalization.
+
+    Registered on import, before numba and the libraries register theirs, so it runs
+    last of the exit handlers: the command's threads are joined by then, its files
+    written, closed and renamed, the other handlers run. Finalization would only free
+    the 100,000+ objects the libraries' imports made, its collector's passes over them
+    costing 0.3-0.7 s of every command (#16), memory the system takes back anyway.
+    (Freezing the collector instead leaves OpenImageIO's objects alive, and its binding
+    library reports them as leaks on stderr.)
+    """
+    if _PROGRAM_EXIT:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        os._exit(_PROGRAM_EXIT[0])
+
+
+atexit.register(_end_process)
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
+    """Run ``hdt ARGV`` and return its exit code.
+
+    Without ``argv`` this is the program (the process's arguments): its oldest
+    generation of objects is collected less often (:data:`OLDEST_GENERATION_EVERY`),
+    and the process ends without the interpreter's finalization once it exits
+    (:func:`_end_process`).
+    """
+    if argv is None:
+        young, middle, _ = gc.get_threshold()
+        gc.set_threshold(young, middle, OLDEST_GENERATION_EVERY)
+    code = _command(sys.argv[1:] if argv is None else list(argv))
+    if argv is None:
+        _PROGRAM_EXIT.append(code)
+    return code
+
+
+def _command(argv: list[str]) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser([command] if command in COMMANDS else [])
     args = parser.parse_args(argv)
