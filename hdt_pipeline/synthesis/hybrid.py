@@ -16,7 +16,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import ndimage
 
 from ..progress import ProgressFn, report
 from ._kernels import refine_pixels
@@ -45,8 +44,15 @@ def near_seams(smap: np.ndarray, radius: int, wrap: bool) -> np.ndarray:
     edge = valid & ~cont
     jump = edge[0] | np.roll(edge[0], 1, axis=1) | edge[1] | np.roll(edge[1], 1, axis=0)
     pad = np.pad(jump, radius, mode="wrap" if wrap else "constant")
-    grown = ndimage.maximum_filter(pad, size=2 * radius + 1, mode="constant")
-    return grown[radius:-radius, radius:-radius]
+    ho, wo = jump.shape
+    side = 2 * radius + 1
+    across = np.zeros((pad.shape[0], wo), bool)  # any jump in each row's window
+    for d in range(side):
+        across |= pad[:, d : d + wo]
+    grown = np.zeros((ho, wo), bool)
+    for d in range(side):
+        grown |= across[d : d + ho]
+    return grown
 
 
 def hybrid(

@@ -232,12 +232,11 @@ def _lag_sums(x: np.ndarray, max_lag: int, wrap: bool) -> tuple[np.ndarray, np.n
     sums : (D, 2 max_lag + 1, 2 max_lag + 1) float64
     counts : (2 max_lag + 1, 2 max_lag + 1) float64
     """
-    from scipy import fft
-
     _, h, w = x.shape
     size = (h, w) if wrap else (h + max_lag, w + max_lag)
-    spec = fft.rfft2(x, s=size)
-    ac = fft.irfft2(spec * np.conj(spec), s=size)
+    spec = np.fft.rfft2(x, s=size)
+    # the unscaled inverse times 1 / size: scipy.fft.irfft2's bits, without importing SciPy
+    ac = np.fft.irfft2(spec * np.conj(spec), s=size, norm="forward") * (1.0 / (size[0] * size[1]))
     lags = np.arange(-max_lag, max_lag + 1)
     sums = ac[:, lags[:, None] % size[0], lags[None, :] % size[1]]
     if wrap:

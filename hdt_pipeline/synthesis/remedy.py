@@ -33,7 +33,6 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import ndimage
 
 from .metrics import autocorrelation
 from .repetition import DESCRIPTOR_STRIDE, distinctive_blocks, visible_repetition
@@ -71,13 +70,47 @@ def off_centre_autocorrelation(feats: np.ndarray) -> tuple[np.ndarray, np.ndarra
     ac : (2 L + 1, 2 L + 1) float64, normalised autocorrelation for lags in
         ``[-L, L]^2``, ``L = min(H, W) // 2`` (:func:`~.metrics.autocorrelation`)
     away : same shape, bool: outside the central peak (the connected region of
-        positive values around lag 0)
+        positive values around lag 0, 4-connected); every positive lag when the
+        value at lag 0 is not positive (a constant feature)
     """
     h, w = feats.shape[:2]
     lag = max(1, min(h, w) // 2)
     ac = autocorrelation(feats[:, :, :1], lag, wrap=False)[0]
-    labels, _ = ndimage.label(ac > 0)
-    return ac, labels != labels[lag, lag]
+    positive = ac > 0
+    if not positive[lag, lag]:
+        return ac, positive
+    return ac, ~connected_region(positive, (lag, lag))
+
+
+def _run_ids(mask: np.ndarray) -> np.ndarray:
+    """(H, W) int64: an id per run of True values along each row (runs numbered from 1).
+
+    Entries where ``mask`` is False hold the id of the run before them: read them only
+    through ``mask``.
+    """
+    starts = mask.copy()
+    starts[:, 1:] &= ~mask[:, :-1]
+    return np.cumsum(starts.ravel()).reshape(mask.shape)
+
+
+def connected_region(mask: np.ndarray, seed: tuple[int, int]) -> np.ndarray:
+    """The 4-connected region of True values of ``mask`` (H, W) holding ``seed``: (H, W) bool.
+
+    Grown a whole run at a time, along rows then columns, until it stops growing
+    (as many rounds as the region's paths turn corners, not as its texels).
+    ``mask[seed]`` must be True.
+    """
+    rows, cols = _run_ids(mask), _run_ids(mask.T).T
+    region = np.zeros_like(mask)
+    region[seed] = True
+    size = 0
+    while int(region.sum()) > size:
+        size = int(region.sum())
+        for ids in (rows, cols):
+            reached = np.zeros(int(ids.max()) + 1, bool)
+            reached[ids[region]] = True
+            region = mask & reached[ids]
+    return region
 
 
 def lattice_strength(feats: np.ndarray) -> float:

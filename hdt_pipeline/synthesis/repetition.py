@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy import ndimage
 
 from ..threads import on_one_blas_thread
 from .features import pca_basis
@@ -106,6 +105,8 @@ def copy_texels(smap: np.ndarray, side: int, wrap: bool) -> np.ndarray:
     -------
     (Ho, Wo) bool; outside a toroidal tile, blocks that would cross the border are not copies.
     """
+    from scipy import ndimage  # here: only the remedy of a non-lattice exemplar measures copies
+
     ho, wo = smap.shape[:2]
     offset = smap.astype(np.int64) - np.indices((ho, wo)).transpose(1, 2, 0)
     mode = "wrap" if wrap else "nearest"
@@ -145,6 +146,8 @@ def distinctive_blocks(exemplar: np.ndarray, stride: int = DESCRIPTOR_STRIDE) ->
     a grid of stride ``stride`` and each texel takes the nearest one whose
     block lies inside the exemplar.
     """
+    from scipy import ndimage
+
     h, w, d = exemplar.shape
     side = copy_side((h, w))
     flat = exemplar.reshape(-1, d).astype(np.float64)
@@ -270,6 +273,8 @@ def visible_repetition(smap: np.ndarray, distinct: np.ndarray, wrap: bool = Fals
 
 def _covered(ys, xs, a, b, sel, shape, side, wrap) -> np.ndarray:
     """(Ho, Wo) bool: the blocks around both texels of the selected pairs."""
+    from scipy import ndimage
+
     marked = np.zeros(shape, bool)
     marked[ys[a[sel]], xs[a[sel]]] = True
     marked[ys[b[sel]], xs[b[sel]]] = True
