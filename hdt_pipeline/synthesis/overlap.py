@@ -9,7 +9,8 @@ cheaper one picked per call from an operation count:
 * FFT: ``sum M T^2 - 2 corr(M T, F) + corr(M, |F|^2)`` with the exemplar's
   spectra computed once, ``K + 1`` forward transforms of the template and one
   inverse per call, in single precision (the errors it ranks are sums of
-  hundreds of O(1) terms; float32 rounding is far below their spread).
+  hundreds of O(1) terms; float32 rounding is far below their spread), by
+  SciPy's pocketfft without the ``scipy.fft`` package (:mod:`._fft`).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import fft
 
+from . import _fft as fft
 from ._kernels import combine_spectra, overlap_errors_direct
 
 #: Relative cost of one FFT butterfly against one direct multiply-add (measured
