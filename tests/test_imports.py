@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_synthesis import blob_texels, make_store
 
 from hdt_pipeline.cli.main import COMMANDS
 
@@ -118,6 +119,31 @@ def test_a_stage_imports_no_other_stage(module):
     others = [f"hdt_pipeline.{stage}" for stage in STAGES if stage != own]
     assert [name for name in others if loaded(modules, name)] == []
     assert [name for name in STAGE_IMPORTS[module] if loaded(modules, name)] == []
+
+
+#: ``hdt synthesize --method M`` -> the SciPy packages it must not import: the quilting search
+#: calls SciPy's compiled pocketfft without scipy.fft, the metrics use numpy.fft, the hybrid's
+#: seams and a lattice's remedy no scipy.ndimage (the remedy of another exemplar measures
+#: copies with it: the runs below pass ``--reuse 0``); pixel and hybrid do search a k-d tree.
+SYNTHESIZE_IMPORTS = {
+    "quilt": ("scipy.fft", "scipy.ndimage", "scipy.spatial", "scipy.special"),
+    "hybrid": ("scipy.fft", "scipy.ndimage"),
+    "pixel": ("scipy.fft", "scipy.ndimage"),
+}
+
+
+@pytest.fixture(scope="module")
+def blob_store(tmp_path_factory) -> Path:
+    return make_store(tmp_path_factory.mktemp("imports") / "blobs.hdt", blob_texels())
+
+
+@pytest.mark.parametrize("method", sorted(SYNTHESIZE_IMPORTS))
+def test_synthesize_imports_only_the_scipy_it_calls(method, blob_store):
+    patches = ["--patch", "12", "--overlap", "4", "--reuse", "0"] if method != "pixel" else []
+    argv = ["synthesize", str(blob_store), "--size", "40", "--method", method, *patches]
+    modules, out = imported(f"from hdt_pipeline.cli.main import main\nmain({argv!r})")
+    assert f"group: synthesis/{method}" in out
+    assert [name for name in SYNTHESIZE_IMPORTS[method] if loaded(modules, name)] == []
 
 
 def test_planning_and_stamping_a_run_import_no_numpy():

@@ -445,3 +445,21 @@ def test_the_synthesis_group_records_the_parameters_as_run(tmp_path):
     np.testing.assert_array_equal(
         read_group(store, "synthesis/fixed")[0]["source_map"], arrays["source_map"]
     )
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_near_seams_grows_the_jumps_as_a_maximum_filter(wrap):
+    from hdt_pipeline.synthesis.hybrid import near_seams
+
+    rng = np.random.default_rng(2)
+    smap = np.stack(np.indices((23, 19)), axis=-1).astype(np.int32)
+    smap[rng.random((23, 19)) < 0.03] += 5  # isolated jumps
+    cont, valid = edge_continuity(smap, wrap)
+    edge = valid & ~cont
+    jump = edge[0] | np.roll(edge[0], 1, axis=1) | edge[1] | np.roll(edge[1], 1, axis=0)
+    for radius in (1, 2):
+        pad = np.pad(jump, radius, mode="wrap" if wrap else "constant")
+        grown = ndimage.maximum_filter(pad, size=2 * radius + 1, mode="constant")
+        want = grown[radius:-radius, radius:-radius]
+        assert want.any() and not want.all()
+        np.testing.assert_array_equal(near_seams(smap, radius, wrap), want)

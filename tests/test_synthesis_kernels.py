@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from numba import njit
 
 from hdt_pipeline.synthesis import _kernels as K
 from hdt_pipeline.synthesis.mincut import cut_mask
@@ -327,3 +328,51 @@ def test_refine_pixels_skipping_clean_texels_changes_nothing(rng, wrap):
         K.refine_pixels(tracked, feats, kcoh, pixels, 2, wrap, causal, 0.4, dirty)
         np.testing.assert_array_equal(tracked, every)
     assert not dirty.all()
+
+
+# --------------------------------------------------------------------------- SciPy's bits
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize(("h", "w", "p"), [(24, 24, 8), (19, 26, 7)])
+def test_fft_makes_scipy_fft_s_transforms_to_the_bit(rng, dtype, h, w, p):
+    """:mod:`~hdt_pipeline.synthesis._fft` without the scipy.fft package, the same bytes."""
+    from scipy import fft as sfft
+
+    from hdt_pipeline.synthesis import _fft
+
+    stack = rng.normal(size=(3, p, p)).astype(dtype)
+    rows = _fft.rfft(stack, n=w, axis=2)
+    np.testing.assert_array_equal(rows, sfft.rfft(stack, n=w, axis=2))
+    assert rows.dtype == sfft.rfft(stack, n=w, axis=2).dtype
+    cols = _fft.fft(rows, n=h, axis=1)
+    np.testing.assert_array_equal(cols, sfft.fft(rows, n=h, axis=1))
+    np.testing.assert_array_equal(_fft.irfft2(cols, s=(h, w)), sfft.irfft2(cols, s=(h, w)))
+    image = rng.normal(size=(2, h, w)).astype(dtype)
+    np.testing.assert_array_equal(_fft.rfft2(image), sfft.rfft2(image))
+    np.testing.assert_array_equal(_fft.rfft2(image[0]), sfft.rfft2(image[0]))
+    with pytest.raises(ValueError, match="spectra"):
+        _fft.irfft2(cols, s=(h, w + 2))
+
+
+def test_combine_spectra_adds_the_channels_in_order(rng):
+    """The row-wise loops add each element's channel products in channel order: the bits of
+    a per-element sum (complex64 throughout, as the kernel)."""
+    s_hat, f_hat = (
+        (rng.normal(size=(n, 6, 5)) + 1j * rng.normal(size=(n, 6, 5))).astype(np.complex64)
+        for n in (4, 3)
+    )
+    q_hat = (rng.normal(size=(6, 5)) + 1j * rng.normal(size=(6, 5))).astype(np.complex64)
+
+    @njit
+    def per_element(s_hat, f_hat, q_hat):
+        nk, h, wf = f_hat.shape
+        out = np.empty((h, wf), np.complex64)
+        for y in range(h):
+            for x in range(wf):
+                cross = np.complex64(0.0)
+                for k in range(nk):
+                    cross += np.conj(s_hat[k, y, x]) * f_hat[k, y, x]
+                out[y, x] = np.conj(s_hat[nk, y, x]) * q_hat[y, x] - np.float32(2.0) * cross
+        return out
+
+    got = K.combine_spectra(s_hat, f_hat, q_hat).view(np.uint32)
+    np.testing.assert_array_equal(got, per_element(s_hat, f_hat, q_hat).view(np.uint32))

@@ -99,3 +99,18 @@ def test_synthesize_samples_its_metrics_unless_asked_for_the_full_ones(store):
     for key in ("patch_coherence", "seam_error", "structure"):
         assert sampled["metrics"][key] == pytest.approx(full["metrics"][key], rel=0.5, abs=0.02)
     assert sampled["metrics"]["repetition"] == full["metrics"]["repetition"]
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_lag_sums_are_scipy_fft_s_bits(vals, wrap):
+    """numpy.fft's unscaled inverse times 1 / size: the bytes scipy.fft.irfft2 gave."""
+    from scipy import fft
+
+    x = np.moveaxis(vals[:21, :17].astype(np.float64), 2, 0)
+    x = x - x.mean(axis=(1, 2), keepdims=True)
+    sums, _ = M._lag_sums(x, 5, wrap)
+    size = x.shape[1:] if wrap else (x.shape[1] + 5, x.shape[2] + 5)
+    spec = fft.rfft2(x, s=size)
+    ac = fft.irfft2(spec * np.conj(spec), s=size)
+    lags = np.arange(-5, 6)
+    np.testing.assert_array_equal(sums, ac[:, lags[:, None] % size[0], lags[None, :] % size[1]])

@@ -14,8 +14,10 @@ from hdt_pipeline.synthesis.remedy import (
     LADDER,
     LATTICE,
     TARGET,
+    connected_region,
     descriptor_stride,
     lattice_strength,
+    off_centre_autocorrelation,
     remedied,
 )
 from hdt_pipeline.synthesis.repetition import distinctive_blocks, visible_repetition
@@ -115,3 +117,24 @@ def test_the_hybrid_rule_judges_its_resynthesized_maps():
         scores.append(visible_repetition(synthesize_map(feats, p), distinct).score)
     first = next((r for r, s in zip(rungs, scores, strict=True) if s <= TARGET), LADDER[-1])
     assert as_run.reuse == first
+
+
+def test_connected_region_is_the_seed_s_label():
+    """The centre's 4-connected region, grown run by run, is ndimage.label's (spirals too)."""
+    rng = np.random.default_rng(4)
+    spiral = np.zeros((15, 15), bool)
+    for i in range(0, 8, 2):  # nested rings, each joined to the next by one gap
+        spiral[i, i : 15 - i] = spiral[14 - i, i : 15 - i] = True
+        spiral[i : 15 - i, i] = spiral[i : 15 - i, 14 - i] = True
+        spiral[i + 1, i] = False
+    masks = [rng.random((21, 17)) < q for q in (0.45, 0.6, 0.75)] + [spiral]
+    for mask in masks:
+        seed = tuple(np.argwhere(mask)[len(np.argwhere(mask)) // 2])
+        labels, _ = ndimage.label(mask)
+        np.testing.assert_array_equal(connected_region(mask, seed), labels == labels[seed])
+
+
+def test_off_centre_lags_of_a_constant_feature_are_every_positive_lag():
+    ac, away = off_centre_autocorrelation(np.ones((12, 12, 2), np.float32))
+    assert not ac.any() and not away.any()
+    assert lattice_strength(np.ones((12, 12, 2), np.float32)) == 0.0
