@@ -57,14 +57,19 @@ def _padded(x: np.ndarray, n: int, axis: int) -> np.ndarray:
     return out
 
 
-def rfft(x: np.ndarray, n: int, axis: int) -> np.ndarray:
-    """``scipy.fft.rfft(x, n=n, axis=axis)`` for a real array and ``axis >= 0``."""
-    return pocketfft().r2c(_padded(x, n, axis), (axis,), True, _NO_NORM, None, _WORKERS)
+def rfft(x: np.ndarray, n: int, axis: int, out: np.ndarray | None = None) -> np.ndarray:
+    """``scipy.fft.rfft(x, n=n, axis=axis)`` for a real array and ``axis >= 0``.
+
+    ``out``, where given, receives the result (complex, of the result's shape and
+    precision): no array is allocated when ``x`` already holds ``n`` values along ``axis``.
+    """
+    return pocketfft().r2c(_padded(x, n, axis), (axis,), True, _NO_NORM, out, _WORKERS)
 
 
-def fft(x: np.ndarray, n: int, axis: int) -> np.ndarray:
-    """``scipy.fft.fft(x, n=n, axis=axis)`` for a complex array and ``axis >= 0``."""
-    return pocketfft().c2c(_padded(x, n, axis), (axis,), True, _NO_NORM, None, _WORKERS)
+def fft(x: np.ndarray, n: int, axis: int, out: np.ndarray | None = None) -> np.ndarray:
+    """``scipy.fft.fft(x, n=n, axis=axis)`` for a complex array and ``axis >= 0`` (``out``:
+    as :func:`rfft`'s)."""
+    return pocketfft().c2c(_padded(x, n, axis), (axis,), True, _NO_NORM, out, _WORKERS)
 
 
 def rfft2(x: np.ndarray) -> np.ndarray:

@@ -43,6 +43,7 @@ class OverlapSearch:
         self.ny = self.h - patch + 1
         self.nx = self.w - patch + 1
         self._spectra: tuple[np.ndarray, np.ndarray] | None = None
+        self._buffers: tuple[np.ndarray, ...] | None = None
 
     def _exemplar_spectra(self) -> tuple[np.ndarray, np.ndarray]:
         if self._spectra is None:
@@ -75,18 +76,36 @@ class OverlapSearch:
         values = np.ascontiguousarray(template[mask], dtype=np.float32)
         return overlap_errors_direct(self.feats, values, offsets, self.ny, self.nx)
 
+    def _template_buffers(self) -> tuple[np.ndarray, ...]:
+        """Work arrays of the template transforms, zero outside the template: allocated once.
+
+        rows_in (K + 1, P, W) float32, rows (K + 1, P, Wf) complex64, cols_in and
+        s_hat (K + 1, H, Wf) complex64 (``Wf = W // 2 + 1``). Each call writes the
+        same texels (the template's) into the inputs, so their zero padding stays.
+        """
+        if self._buffers is None:
+            n, p, wf = self.k + 1, self.patch, self.w // 2 + 1
+            self._buffers = (
+                np.zeros((n, p, self.w), np.float32),
+                np.empty((n, p, wf), np.complex64),
+                np.zeros((n, self.h, wf), np.complex64),
+                np.empty((n, self.h, wf), np.complex64),
+            )
+        return self._buffers
+
     def _errors_fft(self, template: np.ndarray, mask: np.ndarray) -> np.ndarray:
         p = self.patch
         f_hat, q_hat = self._exemplar_spectra()
+        rows_in, rows, cols_in, s_hat = self._template_buffers()
         m = mask.astype(np.float32)
         t = template.astype(np.float32) * m[:, :, None]
-        stack = np.empty((self.k + 1, p, p), np.float32)
-        stack[: self.k] = np.moveaxis(t, 2, 0)
-        stack[self.k] = m
+        rows_in[: self.k, :, :p] = np.moveaxis(t, 2, 0)
+        rows_in[self.k, :, :p] = m
         # 2D transform of the zero-padded template: rows first, on the P rows
         # that are not zero, then columns over the full height.
-        rows = fft.rfft(stack, n=self.w, axis=2)
-        s_hat = fft.fft(rows, n=self.h, axis=1)
+        fft.rfft(rows_in, n=self.w, axis=2, out=rows)
+        cols_in[:, :p] = rows
+        fft.fft(cols_in, n=self.h, axis=1, out=s_hat)
         # correlation = inverse FFT of conj(template spectrum) x exemplar spectrum
         e_hat = combine_spectra(s_hat, f_hat, q_hat)
         e = fft.irfft2(e_hat, s=(self.h, self.w))[: self.ny, : self.nx].astype(np.float64)
