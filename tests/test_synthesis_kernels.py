@@ -376,3 +376,14 @@ def test_combine_spectra_adds_the_channels_in_order(rng):
 
     got = K.combine_spectra(s_hat, f_hat, q_hat).view(np.uint32)
     np.testing.assert_array_equal(got, per_element(s_hat, f_hat, q_hat).view(np.uint32))
+
+
+def test_fft_falls_back_to_the_ordinary_import_where_the_file_is_not_found(monkeypatch):
+    import importlib.machinery
+
+    from scipy.fft._pocketfft import pypocketfft
+
+    from hdt_pipeline.synthesis import _fft
+
+    monkeypatch.setattr(importlib.machinery, "EXTENSION_SUFFIXES", [".not-a-suffix"])
+    assert _fft.pocketfft.__wrapped__() is pypocketfft
