@@ -484,15 +484,33 @@ def bilinear_texels(st, p, smap):
 
 
 @njit(cache=True)
-def bilinear_corners(st, p, texels, smap):
-    """The four source texel blocks (k, C) around sample ``p`` (:func:`bilinear_texels`)
-    and their bilinear weights: (t00, t01, t10, t11, w00, w01, w10, w11)."""
+def texel_base(y, x, wide, block):
+    """Where exemplar texel ``(y, x)``'s block of ``block`` values starts in the flattened
+    texels (:func:`flat_texels`), as uint64 (an unsigned index is used as it is; a signed
+    one is wrapped at every read, which keeps the blend's loops slow)."""
+    return np.uint64(y * wide + x) * block
+
+
+@njit(cache=True)
+def flat_texels(texels):
+    """(H, W, k, C) float32 texels -> (H * W * k * C,) the same memory, the width W, the
+    block size k * C and the channel stride C as uint64: texel ``(y, x)``'s row ``t``
+    channel ``c`` is at ``texel_base(y, x, W, block) + t * C + c``."""
+    h, w, k, n_ch = texels.shape
+    return texels.reshape(h * w * k * n_ch), w, np.uint64(k * n_ch), np.uint64(n_ch)
+
+
+@njit(cache=True)
+def bilinear_bases(st, p, smap, wide, block):
+    """The blocks of the four bilinear corners around sample ``p`` (:func:`bilinear_texels`)
+    in the flattened texels (:func:`texel_base`) and their bilinear weights: (b00, b01,
+    b10, b11, w00, w01, w10, w11)."""
     y00, x00, y01, x01, y10, x10, y11, x11, w00, w01, w10, w11 = bilinear_texels(st, p, smap)
     return (
-        texels[y00, x00],
-        texels[y01, x01],
-        texels[y10, x10],
-        texels[y11, x11],
+        texel_base(y00, x00, wide, block),
+        texel_base(y01, x01, wide, block),
+        texel_base(y10, x10, wide, block),
+        texel_base(y11, x11, wide, block),
         w00,
         w01,
         w10,
@@ -508,41 +526,43 @@ def add_light(acc, scale, v):
 
 
 @njit(cache=True)
-def sum_four(t0, t1, t2, t3, pair_row, pair_w, n, n_ch):
-    """The rows ``pair_row[:n]`` of four texel blocks ``t0..t3`` ((k, C) float32 each)
-    weighted by ``pair_w[:n]``, the four blocks summed side by side (twelve independent
-    sums, one block's rows in cache at a time): ((r, g, b) of ``t0``, ... of ``t3``), the
-    g and b sums 0 when C = 1."""
+def sum_four(flat, b0, b1, b2, b3, pair_off, pair_w, n, n_ch):
+    """The rows at offsets ``pair_off[:n]`` (uint64, row times C) of the four texel blocks
+    starting at ``b0..b3`` of ``flat`` (:func:`flat_texels`), weighted by ``pair_w[:n]``,
+    the four blocks summed side by side (twelve independent sums, float64, in the rows'
+    order): ((r, g, b) of ``b0``, ... of ``b3``), the g and b sums 0 when C = 1."""
+    one, two = np.uint64(1), np.uint64(2)
     s0 = s1 = s2 = s3 = 0.0
     g0 = g1 = g2 = g3 = 0.0
-    b0 = b1 = b2 = b3 = 0.0
+    c0 = c1 = c2 = c3 = 0.0
     for i in range(n):
-        t = pair_row[i]
+        t = pair_off[i]
         wk = pair_w[i]
-        s0 += wk * t0[t, 0]
-        s1 += wk * t1[t, 0]
-        s2 += wk * t2[t, 0]
-        s3 += wk * t3[t, 0]
+        a0, a1, a2, a3 = b0 + t, b1 + t, b2 + t, b3 + t
+        s0 += wk * flat[a0]
+        s1 += wk * flat[a1]
+        s2 += wk * flat[a2]
+        s3 += wk * flat[a3]
         if n_ch == 3:
-            g0 += wk * t0[t, 1]
-            g1 += wk * t1[t, 1]
-            g2 += wk * t2[t, 1]
-            g3 += wk * t3[t, 1]
-            b0 += wk * t0[t, 2]
-            b1 += wk * t1[t, 2]
-            b2 += wk * t2[t, 2]
-            b3 += wk * t3[t, 2]
-    return (s0, g0, b0), (s1, g1, b1), (s2, g2, b2), (s3, g3, b3)
+            g0 += wk * flat[a0 + one]
+            g1 += wk * flat[a1 + one]
+            g2 += wk * flat[a2 + one]
+            g3 += wk * flat[a3 + one]
+            c0 += wk * flat[a0 + two]
+            c1 += wk * flat[a1 + two]
+            c2 += wk * flat[a2 + two]
+            c3 += wk * flat[a3 + two]
+    return (s0, g0, c0), (s1, g1, c1), (s2, g2, c2), (s3, g3, c3)
 
 
 @njit(cache=True)
-def blend_pairs(corners, pair_row, pair_w, n, n_ch):
-    """One light's blend of texel rows ``pair_row[:n]`` with weights ``pair_w[:n]`` at
-    the bilinear ``corners`` (:func:`bilinear_corners`), each channel clamped at 0:
+def blend_pairs(flat, corners, pair_off, pair_w, n, n_ch):
+    """One light's blend of the texel rows at ``pair_off[:n]`` with weights ``pair_w[:n]``
+    at the bilinear ``corners`` (:func:`bilinear_bases`), each channel clamped at 0:
     (v0, v1, v2) (v1 = v2 = 0 when C = 1). The rows are summed at each corner
     (:func:`sum_four`), then the corners blended."""
-    t00, t01, t10, t11, w00, w01, w10, w11 = corners
-    c00, c01, c10, c11 = sum_four(t00, t01, t10, t11, pair_row, pair_w, n, n_ch)
+    b00, b01, b10, b11, w00, w01, w10, w11 = corners
+    c00, c01, c10, c11 = sum_four(flat, b00, b01, b10, b11, pair_off, pair_w, n, n_ch)
     v0 = max(w00 * c00[0] + w01 * c01[0] + w10 * c10[0] + w11 * c11[0], 0.0)
     if n_ch != 3:
         return v0, 0.0, 0.0
@@ -564,8 +584,8 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
     rows : (na, nb) int64 index in ``texels`` of each (a, b) pair (only the pairs
         :func:`used_rows` marks are read)
     scale : (m, L, C) float64 per-light factor (all 0 = light off: not read)
-    texels : (H, W, k, C) float32 the conditions read from the store, each times its
-        gain (the inverse of its light cosine, :func:`~.gains.tap_gains`),
+    texels : (H, W, k, C) float32 C-contiguous, the conditions read from the store, each
+        times its gain (the inverse of its light cosine, :func:`~.gains.tap_gains`),
         texel-major (the taps of one pixel read one contiguous block per texel)
     smap : (Ho, Wo, 2) int32 source map of the tile into the exemplar
 
@@ -583,16 +603,17 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
     ka = a_idx.shape[2]
     per_light = a_idx.shape[1] > 1
     n_ch = texels.shape[3]
+    flat, wide, block, lanes = flat_texels(texels)
     out = np.zeros((m, n_ch), np.float32)
     n_blocks = (m + SHADE_BLOCK - 1) // SHADE_BLOCK
     for blk in prange(n_blocks):
         b_row = np.empty(kb, np.int64)  # the light taps of non-zero weight
         b_wt = np.empty(kb)
-        pair_row = np.empty(ka * kb, np.int64)  # the texel rows of one light's blend
+        pair_off = np.empty(ka * kb, np.uint64)  # the texel rows of one light's blend
         pair_w = np.empty(ka * kb)
         acc = np.zeros(3)  # the lights' sum at one pixel
         for p in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, m)):
-            corners = bilinear_corners(st, p, texels, smap)
+            corners = bilinear_bases(st, p, smap, wide, block)
             for li in range(n_lights):
                 if not _lit(scale, p, li):
                     continue
@@ -610,10 +631,11 @@ def shade(st, a_idx, a_w, b_idx, b_w, rows, scale, texels, smap):
                         continue
                     row_a = rows[a_idx[p, la, a]]
                     for j in range(nb):
-                        pair_row[n] = row_a[b_row[j]]
+                        pair_off[n] = np.uint64(row_a[b_row[j]]) * lanes
                         pair_w[n] = wa * b_wt[j]
                         n += 1
-                add_light(acc, scale[p, li], blend_pairs(corners, pair_row, pair_w, n, n_ch))
+                v = blend_pairs(flat, corners, pair_off, pair_w, n, n_ch)
+                add_light(acc, scale[p, li], v)
             store_sum(out, p, acc)
     return out
 

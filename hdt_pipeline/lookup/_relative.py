@@ -28,8 +28,10 @@ from ._kernels import (
     _wrap,
     _wrap_phase,
     any_row,
+    bilinear_bases,
     bilinear_texels,
     catmull_rom,
+    flat_texels,
     phi_knots,
     sum_four,
 )
@@ -209,91 +211,115 @@ def used_rows(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, n):
 
 
 @njit(cache=True)
-def _group_texels(st, s0, s1, smap, where, pos, bw):
+def texel_order(st, start, smap, height, wide):
+    """(G,) int64 the groups ``start`` (G + 1,) of samples ``st`` ordered by the exemplar
+    texel (of ``height`` x ``wide``) of their first sample's first bilinear corner,
+    row-major (a counting sort; ties keep their order). Groups in this order read
+    nearby texel blocks one after another, so the blocks stay in cache; each group
+    still writes only its own samples, so the order never reaches a value."""
+    n = start.shape[0] - 1
+    key = np.empty(n, np.int64)
+    count = np.zeros(height * wide + 1, np.int64)
+    for g in range(n):
+        y, x = bilinear_texels(st, start[g], smap)[:2]
+        key[g] = y * wide + x
+        count[key[g] + 1] += 1
+    for t in range(height * wide):
+        count[t + 1] += count[t]
+    order = np.empty(n, np.int64)
+    for g in range(n):
+        order[count[key[g]]] = g
+        count[key[g]] += 1
+    return order
+
+
+@njit(cache=True)
+def _texel_slot(b, base, n):
+    """The position of texel block ``b`` among ``base[:n]``, appended when new: (position, n)."""
+    for e in range(n):
+        if base[e] == b:
+            return e, n
+    base[n] = b
+    return n, n + 1
+
+
+@njit(cache=True)
+def _group_texels(st, s0, s1, smap, wide, block, where, base, bw):
     """The distinct exemplar texels the bilinear corners of samples ``s0:s1`` read:
-    into ``pos`` (n, 2) their (y, x), ``where[s - s0, c]`` the one of corner ``c``
+    into ``base`` (n,) uint64 their blocks in the flattened texels
+    (:func:`._kernels.bilinear_bases`), ``where[s - s0, c]`` the one of corner ``c``
     of sample ``s``, ``bw[s - s0, c]`` its bilinear weight; returns n."""
     n = 0
-    ys = np.empty(4, np.int64)
-    xs = np.empty(4, np.int64)
     for s in range(s0, s1):
         q = s - s0
-        ys[0], xs[0], ys[1], xs[1], ys[2], xs[2], ys[3], xs[3], w0, w1, w2, w3 = bilinear_texels(
-            st, s, smap
+        b0, b1, b2, b3, bw[q, 0], bw[q, 1], bw[q, 2], bw[q, 3] = bilinear_bases(
+            st, s, smap, wide, block
         )
-        bw[q, 0], bw[q, 1], bw[q, 2], bw[q, 3] = w0, w1, w2, w3
-        for c in range(4):
-            y, x = ys[c], xs[c]
-            at = n
-            for e in range(n):
-                if pos[e, 0] == y and pos[e, 1] == x:
-                    at = e
-                    break
-            if at == n:
-                pos[n, 0], pos[n, 1] = y, x
-                n += 1
-            where[q, c] = at
+        where[q, 0], n = _texel_slot(b0, base, n)
+        where[q, 1], n = _texel_slot(b1, base, n)
+        where[q, 2], n = _texel_slot(b2, base, n)
+        where[q, 3], n = _texel_slot(b3, base, n)
     return n
 
 
 @njit(cache=True)
-def _sum_two(t0, t1, pair_row, pair_w, n, n_ch):
+def _sum_two(flat, b0, b1, pair_off, pair_w, n, n_ch):
     """:func:`._kernels.sum_four` of two texel blocks (the same sums, in the same order)."""
+    one, two = np.uint64(1), np.uint64(2)
     s0 = s1 = 0.0
     g0 = g1 = 0.0
-    b0 = b1 = 0.0
+    c0 = c1 = 0.0
     for i in range(n):
-        t = pair_row[i]
+        t = pair_off[i]
         wk = pair_w[i]
-        s0 += wk * t0[t, 0]
-        s1 += wk * t1[t, 0]
+        a0, a1 = b0 + t, b1 + t
+        s0 += wk * flat[a0]
+        s1 += wk * flat[a1]
         if n_ch == 3:
-            g0 += wk * t0[t, 1]
-            g1 += wk * t1[t, 1]
-            b0 += wk * t0[t, 2]
-            b1 += wk * t1[t, 2]
-    return (s0, g0, b0), (s1, g1, b1)
+            g0 += wk * flat[a0 + one]
+            g1 += wk * flat[a1 + one]
+            c0 += wk * flat[a0 + two]
+            c1 += wk * flat[a1 + two]
+    return (s0, g0, c0), (s1, g1, c1)
 
 
 @njit(cache=True)
-def _sum_one(t0, pair_row, pair_w, n, n_ch):
+def _sum_one(flat, b0, pair_off, pair_w, n, n_ch):
     """:func:`._kernels.sum_four` of one texel block (the same sums, in the same order)."""
-    s0 = g0 = b0 = 0.0
+    one, two = np.uint64(1), np.uint64(2)
+    s0 = g0 = c0 = 0.0
     for i in range(n):
-        t = pair_row[i]
+        a0 = b0 + pair_off[i]
         wk = pair_w[i]
-        s0 += wk * t0[t, 0]
+        s0 += wk * flat[a0]
         if n_ch == 3:
-            g0 += wk * t0[t, 1]
-            b0 += wk * t0[t, 2]
-    return s0, g0, b0
+            g0 += wk * flat[a0 + one]
+            c0 += wk * flat[a0 + two]
+    return s0, g0, c0
 
 
 @njit(cache=True)
-def _blend_four(texels, pos, e, n_pos, pair_row, pair_w, k, n_ch, sums):
-    """``sums[e:e + 4]`` (C of 3 columns): the blend of texel rows ``pair_row[:k]``
-    with weights ``pair_w[:k]`` at distinct texels ``pos[e:e + 4]`` (fewer at the
-    end of the ``n_pos``), the four summed side by side (twelve independent sums).
+def _blend_four(flat, base, e, n_pos, pair_off, pair_w, k, n_ch, sums):
+    """``sums[e:e + 4]`` (C of 3 columns): the blend of the texel rows at ``pair_off[:k]``
+    with weights ``pair_w[:k]`` at the distinct texel blocks ``base[e:e + 4]`` (fewer at
+    the end of the ``n_pos``), the four summed side by side (twelve independent sums).
     A tail of one or two texels is summed alone (:func:`_sum_one`, :func:`_sum_two`:
     a group's 6 or 9 texels, the commonest counts, would otherwise blend 2 or 3
     repeats)."""
     left = n_pos - e
-    t0 = texels[pos[e, 0], pos[e, 1]]
     if left == 1:
-        one = _sum_one(t0, pair_row, pair_w, k, n_ch)
+        one = _sum_one(flat, base[e], pair_off, pair_w, k, n_ch)
         for c in range(3):
             sums[e, c] = one[c]
         return
-    t1 = texels[pos[e + 1, 0], pos[e + 1, 1]]
     if left == 2:
-        f0, f1 = _sum_two(t0, t1, pair_row, pair_w, k, n_ch)
+        f0, f1 = _sum_two(flat, base[e], base[e + 1], pair_off, pair_w, k, n_ch)
         for c in range(3):
             sums[e, c] = f0[c]
             sums[e + 1, c] = f1[c]
         return
-    t2 = texels[pos[e + 2, 0], pos[e + 2, 1]]
-    t3 = texels[pos[min(e + 3, n_pos - 1), 0], pos[min(e + 3, n_pos - 1), 1]]
-    found = sum_four(t0, t1, t2, t3, pair_row, pair_w, k, n_ch)
+    b3 = base[min(e + 3, n_pos - 1)]
+    found = sum_four(flat, base[e], base[e + 1], base[e + 2], b3, pair_off, pair_w, k, n_ch)
     for j in range(min(4, left)):
         for c in range(3):
             sums[e + j, c] = found[j][c]
@@ -311,11 +337,14 @@ def shade(st, start, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale,
     (the rows summed in the taps' order), then each sample blends its four corners,
     clamps each light at 0, scales and adds: a group of one sample is the plain
     per-sample estimate, bit for bit. ``ring_rows`` (:func:`pairs`) holds texel rows
-    (those of the pairs :func:`used_rows` marks).
+    (those of the pairs :func:`used_rows` marks); ``texels`` (H, W, k, C) float32
+    C-contiguous. The groups are visited in :func:`texel_order`.
     """
     n_groups = start.shape[0] - 1
     m, n_lights = st.shape[0], l_idx.shape[1]
     n_ch = texels.shape[3]
+    flat, wide, block, lanes = flat_texels(texels)
+    order = texel_order(st, start, smap, texels.shape[0], wide)
     most = 1
     for g in range(n_groups):
         most = max(most, start[g + 1] - start[g])
@@ -323,15 +352,17 @@ def shade(st, start, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale,
     n_blocks = (n_groups + SHADE_BLOCK - 1) // SHADE_BLOCK
     for blk in prange(n_blocks):
         pair_row = np.empty(PAIRS, np.int64)
+        pair_off = np.empty(PAIRS, np.uint64)  # pair_row times C: offsets in a block
         pair_w = np.empty(PAIRS)
         where = np.empty((most, 4), np.int64)
         bw = np.empty((most, 4))
-        pos = np.empty((4 * most, 2), np.int64)
+        base = np.empty(4 * most, np.uint64)
         sums = np.empty((4 * most, 3))  # each distinct texel's blend of the rows
         acc = np.empty((most, 3))  # the lights' sum at each sample
-        for g in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, n_groups)):
+        for i in range(blk * SHADE_BLOCK, min((blk + 1) * SHADE_BLOCK, n_groups)):
+            g = order[i]
             s0, s1 = start[g], start[g + 1]
-            n_pos = _group_texels(st, s0, s1, smap, where, pos, bw)
+            n_pos = _group_texels(st, s0, s1, smap, wide, block, where, base, bw)
             acc[: s1 - s0] = 0.0
             for li in range(n_lights):
                 lit = False
@@ -351,8 +382,10 @@ def shade(st, start, ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale,
                     pair_row,
                     pair_w,
                 )
+                for j in range(k):
+                    pair_off[j] = np.uint64(pair_row[j]) * lanes
                 for e in range(0, n_pos, 4):
-                    _blend_four(texels, pos, e, n_pos, pair_row, pair_w, k, n_ch, sums)
+                    _blend_four(flat, base, e, n_pos, pair_off, pair_w, k, n_ch, sums)
                 for s in range(s0, s1):
                     if not _lit(scale, s, li):
                         continue
