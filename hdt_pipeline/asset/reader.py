@@ -24,6 +24,7 @@ from ..errors import MeshError
 from ..grids import to_vector
 from . import contract as C
 from .description import Material, Scene
+from .prefetch import prefetched
 from .scene import Camera, Light, camera_from_prim, light_from_prim
 
 
@@ -145,12 +146,14 @@ def _direction_primvars(file, api, name, topo, time) -> tuple[np.ndarray, np.nda
 def _open_stage(path: Path):
     from pxr import Tf, Usd
 
+    ahead = prefetched(path)  # a stage opened ahead (:mod:`.prefetch`) holds the layers
     if not path.is_file():
         raise MeshError(str(path), "asset file not found")
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
         raise MeshError(str(path), f"cannot open USD asset: {usd_error(exc)}") from None
+    del ahead  # the stage holds them now
     if stage is None:
         raise MeshError(str(path), "cannot open USD asset")
     return stage

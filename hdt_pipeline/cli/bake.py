@@ -17,6 +17,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
+    from ..asset.prefetch import prefetch
+
+    prefetch(args.asset)  # parsed while the bake's modules import
     from ..mapping import BakeParams, bake_asset
 
     summary = bake_asset(args.asset, build(BakeParams, args), args.out, ctx.progress("bake"))

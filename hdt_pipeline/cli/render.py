@@ -36,6 +36,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
+    from ..asset.prefetch import prefetch
+
+    if args.frames is None:
+        prefetch(args.asset)  # parsed while the renderer's modules import
     from ..compute import ComputeParams, session
     from ..errors import ParameterError
     from ..render import RenderParams, render

@@ -29,7 +29,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 from ..asset import Scene
 from ..errors import StoreError
@@ -128,6 +127,9 @@ def _dilate(image: np.ndarray, covered: np.ndarray) -> np.ndarray:
     """Copy the nearest covered texel into uncovered texels within GUTTER pixels."""
     if covered.all() or not covered.any():
         return image
+    # here, not at the top: importing scipy.ndimage costs 0.4-0.75 s of CPU
+    from scipy.ndimage import distance_transform_edt
+
     dist, (ri, ci) = distance_transform_edt(~covered, return_indices=True)
     fill = (~covered) & (dist <= GUTTER)
     image[fill] = image[ri[fill], ci[fill]]

@@ -1,0 +1,42 @@
+"""Opening an asset's stage ahead in a thread (hdt_pipeline/asset/prefetch.py): the reader
+takes it over and reads the same scene; a bad path is left to the reader to report."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_render_support import make_store, quad, write_asset
+
+from hdt_pipeline.asset import prefetch, read_asset
+from hdt_pipeline.errors import MeshError
+
+
+@pytest.fixture(scope="module")
+def asset(tmp_path_factory):
+    d = tmp_path_factory.mktemp("prefetch")
+    pts, faces, st = quad(tiles=2.0)
+    store = make_store(d / "m.hdt", "coarse", 8)
+    return write_asset(d / "q.usda", store, pts, faces, st, eye=(0.3, 0.4, 2.0), target=(0, 0, 0))
+
+
+def test_a_stage_opened_ahead_is_taken_over_and_reads_the_same_scene(asset):
+    plain = read_asset(asset)
+    prefetch.prefetch(asset)
+    assert prefetch._AHEAD  # the open is under way
+    ahead = read_asset(asset)
+    assert not prefetch._AHEAD  # the reader waited for it and took it over
+    for name in ("points", "st", "normals", "view_dirs", "light_dirs", "light_below"):
+        np.testing.assert_array_equal(getattr(ahead, name), getattr(plain, name))
+    np.testing.assert_array_equal(ahead.camera.matrices, plain.camera.matrices)
+    assert ahead.material == plain.material
+
+
+def test_a_missing_or_unreadable_asset_is_reported_by_the_reader(tmp_path):
+    prefetch.prefetch(tmp_path / "none.usda")  # nothing to open: no thread
+    assert not prefetch._AHEAD
+    bad = tmp_path / "bad.usda"
+    bad.write_text("#usda 1.0\nthis is not usd\n")
+    prefetch.prefetch(bad)
+    with pytest.raises(MeshError, match="cannot open USD asset"):
+        read_asset(bad)
+    assert not prefetch._AHEAD
