@@ -35,7 +35,9 @@ def prefetch(path: str | Path) -> None:
         with contextlib.suppress(Exception):  # read_asset opens it again and reports it
             opened.append(Usd.Stage.Open(str(path)))
 
-    thread = threading.Thread(target=open_stage, name="hdt-usd-open", daemon=True)
+    # not a daemon: a command that fails before reading the asset waits for the parse at
+    # exit, instead of running pxr's static destructors under it
+    thread = threading.Thread(target=open_stage, name="hdt-usd-open")
     _AHEAD[path] = (thread, opened)
     thread.start()
 

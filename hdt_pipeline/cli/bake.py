@@ -18,10 +18,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
     from ..asset.prefetch import prefetch
+    from ..mapping.params import BakeParams
 
+    params = build(BakeParams, args)
     prefetch(args.asset)  # parsed while the bake's modules import
-    from ..mapping import BakeParams, bake_asset
+    from ..mapping import bake_asset
 
-    summary = bake_asset(args.asset, build(BakeParams, args), args.out, ctx.progress("bake"))
+    summary = bake_asset(args.asset, params, args.out, ctx.progress("bake"))
     ctx.info(f"wrote {summary['texture']} ({summary['width']}x{summary['height']})")
     return summary

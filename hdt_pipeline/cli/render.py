@@ -37,15 +37,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, ctx: Context) -> dict:
     from ..asset.prefetch import prefetch
-
-    if args.frames is None:
-        prefetch(args.asset)  # parsed while the renderer's modules import
-    from ..compute import ComputeParams, session
-    from ..errors import ParameterError
-    from ..render import RenderParams, render
+    from ..compute.params import ComputeParams
+    from ..render.params import RenderParams
 
     params = build(RenderParams, args)
     compute = build(ComputeParams, args)
+    if args.frames is None:
+        prefetch(args.asset)  # parsed while the renderer's modules import
+    from ..compute import session
+    from ..errors import ParameterError
+    from ..render import render
+
     if args.frames is not None:
         from ..render.sequence import parse_frames, render_sequence
 
