@@ -152,6 +152,8 @@ def test_synthesize_imports_only_the_scipy_it_calls(method, blob_store):
     modules, out = imported(f"from hdt_pipeline.cli.main import main\nmain({argv!r})")
     assert f"group: synthesis/{method}" in out
     assert [name for name in SYNTHESIZE_IMPORTS[method] if loaded(modules, name)] == []
+    if method == "quilt":  # numba's BLAS check finds the one extension preloaded (numba_blas)
+        assert "scipy.linalg" not in modules
 
 
 def test_planning_and_stamping_a_run_import_no_numpy():

@@ -14,6 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..numba_blas import preload
+
+preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+
 #: Queries per independent block of ``locate`` (walks restart at each block).
 LOCATE_BLOCK = 1024
 #: Barycentric coordinates above -INSIDE_EPS count as inside a simplex.

@@ -11,6 +11,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..numba_blas import preload
+
+preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+
 
 @njit(cache=True)
 def overlap_errors_direct(feats, values, offsets, ny, nx):

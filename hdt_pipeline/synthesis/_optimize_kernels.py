@@ -17,6 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..numba_blas import preload
+
+preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
