@@ -14,7 +14,8 @@ numba's BLAS calls look their functions up in the same module), the kernels are
 the same machine code, and ``scipy.linalg`` is imported only where it is used. A
 later ``import scipy.linalg`` imports the package as usual, and ``from scipy.linalg
 import cython_blas`` gives this module (the package's attribute of that name is not
-set: nothing here reads it). Kernel modules call it when imported.
+set: nothing here reads it). :mod:`hdt_pipeline.jit`, where every kernel module takes
+numba's decorators from, calls it when imported.
 """
 
 from __future__ import annotations

@@ -28,8 +28,8 @@ literal argument costs a whole compilation of the callee on the first run.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from ..jit import njit
 from ._kernels import SUB_BLOCK, _residual_row, fill_supports, product_dist2, supports_padded
 
 #: A swap is taken only if it lowers the total by more than this fraction.

@@ -32,12 +32,9 @@ whole compilation on the first run.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
 from ..halfbits import as_float32
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit, prange
 
 #: Texel values of one condition handled per pass over all conditions (cache blocking).
 SUB_BLOCK = 256

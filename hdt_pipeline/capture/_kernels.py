@@ -13,11 +13,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit, prange
-
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit, prange
 
 
 @njit(cache=True, inline="always")

@@ -14,11 +14,8 @@ read conditions side by side.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit
 
 #: float32 value of every float16 bit pattern, (65536,) float32.
 HALF_TABLE = np.arange(65536, dtype=np.uint16).view(np.float16).astype(np.float32)

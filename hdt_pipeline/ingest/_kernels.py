@@ -10,13 +10,10 @@ even back to half), which need the CPU's conversion instructions:
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..halfbits import float_to_half as _float_to_half
 from ..halfbits import half_to_float as _half_to_float
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit
 
 _MAGNITUDE = 0x7FFF
 _CARRY = 0x0400

@@ -12,11 +12,8 @@ simplex chosen, and hence every weight bit, does not depend on the thread count.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit, prange
 
 #: Queries per independent block of ``locate`` (walks restart at each block).
 LOCATE_BLOCK = 1024

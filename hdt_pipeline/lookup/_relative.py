@@ -16,8 +16,8 @@ row per block, or-ed in block order) and never reduces across queries.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
+from ..jit import njit, prange
 from ._kernels import (
     SHADE_BLOCK,
     SNAP_ANGLE,

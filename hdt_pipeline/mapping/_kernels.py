@@ -15,11 +15,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit
 
 TWO_PI = 2.0 * math.pi
 #: |D| below this (relative to nothing: D is in world units) is "no direction".

@@ -39,11 +39,8 @@ overlapping UV triangles go to the lower index too.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit, prange
 
 #: Sub-pixel snapping of screen vertices (1/256 pixel, as GPUs do).
 SUBPIXEL = 256.0

@@ -9,11 +9,8 @@ Plain-loop references of each kernel live in ``tests/test_synthesis_kernels.py``
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit, prange
 
 
 @njit(cache=True)

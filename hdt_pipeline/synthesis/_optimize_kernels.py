@@ -15,11 +15,8 @@ exemplar border, so every texel of every patch lies inside the exemplar.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
-from ..numba_blas import preload
-
-preload()  # numba's BLAS check without importing scipy.linalg (hdt_pipeline/numba_blas.py)
+from ..jit import njit, prange
 
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
