@@ -20,10 +20,9 @@ numba's decorators from, calls it when imported.
 
 from __future__ import annotations
 
-import importlib.machinery
-import importlib.util
 import sys
-from pathlib import Path
+
+from .scipy_alone import load_alone
 
 MODULE = "scipy.linalg.cython_blas"
 
@@ -34,18 +33,4 @@ def preload() -> None:
     where the module is not found or does not load, numba imports it as it would have."""
     if any(m in sys.modules for m in (MODULE, "scipy.linalg", "numba.np.arraymath")):
         return
-    scipy = importlib.util.find_spec("scipy")
-    if scipy is None or not scipy.submodule_search_locations:
-        return
-    folder = Path(scipy.submodule_search_locations[0]) / "linalg"
-    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        path = folder / f"cython_blas{suffix}"
-        if path.is_file():
-            spec = importlib.util.spec_from_file_location(MODULE, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[MODULE] = module
-            try:
-                spec.loader.exec_module(module)
-            except Exception:  # left to numba's own import
-                del sys.modules[MODULE]
-            return
+    load_alone(MODULE)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import sys
 
 import numpy as np
 import pytest
@@ -386,4 +387,11 @@ def test_fft_falls_back_to_the_ordinary_import_where_the_file_is_not_found(monke
     from hdt_pipeline.synthesis import _fft
 
     monkeypatch.setattr(importlib.machinery, "EXTENSION_SUFFIXES", [".not-a-suffix"])
-    assert _fft.pocketfft.__wrapped__() is pypocketfft
+    assert _fft.pocketfft.__wrapped__() is pypocketfft  # already imported: that module
+    monkeypatch.delitem(sys.modules, _fft.MODULE)  # not imported, its file not found
+    fallback = _fft.pocketfft.__wrapped__()
+    assert fallback.__name__ == _fft.MODULE and sys.modules[_fft.MODULE] is fallback
+    x = np.arange(8.0, dtype=np.float32)
+    np.testing.assert_array_equal(
+        fallback.r2c(x, (0,), True, 0, None, 1), pypocketfft.r2c(x, (0,), True, 0, None, 1)
+    )

@@ -16,12 +16,13 @@ return the same bytes (``tests/test_synthesis_kernels.py`` compares them).
 from __future__ import annotations
 
 import functools
-import importlib.machinery
-import importlib.util
-from pathlib import Path
+import importlib
+import sys
 from types import ModuleType
 
 import numpy as np
+
+from ..scipy_alone import load_alone
 
 #: SciPy's compiled pocketfft (the file ``fft/_pocketfft/pypocketfft*.so`` of SciPy's folder).
 MODULE = "scipy.fft._pocketfft.pypocketfft"
@@ -34,16 +35,7 @@ _WORKERS = 1
 @functools.cache
 def pocketfft() -> ModuleType:
     """``scipy.fft._pocketfft.pypocketfft``, loaded without the ``scipy.fft`` package."""
-    scipy = importlib.util.find_spec("scipy")  # finds the package without importing it
-    for folder in (scipy.submodule_search_locations or []) if scipy else []:
-        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-            path = Path(folder, "fft", "_pocketfft", f"pypocketfft{suffix}")
-            if path.is_file():
-                spec = importlib.util.spec_from_file_location(MODULE, path)
-                module = importlib.util.module_from_spec(spec)
-                spec.loader.exec_module(module)
-                return module
-    return importlib.import_module(MODULE)
+    return sys.modules.get(MODULE) or load_alone(MODULE) or importlib.import_module(MODULE)
 
 
 def _padded(x: np.ndarray, n: int, axis: int) -> np.ndarray:
