@@ -104,13 +104,13 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
 
     The steps of the half fast path as :mod:`hdt_pipeline.ingest.stage` runs them:
     decode (OpenImageIO, as half; one OIIO thread, so that this thread's clock
-    holds all of its CPU), convert + checks
-    (:func:`halfpath.half_to_half`: NaN/Inf, matrix, half range), CRC-32C of the
-    file, the tile layout of each batch (:func:`store.tile_block`); then, in wall
-    seconds, the store (gathering the shards, writing, committing).
+    holds all of its CPU), convert + checks (:func:`halfpath.half_to_half` by the
+    kernels a large ingest takes: NaN/Inf, matrix, half range), CRC-32C of the file,
+    the tile layout of each batch (:func:`store.tile_block`); then, in wall seconds,
+    the store (gathering the shards, writing, committing).
     """
     from hdt_pipeline.ingest.containers import Images
-    from hdt_pipeline.ingest.halfpath import half_to_half
+    from hdt_pipeline.ingest.halfpath import half_ops, half_to_half
     from hdt_pipeline.ingest.manifest import load_capture
     from hdt_pipeline.ingest.params import IngestParams
     from hdt_pipeline.ingest.stage import MAX_BATCH, _config
@@ -130,7 +130,7 @@ def _step_costs(cap_dir: Path, workdir: Path) -> dict[str, float]:
             t0 = time.thread_time()
             pixels = read_image(e.file, keep_half=True)
             t1 = time.thread_time()
-            half_to_half(pixels, config, src, checked.working, out)
+            half_to_half(pixels, config, src, checked.working, out, half_ops(True))
             t2 = time.thread_time()
             file_checksum(e.file)
             for key, dt in zip(cost, (t1 - t0, t2 - t1, time.thread_time() - t2), strict=False):

@@ -14,10 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from test_ingest_support import random_images, write_capture
 from test_synthesis import blob_texels, make_store
 
 from hdt_pipeline.cli.main import COMMANDS
+from hdt_pipeline.halfbits import HALF_NATIVE
 
 REPO = Path(__file__).resolve().parents[1]
 #: What no help may import: the numeric, storage, USD, image, colour and mesh libraries.
@@ -92,7 +95,7 @@ def test_a_command_help_imports_no_stage_module():
 #: asset contract where no USD is read or written, and the libraries of work it does not
 #: do (matplotlib only where a picture is drawn, and imported there: the analysis'
 #: importance.png imports it in the thread that draws it; the readers of zip archives
-#: and .btf files only where one is ingested).
+#: and .btf files only where one is ingested; numba only for the kernels of a large ingest).
 STAGE_IMPORTS = {
     "hdt_pipeline.capture.writer": ("hdt_pipeline.asset", "pxr", "matplotlib", "zarr"),
     "hdt_pipeline.ingest.stage": (
@@ -102,6 +105,7 @@ STAGE_IMPORTS = {
         "scipy.spatial",
         "hdt_pipeline.formats",  # a zip's or a .btf's reader, imported where one is read
         "PIL",
+        "numba",
     ),
     "hdt_pipeline.export.stage": ("hdt_pipeline.asset", "pxr", "matplotlib", "numba"),
     "hdt_pipeline.analysis.analyze": (
@@ -154,6 +158,19 @@ def test_synthesize_imports_only_the_scipy_it_calls(method, blob_store):
     assert [name for name in SYNTHESIZE_IMPORTS[method] if loaded(modules, name)] == []
     if method == "quilt":  # numba's BLAS check finds the one extension preloaded (numba_blas)
         assert "scipy.linalg" not in modules
+
+
+@pytest.mark.parametrize("threshold", [None, 0])
+def test_a_small_ingest_converts_its_halves_without_numba(tmp_path, threshold):
+    """Below ``halfpath.KERNEL_VALUES`` the half fast path runs in numpy; at or above it,
+    on numba's kernels (the threshold lowered to 0 here)."""
+    src = write_capture(tmp_path / "cap", random_images(np.random.default_rng(3), 3))
+    argv = ["ingest", str(src), "--out", str(tmp_path / "s.hdt")]
+    lower = "" if threshold is None else f"halfpath.KERNEL_VALUES = {threshold}\n"
+    code = f"from hdt_pipeline.ingest import halfpath\n{lower}"
+    modules, out = imported(f"{code}from hdt_pipeline.cli.main import main\nmain({argv!r})")
+    assert "conditions: 3" in out
+    assert loaded(modules, "numba") == (threshold == 0 and HALF_NATIVE)
 
 
 def test_planning_and_stamping_a_run_import_no_numpy():

@@ -1,4 +1,5 @@
-"""The half-float fast path of ingest: kernels against plain loops, bits against OCIO."""
+"""The half-float fast path of ingest: kernels and their numpy twins against plain loops,
+bits against OCIO."""
 
 from __future__ import annotations
 
@@ -9,9 +10,9 @@ from test_ingest_support import random_images, write_capture
 
 from hdt_pipeline import colour, colour_names, images
 from hdt_pipeline.halfbits import HALF_NATIVE
-from hdt_pipeline.ingest import IngestParams, containers, ingest, stage
+from hdt_pipeline.ingest import IngestParams, _half_numpy, containers, halfpath, ingest, stage
 from hdt_pipeline.ingest import _kernels as k
-from hdt_pipeline.ingest.halfpath import half_to_half, is_identity, rgb_matrix
+from hdt_pipeline.ingest.halfpath import NUMPY_OPS, half_ops, half_to_half, is_identity, rgb_matrix
 from hdt_pipeline.ingest.stream import one_oiio_thread
 from hdt_pipeline.store import open_store, read_conditions
 
@@ -20,8 +21,13 @@ LINEAR, SRGB, CFG = (
     colour_names.SRGB_REC709,
     colour_names.DEFAULT_CONFIG,
 )
-#: the kernels need the CPU's half conversions; elsewhere ingest takes the general path
+#: the kernels need the CPU's half conversions; elsewhere ingest takes their numpy twins
 needs_half = pytest.mark.skipif(not HALF_NATIVE, reason="no hardware half conversion")
+#: both implementations of the fast path, the kernels only where the CPU runs them
+OPS = [
+    pytest.param(k, id="kernels", marks=needs_half),
+    pytest.param(_half_numpy, id="numpy"),
+]
 
 
 def _halves(rng, n: int) -> np.ndarray:
@@ -51,49 +57,70 @@ def reference_any_nonfinite(bits: np.ndarray) -> bool:
     return any(int(b) & 0x7C00 == 0x7C00 for b in bits)
 
 
-@needs_half
-def test_matrix_kernel_matches_the_loop(rng):
+@pytest.mark.parametrize("ops", OPS)
+def test_matrix_pass_matches_the_loop(rng, ops):
     src = _halves(rng, 300).reshape(-1).view(np.uint16)
     m = rng.uniform(-2, 2, (3, 4)).astype(np.float32)
     m[:, 3] = [0.0, 0.5, -0.25]
     dst = np.empty_like(src)
-    k.rgb_matrix_to_half(src, m, dst)
+    ops.rgb_matrix_to_half(src, m, dst)
     np.testing.assert_array_equal(dst, reference_matrix_to_half(src, m))
 
 
-def test_nonfinite_kernel_matches_the_loop(rng):
+@pytest.mark.parametrize("ops", [k, _half_numpy], ids=["kernels", "numpy"])
+def test_nonfinite_check_matches_the_loop(rng, ops):
     specials = np.array([np.inf, -np.inf, np.nan, 65504.0, -65504.0, 0.0], np.float16)
     for v in specials:
         for at in (0, 7, 99):
             bits = _halves(rng, 100).reshape(-1)[:100].view(np.uint16).copy()
             bits[at] = v.view(np.uint16)
-            assert k.any_nonfinite(bits) == reference_any_nonfinite(bits)
-    assert not k.any_nonfinite(np.array([0x7BFF, 0xFBFF, 0x8000, 0x03FF], np.uint16))
-    assert k.any_nonfinite(np.array([0x7C00], np.uint16))
-    assert k.any_nonfinite(np.array([0xFFFF], np.uint16))
+            assert ops.any_nonfinite(bits) == reference_any_nonfinite(bits)
+    assert not ops.any_nonfinite(np.array([0x7BFF, 0xFBFF, 0x8000, 0x03FF], np.uint16))
+    assert ops.any_nonfinite(np.array([0x7C00], np.uint16))
+    assert ops.any_nonfinite(np.array([0xFFFF], np.uint16))
 
 
-@needs_half
-def test_matrix_kernel_overflows_to_inf():
+@pytest.mark.parametrize("ops", OPS)
+def test_matrix_pass_overflows_to_inf(ops):
     big = np.full(6, 40000.0, np.float16).view(np.uint16)
     dst = np.empty_like(big)
-    k.rgb_matrix_to_half(big, np.eye(3, 4, dtype=np.float32) * 2, dst)
+    ops.rgb_matrix_to_half(big, np.eye(3, 4, dtype=np.float32) * 2, dst)
     assert (dst == 0x7C00).all()  # 80000 rounds to inf
-    assert k.any_nonfinite(dst)
+    assert ops.any_nonfinite(dst)
 
 
 @needs_half
+def test_kernels_and_numpy_give_the_same_bits_on_a_large_image(rng):
+    src = _halves(rng, 128 * 128).reshape(-1).view(np.uint16)
+    m = rng.uniform(-2, 2, (3, 4)).astype(np.float32)
+    m[:, 3] = 0.0  # the matrices the fast path takes: -0 stays +0 only through + 0.0
+    a, b = np.empty_like(src), np.empty_like(src)
+    k.rgb_matrix_to_half(src, m, a)
+    _half_numpy.rgb_matrix_to_half(src, m, b)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_the_kernels_are_taken_from_the_threshold_and_only_with_hardware_halves():
+    assert not halfpath.wants_kernels(halfpath.KERNEL_VALUES - 1)
+    assert halfpath.wants_kernels(halfpath.KERNEL_VALUES)
+    assert half_ops(False) is NUMPY_OPS
+    kernels = half_ops(True)
+    assert (kernels.any_nonfinite is k.any_nonfinite) == HALF_NATIVE
+    assert (kernels is NUMPY_OPS) != HALF_NATIVE
+
+
+@pytest.mark.parametrize("kernels", [pytest.param(True, marks=needs_half), False])
 @pytest.mark.parametrize("src", [LINEAR, "ACES2065-1"])
-def test_matrix_path_has_ocios_bits(rng, src):
-    assert rgb_matrix(CFG, src, "ACEScg") is not None
+def test_matrix_path_has_ocios_bits(rng, src, kernels):
+    ops = half_ops(kernels)
+    assert rgb_matrix(CFG, src, "ACEScg", ops) is not None
     px = np.clip(_halves(rng, 4096), -30000, 30000).reshape(64, 64, 3)  # no overflow
     out = np.empty_like(px)
-    assert half_to_half(px, CFG, src, "ACEScg", out)
+    assert half_to_half(px, CFG, src, "ACEScg", out, ops)
     want = colour.convert(px.astype(np.float32), src, "ACEScg").astype(np.float16)
     np.testing.assert_array_equal(out.view(np.uint16), want.view(np.uint16))
 
 
-@needs_half
 def test_no_fast_path_for_curves_alpha_or_bad_values(rng):
     px = _halves(rng, 64).reshape(8, 8, 3)
     out = np.empty_like(px)
@@ -109,7 +136,6 @@ def test_no_fast_path_for_curves_alpha_or_bad_values(rng):
     assert not half_to_half(hot, CFG, "ACES2065-1", "ACEScg", np.empty_like(hot))
 
 
-@needs_half
 def test_same_space_keeps_every_bit(rng):
     assert is_identity(CFG, "ACEScg", "ACEScg") and not is_identity(CFG, LINEAR, "ACEScg")
     px = _halves(rng, 16).reshape(4, 4, 3)
@@ -118,11 +144,20 @@ def test_same_space_keeps_every_bit(rng):
     np.testing.assert_array_equal(out.view(np.uint16), px.view(np.uint16))
 
 
-def test_fast_path_stores_the_general_paths_values(tmp_path, rng):
+@pytest.mark.parametrize("threshold", [pytest.param(0, marks=needs_half), 2**60])
+def test_fast_path_stores_the_general_paths_values(tmp_path, rng, monkeypatch, threshold):
+    """By the kernels (every ingest above a threshold of 0) and by numpy, the same bits."""
+    monkeypatch.setattr(halfpath, "KERNEL_VALUES", threshold)
+    taken = []
+    real_ops = stage.half_ops
+    monkeypatch.setattr(
+        stage, "half_ops", lambda kernels: taken.append(kernels) or real_ops(kernels)
+    )
     px = random_images(rng, 4, hi=5.0)
     px[1][0, 0] = [-0.0, 1e-7, 65000.0]
     src = write_capture(tmp_path / "cap", px)  # half EXR, Linear Rec.709
     fast = open_store(ingest(src, tmp_path / "h.hdt")["store"])
+    assert set(taken) == {threshold == 0}
     full = open_store(ingest(src, tmp_path / "f.hdt", IngestParams(dtype="float32"))["store"])
     np.testing.assert_array_equal(
         read_conditions(fast, range(4)).astype(np.float16).view(np.uint16),

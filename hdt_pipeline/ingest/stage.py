@@ -49,7 +49,7 @@ from ..params import as_dict
 from ..progress import ProgressFn, report
 from ..store import SHARD_CONDITIONS, ShardFiles, StoreWriter, Tiles, tile_block
 from .containers import Images
-from .halfpath import half_to_half, is_matrix
+from .halfpath import half_ops, half_to_half, is_matrix, wants_kernels
 from .manifest import Capture, Entry, load_capture
 from .params import IngestParams
 from .resample import resample, target_shape
@@ -76,6 +76,7 @@ class _Job:
     params: IngestParams
     tile: tuple[int, int]
     images: Images
+    half_kernels: bool  # the half fast path by numba's kernels (halfpath.half_ops)
 
     def __call__(self, batch: tuple[int, tuple[Entry, ...]]) -> tuple[Tiles, list[str]]:
         """Texels of entries start..start+k laid out for the store (:func:`store.tile_block`
@@ -105,7 +106,7 @@ class _Job:
             pixels = np.ascontiguousarray(pixels[:, :, list(self.plan.read_channels)])
         src, dst, config = self.plan.colorspaces[i], self.plan.working, self.plan.config
         if pixels.dtype == np.float16:
-            if half_to_half(pixels, config, src, dst, out):
+            if half_to_half(pixels, config, src, dst, out, half_ops(self.half_kernels)):
                 return
             pixels = pixels.astype(np.float32)
         check_decoded(entry, pixels)
@@ -148,6 +149,7 @@ class _ShardTask:
     files: ShardFiles
     resampled: bool
     batch: int
+    half_kernels: bool
 
     def __call__(self, item: tuple[int, tuple[Entry, ...]]) -> tuple[str | None, list[str]]:
         """Shard ``shard``'s entries (its conditions, in order) -> (its checksum, their digests)."""
@@ -155,7 +157,9 @@ class _ShardTask:
         images = _worker_images(
             self.capture, self.shape if self.resampled else None, self.params.filter
         )
-        job = _Job(self.plan, self.shape, self.params, self.files.chunks[1:3], images)
+        job = _Job(
+            self.plan, self.shape, self.params, self.files.chunks[1:3], images, self.half_kernels
+        )
         start, parts, digests = shard * SHARD_CONDITIONS, [], []
         with one_oiio_thread():
             for a in range(0, len(entries), self.batch):
@@ -314,6 +318,7 @@ def _ingest(
     size = max(1, min(MAX_BATCH, BATCH_BYTES // image_bytes))
     batches = [(s, capture.entries[s : s + size]) for s in range(0, n, size)]
     engine = current(threads)
+    kernels = wants_kernels(n * h * w * c)
     window = max(2 * engine.workers, WINDOW_BYTES // (size * image_bytes))
     digests: list[str] = []
     with (
@@ -321,14 +326,14 @@ def _ingest(
         one_oiio_thread(),
     ):
         if engine.local:
-            job = _Job(checked, (oh, ow), params, writer.chunks[1:3], images)
+            job = _Job(checked, (oh, ow), params, writer.chunks[1:3], images, kernels)
             for tiles, batch_digests in engine.map(job, batches, window):
                 writer.write_tiles(len(digests), tiles)
                 digests += batch_digests
                 _progress(progress, capture, len(digests) - len(batch_digests), len(digests))
         else:
             files = writer.shard_files()
-            task = _ShardTask(capture, checked, (oh, ow), params, files, resampled, size)
+            task = _ShardTask(capture, checked, (oh, ow), params, files, resampled, size, kernels)
             shards = [
                 (i, capture.entries[s : s + SHARD_CONDITIONS])
                 for i, s in enumerate(range(0, n, SHARD_CONDITIONS))
