@@ -224,7 +224,9 @@ def _lag_sums(x: np.ndarray, max_lag: int, wrap: bool) -> tuple[np.ndarray, np.n
 
     Parameters
     ----------
-    x : (D, h, w) float64, already centred
+    x : (D, h, w) or (n, D, h, w) float64, already centred; with n windows the
+        sums and counts are over all of them (their power spectra added before
+        the one inverse transform)
     wrap : circular or zero-padded
 
     Returns
@@ -232,18 +234,21 @@ def _lag_sums(x: np.ndarray, max_lag: int, wrap: bool) -> tuple[np.ndarray, np.n
     sums : (D, 2 max_lag + 1, 2 max_lag + 1) float64
     counts : (2 max_lag + 1, 2 max_lag + 1) float64
     """
-    _, h, w = x.shape
+    h, w = x.shape[-2:]
     size = (h, w) if wrap else (h + max_lag, w + max_lag)
     spec = np.fft.rfft2(x, s=size)
+    power = spec * np.conj(spec)
+    if x.ndim == 4:
+        power = power.sum(axis=0)
     # the unscaled inverse times 1 / size: scipy.fft.irfft2's bits, without importing SciPy
-    ac = np.fft.irfft2(spec * np.conj(spec), s=size, norm="forward") * (1.0 / (size[0] * size[1]))
+    ac = np.fft.irfft2(power, s=size, norm="forward") * (1.0 / (size[0] * size[1]))
     lags = np.arange(-max_lag, max_lag + 1)
     sums = ac[:, lags[:, None] % size[0], lags[None, :] % size[1]]
     if wrap:
         counts = np.full((lags.size, lags.size), float(h * w))
     else:
         counts = (h - np.abs(lags))[:, None] * (w - np.abs(lags))[None, :].astype(np.float64)
-    return sums, counts
+    return sums, counts * (x.shape[0] if x.ndim == 4 else 1)
 
 
 def _normalised(sums: np.ndarray, counts: np.ndarray, max_lag: int) -> np.ndarray:
@@ -326,11 +331,7 @@ def _tile_autocorrelation(
             win = src[ys[:, :, None], xs[:, None, :]]
         x = np.moveaxis(win.astype(np.float64), 3, 1)  # (windows, D, sy, sx)
         x = x - x.mean(axis=(0, 2, 3), keepdims=True)
-        sums = counts = 0.0
-        for xw in x:
-            s, c = _lag_sums(xw, lag, wrap=False)
-            sums, counts = sums + s, counts + c
-        out.append(_normalised(sums, counts, lag))
+        out.append(_normalised(*_lag_sums(x, lag, wrap=False), lag))
     return np.concatenate(out, axis=0)
 
 
