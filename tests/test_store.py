@@ -11,6 +11,7 @@ import zarr
 
 from hdt_pipeline import grids, store
 from hdt_pipeline.errors import SchemaError, StoreError
+from hdt_pipeline.store import layout, reader
 
 ATTRS = {
     "colorspace": {"config": "ocio://default", "input": ["ACEScg"], "working": "ACEScg"},
@@ -188,3 +189,55 @@ def test_texels_array_is_zarr_v3(tmp_path, rng):
     st, _ = make_store(tmp_path / "s.hdt", rng, n=8)
     arr = st.texels()
     assert isinstance(arr, zarr.Array) and arr.metadata.zarr_format == 3
+
+
+@pytest.mark.parametrize(
+    ("shape", "n", "dtype"),
+    [((24, 20, 3), 361, "float16"), ((72, 73, 1), 140, "float16"), ((130, 131, 2), 20, "float32")],
+)
+def test_conditions_read_through_the_shard_index_are_zarrs(tmp_path, rng, shape, n, dtype):
+    """The direct shard reader gives zarr's values: odd sizes (edge tiles), a partial last
+    shard, float32, repeats and any order; so does the zarr path it falls back to."""
+    st, _ = make_store(tmp_path / "s.hdt", rng, shape=shape, n=n, dtype=dtype)
+    assert reader.direct_chunks(st.texels()) == tuple(st.attrs["chunking"]["chunks"])
+    idx = np.concatenate([rng.integers(0, n, 40), [n - 1, 0, n - 1]])
+    want = np.asarray(st.texels()[:], dtype=np.float32)[idx]
+    np.testing.assert_array_equal(store.read_conditions(st, idx), want)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(reader, "direct_chunks", lambda arr: None)
+        np.testing.assert_array_equal(store.read_conditions(st, idx), want)
+
+
+def test_empty_chunks_and_an_empty_shard_read_as_zeros(tmp_path, rng):
+    """zarr writes no chunk that is all +0, and no file for a shard with none: both read +0."""
+    g = grids.grid("coarse")
+    data = rng.random((300, 8, 8, 3), dtype=np.float32)
+    data[16:32] = 0.0  # one inner chunk of shard 0
+    data[128:256] = 0.0  # all of shard 1
+    with store.StoreWriter(tmp_path / "s.hdt", g.conditions[:300], (8, 8, 3), ATTRS) as w:
+        w.write(0, data)
+        st = w.commit()
+    assert not (tmp_path / "s.hdt" / layout.shard_key(1)).exists()
+    idx = np.array([20, 3, 130, 255, 299, 31])
+    want = data[idx].astype(np.float16).astype(np.float32)
+    np.testing.assert_array_equal(store.read_conditions(st, idx), want)
+    np.testing.assert_array_equal(np.asarray(st.texels()[idx.tolist()], np.float32), want)
+
+
+def test_a_layout_the_shard_reader_does_not_know_goes_through_zarr(tmp_path):
+    arr = zarr.create_array(
+        tmp_path / "a.zarr",
+        shape=(256, 8, 8, 3),
+        chunks=(128, 8, 8, 3),
+        shards=None,
+        dtype="float16",
+    )
+    assert reader.direct_chunks(arr) is None  # not sharded
+    comp = zarr.create_array(
+        tmp_path / "b.zarr",
+        shape=(256, 8, 8, 3),
+        shards=(128, 8, 8, 3),
+        chunks=(16, 8, 8, 3),
+        dtype="float16",  # zarr's default compressor
+    )
+    assert reader.direct_chunks(comp) is None

@@ -96,11 +96,12 @@ class VerifyingStore(WrapperStore[LocalStore]):
     def _with_store(self, store: LocalStore) -> VerifyingStore:
         return type(self)(store, self._expected, self._verified)
 
-    def _file(self, key: str) -> Path:
+    def path(self, key: str) -> Path:
+        """The file of ``key``."""
         return Path(self._store.root) / key
 
     def _refuse(self, key: str, problem: str) -> StoreError:
-        return StoreError(str(self._file(key)), problem)
+        return StoreError(str(self.path(key)), problem)
 
     def _compare(self, key: str, actual: str) -> None:
         recorded = self._expected[key]
@@ -115,27 +116,44 @@ class VerifyingStore(WrapperStore[LocalStore]):
     def _needs_check(self, key: str) -> bool:
         return key not in self._verified and key.rsplit("/", 1)[-1] not in _METADATA
 
+    def verify(self, key: str) -> bool:
+        """Check file ``key`` against its recorded CRC-32C unless done before (streaming it).
+
+        Returns
+        -------
+        True when the file is there and intact; False when it is absent and not
+        listed (an empty chunk or shard: zarr reads its fill value).
+
+        Raises
+        ------
+        StoreError : the file is damaged, listed but missing, or there but not listed.
+        """
+        if not self._needs_check(key):
+            return True
+        if key not in self._expected:
+            if self.path(key).exists():
+                raise self._refuse(key, "file not in the group's checksums; cannot be trusted")
+            return False
+        try:
+            actual = file_checksum(self.path(key))
+        except FileNotFoundError:
+            raise self._refuse(key, "file missing (listed in the group's checksums)") from None
+        self._compare(key, actual)
+        return True
+
     async def get(
         self, key: str, prototype: BufferPrototype, byte_range: ByteRequest | None = None
     ) -> Buffer | None:
         if not self._needs_check(key):
             return await self._store.get(key, prototype, byte_range)
-        if key not in self._expected:
-            found = await self._store.get(key, prototype, byte_range)
-            if found is not None:
-                raise self._refuse(key, "file not in the group's checksums; cannot be trusted")
-            return None  # an absent chunk: zarr reads its fill value
-        if byte_range is None:
+        if byte_range is None and key in self._expected:
             whole = await self._store.get(key, prototype)
             if whole is None:
                 raise self._refuse(key, "file missing (listed in the group's checksums)")
             self._compare(key, f"crc32c:{google_crc32c.value(whole.as_numpy_array()):08x}")
             return whole
-        try:
-            actual = await asyncio.to_thread(file_checksum, self._file(key))
-        except FileNotFoundError:
-            raise self._refuse(key, "file missing (listed in the group's checksums)") from None
-        self._compare(key, actual)
+        if not await asyncio.to_thread(self.verify, key):
+            return None  # an absent chunk: zarr reads its fill value
         return await self._store.get(key, prototype, byte_range)
 
     async def get_partial_values(

@@ -13,12 +13,14 @@ from pathlib import Path
 
 import numpy as np
 import zarr
+from zarr.codecs import BytesCodec, Crc32cCodec, ShardingCodec, ShardingCodecIndexLocation
 
 from ..errors import StoreError
 from ..grids import Grid, grid_from_conditions
 from ..schemas import validate
 from ._integrity import VerifyingStore
-from .layout import CONDITIONS, SHARD_CONDITIONS, TEXELS
+from ._shards import read_shard_rows
+from .layout import CONDITIONS, SHARD_CONDITIONS, TEXELS, shard_key
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,9 +96,11 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
     ``store`` may also be any :class:`~.source.TexelSource` (a ``.btf``): its own
     ``read_conditions`` then decodes them.
 
-    The conditions are read per inner chunk of ``INNER_CONDITIONS``: one
-    contiguous slice from the first to the last wanted condition of each chunk
-    touched (zarr's fast path; an orthogonal selection is 4-40x slower here).
+    The store's shard files (each verified on its first read) are read through
+    their index, inner chunk by inner chunk (:func:`._shards.read_shard_rows`);
+    a layout that reader does not know goes through zarr, per inner chunk of
+    ``INNER_CONDITIONS`` (one contiguous slice from the first to the last wanted
+    condition of each chunk touched; an orthogonal selection is 4-40x slower).
 
     Returns
     -------
@@ -113,6 +117,18 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
         return out
     if idx.min() < 0 or idx.max() >= store.n:
         raise StoreError(str(store.path), f"condition index out of range [0, {store.n})")
+    chunks = direct_chunks(arr)
+    if chunks is not None:
+        shard_of = idx // SHARD_CONDITIONS
+        for s in np.unique(shard_of):
+            rows = np.flatnonzero(shard_of == s)
+            key = shard_key(int(s))
+            if store._files.verify(key):
+                local = idx[rows] - int(s) * SHARD_CONDITIONS
+                read_shard_rows(store._files.path(key), local, chunks, store.dtype, out, rows)
+            else:  # no file: every chunk of the shard empty
+                out[rows] = 0.0
+        return out
     per_chunk = int(store.attrs["chunking"]["chunks"][0])
     chunk_of = idx // per_chunk
     for c in np.unique(chunk_of):
@@ -121,6 +137,27 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
         block = np.asarray(arr[lo : hi + 1])
         out[rows] = block[idx[rows] - lo]
     return out
+
+
+def direct_chunks(arr: zarr.Array) -> tuple[int, ...] | None:
+    """The inner chunk of ``texels`` when :func:`._shards.read_shard_rows` reads its
+    shards: one shard per ``SHARD_CONDITIONS`` conditions holding whole images,
+    uncompressed little-endian inner chunks, the index at the end; else None."""
+    meta = arr.metadata
+    codecs = getattr(meta, "codecs", ())
+    if len(codecs) != 1 or not isinstance(codecs[0], ShardingCodec):
+        return None
+    shard, shape = tuple(meta.chunk_grid.chunk_shape), tuple(arr.shape)
+    sharding = codecs[0]
+    if (
+        shard[0] != SHARD_CONDITIONS
+        or any(s < n for s, n in zip(shard[1:], shape[1:], strict=True))
+        or sharding.codecs != (BytesCodec(endian="little"),)
+        or sharding.index_codecs != (BytesCodec(endian="little"), Crc32cCodec())
+        or sharding.index_location != ShardingCodecIndexLocation.end
+    ):
+        return None
+    return tuple(int(c) for c in sharding.chunk_shape)
 
 
 def read_block(store: Store, rows: slice, cols: slice) -> np.ndarray:
