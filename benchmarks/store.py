@@ -23,6 +23,7 @@ from zarr.storage import LocalStore
 
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import Store, StoreWriter, iter_conditions, open_store, read_conditions
+from hdt_pipeline.store._integrity import VerifyingStore, recorded_checksums
 
 from . import BenchResult, Table
 
@@ -129,9 +130,11 @@ def _integrity_table(
         w.commit()
 
     def unchecked() -> Store:
-        """The same reader over the same files, without the checking layer (the baseline)."""
+        """The same reader over the same files, every file taken as verified (the baseline)."""
         st = open_store(path)
-        return dataclasses.replace(st, _files=LocalStore(path, read_only=True))
+        listed = recorded_checksums(path) or {}
+        trusted = VerifyingStore(LocalStore(path, read_only=True), listed, set(listed))
+        return dataclasses.replace(st, _files=trusted)
 
     def full(opened) -> None:
         for _ in iter_conditions(opened()):
