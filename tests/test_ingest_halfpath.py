@@ -3,6 +3,8 @@ bits against OCIO."""
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import OpenImageIO as oiio
 import pytest
@@ -100,9 +102,12 @@ def test_kernels_and_numpy_give_the_same_bits_on_a_large_image(rng):
     np.testing.assert_array_equal(a, b)
 
 
-def test_the_kernels_are_taken_from_the_threshold_and_only_with_hardware_halves():
+def test_the_kernels_are_taken_from_the_threshold_and_only_with_hardware_halves(monkeypatch):
+    assert halfpath.wants_kernels(halfpath.KERNEL_VALUES - 1)  # numba is loaded here
+    monkeypatch.delitem(sys.modules, "numba")  # as in a process that has not loaded it
     assert not halfpath.wants_kernels(halfpath.KERNEL_VALUES - 1)
     assert halfpath.wants_kernels(halfpath.KERNEL_VALUES)
+    monkeypatch.undo()  # numba back in sys.modules before half_ops imports from it
     assert half_ops(False) is NUMPY_OPS
     kernels = half_ops(True)
     assert (kernels.any_nonfinite is k.any_nonfinite) == HALF_NATIVE
@@ -144,10 +149,10 @@ def test_same_space_keeps_every_bit(rng):
     np.testing.assert_array_equal(out.view(np.uint16), px.view(np.uint16))
 
 
-@pytest.mark.parametrize("threshold", [pytest.param(0, marks=needs_half), 2**60])
-def test_fast_path_stores_the_general_paths_values(tmp_path, rng, monkeypatch, threshold):
-    """By the kernels (every ingest above a threshold of 0) and by numpy, the same bits."""
-    monkeypatch.setattr(halfpath, "KERNEL_VALUES", threshold)
+@pytest.mark.parametrize("kernels", [pytest.param(True, marks=needs_half), False])
+def test_fast_path_stores_the_general_paths_values(tmp_path, rng, monkeypatch, kernels):
+    """By the kernels and by numpy, the same bits."""
+    monkeypatch.setattr(stage, "wants_kernels", lambda values: kernels)
     taken = []
     real_ops = stage.half_ops
     monkeypatch.setattr(
@@ -157,7 +162,7 @@ def test_fast_path_stores_the_general_paths_values(tmp_path, rng, monkeypatch, t
     px[1][0, 0] = [-0.0, 1e-7, 65000.0]
     src = write_capture(tmp_path / "cap", px)  # half EXR, Linear Rec.709
     fast = open_store(ingest(src, tmp_path / "h.hdt")["store"])
-    assert set(taken) == {threshold == 0}
+    assert set(taken) == {kernels}
     full = open_store(ingest(src, tmp_path / "f.hdt", IngestParams(dtype="float32"))["store"])
     np.testing.assert_array_equal(
         read_conditions(fast, range(4)).astype(np.float16).view(np.uint16),

@@ -22,6 +22,7 @@ that a small ingest neither imports numba nor loads its kernels (#16).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from functools import cache
 from typing import NamedTuple
@@ -67,8 +68,10 @@ def half_ops(kernels: bool) -> HalfOps:
 
 
 def wants_kernels(values: int) -> bool:
-    """True when an ingest of ``values`` half values should take the kernels."""
-    return values >= KERNEL_VALUES
+    """True when an ingest of ``values`` half values should take the kernels: at least
+    :data:`KERNEL_VALUES`, or numba already imported by an earlier stage of this
+    process (``hdt run``, ``hdt demo``), where the kernels cost only their loads."""
+    return values >= KERNEL_VALUES or "numba" in sys.modules
 
 
 def _processor(config: str, src: str, dst: str) -> ocio.Processor:
