@@ -15,9 +15,10 @@ Anything else (exposure, resampling, alpha with a matrix, curves such as the
 sRGB encoding) takes the general path.
 
 The pass is one of two of the same bits (:class:`HalfOps`): numba kernels
-(:mod:`._kernels`) for an ingest of at least :data:`KERNEL_VALUES` half values
-on a CPU with hardware half conversion, else numpy (:mod:`._half_numpy`), so
-that a small ingest neither imports numba nor loads its kernels (#16).
+(:mod:`._kernels`) on a CPU with hardware half conversion for an ingest of at
+least :data:`KERNEL_VALUES` half values or in a process that loaded numba
+already (:func:`wants_kernels`), else numpy (:mod:`._half_numpy`), so that a
+small ingest neither imports numba nor loads its kernels (#16).
 """
 
 from __future__ import annotations
