@@ -8,7 +8,9 @@ random half floats and timed on all three; the best of three repeats counts.
 A second table prices integrity on read: the store's readers, which check
 every file against its CRC-32C before handing out its texels, against the
 same readers over the same files without that layer, a fresh ``Store`` each
-repeat so that every shard is checked again.
+repeat so that every shard is checked again. A third compares the two ways
+``read_conditions`` can read scattered conditions of our layout: through the
+shard files' index (the default) and through zarr's partial shard reads.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from zarr.storage import LocalStore
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import Store, StoreWriter, iter_conditions, open_store, read_conditions
 from hdt_pipeline.store._integrity import VerifyingStore, recorded_checksums
+from hdt_pipeline.store.reader import direct_chunks, read_direct, read_through_zarr
 
 from . import BenchResult, Table
 
@@ -84,8 +87,11 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             [name, files, t_write, t_one * 1e3, t_block, t_all, n * h * w * c * 2 / t_all / 1e6]
         )
     integrity, ratio = _integrity_table(workdir, data, n, rng)
+    scattered, direct_ratio = _scattered_table(workdir / "integrity.hdt", n, rng)
     ours = rows[0]
     checks = {
+        "scattered conditions (a tenth of the store) read through the shard index at least "
+        "2x faster than through zarr": direct_ratio <= 0.5,
         f"integrity on read: full pass within {INTEGRITY_BUDGET:.2f}x a plain read": ratio
         <= INTEGRITY_BUDGET,
         # the trade-off of 16-condition inner chunks: a single condition reads the tiles
@@ -108,7 +114,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         rows=rows,
         note="best of 3; the same machine and data in one run",
     )
-    return BenchResult(stage="store", tables=[table, integrity], checks=checks)
+    return BenchResult(stage="store", tables=[table, integrity, scattered], checks=checks)
 
 
 def _integrity_table(
@@ -158,3 +164,28 @@ def _integrity_table(
         "whole shard files, so it pays for every shard it touches",
     )
     return table, out[0][3]
+
+
+def _scattered_table(path: Path, n: int, rng: np.random.Generator) -> tuple[Table, float]:
+    """``read_conditions``' two readers on the same scattered conditions, every shard
+    verified before timing, best of 3; returns the table and direct / zarr at n / 10."""
+    store = open_store(path)
+    read_conditions(store, np.arange(n))  # every shard verified once, outside the timing
+    arr = store.texels()
+    chunks, per_chunk = direct_chunks(arr), int(store.attrs["chunking"]["chunks"][0])
+    out, ratio = [], 0.0
+    for k in (16, n // 10, n // 2):
+        idx = np.sort(rng.choice(n, k, replace=False))
+        dst = np.empty((k, *store.shape), np.float32)
+        t_zarr = _best(lambda idx=idx, dst=dst: read_through_zarr(arr, idx, per_chunk, dst))
+        t_direct = _best(lambda idx=idx, dst=dst: read_direct(store, idx, chunks, dst))
+        ratio = t_direct / t_zarr if k == n // 10 else ratio
+        out.append([k, t_zarr, t_direct, t_direct / t_zarr])
+    table = Table(
+        title=f"Scattered conditions of {n}: through the shard index against zarr",
+        columns=["conditions", "zarr s", "shard index s", "ratio"],
+        rows=out,
+        note="store.read_conditions' readers on the integrity table's store (our layout), "
+        "sorted random conditions, every shard verified beforehand; best of 3",
+    )
+    return table, ratio

@@ -64,6 +64,13 @@ def test_reading_one_condition_touches_only_its_shard(tmp_path, rng, monkeypatch
     import io
 
     monkeypatch.setattr(io, "open", spy)
+    real_os_open = os.open  # the shard reader's own reads
+
+    def os_spy(file, *a, **k):
+        opened.append(str(file))
+        return real_os_open(file, *a, **k)
+
+    monkeypatch.setattr(os, "open", os_spy)
     store.read_conditions(st, 300)  # shard 2 of 3 (128 conditions per shard)
     chunk_files = [f for f in opened if os.sep + "texels" + os.sep + "c" in f]
     assert chunk_files, "the read should open chunk files"

@@ -108,35 +108,46 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
     """
     if not isinstance(store, Store):
         return store.read_conditions(index)
-    arr = store.texels()
     if np.isscalar(index):
-        return np.asarray(arr[int(index)], dtype=np.float32)
+        return read_conditions(store, [int(index)])[0]
     idx = np.asarray(index, dtype=np.int64).reshape(-1)
     out = np.empty((idx.size, *store.shape), np.float32)
     if idx.size == 0:
         return out
     if idx.min() < 0 or idx.max() >= store.n:
         raise StoreError(str(store.path), f"condition index out of range [0, {store.n})")
+    arr = store.texels()
     chunks = direct_chunks(arr)
     if chunks is not None:
-        shard_of = idx // SHARD_CONDITIONS
-        for s in np.unique(shard_of):
-            rows = np.flatnonzero(shard_of == s)
-            key = shard_key(int(s))
-            if store._files.verify(key):
-                local = idx[rows] - int(s) * SHARD_CONDITIONS
-                read_shard_rows(store._files.path(key), local, chunks, store.dtype, out, rows)
-            else:  # no file: every chunk of the shard empty
-                out[rows] = 0.0
-        return out
-    per_chunk = int(store.attrs["chunking"]["chunks"][0])
+        read_direct(store, idx, chunks, out)
+    else:
+        read_through_zarr(arr, idx, int(store.attrs["chunking"]["chunks"][0]), out)
+    return out
+
+
+def read_direct(store: Store, idx: np.ndarray, chunks: tuple[int, ...], out: np.ndarray) -> None:
+    """Conditions ``idx`` ((k,) int64, in range) into ``out`` ((k, H, W, C) float32) through
+    the shard files' index (:func:`._shards.read_shard_rows`; layout: :func:`direct_chunks`)."""
+    shard_of = idx // SHARD_CONDITIONS
+    for s in np.unique(shard_of):
+        rows = np.flatnonzero(shard_of == s)
+        key = shard_key(int(s))
+        if store._files.verify(key):
+            local = idx[rows] - int(s) * SHARD_CONDITIONS
+            read_shard_rows(store._files.path(key), local, chunks, store.dtype, out, rows)
+        else:  # no file: every chunk of the shard empty
+            out[rows] = 0.0
+
+
+def read_through_zarr(arr: zarr.Array, idx: np.ndarray, per_chunk: int, out: np.ndarray) -> None:
+    """:func:`read_direct`'s result by zarr: one slice per inner chunk of ``per_chunk``
+    conditions touched, from its first to its last wanted condition."""
     chunk_of = idx // per_chunk
     for c in np.unique(chunk_of):
         rows = np.flatnonzero(chunk_of == c)
         lo, hi = int(idx[rows].min()), int(idx[rows].max())
         block = np.asarray(arr[lo : hi + 1])
         out[rows] = block[idx[rows] - lo]
-    return out
 
 
 def direct_chunks(arr: zarr.Array) -> tuple[int, ...] | None:
