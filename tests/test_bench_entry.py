@@ -21,7 +21,8 @@ def test_hdt_bench_runs_a_stage_through_the_entry_point(hdt, tmp_path):
     (result,) = json.loads(proc.stdout)["results"]
     assert result["stage"] == "store"
     assert result["tables"][0]["title"].startswith("Store layouts: 512 conditions")
-    assert len(result["checks"]) == 3
+    assert len(result["checks"]) == 4
+    assert result["tables"][2]["title"].startswith("Scattered conditions of 512")
     assert (tmp_path / "store" / "layout0.zarr").is_dir()  # --workdir reached the benchmark
 
 
