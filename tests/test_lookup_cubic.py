@@ -185,7 +185,9 @@ def test_cubic_reads_only_the_conditions_its_taps_touch(medium_quad, monkeypatch
     scene, store = medium_quad
     asked = []
     real = shading.read_conditions
-    monkeypatch.setattr(shading, "read_conditions", lambda s, i: asked.append(i) or real(s, i))
+    monkeypatch.setattr(
+        shading, "read_conditions", lambda s, i, *d: asked.append(i) or real(s, i, *d)
+    )
     image, stats = render_scene(scene, store, RenderParams(20, 20, interp="cubic"))
     # the taps the frame's pixels need, recomputed: exactly the rows read
     frame = rasterize(scene.points, scene.camera, 20, 20, scene.cull)

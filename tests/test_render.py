@@ -527,9 +527,9 @@ def test_only_the_conditions_used_are_read(flat_scene, tmp_path, monkeypatch):
     asked = []
     real = shading_module.read_conditions
 
-    def spy(store, index):
+    def spy(store, index, *dtype):
         asked.append(np.asarray(index).copy())
-        return real(store, index)
+        return real(store, index, *dtype)
 
     monkeypatch.setattr(shading_module, "read_conditions", spy)
     scene = read_asset(asset)

@@ -92,7 +92,9 @@ def test_bands_of_rows_give_the_one_band_image_bit_for_bit(minified, monkeypatch
     assert np.any((alpha > 0) & (alpha < 1)) and np.any(alpha == 0) and np.any(alpha == 1)
     reads = []
     real = shading.read_conditions
-    monkeypatch.setattr(shading, "read_conditions", lambda s, r: reads.append(r) or real(s, r))
+    monkeypatch.setattr(
+        shading, "read_conditions", lambda s, r, *a: reads.append(r) or real(s, r, *a)
+    )
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:

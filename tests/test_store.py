@@ -44,6 +44,9 @@ def test_round_trip_and_lazy_reads(tmp_path, rng):
     got = np.concatenate([b for _, b in store.iter_conditions(st)])
     np.testing.assert_array_equal(got, expect)
     assert store.read_conditions(st, 0).dtype == np.float32
+    halves = store.read_conditions(st, [300, 5, 129], np.float16)  # as stored, no conversion
+    assert halves.dtype == np.float16
+    assert halves.tobytes() == data.astype(np.float16)[[300, 5, 129]].tobytes()
 
 
 def test_float32_store_is_exact(tmp_path, rng):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..halfbits import as_float32
 from ..jit import njit, prange
 
 #: Queries per independent block of ``locate`` (walks restart at each block).
@@ -446,6 +447,21 @@ def used_rows(a_idx, a_w, b_idx, b_w, table, scale, n):
                         if b_w[p, li, b] != 0.0:
                             marks[blk, row[b_idx[p, li, b]]] = True
     return any_row(marks)
+
+
+@njit(cache=True, parallel=True)
+def put_gained(texels, raw, gains, k0):
+    """``texels[y, x, k0 + r, c] = raw[r, y, x, c] * gains[r]`` in float32: conditions
+    ``raw`` (k, H, W, C) (float32, or float16 as its uint16 bits,
+    :func:`~hdt_pipeline.halfbits.as_float32`) times their gains (k,) float32, into
+    the texel-major (H, W, K, C) float32 ``texels`` at rows ``k0 .. k0 + k``."""
+    k, h, w, n_ch = raw.shape
+    for y in prange(h):
+        for r in range(k):
+            g = gains[r]
+            for x in range(w):
+                for c in range(n_ch):
+                    texels[y, x, k0 + r, c] = as_float32(raw[r, y, x, c]) * g
 
 
 #: Pixels per block of :func:`shade` (each block has its own scratch of light taps).

@@ -24,6 +24,7 @@ import dataclasses
 import numpy as np
 
 from ..asset import Scene
+from ..halfbits import kernel_view, texel_dtype
 from ..raster import interpolate
 from ..store import Store, read_conditions
 from . import _kernels
@@ -63,13 +64,15 @@ def _falloff(light, pos: np.ndarray) -> np.ndarray:
 
 def _vertex_shading(scene: Scene, face, bary, channels: int) -> Shading:
     rad = _radiance(scene, channels)
-    pos = interpolate(scene.points, face, bary)
+    # the positions only for a light that falls off (a distant one's factor is 1)
+    near = any(light.kind != "distant" for light in scene.lights)
+    pos = interpolate(scene.points, face, bary) if near else None
     lights, scales = [], []
     for i, light in enumerate(scene.lights):
         d, up = _kernels.interpolate_directions(scene.light_dirs[i], face, bary)
         lit = (1.0 - interpolate(scene.light_below[i], face, bary)) * up
         lights.append(d)
-        scales.append((lit * _falloff(light, pos))[:, None] * rad[i])
+        scales.append((lit if pos is None else lit * _falloff(light, pos))[:, None] * rad[i])
     return Shading(
         st=interpolate(scene.st, face, bary),
         view=_kernels.interpolate_directions(scene.view_dirs, face, bary)[0],
@@ -126,6 +129,11 @@ def evaluate(
     return values, int(used.size)
 
 
+#: Spare rows a :class:`Texels` of a frame keeps when it grows, as a fraction of the rows it
+#: holds: a frame's later bands need a few conditions more, which then fit without a copy.
+SPARE_ROWS = 0.5
+
+
 class Texels:
     """The conditions read so far for one frame, gained and texel-major, kept across lookups.
 
@@ -138,23 +146,38 @@ class Texels:
     Parameters
     ----------
     store : the store the rows are read from
+    spare : when the rows outgrow :attr:`texels`, room for this fraction more is made
+        (never more than the store's conditions), so that later reads need no copy
     """
 
-    def __init__(self, store: Store) -> None:
+    def __init__(self, store: Store, spare: float = SPARE_ROWS) -> None:
         self.store = store
+        self.spare = spare
         self.rows = np.empty(0, np.int64)
         h, w, c = store.shape
-        #: (H, W, k, C) float32, the k rows in :attr:`rows` times their tap gains
+        #: (H, W, K, C) float32: slot ``i < rows.size`` holds row ``rows[i]`` times its tap
+        #: gain; the slots past them are spare (unset)
         self.texels = np.empty((h, w, 0, c), np.float32)
+
+    def _make_room(self, k: int) -> None:
+        """Make :attr:`texels` hold at least ``k`` slots, keeping the rows held."""
+        if k <= self.texels.shape[2]:
+            return
+        h, w, _, c = self.texels.shape
+        k = min(max(k, int(np.ceil(k * (1.0 + self.spare)))), self.store.n)
+        grown = np.empty((h, w, k, c), np.float32)
+        grown[:, :, : self.rows.size] = self.texels[:, :, : self.rows.size]
+        self.texels = grown
 
     def rows_for(self, used: np.ndarray) -> np.ndarray:
         """Read the rows of ``used`` (ascending int64) not held yet; (n,) int64 row -> texel row."""
         missing = np.setdiff1d(used, self.rows, assume_unique=True)
         if missing.size:
+            held = self.rows.size
+            self._make_room(held + missing.size)
             gains = tap_gains(self.store.conditions[missing]).astype(np.float32)
-            raw = np.asarray(read_conditions(self.store, missing), np.float32)
-            raw = raw * gains[:, None, None, None]
-            self.texels = np.concatenate((self.texels, raw.transpose(1, 2, 0, 3)), axis=2)
+            raw = read_conditions(self.store, missing, texel_dtype(self.store.dtype))
+            _kernels.put_gained(self.texels, kernel_view(raw), gains, held)
             self.rows = np.concatenate((self.rows, missing))
         row_of = np.zeros(self.store.n, np.int64)
         row_of[self.rows] = np.arange(self.rows.size)
@@ -233,7 +256,7 @@ def evaluate_rows(
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
     lit = scale if start.size == m + 1 else np.add.reduceat(np.abs(scale), start[:-1], axis=0)
     used = np.flatnonzero(taps.used_rows(lit, store.n))
-    texels = Texels(store) if texels is None else texels
+    texels = Texels(store, spare=0.0) if texels is None else texels
     row_of = texels.rows_for(used)
     values = taps.shade(
         np.ascontiguousarray(st, dtype=np.float64),

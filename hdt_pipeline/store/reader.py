@@ -90,11 +90,13 @@ def open_store(path: str | Path) -> Store:
     )
 
 
-def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.ndarray:
+def read_conditions(
+    store: Store, index: np.ndarray | list[int] | int, dtype: np.dtype | type = np.float32
+) -> np.ndarray:
     """Texels of some conditions (any order, repeats allowed).
 
     ``store`` may also be any :class:`~.source.TexelSource` (a ``.btf``): its own
-    ``read_conditions`` then decodes them.
+    ``read_conditions`` then decodes them (float32 whatever ``dtype``).
 
     The store's shard files (each verified on its first read) are read through
     their index, inner chunk by inner chunk (:func:`._shards.read_shard_rows`);
@@ -104,14 +106,15 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
 
     Returns
     -------
-    (k, H, W, C) float32, or (H, W, C) for a scalar index.
+    (k, H, W, C) ``dtype`` (float32, or the stored float16 as it is: no conversion),
+    or (H, W, C) for a scalar index.
     """
     if not isinstance(store, Store):
         return store.read_conditions(index)
     if np.isscalar(index):
-        return read_conditions(store, [int(index)])[0]
+        return read_conditions(store, [int(index)], dtype)[0]
     idx = np.asarray(index, dtype=np.int64).reshape(-1)
-    out = np.empty((idx.size, *store.shape), np.float32)
+    out = np.empty((idx.size, *store.shape), dtype)
     if idx.size == 0:
         return out
     if idx.min() < 0 or idx.max() >= store.n:
@@ -126,7 +129,7 @@ def read_conditions(store: Store, index: np.ndarray | list[int] | int) -> np.nda
 
 
 def read_direct(store: Store, idx: np.ndarray, chunks: tuple[int, ...], out: np.ndarray) -> None:
-    """Conditions ``idx`` ((k,) int64, in range) into ``out`` ((k, H, W, C) float32) through
+    """Conditions ``idx`` ((k,) int64, in range) into ``out`` ((k, H, W, C) float) through
     the shard files' index (:func:`._shards.read_shard_rows`; layout: :func:`direct_chunks`)."""
     shard_of = idx // SHARD_CONDITIONS
     for s in np.unique(shard_of):
