@@ -43,6 +43,20 @@ def test_display_bands_and_threads_give_the_one_pass_bytes(image, monkeypatch):
         assert png[..., 3].tobytes() == image[..., 3].tobytes()
 
 
+def test_rows_converted_as_they_come_give_the_one_pass_bytes(image, monkeypatch):
+    whole = to_display(image[..., :3], LINEAR_REC709, DEFAULT_DISPLAY, DEFAULT_VIEW, DEFAULT_CONFIG)
+    monkeypatch.setattr(output, "DISPLAY_CHUNK", 4 * 29)
+    args = (image.shape[:2], LINEAR_REC709, DEFAULT_DISPLAY, DEFAULT_VIEW, DEFAULT_CONFIG, 2)
+    with output.DisplayRows(*args) as rows:
+        for row0, row1 in ((30, 37), (0, 11), (11, 30)):  # any order, bands of any size
+            rows.add(image, row0, row1)
+        png = rows.result()
+    assert png[..., :3].tobytes() == whole.tobytes()
+    assert png[..., 3].tobytes() == image[..., 3].tobytes()
+    with pytest.raises(InputError, match="no view"):  # before any row is converted
+        output.DisplayRows(*args[:3], "no such view", *args[4:])
+
+
 def test_a_call_leaves_both_files_or_neither(image, tmp_path, monkeypatch):
     written = write(image, tmp_path)
     assert (tmp_path / "o.exr").is_file() and (tmp_path / "o.png").is_file()

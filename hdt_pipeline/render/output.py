@@ -46,29 +46,72 @@ def display_colorspace(display: str, view: str, config: str) -> str:
 DISPLAY_CHUNK = 2**18
 
 
+class DisplayRows:
+    """The PNG's pixels: scene-linear RGBA rows -> display-encoded RGBA (H, W, 4) float32
+    in [0, 1], converted as the rows are handed over, beside whatever comes next.
+
+    :meth:`add` hands over rows of the image (final from then on); ``workers``
+    threads convert them in bands of about DISPLAY_CHUNK pixels (OCIO releases the
+    interpreter lock), so a renderer's bands are converted while it draws the next;
+    :meth:`result` waits for them. The transform is per pixel, so the bytes depend
+    neither on the bands nor on the threads. A context manager: leaving it stops the
+    conversions not started yet.
+
+    Raises
+    ------
+    InputError : on creation, the config has no such display or view.
+    """
+
+    def __init__(
+        self,
+        size: tuple[int, int],
+        colorspace: str,
+        display: str,
+        view: str,
+        config: str,
+        workers: int = 1,
+    ) -> None:
+        #: the colour space the pixels encode to (the PNG's tag)
+        self.colorspace = display_colorspace(display, view, config)
+        self._transform = (colorspace, display, view, config)
+        self._out = np.empty((*size, 4), np.float32)
+        self._pool = ThreadPoolExecutor(max(1, workers), thread_name_prefix="hdt-display")
+        self._bands: list = []
+
+    def __enter__(self) -> DisplayRows:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def _convert(self, image: np.ndarray, row0: int, row1: int) -> None:
+        part = image[row0:row1]
+        self._out[row0:row1, :, :3] = to_display(part[..., :3], *self._transform)
+        self._out[row0:row1, :, 3] = part[..., 3]
+
+    def add(self, image: np.ndarray, row0: int, row1: int) -> None:
+        """Start converting rows [row0, row1) of ``image`` (H, W, 4) float32 scene-linear;
+        the caller leaves them unchanged from now on."""
+        rows = max(1, DISPLAY_CHUNK // max(image.shape[1], 1))
+        for r in range(row0, row1, rows):
+            self._bands.append(self._pool.submit(self._convert, image, r, min(r + rows, row1)))
+
+    def result(self) -> np.ndarray:
+        """(H, W, 4) float32 the display-encoded pixels, once every row added is converted
+        (a failed conversion raises here)."""
+        for band in self._bands:
+            band.result()
+        return self._out
+
+
 def png_pixels(
     image: np.ndarray, colorspace: str, display: str, view: str, config: str, workers: int = 1
 ) -> np.ndarray:
-    """RGBA (H, W, 4) scene-linear -> display-encoded RGBA float32 in [0, 1].
-
-    Converted in bands of rows of about DISPLAY_CHUNK pixels, by ``workers`` threads
-    (OCIO releases the interpreter lock); the transform is per pixel, so the bytes do
-    not depend on the bands or the threads.
-    """
-    h, w = image.shape[:2]
-    out = np.empty((h, w, 4), np.float32)
-    rows = max(1, DISPLAY_CHUNK // max(w, 1))
-
-    def band(row0: int) -> None:
-        part = image[row0 : row0 + rows]
-        out[row0 : row0 + rows, :, :3] = to_display(
-            part[..., :3], colorspace, display, view, config
-        )
-
-    with ThreadPoolExecutor(max(1, workers), thread_name_prefix="hdt-display") as pool:
-        list(pool.map(band, range(0, h, rows)))
-    out[..., 3] = image[..., 3]
-    return out
+    """RGBA (H, W, 4) scene-linear -> display-encoded RGBA float32 in [0, 1]
+    (:class:`DisplayRows` of the whole image)."""
+    with DisplayRows(image.shape[:2], colorspace, display, view, config, workers) as rows:
+        rows.add(image, 0, image.shape[0])
+        return rows.result()
 
 
 def write_outputs(
@@ -80,12 +123,14 @@ def write_outputs(
     display: str,
     view: str,
     workers: int = 1,
+    converted: DisplayRows | None = None,
 ) -> dict:
     """Write the EXR (float RGBA) and the optional PNG; returns their paths.
 
     The EXR is written in a thread while ``workers`` threads convert the PNG's
-    pixels (:func:`png_pixels`; OpenImageIO and OCIO release the interpreter lock);
-    a failure after it started removes it.
+    pixels (:func:`png_pixels`; OpenImageIO and OCIO release the interpreter lock),
+    or while the conversions of ``converted`` finish (every row of ``image`` added to
+    it, with this display and view); a failure after it started removes it.
     """
     png_cs = display_colorspace(display, view, config) if out_png is not None else None
     with ThreadPoolExecutor(1, thread_name_prefix="hdt-exr") as pool:
@@ -94,7 +139,9 @@ def write_outputs(
         )
         try:
             png = None
-            if out_png is not None:
+            if out_png is not None and converted is not None:
+                png = converted.result()
+            elif out_png is not None:
                 png = png_pixels(image, colorspace, display, view, config, workers)
             exr_path = exr.result()
         except BaseException:

@@ -37,8 +37,10 @@ the terminator fades over one triangle as per-vertex shading does.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numba
@@ -54,7 +56,7 @@ from ..progress import ProgressFn, report
 from ..raster import project
 from ..store import Store, open_source
 from ..tiles import source_map
-from .output import write_outputs
+from .output import DisplayRows, write_outputs
 from .params import RenderParams
 
 
@@ -89,9 +91,12 @@ def render_scene(
     params: RenderParams,
     progress: ProgressFn | None = None,
     rows: int | None = None,
+    done: Callable[[np.ndarray, int, int], None] | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Render a scene already read, band by band of ``rows`` image rows (default
-    :func:`band_rows`); the image does not depend on the band size.
+    :func:`band_rows`); the image does not depend on the band size. ``done(image,
+    row0, row1)`` is called as each band's rows are final (the PNG's display
+    transform starts on them, :class:`.output.DisplayRows`).
 
     The samples of a pixel share its condition taps when their directions agree
     (:func:`hdt_pipeline.lookup.shading.shared_directions`); with one sample a pixel
@@ -175,6 +180,8 @@ def render_scene(
             sums[pix[first], :3] += np.add.reduceat(rgb.astype(np.float64), first, axis=0)
             sums[pix[first], 3] += np.diff(np.append(first, pix.size))
         image[row0:row1] = (sums / n_sub).astype(np.float32).reshape(row1 - row0, width, 4)
+        if done is not None:
+            done(image, row0, row1)
         lap("compose", part)
     report(progress, 5, 5, "compose")
     stats = {
@@ -212,17 +219,29 @@ def render(
     scene = read_asset(asset_path, params.time, angles=params.angles == "vertex")
     store = open_source(scene.material.store)  # a store, or a .btf read in place
     colorspace = working_colorspace(scene, store)
-    image, stats = render_scene(scene, store, params, progress)
-    written = write_outputs(
-        image,
-        colorspace,
-        out_exr,
-        out_png,
-        store.attrs["colorspace"]["config"],
-        params.display,
-        params.view,
-        numba.get_num_threads(),
-    )
+    config = store.attrs["colorspace"]["config"]
+    workers = numba.get_num_threads()
+    with (
+        contextlib.nullcontext()
+        if out_png is None
+        else DisplayRows(
+            (params.height, params.width), colorspace, params.display, params.view, config, workers
+        )
+    ) as display:
+        image, stats = render_scene(
+            scene, store, params, progress, done=None if display is None else display.add
+        )
+        written = write_outputs(
+            image,
+            colorspace,
+            out_exr,
+            out_png,
+            config,
+            params.display,
+            params.view,
+            workers,
+            display,
+        )
     return {
         "asset": str(asset_path),
         "store": str(store.path),
