@@ -58,8 +58,16 @@ def to_vector(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """
     theta = np.asarray(theta, dtype=np.float64)
     phi = np.asarray(phi, dtype=np.float64)
-    s = np.sin(theta)
-    return np.stack([s * np.cos(phi), s * np.sin(phi), np.cos(theta)], axis=-1)
+    return vector_of_trig(np.sin(theta), np.cos(theta), np.cos(phi), np.sin(phi))
+
+
+def vector_of_trig(
+    sin_theta: np.ndarray, cos_theta: np.ndarray, cos_phi: np.ndarray, sin_phi: np.ndarray
+) -> np.ndarray:
+    """:func:`to_vector` of directions given by the sines and cosines of their angles
+    (...,) float64 (the trigonometry done on fewer values, then spread, gives the same
+    bits): (..., 3) float64."""
+    return np.stack([sin_theta * cos_phi, sin_theta * sin_phi, cos_theta], axis=-1)
 
 
 def from_vector(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -40,3 +40,30 @@ def test_a_missing_or_unreadable_asset_is_reported_by_the_reader(tmp_path):
     with pytest.raises(MeshError, match="cannot open USD asset"):
         read_asset(bad)
     assert not prefetch._AHEAD
+
+
+def test_directions_are_the_unit_vectors_of_each_corners_angles(asset):
+    """The reader takes the sines and cosines of the primvars' values before spreading
+    them to the corners: the vectors of the angles at each corner, bit for bit."""
+    from pxr import Usd, UsdGeom
+
+    from hdt_pipeline.asset import contract as C
+    from hdt_pipeline.grids import to_vector
+
+    scene = read_asset(asset)
+    stage = Usd.Stage.Open(str(asset))
+    mesh = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+    api = UsdGeom.PrimvarsAPI(mesh)
+    counts = np.asarray(UsdGeom.Mesh(mesh).GetFaceVertexCountsAttr().Get())
+    assert counts.tolist() == [4]  # the quad: fan triangles (0, 1, 2), (0, 2, 3)
+    corners = np.array([[0, 1, 2], [0, 2, 3]])
+    vertex = np.asarray(UsdGeom.Mesh(mesh).GetFaceVertexIndicesAttr().Get())[corners]
+
+    def per_corner(name):
+        pv = api.GetPrimvar(name)
+        values = np.asarray(pv.ComputeFlattened(), dtype=np.float64)
+        return values[vertex if pv.GetInterpolation() == "vertex" else corners]
+
+    for name, got in (("View", scene.view_dirs), ("Light0", scene.light_dirs[0])):
+        want = to_vector(per_corner(C.theta(name)), per_corner(C.phi(name)))
+        assert got.tobytes() == want.tobytes()

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MeshError
-from ..grids import to_vector
+from ..grids import vector_of_trig
 from . import contract as C
 from .description import Material, Scene
 from .prefetch import prefetched
@@ -108,8 +108,9 @@ def _per_corner(file: str, name: str, values: np.ndarray, interp: str, topo: _To
     return values[topo.corners]
 
 
-def _primvar(file, api, name, topo, time, required: bool, dims: int | None):
-    """Primvar ``name`` per corner as float64, or None when absent and not required."""
+def _primvar_values(file, api, name, time, required: bool, dims: int | None):
+    """Primvar ``name``'s flattened values as float64 and its interpolation, or None when
+    absent and not required (:func:`_per_corner` spreads them to the corners)."""
     pv = api.GetPrimvar(name)
     if not pv or not pv.HasValue():
         if required:
@@ -124,7 +125,13 @@ def _primvar(file, api, name, topo, time, required: bool, dims: int | None):
         values.ndim != (1 if dims == 1 else 2) or (dims > 1 and values.shape[1] != dims)
     ):
         raise MeshError(file, f"expected {dims} component(s) per value", field=f"primvars:{name}")
-    return _per_corner(file, f"primvars:{name}", values, pv.GetInterpolation(), topo)
+    return values, pv.GetInterpolation()
+
+
+def _primvar(file, api, name, topo, time, required: bool, dims: int | None):
+    """Primvar ``name`` per corner as float64, or None when absent and not required."""
+    got = _primvar_values(file, api, name, time, required, dims)
+    return None if got is None else _per_corner(file, f"primvars:{name}", *got, topo)
 
 
 #: A vertex theta at least this close to pi/2 marks a clamped (below-horizon) corner.
@@ -133,13 +140,26 @@ CLAMPED_THETA = 0.5 * np.pi - 1e-6
 
 def _direction_primvars(file, api, name, topo, time) -> tuple[np.ndarray, np.ndarray]:
     """The angle primvars of direction ``name`` per corner as unit local vectors (T, 3, 3),
-    and the below-horizon flags (T, 3) float64 (the primvar, or theta at the clamp)."""
-    theta = _primvar(file, api, C.theta(name), topo, time, True, 1)
-    phi = _primvar(file, api, C.phi(name), topo, time, True, 1)
+    and the below-horizon flags (T, 3) float64 (the primvar, or theta at the clamp).
+
+    The sines and cosines are taken of the primvars' values, then spread to the corners
+    (a value serves several corners)."""
+    theta, theta_interp = _primvar_values(file, api, C.theta(name), time, True, 1)
+    phi, phi_interp = _primvar_values(file, api, C.phi(name), time, True, 1)
+
+    def spread(values, interp, what):
+        return _per_corner(file, f"primvars:{what}", values, interp, topo)
+
     below = _primvar(file, api, C.below_horizon(name), topo, time, False, 1)
     if below is None:
-        below = theta >= CLAMPED_THETA
-    return to_vector(theta, phi), (np.asarray(below) > 0).astype(np.float64)
+        below = spread(theta >= CLAMPED_THETA, theta_interp, C.theta(name))
+    vectors = vector_of_trig(
+        spread(np.sin(theta), theta_interp, C.theta(name)),
+        spread(np.cos(theta), theta_interp, C.theta(name)),
+        spread(np.cos(phi), phi_interp, C.phi(name)),
+        spread(np.sin(phi), phi_interp, C.phi(name)),
+    )
+    return vectors, (np.asarray(below) > 0).astype(np.float64)
 
 
 # --------------------------------------------------------------------------- readers
@@ -388,7 +408,9 @@ def read_asset(path: str | Path, time: float | None = None, *, angles: bool = Tr
 
     def cat(name, axis=0):
         values = [p[name] for p in parts]
-        return None if any(v is None for v in values) else np.concatenate(values, axis=axis)
+        if any(v is None for v in values):
+            return None
+        return values[0] if len(values) == 1 else np.concatenate(values, axis=axis)
 
     return Scene(
         path=path,
