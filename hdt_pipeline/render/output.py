@@ -2,10 +2,10 @@
 through an OCIO display/view transform, both tagged with their colour space.
 
 An unknown display or view fails before anything is written, and a failure
-after the EXR's write started (the PNG's pixels are converted meanwhile, or the
-PNG write) removes the EXR of the same call, so a call leaves both files or
-neither. The files carry a fixed ``DateTime``, so
-the same frame gives the same bytes.
+after the EXR's write started (the PNG's pixels are converted and the PNG is
+written meanwhile) removes the files of the same call, so a call leaves both
+files or neither. The files carry a fixed ``DateTime``, so the same frame gives
+the same bytes.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import __version__
 from ..colour import load_config, to_display
-from ..errors import ImageError, InputError
+from ..errors import InputError
 from ..images import write_image
 
 #: Fixed metadata: OIIO would stamp the current time, making equal frames differ in bytes.
@@ -43,7 +43,7 @@ def display_colorspace(display: str, view: str, config: str) -> str:
 
 
 #: Pixels a display transform converts at a time (bounds the PNG's extra memory).
-DISPLAY_CHUNK = 2**18
+DISPLAY_CHUNK = 2**17
 
 
 class DisplayRows:
@@ -130,32 +130,31 @@ def write_outputs(
     The EXR is written in a thread while ``workers`` threads convert the PNG's
     pixels (:func:`png_pixels`; OpenImageIO and OCIO release the interpreter lock),
     or while the conversions of ``converted`` finish (every row of ``image`` added to
-    it, with this display and view); a failure after it started removes it.
+    it, with this display and view), and while the PNG is written; a failure of
+    either removes the other.
     """
     png_cs = display_colorspace(display, view, config) if out_png is not None else None
+    written: list[Path] = []  # the PNG, once written
     with ThreadPoolExecutor(1, thread_name_prefix="hdt-exr") as pool:
         exr = pool.submit(
             write_image, out_exr, image, colorspace, "float", config=config, attributes=METADATA
         )
         try:
-            png = None
-            if out_png is not None and converted is not None:
-                png = converted.result()
-            elif out_png is not None:
-                png = png_pixels(image, colorspace, display, view, config, workers)
+            if out_png is not None:
+                png = (
+                    converted.result()
+                    if converted is not None
+                    else png_pixels(image, colorspace, display, view, config, workers)
+                )
+                written.append(
+                    write_image(out_png, png, png_cs, "uint8", config=config, attributes=METADATA)
+                )
             exr_path = exr.result()
         except BaseException:
             if not exr.cancel():  # started: remove what it wrote (a failed write left nothing)
                 with contextlib.suppress(Exception):
                     Path(exr.result()).unlink(missing_ok=True)
+            for path in written:
+                path.unlink(missing_ok=True)
             raise
-    out = {"out": str(exr_path), "png": None}
-    if png is not None:
-        try:
-            out["png"] = str(
-                write_image(out_png, png, png_cs, "uint8", config=config, attributes=METADATA)
-            )
-        except ImageError:
-            Path(exr_path).unlink(missing_ok=True)
-            raise
-    return out
+    return {"out": str(exr_path), "png": str(written[0]) if written else None}
