@@ -67,3 +67,19 @@ def test_directions_are_the_unit_vectors_of_each_corners_angles(asset):
     for name, got in (("View", scene.view_dirs), ("Light0", scene.light_dirs[0])):
         want = to_vector(per_corner(C.theta(name)), per_corner(C.phi(name)))
         assert got.tobytes() == want.tobytes()
+
+
+def test_opening_says_whether_the_stage_is_parsed_still(asset, monkeypatch):
+    import threading
+
+    parse = threading.Event()
+    real = prefetch.prefetch
+    assert not prefetch.opening(asset)  # nothing opened ahead
+    monkeypatch.setattr("pxr.Usd.Stage.Open", lambda path: parse.wait(10) and "stage")
+    real(asset)
+    assert prefetch.opening(asset)  # the thread parses still
+    parse.set()
+    prefetch._AHEAD[asset.resolve()][0].join()
+    assert not prefetch.opening(asset)  # done: the reader would not wait
+    assert prefetch.prefetched(asset) == ["stage"]  # taken over
+    assert not prefetch._AHEAD

@@ -42,6 +42,13 @@ def prefetch(path: str | Path) -> None:
     thread.start()
 
 
+def opening(path: str | Path) -> bool:
+    """Whether the stage of ``path`` is being opened ahead still (the caller may do other
+    work meanwhile: :func:`prefetched` would wait)."""
+    ahead = _AHEAD.get(Path(path).resolve())
+    return ahead is not None and ahead[0].is_alive()
+
+
 def prefetched(path: str | Path) -> list:
     """Wait for the stage of ``path`` opened ahead, if any, and hand it over: a list of the
     stage (empty: none, or its open failed); keep it until the stage is opened again."""

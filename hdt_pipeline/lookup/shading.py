@@ -115,6 +115,29 @@ def shading_inputs(scene: Scene, face: np.ndarray, bary: np.ndarray, mode: str, 
     return (_vertex_shading if mode == "vertex" else _pixel_shading)(scene, face, bary, channels)
 
 
+def kernels(interp: str, angles: str) -> tuple:
+    """The kernels a render's shading calls with interpolation ``interp`` and ``angles``
+    mode (for :func:`~hdt_pipeline.jit.load_cached`; a kernel left out loads at its
+    first call)."""
+    own = (
+        _kernels.interpolate_directions if angles == "vertex" else _kernels.above_horizon,
+        _kernels.share_directions,
+        _kernels.put_gained,
+    )
+    if interp == "cubic":
+        from . import _relative
+
+        return (
+            *own,
+            _kernels.ring_taps,
+            _relative.view_rings,
+            _relative.used_rows,
+            _relative.shade,
+        )
+    located = {"cubic-absolute": (_kernels.ring_taps,), "barycentric": (_kernels.locate,)}
+    return (*own, *located.get(interp, ()), _kernels.used_rows, _kernels.shade)
+
+
 def evaluate(
     store: Store,
     smap: np.ndarray,

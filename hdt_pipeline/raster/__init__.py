@@ -6,6 +6,7 @@ from .. import lazy
 #: public name -> the submodule defining it (imported on first use: :mod:`hdt_pipeline.lazy`)
 _EXPORTS = {
     "Frame": "frame",
+    "RENDER_KERNELS": "frame",
     "ScreenTriangles": "frame",
     "focal_scales": "frame",
     "interpolate": "frame",

@@ -42,6 +42,11 @@ class Frame:
         return self.face >= 0
 
 
+#: The kernels a camera render calls (:func:`project`, :meth:`ScreenTriangles.band`,
+#: :func:`interpolate`), for :func:`~hdt_pipeline.jit.load_cached`.
+RENDER_KERNELS = (_kernels.setup_triangles, _kernels.rasterize, _kernels.interpolate_corners)
+
+
 def focal_scales(camera: Camera, width: int, height: int) -> tuple[float, float]:
     """``(fx, fy)`` with ``x_ndc = fx * x / w``: vertical fov fixed, square pixels."""
     fy = 1.0 / np.tan(0.5 * camera.vfov)

@@ -47,13 +47,15 @@ import numba
 import numpy as np
 
 from ..asset import Scene, contract, read_asset
+from ..asset.prefetch import opening
 from ..colour import canonical_colorspace
 from ..errors import StoreError
+from ..jit import load_cached
 from ..lookup.conditions import build_interpolation
-from ..lookup.shading import Texels, evaluate_rows, shading_inputs
+from ..lookup.shading import Texels, evaluate_rows, kernels, shading_inputs
 from ..params import as_dict
 from ..progress import ProgressFn, report
-from ..raster import project
+from ..raster import RENDER_KERNELS, project
 from ..store import Store, open_source
 from ..tiles import source_map
 from .output import DisplayRows, write_outputs
@@ -216,6 +218,10 @@ def render(
     InputError : a bad asset, store or parameter; nothing is written then.
     """
     start = time.perf_counter()
+    # while a stage opened ahead is parsed (a text asset), the kernels load from the cache
+    load_cached(
+        (*RENDER_KERNELS, *kernels(params.interp, params.angles)), lambda: opening(asset_path)
+    )
     scene = read_asset(asset_path, params.time, angles=params.angles == "vertex")
     store = open_source(scene.material.store)  # a store, or a .btf read in place
     colorspace = working_colorspace(scene, store)
