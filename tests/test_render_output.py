@@ -77,3 +77,23 @@ def test_a_call_leaves_both_files_or_neither(image, tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="display transform failed"):
         write(image, tmp_path)
     assert not any(tmp_path.iterdir())
+
+
+def test_a_failed_exr_write_removes_the_png(image, tmp_path, monkeypatch):
+    import threading
+
+    real = output.write_image
+    png_written = threading.Event()
+
+    def exr_fails_after_the_png(path, *args, **kwargs):
+        if str(path).endswith(".png"):
+            out = real(path, *args, **kwargs)
+            png_written.set()
+            return out
+        assert png_written.wait(30)  # the PNG is written meanwhile
+        raise ImageError(str(path), "disk full")
+
+    monkeypatch.setattr(output, "write_image", exr_fails_after_the_png)
+    with pytest.raises(ImageError, match="disk full"):
+        write(image, tmp_path)
+    assert png_written.is_set() and not any(tmp_path.iterdir())
