@@ -25,7 +25,8 @@ Steps (each timed in the summary):
    already hold the cosine);
 7. box filter: a pixel is the mean of its N samples (background samples count
    as 0; alpha = the covered fraction);
-8. write the EXR (working space, tagged) and optionally the PNG (display/view).
+8. write the EXR (working space, tagged) and optionally the PNG (display/view),
+   whose display transform runs on each band as it is done (:mod:`.output`).
 
 Steps 3 to 6 are :mod:`hdt_pipeline.lookup.shading`, which the bake runs too.
 
