@@ -650,6 +650,26 @@ def test_missing_angle_primvars_name_the_primvar(tmp_path):
     read_asset(asset, angles=False)  # per-pixel angles do not need it
 
 
+def test_the_frames_are_read_for_pixel_angles_only(tmp_path):
+    from pxr import Usd
+
+    store = make_store(tmp_path / "s.hdt", "coarse", 8)
+    pts, faces, st = quad()
+    asset = write_asset(tmp_path / "a.usda", store, pts, faces, st, eye=(0, 0, 3), target=(0, 0, 0))
+    vertex, pixel = read_asset(asset), read_asset(asset, angles=False)
+    assert vertex.normals is vertex.tangents is vertex.signs is None
+    assert pixel.view_dirs is None
+    np.testing.assert_allclose(pixel.normals, np.broadcast_to([0.0, 0.0, 1.0], (2, 3, 3)))
+    np.testing.assert_allclose(pixel.tangents, np.broadcast_to([1.0, 0.0, 0.0], (2, 3, 3)))
+    assert np.all(pixel.signs == 1.0)
+    stage = Usd.Stage.Open(str(asset))
+    stage.GetPrimAtPath("/Asset/geo/mesh").RemoveProperty("primvars:hdt:tangents")
+    stage.Save()
+    read_asset(asset)  # vertex angles do not need them
+    with pytest.raises(MeshError, match="tangents"):
+        read_asset(asset, angles=False)
+
+
 def test_same_image_at_one_and_two_threads(tmp_path, hdt):
     store = make_store(tmp_path / "s.hdt", "coarse", 16)
     pts, faces, st = uv_sphere(16, 32, 2.0)

@@ -283,6 +283,29 @@ def _bound_faces(prim, material: str, n_faces: int) -> np.ndarray:
     return mask
 
 
+def _frames(file, mesh, api, topo, tc, linear: np.ndarray, det_sign: float) -> dict:
+    """A mesh's world unit normals and tangents (T, 3, 3) and tangent signs (T, 3) per
+    corner (``--angles pixel``); MeshError when any is missing."""
+    where = str(mesh.GetPrim().GetPath())
+    normals = api.GetPrimvar("normals")
+    if normals and normals.HasValue():
+        raw = np.asarray(normals.ComputeFlattened(tc), dtype=np.float64).reshape(-1, 3)
+        interp = normals.GetInterpolation()
+    elif mesh.GetNormalsAttr().HasValue():
+        raw = np.asarray(mesh.GetNormalsAttr().Get(tc), dtype=np.float64).reshape(-1, 3)
+        interp = mesh.GetNormalsInterpolation()
+    else:
+        raise MeshError(file, "--angles pixel needs mesh normals", field=f"{where}.normals")
+    per = _per_corner(file, f"{where}.normals", raw, interp, topo)
+    tangents = _primvar(file, api, C.TANGENTS, topo, tc, True, 3)
+    signs = _primvar(file, api, C.TANGENT_SIGNS, topo, tc, True, 1)
+    return {
+        "normals": _unit(per @ np.linalg.inv(linear)),
+        "tangents": _unit(tangents @ linear.T),
+        "signs": np.where(signs * det_sign < 0, -1.0, 1.0),
+    }
+
+
 #: the per-corner arrays of one mesh, in the order :class:`Scene` takes them
 _CORNER_FIELDS = ("points", "normals", "st", "tangents", "signs", "view_dirs")
 
@@ -308,25 +331,9 @@ def _read_mesh(file, prim, tc, angles: bool, n_lights: int, material: str) -> di
 
     api = UsdGeom.PrimvarsAPI(prim)
     out = {"st": _primvar(file, api, C.ST, topo, tc, True, 2)}
-    normals = api.GetPrimvar("normals")
-    if normals and normals.HasValue():
-        raw = np.asarray(normals.ComputeFlattened(tc), dtype=np.float64).reshape(-1, 3)
-        interp = normals.GetInterpolation()
-    elif mesh.GetNormalsAttr().HasValue():
-        raw = np.asarray(mesh.GetNormalsAttr().Get(tc), dtype=np.float64).reshape(-1, 3)
-        interp = mesh.GetNormalsInterpolation()
-    else:
-        raw = None
-    out["normals"] = None
-    if raw is not None:
-        per = _per_corner(file, f"{where}.normals", raw, interp, topo)
-        out["normals"] = _unit(per @ np.linalg.inv(linear))
-    tangents = _primvar(file, api, C.TANGENTS, topo, tc, not angles, 3)
-    signs = _primvar(file, api, C.TANGENT_SIGNS, topo, tc, not angles, 1)
-    out["tangents"] = None if tangents is None else _unit(tangents @ linear.T)
-    out["signs"] = None if signs is None else np.where(signs * det_sign < 0, -1.0, 1.0)
-    if not angles and out["normals"] is None:
-        raise MeshError(file, "--angles pixel needs mesh normals", field=f"{where}.normals")
+    out["normals"] = out["tangents"] = out["signs"] = None
+    if not angles:  # the local frames: what the angles are computed from
+        out.update(_frames(file, mesh, api, topo, tc, linear, det_sign))
     out["points"] = _transform_points(to_world, points)[topo.vertex]
     out["view_dirs"] = out["light_dirs"] = out["light_below"] = None
     if angles:
@@ -366,8 +373,9 @@ def read_asset(path: str | Path, time: float | None = None, *, angles: bool = Tr
     ----------
     path : the ``.usda`` / ``.usdc`` / ``.usd`` asset
     time : USD time code; None = the earliest time sample (or the default values)
-    angles : read the per-vertex angle primvars (``--angles vertex``); when False
-        they are left None and normals and tangents are required instead.
+    angles : read the per-vertex angle primvars (``--angles vertex``), leaving the
+        normals, tangents and signs None (only ``--angles pixel`` needs them); when
+        False the angles are left None and normals and tangents are required instead.
 
     Raises
     ------
