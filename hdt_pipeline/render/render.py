@@ -151,7 +151,9 @@ def render_scene(
         face, bary, _ = screen.band(offsets, row0, row1)  # (N, R, W), (N, R, W, 3)
         n_pixels = (row1 - row0) * width
         faces = face.reshape(n_sub, n_pixels)
-        pix, sub = np.nonzero(faces.T >= 0)  # pixel-major, each pixel's offsets in order
+        # pixel-major, each pixel's offsets in order; at = the samples in the frames' layout
+        pix, sub = np.nonzero(np.ascontiguousarray(faces.T) >= 0)
+        at = sub * n_pixels + pix
         lap("raster", part)
         sums = np.zeros((n_pixels, 4), np.float64)
         if pix.size:
@@ -159,8 +161,8 @@ def render_scene(
             covered += first.size
             shading = shading_inputs(
                 scene,
-                faces[sub, pix],
-                bary.reshape(n_sub, n_pixels, 3)[sub, pix],
+                faces.reshape(-1)[at],
+                np.take(bary.reshape(-1, 3), at, axis=0),
                 params.angles,
                 channels,
             )
