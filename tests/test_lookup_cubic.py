@@ -137,6 +137,28 @@ def test_relative_cubic_matches_the_plain_reference(name, rng):
     np.testing.assert_allclose(w.sum(axis=-1), 1.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["medium", "coarse"])
+def test_used_rows_leave_out_only_rows_held_already(name, rng):
+    """With rows held, the taps of a light tap and view ring whose rows are all held are
+    not located: the rows marked then, with those held, are every row the taps read."""
+    g = grid(name)
+    method = build_interpolation("cubic", g.conditions)
+    m = 3000
+    view = to_vector(rng.uniform(0, np.radians(75), m), rng.uniform(0, 2 * np.pi, m))
+    light = to_vector(rng.uniform(0, np.radians(75), m), rng.uniform(0, 2 * np.pi, m))[:, None]
+    taps = method.factored(view, light)
+    scale = np.ones((m, 1, 3))
+    nothing = np.zeros(g.n, bool)
+    every = taps.used_rows(scale, nothing)
+    idx, w = taps.expand()
+    assert np.array_equal(every, np.isin(np.arange(g.n), idx[w != 0.0]))
+    for held in (every & (rng.random(g.n) < 0.8), every, ~nothing):
+        marked = taps.used_rows(scale, held)
+        assert not np.any(marked & ~every)  # nothing that is not read
+        assert np.array_equal(marked | held, every | held)  # nor any read row missed
+    assert not taps.used_rows(scale, ~nothing).any()  # all held: nothing located
+
+
 def test_cubic_is_exact_on_samples_and_reproduces_a_linear_function_of_theta():
     g = grid("medium")
     c = g.conditions

@@ -126,12 +126,14 @@ KEY = 4 + 16 + 64
 
 
 @njit(cache=True)
-def _row_key(ring, tw, phi, l_idx, l_turn, lit, views, key):
+def _row_key(ring, tw, phi, l_idx, l_turn, lit, views, held, key):
     """What decides the rows :func:`pairs` gives (not their weights), into ``key`` (KEY,)
     int64: the view's rings (-1 unused), the light taps (-1: weight 0, ``lit[j]``
     False) and per (light tap, view ring) the phi bracket: ``3 * position of its
     second sample + s``, s = 1 / 2 when the turned phase is on that sample / the next
-    (Catmull-Rom snaps: that one tap), 0 otherwise (all four); -1 unused, 0 the pole."""
+    (Catmull-Rom snaps: that one tap), 0 otherwise (all four); -1 unused, 0 the pole,
+    -3 when every row of that light tap and view ring is held already (``held`` of
+    :func:`_held_rings`: not located, nothing to mark)."""
     ring_shift, ring_start, ring_count, phis = views
     n_rings = ring_start.shape[0]
     for slot in range(4):
@@ -144,6 +146,8 @@ def _row_key(ring, tw, phi, l_idx, l_turn, lit, views, key):
             r = key[slot]
             if key[4 + j] < 0 or r < 0:
                 key[e] = -1
+            elif held[key[4 + j], r]:
+                key[e] = -3
             elif ring_count[r] == 1:
                 key[e] = 0
             else:
@@ -177,16 +181,35 @@ def _mark_key(key, views, ring_rows, marks):
                     marks[rows[start + pos]] = True
 
 
+@njit(cache=True)
+def _held_rings(views, ring_rows, held):
+    """(n_lights, R) bool: every row ``ring_rows[light, position]`` of view ring ``r`` is
+    ``held`` ((n,) bool)."""
+    _, ring_start, ring_count, _ = views
+    out = np.ones((ring_rows.shape[0], ring_start.shape[0]), np.bool_)
+    for light in range(ring_rows.shape[0]):
+        for r in range(ring_start.shape[0]):
+            for i in range(ring_start[r], ring_start[r] + ring_count[r]):
+                if not held[ring_rows[light, i]]:
+                    out[light, r] = False
+                    break
+    return out
+
+
 @njit(cache=True, parallel=True)
-def used_rows(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, n):
+def used_rows(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, held):
     """(n,) bool: the rows (of ``ring_rows``) that a condition tap of a lit light points at
-    (:func:`._kernels.used_rows` of these taps; scale (m, L, C), all 0 = off).
+    (:func:`._kernels.used_rows` of these taps; scale (m, L, C), all 0 = off), but for
+    rows ``held`` ((n,) bool) already: the taps of a light tap and view ring whose rows
+    are all held are not located (the marks leave those rows out; others may be marked).
 
     A sample whose :func:`_row_key` is its predecessor's (same light) marks nothing
     new and is skipped. The marks are those of :func:`pairs` (a Catmull-Rom weight
     that came out exactly 0 off a sample would be marked: read, never used).
     """
     m, n_lights = l_idx.shape[0], l_idx.shape[1]
+    n = held.shape[0]
+    rings_held = _held_rings(views, ring_rows, held)
     n_blocks = (m + USED_BLOCK - 1) // USED_BLOCK
     marks = np.zeros((n_blocks, n), np.bool_)
     for blk in prange(n_blocks):
@@ -199,7 +222,9 @@ def used_rows(ring, tw, phi, l_idx, l_w, l_turn, views, ring_rows, scale, n):
                     continue
                 for j in range(16):
                     lit[j] = l_w[p, li, j] != 0.0
-                _row_key(ring[p], tw[p], phi[p], l_idx[p, li], l_turn[p, li], lit, views, key)
+                _row_key(
+                    ring[p], tw[p], phi[p], l_idx[p, li], l_turn[p, li], lit, views, rings_held, key
+                )
                 same = True
                 for e in range(KEY):
                     if key[e] != prev[li, e]:

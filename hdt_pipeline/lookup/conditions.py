@@ -96,8 +96,10 @@ class Taps:
             np.arange(n, dtype=np.int64)[:, None],
         )
 
-    def used_rows(self, scale: np.ndarray, n: int) -> np.ndarray:
-        """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C), all 0 = off)."""
+    def used_rows(self, scale: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C), all 0 = off);
+        rows ``held`` (n,) bool already may be left out (here they are marked as any)."""
+        n = held.shape[0]
         return _kernels.used_rows(self.a_idx, self.a_w, self.b_idx, self.b_w, self.table, scale, n)
 
     def shade(self, st, start, row_of, scale, texels, smap) -> np.ndarray:

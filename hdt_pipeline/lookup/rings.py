@@ -198,9 +198,10 @@ class RelativeTaps:
         """Condition taps idx (m, L, 256) int64 and weights (m, L, 256) (unused: weight 0)."""
         return _relative.condition_taps(*self._parts(), self._ring_rows(self.table))
 
-    def used_rows(self, scale: np.ndarray, n: int) -> np.ndarray:
-        """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C))."""
-        return _relative.used_rows(*self._parts(), self._ring_rows(self.table), scale, n)
+    def used_rows(self, scale: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """(n,) bool: the condition rows a lit light's taps read (scale (m, L, C)), but
+        for rows ``held`` (n,) bool already (those may be left out)."""
+        return _relative.used_rows(*self._parts(), self._ring_rows(self.table), scale, held)
 
     def shade(self, st, start, row_of, scale, texels, smap) -> np.ndarray:
         """The lights' blend (m, C) float32 at samples ``st`` (m, 2) of these taps' groups

@@ -192,6 +192,13 @@ class Texels:
         grown[:, :, : self.rows.size] = self.texels[:, :, : self.rows.size]
         self.texels = grown
 
+    @property
+    def held(self) -> np.ndarray:
+        """(n,) bool: the store's rows held."""
+        mask = np.zeros(self.store.n, bool)
+        mask[self.rows] = True
+        return mask
+
     def rows_for(self, used: np.ndarray) -> np.ndarray:
         """Read the rows of ``used`` (ascending int64) not held yet; (n,) int64 row -> texel row."""
         missing = np.setdiff1d(used, self.rows, assume_unique=True)
@@ -263,13 +270,16 @@ def evaluate_rows(
     scale : (m, L, C) per-light irradiance factor (0 skips the light there); the
         query light's cosine is applied here
     texels : the conditions already read for this frame (:class:`Texels`, extended
-        here); None reads those of this call only
+        here); None reads those of this call only. The lookup may skip taps whose rows
+        it holds already (:meth:`Texels.held`)
     start : (G + 1,) int64 groups of queries that may share their condition taps
         (the samples of a pixel, :func:`shared_directions`); None: every query alone
 
     Returns
     -------
-    values : (m, C) float32; used : (k,) int64 the condition rows read, ascending
+    values : (m, C) float32; used : (k,) int64 the condition rows used, ascending, but
+        for rows ``texels`` held already, which may be left out (a frame's union over its
+        calls is every row used)
     """
     m = st.shape[0]
     start = np.arange(m + 1, dtype=np.int64) if start is None else start
@@ -278,8 +288,8 @@ def evaluate_rows(
     # the exact cosine of each query light (its local z), the taps' own divided out
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
     lit = scale if start.size == m + 1 else np.add.reduceat(np.abs(scale), start[:-1], axis=0)
-    used = np.flatnonzero(taps.used_rows(lit, store.n))
     texels = Texels(store, spare=0.0) if texels is None else texels
+    used = np.flatnonzero(taps.used_rows(lit, texels.held))
     row_of = texels.rows_for(used)
     values = taps.shade(
         np.ascontiguousarray(st, dtype=np.float64),
