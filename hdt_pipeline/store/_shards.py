@@ -191,7 +191,7 @@ def read_shard_rows(
     local : (k,) int64, conditions within the shard, in [0, SHARD_CONDITIONS)
     chunks : the inner chunk (conditions, th, tw, C)
     dtype : the store's dtype (little-endian on disk)
-    out : (m, H, W, C) float32, written at ``rows`` ((k,) int64 into its first axis)
+    out : (m, H, W, C) float32 (or float16), written at ``rows`` ((k,) int64 into its first axis)
     """
     kc, th, tw, _ = chunks
     h, w = out.shape[1:3]
