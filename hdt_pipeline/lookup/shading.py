@@ -24,6 +24,7 @@ import dataclasses
 import numpy as np
 
 from ..asset import Scene
+from ..halfbits import kernel_view, texel_dtype
 from ..raster import interpolate
 from ..store import Store, read_conditions
 from . import _kernels
@@ -63,13 +64,15 @@ def _falloff(light, pos: np.ndarray) -> np.ndarray:
 
 def _vertex_shading(scene: Scene, face, bary, channels: int) -> Shading:
     rad = _radiance(scene, channels)
-    pos = interpolate(scene.points, face, bary)
+    # the positions only for a light that falls off (a distant one's factor is 1)
+    near = any(light.kind != "distant" for light in scene.lights)
+    pos = interpolate(scene.points, face, bary) if near else None
     lights, scales = [], []
     for i, light in enumerate(scene.lights):
         d, up = _kernels.interpolate_directions(scene.light_dirs[i], face, bary)
         lit = (1.0 - interpolate(scene.light_below[i], face, bary)) * up
         lights.append(d)
-        scales.append((lit * _falloff(light, pos))[:, None] * rad[i])
+        scales.append((lit if pos is None else lit * _falloff(light, pos))[:, None] * rad[i])
     return Shading(
         st=interpolate(scene.st, face, bary),
         view=_kernels.interpolate_directions(scene.view_dirs, face, bary)[0],
@@ -112,6 +115,29 @@ def shading_inputs(scene: Scene, face: np.ndarray, bary: np.ndarray, mode: str, 
     return (_vertex_shading if mode == "vertex" else _pixel_shading)(scene, face, bary, channels)
 
 
+def kernels(interp: str, angles: str) -> tuple:
+    """The kernels a render's shading calls with interpolation ``interp`` and ``angles``
+    mode (for :func:`~hdt_pipeline.jit.load_cached`; a kernel left out loads at its
+    first call)."""
+    own = (
+        _kernels.interpolate_directions if angles == "vertex" else _kernels.above_horizon,
+        _kernels.share_directions,
+        _kernels.put_gained,
+    )
+    if interp == "cubic":
+        from . import _relative
+
+        return (
+            *own,
+            _kernels.ring_taps,
+            _relative.view_rings,
+            _relative.used_rows,
+            _relative.shade,
+        )
+    located = {"cubic-absolute": (_kernels.ring_taps,), "barycentric": (_kernels.locate,)}
+    return (*own, *located.get(interp, ()), _kernels.used_rows, _kernels.shade)
+
+
 def evaluate(
     store: Store,
     smap: np.ndarray,
@@ -126,6 +152,11 @@ def evaluate(
     return values, int(used.size)
 
 
+#: Spare rows a :class:`Texels` of a frame keeps when it grows, as a fraction of the rows it
+#: holds: a frame's later bands need a few conditions more, which then fit without a copy.
+SPARE_ROWS = 0.5
+
+
 class Texels:
     """The conditions read so far for one frame, gained and texel-major, kept across lookups.
 
@@ -138,23 +169,45 @@ class Texels:
     Parameters
     ----------
     store : the store the rows are read from
+    spare : when the rows outgrow :attr:`texels`, room for this fraction more is made
+        (never more than the store's conditions), so that later reads need no copy
     """
 
-    def __init__(self, store: Store) -> None:
+    def __init__(self, store: Store, spare: float = SPARE_ROWS) -> None:
         self.store = store
+        self.spare = spare
         self.rows = np.empty(0, np.int64)
         h, w, c = store.shape
-        #: (H, W, k, C) float32, the k rows in :attr:`rows` times their tap gains
+        #: (H, W, K, C) float32: slot ``i < rows.size`` holds row ``rows[i]`` times its tap
+        #: gain; the slots past them are spare (unset)
         self.texels = np.empty((h, w, 0, c), np.float32)
+
+    def _make_room(self, k: int) -> None:
+        """Make :attr:`texels` hold at least ``k`` slots, keeping the rows held."""
+        if k <= self.texels.shape[2]:
+            return
+        h, w, _, c = self.texels.shape
+        k = min(max(k, int(np.ceil(k * (1.0 + self.spare)))), self.store.n)
+        grown = np.empty((h, w, k, c), np.float32)
+        grown[:, :, : self.rows.size] = self.texels[:, :, : self.rows.size]
+        self.texels = grown
+
+    @property
+    def held(self) -> np.ndarray:
+        """(n,) bool: the store's rows held."""
+        mask = np.zeros(self.store.n, bool)
+        mask[self.rows] = True
+        return mask
 
     def rows_for(self, used: np.ndarray) -> np.ndarray:
         """Read the rows of ``used`` (ascending int64) not held yet; (n,) int64 row -> texel row."""
         missing = np.setdiff1d(used, self.rows, assume_unique=True)
         if missing.size:
+            held = self.rows.size
+            self._make_room(held + missing.size)
             gains = tap_gains(self.store.conditions[missing]).astype(np.float32)
-            raw = np.asarray(read_conditions(self.store, missing), np.float32)
-            raw = raw * gains[:, None, None, None]
-            self.texels = np.concatenate((self.texels, raw.transpose(1, 2, 0, 3)), axis=2)
+            raw = read_conditions(self.store, missing, texel_dtype(self.store.dtype))
+            _kernels.put_gained(self.texels, kernel_view(raw), gains, held)
             self.rows = np.concatenate((self.rows, missing))
         row_of = np.zeros(self.store.n, np.int64)
         row_of[self.rows] = np.arange(self.rows.size)
@@ -217,13 +270,16 @@ def evaluate_rows(
     scale : (m, L, C) per-light irradiance factor (0 skips the light there); the
         query light's cosine is applied here
     texels : the conditions already read for this frame (:class:`Texels`, extended
-        here); None reads those of this call only
+        here); None reads those of this call only. The lookup may skip taps whose rows
+        it holds already (:meth:`Texels.held`)
     start : (G + 1,) int64 groups of queries that may share their condition taps
         (the samples of a pixel, :func:`shared_directions`); None: every query alone
 
     Returns
     -------
-    values : (m, C) float32; used : (k,) int64 the condition rows read, ascending
+    values : (m, C) float32; used : (k,) int64 the condition rows used, ascending, but
+        for rows ``texels`` held already, which may be left out (a frame's union over its
+        calls is every row used)
     """
     m = st.shape[0]
     start = np.arange(m + 1, dtype=np.int64) if start is None else start
@@ -232,8 +288,8 @@ def evaluate_rows(
     # the exact cosine of each query light (its local z), the taps' own divided out
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)
     lit = scale if start.size == m + 1 else np.add.reduceat(np.abs(scale), start[:-1], axis=0)
-    used = np.flatnonzero(taps.used_rows(lit, store.n))
-    texels = Texels(store) if texels is None else texels
+    texels = Texels(store, spare=0.0) if texels is None else texels
+    used = np.flatnonzero(taps.used_rows(lit, texels.held))
     row_of = texels.rows_for(used)
     values = taps.shade(
         np.ascontiguousarray(st, dtype=np.float64),

@@ -25,7 +25,8 @@ Steps (each timed in the summary):
    already hold the cosine);
 7. box filter: a pixel is the mean of its N samples (background samples count
    as 0; alpha = the covered fraction);
-8. write the EXR (working space, tagged) and optionally the PNG (display/view).
+8. write the EXR (working space, tagged) and optionally the PNG (display/view),
+   whose display transform runs on each band as it is done (:mod:`.output`).
 
 Steps 3 to 6 are :mod:`hdt_pipeline.lookup.shading`, which the bake runs too.
 
@@ -37,24 +38,28 @@ the terminator fades over one triangle as per-vertex shading does.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numba
 import numpy as np
 
 from ..asset import Scene, contract, read_asset
+from ..asset.prefetch import opening
 from ..colour import canonical_colorspace
 from ..errors import StoreError
+from ..jit import load_cached
 from ..lookup.conditions import build_interpolation
-from ..lookup.shading import Texels, evaluate_rows, shading_inputs
+from ..lookup.shading import Texels, evaluate_rows, kernels, shading_inputs
 from ..params import as_dict
 from ..progress import ProgressFn, report
-from ..raster import project
+from ..raster import RENDER_KERNELS, project
 from ..store import Store, open_source
 from ..tiles import source_map
-from .output import write_outputs
+from .output import DisplayRows, write_outputs
 from .params import RenderParams
 
 
@@ -89,9 +94,12 @@ def render_scene(
     params: RenderParams,
     progress: ProgressFn | None = None,
     rows: int | None = None,
+    done: Callable[[np.ndarray, int, int], None] | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Render a scene already read, band by band of ``rows`` image rows (default
-    :func:`band_rows`); the image does not depend on the band size.
+    :func:`band_rows`); the image does not depend on the band size. ``done(image,
+    row0, row1)`` is called as each band's rows are final (the PNG's display
+    transform starts on them, :class:`.output.DisplayRows`).
 
     The samples of a pixel share its condition taps when their directions agree
     (:func:`hdt_pipeline.lookup.shading.shared_directions`); with one sample a pixel
@@ -143,7 +151,9 @@ def render_scene(
         face, bary, _ = screen.band(offsets, row0, row1)  # (N, R, W), (N, R, W, 3)
         n_pixels = (row1 - row0) * width
         faces = face.reshape(n_sub, n_pixels)
-        pix, sub = np.nonzero(faces.T >= 0)  # pixel-major, each pixel's offsets in order
+        # pixel-major, each pixel's offsets in order; at = the samples in the frames' layout
+        pix, sub = np.nonzero(np.ascontiguousarray(faces.T) >= 0)
+        at = sub * n_pixels + pix
         lap("raster", part)
         sums = np.zeros((n_pixels, 4), np.float64)
         if pix.size:
@@ -151,8 +161,8 @@ def render_scene(
             covered += first.size
             shading = shading_inputs(
                 scene,
-                faces[sub, pix],
-                bary.reshape(n_sub, n_pixels, 3)[sub, pix],
+                faces.reshape(-1)[at],
+                np.take(bary.reshape(-1, 3), at, axis=0),
                 params.angles,
                 channels,
             )
@@ -175,6 +185,8 @@ def render_scene(
             sums[pix[first], :3] += np.add.reduceat(rgb.astype(np.float64), first, axis=0)
             sums[pix[first], 3] += np.diff(np.append(first, pix.size))
         image[row0:row1] = (sums / n_sub).astype(np.float32).reshape(row1 - row0, width, 4)
+        if done is not None:
+            done(image, row0, row1)
         lap("compose", part)
     report(progress, 5, 5, "compose")
     stats = {
@@ -209,20 +221,36 @@ def render(
     InputError : a bad asset, store or parameter; nothing is written then.
     """
     start = time.perf_counter()
+    # while a stage opened ahead is parsed (a text asset), the kernels load from the cache
+    load_cached(
+        (*RENDER_KERNELS, *kernels(params.interp, params.angles)), lambda: opening(asset_path)
+    )
     scene = read_asset(asset_path, params.time, angles=params.angles == "vertex")
     store = open_source(scene.material.store)  # a store, or a .btf read in place
     colorspace = working_colorspace(scene, store)
-    image, stats = render_scene(scene, store, params, progress)
-    written = write_outputs(
-        image,
-        colorspace,
-        out_exr,
-        out_png,
-        store.attrs["colorspace"]["config"],
-        params.display,
-        params.view,
-        numba.get_num_threads(),
-    )
+    config = store.attrs["colorspace"]["config"]
+    workers = numba.get_num_threads()
+    with (
+        contextlib.nullcontext()
+        if out_png is None
+        else DisplayRows(
+            (params.height, params.width), colorspace, params.display, params.view, config, workers
+        )
+    ) as display:
+        image, stats = render_scene(
+            scene, store, params, progress, done=None if display is None else display.add
+        )
+        written = write_outputs(
+            image,
+            colorspace,
+            out_exr,
+            out_png,
+            config,
+            params.display,
+            params.view,
+            workers,
+            display,
+        )
     return {
         "asset": str(asset_path),
         "store": str(store.path),
