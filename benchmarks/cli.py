@@ -23,7 +23,9 @@ Synthesis scaling
     ``hdt synthesize`` (default sampled metrics) at 512, 1024, 2048 and 4096
     per method, tileable and not: wall time, synthesis and metrics time from
     the summary, peak RSS. Targets: synthesis time per megapixel at 4096
-    within 1.5 x of that at 512; peak RSS at 4096 <= 2 GB.
+    within 1.5 x of that at 512; peak RSS at 4096 <= 2 GB; the sampled metrics
+    at 512 at most 10 % of the synthesis they score (the command's own timings,
+    first kernel loads included in both).
 
 ``--quick`` (a slow test): 32 px captures, 64-128 px tiles, a 2,048-triangle
 render; no demo and no 16,129-image manifest; first runs only for ``--help``.
@@ -58,6 +60,8 @@ DEMO_WARM_TARGET_S = 20.0
 OVERHEAD_RATIO = 1.3
 OVERHEAD_S = 0.5
 PER_MP_RATIO = 1.5
+#: the default (sampled) metrics may cost at most this share of the synthesis they score
+METRICS_SHARE = 0.10
 RSS_LIMIT = 2 * 2**30
 POLL_S = 0.005
 REPO = Path(__file__).resolve().parent.parent
@@ -352,6 +356,7 @@ def scaling_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tupl
     store, warm, logs = workdir / "s.hdt", workdir / "numba-warm", workdir / "logs"
     rows, checks = [], {}
     cases = [(m, t) for m in METHODS for t in (False, True)]
+    share: dict[str, float] = {}  # sampled metrics / synthesis at the command table's tile
     for i, (method, tileable) in enumerate(cases):
         per_mp = {}
         for size in sz.scaling:
@@ -365,6 +370,10 @@ def scaling_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tupl
             t = r.summary["timings"]
             mp = size * size / 1e6
             per_mp[size] = t["synthesis_s"] / mp
+            if size == sz.tile:
+                share[f"{method}{' tileable' if tileable else ''}"] = (
+                    t["metrics_s"] / t["synthesis_s"]
+                )
             rows.append(
                 [
                     method,
@@ -383,6 +392,10 @@ def scaling_table(sz: Sizes, workdir: Path, progress: ProgressFn | None) -> tupl
             per_mp[hi] <= PER_MP_RATIO * per_mp[lo]
         )
         checks[f"{tag}: peak RSS at {hi} <= 2 GB"] = rows[-1][-1] * 2**20 <= RSS_LIMIT
+    for tag, ratio in share.items():
+        checks[f"{tag}: sampled metrics <= {METRICS_SHARE:.0%} of the synthesis at {sz.tile}"] = (
+            ratio <= METRICS_SHARE
+        )
     table = Table(
         title="cli: synthesis scaling (hdt synthesize, default sampled metrics, whole process)",
         columns=[

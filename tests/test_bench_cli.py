@@ -30,3 +30,5 @@ def test_quick_run_fills_both_tables(tmp_path):
         assert row[3] != "-" and row[4] > 1.0  # the process costs more than the stage in it
     assert len(scaling.rows) == len(cli.METHODS) * 2 * len(cli.QUICK.scaling)
     assert all(row[-1] > 0 for row in scaling.rows)  # a peak RSS was read
+    shares = [k for k in result.checks if "sampled metrics <=" in k]
+    assert len(shares) == len(cli.METHODS) * 2  # each method, tileable and not, at the tile
