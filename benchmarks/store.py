@@ -181,11 +181,10 @@ def _scattered_table(path: Path, n: int, rng: np.random.Generator) -> tuple[Tabl
         t_direct = _best(lambda idx=idx, dst=dst: read_direct(store, idx, chunks, dst))
         ratio = t_direct / t_zarr if k == n // 10 else ratio
         out.append([k, t_zarr, t_direct, t_direct / t_zarr])
-    table = Table(
-        title=f"Scattered conditions of {n}: through the shard index against zarr",
-        columns=["conditions", "zarr s", "shard index s", "ratio"],
-        rows=out,
-        note="store.read_conditions' readers on the integrity table's store (our layout), "
-        "sorted random conditions, every shard verified beforehand; best of 3",
+    title = f"Scattered conditions of {n}: through the shard index against zarr"
+    note = (
+        "store.read_conditions' readers on the integrity table's store (our layout), "
+        "sorted random conditions, every shard verified beforehand; best of 3"
     )
-    return table, ratio
+    columns = ["conditions", "zarr s", "shard index s", "ratio"]
+    return Table(title=title, columns=columns, rows=out, note=note), ratio
