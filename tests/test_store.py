@@ -251,3 +251,30 @@ def test_a_layout_the_shard_reader_does_not_know_goes_through_zarr(tmp_path):
         dtype="float16",  # zarr's default compressor
     )
     assert reader.direct_chunks(comp) is None
+    wide = zarr.create_array(  # shards wider than the image's tiles: another tile grid
+        tmp_path / "c.zarr",
+        shape=(256, 64, 64, 3),
+        shards=(128, 128, 128, 3),
+        chunks=(16, 64, 64, 3),
+        dtype="float16",
+        compressors=None,
+    )
+    assert reader.direct_chunks(wide) is None
+    split = zarr.create_array(  # inner chunks that split the channels
+        tmp_path / "d.zarr",
+        shape=(256, 64, 64, 3),
+        shards=(128, 64, 64, 3),
+        chunks=(16, 64, 64, 1),
+        dtype="float16",
+        compressors=None,
+    )
+    assert reader.direct_chunks(split) is None
+    ours = zarr.create_array(
+        tmp_path / "e.zarr",
+        shape=(256, 64, 64, 3),
+        shards=(128, 64, 64, 3),
+        chunks=(16, 64, 64, 3),
+        dtype="float16",
+        compressors=None,
+    )
+    assert reader.direct_chunks(ours) == (16, 64, 64, 3)

@@ -155,23 +155,30 @@ def read_through_zarr(arr: zarr.Array, idx: np.ndarray, per_chunk: int, out: np.
 
 def direct_chunks(arr: zarr.Array) -> tuple[int, ...] | None:
     """The inner chunk of ``texels`` when :func:`._shards.read_shard_rows` reads its
-    shards: one shard per ``SHARD_CONDITIONS`` conditions holding whole images,
-    uncompressed little-endian inner chunks, the index at the end; else None."""
+    shards: one shard per ``SHARD_CONDITIONS`` conditions holding whole images padded
+    to whole inner tiles (the tile grid the reader derives from the image size) and
+    every channel, uncompressed little-endian inner chunks, the index at the end; else
+    None."""
     meta = arr.metadata
     codecs = getattr(meta, "codecs", ())
     if len(codecs) != 1 or not isinstance(codecs[0], ShardingCodec):
         return None
     shard, shape = tuple(meta.chunk_grid.chunk_shape), tuple(arr.shape)
     sharding = codecs[0]
+    chunks = tuple(int(c) for c in sharding.chunk_shape)
+    padded = tuple(-(-n // c) * c for n, c in zip(shape[1:3], chunks[1:3], strict=True))
     if (
         shard[0] != SHARD_CONDITIONS
-        or any(s < n for s, n in zip(shard[1:], shape[1:], strict=True))
+        or SHARD_CONDITIONS % chunks[0]
+        or shard[1:3] != padded
+        or shard[3] != shape[3]
+        or chunks[3] != shape[3]
         or sharding.codecs != (BytesCodec(endian="little"),)
         or sharding.index_codecs != (BytesCodec(endian="little"), Crc32cCodec())
         or sharding.index_location != ShardingCodecIndexLocation.end
     ):
         return None
-    return tuple(int(c) for c in sharding.chunk_shape)
+    return chunks
 
 
 def read_block(store: Store, rows: slice, cols: slice) -> np.ndarray:
