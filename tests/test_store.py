@@ -234,47 +234,25 @@ def test_empty_chunks_and_an_empty_shard_read_as_zeros(tmp_path, rng):
     np.testing.assert_array_equal(np.asarray(st.texels()[idx.tolist()], np.float32), want)
 
 
-def test_a_layout_the_shard_reader_does_not_know_goes_through_zarr(tmp_path):
+@pytest.mark.parametrize(
+    ("shards", "chunks", "compressed", "found"),
+    [
+        (None, (128, 64, 64, 3), False, None),  # not sharded
+        ((128, 64, 64, 3), (16, 64, 64, 3), True, None),  # zarr's default compressor
+        ((128, 128, 128, 3), (16, 64, 64, 3), False, None),  # shards wider than the tiles
+        ((128, 64, 64, 3), (16, 64, 64, 1), False, None),  # chunks that split the channels
+        ((128, 64, 64, 3), (16, 64, 64, 3), False, (16, 64, 64, 3)),  # ours
+    ],
+)
+def test_a_layout_the_shard_reader_does_not_know_goes_through_zarr(
+    tmp_path, shards, chunks, compressed, found
+):
     arr = zarr.create_array(
         tmp_path / "a.zarr",
-        shape=(256, 8, 8, 3),
-        chunks=(128, 8, 8, 3),
-        shards=None,
-        dtype="float16",
-    )
-    assert reader.direct_chunks(arr) is None  # not sharded
-    comp = zarr.create_array(
-        tmp_path / "b.zarr",
-        shape=(256, 8, 8, 3),
-        shards=(128, 8, 8, 3),
-        chunks=(16, 8, 8, 3),
-        dtype="float16",  # zarr's default compressor
-    )
-    assert reader.direct_chunks(comp) is None
-    wide = zarr.create_array(  # shards wider than the image's tiles: another tile grid
-        tmp_path / "c.zarr",
         shape=(256, 64, 64, 3),
-        shards=(128, 128, 128, 3),
-        chunks=(16, 64, 64, 3),
+        shards=shards,
+        chunks=chunks,
         dtype="float16",
-        compressors=None,
+        **({} if compressed else {"compressors": None}),
     )
-    assert reader.direct_chunks(wide) is None
-    split = zarr.create_array(  # inner chunks that split the channels
-        tmp_path / "d.zarr",
-        shape=(256, 64, 64, 3),
-        shards=(128, 64, 64, 3),
-        chunks=(16, 64, 64, 1),
-        dtype="float16",
-        compressors=None,
-    )
-    assert reader.direct_chunks(split) is None
-    ours = zarr.create_array(
-        tmp_path / "e.zarr",
-        shape=(256, 64, 64, 3),
-        shards=(128, 64, 64, 3),
-        chunks=(16, 64, 64, 3),
-        dtype="float16",
-        compressors=None,
-    )
-    assert reader.direct_chunks(ours) == (16, 64, 64, 3)
+    assert reader.direct_chunks(arr) == found
