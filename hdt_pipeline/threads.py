@@ -17,11 +17,14 @@ limit reaches only the libraries loaded when it is entered, and a command loads
 numpy lazily, so ``hdt`` also sets ``OPENBLAS_NUM_THREADS=1`` before anything
 loads OpenBLAS (:func:`one_blas_thread_at_load`; its child processes, Dask
 workers included, inherit it). The kernels below take the limit too
-(:func:`on_one_blas_thread`), for callers of the Python API.
+(:func:`on_one_blas_thread`), for callers of the Python API; inside a command
+that holds it with every OpenBLAS loaded at one thread they need not
+(:func:`one_blas_thread_for_command`), and skip threadpoolctl's library scan.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import sys
@@ -32,6 +35,11 @@ from threadpoolctl import threadpool_limits
 
 P = ParamSpec("P")
 R = TypeVar("R")
+
+#: Set by :func:`one_blas_thread_at_load` when it did pin OpenBLAS before its load.
+_PINNED_AT_LOAD = False
+#: True while :func:`one_blas_thread_for_command` holds the limit.
+_COMMAND_HOLDS = False
 
 
 def one_blas_thread() -> threadpool_limits:
@@ -50,15 +58,39 @@ def one_blas_thread_at_load() -> None:
     set is replaced, since the thread count must not change the bytes. Does
     nothing once numpy is loaded: :func:`one_blas_thread` limits what is loaded.
     """
+    global _PINNED_AT_LOAD
     if "numpy" not in sys.modules:
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
+        _PINNED_AT_LOAD = True
+
+
+@contextlib.contextmanager
+def one_blas_thread_for_command():
+    """:func:`one_blas_thread` held by the main thread for a whole command.
+
+    Inside it, and when :func:`one_blas_thread_at_load` pinned OpenBLAS before it
+    loaded (so that a library loaded after the limit was entered runs one thread
+    too), :func:`on_one_blas_thread` calls its function directly: entering the
+    limit again would change nothing and costs threadpoolctl's scan of the
+    loaded libraries (about 1-2 ms a call).
+    """
+    global _COMMAND_HOLDS
+    with one_blas_thread():
+        _COMMAND_HOLDS = True
+        try:
+            yield
+        finally:
+            _COMMAND_HOLDS = False
 
 
 def on_one_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:
-    """Decorator: ``fn`` runs inside :func:`one_blas_thread` (about 2 ms a call)."""
+    """Decorator: ``fn`` runs inside :func:`one_blas_thread` (about 2 ms a call), unless
+    a command holds it already (:func:`one_blas_thread_for_command`)."""
 
     @functools.wraps(fn)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        if _COMMAND_HOLDS and _PINNED_AT_LOAD:
+            return fn(*args, **kwargs)
         with one_blas_thread():
             return fn(*args, **kwargs)
 

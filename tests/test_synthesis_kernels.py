@@ -256,8 +256,10 @@ def test_nearest_patch_matches_brute_force(rng):
     ex = rng.normal(size=(9, 10, 2)).astype(np.float32)
     queries = rng.normal(size=(4, 3, 3, 2)).astype(np.float32)
     queries[1] = ex[2:5, 4:7]  # an exact copy
-    start = np.array([[0, 0], [5, 5], [100, -3], [6, 7]], np.int64)
+    start = np.array([[0, 0], [5, 5], [100, -3], [6, 7]], np.int64)[:, None]
     got = K.nearest_patch_ssd(ex, queries, start)
+    several = np.stack([start[:, 0], [[2, 4], [0, 0], [2, 4], [3, 1]]], axis=1)
+    np.testing.assert_array_equal(K.nearest_patch_ssd(ex, queries, several), got)
     ref = [
         min(
             float(np.sum((q.astype(np.float64) - ex[y : y + 3, x : x + 3]) ** 2))

@@ -75,3 +75,49 @@ def test_a_worker_thread_cannot_lift_the_limit_the_main_thread_holds():
         t.join()
         assert seen == [{1}]
         assert _blas_threads() == {1}
+
+
+#: A command's limit (cli/main.py): kernels skip threadpoolctl only when OpenBLAS was
+#: pinned before it loaded; prints, per case, how often a kernel entered the limit
+#: and the BLAS thread counts it ran with.
+COMMAND = """
+import sys
+from hdt_pipeline import threads
+if sys.argv[1] == "pinned":
+    threads.one_blas_thread_at_load()
+import numpy as np
+from threadpoolctl import threadpool_info
+if sys.argv[1] == "late":
+    threads.one_blas_thread_at_load()
+entered = []
+limit = threads.one_blas_thread
+threads.one_blas_thread = lambda: entered.append(1) or limit()
+
+@threads.on_one_blas_thread
+def kernel():
+    return sorted({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
+
+with threads.one_blas_thread_for_command():
+    inside = kernel()
+outside = kernel()
+print(len(entered), inside, outside)
+"""
+
+
+def test_a_command_holding_the_limit_spares_its_kernels_the_scan():
+    outs = {}
+    for case in ("pinned", "late"):
+        proc = subprocess.run(
+            [sys.executable, "-c", COMMAND, case],
+            capture_output=True,
+            text=True,
+            env={k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"},
+            check=False,
+        )
+        assert proc.returncode == 0, proc.stderr
+        outs[case] = proc.stdout.split(" ", 1)
+    # pinned: the command's own limit plus the kernel's call outside it
+    assert outs["pinned"] == ["2", "[1] [1]\n"]
+    # numpy loaded before the pin: the kernel enters the limit inside the command too
+    assert outs["late"][0] == "3"
+    assert outs["late"][1].startswith("[1] ")

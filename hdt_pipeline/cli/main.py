@@ -28,7 +28,7 @@ from types import ModuleType
 
 from .. import __version__
 from ..errors import HdtError, NotImplementedStage
-from ..threads import one_blas_thread, one_blas_thread_at_load
+from ..threads import one_blas_thread_at_load, one_blas_thread_for_command
 from . import options
 from .context import Context
 
@@ -184,7 +184,7 @@ def _command(argv: list[str]) -> int:
             raise NotImplementedStage(f"hdt {args.command}: this stage is not implemented yet")
         # held by this (the main) thread for the whole command, so that no worker
         # thread's limit can lift it while another computes (hdt_pipeline/threads.py)
-        with one_blas_thread():
+        with one_blas_thread_for_command():
             summary = mod.run(args, ctx)
         _print_summary(summary or {}, args.json)
         return 0

@@ -666,15 +666,16 @@ def _patch_row_ssd(queries, i, r, c, exemplar, y, x):
 def nearest_patch_ssd(exemplar, queries, start):
     """Exact nearest exemplar patch of each query patch (sum of squared differences).
 
-    The search starts from the guess ``start`` (e.g. where the source map says
-    the patch came from) and abandons a position as soon as its partial sum
-    reaches the best so far, so coherent patches cost almost nothing.
+    The search first tries the guesses ``start`` (e.g. where the source map says
+    the patch's corners came from) and abandons a position as soon as its partial
+    sum reaches the best so far, so coherent patches cost almost nothing and a
+    patch across a seam is bounded early by the copy on either side of it.
 
     Parameters
     ----------
     exemplar : (H, W, D) float32
     queries : (n, P, P, D) float32
-    start : (n, 2) int64, a first position to try per query (clipped into range)
+    start : (n, S, 2) int64, positions to try first per query (clipped into range)
 
     Returns
     -------
@@ -684,19 +685,18 @@ def nearest_patch_ssd(exemplar, queries, start):
     n, p = queries.shape[0], queries.shape[1]
     ny = h - p + 1
     nx = w - p + 1
+    guesses = start.shape[1]
     out = np.empty(n, np.float64)
     for i in prange(n):
         q = np.int64(i)  # one callee signature (a prange index is uint64 in the body)
-        sy = min(max(start[i, 0], 0), ny - 1)
-        sx = min(max(start[i, 1], 0), nx - 1)
         best = np.inf
-        for t in range(ny * nx + 1):
-            if t == 0:
-                y = sy
-                x = sx
+        for t in range(ny * nx + guesses):
+            if t < guesses:
+                y = min(max(start[i, t, 0], 0), ny - 1)
+                x = min(max(start[i, t, 1], 0), nx - 1)
             else:
-                y = (t - 1) // nx
-                x = (t - 1) % nx
+                y = (t - guesses) // nx
+                x = (t - guesses) % nx
             acc = 0.0
             for r in range(p):
                 for c in range(p):

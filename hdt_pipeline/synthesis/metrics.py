@@ -172,11 +172,20 @@ def _nearest_patch_value(
     smap, where given, names each search's starting patch.
     """
     p = COHERENCE_PATCH
-    start = np.zeros((corners.shape[0], 2), np.int64)
+    start = np.zeros((corners.shape[0], 1, 2), np.int64)
     if smap is not None:
-        start = smap[corners[:, 0], corners[:, 1]].astype(np.int64)
+        start = _patch_sources(smap, corners)
     ssd = nearest_patch_ssd(proj_ex, np.ascontiguousarray(queries), start)
     return float(np.mean(ssd)) / (p * p * 2.0 * _energy(proj_ex))
+
+
+def _patch_sources(smap: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Where the source map says each patch's four corner texels came from, as the
+    patch's own top-left corner: (m, 4, 2) int64 (the search's first guesses)."""
+    last = COHERENCE_PATCH - 1
+    offs = np.array([[0, 0], [0, last], [last, 0], [last, last]], np.int64)
+    at = corners[:, None, :] + offs[None]
+    return smap[at[..., 0], at[..., 1]].astype(np.int64) - offs[None]
 
 
 def projected_coherence(proj_ex: np.ndarray, smap: np.ndarray, samples: int) -> float:
