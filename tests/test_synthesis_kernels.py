@@ -10,6 +10,7 @@ import pytest
 from numba import njit
 
 from hdt_pipeline.synthesis import _kernels as K
+from hdt_pipeline.synthesis.metrics import block_means, patch_means
 from hdt_pipeline.synthesis.mincut import cut_mask
 from hdt_pipeline.synthesis.overlap import OverlapSearch
 
@@ -257,9 +258,13 @@ def test_nearest_patch_matches_brute_force(rng):
     queries = rng.normal(size=(4, 3, 3, 2)).astype(np.float32)
     queries[1] = ex[2:5, 4:7]  # an exact copy
     start = np.array([[0, 0], [5, 5], [100, -3], [6, 7]], np.int64)[:, None]
-    got = K.nearest_patch_ssd(ex, queries, start)
+    means = block_means(ex, queries)
+    got = K.nearest_patch_ssd(ex, queries, start, *means)
+    # more guesses, and no mean bound (all means 0: nothing skipped), give the same bits
     several = np.stack([start[:, 0], [[2, 4], [0, 0], [2, 4], [3, 1]]], axis=1)
-    np.testing.assert_array_equal(K.nearest_patch_ssd(ex, queries, several), got)
+    np.testing.assert_array_equal(K.nearest_patch_ssd(ex, queries, several, *means), got)
+    unbounded = np.zeros_like(means[0]), np.zeros_like(means[1])
+    np.testing.assert_array_equal(K.nearest_patch_ssd(ex, queries, start, *unbounded), got)
     ref = [
         min(
             float(np.sum((q.astype(np.float64) - ex[y : y + 3, x : x + 3]) ** 2))
@@ -270,6 +275,14 @@ def test_nearest_patch_matches_brute_force(rng):
     ]
     np.testing.assert_allclose(got, ref, rtol=1e-5)
     assert got[1] == 0.0
+
+
+def test_patch_means_are_box_means(rng):
+    vals = rng.normal(size=(7, 9, 2)).astype(np.float32)
+    got = patch_means(vals, 3)
+    assert got.shape == (5, 7, 2)
+    np.testing.assert_allclose(got[4, 2], vals[4:7, 2:5].astype(np.float64).mean(axis=(0, 1)))
+    np.testing.assert_allclose(got[0, 6], vals[0:3, 6:9].astype(np.float64).mean(axis=(0, 1)))
 
 
 def test_combine_spectra_matches_loops(rng):

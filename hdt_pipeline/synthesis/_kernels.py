@@ -652,6 +652,12 @@ def coherent_labels(smap, wrap):
     return labels
 
 
+#: Relative margin by which :func:`nearest_patch_ssd`'s mean bound must exceed the best
+#: SSD before a position is skipped: far above float32 rounding of the SSD, so a skipped
+#: position could never have become the best.
+MEAN_BOUND_MARGIN = 1e-4
+
+
 @njit(cache=True, fastmath={"reassoc", "contract"})
 def _patch_row_ssd(queries, i, r, c, exemplar, y, x):
     """``||queries[i, r, c] - exemplar[y, x]||^2`` (float32, summed in any order)."""
@@ -663,19 +669,27 @@ def _patch_row_ssd(queries, i, r, c, exemplar, y, x):
 
 
 @njit(cache=True, parallel=True)
-def nearest_patch_ssd(exemplar, queries, start):
+def nearest_patch_ssd(exemplar, queries, start, ex_means, q_means):
     """Exact nearest exemplar patch of each query patch (sum of squared differences).
 
     The search first tries the guesses ``start`` (e.g. where the source map says
-    the patch's corners came from) and abandons a position as soon as its partial
-    sum reaches the best so far, so coherent patches cost almost nothing and a
-    patch across a seam is bounded early by the copy on either side of it.
+    the patch's corners came from), skips a position whose quarter means alone
+    prove it no nearer than the best so far (over each of four disjoint blocks of
+    side ``P // 2`` in the patch, at offsets 0 and ``P // 2``,
+    ``SSD >= (P // 2)^2 |mean_q - mean_e|^2``; with a margin
+    of :data:`MEAN_BOUND_MARGIN` for rounding, so the result is the full scan's),
+    and abandons a position as soon as its partial sum reaches the best: coherent
+    patches cost almost nothing and a patch across a seam is bounded early by the
+    copy on either side of it.
 
     Parameters
     ----------
     exemplar : (H, W, D) float32
     queries : (n, P, P, D) float32
     start : (n, S, 2) int64, positions to try first per query (clipped into range)
+    ex_means : (H - P // 2 + 1, W - P // 2 + 1, D) float64, the mean of every
+        block of side ``P // 2`` of the exemplar (:func:`~.metrics.patch_means`)
+    q_means : (n, 2, 2, D) float64, the means of each query's four blocks
 
     Returns
     -------
@@ -685,7 +699,10 @@ def nearest_patch_ssd(exemplar, queries, start):
     n, p = queries.shape[0], queries.shape[1]
     ny = h - p + 1
     nx = w - p + 1
+    nd = exemplar.shape[2]
+    half = p // 2
     guesses = start.shape[1]
+    bound_scale = half * half * (1.0 - MEAN_BOUND_MARGIN)
     out = np.empty(n, np.float64)
     for i in prange(n):
         q = np.int64(i)  # one callee signature (a prange index is uint64 in the body)
@@ -697,6 +714,14 @@ def nearest_patch_ssd(exemplar, queries, start):
             else:
                 y = (t - guesses) // nx
                 x = (t - guesses) % nx
+                gap = 0.0
+                for a in range(2):
+                    for b in range(2):
+                        for d in range(nd):
+                            diff = q_means[i, a, b, d] - ex_means[y + a * half, x + b * half, d]
+                            gap += diff * diff
+                if gap * bound_scale >= best:
+                    continue
             acc = 0.0
             for r in range(p):
                 for c in range(p):

@@ -175,8 +175,35 @@ def _nearest_patch_value(
     start = np.zeros((corners.shape[0], 1, 2), np.int64)
     if smap is not None:
         start = _patch_sources(smap, corners)
-    ssd = nearest_patch_ssd(proj_ex, np.ascontiguousarray(queries), start)
+    queries = np.ascontiguousarray(queries)
+    ssd = nearest_patch_ssd(proj_ex, queries, start, *block_means(proj_ex, queries))
     return float(np.mean(ssd)) / (p * p * 2.0 * _energy(proj_ex))
+
+
+def block_means(exemplar: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The block means :func:`~._kernels.nearest_patch_ssd` bounds its search with.
+
+    exemplar : (H, W, D) float32; queries : (n, P, P, D) float32. Returns the mean of
+    every exemplar block of side ``P // 2`` (:func:`patch_means`) and (n, 2, 2, D)
+    float64 the means of each query's four blocks at offsets 0 and ``P // 2``.
+    """
+    half = queries.shape[1] // 2
+    q = queries.astype(np.float64)
+    q_means = np.empty((q.shape[0], 2, 2, q.shape[-1]))
+    for a in range(2):
+        for b in range(2):
+            block = q[:, a * half : (a + 1) * half, b * half : (b + 1) * half]
+            q_means[:, a, b] = block.mean(axis=(1, 2))
+    return patch_means(exemplar, half), q_means
+
+
+def patch_means(vals: np.ndarray, p: int) -> np.ndarray:
+    """Mean of every p x p patch of ``vals`` (H, W, D): (H - p + 1, W - p + 1, D) float64
+    (box sums from one summed-area table)."""
+    sat = np.zeros((vals.shape[0] + 1, vals.shape[1] + 1, vals.shape[2]))
+    np.cumsum(np.cumsum(vals, axis=0, dtype=np.float64), axis=1, out=sat[1:, 1:])
+    box = sat[p:, p:] - sat[:-p, p:] - sat[p:, :-p] + sat[:-p, :-p]
+    return box / (p * p)
 
 
 def _patch_sources(smap: np.ndarray, corners: np.ndarray) -> np.ndarray:
