@@ -310,7 +310,7 @@ def test_writer_round_trip(tmp_path, rng, scalar, tol):
     perm = rng.permutation(src.shape[0])  # source order is not the file's view-major order
     out = write_btf(tmp_path / "x.btf", src[perm], cond[perm], components=4, scalar=scalar)
     assert out["components"] == [4, 4, 4] and max(out["rel_error"]) < 1e-5
-    assert out["passes"] == 2
+    assert out["passes"] == 4  # one power iteration by default
     with BtfReader(tmp_path / "x.btf") as btf:
         assert btf.header.cosine_flag and btf.header.signature == "!DFMF08FCR"
         back = btf.read_conditions(range(btf.header.n_conditions))
@@ -335,6 +335,24 @@ def test_writer_error_matches_file_and_decreases_in_k(tmp_path, towel):
         errors.append(measured)
     errors = np.array(errors)
     assert np.all(np.diff(errors, axis=0) < 0), errors
+
+
+def test_writer_default_reaches_the_optimal_rank_k_error(tmp_path, towel):
+    """Eckart-Young: no rank-K factorization of a channel beats its truncated SVD. The
+    writer's default (one power iteration) reaches it to 1e-4 on the towel at K = 8;
+    the plain sketch (none), whose truncation sits at its own rank's edge, is not."""
+    cond, src = towel
+    a = src.reshape(src.shape[0], -1, src.shape[-1]).astype(np.float64)
+    optimal = []
+    for c in range(a.shape[-1]):
+        s = np.linalg.svd(a[:, :, c], compute_uv=False)
+        optimal.append(np.sqrt((s[8:] ** 2).sum() / (s**2).sum()))
+    default = write_btf(tmp_path / "d.btf", src, cond, components=8, scalar="float")
+    plain = write_btf(
+        tmp_path / "p.btf", src, cond, components=8, scalar="float", power_iterations=0
+    )
+    np.testing.assert_allclose(default["rel_error"], optimal, rtol=1e-4)
+    assert min(np.array(plain["rel_error"]) / optimal) > 1.05  # 1.07-1.16 measured
 
 
 def test_writer_max_error_picks_least_k(tmp_path, towel):
@@ -447,7 +465,7 @@ def test_fmf_writer_round_trip(tmp_path, rng, dynamic_range):
         dynamic_range=dynamic_range,
     )
     assert out["layout"] == "fmf" and out["components"] == [4, 4, 4]
-    assert max(out["rel_error"]) < 1e-5 and out["passes"] == 3
+    assert max(out["rel_error"]) < 1e-5 and out["passes"] == 5
     with BtfReader(tmp_path / "f.btf") as btf:
         h = btf.header
         assert (h.layout, h.signature, h.cosine_flag) == ("FMF", "!FMF12FCER", True)

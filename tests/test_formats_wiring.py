@@ -205,6 +205,11 @@ def test_export_btf_max_error_and_bad_options(tmp_path, capsys, towel_store):
             "--color-model",
         ),
         (["--condition", "0", "--dynamic-range", "log"], "--dynamic-range"),
+        (["--condition", "0", "--power-iterations", "2"], "--power-iterations"),
+        (
+            ["--format", "btf", "--components", "2", "--power-iterations", "-1"],
+            "--power-iterations",
+        ),
     ]:
         out = tmp_path / "bad"
         out.mkdir(exist_ok=True)

@@ -82,6 +82,7 @@ def export_btf(
         layout=params.layout,
         dynamic_range=params.dynamic_range,
         xml=colorspace_xml(colorspace),
+        power_iterations=params.power_iterations,
         progress=progress,
     )
     h, w, c = store.shape

@@ -18,6 +18,9 @@ COLOR_MODELS = ("rgb", "logluv")
 LAYOUTS = ("dfmf", "fmf")
 #: Dynamic ranges of a factorized ``.btf``: the values, or FMF1's log(x + 1e-5).
 DYNAMIC_RANGES = ("linear", "log")
+#: Power iterations of the factorization by default: one reaches the optimal rank-K error
+#: (Eckart-Young) to three digits on the leather and towel (BENCHMARKS.md, formats).
+POWER_ITERATIONS = 1
 
 
 @parameters
@@ -54,6 +57,15 @@ class ExportParams:
     )
     max_components: int = param(
         64, "btf: most components per channel with --max-error", lo=1, hi=4096, integer=True
+    )
+    power_iterations: int = param(
+        POWER_ITERATIONS,
+        "btf: power iterations of the randomized SVD, two more passes over the store each "
+        "(0 halves the passes; its factors miss the optimal rank-K error by up to 1.5x "
+        "at K near 64)",
+        lo=0,
+        hi=8,
+        integer=True,
     )
     scalar: str = param("half", "btf: scalar type of the factors", choices=SCALARS)
     color_model: str = param(
@@ -125,6 +137,8 @@ class ExportParams:
             raise ParameterError(
                 "layout" if self.layout is not None else "dynamic_range", "only for --format btf"
             )
+        if self.power_iterations != POWER_ITERATIONS:
+            raise ParameterError("power_iterations", "only for --format btf")
         if c is None:
             raise ParameterError("condition", "--format image needs a condition")
         if isinstance(c, int) and not isinstance(c, bool):

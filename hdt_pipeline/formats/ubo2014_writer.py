@@ -415,7 +415,7 @@ def write_btf(
     channel_names: tuple[str, ...] | None = None,
     xml: str = "",
     oversample: int = 10,
-    power_iterations: int = 0,
+    power_iterations: int = 1,
     seed: int = 0,
     memory_bytes: int = 64 << 20,
     progress: factorize.Progress | None = None,
