@@ -17,6 +17,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test,bench,compute]'
+	# the bytecode a wheel install compiles (an editable install leaves it to the first
+	# import, which writes nothing under PYTHONDONTWRITEBYTECODE): every command reads it
+	$(BIN)/python -m compileall -q hdt_pipeline benchmarks
 	touch $(STAMP)
 
 venv: $(STAMP)
