@@ -29,6 +29,11 @@
    keeps (refined by exchanges; one ranking for every m, checked against one real
    ``analyze`` run); and the float16 store itself (its error against the float32
    renders, on a sample of conditions). Goal: ratio >= 200:1 at relative RMSE <= 3 %.
+   Beside the sketch's errors, the floor: the exact singular values
+   (:mod:`benchmarks.rank_floor`, ARPACK) give by Eckart-Young the least error any
+   rank-K factorization of each matrix has (DFMF per channel, FMF1; so any file of
+   those layouts in linear values); at the largest K (and per-channel split) whose
+   written file keeps ratio >= 200:1, it says whether any such file can meet the goal.
 4. **A UBO2014-sized file**: 22,801 conditions (ubo151) x 400 x 400, K = 32, half,
    written from random factors directly (:func:`~hdt_pipeline.formats.
    ubo2014_writer.write_factors`, 35 MB): one condition read (target <= 50 ms, the
@@ -40,6 +45,7 @@
 
 from __future__ import annotations
 
+import bisect
 import os
 import shutil
 import time
@@ -67,8 +73,8 @@ from hdt_pipeline.formats.ubo2014_writer import (
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.store import open_store, read_conditions
 
-from . import BenchResult, Table
-from .memory import measure
+from . import BenchResult, Table, rank_floor
+from .memory import measure, peak_rss_self
 
 MB = 1024 * 1024
 #: read throughput: plain time / ours must be at least this
@@ -297,7 +303,8 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
 
     Row: K, file MB, ratio, rgb SVD error, rgb file error (measured K only), logluv
     file error, FMF ratio, FMF SVD error, FMF file error (measured K only), kept m,
-    subsampling error of the ranking's top m, of ``hdt analyze --keep m``'s set.
+    subsampling error of the ranking's top m, of ``hdt analyze --keep m``'s set, the
+    exact rank-K floor of rgb (DFMF) and of FMF (:mod:`benchmarks.rank_floor`).
     """
     from hdt_pipeline.analysis.reconstruction import reconstruction_error
 
@@ -330,21 +337,27 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
     )
     # FMF: one factorization of the (conditions x channels) x texels matrix
     sk_fmf = factorize.sketch(fmf_rows(read, c), n * c, p, 1, max(KS) + OVERSAMPLE, block=block * c)
+    # the floor: the exact top singular values of every channel and of the FMF matrix
+    t0 = time.perf_counter()
+    spec = rank_floor.spectrum(read, n, p, c, max(KS), block=block)
+    t_floor, rss_floor = time.perf_counter() - t0, peak_rss_self()
 
-    def write_k(sketch, k: int, layout: str) -> tuple[Path, int]:
-        """The rank-k file of ``sketch`` in the working folder: (path, bytes)."""
-        path = workdir / f"{material}-{layout}-k{k}.btf"
+    def write_k(sketch, k: int | tuple[int, ...], layout: str) -> tuple[Path, int]:
+        """The rank-k file of ``sketch`` (per channel k for dfmf) in the working folder:
+        (path, bytes)."""
+        ks = k if isinstance(k, tuple) else (k,) * c
+        path = workdir / f"{material}-{layout}-k{'-'.join(map(str, ks))}.btf"
         if layout == "fmf":
             size = write_fmf_factors(
                 path, truncated_fmf_factors(sketch, k, file_row, c), **geometry
             )
         else:
             size = write_factors(
-                path, truncated_factors(sketch, (k,) * c, file_row), color_model=layout, **geometry
+                path, truncated_factors(sketch, ks, file_row), color_model=layout, **geometry
             )
         return path, size
 
-    def measured(sketch, k: int, layout: str, decode: bool = True) -> tuple[float | None, int]:
+    def measured(sketch, k, layout: str, decode: bool = True) -> tuple[float | None, int]:
         """The rank-k file's decoded error (if ``decode``) and bytes; the file is removed."""
         path, size = write_k(sketch, k, layout)
         err = _file_error(path, st, file_row) if decode else None
@@ -377,9 +390,17 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
                 m,
                 reconstruction_error(st, ranking[:m])["rel_rmse"],
                 reconstruction_error(st, refined[m])["rel_rmse"],
+                spec.floor((k,) * c),
+                spec.fmf_floor(k),
             ]
         )
         path.unlink()
+    at_goal = _floor_at_goal(
+        spec,
+        lambda k, layout: (
+            f16_bytes / measured(sk_fmf if layout == "fmf" else sk, k, layout, False)[1]
+        ),
+    )
     f16_err = _float16_error(st, material, px)
     checks = {
         f"{material} rate/error goal: ratio >= {GOAL_RATIO:g}:1 at relative RMSE <= "
@@ -390,12 +411,58 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
             _rgb_error(r) < r[5] for r in rows
         ),
         f"{material}: the subsampling sets are hdt analyze --keep m's": same_as_analyze,
+        f"{material}: the exact rank-K floor (Eckart-Young) at ratio >= {GOAL_RATIO:g}:1 is <= "
+        f"{GOAL_ERROR:.0%} (some linear DFMF or FMF1 file could meet the goal)": min(
+            f for _, _, f in at_goal.values()
+        )
+        <= GOAL_ERROR,
     }
     shutil.rmtree(store_path)
     f16_row = ["float16 zarr (the store)", f16_bytes / MB, 1.0, f16_err, f16_err, f16_err]
-    rows.append([*f16_row, 1.0, f16_err, f16_err, n, 0.0, 0.0])
-    info = {"checks": checks, "sketch_s": t_sketch, "n": n, "px": px, "grid": grid_name}
+    rows.append([*f16_row, 1.0, f16_err, f16_err, n, 0.0, 0.0, None, None])
+    info = {
+        "checks": checks,
+        "sketch_s": t_sketch,
+        "n": n,
+        "px": px,
+        "grid": grid_name,
+        "floor_s": t_floor,
+        "floor_gb": 8 * c * n * p / 1e9,
+        "floor_rss_gb": rss_floor / 1e9,
+        "at_goal": at_goal,
+    }
     return rows, info
+
+
+def _floor_at_goal(spec: rank_floor.Spectrum, ratio) -> dict[str, tuple]:
+    """The least error a file of ratio >= :data:`GOAL_RATIO` can have, per layout.
+
+    ``ratio(k, layout)``: the written file's ratio, ``k`` an int (every channel;
+    ``layout`` "rgb" or "fmf") or a per-channel tuple ("rgb"). Returns per
+    "dfmf" (one K), "dfmf split" (per channel K of the largest sum, the split
+    :meth:`~benchmarks.rank_floor.Spectrum.best_split`) and "fmf": (K, the file's
+    ratio, its floor); K = 0 with ratio None and floor 1 (nothing kept) when no K up
+    to the spectrum's size makes the ratio.
+    """
+    c, top = spec.s.shape
+
+    def largest(ok, hi: int) -> int:
+        """The largest k in 1..hi with ``ok(k)`` (true up to some k, false after), or 0."""
+        return bisect.bisect_left(range(1, hi + 1), True, key=lambda k: not ok(k))
+
+    k_rgb = largest(lambda k: ratio(k, "rgb") >= GOAL_RATIO, top)
+    total = largest(lambda t: ratio(spec.best_split(t), "rgb") >= GOAL_RATIO, c * top)
+    k_fmf = largest(lambda k: ratio(k, "fmf") >= GOAL_RATIO, top)
+    split = spec.best_split(total)
+    found = {
+        "dfmf": (k_rgb, "rgb", spec.floor((k_rgb,) * c)),
+        "dfmf split": (split, "rgb", spec.floor(split)),
+        "fmf": (k_fmf, "fmf", spec.fmf_floor(k_fmf)),
+    }
+    return {
+        name: (k, ratio(k, layout) if np.any(k) else None, floor)
+        for name, (k, layout, floor) in found.items()
+    }
 
 
 def _svd_error(sk: factorize.Sketch, k: int) -> float:
@@ -494,6 +561,8 @@ def _rate_panel(ax, material: str, rows: list, what: str) -> None:
     ax.plot(
         [r[6] for r in rows], [r[7] for r in rows], "^-", label="factorized .btf, fmf (one for RGB)"
     )
+    ax.plot(ratio, [r[12] for r in rows], "-", color="k", lw=0.8, label="rgb floor (exact SVD)")
+    ax.plot([r[6] for r in rows], [r[13] for r in rows], "--", color="k", lw=0.8, label="fmf floor")
     ax.plot(ratio, [r[10] for r in rows], "s:", label="subsampling: ranking's top m, same bytes")
     ax.plot(ratio, [r[11] for r in rows], "s--", label="subsampling: analyze --keep m, same bytes")
     ax.plot([1.0], [f16_err], "D", label="float16 store (vs float32)")
@@ -648,6 +717,8 @@ def _rate_table(material: str, rows: list, info: dict) -> Table:
             "subsampling: kept",
             "subsampling rel RMSE (ranking's top m)",
             "subsampling rel RMSE (analyze --keep m)",
+            "rel RMSE rgb floor (exact SVD, Eckart-Young)",
+            "rel RMSE fmf floor (exact SVD, Eckart-Young)",
         ],
         rows=rows,
         note=f"one sketch of rank {max(KS)} + {OVERSAMPLE} ({info['sketch_s']:.1f} s, two "
@@ -663,5 +734,26 @@ def _rate_table(material: str, rows: list, info: dict) -> Table:
         "condition's, the others interpolated as the analysis does): the greedy ranking's "
         "top m as it is, and the set `hdt analyze --keep m --method greedy` keeps (that top "
         "m refined by exchanges, the default 4 sweeps). float16 row: the store against the "
-        f"float32 renders (every 16th condition); load average {_load()}.",
+        f"float32 renders (every 16th condition); load average {_load()}. " + _floor_note(info),
+    )
+
+
+def _floor_note(info: dict) -> str:
+    """The rate table's note on the floor columns and the least error at the goal's ratio."""
+    g = info["at_goal"]
+    at = "; ".join(
+        f"{name} K = {k if isinstance(k, int) else '/'.join(map(str, k))}"
+        + (f" ({r:.0f}:1): {f:.2%}" if r is not None else ": none")
+        for name, (k, r, f) in g.items()
+    )
+    return (
+        "floor: the exact top singular values (benchmarks/rank_floor.py: ARPACK on the "
+        f"texel Gram as an operator, {info['floor_s']:.0f} s, the matrices held in float64, "
+        f"{info['floor_gb']:.1f} GB; process peak RSS after it {info['floor_rss_gb']:.1f} GB) "
+        "give by Eckart-Young the least error of any rank-K factorization of the DFMF "
+        "channels / the FMF matrix, so of any file of those layouts in linear values "
+        "(rgb, fmf; not logluv or the log dynamic range, decoded non-linearly); the "
+        "sketch's error is at or above it. The least error such a file of ratio >= "
+        f"{GOAL_RATIO:g}:1 can have (the largest K whose written file keeps that ratio; "
+        f"'dfmf split': per-channel K of the largest sum): {at}."
     )

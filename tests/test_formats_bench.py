@@ -42,9 +42,12 @@ def test_quick_formats_benchmark(tmp_path, hdt):
             # conditions; the blend is right (convex, exact on a Lambertian BTF:
             # tests/test_analysis_reconstruction.py), see analysis/reconstruction.py
             assert material == "leather" or r[10] < 1
+            # the exact floors (Eckart-Young): at or below the sketch's errors
+            assert 0 < r[12] <= r[3] * (1 + 1e-9) and 0 < r[13] <= r[7] * (1 + 1e-9)
+        assert rate["rows"][-1][12:] == [None, None]
     assert all(passed for name, passed in result["checks"].items() if "analyze --keep m's" in name)
     (row,) = ubo["rows"]
     assert row[4] > 0 and 0 < row[6] <= row[5] * 4 and row[9] > 50  # ms, CPU ms, peak MB
-    assert len(result["checks"]) == 14
+    assert len(result["checks"]) == 16
     (plot,) = result["plots"]
     assert read_info(plot).width > 300
