@@ -38,6 +38,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..progress import ProgressFn, report
 from ._kernels import paste_patch, read_window, window_error
+from ._remedy_kernels import shared_area
 from .mincut import cut_mask
 from .overlap import OverlapSearch
 from .remedy import remedied
@@ -123,21 +124,34 @@ def reuse_penalty(sources: np.ndarray, shape: tuple[int, int], patch: int) -> np
     (ny, nx) float64 >= 0: for each candidate, the sum over the nearby patches
     of the area its ``patch x patch`` window shares with theirs, in patch areas
     (1 = the same window once). The shared area is the product of the 1D
-    overlaps, so the sum is a product of per-axis overlap tables (``einsum``'s
-    own loops, not BLAS, so that the sum's order and bits do not depend on the
-    thread count).
+    overlaps, so the sum is a product of per-axis overlap tables
+    (:func:`_overlap_products`). For a patch side that is a power of two every
+    term is a multiple of ``1 / patch^2`` held exactly in float64, and so is their
+    sum in any order: the shared texels are then summed as integers
+    (:func:`~._remedy_kernels.shared_area`, only where windows overlap) and scaled,
+    the same bits.
     """
+    if patch & (patch - 1) == 0:
+        src = np.ascontiguousarray(sources, dtype=np.int64)
+        return shared_area(src, shape[0], shape[1], patch) / float(patch * patch)
+    return _overlap_products(sources, shape, patch)
+
+
+def _overlap_products(sources: np.ndarray, shape: tuple[int, int], patch: int) -> np.ndarray:
+    """:func:`reuse_penalty` as a sum of products of per-axis overlap tables (``einsum``'s
+    own loops, not BLAS, so that the sum's order and bits do not depend on the thread count)."""
     p = float(patch)
     rows = np.maximum(p - np.abs(np.arange(shape[0])[:, None] - sources[None, :, 0]), 0.0) / p
     cols = np.maximum(p - np.abs(np.arange(shape[1])[:, None] - sources[None, :, 1]), 0.0) / p
     return np.einsum("in,jn->ij", rows, cols)
 
 
-def _nearby(placed: list, y: int, x: int, reach: float, canvas: tuple[int, int], wrap: bool):
-    """The exemplar positions of the placed patches whose window centre is within ``reach``."""
-    if not placed:
-        return np.zeros((0, 2), np.int64)
-    arr = np.asarray(placed, np.int64)
+def _nearby(arr: np.ndarray, y: int, x: int, reach: float, canvas: tuple[int, int], wrap: bool):
+    """The exemplar positions of the placed patches whose window centre is within ``reach``.
+
+    ``arr`` (n, 4) int64 holds each placed patch's window (row, col) on the canvas and
+    its exemplar source; returns (m, 2) int64.
+    """
     dy = np.abs(arr[:, 0] - y)
     dx = np.abs(arr[:, 1] - x)
     if wrap:
@@ -216,8 +230,10 @@ def _place(
     over = np.zeros((hc, wc), np.float32)
     search = OverlapSearch(feats, p)
     reach = REUSE_REACH * max(feats.shape[:2])
-    placed: list[tuple[int, int, int, int]] = []  # window (row, col) on the canvas, source
     n_rows = rows_l.starts.size
+    # window (row, col) on the canvas and source of each placed patch, in placing order
+    placed = np.zeros((n_rows * max(c.starts.size for c in row_cols), 4), np.int64)
+    n_placed = 0
     for i, y0 in enumerate(rows_l.starts):
         cols_l = row_cols[i % len(row_cols)]
         for j, x0 in enumerate(cols_l.starts):
@@ -225,7 +241,7 @@ def _place(
             if known.any():
                 cost = search.errors(old, known)
                 if params.reuse > 0:
-                    near = _nearby(placed, y0, x0, reach, (hc, wc), wrap)
+                    near = _nearby(placed[:n_placed], y0, x0, reach, (hc, wc), wrap)
                     # two unrelated texels are 2 apart (unit-energy features)
                     unrelated = 2.0 * float(known.sum())
                     cost = cost + params.reuse * unrelated * reuse_penalty(near, cost.shape, p)
@@ -234,7 +250,8 @@ def _place(
                 qy, qx = divmod(int(pool[rng.integers(pool.size)]), search.nx)
             else:
                 qy, qx = int(rng.integers(search.ny)), int(rng.integers(search.nx))
-            placed.append((int(y0), int(x0), qy, qx))
+            placed[n_placed] = (y0, x0, qy, qx)
+            n_placed += 1
             diff = window_error(old, known, feats, qy, qx)
             widths = (rows_l.before[i], cols_l.before[j], rows_l.after[i], cols_l.after[j])
             take = cut_mask(diff, widths) | ~known

@@ -35,6 +35,7 @@ import dataclasses
 import numpy as np
 
 from ..threads import on_one_blas_thread
+from ._remedy_kernels import copy_blocks, nearest_apart_rows
 from .features import pca_basis
 
 #: A copy block's side as a fraction of the exemplar's smaller side.
@@ -103,24 +104,10 @@ def copy_texels(smap: np.ndarray, side: int, wrap: bool) -> np.ndarray:
 
     Returns
     -------
-    (Ho, Wo) bool; outside a toroidal tile, blocks that would cross the border are not copies.
+    (Ho, Wo) bool; outside a toroidal tile, blocks that would cross the border are not
+    copies (:func:`~._remedy_kernels.copy_blocks`).
     """
-    from scipy import ndimage  # here: only the remedy of a non-lattice exemplar measures copies
-
-    ho, wo = smap.shape[:2]
-    offset = smap.astype(np.int64) - np.indices((ho, wo)).transpose(1, 2, 0)
-    mode = "wrap" if wrap else "nearest"
-    same = np.ones((ho, wo), bool)
-    for c in range(2):
-        lo = ndimage.minimum_filter(offset[..., c], size=side, mode=mode)
-        hi = ndimage.maximum_filter(offset[..., c], size=side, mode=mode)
-        same &= lo == hi
-    if not wrap:
-        a, b = side // 2, side - 1 - side // 2
-        inside = np.zeros_like(same)
-        inside[a : ho - b, a : wo - b] = True
-        same &= inside
-    return same
+    return copy_blocks(np.ascontiguousarray(smap, dtype=np.int32), side, wrap)
 
 
 @on_one_blas_thread
@@ -187,20 +174,17 @@ def _on_stride(c: np.ndarray, stride: int) -> np.ndarray:
 def _nearest_apart(vec: np.ndarray, ys: np.ndarray, xs: np.ndarray, side: int) -> np.ndarray:
     """Per row of ``vec``, the squared distance to the nearest row whose block does not overlap.
 
-    Exact, by blocks of rows (the distance matrix of a block at a time); inf
-    where every other block overlaps.
+    Exact, by blocks of rows (the descriptors' products of a block at a time, the
+    masked minimum in :func:`~._remedy_kernels.nearest_apart_rows`); inf where every
+    other block overlaps.
     """
     v = vec.astype(np.float64)
     sq = np.sum(v * v, axis=1)
+    ys, xs = ys.astype(np.int64), xs.astype(np.int64)
     out = np.empty(v.shape[0])
     for lo in range(0, v.shape[0], ROW_BLOCK):
         hi = min(lo + ROW_BLOCK, v.shape[0])
-        d = sq[lo:hi, None] + sq[None, :] - 2.0 * (v[lo:hi] @ v.T)
-        overlap = (np.abs(ys[lo:hi, None] - ys[None, :]) < side) & (
-            np.abs(xs[lo:hi, None] - xs[None, :]) < side
-        )
-        d[overlap] = np.inf
-        out[lo:hi] = np.maximum(d.min(axis=1), 0.0)
+        out[lo:hi] = nearest_apart_rows(v[lo:hi] @ v.T, sq, ys, xs, lo, side)
     return out
 
 

@@ -1,0 +1,148 @@
+"""Numeric kernels of the repetition remedy (numba, compiled once and cached on disk).
+
+The reuse cost of the remedied placements (:func:`~.quilt.reuse_penalty`), and the
+copies and the look-alike search of the repetition measure
+(:func:`~.repetition.copy_texels`, :func:`~.repetition.distinctive_blocks`). Each
+gives exactly what the numpy / scipy code it replaced gave: the first sums integers,
+the second compares integers, the third repeats numpy's arithmetic element by element
+(no fastmath) on the same BLAS products. Loops that run in parallel (``prange``) write
+only their own outputs. The former code is the reference in
+``tests/test_synthesis_remedy_kernels.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..jit import njit, prange
+
+
+@njit(cache=True)
+def shared_area(sources, ny, nx, patch):
+    """Texels each candidate window shares with the windows of ``sources``, summed.
+
+    Parameters
+    ----------
+    sources : (n, 2) int64, the exemplar positions (top-left) of the placed windows
+    ny, nx : the candidate positions along rows / columns
+    patch : the window side
+
+    Returns
+    -------
+    (ny, nx) int64: ``sum_n max(patch - |y - sy_n|, 0) * max(patch - |x - sx_n|, 0)``.
+    Each term is a separable tent, the double running sum along each axis of nine
+    impulses (``(1, -2, 1)`` at ``s - patch + 1, s + 1, s + patch + 1`` per axis): the
+    impulses of every source are laid first, then the four running sums (integers,
+    exact) over a canvas ``patch`` wider on each side.
+    """
+    hy, hx = ny + 2 * patch + 1, nx + 2 * patch + 1
+    acc = np.zeros((hy, hx), np.int64)
+    weight = (1, -2, 1)
+    for n in range(sources.shape[0]):
+        for a in range(3):
+            y = sources[n, 0] + patch + 1 + (a - 1) * patch
+            for b in range(3):
+                x = sources[n, 1] + patch + 1 + (b - 1) * patch
+                acc[y, x] += weight[a] * weight[b]
+    for y in range(hy):  # twice along the rows
+        slope = 0
+        value = 0
+        for x in range(hx):
+            slope += acc[y, x]
+            value += slope
+            acc[y, x] = value
+    slope_row = np.zeros(hx, np.int64)
+    value_row = np.zeros(hx, np.int64)
+    for y in range(hy):  # twice along the columns
+        for x in range(hx):
+            slope_row[x] += acc[y, x]
+            value_row[x] += slope_row[x]
+            acc[y, x] = value_row[x]
+    return acc[patch : patch + ny, patch : patch + nx].copy()
+
+
+@njit(cache=True, parallel=True)
+def nearest_apart_rows(gram, sq, ys, xs, lo, side):
+    """Per row of a block of the descriptor distance matrix, the nearest non-overlapping one.
+
+    Parameters
+    ----------
+    gram : (m, n) float64, the products ``v[lo:lo + m] @ v.T`` of the descriptors
+    sq : (n,) float64, the descriptors' squared norms
+    ys, xs : (n,) int64, the blocks' centres
+    lo : the first row of the block
+    side : the block side: two blocks overlap when both centres are closer than it
+
+    Returns
+    -------
+    (m,) float64: ``max(min_j (sq[i] + sq[j]) - 2 gram[i - lo, j], 0)`` over the ``j``
+    whose block does not overlap row ``i``'s; inf where every block overlaps.
+    """
+    m, n = gram.shape
+    out = np.empty(m, np.float64)
+    for r in prange(m):
+        i = lo + r
+        best = np.inf
+        for j in range(n):
+            if abs(ys[i] - ys[j]) < side and abs(xs[i] - xs[j]) < side:
+                continue
+            d = (sq[i] + sq[j]) - 2.0 * gram[r, j]
+            if d < best:
+                best = d
+        out[r] = max(best, 0.0)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _offset(smap, y, x, c):
+    """The source map's displacement at (y, x), channel ``c`` (row or column)."""
+    return np.int64(smap[y, x, c]) - (y if c == 0 else x)
+
+
+@njit(cache=True, parallel=True)
+def copy_blocks(smap, side, wrap):
+    """Texels whose ``side x side`` block (centred) has one displacement ``smap - (y, x)``.
+
+    Parameters
+    ----------
+    smap : (Ho, Wo, 2) int32 source map
+    side : block side; the block of texel ``(y, x)`` spans ``y - side // 2`` to
+        ``y - side // 2 + side - 1`` (and the same along the row)
+    wrap : blocks wrap around the tile; otherwise those crossing its border are False
+
+    Returns
+    -------
+    (Ho, Wo) bool. A run of equal displacements is followed along each row (the
+    windows of ``side`` in one run), then, at each window's centre column, down the
+    columns (``side`` rows of such windows with one displacement).
+    """
+    ho, wo = smap.shape[0], smap.shape[1]
+    a = side // 2
+    across = np.zeros((ho, wo), np.bool_)  # the row's window centred there is one run
+    for y in prange(ho):
+        run = 0
+        for t in range(wo + side - 1 if wrap else wo):
+            x, before = t % wo, (t - 1) % wo
+            same = t > 0
+            for c in range(2):
+                same = same and _offset(smap, y, x, c) == _offset(smap, y, before, c)
+            run = run + 1 if same else 1
+            start = t - side + 1
+            if 0 <= start < wo:
+                across[y, (start + a) % wo] = run >= side
+    out = np.zeros((ho, wo), np.bool_)
+    for x in prange(wo):
+        run = 0
+        for t in range(ho + side - 1 if wrap else ho):
+            y, before = t % ho, (t - 1) % ho
+            if not across[y, x]:
+                run = 0
+            else:
+                same = run > 0
+                for c in range(2):
+                    same = same and _offset(smap, y, x, c) == _offset(smap, before, x, c)
+                run = run + 1 if same else 1
+            start = t - side + 1
+            if 0 <= start < ho:
+                out[(start + a) % ho, x] = run >= side
+    return out
