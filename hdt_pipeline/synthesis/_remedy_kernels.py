@@ -5,16 +5,17 @@ copies and the look-alike search of the repetition measure
 (:func:`~.repetition.copy_texels`, :func:`~.repetition.distinctive_blocks`). Each
 gives exactly what the numpy / scipy code it replaced gave: the first sums integers,
 the second compares integers, the third repeats numpy's arithmetic element by element
-(no fastmath) on the same BLAS products. Loops that run in parallel (``prange``) write
-only their own outputs. The former code is the reference in
-``tests/test_synthesis_remedy_kernels.py``.
+(no fastmath) on the same BLAS products. They run on one thread: each takes a few
+milliseconds, and on a loaded machine a second thread costs more waiting than it saves
+(``prange`` made them 4-6x slower at a load average of 5 on 2 cores). The former code
+is the reference in ``tests/test_synthesis_remedy_kernels.py``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..jit import njit, prange
+from ..jit import njit
 
 
 @njit(cache=True)
@@ -61,7 +62,7 @@ def shared_area(sources, ny, nx, patch):
     return acc[patch : patch + ny, patch : patch + nx].copy()
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def nearest_apart_rows(gram, sq, ys, xs, lo, side):
     """Per row of a block of the descriptor distance matrix, the nearest non-overlapping one.
 
@@ -80,7 +81,7 @@ def nearest_apart_rows(gram, sq, ys, xs, lo, side):
     """
     m, n = gram.shape
     out = np.empty(m, np.float64)
-    for r in prange(m):
+    for r in range(m):
         i = lo + r
         best = np.inf
         for j in range(n):
@@ -93,13 +94,7 @@ def nearest_apart_rows(gram, sq, ys, xs, lo, side):
     return out
 
 
-@njit(cache=True, inline="always")
-def _offset(smap, y, x, c):
-    """The source map's displacement at (y, x), channel ``c`` (row or column)."""
-    return np.int64(smap[y, x, c]) - (y if c == 0 else x)
-
-
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def copy_blocks(smap, side, wrap):
     """Texels whose ``side x side`` block (centred) has one displacement ``smap - (y, x)``.
 
@@ -118,31 +113,34 @@ def copy_blocks(smap, side, wrap):
     """
     ho, wo = smap.shape[0], smap.shape[1]
     a = side // 2
+    dy = np.empty((ho, wo), np.int64)
+    dx = np.empty((ho, wo), np.int64)
+    for y in range(ho):
+        for x in range(wo):
+            dy[y, x] = smap[y, x, 0] - y
+            dx[y, x] = smap[y, x, 1] - x
     across = np.zeros((ho, wo), np.bool_)  # the row's window centred there is one run
-    for y in prange(ho):
+    for y in range(ho):
         run = 0
         for t in range(wo + side - 1 if wrap else wo):
             x, before = t % wo, (t - 1) % wo
-            same = t > 0
-            for c in range(2):
-                same = same and _offset(smap, y, x, c) == _offset(smap, y, before, c)
+            same = t > 0 and dy[y, x] == dy[y, before] and dx[y, x] == dx[y, before]
             run = run + 1 if same else 1
             start = t - side + 1
             if 0 <= start < wo:
                 across[y, (start + a) % wo] = run >= side
     out = np.zeros((ho, wo), np.bool_)
-    for x in prange(wo):
-        run = 0
-        for t in range(ho + side - 1 if wrap else ho):
-            y, before = t % ho, (t - 1) % ho
+    run = np.zeros(wo, np.int64)  # per column, rows of one-run windows with one displacement
+    for t in range(ho + side - 1 if wrap else ho):
+        y, before = t % ho, (t - 1) % ho
+        start = t - side + 1
+        for x in range(wo):
             if not across[y, x]:
-                run = 0
+                run[x] = 0
+            elif run[x] > 0 and dy[y, x] == dy[before, x] and dx[y, x] == dx[before, x]:
+                run[x] += 1
             else:
-                same = run > 0
-                for c in range(2):
-                    same = same and _offset(smap, y, x, c) == _offset(smap, before, x, c)
-                run = run + 1 if same else 1
-            start = t - side + 1
+                run[x] = 1
             if 0 <= start < ho:
-                out[(start + a) % ho, x] = run >= side
+                out[(start + a) % ho, x] = run[x] >= side
     return out

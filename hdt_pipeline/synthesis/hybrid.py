@@ -70,8 +70,11 @@ def hybrid(
             return
         if not kcoh:
             kcoh.append(k_coherence(feats, p.k, p.radius))
+        # a pass after the first skips the texels nothing near changed since their last
+        # visit (``dirty``): they would choose again what they hold
+        dirty = np.ones(smap.shape[:2], np.bool_)
         for it in range(p.passes):
-            refine_pixels(smap, feats, kcoh[0], marked, p.radius, p.tileable, False)
+            refine_pixels(smap, feats, kcoh[0], marked, p.radius, p.tileable, False, 0.0, dirty)
             report(progress, it + 1, p.passes, "re-synthesizing overlaps")
 
     smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)
