@@ -15,7 +15,8 @@
    means the larger peak is within 25 % (and 32 MB) of the smaller.
 3. **Rate against error** on the towel and the leather (paper127 at 128 px:
    16,129 x 128 x 128 each):
-   one randomized SVD sketch (rank 64 + 10, two passes) gives every K's factorization
+   one randomized SVD sketch (rank 64 + 10, one power iteration as `hdt export`: four
+   passes) gives every K's factorization
    (the truncation is an orthogonal projection, so its error is exact from the
    singular values); each K is written as a half ``.btf`` and its bytes give the
    ratio against the float16 store; the file's own error is also measured by
@@ -58,6 +59,7 @@ from hdt_pipeline import grids, images
 from hdt_pipeline.capture import capture_store
 from hdt_pipeline.capture.render import render_conditions
 from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
+from hdt_pipeline.export.params import POWER_ITERATIONS
 from hdt_pipeline.formats import factorize
 from hdt_pipeline.formats.bonn_zip import BonnZip, member_name
 from hdt_pipeline.formats.color_models import encode_logluv
@@ -329,14 +331,23 @@ def _rate_error(workdir: Path, sizes: dict, material: str) -> tuple[list, dict]:
         return read_conditions(st, np.arange(a, b))
 
     t0 = time.perf_counter()
-    sk = factorize.sketch(read, n, p, c, max(KS) + OVERSAMPLE, block=block)
+    q = POWER_ITERATIONS  # as `hdt export` factorizes
+    sk = factorize.sketch(read, n, p, c, max(KS) + OVERSAMPLE, power_iterations=q, block=block)
     t_sketch = time.perf_counter() - t0
     # colour model 11: the same sketch on the encoded channels, every K decoded from its file
     sk_log = factorize.sketch(
-        lambda a, b: encode_logluv(read(a, b)), n, p, c, max(KS) + OVERSAMPLE, block=block
+        lambda a, b: encode_logluv(read(a, b)),
+        n,
+        p,
+        c,
+        max(KS) + OVERSAMPLE,
+        power_iterations=q,
+        block=block,
     )
     # FMF: one factorization of the (conditions x channels) x texels matrix
-    sk_fmf = factorize.sketch(fmf_rows(read, c), n * c, p, 1, max(KS) + OVERSAMPLE, block=block * c)
+    sk_fmf = factorize.sketch(
+        fmf_rows(read, c), n * c, p, 1, max(KS) + OVERSAMPLE, power_iterations=q, block=block * c
+    )
     # the floor: the exact top singular values of every channel and of the FMF matrix
     t0 = time.perf_counter()
     spec = rank_floor.spectrum(read, n, p, c, max(KS), block=block)
