@@ -732,8 +732,9 @@ def _rate_table(material: str, rows: list, info: dict) -> Table:
             "rel RMSE fmf floor (exact SVD, Eckart-Young)",
         ],
         rows=rows,
-        note=f"one sketch of rank {max(KS)} + {OVERSAMPLE} ({info['sketch_s']:.1f} s, two "
-        "passes) gives every K; rel RMSE = sqrt(sum (x - x_K)^2 / sum x^2) over every "
+        note=f"one sketch of rank {max(KS)} + {OVERSAMPLE} ({info['sketch_s']:.1f} s, "
+        f"{2 + 2 * POWER_ITERATIONS} passes: {POWER_ITERATIONS} power iteration as `hdt export`) "
+        "gives every K; rel RMSE = sqrt(sum (x - x_K)^2 / sum x^2) over every "
         "texel, channel and condition, against the float16 store. 'file decoded': the half "
         ".btf read back and compared on every condition. rgb: DFMF, UBO2014 colour model 0 "
         "(each linear channel factorized); logluv: colour model 11 (log luminance, chroma / "
