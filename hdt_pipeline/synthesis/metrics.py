@@ -169,7 +169,7 @@ def _nearest_patch_value(
     """Mean nearest-patch SSD of projected query patches, normalised (metric (a)).
 
     proj_ex : (H, W, k) float32 projected exemplar; queries : (m, P, P, k) float32;
-    smap, where given, names each search's starting patch.
+    smap, where given, names where each patch's corners came from (the search's first guesses).
     """
     p = COHERENCE_PATCH
     start = np.zeros((corners.shape[0], 1, 2), np.int64)
