@@ -18,8 +18,9 @@ numpy lazily, so ``hdt`` also sets ``OPENBLAS_NUM_THREADS=1`` before anything
 loads OpenBLAS (:func:`one_blas_thread_at_load`; its child processes, Dask
 workers included, inherit it). The kernels below take the limit too
 (:func:`on_one_blas_thread`), for callers of the Python API; inside a command
-that holds it with every OpenBLAS loaded at one thread they need not
-(:func:`one_blas_thread_for_command`), and skip threadpoolctl's library scan.
+that holds it with every OpenBLAS loaded at one thread, :func:`one_blas_thread`
+changes nothing and skips threadpoolctl's library scan
+(:func:`one_blas_thread_for_command`).
 """
 
 from __future__ import annotations
@@ -42,12 +43,17 @@ _PINNED_AT_LOAD = False
 _COMMAND_HOLDS = False
 
 
-def one_blas_thread() -> threadpool_limits:
+def one_blas_thread() -> contextlib.AbstractContextManager:
     """A context in which BLAS / LAPACK use one thread (the old count restored after).
 
     Every BLAS library loaded when it is entered is limited (numpy's and
-    scipy's OpenBLAS are two).
+    scipy's OpenBLAS are two). Inside :func:`one_blas_thread_for_command`, with
+    OpenBLAS pinned before it loaded, it does nothing: the command's limit
+    already holds, and entering it again costs threadpoolctl's scan of the loaded
+    libraries (about 1-2 ms).
     """
+    if _COMMAND_HOLDS and _PINNED_AT_LOAD:
+        return contextlib.nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
 
 
@@ -68,11 +74,9 @@ def one_blas_thread_at_load() -> None:
 def one_blas_thread_for_command():
     """:func:`one_blas_thread` held by the main thread for a whole command.
 
-    Inside it, and when :func:`one_blas_thread_at_load` pinned OpenBLAS before it
+    Inside it, when :func:`one_blas_thread_at_load` pinned OpenBLAS before it
     loaded (so that a library loaded after the limit was entered runs one thread
-    too), :func:`on_one_blas_thread` calls its function directly: entering the
-    limit again would change nothing and costs threadpoolctl's scan of the
-    loaded libraries (about 1-2 ms a call).
+    too), every further :func:`one_blas_thread` is a no-op.
     """
     global _COMMAND_HOLDS
     with one_blas_thread():
@@ -84,13 +88,11 @@ def one_blas_thread_for_command():
 
 
 def on_one_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:
-    """Decorator: ``fn`` runs inside :func:`one_blas_thread` (about 2 ms a call), unless
-    a command holds it already (:func:`one_blas_thread_for_command`)."""
+    """Decorator: ``fn`` runs inside :func:`one_blas_thread` (about 2 ms a call, nothing
+    inside a command that holds it)."""
 
     @functools.wraps(fn)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
-        if _COMMAND_HOLDS and _PINNED_AT_LOAD:
-            return fn(*args, **kwargs)
         with one_blas_thread():
             return fn(*args, **kwargs)
 

@@ -78,8 +78,8 @@ def test_a_worker_thread_cannot_lift_the_limit_the_main_thread_holds():
 
 
 #: A command's limit (cli/main.py): kernels skip threadpoolctl only when OpenBLAS was
-#: pinned before it loaded; prints, per case, how often a kernel entered the limit
-#: and the BLAS thread counts it ran with.
+#: pinned before it loaded; prints, per case, how often threadpoolctl's limit was
+#: entered and the BLAS thread counts the kernel ran with.
 COMMAND = """
 import sys
 from hdt_pipeline import threads
@@ -90,8 +90,8 @@ from threadpoolctl import threadpool_info
 if sys.argv[1] == "late":
     threads.one_blas_thread_at_load()
 entered = []
-limit = threads.one_blas_thread
-threads.one_blas_thread = lambda: entered.append(1) or limit()
+limit = threads.threadpool_limits
+threads.threadpool_limits = lambda **kw: entered.append(1) or limit(**kw)
 
 @threads.on_one_blas_thread
 def kernel():
