@@ -13,6 +13,7 @@ from hdt_pipeline.grids import grid, to_vector
 from hdt_pipeline.lookup import shading
 from hdt_pipeline.lookup.conditions import build_interpolation
 from hdt_pipeline.render import RenderParams, render_scene
+from hdt_pipeline.render.render import pixel_blocks
 
 
 def unit(x):
@@ -38,6 +39,37 @@ def test_close_directions_share_far_ones_split_and_singletons_stay_bit_exact(rng
     # every sample alone: returned as given
     alone = shading.shared_directions(view, light, np.arange(10))
     assert alone[1] is view and alone[2] is light
+
+
+def test_a_block_shares_as_one_or_each_of_its_pixels_is_tried_alone(rng):
+    base = unit(np.array([0.2, 0.1, 0.9]))
+    near = unit(base + np.radians(0.1) * rng.standard_normal((12, 3)))
+    view = near.copy()
+    view[8] = unit(base + np.array([0.1, 0.0, 0.0]))  # about 6 deg off: pixel 2 splits
+    light = view[:, None, ::-1].copy()
+    start = np.arange(0, 13, 4)  # three pixels of 4 samples
+    # one block of all three: it cannot share, pixels 0 and 1 still do, pixel 2 splits
+    bounds, g_view, _ = shading.shared_directions(view, light, start, np.array([0, 3]))
+    np.testing.assert_array_equal(bounds, [0, 4, 8, 9, 10, 11, 12])
+    np.testing.assert_allclose(g_view[1], unit(near[4:8].sum(axis=0)), atol=1e-15)
+    # a block of the first two pixels shares as one group, at the mean of their 8 samples
+    bounds, g_view, g_light = shading.shared_directions(view, light, start, np.array([0, 2, 3]))
+    np.testing.assert_array_equal(bounds, [0, 8, 9, 10, 11, 12])
+    np.testing.assert_allclose(g_view[0], unit(near[:8].sum(axis=0)), atol=1e-15)
+    np.testing.assert_allclose(g_light[0, 0], unit(near[:8, ::-1].sum(axis=0)), atol=1e-15)
+    # blocks of one pixel each: the pixels' own rule
+    alone = shading.shared_directions(view, light, start, np.arange(4))
+    for got, want in zip(alone, shading.shared_directions(view, light, start), strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_pixel_blocks_visit_each_pixel_once_block_by_block():
+    order, block = pixel_blocks(3, 5, 2)  # a cut last row and column
+    assert sorted(order.tolist()) == list(range(15))
+    np.testing.assert_array_equal(order[:4], [0, 1, 5, 6])  # the first 2 x 2 block
+    np.testing.assert_array_equal(order[8:10], [4, 9])  # the cut column's block
+    assert np.all(np.diff(block[order]) >= 0)
+    np.testing.assert_array_equal(block.reshape(3, 5)[2], [3, 3, 4, 4, 5])
 
 
 @pytest.mark.parametrize("interp", ["cubic", "barycentric"])
@@ -84,3 +116,35 @@ def test_sharing_moves_the_render_far_less_than_the_filtering_it_serves(minified
     rms = lambda x: float(np.sqrt(np.mean(x[..., :3] ** 2)))  # noqa: E731
     assert rms(shared - exact) < 1e-3 * rms(exact)
     assert rms(shared - exact) < 1e-2 * rms(exact - one)
+
+
+def test_blocks_of_pixels_share_where_their_directions_agree(minified, monkeypatch):  # noqa: F811
+    """At 4x the size the pixels are about 0.4 deg apart: 2 x 2 blocks share one set of
+    taps, the image stays within the pixels' own bound of the exact one, and one sample
+    a pixel is still every sample alone."""
+    scene, store = minified
+    size = 4 * SIZE
+    groups = []
+    real = shading.shared_directions
+
+    def counted(view, light, start, blocks=None):
+        out = real(view, light, start, blocks)
+        groups.append((start.size - 1, out[0].size - 1))
+        return out
+
+    monkeypatch.setattr(shading, "shared_directions", counted)
+    shared, stats = render_scene(scene, store, RenderParams(size, size, samples=4))
+    pixels = sum(g for g, _ in groups)
+    sets = sum(s for _, s in groups)
+    assert pixels == stats["pixels_covered"] and sets < 0.5 * pixels  # blocks shared
+    groups.clear()
+    one, _ = render_scene(scene, store, RenderParams(size, size, samples=1))
+    assert sum(s for _, s in groups) == np.count_nonzero(one[..., 3])  # each sample alone
+    monkeypatch.setattr(shading, "SHARE_ANGLE", 0.0)
+    exact, _ = render_scene(scene, store, RenderParams(size, size, samples=4))
+    assert render_scene(scene, store, RenderParams(size, size, samples=1))[0].tobytes() == (
+        one.tobytes()
+    )
+    rms = lambda x: float(np.sqrt(np.mean(x[..., :3] ** 2)))  # noqa: E731
+    np.testing.assert_array_equal(shared[..., 3], exact[..., 3])
+    assert 0 < rms(shared - exact) < 1e-3 * rms(exact)

@@ -683,13 +683,46 @@ def _all_near(vectors, s0, s1, mean, cos_limit):
 
 
 @njit(cache=True)
-def share_directions(view, lights, start, cos_limit):
+def _share(view, lights, s0, s1, mean, cos_limit):
+    """Whether samples ``s0:s1`` (two or more) share their directions: the means of their
+    view and of each light's into ``mean`` (L + 1, 3), every one within ``cos_limit``."""
+    if s1 - s0 < 2 or not _mean_direction(view, s0, s1, mean[0]):
+        return False
+    if not _all_near(view, s0, s1, mean[0], cos_limit):
+        return False
+    for li in range(lights.shape[0]):
+        if not _mean_direction(lights[li], s0, s1, mean[li + 1]):
+            return False
+        if not _all_near(lights[li], s0, s1, mean[li + 1], cos_limit):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _put_group(view, lights, s0, s1, share, mean, bounds, g_view, g_lights, n):
+    """Write samples ``s0:s1`` as one group at ``mean`` (``share``) or as groups of one
+    sample each, from group ``n`` on; returns the next group's index."""
+    for s in range(s0, s0 + 1 if share else s1):
+        bounds[n] = s
+        for c in range(3):
+            g_view[n, c] = mean[0, c] if share else view[s, c]
+            for li in range(lights.shape[0]):
+                g_lights[li, n, c] = mean[li + 1, c] if share else lights[li, s, c]
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def share_directions(view, lights, start, blocks, cos_limit):
     """The directions the samples of each group share (:func:`..shading.shared_directions`).
 
     Parameters
     ----------
     view : (m, 3) float64 unit vectors; lights : (L, m, 3) float64 unit vectors, a light a slab
-    start : (G + 1,) int64 ascending group bounds; cos_limit : float
+    start : (G + 1,) int64 ascending group bounds
+    blocks : (B + 1,) int64 ascending bounds of blocks of groups (``blocks[-1] == G``): a
+        block's samples share when they all may, else each of its groups is tried alone
+    cos_limit : float
 
     Returns
     -------
@@ -701,19 +734,15 @@ def share_directions(view, lights, start, cos_limit):
     g_lights = np.empty((n_lights, m, 3))
     mean = np.empty((n_lights + 1, 3))
     n = 0
-    for g in range(start.shape[0] - 1):
-        s0, s1 = start[g], start[g + 1]
-        share = s1 - s0 > 1 and _mean_direction(view, s0, s1, mean[0])
-        share = share and _all_near(view, s0, s1, mean[0], cos_limit)
-        for li in range(n_lights):
-            share = share and _mean_direction(lights[li], s0, s1, mean[li + 1])
-            share = share and _all_near(lights[li], s0, s1, mean[li + 1], cos_limit)
-        for s in range(s0, s0 + 1 if share else s1):
-            bounds[n] = s
-            for c in range(3):
-                g_view[n, c] = mean[0, c] if share else view[s, c]
-                for li in range(n_lights):
-                    g_lights[li, n, c] = mean[li + 1, c] if share else lights[li, s, c]
-            n += 1
+    for b in range(blocks.shape[0] - 1):
+        g0, g1 = blocks[b], blocks[b + 1]
+        s0, s1 = start[g0], start[g1]
+        if g1 - g0 > 1 and _share(view, lights, s0, s1, mean, cos_limit):
+            n = _put_group(view, lights, s0, s1, True, mean, bounds, g_view, g_lights, n)
+            continue
+        for g in range(g0, g1):
+            s0, s1 = start[g], start[g + 1]
+            share = _share(view, lights, s0, s1, mean, cos_limit)
+            n = _put_group(view, lights, s0, s1, share, mean, bounds, g_view, g_lights, n)
     bounds[n] = m
     return bounds[: n + 1].copy(), g_view[:n].copy(), g_lights[:, :n].copy()

@@ -214,36 +214,44 @@ class Texels:
         return row_of
 
 
-#: The samples of one pixel share its angular taps when each of their view and light
-#: directions is within this angle (radians) of the pixel's mean direction.
+#: The samples of one pixel, or of a block of pixels, share their angular taps when each
+#: of their view and light directions is within this angle (radians) of their mean direction.
 SHARE_ANGLE = float(np.radians(0.5))
 
 
 def shared_directions(
-    view: np.ndarray, light: np.ndarray, start: np.ndarray
+    view: np.ndarray, light: np.ndarray, start: np.ndarray, blocks: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The directions the samples of each group share (one pixel's samples, say).
 
     A group of several samples takes the normalised mean of their view directions
     and of each light's, if every sample's direction is within :data:`SHARE_ANGLE`
     of it; otherwise each of its samples is a group of its own. A group of one
-    sample keeps that sample's directions as they are (bit for bit).
+    sample keeps that sample's directions as they are (bit for bit). ``blocks``
+    gathers groups (a block of pixels): a block's samples are first tried as one
+    group, and only where they may not share is each of its groups tried alone.
 
     Parameters
     ----------
     view : (m, 3), light : (m, L, 3) float64 unit local vectors of the samples
     start : (G + 1,) int64 ascending, the samples of group g are ``start[g]:start[g + 1]``
+    blocks : (B + 1,) int64 ascending, the groups of block b are ``blocks[b]:blocks[b + 1]``
+        (``blocks[-1] == G``); None: every group a block of its own
 
     Returns
     -------
     start : (G' + 1,) int64 the groups after splitting; view : (G', 3), light : (G', L, 3)
     """
-    if start.size == view.shape[0] + 1:  # every sample alone
-        return start, view, light
+    n_groups = start.size - 1
+    if blocks is None:
+        if n_groups == view.shape[0]:  # every sample alone
+            return start, view, light
+        blocks = np.arange(n_groups + 1, dtype=np.int64)
     bounds, g_view, g_lights = _kernels.share_directions(
         np.ascontiguousarray(view, dtype=np.float64),
         np.ascontiguousarray(np.moveaxis(light, 1, 0), dtype=np.float64),
         np.ascontiguousarray(start, dtype=np.int64),
+        np.ascontiguousarray(blocks, dtype=np.int64),
         float(np.cos(SHARE_ANGLE)),
     )
     return bounds, g_view, np.ascontiguousarray(np.moveaxis(g_lights, 0, 1))
@@ -259,6 +267,7 @@ def evaluate_rows(
     scale: np.ndarray,
     texels: Texels | None = None,
     start: np.ndarray | None = None,
+    blocks: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """BTF values of queries, reading only the conditions they use.
 
@@ -274,6 +283,8 @@ def evaluate_rows(
         it holds already (:meth:`Texels.held`)
     start : (G + 1,) int64 groups of queries that may share their condition taps
         (the samples of a pixel, :func:`shared_directions`); None: every query alone
+    blocks : (B + 1,) int64 blocks of those groups that may share their taps as one
+        (a block of pixels, :func:`shared_directions`); None: each group alone
 
     Returns
     -------
@@ -283,7 +294,7 @@ def evaluate_rows(
     """
     m = st.shape[0]
     start = np.arange(m + 1, dtype=np.int64) if start is None else start
-    start, g_view, g_light = shared_directions(view, light, start)
+    start, g_view, g_light = shared_directions(view, light, start, blocks)
     taps = method.factored(g_view, g_light)
     # the exact cosine of each query light (its local z), the taps' own divided out
     scale = np.ascontiguousarray(scale * np.asarray(light)[..., 2:3], dtype=np.float64)

@@ -10,13 +10,16 @@ Steps (each timed in the summary):
    every sub-pixel frame drawn band by band of image rows; steps 3 to 7 run on one
    band at a time (:data:`BAND_SAMPLES` samples), so the working set does not grow
    with the picture;
-3. per covered sample (ordered pixel by pixel): texture coordinates and the BTF
-   angles of the view and of every light, either interpolated from the asset's
+3. per covered sample (ordered pixel by pixel, the pixels block by block): texture
+   coordinates and the BTF angles of the view and of every light, either
+   interpolated from the asset's
    per-vertex angle primvars (``angles="vertex"``, the paper's way) or computed
    from the interpolated position, normal and tangent (``angles="pixel"``);
 4. condition taps and weights (:mod:`hdt_pipeline.lookup.conditions`), one set a
-   pixel when its samples' directions agree within
-   :data:`hdt_pipeline.lookup.shading.SHARE_ANGLE` (``docs/interpolation.md``);
+   block of :data:`SHARE_BLOCK` x :data:`SHARE_BLOCK` pixels, or else a pixel, when
+   its samples' directions agree within
+   :data:`hdt_pipeline.lookup.shading.SHARE_ANGLE` (``docs/interpolation.md``; with
+   several samples a pixel);
 5. read *only* the conditions some pixel uses (``conditions_read`` of
    ``conditions_total`` in the summary);
 6. gather: each tap's texel through the synthesis source map, the tile
@@ -39,6 +42,7 @@ the terminator fades over one triangle as per-vertex shading does.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -88,6 +92,28 @@ def band_rows(width: int, samples: int) -> int:
     return max(1, BAND_SAMPLES // (width * samples))
 
 
+#: Side of the square blocks of pixels whose samples may share their condition taps
+#: (:func:`hdt_pipeline.lookup.shading.shared_directions`).
+SHARE_BLOCK = 2
+
+
+@functools.cache
+def pixel_blocks(rows: int, width: int, side: int = SHARE_BLOCK) -> tuple[np.ndarray, np.ndarray]:
+    """A band's pixels block by block: ``side`` x ``side`` blocks in row-major order, a
+    block's pixels row-major (the blocks of the last row and column may be cut).
+
+    Returns
+    -------
+    order : (rows * width,) int64 the pixels' row-major indices in that order
+    block : (rows * width,) int64 the block of each pixel, by row-major index
+    """
+    y, x = np.divmod(np.arange(rows * width, dtype=np.int64), width)
+    block = (y // side) * -(-width // side) + x // side
+    order = np.argsort(block, kind="stable")
+    order.flags.writeable = block.flags.writeable = False
+    return order, block
+
+
 def render_scene(
     scene: Scene,
     store: Store,
@@ -97,14 +123,17 @@ def render_scene(
     done: Callable[[np.ndarray, int, int], None] | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Render a scene already read, band by band of ``rows`` image rows (default
-    :func:`band_rows`); the image does not depend on the band size. ``done(image,
-    row0, row1)`` is called as each band's rows are final (the PNG's display
-    transform starts on them, :class:`.output.DisplayRows`).
+    :func:`band_rows`; rounded up to whole blocks of :data:`SHARE_BLOCK` rows); the
+    image does not depend on the band size. ``done(image, row0, row1)`` is called as
+    each band's rows are final (the PNG's display transform starts on them,
+    :class:`.output.DisplayRows`).
 
-    The samples of a pixel share its condition taps when their directions agree
+    With several samples a pixel, the samples of a :data:`SHARE_BLOCK` x
+    :data:`SHARE_BLOCK` block of pixels share one set of condition taps when all their
+    directions agree, else those of each pixel do when theirs agree
     (:func:`hdt_pipeline.lookup.shading.shared_directions`); with one sample a pixel
-    every sample is its own, as in the bake. A band holds whole pixels, so a pixel's
-    samples are always grouped together.
+    every sample is its own, as in the bake. A band holds whole blocks, the blocks
+    anchored at the frame's first row, so the groups do not depend on the bands.
 
     Memory: besides the scene, the set-up triangles ((T, 2, 3, 3) float64 twice)
     and the image, one band at a time: its sub-pixel frames (36 bytes a sample)
@@ -144,20 +173,24 @@ def render_scene(
     used = np.zeros(store.n, bool)
     texels = Texels(store)  # read once for every band
     covered = 0
-    rows = rows or band_rows(width, n_sub)
+    rows = -(-(rows or band_rows(width, n_sub)) // SHARE_BLOCK) * SHARE_BLOCK
     for row0 in range(0, height, rows):
         row1 = min(row0 + rows, height)
         part = 1 + 3 * row1 // height  # progress: 1 .. 4 of 5 through the bands
         face, bary, _ = screen.band(offsets, row0, row1)  # (N, R, W), (N, R, W, 3)
         n_pixels = (row1 - row0) * width
         faces = face.reshape(n_sub, n_pixels)
-        # pixel-major, each pixel's offsets in order; at = the samples in the frames' layout
-        pix, sub = np.nonzero(np.ascontiguousarray(faces.T) >= 0)
+        order, block = pixel_blocks(row1 - row0, width)
+        # pixel-major in blocks of pixels, each pixel's offsets in order; at = the samples
+        # in the frames' layout
+        pos, sub = np.nonzero(faces.T[order] >= 0)
+        pix = order[pos]
         at = sub * n_pixels + pix
         lap("raster", part)
         sums = np.zeros((n_pixels, 4), np.float64)
         if pix.size:
-            first = np.flatnonzero(np.diff(pix, prepend=-1))  # the pixels' first samples
+            first = np.flatnonzero(np.diff(pos, prepend=-1))  # the pixels' first samples
+            blocks = np.flatnonzero(np.diff(block[pix[first]], prepend=-1))  # their first pixels
             covered += first.size
             shading = shading_inputs(
                 scene,
@@ -177,6 +210,7 @@ def render_scene(
                 shading.scale,
                 texels,
                 np.append(first, pix.size).astype(np.int64),
+                np.append(blocks, first.size).astype(np.int64) if n_sub > 1 else None,
             )
             used[rows_read] = True
             lap("lookup", part)
