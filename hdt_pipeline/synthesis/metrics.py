@@ -55,8 +55,6 @@ conditions.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
 from ..store import Store, read_conditions
@@ -367,8 +365,8 @@ def _tile_autocorrelation(
             win = src[cells[..., 0], cells[..., 1]]
         else:
             win = src[ys[:, :, None], xs[:, None, :]]
-        win = win.astype(np.float64)
-        x = np.moveaxis(win - win.mean(axis=(0, 1, 2)), 3, 1)  # (windows, D, sy, sx)
+        x = np.moveaxis(win.astype(np.float64), 3, 1)  # (windows, D, sy, sx)
+        x = x - x.mean(axis=(0, 2, 3), keepdims=True)
         out.append(_normalised(*_lag_sums(x, lag, wrap=False), lag))
     return np.concatenate(out, axis=0)
 
@@ -490,20 +488,16 @@ def score_vectors(
     and coherence_variance_kept.
     """
     samples = SAMPLE_PATCHES if sample else COHERENCE_SAMPLES
+    coh, kept = patch_coherence(exemplar, tile, smap if tile is None else None, samples)
     lag = max(1, min(*exemplar.shape[:2], *smap.shape[:2]) // 2)
     corners = windows(smap.shape[:2], WINDOW_LAGS * lag, SAMPLE_WINDOWS, wrap) if sample else None
-    # (c) is numpy's FFTs, which run without the GIL: on a core of its own beside the
-    # kernels of (a), (b) and (d) (independent computations: the same values either way)
-    with ThreadPoolExecutor(max_workers=1) as beside:
-        structure = beside.submit(structure_distance, exemplar, tile, wrap, smap, corners)
-        coh, kept = patch_coherence(exemplar, tile, smap if tile is None else None, samples)
-        return {
-            "patch_coherence": coh,
-            "seam_error": seam_error(exemplar, smap, wrap),
-            "structure": structure.result(),
-            "repetition": repetition(smap, exemplar.shape[:2], wrap),
-            "coherence_variance_kept": kept,
-        }
+    return {
+        "patch_coherence": coh,
+        "seam_error": seam_error(exemplar, smap, wrap),
+        "structure": structure_distance(exemplar, tile, wrap, smap, corners),
+        "repetition": repetition(smap, exemplar.shape[:2], wrap),
+        "coherence_variance_kept": kept,
+    }
 
 
 def score(
