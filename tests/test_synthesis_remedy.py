@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from hdt_pipeline.synthesis import SynthesisParams
+from hdt_pipeline.synthesis import SynthesisParams, remedy
 from hdt_pipeline.synthesis.features import normalise
 from hdt_pipeline.synthesis.quilt import place_patches
 from hdt_pipeline.synthesis.remedy import (
+    FINISH_REACH,
     LADDER,
     LATTICE,
     TARGET,
@@ -138,3 +139,36 @@ def test_off_centre_lags_of_a_constant_feature_are_every_positive_lag():
     ac, away = off_centre_autocorrelation(np.ones((12, 12, 2), np.float32))
     assert not ac.any() and not away.any()
     assert lattice_strength(np.ones((12, 12, 2), np.float32)) == 0.0
+
+
+def test_the_finish_runs_only_where_it_could_save_the_map(monkeypatch):
+    """Each placed map's score before the finish decides whether it is finished: far
+    above the target it is rejected as placed, near it is finished and judged finished;
+    the last rung's map is always finished."""
+    feats = blotches()
+    # scores the measure gives, in the order it is asked (placed maps and finished ones)
+    scores = iter(
+        [FINISH_REACH * TARGET + 0.01, 1.5 * TARGET, 1.1 * TARGET, 1.2 * TARGET, 0.5 * TARGET]
+    )
+    monkeypatch.setattr(
+        remedy, "visible_repetition", lambda *a: type("R", (), {"score": next(scores)})
+    )
+    placed, finished = [], []
+
+    def place(f, p, prog):
+        placed.append(p.reuse)
+        return np.full((4, 4, 2), len(placed), np.int32), np.zeros((4, 4), np.float32)
+
+    def finish(smap, over, p):
+        finished.append((p.reuse, int(smap[0, 0, 0])))
+
+    smap, _, reuse = remedied(feats, SynthesisParams(seed=0, **JOB), place, finish)
+    # plain: too far to save, no finish; 0.1: near, finished, still above; 0.2: near,
+    # finished, below: kept
+    assert placed == [0.0, *LADDER[:2]] and reuse == LADDER[1]
+    assert finished == [(LADDER[0], 2), (LADDER[1], 3)] and smap[0, 0, 0] == 3
+    # every rung too far: only the last rung's map is finished, and it is returned
+    scores = iter([FINISH_REACH * TARGET + 1.0] * len(LADDER))
+    placed.clear(), finished.clear()
+    smap, _, reuse = remedied(feats, SynthesisParams(seed=0, **JOB), place, finish)
+    assert reuse == LADDER[-1] and finished == [(LADDER[-1], len(LADDER) + 1)]

@@ -191,23 +191,18 @@ def patches_as_run(
     :func:`~.remedy.remedied` chose them when ``reuse`` is None (running again with
     these gives the same map), else ``params`` itself.
 
-    ``finish(source_map, overlap_error, params)``, where given, completes every placed
-    map in place (the hybrid's seam re-synthesis) before the remedy measures it: the
-    rule judges the map the method returns.
+    ``finish(source_map, overlap_error, params)``, where given, completes a placed map
+    in place (the hybrid's seam re-synthesis) before the remedy measures it: the rule
+    judges the map the method returns (:func:`~.remedy.remedied`).
     """
     check_patch_fits(feats, params)
-
-    def place(f: np.ndarray, p: SynthesisParams, prog: ProgressFn | None):
-        smap, over = _place(f, p, prog)
-        if finish is not None:
-            finish(smap, over, p)
-        return smap, over
-
     if params.reuse is None:
-        smap, over, reuse = remedied(feats, params, place, progress)
+        smap, over, reuse = remedied(feats, params, _place, finish, progress)
         as_run = dataclasses.replace(params, reuse=reuse, jitter=params.jitter or reuse > 0)
         return smap, over, as_run
-    smap, over = place(feats, params, progress)
+    smap, over = _place(feats, params, progress)
+    if finish is not None:
+        finish(smap, over, params)
     return smap, over, params
 
 

@@ -20,7 +20,9 @@ texture (a woven lattice, a printed pattern). The rule, per exemplar and tile:
    last rung's if none): the lightest cost that removes the repetition, since
    every rung costs patch coherence. Each map is measured as the method
    returns it (the hybrid's after its seam re-synthesis, which breaks some
-   copies: the quilted map alone overstates its repetition).
+   copies: the quilted map alone overstates its repetition), but for a
+   quilted map too repetitive for the re-synthesis to save
+   (:data:`FINISH_REACH`), which is rejected before it.
 
 Everything is deterministic: the rungs reuse the tile's seed, the measure
 has no randomness.
@@ -52,6 +54,12 @@ LATTICE_ANGLE = 30.0
 #: 0.001). 0.15 before the maps were measured after the hybrid's re-synthesis: it pushed
 #: text to the 0.3 rung, which breaks its lines of letters (BENCHMARKS.md, fourth pass).
 TARGET = 0.2
+#: A quilted map whose visible repetition is above this many times :data:`TARGET` is
+#: rejected without the hybrid's seam re-synthesis, which cannot bring it below: on the
+#: tuning photographs' maps above :data:`TARGET` the re-synthesis left at least 0.51 of
+#: the score (grass, tileable: 0.305 -> 0.156); the maps it saved were at most 1.53 times
+#: the target before it (BENCHMARKS.md).
+FINISH_REACH = 2.0
 #: Reuse costs tried in turn (each with staggered rows) on a visibly repetitive plain map.
 LADDER = (0.1, 0.2, 0.3)
 #: The distinctive blocks are described on at most about this many grid points per side.
@@ -143,7 +151,7 @@ def descriptor_stride(shape: tuple[int, int]) -> int:
     return max(DESCRIPTOR_STRIDE, math.ceil(max(shape) / MAX_DESCRIPTOR_GRID))
 
 
-def remedied(feats: np.ndarray, params: SynthesisParams, place, progress=None):
+def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, progress=None):
     """Patches placed by ``place`` with the reuse cost chosen by the module's rule.
 
     Parameters
@@ -152,22 +160,32 @@ def remedied(feats: np.ndarray, params: SynthesisParams, place, progress=None):
     params : the tile's parameters; ``params.reuse`` None (the rule decides)
     place : ``(feats, params, progress) -> (source_map, overlap_error)``, the
         placement of :func:`~.quilt.place_patches` with an explicit ``reuse``
+    finish : ``(source_map, overlap_error, params) -> None`` completing a placed map
+        in place (the hybrid's seam re-synthesis), or None. Each map is judged
+        finished, but a map more than :data:`FINISH_REACH` times :data:`TARGET`
+        repetitive before it is rejected unfinished (the finish cannot save it)
 
     Returns
     -------
-    source_map, overlap_error : what ``place`` returned for the chosen cost
+    source_map, overlap_error : the chosen map (finished) and its overlap error
     reuse : float, the cost chosen (0.0: the plain placement)
     """
-    plain = dataclasses.replace(params, reuse=0.0)
-    smap, over = place(feats, plain, progress)
+    tried = dataclasses.replace(params, reuse=0.0)
+    smap, over = place(feats, tried, progress)
     if lattice_strength(feats) >= LATTICE:
+        if finish is not None:
+            finish(smap, over, tried)
         return smap, over, 0.0
     distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
-    reuse = 0.0
     for rung in LADDER:
-        if visible_repetition(smap, distinct, params.tileable).score <= TARGET:
-            break
-        reuse = rung
+        score = visible_repetition(smap, distinct, params.tileable).score
+        if finish is not None and score <= FINISH_REACH * TARGET:
+            finish(smap, over, tried)
+            score = visible_repetition(smap, distinct, params.tileable).score
+        if score <= TARGET:
+            return smap, over, tried.reuse
         tried = dataclasses.replace(params, reuse=rung, jitter=True)
         smap, over = place(feats, tried, progress)
-    return smap, over, reuse
+    if finish is not None:
+        finish(smap, over, tried)
+    return smap, over, tried.reuse
