@@ -126,24 +126,59 @@ def above_horizon(vectors):
     return out, up
 
 
-@njit(cache=True, parallel=True)
-def interpolate_directions(corner, face, bary):
-    """Per-corner unit vectors (T, 3, 3) at pixels, as :func:`above_horizon` returns them.
+@njit(cache=True)
+def _at_corners(corner, f, b0, b1, b2, c):
+    """Channel ``c`` of per-corner values (T, 3, D) on triangle ``f`` at barycentrics."""
+    return b0 * corner[f, 0, c] + b1 * corner[f, 1, c] + b2 * corner[f, 2, c]
 
-    The vectors are interpolated (not the angles: no 0 / 2 pi wrap) and normalised.
+
+@njit(cache=True)
+def _direction(corner, f, b0, b1, b2, out):
+    """The per-corner unit vectors (T, 3, 3) interpolated on triangle ``f`` (not the angles:
+    no 0 / 2 pi wrap) and normalised into ``out`` as :func:`above_horizon` does; z > 0."""
+    x = _at_corners(corner, f, b0, b1, b2, 0)
+    y = _at_corners(corner, f, b0, b1, b2, 1)
+    z = _at_corners(corner, f, b0, b1, b2, 2)
+    _horizon_unit(x, y, z, out)
+    return z > 0.0
+
+
+@njit(cache=True, parallel=True)
+def vertex_shading(st_c, view_c, light_c, below_c, rad, face, bary):
+    """What samples need from the BTF, from an asset's per-corner angles, in one pass.
+
+    Parameters
+    ----------
+    st_c : (T, 3, 2), view_c : (T, 3, 3) float64 per-corner texture coordinates and unit
+        view vectors (local frame); light_c : (L, T, 3, 3), below_c : (L, T, 3) float64
+        each light's unit vectors and below-horizon flags
+    rad : (L, C) float64 each light's radiance
+    face : (m,) int32, bary : (m, 3) float64 the samples' triangles and barycentrics
+
+    Returns
+    -------
+    st : (m, 2); view : (m, 3); light : (m, L, 3) unit vectors on or above the horizon;
+    scale : (m, L, C) float64 ``(1 - below) * rad`` where the light is above the horizon,
+    else 0 (a distant light's irradiance; :mod:`..shading` applies a sphere's falloff)
     """
-    m = face.shape[0]
-    out = np.empty((m, 3))
-    up = np.empty(m, np.bool_)
+    m, n_lights, n_ch = face.shape[0], light_c.shape[0], rad.shape[1]
+    st = np.empty((m, 2))
+    view = np.empty((m, 3))
+    light = np.empty((m, n_lights, 3))
+    scale = np.empty((m, n_lights, n_ch))
     for q in prange(m):
         f = face[q]
         b0, b1, b2 = bary[q, 0], bary[q, 1], bary[q, 2]
-        x = b0 * corner[f, 0, 0] + b1 * corner[f, 1, 0] + b2 * corner[f, 2, 0]
-        y = b0 * corner[f, 0, 1] + b1 * corner[f, 1, 1] + b2 * corner[f, 2, 1]
-        z = b0 * corner[f, 0, 2] + b1 * corner[f, 1, 2] + b2 * corner[f, 2, 2]
-        up[q] = z > 0.0
-        _horizon_unit(x, y, z, out[q])
-    return out, up
+        for c in range(2):
+            st[q, c] = _at_corners(st_c, f, b0, b1, b2, c)
+        _direction(view_c, f, b0, b1, b2, view[q])
+        for li in range(n_lights):
+            up = _direction(light_c[li], f, b0, b1, b2, light[q, li])
+            below = b0 * below_c[li, f, 0] + b1 * below_c[li, f, 1] + b2 * below_c[li, f, 2]
+            lit = (1.0 - below) if up else 0.0
+            for c in range(n_ch):
+                scale[q, li, c] = lit * rad[li, c]
+    return st, view, light, scale
 
 
 @njit(cache=True, parallel=True)

@@ -63,22 +63,19 @@ def _falloff(light, pos: np.ndarray) -> np.ndarray:
 
 
 def _vertex_shading(scene: Scene, face, bary, channels: int) -> Shading:
-    rad = _radiance(scene, channels)
-    # the positions only for a light that falls off (a distant one's factor is 1)
-    near = any(light.kind != "distant" for light in scene.lights)
-    pos = interpolate(scene.points, face, bary) if near else None
-    lights, scales = [], []
-    for i, light in enumerate(scene.lights):
-        d, up = _kernels.interpolate_directions(scene.light_dirs[i], face, bary)
-        lit = (1.0 - interpolate(scene.light_below[i], face, bary)) * up
-        lights.append(d)
-        scales.append((lit if pos is None else lit * _falloff(light, pos))[:, None] * rad[i])
-    return Shading(
-        st=interpolate(scene.st, face, bary),
-        view=_kernels.interpolate_directions(scene.view_dirs, face, bary)[0],
-        light=np.stack(lights, axis=1),
-        scale=np.stack(scales, axis=1),
+    st, view, light, scale = _kernels.vertex_shading(
+        *(np.ascontiguousarray(a, dtype=np.float64) for a in (scene.st, scene.view_dirs)),
+        *(np.ascontiguousarray(a, dtype=np.float64) for a in (scene.light_dirs, scene.light_below)),
+        np.ascontiguousarray(_radiance(scene, channels), dtype=np.float64),
+        np.ascontiguousarray(face, dtype=np.int32),
+        np.ascontiguousarray(bary, dtype=np.float64),
     )
+    # the positions only for a light that falls off (a distant one's factor is 1)
+    near = [i for i, light_i in enumerate(scene.lights) if light_i.kind != "distant"]
+    pos = interpolate(scene.points, face, bary) if near else None
+    for i in near:
+        scale[:, i] *= _falloff(scene.lights[i], pos)[:, None]
+    return Shading(st=st, view=view, light=light, scale=scale)
 
 
 def _pixel_shading(scene: Scene, face, bary, channels: int) -> Shading:
@@ -120,7 +117,7 @@ def kernels(interp: str, angles: str) -> tuple:
     mode (for :func:`~hdt_pipeline.jit.load_cached`; a kernel left out loads at its
     first call)."""
     own = (
-        _kernels.interpolate_directions if angles == "vertex" else _kernels.above_horizon,
+        _kernels.vertex_shading if angles == "vertex" else _kernels.above_horizon,
         _kernels.share_directions,
         _kernels.put_gained,
     )
