@@ -55,10 +55,11 @@ LATTICE_ANGLE = 30.0
 #: text to the 0.3 rung, which breaks its lines of letters (BENCHMARKS.md, fourth pass).
 TARGET = 0.2
 #: A quilted map whose visible repetition is above this many times :data:`TARGET` is
-#: rejected without the hybrid's seam re-synthesis, which cannot bring it below: on the
-#: tuning photographs' maps above :data:`TARGET` the re-synthesis left at least 0.51 of
-#: the score (grass, tileable: 0.305 -> 0.156); the maps it saved were at most 1.53 times
-#: the target before it (BENCHMARKS.md).
+#: rejected without the hybrid's seam re-synthesis: on the tuning photographs' maps above
+#: :data:`TARGET` the re-synthesis left at least 0.51 of the score (grass, tileable: 0.305
+#: -> 0.156), and the maps it brought below were at most 1.53 times the target before it
+#: (BENCHMARKS.md). An empirical bound: a map just above it could, in principle, have been
+#: saved, and then a heavier rung is taken.
 FINISH_REACH = 2.0
 #: Reuse costs tried in turn (each with staggered rows) on a visibly repetitive plain map.
 LADDER = (0.1, 0.2, 0.3)
