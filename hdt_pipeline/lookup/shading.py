@@ -63,9 +63,9 @@ def _falloff(light, pos: np.ndarray) -> np.ndarray:
 
 
 def _vertex_shading(scene: Scene, face, bary, channels: int) -> Shading:
+    corners = (scene.st, scene.view_dirs, scene.light_dirs, scene.light_below)
     st, view, light, scale = _kernels.vertex_shading(
-        *(np.ascontiguousarray(a, dtype=np.float64) for a in (scene.st, scene.view_dirs)),
-        *(np.ascontiguousarray(a, dtype=np.float64) for a in (scene.light_dirs, scene.light_below)),
+        *(np.ascontiguousarray(a, dtype=np.float64) for a in corners),
         np.ascontiguousarray(_radiance(scene, channels), dtype=np.float64),
         np.ascontiguousarray(face, dtype=np.int32),
         np.ascontiguousarray(bary, dtype=np.float64),

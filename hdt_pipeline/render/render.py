@@ -12,9 +12,9 @@ Steps (each timed in the summary):
    with the picture;
 3. per covered sample (ordered pixel by pixel, the pixels block by block): texture
    coordinates and the BTF angles of the view and of every light, either
-   interpolated from the asset's
-   per-vertex angle primvars (``angles="vertex"``, the paper's way) or computed
-   from the interpolated position, normal and tangent (``angles="pixel"``);
+   interpolated from the asset's per-vertex angle primvars (``angles="vertex"``,
+   the paper's way) or computed from the interpolated position, normal and tangent
+   (``angles="pixel"``);
 4. condition taps and weights (:mod:`hdt_pipeline.lookup.conditions`), one set a
    block of :data:`SHARE_BLOCK` x :data:`SHARE_BLOCK` pixels, or else a pixel, when
    its samples' directions agree within
@@ -97,7 +97,7 @@ def band_rows(width: int, samples: int) -> int:
 SHARE_BLOCK = 2
 
 
-@functools.cache
+@functools.lru_cache(maxsize=4)  # a frame's bands have one or two shapes
 def pixel_blocks(rows: int, width: int, side: int = SHARE_BLOCK) -> tuple[np.ndarray, np.ndarray]:
     """A band's pixels block by block: ``side`` x ``side`` blocks in row-major order, a
     block's pixels row-major (the blocks of the last row and column may be cut).
