@@ -190,7 +190,8 @@ def render_scene(
         sums = np.zeros((n_pixels, 4), np.float64)
         if pix.size:
             first = np.flatnonzero(np.diff(pos, prepend=-1))  # the pixels' first samples
-            blocks = np.flatnonzero(np.diff(block[pix[first]], prepend=-1))  # their first pixels
+            # the blocks' first pixels (with one sample a pixel, every sample alone)
+            blocks = np.flatnonzero(np.diff(block[pix[first]], prepend=-1)) if n_sub > 1 else None
             covered += first.size
             shading = shading_inputs(
                 scene,
@@ -210,7 +211,7 @@ def render_scene(
                 shading.scale,
                 texels,
                 np.append(first, pix.size).astype(np.int64),
-                np.append(blocks, first.size).astype(np.int64) if n_sub > 1 else None,
+                None if blocks is None else np.append(blocks, first.size).astype(np.int64),
             )
             used[rows_read] = True
             lap("lookup", part)

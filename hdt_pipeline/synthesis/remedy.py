@@ -164,7 +164,8 @@ def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, pro
     finish : ``(source_map, overlap_error, params) -> None`` completing a placed map
         in place (the hybrid's seam re-synthesis), or None. Each map is judged
         finished, but a map more than :data:`FINISH_REACH` times :data:`TARGET`
-        repetitive before it is rejected unfinished (the finish cannot save it)
+        repetitive before it is rejected unfinished (on the tuning photographs the
+        finish never brought such a map below the target)
 
     Returns
     -------
