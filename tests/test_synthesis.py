@@ -449,7 +449,7 @@ def test_the_synthesis_group_records_the_parameters_as_run(tmp_path):
 
 @pytest.mark.parametrize("wrap", [False, True])
 def test_near_seams_grows_the_jumps_as_a_maximum_filter(wrap):
-    from hdt_pipeline.synthesis.hybrid import near_seams
+    from hdt_pipeline.synthesis.seams import near_seams
 
     rng = np.random.default_rng(2)
     smap = np.stack(np.indices((23, 19)), axis=-1).astype(np.int32)

@@ -104,9 +104,13 @@ def test_search_without_samples_is_propagation(rng, wrap):
     penalty = rng.uniform(0, 0.5, (h, w))
     cell, spread = 4, 0.3
     nearby = rng.integers(0, 3, (2, 2, h, w)).astype(np.float32)
-    got, cost = search(target, feats, nnf, penalty, nearby, cell, spread, r, wrap, 0, 0)
+    active = rng.uniform(size=(6, 7)) < 0.8
+    got, cost = search(target, feats, nnf, penalty, nearby, cell, spread, r, wrap, 0, 0, active)
     for y in range(6):
         for x in range(7):
+            if not active[y, x]:  # left as it was
+                assert tuple(got[y, x]) == tuple(nnf[y, x]) and cost[y, x] == 0.0
+                continue
             cands = [tuple(nnf[y, x])]
             for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
                 qy, qx = _inside(y + dy, 6, wrap), _inside(x + dx, 7, wrap)
@@ -133,8 +137,9 @@ def test_random_samples_only_improve_and_stay_valid(rng):
     nnf = _centres(rng, (8, 8), (16, 16), 2)
     zero = np.zeros((16, 16))
     none = np.zeros((1, 1, 16, 16), np.float32)
-    _, plain = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 0)
-    got, sampled = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 8)
+    every = np.ones((8, 8), np.bool_)
+    _, plain = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 0, every)
+    got, sampled = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 8, every)
     assert np.all(sampled <= plain + 1e-9) and np.any(sampled < plain)
     assert got.min() >= 2 and got.max() <= 13
 

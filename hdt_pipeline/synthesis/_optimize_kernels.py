@@ -1,6 +1,7 @@
 """Numeric kernels of texture optimization (numba, compiled once and cached on disk).
 
-Both kernels are Jacobi steps: every output texel reads the previous
+The search and the two votes (the mean, :func:`vote`, and the discrete
+:func:`nearest_proposal`) are Jacobi steps: every output texel reads the previous
 nearest-neighbour field and target and writes only its own entry, so the rows
 run in parallel (``prange``) with byte-identical results at any thread count.
 Random choices come from a counter-based hash of (seed, texel, step), never
@@ -126,6 +127,71 @@ def vote(feats, nnf, weight, radius, wrap):
     return out
 
 
+@njit(cache=True, parallel=True)
+def nearest_proposal(feats, nnf, smap, active, radius, wrap):
+    """Discrete E-step: each active texel takes the proposal nearest their mean.
+
+    The patches over texel p propose the exemplar texels ``nnf[q] + (p - q)``
+    (as in :func:`vote`); p takes the one whose features are nearest (squared
+    distance) the unweighted mean of all of them, so that it stays a texel of
+    the exemplar (the first in raster order of the window keeps a tie).
+
+    Parameters
+    ----------
+    feats : (H, W, D) float32 exemplar features
+    nnf : (Ho, Wo, 2) int32 patch centres, at least ``radius`` inside the exemplar
+    smap : (Ho, Wo, 2) int32, the source map the texels that are not active keep
+    active : (Ho, Wo) bool
+    radius : int >= 0, patch radius
+    wrap : bool, toroidal output
+
+    Returns
+    -------
+    (Ho, Wo, 2) int32, the new source map.
+    """
+    ho, wo = nnf.shape[0], nnf.shape[1]
+    nf = feats.shape[2]
+    side = 2 * radius + 1
+    out = smap.copy()
+    for y in prange(ho):
+        sy = np.empty(side * side, np.int64)
+        sx = np.empty(side * side, np.int64)
+        mean = np.empty(nf, np.float64)
+        for x in range(wo):
+            if not active[y, x]:
+                continue
+            n = 0
+            mean[:] = 0.0
+            for oy in range(-radius, radius + 1):
+                qy = _out_index(y + oy, ho, wrap)
+                if qy < 0:
+                    continue
+                for ox in range(-radius, radius + 1):
+                    qx = _out_index(x + ox, wo, wrap)
+                    if qx < 0:
+                        continue
+                    sy[n] = nnf[qy, qx, 0] - oy
+                    sx[n] = nnf[qy, qx, 1] - ox
+                    for c in range(nf):
+                        mean[c] += feats[sy[n], sx[n], c]
+                    n += 1
+            for c in range(nf):
+                mean[c] /= n
+            best = np.inf
+            pick = 0
+            for i in range(n):
+                d = 0.0
+                for c in range(nf):
+                    diff = feats[sy[i], sx[i], c] - mean[c]
+                    d += diff * diff
+                if d < best:
+                    best = d
+                    pick = i
+            out[y, x, 0] = sy[pick]
+            out[y, x, 1] = sx[pick]
+    return out
+
+
 @njit(cache=True)
 def _clamp(v, lo, hi):
     if v < lo:
@@ -163,7 +229,7 @@ def _try(cand, cy, cx, gy, gx, y, x, best, by, bx):
 
 
 @njit(cache=True, parallel=True)
-def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed, samples):
+def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed, samples, active):
     """M-step: for each output texel, the exemplar patch nearest its target patch.
 
     Candidates (PatchMatch): the texel's current centre; the centres of its 4
@@ -173,7 +239,8 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
     ``penalty`` at its centre (spatial uniformity) plus ``spread`` for each
     other output texel near this one that already uses that centre
     (``nearby``; a repeat an eye would see); ties keep the earlier candidate.
-    Jacobi: every texel reads the input field only.
+    Jacobi: every texel reads the input field only. A texel that is not
+    ``active`` keeps its centre (and its cost is not computed: 0).
 
     Parameters
     ----------
@@ -190,6 +257,7 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
     wrap : bool
     seed : int >= 0, keys the random candidates (with the texel)
     samples : int >= 0, random candidates per texel
+    active : (Ho, Wo) bool, the texels searched
 
     Returns
     -------
@@ -206,6 +274,11 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
         for x in range(wo):
             by = nnf[y, x, 0]
             bx = nnf[y, x, 1]
+            if not active[y, x]:
+                out[y, x, 0] = by
+                out[y, x, 1] = bx
+                cost[y, x] = 0.0
+                continue
             gy, gx = y // cell, x // cell
             cand = (target, feats, penalty, nearby, spread, radius, wrap, by, bx)
             best = _extra(penalty, nearby, spread, by, bx, gy, gx, True)

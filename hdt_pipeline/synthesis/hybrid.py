@@ -8,7 +8,8 @@ lies within :data:`SEAM_BAND` texels of the seam (a jump of the source map; texe
 in keep their patch, which their neighbours agree with) is then
 re-synthesized pixel by pixel with k-coherent neighbourhood matching, in
 raster order, ``passes`` times, so that the seams dissolve into texels that fit
-both sides.
+both sides. Last, ``polish`` iterations of :func:`~.polish.polish` make the
+windows across the seams ones the exemplar holds.
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ import numpy as np
 
 from ..progress import ProgressFn, report
 from ._kernels import refine_pixels
-from .metrics import edge_continuity
 from .pixel import k_coherence
+from .polish import polish
 from .quilt import patches_as_run
+from .seams import near_seams
 
 if TYPE_CHECKING:
     from .params import SynthesisParams
@@ -30,38 +32,17 @@ if TYPE_CHECKING:
 SEAM_BAND = 1
 
 
-def near_seams(smap: np.ndarray, radius: int, wrap: bool) -> np.ndarray:
-    """Texels within ``radius`` (square neighbourhood) of a jump of the source map.
-
-    A texel is at a jump when its right or lower neighbour (across the wrap when
-    ``wrap``) is not its exemplar neighbour; both texels of the edge count.
-
-    Returns
-    -------
-    (Ho, Wo) bool.
-    """
-    cont, valid = edge_continuity(smap, wrap)
-    edge = valid & ~cont
-    jump = edge[0] | np.roll(edge[0], 1, axis=1) | edge[1] | np.roll(edge[1], 1, axis=0)
-    pad = np.pad(jump, radius, mode="wrap" if wrap else "constant")
-    ho, wo = jump.shape
-    side = 2 * radius + 1
-    across = np.zeros((pad.shape[0], wo), bool)  # any jump in each row's window
-    for d in range(side):
-        across |= pad[:, d : d + wo]
-    grown = np.zeros((ho, wo), bool)
-    for d in range(side):
-        grown |= across[d : d + ho]
-    return grown
-
-
 def hybrid(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
 ) -> tuple[np.ndarray, SynthesisParams]:
-    """Patch placement plus pixel re-synthesis of bad overlaps: (height, width, 2) int32,
-    and the parameters as run (:func:`~.quilt.patches_as_run`; the remedy measures
-    each placed map after its re-synthesis)."""
+    """Patch placement plus pixel re-synthesis of bad overlaps and the polish:
+    (height, width, 2) int32, and the parameters as run (:func:`~.quilt.patches_as_run`;
+    the remedy measures each placed map finished)."""
     kcoh: list[np.ndarray] = []  # the k-coherence sets, computed once when first needed
+
+    def finish(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
+        resynthesize(smap, over, p)
+        smap[...] = polish(feats, smap, p.polish, p.tileable, p.seed)
 
     def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
         near = near_seams(smap, SEAM_BAND, p.tileable)
@@ -77,5 +58,5 @@ def hybrid(
             refine_pixels(smap, feats, kcoh[0], marked, p.radius, p.tileable, False, 0.0, dirty)
             report(progress, it + 1, p.passes, "re-synthesizing overlaps")
 
-    smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)
+    smap, _, as_run = patches_as_run(feats, params, progress, finish=finish)
     return smap, as_run

@@ -309,7 +309,7 @@ def optimize(
             near = nearby_use(nnf, shape, cell, params.tileable)
             nnf, cost = search(
                 target, lev.feats, nnf, pen, near, cell, params.spread * unrelated,
-                lev.radius, params.tileable, key, SAMPLES,
+                lev.radius, params.tileable, key, SAMPLES, np.ones(nnf.shape[:2], np.bool_),
             )  # fmt: skip
             weight = (cost / unrelated + 1e-3) ** ((ROBUST_R - 2.0) / 2.0)
             done += 1

@@ -106,6 +106,17 @@ class SynthesisParams:
         hi=16,
         integer=True,
     )
+    polish: int = param(
+        2,
+        "hybrid: iterations of the patch-coherence polish after the re-synthesis (0: none)",
+        lo=0,
+        hi=16,
+        integer=True,
+        notes="Discrete texture optimization on the windows across the seams\n"
+        "(:mod:`hdt_pipeline.synthesis.polish`): each texel near a seam takes, of the\n"
+        "exemplar texels its windows' nearest exemplar windows propose, the one\n"
+        "nearest their mean.",
+    )
     iterations: int = param(
         3,
         "optimize: search and vote iterations at each pyramid level",

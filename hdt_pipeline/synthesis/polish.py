@@ -1,0 +1,97 @@
+"""The patch-coherence polish that ends the hybrid method: discrete texture optimization.
+
+Quilting's cuts and the hybrid's pixel re-synthesis leave windows across the
+seams that exist nowhere in the exemplar. The polish lowers Kwatra et al.'s
+energy (the distance of every output window to its nearest exemplar window)
+on the source map itself, in the discrete form of Han et al. (2006), so that
+every texel stays an exemplar texel and every condition of the BTF stays
+coherent. Each of ``iterations`` steps:
+
+1. **search** (:func:`~._optimize_kernels.search`, PatchMatch): every window of
+   side ``2 r + 1`` (:data:`RADIUS`) that holds a jump of the map looks for
+   its nearest exemplar window, starting from its match of the step before
+   (at first, from where the map says its centre came from);
+2. **choose** (:func:`~._optimize_kernels.nearest_proposal`): every texel under
+   a window whose match moved takes, of the exemplar texels the windows over
+   it propose, the one nearest their mean.
+
+A window inside one verbatim copy matches itself exactly and is not
+searched, so the work follows the seams: in each step, a texel farther than
+``2 r`` from every jump of the map keeps its source. On the real photographs
+of ``hdt bench synthesize`` it lowers the patch coherence metric by a fifth
+and breaks copies up at their borders (BENCHMARKS.md). Deterministic: both
+steps are Jacobi steps, with random candidates from a counter-based hash
+keyed by ``seed`` and the step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._optimize_kernels import nearest_proposal, search
+from .features import principal_components
+from .seams import grown, near_seams
+
+#: Window radius: windows of (2 RADIUS + 1)^2 texels (a 9 x 9 window changed more and
+#: scored alike on the tuning photographs).
+RADIUS = 3
+#: Random candidates per window and search (PatchMatch's halving window).
+SAMPLES = 4
+#: Principal components of the features the windows are compared on (as many as the
+#: patch coherence metric searches in, :data:`~.metrics.COHERENCE_DIMS`).
+DIMS = 8
+
+
+def polish(
+    feats: np.ndarray, smap: np.ndarray, iterations: int, wrap: bool, seed: int
+) -> np.ndarray:
+    """The source map after ``iterations`` steps of the polish.
+
+    Parameters
+    ----------
+    feats : (H, W, D) float32 exemplar features (the ones the method matched on)
+    smap : (Ho, Wo, 2) int32 source map, every entry inside the exemplar
+    iterations : int >= 0 (0 returns ``smap`` unchanged)
+    wrap : bool, toroidal tile
+    seed : int >= 0, keys the random candidates
+
+    Returns
+    -------
+    (Ho, Wo, 2) int32, a new array.
+    """
+    h, w = feats.shape[:2]
+    r = min(RADIUS, (min(h, w) - 1) // 2)
+    smap = smap.copy()
+    if r < 1:
+        return smap
+    k = feats.shape[2]
+    if k > DIMS:
+        feats = principal_components(feats.reshape(h * w, k), DIMS).reshape(h, w, -1)
+    feats = np.ascontiguousarray(feats, np.float32)
+    # no uniformity or nearby-reuse terms: one cell covers the tile, with no uses counted
+    zero = np.zeros((h, w))
+    unused = np.zeros((1, 1, h, w), np.float32)
+    cell = max(smap.shape[:2])
+    nnf = _centres(smap, (h, w), r)
+    for it in range(iterations):
+        windows = near_seams(smap, r, wrap)
+        # a window inside one copy matches itself; the others start from their last match
+        start = np.where(windows[..., None], nnf, _centres(smap, (h, w), r))
+        target = np.ascontiguousarray(feats[smap[..., 0], smap[..., 1]])
+        key = seed * 64 + it
+        new, _ = search(
+            target, feats, start, zero, unused, cell, 0.0, r, wrap, key, SAMPLES, windows
+        )
+        # a texel chooses again where a window over it proposes anew
+        voters = grown(np.any(new != nnf, axis=-1), r, wrap)
+        nnf = new
+        if not voters.any():
+            break
+        smap = nearest_proposal(feats, nnf, smap, voters, r, wrap)
+    return smap
+
+
+def _centres(smap: np.ndarray, shape: tuple[int, int], r: int) -> np.ndarray:
+    """Each texel's window centred on its source, kept ``r`` inside an exemplar of
+    ``shape``: (Ho, Wo, 2) int32 (the exact match of a window inside one verbatim copy)."""
+    return np.clip(smap, r, np.array(shape) - 1 - r).astype(np.int32)
