@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_synthesis import blob_texels, make_store
 from test_synthesis_optimize import _centres, _inside
 from test_synthesis_real_photographs import photo_rgb
 from test_synthesis_remedy import blotches
 
+from hdt_pipeline.store import read_group
 from hdt_pipeline.synthesis import SynthesisParams
 from hdt_pipeline.synthesis._optimize_kernels import nearest_proposal
 from hdt_pipeline.synthesis.features import normalise
@@ -92,3 +94,28 @@ def test_the_hybrid_polish_lowers_patch_coherence_on_a_real_photograph():
         scores[label] = (coherence, visible_repetition(smap, distinct).score)
     assert scores["polished"][0] < 0.9 * scores["plain"][0]
     assert scores["polished"][1] <= scores["plain"][1]
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return make_store(tmp_path_factory.mktemp("polish") / "blobs.hdt", blob_texels())
+
+
+def test_synthesize_cli_polishes_by_default_and_not_with_zero(hdt, store):
+    maps = {}
+    for name, extra in (("polished", ()), ("unpolished", ("--polish", "0"))):
+        proc = hdt(
+            "synthesize", store, "--size", "64", "--patch", "10", "--overlap", "3",
+            "--reuse", "0.1", "--name", name, "--json", *extra,
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        arrays, attrs = read_group(store, f"synthesis/{name}")
+        maps[name] = arrays["source_map"]
+        assert attrs["params"]["polish"] == (0 if extra else 2)
+    assert np.any(maps["polished"] != maps["unpolished"])
+
+
+def test_a_negative_polish_names_its_flag(hdt, store):
+    proc = hdt("synthesize", store, "--size", "20", "--polish", "-1")
+    assert proc.returncode == 2
+    assert "--polish" in proc.stderr and proc.stderr.count("\n") == 1
