@@ -156,12 +156,15 @@ def nearest_proposal(feats, nnf, smap, active, radius, wrap):
     for y in prange(ho):
         sy = np.empty(side * side, np.int64)
         sx = np.empty(side * side, np.int64)
+        count = np.empty(side * side, np.int64)
         mean = np.empty(nf, np.float64)
         for x in range(wo):
             if not active[y, x]:
                 continue
+            # the distinct proposals, in raster order: the windows inside one copy
+            # propose the same texel one after another
+            u = 0
             n = 0
-            mean[:] = 0.0
             for oy in range(-radius, radius + 1):
                 qy = _out_index(y + oy, ho, wrap)
                 if qy < 0:
@@ -170,16 +173,25 @@ def nearest_proposal(feats, nnf, smap, active, radius, wrap):
                     qx = _out_index(x + ox, wo, wrap)
                     if qx < 0:
                         continue
-                    sy[n] = nnf[qy, qx, 0] - oy
-                    sx[n] = nnf[qy, qx, 1] - ox
-                    for c in range(nf):
-                        mean[c] += feats[sy[n], sx[n], c]
+                    py = nnf[qy, qx, 0] - oy
+                    px = nnf[qy, qx, 1] - ox
                     n += 1
+                    if u > 0 and py == sy[u - 1] and px == sx[u - 1]:
+                        count[u - 1] += 1
+                        continue
+                    sy[u] = py
+                    sx[u] = px
+                    count[u] = 1
+                    u += 1
+            mean[:] = 0.0
+            for i in range(u):
+                for c in range(nf):
+                    mean[c] += count[i] * feats[sy[i], sx[i], c]
             for c in range(nf):
                 mean[c] /= n
             best = np.inf
             pick = 0
-            for i in range(n):
+            for i in range(u):
                 d = 0.0
                 for c in range(nf):
                     diff = feats[sy[i], sx[i], c] - mean[c]

@@ -8,9 +8,11 @@ every texel stays an exemplar texel and every condition of the BTF stays
 coherent. Each of ``iterations`` steps:
 
 1. **search** (:func:`~._optimize_kernels.search`, PatchMatch): every window of
-   side ``2 r + 1`` (:data:`RADIUS`) that holds a jump of the map looks for
-   its nearest exemplar window, starting from its match of the step before
-   (at first, from where the map says its centre came from);
+   side ``2 r + 1`` (:data:`RADIUS`) that holds a jump of the map (after the
+   first step, only those over a texel the step before changed: the others
+   would search again for what they found) looks for its nearest exemplar
+   window, starting from its match of the step before (at first, from where
+   the map says its centre came from);
 2. **choose** (:func:`~._optimize_kernels.nearest_proposal`): every texel under
    a window whose match moved takes, of the exemplar texels the windows over
    it propose, the one nearest their mean.
@@ -73,8 +75,11 @@ def polish(
     unused = np.zeros((1, 1, h, w), np.float32)
     cell = max(smap.shape[:2])
     nnf = _centres(smap, (h, w), r)
+    moved = None  # the texels the step before changed
     for it in range(iterations):
         windows = near_seams(smap, r, wrap)
+        if moved is not None:
+            windows &= grown(moved, r, wrap)
         # a window inside one copy matches itself; the others start from their last match
         start = np.where(windows[..., None], nnf, _centres(smap, (h, w), r))
         target = np.ascontiguousarray(feats[smap[..., 0], smap[..., 1]])
@@ -87,7 +92,9 @@ def polish(
         nnf = new
         if not voters.any():
             break
-        smap = nearest_proposal(feats, nnf, smap, voters, r, wrap)
+        out = nearest_proposal(feats, nnf, smap, voters, r, wrap)
+        moved = np.any(out != smap, axis=-1)
+        smap = out
     return smap
 
 
