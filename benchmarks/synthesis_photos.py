@@ -9,7 +9,8 @@ Every tile is scored on the 8-bit exemplar's values: (a)-(c) of
 :mod:`hdt_pipeline.synthesis.metrics`, the perceptual statistic of
 :mod:`hdt_pipeline.synthesis.perceptual` and the visible repetition of
 :mod:`hdt_pipeline.synthesis.repetition` (the peer through the source map
-recovered from its pixels).
+recovered from its pixels, a polished hybrid on its map before the polish:
+:func:`copies_map`).
 
 :data:`TUNING` are the photographs the constants of the new method and
 statistics were chosen on (by measuring and by looking); :data:`HELD_OUT` were
@@ -24,6 +25,7 @@ and a check counts the verdicts the threshold agrees with.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -126,20 +128,36 @@ def photo_8bit(path: Path, crop: int = CROP) -> np.ndarray:
 
 
 def tile_statistics(
-    exemplar: np.ndarray, distinct: np.ndarray, smap: np.ndarray, tile: np.ndarray
+    exemplar: np.ndarray,
+    distinct: np.ndarray,
+    smap: np.ndarray,
+    tile: np.ndarray,
+    copies: np.ndarray | None = None,
 ) -> dict:
     """(a)-(c), perceptual and visible repetition of one tile of ``exemplar`` (H, W, C) float32.
 
-    ``distinct`` are the exemplar's distinctive blocks (:func:`distinctive_blocks`).
+    ``distinct`` are the exemplar's distinctive blocks (:func:`distinctive_blocks`);
+    ``copies``, where given, the map whose verbatim copies the repetition is judged on
+    (:func:`copies_map`), else ``smap``.
     """
     m = score_vectors(exemplar, smap, False, tile=tile)
-    rep = visible_repetition(smap, distinct)
+    rep = visible_repetition(smap if copies is None else copies, distinct)
     return {
         **{k: m[k] for k in STATISTICS[:3]},
         "perceptual": perceptual_distance(exemplar, tile),
         "repetition": rep.score,
         "visible": rep.visible,
     }
+
+
+def copies_map(features: np.ndarray, smap: np.ndarray, as_run: SynthesisParams) -> np.ndarray:
+    """The map visible repetition is judged on: the tile's own, but for a polished hybrid
+    its map before the polish (``run_method`` of raw ``features`` with ``polish=0`` and the
+    rest as run). The polish breaks copies up along their borders, which hides them from the
+    copy test, and leaves their interiors as they are, which is what an eye sees repeated."""
+    if as_run.method != "hybrid" or as_run.polish == 0:
+        return smap
+    return run_method(features, dataclasses.replace(as_run, polish=0))[0]
 
 
 def _mean(rows: list[dict]) -> dict:
@@ -192,7 +210,8 @@ def run_photo(
             dt = time.perf_counter() - t0
             reuse[method].append(as_run.reuse)
             image = gather(exemplar, smap)
-            rows.append({**tile_statistics(exemplar, distinct, smap, image), "time_s": dt})
+            copies = copies_map(feats, smap, as_run)
+            rows.append({**tile_statistics(exemplar, distinct, smap, image, copies), "time_s": dt})
             if seed == 0:
                 shown[method] = (image, rows[0])
         results[method] = _mean(rows)

@@ -16,9 +16,8 @@ from hdt_pipeline.synthesis._optimize_kernels import nearest_proposal
 from hdt_pipeline.synthesis.features import normalise
 from hdt_pipeline.synthesis.metrics import patch_coherence, projected_coherence
 from hdt_pipeline.synthesis.polish import RADIUS, polish
-from hdt_pipeline.synthesis.repetition import distinctive_blocks, visible_repetition
 from hdt_pipeline.synthesis.seams import near_seams
-from hdt_pipeline.synthesis.synthesize import synthesize_map
+from hdt_pipeline.synthesis.synthesize import run_method
 
 
 @pytest.mark.parametrize("wrap", [False, True])
@@ -85,15 +84,15 @@ def test_the_hybrid_polish_lowers_patch_coherence_on_a_real_photograph():
     # grass, the photograph whose default tile lost to the peer on patch coherence
     exemplar = photo_rgb("grass", size=64)
     feats = normalise(exemplar, 16)
-    distinct = distinctive_blocks(exemplar)
     job = {"width": 192, "height": 192, "patch": 16, "overlap": 5, "seed": 2}
-    scores = {}
+    coherence, chosen = {}, {}
     for label, n in (("plain", 0), ("polished", 2)):
-        smap = synthesize_map(feats, SynthesisParams(reuse=0.1, jitter=True, polish=n, **job))
-        coherence, _ = patch_coherence(exemplar, None, smap)
-        scores[label] = (coherence, visible_repetition(smap, distinct).score)
-    assert scores["polished"][0] < 0.9 * scores["plain"][0]
-    assert scores["polished"][1] <= scores["plain"][1]
+        smap, as_run = run_method(feats, SynthesisParams(polish=n, **job))
+        coherence[label], _ = patch_coherence(exemplar, None, smap)
+        chosen[label] = as_run.reuse
+    assert coherence["polished"] < 0.9 * coherence["plain"]
+    # the remedy judged the map before the polish: the same rung either way
+    assert chosen["polished"] == chosen["plain"] > 0
 
 
 @pytest.fixture(scope="module")
@@ -119,3 +118,16 @@ def test_a_negative_polish_names_its_flag(hdt, store):
     proc = hdt("synthesize", store, "--size", "20", "--polish", "-1")
     assert proc.returncode == 2
     assert "--polish" in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def test_repetition_is_judged_on_the_map_before_the_polish():
+    from benchmarks.synthesis_photos import copies_map
+
+    feats = blotches()
+    job = {"width": 80, "height": 80, "patch": 10, "overlap": 3, "seed": 1, "reuse": 0.0}
+    polished, as_run = run_method(feats, SynthesisParams(**job))
+    plain, _ = run_method(feats, SynthesisParams(polish=0, **job))
+    assert np.any(polished != plain)
+    np.testing.assert_array_equal(copies_map(feats, polished, as_run), plain)
+    quilted, q_run = run_method(feats, SynthesisParams(method="quilt", **job))
+    assert copies_map(feats, quilted, q_run) is quilted

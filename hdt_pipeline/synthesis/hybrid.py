@@ -9,7 +9,11 @@ in keep their patch, which their neighbours agree with) is then
 re-synthesized pixel by pixel with k-coherent neighbourhood matching, in
 raster order, ``passes`` times, so that the seams dissolve into texels that fit
 both sides. Last, ``polish`` iterations of :func:`~.polish.polish` make the
-windows across the seams ones the exemplar holds.
+windows across the seams ones the exemplar holds. The repetition remedy judges
+the map before the polish: the polish breaks verbatim copies up along their
+borders, which hides them from :mod:`.repetition`'s copy test, but leaves
+their interiors, what an eye sees repeated (the columns of white specks of the
+plain map of the ``ihc`` photograph stay as plain to see after it).
 """
 
 from __future__ import annotations
@@ -35,14 +39,10 @@ SEAM_BAND = 1
 def hybrid(
     feats: np.ndarray, params: SynthesisParams, progress: ProgressFn | None = None
 ) -> tuple[np.ndarray, SynthesisParams]:
-    """Patch placement plus pixel re-synthesis of bad overlaps and the polish:
+    """Patch placement plus pixel re-synthesis of bad overlaps, then the polish:
     (height, width, 2) int32, and the parameters as run (:func:`~.quilt.patches_as_run`;
-    the remedy measures each placed map finished)."""
+    the remedy measures each placed map after its re-synthesis, before the polish)."""
     kcoh: list[np.ndarray] = []  # the k-coherence sets, computed once when first needed
-
-    def finish(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
-        resynthesize(smap, over, p)
-        smap[...] = polish(feats, smap, p.polish, p.tileable, p.seed)
 
     def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
         near = near_seams(smap, SEAM_BAND, p.tileable)
@@ -58,5 +58,7 @@ def hybrid(
             refine_pixels(smap, feats, kcoh[0], marked, p.radius, p.tileable, False, 0.0, dirty)
             report(progress, it + 1, p.passes, "re-synthesizing overlaps")
 
-    smap, _, as_run = patches_as_run(feats, params, progress, finish=finish)
-    return smap, as_run
+    smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)
+    # after the remedy's choice: the polish reassigns only texels near the seams and leaves
+    # the patches' interiors, the copies an eye sees repeated, as they are
+    return polish(feats, smap, as_run.polish, as_run.tileable, as_run.seed), as_run

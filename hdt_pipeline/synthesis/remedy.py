@@ -19,9 +19,9 @@ texture (a woven lattice, a printed pattern). The rule, per exemplar and tile:
    in turn, and the first map that is not visibly repetitive is kept (the
    last rung's if none): the lightest cost that removes the repetition, since
    every rung costs patch coherence. Each map is measured as the method
-   returns it (the hybrid's after its seam re-synthesis and polish, which
-   break copies up: the quilted map alone overstates its repetition), but for
-   a quilted map too repetitive for the finish to save
+   returns it (the hybrid's after its seam re-synthesis, which breaks some
+   copies: the quilted map alone overstates its repetition), but for a
+   quilted map too repetitive for the re-synthesis to save
    (:data:`FINISH_REACH`), which is rejected before it.
 
 Everything is deterministic: the rungs reuse the tile's seed, the measure
@@ -55,13 +55,12 @@ LATTICE_ANGLE = 30.0
 #: text to the 0.3 rung, which breaks its lines of letters (BENCHMARKS.md, fourth pass).
 TARGET = 0.2
 #: A quilted map whose visible repetition is above this many times :data:`TARGET` is
-#: rejected without the hybrid's finish (seam re-synthesis and polish): on the tuning
-#: photographs (5 x 2 seeds x tileable or not, every rung's map finished), the 15 maps above
-#: it before the finish all stayed visibly repetitive after it (0.264 at least), and the maps
-#: the finish brought below the target were at most 0.481 before it (BENCHMARKS.md). An
-#: empirical bound: a map just above it could, in principle, have been saved, and then a
-#: heavier rung is taken.
-FINISH_REACH = 2.5
+#: rejected without the hybrid's seam re-synthesis: on the tuning photographs' maps above
+#: :data:`TARGET` the re-synthesis left at least 0.51 of the score (grass, tileable: 0.305
+#: -> 0.156), and the maps it brought below were at most 1.53 times the target before it
+#: (BENCHMARKS.md). An empirical bound: a map just above it could, in principle, have been
+#: saved, and then a heavier rung is taken.
+FINISH_REACH = 2.0
 #: Reuse costs tried in turn (each with staggered rows) on a visibly repetitive plain map.
 LADDER = (0.1, 0.2, 0.3)
 #: The distinctive blocks are described on at most about this many grid points per side.
@@ -163,7 +162,7 @@ def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, pro
     place : ``(feats, params, progress) -> (source_map, overlap_error)``, the
         placement of :func:`~.quilt.place_patches` with an explicit ``reuse``
     finish : ``(source_map, overlap_error, params) -> None`` completing a placed map
-        in place (the hybrid's seam re-synthesis and polish), or None. Each map is judged
+        in place (the hybrid's seam re-synthesis), or None. Each map is judged
         finished, but a map more than :data:`FINISH_REACH` times :data:`TARGET`
         repetitive before it is rejected unfinished (on the tuning photographs the
         finish never brought such a map below the target)
