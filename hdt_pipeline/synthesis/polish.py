@@ -15,13 +15,14 @@ coherent. Each of ``iterations`` steps:
    the map says its centre came from);
 2. **choose** (:func:`~._optimize_kernels.nearest_proposal`): every texel under
    a window whose match moved takes, of the exemplar texels the windows over
-   it propose, the one nearest their mean.
+   it propose, the one nearest their mean, paying :data:`CONTINUITY` for each
+   neighbour it would not continue (fewer, better seams).
 
 A window inside one verbatim copy matches itself exactly and is not
 searched, so the work follows the seams: in each step, a texel farther than
 ``2 r`` from every jump of the map keeps its source. On the real photographs
-of ``hdt bench synthesize`` it lowers the patch coherence metric by a fifth
-and breaks copies up at their borders (BENCHMARKS.md). Deterministic: both
+of ``hdt bench synthesize`` it lowers the patch coherence metric by 7-18 % and,
+on all but one, the seam error too (BENCHMARKS.md). Deterministic: both
 steps are Jacobi steps, with random candidates from a counter-based hash
 keyed by ``seed`` and the step.
 """
@@ -42,6 +43,13 @@ SAMPLES = 4
 #: Principal components of the features the windows are compared on (as many as the
 #: patch coherence metric searches in, :data:`~.metrics.COHERENCE_DIMS`).
 DIMS = 8
+#: A texel's choice pays this much for each of its 4 neighbours it does not continue (the
+#: features have unit energy: two unrelated texels are 2 apart). Without it the polish made
+#: many small seams, raising the seam error 1.2-1.9x on the real photographs; with it the
+#: seam error falls below the unpolished map's and patch coherence keeps most of its gain
+#: (grass at reuse 0.3: coherence 0.0515 unpolished, 0.0411 at 0, 0.0444 at 0.05; seam error
+#: 0.0183, 0.0341, 0.0158; BENCHMARKS.md).
+CONTINUITY = 0.05
 
 
 def polish(
@@ -92,7 +100,7 @@ def polish(
         nnf = new
         if not voters.any():
             break
-        out = nearest_proposal(feats, nnf, smap, voters, r, wrap)
+        out = nearest_proposal(feats, nnf, smap, voters, r, wrap, CONTINUITY)
         moved = np.any(out != smap, axis=-1)
         smap = out
     return smap
