@@ -113,8 +113,8 @@ def test_the_hybrid_rule_judges_its_resynthesized_maps():
     assert visible_repetition(quilted, distinct).score > TARGET
     rungs = (0.0, *LADDER)
     scores = []
-    for rung in rungs:
-        p = SynthesisParams(method="hybrid", seed=2, reuse=rung, jitter=rung > 0, **JOB)
+    for rung in rungs:  # the maps as re-synthesized: the rule judges them before the polish
+        p = SynthesisParams(method="hybrid", seed=2, reuse=rung, jitter=rung > 0, polish=0, **JOB)
         scores.append(visible_repetition(synthesize_map(feats, p), distinct).score)
     first = next((r for r, s in zip(rungs, scores, strict=True) if s <= TARGET), LADDER[-1])
     assert as_run.reuse == first
