@@ -45,8 +45,9 @@ SAMPLES = 4
 DIMS = 8
 #: A texel's choice pays this much for each of its 4 neighbours it does not continue (the
 #: features have unit energy: two unrelated texels are 2 apart). Without it the polish made
-#: many small seams, raising the seam error 1.2-1.9x on the real photographs; with it the
-#: seam error falls below the unpolished map's and patch coherence keeps most of its gain
+#: many small seams, raising the seam error 1.2-2.0x on the real photographs; with it the
+#: seam error falls below the unpolished map's on 8 of the 9 (text +5 %) and patch
+#: coherence keeps most of its gain
 #: (grass at reuse 0.3: coherence 0.0515 unpolished, 0.0411 at 0, 0.0444 at 0.05; seam error
 #: 0.0183, 0.0341, 0.0158; BENCHMARKS.md).
 CONTINUITY = 0.05
