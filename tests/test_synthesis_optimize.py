@@ -22,6 +22,7 @@ from hdt_pipeline.synthesis._optimize_kernels import hash_uniform, remap, search
 from hdt_pipeline.synthesis.metrics import score_vectors, texel_vectors
 from hdt_pipeline.synthesis.optimize import (
     GUIDE_ENERGY,
+    NO_MAP,
     REGULAR,
     chosen_start,
     guidance,
@@ -105,7 +106,9 @@ def test_search_without_samples_is_propagation(rng, wrap):
     cell, spread = 4, 0.3
     nearby = rng.integers(0, 3, (2, 2, h, w)).astype(np.float32)
     active = rng.uniform(size=(6, 7)) < 0.8
-    got, cost = search(target, feats, nnf, penalty, nearby, cell, spread, r, wrap, 0, 0, active)
+    got, cost = search(
+        target, NO_MAP, feats, nnf, penalty, nearby, cell, spread, r, wrap, 0, 0, active
+    )
     for y in range(6):
         for x in range(7):
             if not active[y, x]:  # left as it was
@@ -138,8 +141,8 @@ def test_random_samples_only_improve_and_stay_valid(rng):
     zero = np.zeros((16, 16))
     none = np.zeros((1, 1, 16, 16), np.float32)
     every = np.ones((8, 8), np.bool_)
-    _, plain = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 0, every)
-    got, sampled = search(target, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 8, every)
+    _, plain = search(target, NO_MAP, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 0, every)
+    got, sampled = search(target, NO_MAP, feats, nnf, zero, none, 8, 0.0, 2, False, 3, 8, every)
     assert np.all(sampled <= plain + 1e-9) and np.any(sampled < plain)
     assert got.min() >= 2 and got.max() <= 13
 

@@ -54,14 +54,19 @@ def _out_index(v, n, wrap):
 
 
 @njit(cache=True)
-def patch_cost(target, feats, y, x, cy, cx, radius, wrap, bound):
+def patch_cost(target, tmap, feats, y, x, cy, cx, radius, wrap, bound):
     """Squared distance of the output patch at (y, x) to the exemplar patch at (cy, cx).
 
-    Output offsets outside the tile (unless ``wrap``) are left out, the same
-    ones for every candidate of a texel. Stops early once the sum passes
-    ``bound`` (the caller's best so far) and returns it as it stands then.
+    The output texel q holds ``target[q]``, or, when ``tmap`` has rows,
+    ``target[tmap[q]]`` (``target`` is then the exemplar's features, read through
+    the source map ``tmap`` without forming the tile). Output offsets outside the
+    tile (unless ``wrap``) are left out, the same ones for every candidate of a
+    texel. Stops early once the sum passes ``bound`` (the caller's best so far)
+    and returns it as it stands then.
     """
-    ho, wo = target.shape[0], target.shape[1]
+    mapped = tmap.shape[0] > 0
+    ho = tmap.shape[0] if mapped else target.shape[0]
+    wo = tmap.shape[1] if mapped else target.shape[1]
     nf = target.shape[2]
     d = 0.0
     for oy in range(-radius, radius + 1):
@@ -72,12 +77,41 @@ def patch_cost(target, feats, y, x, cy, cx, radius, wrap, bound):
             qx = _out_index(x + ox, wo, wrap)
             if qx < 0:
                 continue
+            ty, tx = qy, qx
+            if mapped:
+                ty, tx = tmap[qy, qx, 0], tmap[qy, qx, 1]
             for c in range(nf):
-                diff = target[qy, qx, c] - feats[cy + oy, cx + ox, c]
+                diff = target[ty, tx, c] - feats[cy + oy, cx + ox, c]
                 d += diff * diff
         if d >= bound:
             return d
     return d
+
+
+@njit(cache=True)
+def _proposals(nnf, y, x, radius, wrap, qy, qx, sy, sx):
+    """The patches over output texel (y, x) and what they propose for it.
+
+    Fills, in raster order of the window, ``qy, qx`` (the patches' output texels) and
+    ``sy, sx`` (``nnf[q] + (p - q)``, the exemplar texel each proposes); returns how many
+    (offsets outside the tile are left out unless ``wrap``).
+    """
+    ho, wo = nnf.shape[0], nnf.shape[1]
+    n = 0
+    for oy in range(-radius, radius + 1):
+        ty = _out_index(y + oy, ho, wrap)
+        if ty < 0:
+            continue
+        for ox in range(-radius, radius + 1):
+            tx = _out_index(x + ox, wo, wrap)
+            if tx < 0:
+                continue
+            qy[n] = ty
+            qx[n] = tx
+            sy[n] = nnf[ty, tx, 0] - oy
+            sx[n] = nnf[ty, tx, 1] - ox
+            n += 1
+    return n
 
 
 @njit(cache=True, parallel=True)
@@ -102,26 +136,22 @@ def vote(feats, nnf, weight, radius, wrap):
     """
     ho, wo = nnf.shape[0], nnf.shape[1]
     nf = feats.shape[2]
+    side = 2 * radius + 1
     out = np.empty((ho, wo, nf), np.float32)
     for y in prange(ho):
         acc = np.empty(nf, np.float64)
+        qy = np.empty(side * side, np.int64)
+        qx = np.empty(side * side, np.int64)
+        sy = np.empty(side * side, np.int64)
+        sx = np.empty(side * side, np.int64)
         for x in range(wo):
             acc[:] = 0.0
             wsum = 0.0
-            for oy in range(-radius, radius + 1):
-                qy = _out_index(y + oy, ho, wrap)
-                if qy < 0:
-                    continue
-                for ox in range(-radius, radius + 1):
-                    qx = _out_index(x + ox, wo, wrap)
-                    if qx < 0:
-                        continue
-                    sy = nnf[qy, qx, 0] - oy
-                    sx = nnf[qy, qx, 1] - ox
-                    wq = weight[qy, qx]
-                    for c in range(nf):
-                        acc[c] += wq * feats[sy, sx, c]
-                    wsum += wq
+            for i in range(_proposals(nnf, y, x, radius, wrap, qy, qx, sy, sx)):
+                wq = weight[qy[i], qx[i]]
+                for c in range(nf):
+                    acc[c] += wq * feats[sy[i], sx[i], c]
+                wsum += wq
             for c in range(nf):
                 out[y, x, c] = acc[c] / wsum
     return out
@@ -158,6 +188,10 @@ def nearest_proposal(feats, nnf, smap, active, radius, wrap, continuity):
     side = 2 * radius + 1
     out = smap.copy()
     for y in prange(ho):
+        qy = np.empty(side * side, np.int64)
+        qx = np.empty(side * side, np.int64)
+        py = np.empty(side * side, np.int64)
+        px = np.empty(side * side, np.int64)
         sy = np.empty(side * side, np.int64)
         sx = np.empty(side * side, np.int64)
         count = np.empty(side * side, np.int64)
@@ -167,26 +201,16 @@ def nearest_proposal(feats, nnf, smap, active, radius, wrap, continuity):
                 continue
             # the distinct proposals, in raster order: the windows inside one copy
             # propose the same texel one after another
+            n = _proposals(nnf, y, x, radius, wrap, qy, qx, py, px)
             u = 0
-            n = 0
-            for oy in range(-radius, radius + 1):
-                qy = _out_index(y + oy, ho, wrap)
-                if qy < 0:
+            for k in range(n):
+                if u > 0 and py[k] == sy[u - 1] and px[k] == sx[u - 1]:
+                    count[u - 1] += 1
                     continue
-                for ox in range(-radius, radius + 1):
-                    qx = _out_index(x + ox, wo, wrap)
-                    if qx < 0:
-                        continue
-                    py = nnf[qy, qx, 0] - oy
-                    px = nnf[qy, qx, 1] - ox
-                    n += 1
-                    if u > 0 and py == sy[u - 1] and px == sx[u - 1]:
-                        count[u - 1] += 1
-                        continue
-                    sy[u] = py
-                    sx[u] = px
-                    count[u] = 1
-                    u += 1
+                sy[u] = py[k]
+                sx[u] = px[k]
+                count[u] = 1
+                u += 1
             mean[:] = 0.0
             for i in range(u):
                 for c in range(nf):
@@ -237,24 +261,26 @@ def _extra(penalty, nearby, spread, cy, cx, gy, gx, own):
 def _try(cand, cy, cx, gy, gx, y, x, best, by, bx):
     """One candidate centre (cy, cx) of texel (y, x) against the best so far.
 
-    ``cand`` = (target, feats, penalty, nearby, spread, radius, wrap, oy, ox): what
-    :func:`search` compares with, (oy, ox) the texel's centre in the input
+    ``cand`` = (target, tmap, feats, penalty, nearby, spread, radius, wrap, oy, ox):
+    what :func:`search` compares with, (oy, ox) the texel's centre in the input
     field. Returns the new (best, by, bx); the earlier candidate keeps a tie.
     """
-    target, feats, penalty, nearby, spread, radius, wrap, oy, ox = cand
+    target, tmap, feats, penalty, nearby, spread, radius, wrap, oy, ox = cand
     if cy == by and cx == bx:
         return best, by, bx
     pen = _extra(penalty, nearby, spread, cy, cx, gy, gx, cy == oy and cx == ox)
     if pen >= best:
         return best, by, bx
-    d = pen + patch_cost(target, feats, y, x, cy, cx, radius, wrap, best - pen)
+    d = pen + patch_cost(target, tmap, feats, y, x, cy, cx, radius, wrap, best - pen)
     if d < best:
         return d, cy, cx
     return best, by, bx
 
 
 @njit(cache=True, parallel=True)
-def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed, samples, active):
+def search(
+    target, tmap, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed, samples, active
+):
     """M-step: for each output texel, the exemplar patch nearest its target patch.
 
     Candidates (PatchMatch): the texel's current centre; the centres of its 4
@@ -269,7 +295,10 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
 
     Parameters
     ----------
-    target : (Ho, Wo, D) float32, the voted target
+    target : (Ho, Wo, D) float32, the voted target; or, with ``tmap``, the exemplar's
+        (H, W, D) features the target is read from
+    tmap : (Ho, Wo, 2) int32 source map (the target is ``target[tmap]``), or an empty
+        (0, 0, 2) array (the target is ``target`` itself)
     feats : (H, W, D) float32
     nnf : (Ho, Wo, 2) int32, centres in [radius, H - 1 - radius] x [radius, W - 1 - radius]
     penalty : (H, W) float64 >= 0, added to a candidate's cost at its centre
@@ -305,9 +334,9 @@ def search(target, feats, nnf, penalty, nearby, cell, spread, radius, wrap, seed
                 cost[y, x] = 0.0
                 continue
             gy, gx = y // cell, x // cell
-            cand = (target, feats, penalty, nearby, spread, radius, wrap, by, bx)
+            cand = (target, tmap, feats, penalty, nearby, spread, radius, wrap, by, bx)
             best = _extra(penalty, nearby, spread, by, bx, gy, gx, True)
-            best += patch_cost(target, feats, y, x, by, bx, radius, wrap, np.inf)
+            best += patch_cost(target, tmap, feats, y, x, by, bx, radius, wrap, np.inf)
             for j in range(4):
                 dy = _STEP_Y[j]
                 dx = _STEP_X[j]

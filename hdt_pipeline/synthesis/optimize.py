@@ -63,6 +63,8 @@ GUIDE_SIGMA = 1.0 / 32.0
 ROBUST_R = 0.8
 #: Random candidates per texel and M-step.
 SAMPLES = 4
+#: The empty source map :func:`~._optimize_kernels.search` takes when its target is the tile.
+NO_MAP = np.zeros((0, 0, 2), np.int32)
 #: Quantiles the histogram matching maps through.
 QUANTILES = 129
 #: Output texels the histogram of a target is estimated from (regular stride).
@@ -308,7 +310,7 @@ def optimize(
             cell = max(1, min(shape) // 2)
             near = nearby_use(nnf, shape, cell, params.tileable)
             nnf, cost = search(
-                target, lev.feats, nnf, pen, near, cell, params.spread * unrelated,
+                target, NO_MAP, lev.feats, nnf, pen, near, cell, params.spread * unrelated,
                 lev.radius, params.tileable, key, SAMPLES, np.ones(nnf.shape[:2], np.bool_),
             )  # fmt: skip
             weight = (cost / unrelated + 1e-3) ** ((ROBUST_R - 2.0) / 2.0)

@@ -115,7 +115,7 @@ class SynthesisParams:
         notes="Discrete texture optimization on the windows across the seams\n"
         "(:mod:`hdt_pipeline.synthesis.polish`): each texel near a seam takes, of the\n"
         "exemplar texels its windows' nearest exemplar windows propose, the one\n"
-        "nearest their mean.",
+        "nearest their mean, paying a little for each neighbour it does not continue.",
     )
     iterations: int = param(
         3,

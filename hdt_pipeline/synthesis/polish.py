@@ -35,8 +35,8 @@ from ._optimize_kernels import nearest_proposal, search
 from .features import principal_components
 from .seams import grown, near_seams
 
-#: Window radius: windows of (2 RADIUS + 1)^2 texels (a 9 x 9 window changed more and
-#: scored alike on the tuning photographs).
+#: Window radius: windows of (2 RADIUS + 1)^2 texels (on the tuning photographs 9 x 9
+#: reached the same patch coherence with a higher seam error, 5 x 5 a worse coherence).
 RADIUS = 3
 #: Random candidates per window and search (PatchMatch's halving window).
 SAMPLES = 4
@@ -46,10 +46,9 @@ DIMS = 8
 #: A texel's choice pays this much for each of its 4 neighbours it does not continue (the
 #: features have unit energy: two unrelated texels are 2 apart). Without it the polish made
 #: many small seams, raising the seam error 1.2-2.0x on the real photographs; with it the
-#: seam error falls below the unpolished map's on 8 of the 9 (text +5 %) and patch
-#: coherence keeps most of its gain
-#: (grass at reuse 0.3: coherence 0.0515 unpolished, 0.0411 at 0, 0.0444 at 0.05; seam error
-#: 0.0183, 0.0341, 0.0158; BENCHMARKS.md).
+#: seam error falls below the unpolished map's on 8 of the 9 (text +5 %), and patch
+#: coherence keeps most of its gain (grass at reuse 0.3: coherence 0.0515 unpolished,
+#: 0.0411 at 0, 0.0444 at 0.05; seam error 0.0183, 0.0341, 0.0158; BENCHMARKS.md).
 CONTINUITY = 0.05
 
 
@@ -90,14 +89,18 @@ def polish(
         if moved is not None:
             windows &= grown(moved, r, wrap)
         # a window inside one copy matches itself; the others start from their last match
-        start = np.where(windows[..., None], nnf, _centres(smap, (h, w), r))
-        target = np.ascontiguousarray(feats[smap[..., 0], smap[..., 1]])
+        # (in place: at 4096 x 4096 each of these maps is 134 MB)
+        centres = _centres(smap, (h, w), r)
+        inside = ~windows
+        reset = inside & np.any(nnf != centres, axis=-1)
+        nnf[inside] = centres[inside]
+        del centres, inside
         key = seed * 64 + it
         new, _ = search(
-            target, feats, start, zero, unused, cell, 0.0, r, wrap, key, SAMPLES, windows
+            feats, smap, feats, nnf, zero, unused, cell, 0.0, r, wrap, key, SAMPLES, windows
         )
         # a texel chooses again where a window over it proposes anew
-        voters = grown(np.any(new != nnf, axis=-1), r, wrap)
+        voters = grown(np.any(new != nnf, axis=-1) | reset, r, wrap)
         nnf = new
         if not voters.any():
             break
@@ -110,4 +113,4 @@ def polish(
 def _centres(smap: np.ndarray, shape: tuple[int, int], r: int) -> np.ndarray:
     """Each texel's window centred on its source, kept ``r`` inside an exemplar of
     ``shape``: (Ho, Wo, 2) int32 (the exact match of a window inside one verbatim copy)."""
-    return np.clip(smap, r, np.array(shape) - 1 - r).astype(np.int32)
+    return np.clip(smap, np.int32(r), np.array(shape, np.int32) - np.int32(1 + r))
