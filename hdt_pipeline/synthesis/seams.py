@@ -25,7 +25,12 @@ def near_seams(smap: np.ndarray, radius: int, wrap: bool) -> np.ndarray:
 
 def grown(mask: np.ndarray, radius: int, wrap: bool) -> np.ndarray:
     """(Ho, Wo) bool: the texels within ``radius`` (square neighbourhood) of one of ``mask``,
-    across the tile's edges when ``wrap``."""
+    across the tile's edges when ``wrap``.
+
+    The same as ``scipy.ndimage.maximum_filter(mask, 2 radius + 1, mode="wrap" or
+    "constant")``, which is 6-10x slower on these bool masks (512 x 512 at radius 3,
+    4096 x 4096 at radius 6) and would add its 45 ms import to the command.
+    """
     pad = np.pad(mask, radius, mode="wrap" if wrap else "constant")
     ho, wo = mask.shape
     side = 2 * radius + 1
