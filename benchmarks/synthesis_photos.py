@@ -38,7 +38,7 @@ from hdt_pipeline.images import read_image
 from hdt_pipeline.progress import ProgressFn, report
 from hdt_pipeline.synthesis import SynthesisParams
 from hdt_pipeline.synthesis.features import load_features, normalise
-from hdt_pipeline.synthesis.metrics import score_vectors
+from hdt_pipeline.synthesis.metrics import score_vectors, structure_distance
 from hdt_pipeline.synthesis.perceptual import perceptual_distance
 from hdt_pipeline.synthesis.registry import PATCHES, SYNTHESIS_METHODS
 from hdt_pipeline.synthesis.remedy import lattice_strength
@@ -76,6 +76,12 @@ TILE = 512
 PEER = "Resynthesizer 1.2"
 #: The statistics of the table, all 0 = perfect.
 STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repetition")
+#: The statistics that are also measured with the whole photograph as the reference
+#: (:func:`against_photograph`).
+PHOTO_STATISTICS = ("structure_photo", "perceptual_photo")
+#: At most this many non-overlapping crops of a photograph measure how far a crop's
+#: statistics stray from the whole photograph's (:func:`crop_noise`).
+NOISE_CROPS = 16
 #: The statistics the default must be no worse than the peer on; visible repetition is judged
 #: against its threshold instead (the issue's goal: no worse on (a)-(c) and the perceptual
 #: statistic, and not visibly repetitive).
@@ -119,8 +125,9 @@ VERDICTS: dict[tuple[str, str], bool] = {
 }
 
 
-def photo_8bit(path: Path, crop: int = CROP) -> np.ndarray:
-    """The top-left ``crop x crop`` of a photograph as (crop, crop, 3) uint8 (grey repeated)."""
+def photo_8bit(path: Path, crop: int | None = CROP) -> np.ndarray:
+    """The top-left ``crop x crop`` of a photograph as (crop, crop, 3) uint8 (grey repeated);
+    ``crop`` None: the whole photograph, (H, W, 3)."""
     img = read_image(path)[:crop, :crop]
     if img.shape[2] == 1:
         img = np.repeat(img, 3, axis=2)
@@ -133,12 +140,15 @@ def tile_statistics(
     smap: np.ndarray,
     tile: np.ndarray,
     copies: np.ndarray | None = None,
+    photo: np.ndarray | None = None,
 ) -> dict:
     """(a)-(c), perceptual and visible repetition of one tile of ``exemplar`` (H, W, C) float32.
 
     ``distinct`` are the exemplar's distinctive blocks (:func:`distinctive_blocks`);
     ``copies``, where given, the map whose verbatim copies the repetition is judged on
-    (:func:`copies_map`), else ``smap``.
+    (:func:`copies_map`), else ``smap``; ``photo``, where given, the whole photograph the
+    exemplar was cropped from (H2, W2, C) float: (c) and perceptual are measured against
+    it too (:data:`PHOTO_STATISTICS`, :func:`against_photograph`).
     """
     m = score_vectors(exemplar, smap, False, tile=tile)
     rep = visible_repetition(smap if copies is None else copies, distinct)
@@ -147,7 +157,53 @@ def tile_statistics(
         "perceptual": perceptual_distance(exemplar, tile),
         "repetition": rep.score,
         "visible": rep.visible,
+        **({} if photo is None else against_photograph(exemplar, photo, tile)),
     }
+
+
+def against_photograph(exemplar: np.ndarray, photo: np.ndarray, tile: np.ndarray) -> dict:
+    """(c) and the perceptual statistic of ``tile`` with the whole photograph as the reference.
+
+    A 128 x 128 crop estimates its texture's autocorrelation at lags up to 64 from few
+    texel pairs, and its coarsest Gabor responses only inside a 20-texel border; the whole
+    photograph (``photo``, (H2, W2, C) float, the crop's source) estimates both from more.
+    (c) keeps the crop's lags and weights (``reference``: :func:`structure_distance`);
+    the perceptual statistic takes the photograph as its exemplar. ``exemplar`` (H, W, C)
+    and ``tile`` (Ho, Wo, C) float.
+    """
+    return {
+        "structure_photo": structure_distance(exemplar, tile, False, reference=photo),
+        "perceptual_photo": perceptual_distance(photo, tile),
+    }
+
+
+def crop_noise(photo: np.ndarray, crop: int) -> dict:
+    """How far a crop's own statistics are from its photograph's: the reference's noise.
+
+    Each of at most :data:`NOISE_CROPS` non-overlapping ``crop x crop`` crops of ``photo``
+    (H2, W2, C) float (evenly spread, the top-left one first) is scored as a tile of
+    itself against the photograph (:func:`against_photograph`): (c) between its
+    autocorrelation and the photograph's, the perceptual statistic between its responses
+    and the photograph's. A tile of a crop can only be judged on (c) and perceptual to
+    within about these values.
+
+    Returns
+    -------
+    dict: ``PHOTO_STATISTICS`` keys, the mean over the crops; ``first_*``, the top-left
+    crop's (the benchmark's exemplar); ``crops``, how many were scored.
+    """
+    ny, nx = photo.shape[0] // crop, photo.shape[1] // crop
+    cells = [(y, x) for y in range(ny) for x in range(nx)]
+    pick = np.unique(np.linspace(0, len(cells) - 1, min(NOISE_CROPS, len(cells))).round())
+    scored = []
+    for i in pick.astype(int):
+        y, x = cells[i]
+        c = photo[y * crop : (y + 1) * crop, x * crop : (x + 1) * crop]
+        scored.append(against_photograph(c, photo, c))
+    out = {k: float(np.mean([r[k] for r in scored])) for k in PHOTO_STATISTICS}
+    out.update({f"first_{k}": scored[0][k] for k in PHOTO_STATISTICS})
+    out["crops"] = len(scored)
+    return out
 
 
 def copies_map(features: np.ndarray, smap: np.ndarray, as_run: SynthesisParams) -> np.ndarray:
@@ -161,7 +217,8 @@ def copies_map(features: np.ndarray, smap: np.ndarray, as_run: SynthesisParams) 
 
 
 def _mean(rows: list[dict]) -> dict:
-    out = {k: float(np.mean([r[k] for r in rows])) for k in (*STATISTICS, "time_s")}
+    keys = (*STATISTICS, *(k for k in PHOTO_STATISTICS if k in rows[0]), "time_s")
+    out = {k: float(np.mean([r[k] for r in rows])) for k in keys}
     out["visible"] = sum(r["visible"] for r in rows)
     return out
 
@@ -182,19 +239,22 @@ def run_photo(
     progress: ProgressFn | None,
     crop: int = CROP,
     tile: int = TILE,
-) -> tuple[dict[str, dict], Path]:
+) -> tuple[dict[str, dict], Path, dict]:
     """Every method over the seeds and the peer on one photograph; writes its contact sheet.
 
     ``store_of(path, image, name)`` makes the analysed single-condition store.
 
     Returns
     -------
-    results : synthesizer -> mean statistics, time and the count of visibly repetitive tiles
-        (the default patch method's row also holds ``remedy``, :func:`remedy_label`)
+    results : synthesizer -> mean statistics (those against the whole photograph too,
+        :data:`PHOTO_STATISTICS`), time and the count of visibly repetitive tiles (the
+        default patch method's row also holds ``remedy``, :func:`remedy_label`)
     sheet : the contact sheet (exemplar, each method's seed-0 tile, the peer's)
+    noise : :func:`crop_noise` of the photograph
     """
     ex8 = photo_8bit(path, crop)
     exemplar = ex8.astype(np.float32) / 255.0
+    photo = photo_8bit(path, None).astype(np.float32) / 255.0
     store = store_of(workdir / f"photo_{name}.hdt", exemplar, name)
     feats, _ = load_features(store, exemplar.shape[:2])
     distinct = distinctive_blocks(exemplar)
@@ -211,7 +271,8 @@ def run_photo(
             reuse[method].append(as_run.reuse)
             image = gather(exemplar, smap)
             copies = copies_map(feats, smap, as_run)
-            rows.append({**tile_statistics(exemplar, distinct, smap, image, copies), "time_s": dt})
+            stats = tile_statistics(exemplar, distinct, smap, image, copies, photo)
+            rows.append({**stats, "time_s": dt})
             if seed == 0:
                 shown[method] = (image, rows[0])
         results[method] = _mean(rows)
@@ -224,11 +285,11 @@ def run_photo(
         tile8, seconds = got
         smap, _ = recover_source_map(ex8, tile8)
         image = tile8.astype(np.float32) / 255.0
-        row = {**tile_statistics(exemplar, distinct, smap, image), "time_s": seconds}
+        row = {**tile_statistics(exemplar, distinct, smap, image, photo=photo), "time_s": seconds}
         results[PEER] = _mean([row])
         shown[PEER] = (image, row)
     sheet = write_sheet(name, shown, workdir / f"photo_{name}.png", crop)
-    return results, sheet
+    return results, sheet, crop_noise(photo, crop)
 
 
 def write_sheet(name: str, shown: dict, path: Path, crop: int) -> Path:
@@ -257,6 +318,7 @@ def photos_table(
 ) -> tuple[list[Table], dict[str, bool], list[str]]:
     """The tuning and held-out tables, their checks and the contact sheets."""
     tables, checks, plots = [], {}, []
+    against_photo: list[list] = []
     agree = total = 0
     only = os.environ.get(PHOTOS_ENV)
     keep = set(only.split(",")) if only else None
@@ -266,8 +328,11 @@ def photos_table(
             continue
         rows = []
         for name, path in photos.items():
-            res, sheet = run_photo(name, path, seeds, workdir, store_of, progress, crop, tile)
+            res, sheet, noise = run_photo(
+                name, path, seeds, workdir, store_of, progress, crop, tile
+            )
             plots.append(str(sheet))
+            against_photo += photograph_rows(f"{name} ({label})", res, noise, default)
             for who, r in res.items():
                 rows.append(
                     [
@@ -279,6 +344,13 @@ def photos_table(
                     ]
                 )
             if PEER in res:
+                worse = [k for k in PHOTO_STATISTICS if res[default][k] > res[PEER][k]]
+                checks[
+                    f"{label} {name}, against the whole photograph: the default ({default}) no "
+                    f"worse than {PEER} on (c) and perceptual"
+                    + "; worse on " * bool(worse)
+                    + ", ".join(worse)
+                ] = not worse
                 worse = [k for k in AGAINST_PEER if res[default][k] > res[PEER][k]]
                 against = "every statistic of (a)-(c) and perceptual"
                 against += "; worse on " * bool(worse)
@@ -313,6 +385,26 @@ def photos_table(
                 note=_NOTE,
             )
         )
+    if against_photo:
+        tables.append(
+            Table(
+                title=f"Real photographs: (c) and perceptual with the whole photograph as the "
+                f"reference, and the crop's own noise ({crop}x{crop} crops, {tile}x{tile} tiles, "
+                f"mean over {seeds} seed{'s' if seeds > 1 else ''})",
+                columns=[
+                    "photograph",
+                    "statistic",
+                    "the crop vs the photograph",
+                    "other crops vs the photograph (mean)",
+                    f"default ({default}) vs the crop",
+                    f"{PEER} vs the crop",
+                    f"default ({default}) vs the photograph",
+                    f"{PEER} vs the photograph",
+                ],
+                rows=against_photo,
+                note=_PHOTO_NOTE,
+            )
+        )
     if total:
         checks[
             f"visible repetition: threshold {VISIBLE} agrees with {agree} of {total} tiles judged "
@@ -320,6 +412,37 @@ def photos_table(
         ] = agree == total
     return tables, checks, plots
 
+
+def photograph_rows(name: str, res: dict, noise: dict, default: str) -> list[list]:
+    """The two rows ((c), perceptual) of the against-the-photograph table for one photograph:
+    ``res`` of :func:`run_photo`, ``noise`` of :func:`crop_noise`."""
+    rows = []
+    for stat, label in (("structure", "(c) structure"), ("perceptual", "perceptual")):
+        key = f"{stat}_photo"
+        peer = res.get(PEER)
+        rows.append(
+            [
+                name,
+                label,
+                _cell(noise[f"first_{key}"]),
+                f"{_cell(noise[key])} ({noise['crops']} crops)",
+                _cell(res[default][stat]),
+                _cell(peer[stat]) if peer else "-",
+                _cell(res[default][key]),
+                _cell(peer[key]) if peer else "-",
+            ]
+        )
+    return rows
+
+
+_PHOTO_NOTE = (
+    "Every synthesizer sees only the top-left crop; the whole photograph is a larger sample "
+    "of the same texture (where it is stationary). (c) keeps the crop's lags (up to half "
+    "its side) and weights and compares the tile's autocorrelation with the photograph's; "
+    "perceptual takes the photograph as the exemplar. 'The crop vs the photograph' scores "
+    "the crop itself as a tile: a copy of the crop is that far from its texture, and "
+    "differences between tiles well below it are within the crop's own noise."
+)
 
 _NOTE = (
     "Single-condition stores of the top-left crop of each photograph (grey ones "

@@ -44,6 +44,29 @@ def test_structure_over_channel_groups_is_the_whole_computation(vals, wrap, monk
     assert M.structure_distance(vals, None, wrap, smap) == pytest.approx(whole, rel=1e-12)
 
 
+def test_structure_against_a_reference_compares_with_its_autocorrelation(vals, monkeypatch):
+    smap = quilted(vals, 60, False)
+    tile = gather(vals, smap)
+    # the exemplar as its own reference: the metric itself
+    plain = M.structure_distance(vals, tile, False)
+    assert M.structure_distance(vals, tile, False, reference=vals) == plain
+    # a larger reference: the same lags and weights, its autocorrelation in the exemplar's place
+    rng = np.random.default_rng(3)
+    ref = rng.random((80, 72, vals.shape[2])).astype(np.float32)
+    lag = min(vals.shape[0], vals.shape[1]) // 2
+    lags = np.abs(np.arange(-lag, lag + 1))
+    pairs = (vals.shape[0] - lags)[:, None] * (vals.shape[1] - lags)[None, :].astype(np.float64)
+    diff = np.abs(M.autocorrelation(tile, lag, False) - M.autocorrelation(ref, lag, False))
+    per_channel = np.sum(diff * pairs, axis=(1, 2)) / pairs.sum()
+    var = np.var(vals.reshape(-1, vals.shape[2]).astype(np.float64), axis=0)
+    want = float(np.sum(var / var.sum() * per_channel))
+    got = M.structure_distance(vals, tile, False, reference=ref)
+    assert got == pytest.approx(want, rel=1e-9)
+    assert abs(got - plain) > 0.01  # white noise has none of the exemplar's structure
+    monkeypatch.setattr(M, "CHUNK_BYTES", 1)  # one channel at a time, the map gathered
+    assert M.structure_distance(vals, None, False, smap, reference=ref) == pytest.approx(got)
+
+
 def test_patch_coherence_gathers_only_what_it_samples(vals):
     smap = quilted(vals, 64, True)
     got = M.patch_coherence(vals, None, smap)

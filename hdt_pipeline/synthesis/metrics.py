@@ -377,6 +377,7 @@ def structure_distance(
     wrap: bool,
     smap: np.ndarray | None = None,
     corners: np.ndarray | None = None,
+    reference: np.ndarray | None = None,
 ) -> float:
     """Metric (c): weighted mean |autocorrelation difference| over channels and lags.
 
@@ -391,8 +392,12 @@ def structure_distance(
     smap : (Ho, Wo, 2) int32, required when ``tile`` is None
     corners : windows to estimate the tile's autocorrelation from
         (:func:`windows`); None: the whole tile
+    reference : (H2, W2, D) float or None: values whose autocorrelation the tile's is
+        compared with in place of the exemplar's, over the same lags with the same
+        weights (the whole photograph an exemplar was cropped from, whose estimate
+        rests on more texel pairs); H2, W2 >= the largest lag + 1
     """
-    var, per_channel = structure_terms(exemplar, tile, wrap, smap, corners)
+    var, per_channel = structure_terms(exemplar, tile, wrap, smap, corners, reference)
     weight = var / var.sum() if var.sum() > 0 else np.full(var.shape, 1.0 / var.size)
     return float(np.sum(weight * per_channel))
 
@@ -403,6 +408,7 @@ def structure_terms(
     wrap: bool,
     smap: np.ndarray | None = None,
     corners: np.ndarray | None = None,
+    reference: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Metric (c) per channel (arguments of :func:`structure_distance`).
 
@@ -420,11 +426,12 @@ def structure_terms(
     lags = np.abs(np.arange(-lag, lag + 1))
     pairs = (h - lags)[:, None] * (w - lags)[None, :].astype(np.float64)
     d = exemplar.shape[-1]
-    group = max(1, CHUNK_BYTES // (5 * 8 * (h + lag) * (w + lag)))
+    rh, rw = (exemplar if reference is None else reference).shape[:2]
+    group = max(1, CHUNK_BYTES // (5 * 8 * (max(h, rh) + lag) * (max(w, rw) + lag)))
     per_channel = []
     for c0 in range(0, d, group):
         ch = slice(c0, min(d, c0 + group))
-        a_ex = autocorrelation(exemplar[..., ch], lag, wrap=False)
+        a_ex = autocorrelation((exemplar if reference is None else reference)[..., ch], lag, False)
         part = None if tile is None else tile[..., ch]
         a_tile = _tile_autocorrelation(exemplar[..., ch], smap, part, lag, wrap, corners)
         per_channel.append(np.sum(np.abs(a_tile - a_ex) * pairs, axis=(1, 2)) / pairs.sum())
