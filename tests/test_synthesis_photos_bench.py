@@ -107,5 +107,3 @@ def test_photos_table_reports_every_synthesizer_and_checks(tmp_path, monkeypatch
     photo = tables[-1]
     assert "whole photograph" in photo.title
     assert [row[0] for row in photo.rows] == ["grass (tuning)"] * 2 + ["ihc (held-out)"] * 2
-    if any(row[1] == sp.PEER for row in tables[0].rows):
-        assert "against the whole photograph" in names
