@@ -83,8 +83,9 @@ STATISTICS = ("patch_coherence", "seam_error", "structure", "perceptual", "repet
 #: (:func:`against_photograph`).
 PHOTO_STATISTICS = ("structure_photo", "perceptual_photo")
 #: At most this many non-overlapping crops of a photograph measure how far a crop's
-#: statistics stray from the whole photograph's (:func:`crop_noise`).
-NOISE_CROPS = 16
+#: statistics stray from the whole photograph's (:func:`crop_noise`): each costs a perceptual
+#: statistic against the photograph, about 2 s on a 512 x 512 one.
+NOISE_CROPS = 4
 #: The statistics the default must be no worse than the peer on; visible repetition is judged
 #: against its threshold instead (the issue's goal: no worse on (a)-(c) and the perceptual
 #: statistic, and not visibly repetitive).
@@ -249,9 +250,9 @@ def run_photo(
 
     Returns
     -------
-    results : synthesizer -> mean statistics (those against the whole photograph too,
-        :data:`PHOTO_STATISTICS`), time and the count of visibly repetitive tiles (the
-        default patch method's row also holds ``remedy``, :func:`remedy_label`)
+    results : synthesizer -> mean statistics, time and the count of visibly repetitive
+        tiles; the default's and the peer's rows also hold :data:`PHOTO_STATISTICS`, and
+        the default patch method's ``remedy`` (:func:`remedy_label`)
     sheet : the contact sheet (exemplar, each method's seed-0 tile, the peer's)
     noise : :func:`crop_noise` of the photograph
     """
@@ -262,6 +263,7 @@ def run_photo(
     feats, _ = load_features(store, exemplar.shape[:2])
     distinct = distinctive_blocks(exemplar)
     results, shown, reuse = {}, {"exemplar": exemplar}, {}
+    default = SynthesisParams().method
     configs = {**{m: {"method": m} for m in SYNTHESIS_METHODS.names}, **EXTRA}
     for method, extra in configs.items():
         report(progress, 0, 1, f"photographs: {name} {method}")
@@ -274,12 +276,14 @@ def run_photo(
             reuse[method].append(as_run.reuse)
             image = gather(exemplar, smap)
             copies = copies_map(feats, smap, as_run)
-            stats = tile_statistics(exemplar, distinct, smap, image, copies, photo)
+            # against the photograph too for the default only: the table shows no other
+            stats = tile_statistics(
+                exemplar, distinct, smap, image, copies, photo if method == default else None
+            )
             rows.append({**stats, "time_s": dt})
             if seed == 0:
                 shown[method] = (image, rows[0])
         results[method] = _mean(rows)
-    default = SynthesisParams().method
     if SYNTHESIS_METHODS.spec(default).can(PATCHES):
         results[default]["remedy"] = remedy_label(feats, reuse[default])
     report(progress, 0, 1, f"photographs: {name} peer")
