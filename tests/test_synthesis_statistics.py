@@ -11,6 +11,7 @@ from hdt_pipeline.images import read_image
 from hdt_pipeline.synthesis.perceptual import (
     gabor_kernels,
     perceptual_distance,
+    quantiles,
     sliced_wasserstein,
 )
 from hdt_pipeline.synthesis.repetition import (
@@ -36,6 +37,14 @@ def test_sliced_wasserstein_of_a_shift(rng):
     # shifting every point by c along the axes moves each quantile by c
     shifted = a + np.array([0.5, 0.0, 0.0])
     assert sliced_wasserstein(a, shifted, dirs) == pytest.approx(0.25 / 3, rel=1e-6)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 257, 5000])
+def test_quantiles_are_numpy_s_bit_for_bit(rng, n):
+    x = rng.standard_normal((n, 4)) * np.array([1.0, 1e-9, 1e9, 0.0])
+    x[: n // 2, 0] = 0.25  # ties
+    qs = np.concatenate([(np.arange(256) + 0.5) / 256, [0.0, 0.5, 1.0]])
+    np.testing.assert_array_equal(quantiles(x, qs), np.quantile(x, qs, axis=0))
 
 
 def test_gabor_kernels_ignore_a_constant():

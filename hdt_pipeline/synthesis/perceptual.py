@@ -105,9 +105,30 @@ def sliced_wasserstein(a: np.ndarray, b: np.ndarray, directions: np.ndarray) -> 
     :data:`QUANTILES` quantiles.
     """
     qs = (np.arange(QUANTILES) + 0.5) / QUANTILES
-    pa = np.quantile(a @ directions, qs, axis=0)
-    pb = np.quantile(b @ directions, qs, axis=0)
+    pa = quantiles(a @ directions, qs)
+    pb = quantiles(b @ directions, qs)
     return float(np.mean((pa - pb) ** 2))
+
+
+def quantiles(x: np.ndarray, qs: np.ndarray) -> np.ndarray:
+    """``np.quantile(x, qs, axis=0)`` (its default, linear interpolation), bit for bit,
+    from one sort of each column: about 3x faster for the 256 quantiles of a tile's
+    262,144 projections, where ``np.quantile`` partitions around every one of them.
+
+    x : (n, d) float64, n >= 1; qs : (m,) float64 in [0, 1]. Returns (m, d) float64.
+    """
+    s = np.sort(x, axis=0)
+    n = s.shape[0]
+    h = (n - 1) * qs
+    below = np.floor(h)
+    t = (h - below)[:, None]
+    below = below.astype(np.int64)
+    a, b = s[below], s[np.minimum(below + 1, n - 1)]
+    # numpy's lerp: from the lower value below a half, from the upper one above
+    d = b - a
+    out = a + d * t
+    np.subtract(b, d * (1 - t), out=out, where=t >= 0.5)
+    return out
 
 
 def _directions(d: int) -> np.ndarray:
