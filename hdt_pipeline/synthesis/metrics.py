@@ -426,12 +426,13 @@ def structure_terms(
     lags = np.abs(np.arange(-lag, lag + 1))
     pairs = (h - lags)[:, None] * (w - lags)[None, :].astype(np.float64)
     d = exemplar.shape[-1]
-    rh, rw = (exemplar if reference is None else reference).shape[:2]
+    ref = exemplar if reference is None else reference
+    rh, rw = ref.shape[:2]
     group = max(1, CHUNK_BYTES // (5 * 8 * (max(h, rh) + lag) * (max(w, rw) + lag)))
     per_channel = []
     for c0 in range(0, d, group):
         ch = slice(c0, min(d, c0 + group))
-        a_ex = autocorrelation((exemplar if reference is None else reference)[..., ch], lag, False)
+        a_ex = autocorrelation(ref[..., ch], lag, wrap=False)
         part = None if tile is None else tile[..., ch]
         a_tile = _tile_autocorrelation(exemplar[..., ch], smap, part, lag, wrap, corners)
         per_channel.append(np.sum(np.abs(a_tile - a_ex) * pairs, axis=(1, 2)) / pairs.sum())
