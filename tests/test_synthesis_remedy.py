@@ -3,11 +3,13 @@ a repetitive plain map of a stochastic exemplar gets the lightest reuse cost tha
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from scipy import ndimage
 
-from hdt_pipeline.synthesis import SynthesisParams, remedy
+from hdt_pipeline.synthesis import SynthesisParams, prefetcher, remedy
 from hdt_pipeline.synthesis.features import normalise
 from hdt_pipeline.synthesis.quilt import place_patches
 from hdt_pipeline.synthesis.remedy import (
@@ -144,7 +146,9 @@ def test_off_centre_lags_of_a_constant_feature_are_every_positive_lag():
 def test_the_finish_runs_only_where_it_could_save_the_map(monkeypatch):
     """Each placed map's score before the finish decides whether it is finished: far
     above the target it is rejected as placed, near it is finished and judged finished;
-    the last rung's map is always finished."""
+    the last rung's map is always finished. (Placed in turn: with a worker thread
+    the next rung's map is placed ahead, :func:`test_rungs_placed_ahead_...`.)"""
+    monkeypatch.setattr(prefetcher, "cores_to_spare", lambda: False)
     feats = blotches()
     # scores the measure gives, in the order it is asked (placed maps and finished ones)
     scores = iter(
@@ -172,3 +176,47 @@ def test_the_finish_runs_only_where_it_could_save_the_map(monkeypatch):
     placed.clear(), finished.clear()
     smap, _, reuse = remedied(feats, SynthesisParams(seed=0, **JOB), place, finish)
     assert reuse == LADDER[-1] and finished == [(LADDER[-1], len(LADDER) + 1)]
+
+
+@pytest.mark.parametrize("method", ["quilt", "hybrid"])
+def test_rungs_placed_ahead_on_a_worker_give_the_same_bytes(monkeypatch, method):
+    """With a worker thread each rung's map is placed while the one before is judged (and
+    the hybrid's k-coherence sets are computed while the patches are placed): the same
+    map and rung as placing every map in turn in the caller."""
+    feats = blotches()
+    params = SynthesisParams(method=method, seed=1, **JOB)
+    runs = []
+    for spare in (False, True):
+        monkeypatch.setattr(prefetcher, "cores_to_spare", lambda spare=spare: spare)
+        runs.append(run_method(feats, params))
+    (alone, as_alone), (ahead, as_ahead) = runs
+    assert as_alone.reuse in LADDER  # the ladder was climbed
+    np.testing.assert_array_equal(ahead, alone)
+    assert as_ahead == as_alone
+
+
+def test_a_rung_placed_ahead_and_not_needed_is_cancelled(monkeypatch):
+    """The map kept at the first rung: the second rung's placement, begun ahead on the
+    worker, stops at its next row of patches instead of running to its end."""
+    monkeypatch.setattr(prefetcher, "cores_to_spare", lambda: True)
+    scores = iter([2.0 * FINISH_REACH * TARGET, 0.5 * TARGET])
+    monkeypatch.setattr(
+        remedy, "visible_repetition", lambda *a: type("R", (), {"score": next(scores)})
+    )
+    rows = 400
+    done: dict[float, int] = {}
+
+    def place(f, p, prog):
+        for row in range(rows):
+            if p.reuse == LADDER[1]:
+                time.sleep(0.002)  # long enough that the judge ends first
+            done[p.reuse] = row + 1
+            if prog is not None:
+                prog(row + 1, rows, "patches")
+        return np.full((4, 4, 2), int(10 * p.reuse), np.int32), np.zeros((4, 4), np.float32)
+
+    smap, _, reuse = remedied(blotches(), SynthesisParams(seed=0, **JOB), place)
+    assert reuse == LADDER[0] and smap[0, 0, 0] == int(10 * LADDER[0])
+    assert done[0.0] == rows and done[LADDER[0]] == rows
+    assert done[LADDER[1]] < rows  # begun ahead, then cancelled
+    assert LADDER[2] not in done

@@ -13,7 +13,7 @@ import numpy as np
 from ..jit import njit, prange
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def overlap_errors_direct(feats, values, offsets, ny, nx):
     """Masked sum of squared differences of a template against every exemplar position.
 
@@ -43,7 +43,7 @@ def overlap_errors_direct(feats, values, offsets, ny, nx):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def min_error_path(err):
     """Minimum-cost 8-connected path from the first row to the last (dynamic programming).
 
@@ -127,7 +127,7 @@ def broken_neighbours(smap, y, x, cy, cx, wrap, causal):
     return _broken(ring, _ring(smap, y, x, wrap, causal, ring), np.int64(cy), np.int64(cx))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def refine_pixels(smap, feats, kcoh, pixels, radius, wrap, causal, penalty=0.0, dirty=None):
     """Re-choose the source of some output texels by neighbourhood matching (in place).
 
@@ -736,7 +736,7 @@ def nearest_patch_ssd(exemplar, queries, start, ex_means, q_means):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def combine_spectra(s_hat, f_hat, q_hat):
     """Spectrum of the masked SSD: ``conj(S_K) Q - 2 sum_k conj(S_k) F_k``.
 
@@ -766,7 +766,7 @@ def combine_spectra(s_hat, f_hat, q_hat):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def read_window(canvas, filled, y0, x0, p):
     """The (p, p) window at (y0, x0) of a canvas, wrapping around its edges.
 
@@ -788,7 +788,7 @@ def read_window(canvas, filled, y0, x0, p):
     return old, known
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def window_error(old, known, feats, qy, qx):
     """Per-texel squared distance between a window and the exemplar patch at (qy, qx).
 
@@ -809,7 +809,7 @@ def window_error(old, known, feats, qy, qx):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def paste_patch(canvas, smap, filled, over, feats, y0, x0, qy, qx, take, err):
     """Write the exemplar patch at (qy, qx) into the window at (y0, x0) (wrapping).
 

@@ -18,7 +18,7 @@ import numpy as np
 from ..jit import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def shared_area(sources, ny, nx, patch):
     """Texels each candidate window shares with the windows of ``sources``, summed.
 
@@ -62,7 +62,7 @@ def shared_area(sources, ny, nx, patch):
     return acc[patch : patch + ny, patch : patch + nx].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest_apart_rows(gram, sq, ys, xs, lo, side):
     """Per row of a block of the descriptor distance matrix, the nearest non-overlapping one.
 
@@ -94,7 +94,7 @@ def nearest_apart_rows(gram, sq, ys, xs, lo, side):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def copy_blocks(smap, side, wrap):
     """Texels whose ``side x side`` block (centred) has one displacement ``smap - (y, x)``.
 

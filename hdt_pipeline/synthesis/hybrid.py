@@ -23,9 +23,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..progress import ProgressFn, report
+from ..threads import one_blas_thread
 from ._kernels import refine_pixels
 from .pixel import k_coherence
 from .polish import polish
+from .prefetcher import Prefetcher
 from .quilt import patches_as_run
 from .seams import near_seams
 
@@ -41,24 +43,30 @@ def hybrid(
 ) -> tuple[np.ndarray, SynthesisParams]:
     """Patch placement plus pixel re-synthesis of bad overlaps, then the polish:
     (height, width, 2) int32, and the parameters as run (:func:`~.quilt.patches_as_run`;
-    the remedy measures each placed map after its re-synthesis, before the polish)."""
-    kcoh: list[np.ndarray] = []  # the k-coherence sets, computed once when first needed
+    the remedy measures each placed map after its re-synthesis, before the polish).
 
-    def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
-        near = near_seams(smap, SEAM_BAND, p.tileable)
-        marked = np.argwhere((over > p.threshold) & near).astype(np.int32)
-        if not marked.size:
-            return
-        if not kcoh:
-            kcoh.append(k_coherence(feats, p.k, p.radius))
-        # a pass after the first skips the texels nothing near changed since their last
-        # visit (``dirty``): they would choose again what they hold
-        dirty = np.ones(smap.shape[:2], np.bool_)
-        for it in range(p.passes):
-            refine_pixels(smap, feats, kcoh[0], marked, p.radius, p.tileable, False, 0.0, dirty)
-            report(progress, it + 1, p.passes, "re-synthesizing overlaps")
+    The k-coherence sets (the same for every rung of the remedy) are computed on a
+    worker thread while the patches are placed, when numba has more than one thread.
+    """
+    with one_blas_thread(), Prefetcher() as kcoh:
+        kcoh.start(k_coherence, feats, params.k, params.radius)
+        sets: list[np.ndarray] = []  # taken once, when first needed
 
-    smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)
+        def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
+            near = near_seams(smap, SEAM_BAND, p.tileable)
+            marked = np.argwhere((over > p.threshold) & near).astype(np.int32)
+            if not marked.size:
+                return
+            # a pass after the first skips the texels nothing near changed since their
+            # last visit (``dirty``): they would choose again what they hold
+            dirty = np.ones(smap.shape[:2], np.bool_)
+            if not sets:
+                sets.append(kcoh.result())
+            for it in range(p.passes):
+                refine_pixels(smap, feats, sets[0], marked, p.radius, p.tileable, False, 0.0, dirty)
+                report(progress, it + 1, p.passes, "re-synthesizing overlaps")
+
+        smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)
     # after the remedy's choice: the polish reassigns only texels near the seams and leaves
     # the patches' interiors, the copies an eye sees repeated, as they are
     return polish(feats, smap, as_run.polish, as_run.tileable, as_run.seed), as_run

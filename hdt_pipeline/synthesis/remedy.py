@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .metrics import autocorrelation
+from .prefetcher import Prefetcher
 from .repetition import DESCRIPTOR_STRIDE, distinctive_blocks, visible_repetition
 
 if TYPE_CHECKING:
@@ -161,6 +162,8 @@ def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, pro
     params : the tile's parameters; ``params.reuse`` None (the rule decides)
     place : ``(feats, params, progress) -> (source_map, overlap_error)``, the
         placement of :func:`~.quilt.place_patches` with an explicit ``reuse``
+        (on a worker thread too, :class:`~.prefetcher.Prefetcher`: the next
+        rung's map is placed while the one before is judged, the same bytes)
     finish : ``(source_map, overlap_error, params) -> None`` completing a placed map
         in place (the hybrid's seam re-synthesis), or None. Each map is judged
         finished, but a map more than :data:`FINISH_REACH` times :data:`TARGET`
@@ -178,16 +181,22 @@ def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, pro
         if finish is not None:
             finish(smap, over, tried)
         return smap, over, 0.0
-    distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
-    for rung in LADDER:
-        score = visible_repetition(smap, distinct, params.tileable).score
-        if finish is not None and score <= FINISH_REACH * TARGET:
-            finish(smap, over, tried)
+    rungs = [dataclasses.replace(params, reuse=r, jitter=True) for r in LADDER]
+    # each rung's map is placed on a worker thread while the map before it is judged
+    with Prefetcher() as ahead:
+        ahead.start_reporting(place, feats, rungs[0], progress=progress)
+        distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
+        for i, rung in enumerate(rungs):
             score = visible_repetition(smap, distinct, params.tileable).score
-        if score <= TARGET:
-            return smap, over, tried.reuse
-        tried = dataclasses.replace(params, reuse=rung, jitter=True)
-        smap, over = place(feats, tried, progress)
+            if finish is not None and score <= FINISH_REACH * TARGET:
+                finish(smap, over, tried)
+                score = visible_repetition(smap, distinct, params.tileable).score
+            if score <= TARGET:
+                return smap, over, tried.reuse
+            tried = rung
+            smap, over = ahead.result()
+            if i + 1 < len(rungs):
+                ahead.start_reporting(place, feats, rungs[i + 1], progress=progress)
     if finish is not None:
         finish(smap, over, tried)
     return smap, over, tried.reuse
