@@ -33,6 +33,7 @@ import os
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from hdt_pipeline.colour_names import SRGB_REC709
@@ -86,6 +87,9 @@ PHOTO_STATISTICS = ("structure_photo", "perceptual_photo")
 #: statistics stray from the whole photograph's (:func:`crop_noise`): each costs a perceptual
 #: statistic against the photograph, about 2 s on a 512 x 512 one.
 NOISE_CROPS = 4
+#: The issue's time goal for one tile, in process (#21), and the seeds it is timed at.
+SPEED_GOAL_S = 2.0
+SPEED_SEEDS = (0, 1)
 #: The statistics the default must be no worse than the peer on; visible repetition is judged
 #: against its threshold instead (the issue's goal: no worse on (a)-(c) and the perceptual
 #: statistic, and not visibly repetitive).
@@ -297,6 +301,56 @@ def run_photo(
         shown[PEER] = (image, row)
     sheet = write_sheet(name, shown, workdir / f"photo_{name}.png", crop)
     return results, sheet, crop_noise(photo, crop)
+
+
+def speed_table(
+    workdir: Path,
+    store_of,
+    repeats: int,
+    progress: ProgressFn | None,
+    crop: int = CROP,
+    tile: int = TILE,
+) -> tuple[Table, dict[str, bool]]:
+    """The default method's time on every photograph, in process, as the 2 s goal states it.
+
+    Each photograph's analysed store (``store_of``, as in :func:`run_photo`), a warm-up
+    run (the cached kernels loaded), then seeds 0 and 1, best of ``repeats`` each, on
+    the threads numba has (the goal's machine: 2). One check: the slowest photograph's
+    slower seed within :data:`SPEED_GOAL_S`.
+    """
+    rows, slowest = [], 0.0
+    photos = {**TUNING, **HELD_OUT}
+    for i, (name, path) in enumerate(photos.items()):
+        report(progress, i, len(photos), f"photographs' speed: {name}")
+        exemplar = photo_8bit(path, crop).astype(np.float32) / 255.0
+        store = workdir / f"photo_{name}.hdt"
+        if not store.exists():
+            store_of(store, exemplar, name)
+        feats, _ = load_features(store, exemplar.shape[:2])
+        run_method(feats, SynthesisParams(width=tile, height=tile))
+        best = []
+        for seed in SPEED_SEEDS:
+            p = SynthesisParams(width=tile, height=tile, seed=seed)
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                run_method(feats, p)
+                times.append(time.perf_counter() - t0)
+            best.append(min(times))
+        slowest = max(slowest, *best)
+        rows.append([name, *(round(b, 3) for b in best)])
+    default = SynthesisParams().method
+    table = Table(
+        title=f"Speed on the real photographs: the default ({default}), {tile}x{tile} from "
+        f"{crop}x{crop}, in process, warm, best of {repeats}, {numba.get_num_threads()} "
+        "numba threads",
+        columns=["photograph", *(f"seed {s} s" for s in SPEED_SEEDS)],
+        rows=rows,
+        note="run_method on the analysed single-condition store of each crop, after one "
+        "warm-up run; wall seconds.",
+    )
+    goal = f"speed: the default on every photograph, {tile}x{tile} from {crop}x{crop}"
+    return table, {f"{goal} in <= {SPEED_GOAL_S} s": slowest <= SPEED_GOAL_S}
 
 
 def write_sheet(name: str, shown: dict, path: Path, crop: int) -> Path:

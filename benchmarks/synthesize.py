@@ -50,6 +50,9 @@ Speed
     reported). Its seam error uses the source map recovered from its output (it
     copies exemplar pixels): for each output pixel the exemplar pixel of the
     same colour that best agrees with the neighbours, which favours the peer.
+    Then the default method on every real photograph of the ``photos`` part,
+    512 x 512 from its 128 x 128 crop, seeds 0 and 1, best of two, on the threads
+    numba has: target at most 2 s each (#21; :func:`~.synthesis_photos.speed_table`).
 """
 
 from __future__ import annotations
@@ -85,6 +88,7 @@ from .synthesis_peers import (
 from .synthesis_photos import CROP as PHOTO_CROP
 from .synthesis_photos import TILE as PHOTO_TILE
 from .synthesis_photos import photos_table
+from .synthesis_photos import speed_table as photos_speed_table
 
 METHODS = ("pixel", "quilt", "hybrid", "optimize")
 METRICS = ("patch_coherence", "seam_error", "structure")
@@ -481,9 +485,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
     chosen = parts()
     tables, checks, plots = [], {}, []
     towel = workdir / "towel.hdt"
+    store_of = lambda path, image, name: analysed(image_store(path, image, name))  # noqa: E731
+    crop, tile = (48, 96) if quick else (PHOTO_CROP, PHOTO_TILE)
     if "photos" in chosen:
-        store_of = lambda path, image, name: analysed(image_store(path, image, name))  # noqa: E731
-        crop, tile = (48, 96) if quick else (PHOTO_CROP, PHOTO_TILE)
         t, c, p = photos_table(
             sz.photo_seeds, workdir, store_of, SynthesisParams().method, progress, crop, tile
         )
@@ -504,4 +508,7 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
         tables.append(t)
         checks.update(c)
         plots += p
+        t, c = photos_speed_table(workdir, store_of, 1 if quick else 2, progress, crop, tile)
+        tables.append(t)
+        checks.update(c)
     return BenchResult(stage="synthesize", tables=tables, checks=checks, plots=plots)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks import run_benchmarks
+from benchmarks.synthesis_photos import HELD_OUT, TUNING
 from benchmarks.synthesize import QUICK
 
 
@@ -23,3 +24,8 @@ def test_quick_synthesis_benchmark(tmp_path):
     default = "the default (hybrid) within one standard error"
     for claim in ("towel: quilt beats pixel", f"weave: {default}", "fig 10(c)", "speed"):
         assert claim in names
+    # the default timed on every real photograph, as the 2 s goal states it
+    (speed,) = [t for t in result.tables if t.title.startswith("Speed on the real photographs")]
+    assert len(speed.rows) == len(TUNING) + len(HELD_OUT)
+    assert all(0 < seconds < 60 for row in speed.rows for seconds in row[1:])
+    assert any(k.startswith("speed: the default on every photograph") for k in result.checks)
