@@ -8,7 +8,19 @@ from scipy import ndimage
 
 from hdt_pipeline.synthesis._remedy_kernels import copy_blocks, nearest_apart_rows, shared_area
 from hdt_pipeline.synthesis.quilt import _overlap_products, reuse_penalty
-from hdt_pipeline.synthesis.repetition import ROW_BLOCK, _nearest_apart
+from hdt_pipeline.synthesis.repetition import (
+    MAX_PARTNERS,
+    NEAR_FRACTION,
+    PERIOD_BIN,
+    PERIODIC_SHARE,
+    ROW_BLOCK,
+    VISIBLE,
+    Repetition,
+    _nearest_apart,
+    copy_side,
+    copy_texels,
+    visible_repetition,
+)
 
 
 def ref_copy_blocks(smap, side, wrap):
@@ -96,3 +108,85 @@ def test_nearest_apart_gives_the_distance_matrix_bits():
     assert want[7] == 0.0
     alone = nearest_apart_rows(np.zeros((1, 1)), np.zeros(1), ys[:1], xs[:1], 0, 10)
     assert np.isinf(alone[0])
+
+
+def ref_visible_repetition(smap, distinct, wrap):
+    """The score as the pairs' arrays and ``np.unique`` computed it (the former code)."""
+    ho, wo = smap.shape[:2]
+    exemplar = distinct.shape
+    side = copy_side(exemplar)
+    copies = copy_texels(smap, side, wrap) & distinct[smap[..., 0], smap[..., 1]]
+    ys, xs = np.nonzero(copies)
+    keys = smap[ys, xs, 0].astype(np.int64) * exemplar[1] + smap[ys, xs, 1]
+    order = np.argsort(keys, kind="stable")
+    sk = keys[order]
+    first, second = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for j in range(1, MAX_PARTNERS + 1):
+        if j >= sk.size:
+            break
+        hit = np.flatnonzero(sk[:-j] == sk[j:])
+        if hit.size == 0:
+            break
+        first.append(order[hit])
+        second.append(order[hit + j])
+    a, b = np.concatenate(first), np.concatenate(second)
+    dy, dx = ys[b] - ys[a], xs[b] - xs[a]
+    if wrap:
+        dy = (dy + ho // 2) % ho - ho // 2
+        dx = (dx + wo // 2) % wo - wo // 2
+    flip = (dy < 0) | ((dy == 0) & (dx < 0))
+    dy, dx = np.where(flip, -dy, dy), np.where(flip, -dx, dx)
+    near = np.hypot(dy, dx) <= NEAR_FRACTION * max(exemplar)
+    span = 2 * (wo // PERIOD_BIN) + 3
+    code = (dy // PERIOD_BIN + ho) * span + (dx // PERIOD_BIN + wo // PERIOD_BIN + 1)
+    periodic = np.zeros(code.size, bool)
+    period = (0, 0)
+    if code.size:
+        values, inverse, counts = np.unique(code, return_inverse=True, return_counts=True)
+        periodic = counts[inverse] >= PERIODIC_SHARE * ho * wo
+        top = np.flatnonzero(code == values[np.argmax(counts)])
+        period = (int(np.median(dy[top])), int(np.median(dx[top])))
+    mode = "wrap" if wrap else "constant"
+    cover = []
+    for sel in (near, periodic):
+        marked = np.zeros((ho, wo), bool)
+        marked[ys[a[sel]], xs[a[sel]]] = True
+        marked[ys[b[sel]], xs[b[sel]]] = True
+        cover.append(ndimage.maximum_filter(marked, size=side, mode=mode))
+    score = float(np.mean(cover[0] | cover[1]))
+    return Repetition(
+        score=score,
+        near=float(np.mean(cover[0])),
+        periodic=float(np.mean(cover[1])),
+        period=period if periodic.any() else (0, 0),
+        visible=score > VISIBLE,
+    )
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+@pytest.mark.parametrize(
+    ("shape", "patch", "period"),
+    [
+        ((96, 128), 16, None),
+        ((64, 64), 8, None),
+        ((120, 90), 12, (24, 36)),
+        ((240, 240), 12, (24, 24)),  # about 100 copies a key: more than MAX_PARTNERS
+        ((20, 20), 20, None),
+    ],
+)
+def test_visible_repetition_gives_what_the_pairs_arrays_gave(wrap, shape, patch, period):
+    """The kernel's two passes over the pairs against the former arrays of every pair: the
+    same score, near and periodic parts and period, on random copies (with few or many
+    partners per key) and on a tile repeating one block of copies at a period."""
+    rng = np.random.default_rng(patch)
+    smap = _patched_map(rng, shape, patch)
+    if period is not None:  # one block of copies again and again: a lattice of repeats
+        py, px = period
+        block = smap[:py, :px]
+        smap = np.tile(block, (shape[0] // py + 1, shape[1] // px + 1, 1))[: shape[0], : shape[1]]
+    distinct = rng.random((64, 64)) < 0.8
+    want = ref_visible_repetition(smap, distinct, wrap)
+    got = visible_repetition(smap, distinct, wrap)
+    assert got == want
+    if period is not None:
+        assert want.periodic > 0.5 and want.period != (0, 0)  # the case is exercised

@@ -13,6 +13,8 @@ is the reference in ``tests/test_synthesis_remedy_kernels.py``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..jit import njit
@@ -144,3 +146,86 @@ def copy_blocks(smap, side, wrap):
             if 0 <= start < ho:
                 out[(start + a) % ho, x] = run[x] >= side
     return out
+
+
+@njit(cache=True, inline="always")
+def _displacement(ys, xs, a, b, ho, wo, wrap):
+    """The displacement from copy texel ``a`` to ``b`` up to sign: dy > 0, or dy = 0 and
+    dx >= 0 (the shortest one on the torus when ``wrap``)."""
+    dy, dx = ys[b] - ys[a], xs[b] - xs[a]
+    if wrap:
+        dy = (dy + ho // 2) % ho - ho // 2
+        dx = (dx + wo // 2) % wo - wo // 2
+    if dy < 0 or (dy == 0 and dx < 0):
+        dy, dx = -dy, -dx
+    return dy, dx
+
+
+@njit(cache=True, nogil=True)
+def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_count):
+    """The repeats of the repetition measure: pairs of copy texels showing the same block.
+
+    Parameters
+    ----------
+    sk : (n,) int, the copy texels' keys (their source, flat) in stable sorted order
+    order : (n,) int64, the texels' indices in that order (a stable argsort)
+    ys, xs : (n,) int64, the copy texels' rows and columns
+    shape : (Ho, Wo), the tile
+    wrap : the tile is toroidal
+    partners : each texel is paired with up to this many next texels of its key (the
+        pairs of the j-th next for j = 1, 2, ... until a j pairs none)
+    reach : a pair is near when its displacement's length is at most this
+    period_bin : displacements are binned to this many texels
+    min_count : a bin holding at least this many pairs is a period
+
+    Returns
+    -------
+    near, periodic : (Ho, Wo) bool, the texels of the near pairs and of the periodic ones
+    top_dy, top_dx : int64, the displacements of the pairs in the fullest bin (the first of
+        equal counts; empty when there is no pair)
+
+    Two passes over the pairs, none of them held: the bins' counts, then the marks (the
+    numbers the pairs' arrays gave, in O(n) memory: at 2048 x 2048 those were 90 M pairs).
+    """
+    ho, wo = shape
+    n = sk.size
+    span = 2 * (wo // period_bin) + 3
+    counts = np.zeros(((ho - 1) // period_bin + 1) * span, np.int64)
+    near = np.zeros((ho, wo), np.bool_)
+    last = 0
+    for j in range(1, partners + 1):
+        if j >= n:
+            break
+        hit = False
+        for i in range(n - j):
+            if sk[i] != sk[i + j]:
+                continue
+            hit = True
+            a, b = order[i], order[i + j]
+            dy, dx = _displacement(ys, xs, a, b, ho, wo, wrap)
+            if math.hypot(dy, dx) <= reach:
+                near[ys[a], xs[a]] = True
+                near[ys[b], xs[b]] = True
+            counts[(dy // period_bin) * span + dx // period_bin + wo // period_bin + 1] += 1
+        if not hit:
+            break
+        last = j
+    top = np.argmax(counts)
+    top_dy = np.empty(counts[top] if last else 0, np.int64)
+    top_dx = np.empty_like(top_dy)
+    periodic = np.zeros((ho, wo), np.bool_)
+    got = 0
+    for j in range(1, last + 1):
+        for i in range(n - j):
+            if sk[i] != sk[i + j]:
+                continue
+            a, b = order[i], order[i + j]
+            dy, dx = _displacement(ys, xs, a, b, ho, wo, wrap)
+            c = (dy // period_bin) * span + dx // period_bin + wo // period_bin + 1
+            if counts[c] >= min_count:
+                periodic[ys[a], xs[a]] = True
+                periodic[ys[b], xs[b]] = True
+            if c == top:
+                top_dy[got], top_dx[got] = dy, dx
+                got += 1
+    return near, periodic, top_dy, top_dx

@@ -35,7 +35,7 @@ import dataclasses
 import numpy as np
 
 from ..threads import on_one_blas_thread
-from ._remedy_kernels import copy_blocks, nearest_apart_rows
+from ._remedy_kernels import copy_blocks, nearest_apart_rows, repeats
 from .features import pca_basis
 
 #: A copy block's side as a fraction of the exemplar's smaller side.
@@ -188,25 +188,6 @@ def _nearest_apart(vec: np.ndarray, ys: np.ndarray, xs: np.ndarray, side: int) -
     return out
 
 
-def _pairs(keys: np.ndarray, max_partners: int) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs (i, j), i before j, of equal keys: each entry with its next partners."""
-    order = np.argsort(keys, kind="stable")
-    sk = keys[order]
-    first, second = [], []
-    for j in range(1, max_partners + 1):
-        if j >= sk.size:
-            break
-        hit = np.flatnonzero(sk[:-j] == sk[j:])
-        if hit.size == 0:
-            break
-        first.append(order[hit])
-        second.append(order[hit + j])
-    if not first:
-        empty = np.zeros(0, np.int64)
-        return empty, empty
-    return np.concatenate(first), np.concatenate(second)
-
-
 def visible_repetition(smap: np.ndarray, distinct: np.ndarray, wrap: bool = False) -> Repetition:
     """Visible repetition of a source map (module docstring).
 
@@ -226,41 +207,36 @@ def visible_repetition(smap: np.ndarray, distinct: np.ndarray, wrap: bool = Fals
     copies = copy_texels(smap, side, wrap) & distinct[smap[..., 0], smap[..., 1]]
     ys, xs = np.nonzero(copies)
     keys = smap[ys, xs, 0].astype(np.int64) * exemplar[1] + smap[ys, xs, 1]
-    a, b = _pairs(keys, MAX_PARTNERS)
-    dy, dx = ys[b] - ys[a], xs[b] - xs[a]
-    if wrap:  # the shortest displacement on the torus
-        dy = (dy + ho // 2) % ho - ho // 2
-        dx = (dx + wo // 2) % wo - wo // 2
-    flip = (dy < 0) | ((dy == 0) & (dx < 0))
-    dy, dx = np.where(flip, -dy, dy), np.where(flip, -dx, dx)
-    near = np.hypot(dy, dx) <= NEAR_FRACTION * max(exemplar)
-    by, bx = dy // PERIOD_BIN, dx // PERIOD_BIN
-    span = 2 * (wo // PERIOD_BIN) + 3
-    code = (by + ho) * span + (bx + wo // PERIOD_BIN + 1)
-    periodic = np.zeros(code.size, bool)
-    period = (0, 0)
-    if code.size:
-        values, inverse, counts = np.unique(code, return_inverse=True, return_counts=True)
-        periodic = counts[inverse] >= PERIODIC_SHARE * ho * wo
-        top = np.flatnonzero(code == values[np.argmax(counts)])
-        period = (int(np.median(dy[top])), int(np.median(dx[top])))
-    cover = [_covered(ys, xs, a, b, sel, (ho, wo), side, wrap) for sel in (near, periodic)]
+    # a stable radix sort where the keys fit 16 bits (an exemplar of up to 65,536 texels)
+    small = exemplar[0] * exemplar[1] <= np.iinfo(np.uint16).max + 1
+    order = np.argsort(keys.astype(np.uint16) if small else keys, kind="stable")
+    near, periodic, top_dy, top_dx = repeats(
+        keys[order],
+        order,
+        ys,
+        xs,
+        (ho, wo),
+        wrap,
+        MAX_PARTNERS,
+        NEAR_FRACTION * max(exemplar),
+        PERIOD_BIN,
+        PERIODIC_SHARE * ho * wo,
+    )
+    cover = [_covered(marked, side, wrap) for marked in (near, periodic)]
     score = float(np.mean(cover[0] | cover[1]))
+    period = (int(np.median(top_dy)), int(np.median(top_dx))) if periodic.any() else (0, 0)
     return Repetition(
         score=score,
         near=float(np.mean(cover[0])),
         periodic=float(np.mean(cover[1])),
-        period=period if periodic.any() else (0, 0),
+        period=period,
         visible=score > VISIBLE,
     )
 
 
-def _covered(ys, xs, a, b, sel, shape, side, wrap) -> np.ndarray:
-    """(Ho, Wo) bool: the blocks around both texels of the selected pairs."""
+def _covered(marked: np.ndarray, side: int, wrap: bool) -> np.ndarray:
+    """(Ho, Wo) bool: the ``side x side`` blocks around the ``marked`` texels."""
     from scipy import ndimage
 
-    marked = np.zeros(shape, bool)
-    marked[ys[a[sel]], xs[a[sel]]] = True
-    marked[ys[b[sel]], xs[b[sel]]] = True
     mode = "wrap" if wrap else "constant"
     return ndimage.maximum_filter(marked, size=side, mode=mode)
