@@ -1,14 +1,17 @@
 """Numeric kernels of the repetition remedy (numba, compiled once and cached on disk).
 
 The reuse cost of the remedied placements (:func:`~.quilt.reuse_penalty`), and the
-copies and the look-alike search of the repetition measure
-(:func:`~.repetition.copy_texels`, :func:`~.repetition.distinctive_blocks`). Each
-gives exactly what the numpy / scipy code it replaced gave: the first sums integers,
-the second compares integers, the third repeats numpy's arithmetic element by element
-(no fastmath) on the same BLAS products. They run on one thread: each takes a few
-milliseconds, and on a loaded machine a second thread costs more waiting than it saves
-(``prange`` made them 4-6x slower at a load average of 5 on 2 cores). The former code
-is the reference in ``tests/test_synthesis_remedy_kernels.py``.
+copies, the look-alike search and the repeats of the repetition measure
+(:func:`~.repetition.copy_texels`, :func:`~.repetition.distinctive_blocks`,
+:func:`~.repetition.visible_repetition`). Each gives exactly what the numpy / scipy
+code it replaced gave: the first sums integers, the second compares integers, the
+third repeats numpy's arithmetic element by element (no fastmath) on the same BLAS
+products, the fourth visits the same pairs and counts them in integers. They run on
+one thread: each takes a few milliseconds at 512 x 512, and on a loaded machine a
+second thread costs more waiting than it saves (``prange`` made them 4-6x slower at a
+load average of 5 on 2 cores). They are ``nogil``: the remedy judges one map while a
+worker thread places the next (:mod:`.prefetcher`). The former code is the reference
+in ``tests/test_synthesis_remedy_kernels.py``.
 """
 
 from __future__ import annotations
@@ -185,7 +188,8 @@ def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_cou
         equal counts; empty when there is no pair)
 
     Two passes over the pairs, none of them held: the bins' counts, then the marks (the
-    numbers the pairs' arrays gave, in O(n) memory: at 2048 x 2048 those were 90 M pairs).
+    numbers the pairs' arrays gave, in O(n) memory: on a 2048 x 2048 plain map of the
+    grass photograph those were 23 M pairs of 1.07 M copy texels).
     """
     ho, wo = shape
     n = sk.size
