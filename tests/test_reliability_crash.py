@@ -127,7 +127,7 @@ def test_ingest_killed_while_writing_leaves_no_store(tmp_path, hdt):
     killed = kill_when(ingest_args(source, store), lambda: bool(temporaries(store)))
     assert killed.running, f"ingest ended before it could be killed:\n{killed.stderr}"
     assert not store.exists(), killed.stderr
-    assert temporaries(store), "the killed run's temporary should still be there"
+    assert temporaries(store), f"the killed run's temporary should still be there:\n{killed.stderr}"
     assert_check(hdt, store, ok=False)
     # the next run completes, removes the stale temporary and passes the check
     timed(hdt, *ingest_args(source, store))
