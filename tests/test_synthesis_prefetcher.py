@@ -22,6 +22,7 @@ def test_a_call_runs_on_the_worker_only_when_there_are_cores(monkeypatch, spare)
     with Prefetcher() as ahead:
         ahead.start(where, 1, "a")
         args, name = ahead.result()
+        assert ahead.result() == (args, name)  # taken again: the same value, not a new call
     assert args == (1, "a")
     assert name.startswith("hdt-prefetch") == spare
     assert (name == threading.current_thread().name) != spare

@@ -215,7 +215,7 @@ def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_cou
             break
         last = j
     top = np.argmax(counts)
-    top_dy = np.empty(counts[top] if last else 0, np.int64)
+    top_dy = np.empty(counts[top], np.int64)
     top_dx = np.empty_like(top_dy)
     periodic = np.zeros((ho, wo), np.bool_)
     got = 0

@@ -50,7 +50,6 @@ def hybrid(
     """
     with one_blas_thread(), Prefetcher() as kcoh:
         kcoh.start(k_coherence, feats, params.k, params.radius)
-        sets: list[np.ndarray] = []  # taken once, when first needed
 
         def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
             near = near_seams(smap, SEAM_BAND, p.tileable)
@@ -60,10 +59,9 @@ def hybrid(
             # a pass after the first skips the texels nothing near changed since their
             # last visit (``dirty``): they would choose again what they hold
             dirty = np.ones(smap.shape[:2], np.bool_)
-            if not sets:
-                sets.append(kcoh.result())
+            sets = kcoh.result()
             for it in range(p.passes):
-                refine_pixels(smap, feats, sets[0], marked, p.radius, p.tileable, False, 0.0, dirty)
+                refine_pixels(smap, feats, sets, marked, p.radius, p.tileable, False, 0.0, dirty)
                 report(progress, it + 1, p.passes, "re-synthesizing overlaps")
 
         smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)

@@ -43,6 +43,7 @@ class Prefetcher:
         self._pool = ThreadPoolExecutor(1, "hdt-prefetch") if cores_to_spare() else None
         self._call: tuple | None = None
         self._job: Future | None = None
+        self._value: tuple = ()  # the last call's value, once taken
         self._stop = threading.Event()
 
     def start(self, fn: Callable, *args) -> None:
@@ -70,18 +71,21 @@ class Prefetcher:
         self._job = self._pool.submit(fn, *((*args, cancel_point) if reporting else args))
 
     def result(self):
-        """The value of the call last begun (computed now when there is no worker)."""
+        """The value of the call last begun (computed now when there is no worker; the
+        same value again when asked again)."""
         if self._call is not None:
             (fn, args), self._call = self._call, None
-            return fn(*args)
-        if self._job is None:
+            self._value = (fn(*args),)
+        elif self._job is not None:
+            job, self._job = self._job, None
+            self._value = (job.result(),)
+        elif not self._value:
             raise RuntimeError("no call was begun")
-        job, self._job = self._job, None
-        return job.result()
+        return self._value[0]
 
     def cancel(self) -> None:
         """Drop the call last begun: it stops at its next progress report."""
-        self._call = None
+        self._call, self._value = None, ()
         if self._job is not None:
             self._stop.set()
             with contextlib.suppress(Cancelled):
