@@ -3,10 +3,15 @@ a repetitive plain map of a stochastic exemplar gets the lightest reuse cost tha
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import thread_env
 from scipy import ndimage
 
 from hdt_pipeline.synthesis import SynthesisParams, prefetcher, remedy
@@ -220,3 +225,35 @@ def test_a_rung_placed_ahead_and_not_needed_is_cancelled(monkeypatch):
     assert done[0.0] == rows and done[LADDER[0]] == rows
     assert done[LADDER[1]] < rows  # begun ahead, then cancelled
     assert LADDER[2] not in done
+
+
+#: Runs the remedied methods on :func:`blotches` and prints each map's sha256 and rung.
+AT_THREADS = (
+    "import hashlib, sys\n"
+    "sys.path.insert(0, sys.argv[1])\n"
+    "from test_synthesis_remedy import JOB, blotches\n"
+    "from hdt_pipeline.synthesis import SynthesisParams\n"
+    "from hdt_pipeline.synthesis.synthesize import run_method\n"
+    "for method in ('quilt', 'hybrid'):\n"
+    "    smap, as_run = run_method(blotches(), SynthesisParams(method=method, seed=1, **JOB))\n"
+    "    print(method, as_run.reuse, hashlib.sha256(smap.tobytes()).hexdigest())\n"
+)
+
+
+def test_the_remedied_maps_are_the_same_bytes_at_one_and_two_threads():
+    """In fresh processes at 1 numba thread (every map placed in turn) and at 2 (the next
+    rung placed on the worker, the polish's kernels on 2 threads): the same maps, the same
+    rungs."""
+    runs = []
+    for threads in (1, 2):
+        proc = subprocess.run(
+            [sys.executable, "-c", AT_THREADS, str(Path(__file__).parent)],
+            env={**os.environ, **thread_env(threads)},
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert proc.returncode == 0, proc.stderr
+        runs.append(proc.stdout.split("\n"))
+    assert runs[0] == runs[1]
+    assert all(line.split()[1] in map(str, LADDER) for line in runs[0] if line)  # climbed
