@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import time
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,16 @@ BENCHMARKS: dict[str, str] = {
     "cli": "benchmarks.cli",
     "view": "benchmarks.view",
 }
+
+
+def best_time(fn, repeats: int = 3) -> float:
+    """The least wall time of ``repeats`` calls of ``fn()``, in seconds."""
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return min(out)
 
 
 @dataclasses.dataclass

@@ -28,7 +28,7 @@ from hdt_pipeline.store import Store, StoreWriter, iter_conditions, open_store, 
 from hdt_pipeline.store._integrity import VerifyingStore, recorded_checksums
 from hdt_pipeline.store.reader import direct_chunks, read_direct, read_through_zarr
 
-from . import BenchResult, Table
+from . import BenchResult, Table, best_time
 
 #: integrity on read may cost at most this much of a plain streaming pass (issue 15)
 INTEGRITY_BUDGET = 1.10
@@ -46,15 +46,6 @@ LAYOUTS = {
     ),
     "chunks 16x32x32, no shards": lambda n, h, w, c: ((16, min(h, 32), min(w, 32), c), None),
 }
-
-
-def _best(fn, repeats: int = 3) -> float:
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return min(out)
 
 
 def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> BenchResult:
@@ -79,9 +70,9 @@ def run(quick: bool, workdir: Path, progress: ProgressFn | None = None) -> Bench
             arr[s : s + 128] = data
         t_write = time.perf_counter() - t0
         idx = rng.integers(0, n, 16)
-        t_one = _best(lambda arr=arr, idx=idx: [arr[int(k)] for k in idx]) / len(idx)
-        t_block = _best(lambda arr=arr: arr[:, 0:32, 0:32, :])
-        t_all = _best(lambda arr=arr: arr[:])
+        t_one = best_time(lambda arr=arr, idx=idx: [arr[int(k)] for k in idx]) / len(idx)
+        t_block = best_time(lambda arr=arr: arr[:, 0:32, 0:32, :])
+        t_all = best_time(lambda arr=arr: arr[:])
         files = sum(1 for p in (workdir / f"layout{i}.zarr" / "texels").rglob("*") if p.is_file())
         rows.append(
             [name, files, t_write, t_one * 1e3, t_block, t_all, n * h * w * c * 2 / t_all / 1e6]
@@ -152,8 +143,8 @@ def _integrity_table(
         rows.append([f"{k} scattered conditions", lambda o, idx=idx: read_conditions(o(), idx)])
     out = []
     for name, fn in rows:
-        t_checked = _best(lambda fn=fn: fn(lambda: open_store(path)))
-        t_plain = _best(lambda fn=fn: fn(unchecked))
+        t_checked = best_time(lambda fn=fn: fn(lambda: open_store(path)))
+        t_plain = best_time(lambda fn=fn: fn(unchecked))
         out.append([name, t_plain, t_checked, t_checked / t_plain])
     table = Table(
         title=f"Integrity on read: {n} conditions x {'x'.join(map(str, data.shape[1:]))} float16",
@@ -177,8 +168,8 @@ def _scattered_table(path: Path, n: int, rng: np.random.Generator) -> tuple[Tabl
     for k in (16, n // 10, n // 2):
         idx = np.sort(rng.choice(n, k, replace=False))
         dst = np.empty((k, *store.shape), np.float32)
-        t_zarr = _best(lambda idx=idx, dst=dst: read_through_zarr(arr, idx, per_chunk, dst))
-        t_direct = _best(lambda idx=idx, dst=dst: read_direct(store, idx, chunks, dst))
+        t_zarr = best_time(lambda idx=idx, dst=dst: read_through_zarr(arr, idx, per_chunk, dst))
+        t_direct = best_time(lambda idx=idx, dst=dst: read_direct(store, idx, chunks, dst))
         ratio = t_direct / t_zarr if k == n // 10 else ratio
         out.append([k, t_zarr, t_direct, t_direct / t_zarr])
     title = f"Scattered conditions of {n}: through the shard index against zarr"

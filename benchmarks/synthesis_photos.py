@@ -50,7 +50,7 @@ from hdt_pipeline.synthesis.repetition import VISIBLE, distinctive_blocks, visib
 from hdt_pipeline.synthesis.synthesize import run_method
 from hdt_pipeline.tiles import gather
 
-from . import Table
+from . import Table, best_time
 from .synthesis_peers import recover_source_map, run_resynthesizer
 
 _ROOT = Path(__file__).resolve().parent
@@ -328,15 +328,8 @@ def speed_table(
             store_of(store, exemplar, name)
         feats, _ = load_features(store, exemplar.shape[:2])
         run_method(feats, SynthesisParams(width=tile, height=tile))
-        best = []
-        for seed in SPEED_SEEDS:
-            p = SynthesisParams(width=tile, height=tile, seed=seed)
-            times = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                run_method(feats, p)
-                times.append(time.perf_counter() - t0)
-            best.append(min(times))
+        jobs = [SynthesisParams(width=tile, height=tile, seed=s) for s in SPEED_SEEDS]
+        best = [best_time(lambda f=feats, p=p: run_method(f, p), repeats) for p in jobs]
         slowest = max(slowest, *best)
         rows.append([name, *(round(b, 3) for b in best)])
     default = SynthesisParams().method

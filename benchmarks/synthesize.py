@@ -77,7 +77,7 @@ from hdt_pipeline.synthesis.sheet import synthesis_sheet
 from hdt_pipeline.synthesis.synthesize import synthesize_map
 from hdt_pipeline.tiles import gather
 
-from . import BenchResult, Table
+from . import BenchResult, Table, best_time
 from .synthesis_peers import (
     linear,
     recover_source_map,
@@ -359,7 +359,7 @@ def speed_table(sz: Sizes, towel: Path, workdir: Path, progress: ProgressFn | No
     for i, method in enumerate(METHODS):
         report(progress, i, len(METHODS), f"speed: {method}")
         p = SynthesisParams(width=512, height=512, method=method, seed=0)
-        best = min(_timed(synthesize_map, feats, p)[1] for _ in range(repeats))
+        best = best_time(lambda p=p: synthesize_map(feats, p), repeats)
         job = f"BTF, {st.n} conditions, K={feats.shape[2]}"
         rows.append([f"ours: {method}", job, round(best, 3), "", "", ""])
         if method != "pixel":

@@ -152,16 +152,17 @@ def copy_blocks(smap, side, wrap):
 
 
 @njit(cache=True, inline="always")
-def _displacement(ys, xs, a, b, ho, wo, wrap):
-    """The displacement from copy texel ``a`` to ``b`` up to sign: dy > 0, or dy = 0 and
-    dx >= 0 (the shortest one on the torus when ``wrap``)."""
+def _displacement(ys, xs, a, b, ho, wo, wrap, period_bin, span):
+    """The displacement from copy texel ``a`` to ``b`` up to sign (dy > 0, or dy = 0 and
+    dx >= 0; the shortest one on the torus when ``wrap``), and its bin: rows of ``span``
+    bins of ``period_bin`` texels, ``dx`` offset to start at 0."""
     dy, dx = ys[b] - ys[a], xs[b] - xs[a]
     if wrap:
         dy = (dy + ho // 2) % ho - ho // 2
         dx = (dx + wo // 2) % wo - wo // 2
     if dy < 0 or (dy == 0 and dx < 0):
         dy, dx = -dy, -dx
-    return dy, dx
+    return dy, dx, (dy // period_bin) * span + dx // period_bin + wo // period_bin + 1
 
 
 @njit(cache=True, nogil=True)
@@ -206,11 +207,11 @@ def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_cou
                 continue
             hit = True
             a, b = order[i], order[i + j]
-            dy, dx = _displacement(ys, xs, a, b, ho, wo, wrap)
+            dy, dx, c = _displacement(ys, xs, a, b, ho, wo, wrap, period_bin, span)
             if math.hypot(dy, dx) <= reach:
                 near[ys[a], xs[a]] = True
                 near[ys[b], xs[b]] = True
-            counts[(dy // period_bin) * span + dx // period_bin + wo // period_bin + 1] += 1
+            counts[c] += 1
         if not hit:
             break
         last = j
@@ -224,8 +225,7 @@ def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_cou
             if sk[i] != sk[i + j]:
                 continue
             a, b = order[i], order[i + j]
-            dy, dx = _displacement(ys, xs, a, b, ho, wo, wrap)
-            c = (dy // period_bin) * span + dx // period_bin + wo // period_bin + 1
+            dy, dx, c = _displacement(ys, xs, a, b, ho, wo, wrap, period_bin, span)
             if counts[c] >= min_count:
                 periodic[ys[a], xs[a]] = True
                 periodic[ys[b], xs[b]] = True
