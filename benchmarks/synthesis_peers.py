@@ -68,13 +68,33 @@ def recover_source_map(exemplar: np.ndarray, tile: np.ndarray) -> tuple[np.ndarr
     return np.stack([ys, xs], -1).astype(np.int32), float(np.mean(count > 0))
 
 
-def run_resynthesizer(ex8: np.ndarray, size: int) -> tuple[np.ndarray, float] | str:
+#: Largest shift (texels, each axis) of Resynthesizer's fill region for a run other than the first.
+PEER_SHIFT = 64
+
+
+def peer_shift(run: int) -> tuple[int, int]:
+    """How far run ``run`` of Resynthesizer moves its fill region: (rows, cols) >= 0.
+
+    Resynthesizer takes no seed: its generator starts from a constant inside the
+    library, so the same canvas always gives the same tile. Run 0 is the plain
+    canvas, (0, 0); every other run draws its shift from a generator seeded with
+    the run, each axis in ``[1, PEER_SHIFT]``. A shifted fill region visits its
+    pixels in another random order, which is what a seed would change.
+    """
+    if run == 0:
+        return 0, 0
+    dy, dx = np.random.default_rng(run).integers(1, PEER_SHIFT + 1, 2)
+    return int(dy), int(dx)
+
+
+def run_resynthesizer(ex8: np.ndarray, size: int, run: int = 0) -> tuple[np.ndarray, float] | str:
     """The Resynthesizer peer on an 8-bit exemplar: (tile, seconds) or why it is unavailable.
 
     Resynthesizer (``resynthesizer`` on PyPI, a dependency of the ``bench``
     extra) fills the masked pixels of one image from its unmasked ones: the
-    canvas holds the exemplar in its top-left corner and ``size`` x ``size``
-    pixels to fill on its right; the tile is those pixels.
+    canvas holds the exemplar in its top-left corner and, on its right, a fill
+    region ``size`` x ``size`` grown by :func:`peer_shift` ``(dy, dx)`` of
+    ``run``; the tile is the region's bottom-right ``size`` x ``size`` pixels.
     """
     try:
         from PIL import Image
@@ -82,7 +102,8 @@ def run_resynthesizer(ex8: np.ndarray, size: int) -> tuple[np.ndarray, float] | 
     except ImportError as exc:
         return f"{exc.name} not installed (pip install -e '.[bench]')"
     eh, ew = ex8.shape[:2]
-    h, w = size, size + ew
+    dy, dx = peer_shift(run)
+    h, w = size + dy, ew + dx + size
     canvas = np.zeros((h, w, 3), np.uint8)
     canvas[:eh, :ew] = ex8
     mask = np.full((h, w), 255, np.uint8)
@@ -93,7 +114,7 @@ def run_resynthesizer(ex8: np.ndarray, size: int) -> tuple[np.ndarray, float] | 
     t0 = time.perf_counter()
     out = resynthesize(Image.fromarray(canvas), Image.fromarray(mask), params)
     seconds = time.perf_counter() - t0
-    return np.asarray(out)[:size, w - size :], seconds
+    return np.asarray(out)[dy:, w - size :], seconds
 
 
 def run_texture_synthesis(

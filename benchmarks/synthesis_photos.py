@@ -4,7 +4,10 @@ Each photograph is cropped to :data:`CROP` x :data:`CROP` (its top-left corner),
 made a single-condition store and analysed with ``hdt analyze`` defaults, as a
 new user would; every method synthesizes a :data:`TILE` x :data:`TILE` tile
 (default parameters; :data:`EXTRA` adds rows with others) for each seed, and
-Resynthesizer (the peer) fills the same tile from the same 8-bit pixels.
+Resynthesizer (the peer) fills the same tile from the same 8-bit pixels as many
+times (it takes no seed: each run moves its fill region instead,
+:func:`~.synthesis_peers.peer_shift`), so that both sides are means over as many
+tiles.
 Every tile is scored on the 8-bit exemplar's values: (a)-(c) of
 :mod:`hdt_pipeline.synthesis.metrics`, the perceptual statistic of
 :mod:`hdt_pipeline.synthesis.perceptual` and the visible repetition of
@@ -248,7 +251,7 @@ def run_photo(
     crop: int = CROP,
     tile: int = TILE,
 ) -> tuple[dict[str, dict], Path, dict]:
-    """Every method over the seeds and the peer on one photograph; writes its contact sheet.
+    """Every method and the peer over ``seeds`` runs on one photograph; writes its contact sheet.
 
     ``store_of(path, image, name)`` makes the analysed single-condition store.
 
@@ -290,15 +293,22 @@ def run_photo(
         results[method] = _mean(rows)
     if SYNTHESIS_METHODS.spec(default).can(PATCHES):
         results[default]["remedy"] = remedy_label(feats, reuse[default])
-    report(progress, 0, 1, f"photographs: {name} peer")
-    got = run_resynthesizer(ex8, tile)
-    if not isinstance(got, str):
+    rows = []
+    for run in range(seeds):
+        report(progress, run, seeds, f"photographs: {name} peer")
+        got = run_resynthesizer(ex8, tile, run)
+        if isinstance(got, str):
+            break
         tile8, seconds = got
         smap, _ = recover_source_map(ex8, tile8)
         image = tile8.astype(np.float32) / 255.0
-        row = {**tile_statistics(exemplar, distinct, smap, image, photo=photo), "time_s": seconds}
-        results[PEER] = _mean([row])
-        shown[PEER] = (image, row)
+        rows.append(
+            {**tile_statistics(exemplar, distinct, smap, image, photo=photo), "time_s": seconds}
+        )
+        if run == 0:
+            shown[PEER] = (image, rows[0])
+    if rows:
+        results[PEER] = _mean(rows)
     sheet = write_sheet(name, shown, workdir / f"photo_{name}.png", crop)
     return results, sheet, crop_noise(photo, crop)
 
@@ -393,7 +403,7 @@ def photos_table(
                         name,
                         f"{who} ({r['remedy']})" if "remedy" in r else who,
                         *(_cell(r[k]) for k in STATISTICS),
-                        f"{r['visible']}/{seeds if who != PEER else 1}",
+                        f"{r['visible']}/{seeds}",
                         round(r["time_s"], 3),
                     ]
                 )
@@ -497,8 +507,9 @@ _PHOTO_NOTE = (
 _NOTE = (
     "Single-condition stores of the top-left crop of each photograph (grey ones "
     "repeated into RGB), `hdt analyze` and `hdt synthesize` defaults; the peer fills the same "
-    "tile from the same 8-bit pixels (its seconds include its larger canvas, see the speed "
-    "table). All statistics are 0 = perfect and computed on the 8-bit exemplar's values: "
+    "tile from the same 8-bit pixels, once per seed with its fill region moved (it takes no "
+    "seed; its seconds include its larger canvas, see the speed table). All statistics are "
+    "0 = perfect and computed on the 8-bit exemplar's values: "
     "perceptual = sliced Wasserstein distance of multi-scale Gabor response distributions; "
     f"visible repetition = fraction of the tile in copies repeated nearby or at one period "
     f"(a tile above {VISIBLE} is visibly repetitive, threshold calibrated by eye on the tuning "

@@ -82,8 +82,15 @@ def test_photograph_rows_name_both_statistics_and_mark_a_missing_peer():
 def test_photos_table_reports_every_synthesizer_and_checks(tmp_path, monkeypatch):
     monkeypatch.setattr(sp, "TUNING", {"grass": sp.TUNING["grass"]})
     monkeypatch.setattr(sp, "HELD_OUT", {"ihc": sp.HELD_OUT["ihc"]})
+    runs, real = [], sp.run_resynthesizer
+
+    def counted(ex8, size, run):
+        runs.append(run)
+        return real(ex8, size, run)
+
+    monkeypatch.setattr(sp, "run_resynthesizer", counted)
     tables, checks, plots = sp.photos_table(
-        1, tmp_path, lambda p, i, n: analysed(image_store(p, i, n)), "hybrid", None, 48, 96
+        2, tmp_path, lambda p, i, n: analysed(image_store(p, i, n)), "hybrid", None, 48, 96
     )
     assert [t.title.split(",")[0] for t in tables[:2]] == [
         "Real photographs",
@@ -101,8 +108,10 @@ def test_photos_table_reports_every_synthesizer_and_checks(tmp_path, monkeypatch
     names = " ".join(checks)
     assert "tuning grass: the default (hybrid) not visibly repetitive" in names
     assert "held-out ihc" in names
-    if any(row[1] == sp.PEER for row in tables[0].rows):
-        assert f"no worse than {sp.PEER}" in names
+    # the peer too is a mean over as many tiles as the seeds, each its own run
+    assert runs == [0, 1, 0, 1]
+    assert {row[7].split("/")[1] for row in tables[0].rows + tables[1].rows} == {"2"}
+    assert f"no worse than {sp.PEER}" in names
     assert len(plots) == 2 and all(p.endswith(".png") for p in plots)
     photo = tables[-1]
     assert "whole photograph" in photo.title
