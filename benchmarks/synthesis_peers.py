@@ -19,6 +19,8 @@ from hdt_pipeline.colour import convert
 from hdt_pipeline.colour_names import LINEAR_REC709, SRGB_REC709
 from hdt_pipeline.images import read_image, write_image
 
+from ._peer_kernels import recover_sources
+
 
 def srgb8(linear: np.ndarray) -> np.ndarray:
     enc = convert(np.ascontiguousarray(linear, np.float32), LINEAR_REC709, SRGB_REC709)
@@ -30,42 +32,39 @@ def linear(srgb8: np.ndarray) -> np.ndarray:
     return convert(enc, SRGB_REC709, LINEAR_REC709)
 
 
+#: The windows :func:`recover_source_map` compares are (2 RECOVER_RADIUS + 1)^2 texels.
+RECOVER_RADIUS = 2
+
+
 def recover_source_map(exemplar: np.ndarray, tile: np.ndarray) -> tuple[np.ndarray, float]:
     """Source map of a tile whose pixels are copies of exemplar pixels (8-bit RGB).
 
-    For each tile pixel, among the exemplar pixels of exactly its colour (up to
-    64 are tried), the one whose 4 neighbours in the exemplar have the colours
-    of the tile pixel's 4 neighbours most often; pixels of a colour the
-    exemplar lacks map to (0, 0).
+    For each tile pixel, of every exemplar pixel of exactly its colour, the one whose
+    5 x 5 window agrees with the tile pixel's on the most pixels; ties go to the
+    continuation of the left or upper neighbour's source
+    (:func:`~._peer_kernels.recover_sources`). Pixels of a colour the exemplar lacks
+    map to (0, 0).
+
+    A grey exemplar of 128 x 128 has about 64 pixels of each level, so a single
+    pixel says little about where it came from: the window decides. On our own tiles,
+    whose maps are known, this finds 97-98 % of the sources; the first form (4
+    neighbours, at most 64 candidates) found 52-55 %, and its broken runs made the
+    peer's seams look 9x worse and its copies vanish (BENCHMARKS.md, synthesize,
+    eighth pass).
 
     Returns
     -------
     smap : (Ho, Wo, 2) int32
     exact : fraction of tile pixels whose colour occurs in the exemplar
     """
-    h, w, _ = exemplar.shape
-    code_ex = (exemplar.astype(np.int64) * [65536, 256, 1]).sum(-1).ravel()
+    code_ex = (exemplar.astype(np.int64) * [65536, 256, 1]).sum(-1)
     code_t = (tile.astype(np.int64) * [65536, 256, 1]).sum(-1)
-    order = np.argsort(code_ex, kind="stable")
-    sorted_codes = code_ex[order]
-    lo = np.searchsorted(sorted_codes, code_t, "left")
-    count = np.searchsorted(sorted_codes, code_t, "right") - lo
-    best = np.zeros(code_t.shape, np.int64)
-    best_score = np.full(code_t.shape, -1)
-    pad_ex = np.pad(code_ex.reshape(h, w), 1, constant_values=-1)
-    for j in range(min(64, int(count.max(initial=0)))):
-        ok = count > j
-        flat = order[np.minimum(lo + j, code_ex.size - 1)]
-        y, x = np.divmod(flat, w)
-        agree = np.zeros(code_t.shape, np.int64)
-        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
-            neighbour = np.roll(code_t, (-dy, -dx), axis=(0, 1))
-            agree += pad_ex[y + 1 + dy, x + 1 + dx] == neighbour
-        better = ok & (agree > best_score)
-        best = np.where(better, flat, best)
-        best_score = np.where(better, agree, best_score)
-    ys, xs = np.divmod(best, w)
-    return np.stack([ys, xs], -1).astype(np.int32), float(np.mean(count > 0))
+    by_code = np.argsort(code_ex.ravel(), kind="stable")
+    sorted_codes = code_ex.ravel()[by_code]
+    first = np.searchsorted(sorted_codes, code_t, "left")
+    count = np.searchsorted(sorted_codes, code_t, "right") - first
+    smap = recover_sources(code_ex, code_t, by_code, first, count, RECOVER_RADIUS)
+    return smap, float(np.mean(count > 0))
 
 
 #: Largest shift (texels, each axis) of Resynthesizer's fill region for a run other than the first.
