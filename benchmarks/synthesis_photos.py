@@ -115,7 +115,9 @@ VERDICTS: dict[tuple[str, str], bool] = {
     ("grass", "pixel"): False,  # a faint diagonal grain, no copy stands out
     ("grass", PLAIN["quilt"]): True,  # the bright leaves repeat in rows on a lattice
     ("grass", PLAIN["hybrid"]): True,
-    ("grass", PEER): False,
+    # re-judged in the eighth #21 pass, at full size beside the plain hybrid, once the
+    # peer's source map was read back right (the first look came with its score of 0.04)
+    ("grass", PEER): True,  # rows of the same blade fans along the diagonal, as the plain hybrid's
     ("brick", "pixel"): True,  # one column of small bricks repeated side by side
     (
         "brick",
@@ -126,7 +128,7 @@ VERDICTS: dict[tuple[str, str], bool] = {
     ("metal", "pixel"): False,
     ("metal", PLAIN["quilt"]): True,  # the same bright ridges recur every few hundred texels
     ("metal", PLAIN["hybrid"]): True,
-    ("metal", PEER): False,
+    ("metal", PEER): True,  # re-judged as grass's: its ridges recur as the plain hybrid's do
     ("nuts", "pixel"): False,
     ("nuts", PLAIN["quilt"]): True,  # the same group of three nuts recurs
     ("reptil_skin", PLAIN["quilt"]): False,  # regular scales hide the copies
