@@ -295,7 +295,7 @@ def run_photo(
         results[method] = _mean(rows)
     if SYNTHESIS_METHODS.spec(default).can(PATCHES):
         results[default]["remedy"] = remedy_label(feats, reuse[default])
-    rows = []
+    peer_rows = []
     for run in range(seeds):
         report(progress, run, seeds, f"photographs: {name} peer")
         got = run_resynthesizer(ex8, tile, run)
@@ -304,13 +304,13 @@ def run_photo(
         tile8, seconds = got
         smap, _ = recover_source_map(ex8, tile8)
         image = tile8.astype(np.float32) / 255.0
-        rows.append(
+        peer_rows.append(
             {**tile_statistics(exemplar, distinct, smap, image, photo=photo), "time_s": seconds}
         )
         if run == 0:
-            shown[PEER] = (image, rows[0])
-    if rows:
-        results[PEER] = _mean(rows)
+            shown[PEER] = (image, peer_rows[0])
+    if peer_rows:
+        results[PEER] = _mean(peer_rows)
     sheet = write_sheet(name, shown, workdir / f"photo_{name}.png", crop)
     return results, sheet, crop_noise(photo, crop)
 

@@ -1,6 +1,7 @@
-"""The synthesis benchmark's peer: Resynthesizer run more than once on one exemplar."""
+"""The synthesis benchmark's peer: one run per seed, and its tiles' source maps read back."""
 
 import numpy as np
+from scipy import ndimage
 
 from benchmarks import synthesis_peers as peers
 
@@ -54,8 +55,6 @@ def test_recovered_sources_are_the_copied_ones_where_single_pixels_are_ambiguous
     # grey levels: each occurs about 150 times in the exemplar, so a pixel's colour alone
     # names its source in one case of 150 (the former recovery tried 64 at most)
     rng = np.random.default_rng(3)
-    from scipy import ndimage
-
     smooth = ndimage.gaussian_filter(rng.standard_normal((64, 64)), 1.0)
     levels = np.digitize(smooth, np.quantile(smooth, np.linspace(0, 1, 28)[1:-1]))
     ex8 = np.repeat((levels * 9).astype(np.uint8)[..., None], 3, axis=2)
