@@ -17,8 +17,7 @@ from hdt_pipeline.synthesis.repetition import (
     VISIBLE,
     Repetition,
     _nearest_apart,
-    copy_side,
-    copy_texels,
+    distinctive_copies,
     visible_repetition,
 )
 
@@ -114,10 +113,7 @@ def ref_visible_repetition(smap, distinct, wrap):
     """The score as the pairs' arrays and ``np.unique`` computed it (the former code)."""
     ho, wo = smap.shape[:2]
     exemplar = distinct.shape
-    side = copy_side(exemplar)
-    copies = copy_texels(smap, side, wrap) & distinct[smap[..., 0], smap[..., 1]]
-    ys, xs = np.nonzero(copies)
-    keys = smap[ys, xs, 0].astype(np.int64) * exemplar[1] + smap[ys, xs, 1]
+    side, ys, xs, keys = distinctive_copies(smap, distinct, wrap)
     order = np.argsort(keys, kind="stable")
     sk = keys[order]
     first, second = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]

@@ -188,6 +188,28 @@ def _nearest_apart(vec: np.ndarray, ys: np.ndarray, xs: np.ndarray, side: int) -
     return out
 
 
+def distinctive_copies(smap: np.ndarray, distinct: np.ndarray, wrap: bool):
+    """The copy texels of distinctive blocks (module docstring, steps 1-2) and their sources.
+
+    Parameters
+    ----------
+    smap : (Ho, Wo, 2) int32 (row, col) into the exemplar
+    distinct : (H, W) bool, the exemplar's distinctive blocks
+    wrap : the tile is toroidal
+
+    Returns
+    -------
+    side : int, the copy block's side (:func:`copy_side`)
+    ys, xs : (n,) int64, the copy texels in raster order
+    keys : (n,) int64, each one's source as ``row * W + col``
+    """
+    side = copy_side(distinct.shape)
+    copies = copy_texels(smap, side, wrap) & distinct[smap[..., 0], smap[..., 1]]
+    ys, xs = np.nonzero(copies)
+    keys = smap[ys, xs, 0].astype(np.int64) * distinct.shape[1] + smap[ys, xs, 1]
+    return side, ys, xs, keys
+
+
 def visible_repetition(smap: np.ndarray, distinct: np.ndarray, wrap: bool = False) -> Repetition:
     """Visible repetition of a source map (module docstring).
 
@@ -203,10 +225,7 @@ def visible_repetition(smap: np.ndarray, distinct: np.ndarray, wrap: bool = Fals
     """
     ho, wo = smap.shape[:2]
     exemplar = distinct.shape
-    side = copy_side(exemplar)
-    copies = copy_texels(smap, side, wrap) & distinct[smap[..., 0], smap[..., 1]]
-    ys, xs = np.nonzero(copies)
-    keys = smap[ys, xs, 0].astype(np.int64) * exemplar[1] + smap[ys, xs, 1]
+    side, ys, xs, keys = distinctive_copies(smap, distinct, wrap)
     # a stable radix sort where the keys fit 16 bits (an exemplar of up to 65,536 texels)
     small = exemplar[0] * exemplar[1] <= np.iinfo(np.uint16).max + 1
     order = np.argsort(keys.astype(np.uint16) if small else keys, kind="stable")
