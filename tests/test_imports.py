@@ -139,7 +139,8 @@ def test_a_stage_imports_no_other_stage(module):
 #: copies with it: the runs below pass ``--reuse 0``); pixel and hybrid do search a k-d tree.
 SYNTHESIZE_IMPORTS = {
     "quilt": ("scipy.fft", "scipy.ndimage", "scipy.spatial", "scipy.special"),
-    "hybrid": ("scipy.fft", "scipy.ndimage"),
+    # the graph-cut seams' repetition penalty finds the distinctive blocks with scipy.ndimage
+    "hybrid": ("scipy.fft",),
     "pixel": ("scipy.fft", "scipy.ndimage"),
 }
 

@@ -1,7 +1,10 @@
 """Hybrid synthesis (Nealen & Alexa 2003): patches first, then pixels where they disagree.
 
 Patches are placed exactly as by :func:`~.quilt.place_patches` (overlap search
-and minimum-error cut), which keeps the exemplar's macro structure. Every
+and minimum-error cut), which keeps the exemplar's macro structure. With
+``seams="graphcut"`` (the default) the placed map's seams are then moved all at
+once by minimum cuts (:func:`~.graphcut.relocate_seams`), round the objects
+rather than through them, and the overlap error is read off the new seams. Every
 overlap texel whose error between the two patches that met there exceeds
 ``threshold`` (relative: 2 is the mean distance of unrelated texels) and that
 lies within :data:`SEAM_BAND` texels of the seam (a jump of the source map; texels farther
@@ -25,10 +28,13 @@ import numpy as np
 from ..progress import ProgressFn, report
 from ..threads import one_blas_thread
 from ._kernels import refine_pixels
+from .graphcut import relocate_seams, seam_overlap_error
 from .pixel import k_coherence
 from .polish import polish
 from .prefetcher import Prefetcher
 from .quilt import patches_as_run
+from .remedy import descriptor_stride
+from .repetition import distinctive_blocks
 from .seams import near_seams
 
 if TYPE_CHECKING:
@@ -51,7 +57,15 @@ def hybrid(
     with one_blas_thread(), Prefetcher() as kcoh:
         kcoh.start(k_coherence, feats, params.k, params.radius)
 
+        distinct = []  # the exemplar's distinctive blocks, found once if needed
+
         def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
+            if p.seams == "graphcut":
+                if not distinct:
+                    distinct.append(distinctive_blocks(feats, descriptor_stride(feats.shape[:2])))
+                weight = p.seam_repetition
+                smap[...] = relocate_seams(feats, smap, distinct[0], weight, p.tileable)
+                over[...] = seam_overlap_error(feats, smap, p.tileable)
             near = near_seams(smap, SEAM_BAND, p.tileable)
             marked = np.argwhere((over > p.threshold) & near).astype(np.int32)
             if not marked.size:

@@ -117,6 +117,25 @@ class SynthesisParams:
         "exemplar texels its windows' nearest exemplar windows propose, the one\n"
         "nearest their mean, paying a little for each neighbour it does not continue.",
     )
+    seams: str = param(
+        "graphcut",
+        "hybrid: where the placed patches' seams run",
+        choices=("graphcut", "strips"),
+        notes="``graphcut`` moves every seam of the placed map at once by minimum cuts\n"
+        "(Kwatra et al. 2003; :mod:`hdt_pipeline.synthesis.graphcut`), so that seams\n"
+        "run round the exemplar's objects; ``strips`` keeps quilting's cut through\n"
+        "each overlap strip alone.",
+    )
+    seam_repetition: float = param(
+        0.3,
+        "hybrid, graph-cut seams: cost of a texel showing again what a copy near it shows",
+        lo=0.0,
+        hi=4.0,
+        notes="Per texel, in units of the features (a seam between unrelated texels\n"
+        "costs about 2.8): moved seams merge copies, and two large copies of one\n"
+        "exemplar region close together are the repetition an eye sees first. 0 = the\n"
+        "seams go wherever the copies agree best.",
+    )
     iterations: int = param(
         3,
         "optimize: search and vote iterations at each pyramid level",

@@ -1,0 +1,242 @@
+"""Numba kernels of :mod:`.graphcut`: the terms of one alpha-expansion move, its penalty,
+and the seam errors of a labelled map.
+
+A source map is held as a *label* per output texel, its copy offset: the texel
+``p`` with label ``L`` shows exemplar texel ``p - L`` (modulo the tile on a
+torus, so that a copy crossing the tile's edge keeps one label). Every texel of
+one verbatim copy has the same label.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Seam cost of a term whose texel falls outside the exemplar under one of the labels
+#: (the features have unit energy: two unrelated texels are about 1.4 apart).
+OUTSIDE = 2.0
+
+#: The 4-neighbour steps, the two forward ones first (each pair of variables once).
+_STEPS = ((0, 1), (1, 0), (0, -1), (-1, 0))
+
+
+@njit(cache=True, inline="always")
+def _source(y, x, ly, lx, h, w, ho, wo, wrap):
+    """Exemplar texel that output texel (y, x) shows under label (ly, lx), and whether
+    it lies inside the (h, w) exemplar."""
+    sy = y - ly
+    sx = x - lx
+    if wrap:
+        sy %= ho
+        sx %= wo
+    return sy, sx, sy >= 0 and sy < h and sx >= 0 and sx < w
+
+
+@njit(cache=True, inline="always")
+def _term(feats, y, x, ay, ax, by, bx, ho, wo, wrap):
+    """Distance at output texel (y, x) between what labels a and b show there."""
+    h, w, nf = feats.shape
+    sy, sx, ok = _source(y, x, ay, ax, h, w, ho, wo, wrap)
+    ty, tx, ok2 = _source(y, x, by, bx, h, w, ho, wo, wrap)
+    if not (ok and ok2):
+        return OUTSIDE
+    acc = 0.0
+    for k in range(nf):
+        d = feats[sy, sx, k] - feats[ty, tx, k]
+        acc += d * d
+    return math.sqrt(acc)
+
+
+@njit(cache=True, inline="always")
+def _seam(feats, py, px, qy, qx, ay, ax, by, bx, ho, wo, wrap):
+    """Kwatra et al.'s cost of neighbours p, q taking labels a, b: 0 when a == b, else
+    the two texels' distances between what a and b show there (a metric in the labels)."""
+    if ay == by and ax == bx:
+        return 0.0
+    return _term(feats, py, px, ay, ax, by, bx, ho, wo, wrap) + _term(
+        feats, qy, qx, ay, ax, by, bx, ho, wo, wrap
+    )
+
+
+@njit(cache=True, inline="always")
+def _step(y, x, dy, dx, ho, wo, wrap):
+    """The neighbour of (y, x) one step along (dy, dx), and whether it is in the tile."""
+    qy = y + dy
+    qx = x + dx
+    if wrap:
+        return qy % ho, qx % wo, True
+    return qy, qx, qy >= 0 and qy < ho and qx >= 0 and qx < wo
+
+
+@njit(cache=True, nogil=True)
+def expansion_terms(feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new, scale):
+    """The graph of one alpha-expansion move of label (ay, ax) inside a box of the tile.
+
+    The variables are the box's texels whose label is not alpha yet and that can
+    show alpha (its source inside the exemplar); every other texel keeps its
+    label. A variable on the sink side takes alpha. The energy is the seam cost
+    (:func:`_seam`) over 4-neighbour pairs plus the per-texel penalties of the
+    current label and of alpha; it is submodular because the seam cost is a
+    metric (Boykov, Veksler & Zabih 2001), so the minimum cut is the best move.
+
+    Parameters
+    ----------
+    feats : (H, W, K) float32 exemplar features
+    lab : (Ho, Wo, 2) int64 labels (module docstring)
+    ay, ax : the label alpha
+    by0, bx0, bh, bw : the box, its first texel and size; on a torus it may run
+        past the tile's edge (texels are taken modulo the tile), otherwise it lies
+        inside the tile
+    wrap : the tile is a torus
+    pen_cur, pen_new : (bh, bw) float64 penalties of each box texel's current label and
+        of alpha (zeros for none)
+    scale : capacities are the costs times ``scale``, rounded to integers
+
+    Returns
+    -------
+    nodes : (n, 2) int64 tile texels of the variables, in raster order of the box
+    source, sink : (n,) int64 terminal capacities (the cost of taking alpha, of keeping)
+    ei, ej, ew : (m,) int64 edges i -> j between variables and their capacities, cut
+        when i keeps its label and j takes alpha
+    """
+    ho, wo = lab.shape[0], lab.shape[1]
+    h, w = feats.shape[0], feats.shape[1]
+    index = np.full((bh, bw), -1, np.int64)
+    nodes = np.empty((bh * bw, 2), np.int64)
+    n = 0
+    for r in range(bh):
+        for c in range(bw):
+            y = (by0 + r) % ho if wrap else by0 + r
+            x = (bx0 + c) % wo if wrap else bx0 + c
+            if lab[y, x, 0] == ay and lab[y, x, 1] == ax:
+                continue
+            if not _source(y, x, ay, ax, h, w, ho, wo, wrap)[2]:
+                continue
+            index[r, c] = n
+            nodes[n, 0] = y
+            nodes[n, 1] = x
+            n += 1
+    keep = np.zeros(n)
+    take = np.zeros(n)
+    ei = np.empty(2 * n, np.int64)
+    ej = np.empty(2 * n, np.int64)
+    ew = np.empty(2 * n, np.int64)
+    m = 0
+    for r in range(bh):
+        for c in range(bw):
+            i = index[r, c]
+            if i < 0:
+                continue
+            y, x = nodes[i, 0], nodes[i, 1]
+            keep[i] += pen_cur[r, c]
+            take[i] += pen_new[r, c]
+            a0, a1 = lab[y, x, 0], lab[y, x, 1]
+            for s in range(4):
+                qy, qx, inside = _step(y, x, _STEPS[s][0], _STEPS[s][1], ho, wo, wrap)
+                if not inside:
+                    continue
+                b0, b1 = lab[qy, qx, 0], lab[qy, qx, 1]
+                qr = (qy - by0) % ho if wrap else qy - by0
+                qc = (qx - bx0) % wo if wrap else qx - bx0
+                j = -1
+                if qr >= 0 and qr < bh and qc >= 0 and qc < bw:
+                    j = index[qr, qc]
+                if j < 0:  # a neighbour that keeps its label: a term of i alone
+                    keep[i] += _seam(feats, y, x, qy, qx, a0, a1, b0, b1, ho, wo, wrap)
+                    take[i] += _seam(feats, y, x, qy, qx, ay, ax, b0, b1, ho, wo, wrap)
+                elif s < 2:  # two variables, once: E = A + (C - A) x_i - C x_j + W (1 - x_i) x_j
+                    big_a = _seam(feats, y, x, qy, qx, a0, a1, b0, b1, ho, wo, wrap)
+                    big_b = _seam(feats, y, x, qy, qx, a0, a1, ay, ax, ho, wo, wrap)
+                    big_c = _seam(feats, y, x, qy, qx, ay, ax, b0, b1, ho, wo, wrap)
+                    take[i] += big_c - big_a
+                    take[j] -= big_c
+                    ei[m] = i
+                    ej[m] = j
+                    ew[m] = round(max(big_b + big_c - big_a, 0.0) * scale)
+                    m += 1
+    source = np.empty(n, np.int64)
+    sink = np.empty(n, np.int64)
+    for i in range(n):
+        d = take[i] - keep[i]
+        source[i] = round(max(d, 0.0) * scale)
+        sink[i] = round(max(-d, 0.0) * scale)
+    return nodes[:n], source, sink, ei[:m], ej[:m], ew[:m]
+
+
+@njit(cache=True, nogil=True)
+def box_penalties(lab, ay, ax, by0, bx0, bh, bw, starts, copies, distinct, reach, wrap, weight):
+    """The repetition penalties of a box's texels under their current labels and under alpha.
+
+    A texel pays ``weight`` under a label when it would then show a distinctive
+    exemplar texel that a copy texel of another label shows within ``reach``.
+
+    Parameters
+    ----------
+    lab : (Ho, Wo, 2) int64 labels
+    ay, ax : the label alpha; by0, bx0, bh, bw : the box (as :func:`expansion_terms`)
+    starts : (H W + 1,) int64, where each exemplar texel's copy texels start in ``copies``
+    copies : (c, 4) int64 the copy texels (row, col, label row, label col), by source
+    distinct : (H, W) bool, the exemplar's distinctive blocks
+    reach : float, the near distance of :mod:`.repetition`
+    wrap : the tile is a torus (distances wrap)
+
+    Returns
+    -------
+    current, alpha : (bh, bw) float64
+    """
+    ho, wo = lab.shape[0], lab.shape[1]
+    h, w = distinct.shape
+    out = np.zeros((2, bh, bw))
+    for r in range(bh):
+        for c in range(bw):
+            y = (by0 + r) % ho if wrap else by0 + r
+            x = (bx0 + c) % wo if wrap else bx0 + c
+            for t in range(2):
+                ly = lab[y, x, 0] if t == 0 else ay
+                lx = lab[y, x, 1] if t == 0 else ax
+                sy, sx, ok = _source(y, x, ly, lx, h, w, ho, wo, wrap)
+                if not ok or not distinct[sy, sx]:
+                    continue
+                k = sy * w + sx
+                for e in range(starts[k], starts[k + 1]):
+                    if copies[e, 2] == ly and copies[e, 3] == lx:
+                        continue
+                    dy = abs(copies[e, 0] - y)
+                    dx = abs(copies[e, 1] - x)
+                    if wrap:
+                        dy = min(dy, ho - dy)
+                        dx = min(dx, wo - dx)
+                    if dy * dy + dx * dx <= reach * reach:
+                        out[t, r, c] = weight
+                        break
+    return out[0], out[1]
+
+
+@njit(cache=True, nogil=True)
+def seam_errors(feats, lab, wrap):
+    """The hybrid's overlap error of a labelled map: at each texel, the largest squared
+    distance, halved, between what its label and each 4-neighbour's other label show
+    there (``OUTSIDE`` squared, halved, where one falls outside); 0 off the seams.
+
+    Returns
+    -------
+    (Ho, Wo) float32.
+    """
+    ho, wo = lab.shape[0], lab.shape[1]
+    out = np.zeros((ho, wo), np.float32)
+    for y in range(ho):
+        for x in range(wo):
+            for s in range(4):
+                qy, qx, inside = _step(y, x, _STEPS[s][0], _STEPS[s][1], ho, wo, wrap)
+                if not inside:
+                    continue
+                if lab[qy, qx, 0] == lab[y, x, 0] and lab[qy, qx, 1] == lab[y, x, 1]:
+                    continue
+                a0, a1, b0, b1 = lab[y, x, 0], lab[y, x, 1], lab[qy, qx, 0], lab[qy, qx, 1]
+                t = _term(feats, y, x, a0, a1, b0, b1, ho, wo, wrap)
+                e = 0.5 * t * t
+                if e > out[y, x]:
+                    out[y, x] = e
+    return out

@@ -1,0 +1,184 @@
+"""Graph-cut seams (Kwatra et al. 2003) for a placed patch map, wary of repetition.
+
+Quilting cuts each overlap on its own, along a path through a strip a few
+texels wide, so its seams form a grid at the patch step and cross whatever
+lies in the strips. Here the seams of the whole map are moved at once: every
+texel may take the copy offset (*label*) of any copy placed near it, and the
+labels are chosen by alpha-expansion moves (Boykov, Veksler & Zabih 2001),
+each an exact minimum cut solved by PyMaxflow. The energy is
+
+* Kwatra et al.'s seam cost over 4-neighbour pairs with different labels
+  (:func:`~._graphcut_kernels.expansion_terms`): seams go where the two copies
+  agree, round objects rather than through them;
+* plus ``weight`` for each texel that would show a distinctive exemplar block
+  another copy shows within the near distance of :mod:`.repetition`
+  (:func:`~._graphcut_kernels.box_penalties`). Moving seams freely merges
+  copies into larger ones, and two large copies of the same region close
+  together are what the repetition measure (and an eye) catches; the penalty
+  keeps the seams that part them.
+
+The result is still a source map (every texel an exemplar texel, so every
+condition of the BTF stays coherent). Each label holding at least
+:data:`MIN_TEXELS` texels is expanded once, in order of decreasing size, inside
+its bounding box grown by :data:`MARGIN`. Deterministic: the moves, their order
+and the integer capacities depend on the map alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._graphcut_kernels import box_penalties, expansion_terms, seam_errors
+from .repetition import NEAR_FRACTION, copy_side, copy_texels
+
+#: A label is expanded inside its bounding box grown by this many texels.
+MARGIN = 8
+#: Labels holding fewer texels than this are not expanded (they may still shrink).
+MIN_TEXELS = 64
+#: The copies the repetition penalty looks at are found again after this many moves.
+REFRESH = 64
+#: Costs are turned into integer capacities at this resolution.
+SCALE = 1000.0
+
+
+def labels_of(smap: np.ndarray, wrap: bool) -> np.ndarray:
+    """(Ho, Wo, 2) int64 copy offsets ``p - source`` of a (Ho, Wo, 2) source map (modulo
+    the tile when ``wrap``)."""
+    ho, wo = smap.shape[:2]
+    ys, xs = np.indices((ho, wo))
+    lab = np.stack([ys - smap[..., 0], xs - smap[..., 1]], axis=-1).astype(np.int64)
+    if wrap:
+        lab %= np.array([ho, wo], np.int64)
+    return lab
+
+
+def sources_of(lab: np.ndarray, wrap: bool) -> np.ndarray:
+    """The (Ho, Wo, 2) int32 source map of labels (the inverse of :func:`labels_of`)."""
+    ho, wo = lab.shape[:2]
+    ys, xs = np.indices((ho, wo))
+    src = np.stack([ys - lab[..., 0], xs - lab[..., 1]], axis=-1)
+    if wrap:
+        src %= np.array([ho, wo], np.int64)
+    return src.astype(np.int32)
+
+
+def _copies(lab: np.ndarray, distinct: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The copy texels of a labelled map by source, for :func:`box_penalties`:
+    ``starts`` (H W + 1,) int64 and (c, 4) int64 rows (row, col, label row, label col)."""
+    h, w = distinct.shape
+    smap = sources_of(lab, wrap)
+    ys, xs = np.nonzero(copy_texels(smap, copy_side((h, w)), wrap))
+    keys = smap[ys, xs, 0].astype(np.int64) * w + smap[ys, xs, 1]
+    order = np.argsort(keys, kind="stable")
+    starts = np.searchsorted(keys[order], np.arange(h * w + 1)).astype(np.int64)
+    ys, xs = ys[order], xs[order]
+    rows = np.stack([ys, xs, lab[ys, xs, 0], lab[ys, xs, 1]], axis=1).astype(np.int64)
+    return starts, rows
+
+
+def relocate_seams(
+    feats: np.ndarray, smap: np.ndarray, distinct: np.ndarray, weight: float, wrap: bool
+) -> np.ndarray:
+    """The source map with its seams moved by graph cuts (module docstring).
+
+    Parameters
+    ----------
+    feats : (H, W, K) float32 normalised features
+    smap : (Ho, Wo, 2) int32 source map (a patch map: large copies)
+    distinct : (H, W) bool, the exemplar's distinctive blocks
+        (:func:`~.repetition.distinctive_blocks`)
+    weight : the repetition penalty per texel (the features have unit energy: a seam
+        between unrelated texels costs about 2.8); 0 = none
+    wrap : the tile is a torus
+
+    Returns
+    -------
+    (Ho, Wo, 2) int32 source map.
+    """
+    import maxflow
+
+    lab = labels_of(smap, wrap)
+    reach = NEAR_FRACTION * max(distinct.shape)
+    copies = None
+    for moves, (ay, ax, first) in enumerate(_expanded_labels(lab, distinct.shape, wrap)):
+        box = _box(lab, ay, ax, first, wrap)
+        if box is None:
+            continue
+        by0, bx0, bh, bw = box
+        pen_cur = pen_new = np.zeros((bh, bw))
+        if weight > 0:
+            if moves % REFRESH == 0:
+                copies = _copies(lab, distinct, wrap)
+            pen_cur, pen_new = box_penalties(
+                lab, ay, ax, by0, bx0, bh, bw, *copies, distinct, reach, wrap, weight
+            )
+        nodes, source, sink, ei, ej, ew = expansion_terms(
+            feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new, SCALE
+        )
+        if nodes.shape[0] == 0:
+            continue
+        graph = maxflow.Graph[int](nodes.shape[0], ei.size)
+        ids = graph.add_nodes(nodes.shape[0])
+        graph.add_grid_tedges(ids, source, sink)
+        if ei.size:
+            graph.add_edges(ei, ej, ew, np.zeros_like(ew))
+        graph.maxflow()
+        took = nodes[graph.get_grid_segments(ids)]
+        lab[took[:, 0], took[:, 1]] = (ay, ax)
+    return sources_of(lab, wrap)
+
+
+def seam_overlap_error(feats: np.ndarray, smap: np.ndarray, wrap: bool) -> np.ndarray:
+    """The hybrid's overlap error of any source map, read off its seams:
+    (Ho, Wo) float32 (:func:`~._graphcut_kernels.seam_errors`)."""
+    return seam_errors(feats, labels_of(smap, wrap), wrap)
+
+
+def _expanded_labels(lab: np.ndarray, exemplar: tuple[int, int], wrap: bool):
+    """The labels to expand, largest first (ties in label order), as (ly, lx, first):
+    ``first`` (y0, x0, height, width) is the bounding box of the label's texels in the
+    map as given, on a torus measured from its first texel in raster order (a copy is
+    far smaller than the tile). A label only loses texels before its own move, so
+    its texels then lie inside ``first``."""
+    ho, wo = lab.shape[:2]
+    h, w = exemplar
+    # one integer per label, in the order of (ly, lx): ly in (-h, ho), lx in (-w, wo)
+    keys = ((lab[..., 0] + h) * (wo + w) + lab[..., 1] + w).ravel()
+    uniq, firsts, inverse, counts = np.unique(
+        keys, return_index=True, return_inverse=True, return_counts=True
+    )
+    ys, xs = np.divmod(np.arange(keys.size), wo)
+    if wrap:  # unwrapped about the label's first texel
+        ys = (ys - ys[firsts][inverse] + ho // 2) % ho + ys[firsts][inverse] - ho // 2
+        xs = (xs - xs[firsts][inverse] + wo // 2) % wo + xs[firsts][inverse] - wo // 2
+    lo_y, lo_x = np.full(uniq.size, ho * 2), np.full(uniq.size, wo * 2)
+    hi_y, hi_x = np.full(uniq.size, -ho * 2), np.full(uniq.size, -wo * 2)
+    np.minimum.at(lo_y, inverse, ys)
+    np.minimum.at(lo_x, inverse, xs)
+    np.maximum.at(hi_y, inverse, ys)
+    np.maximum.at(hi_x, inverse, xs)
+    order = np.argsort(-counts, kind="stable")
+    for i in order[counts[order] >= MIN_TEXELS]:
+        ly, lx = divmod(int(uniq[i]), wo + w)
+        first = (int(lo_y[i]), int(lo_x[i]), int(hi_y[i] - lo_y[i]) + 1, int(hi_x[i] - lo_x[i]) + 1)
+        yield ly - h, lx - w, first
+
+
+def _box(lab: np.ndarray, ay: int, ax: int, first, wrap: bool):
+    """(y0, x0, height, width): the bounding box of the label's texels now (inside
+    ``first``), grown by :data:`MARGIN`; clipped to the tile, or on a torus at most
+    the tile. None when the label holds no texel any more."""
+    ho, wo = lab.shape[:2]
+    fy, fx, fh, fw = first
+    rows = np.arange(fy, fy + fh) % ho
+    cols = np.arange(fx, fx + fw) % wo
+    region = lab[rows[:, None], cols[None, :]]
+    ys, xs = np.nonzero((region[..., 0] == ay) & (region[..., 1] == ax))
+    if ys.size < MIN_TEXELS:
+        return None
+    y0, x0 = fy + int(ys.min()) - MARGIN, fx + int(xs.min()) - MARGIN
+    y1, x1 = fy + int(ys.max()) + MARGIN + 1, fx + int(xs.max()) + MARGIN + 1
+    if wrap:
+        return y0, x0, min(y1 - y0, ho), min(x1 - x0, wo)
+    y0, x0 = max(y0, 0), max(x0, 0)
+    return y0, x0, min(y1, ho) - y0, min(x1, wo) - x0

@@ -1,0 +1,188 @@
+"""Graph-cut seams: each move is the best of its kind, the map stays a source map, and
+the repetition penalty keeps copies apart."""
+
+from __future__ import annotations
+
+import itertools
+
+import maxflow
+import numpy as np
+import pytest
+
+from hdt_pipeline.synthesis import graphcut as G
+from hdt_pipeline.synthesis._graphcut_kernels import OUTSIDE, expansion_terms, seam_errors
+from hdt_pipeline.synthesis.repetition import visible_repetition
+
+
+def ref_term(feats, y, x, a, b, tile, wrap):
+    """What labels a and b show at (y, x), compared (numpy, float64)."""
+    h, w = feats.shape[:2]
+    src = []
+    for lab in (a, b):
+        sy, sx = y - lab[0], x - lab[1]
+        if wrap:
+            sy, sx = sy % tile[0], sx % tile[1]
+        if not (0 <= sy < h and 0 <= sx < w):
+            return OUTSIDE
+        src.append(feats[sy, sx].astype(np.float64))
+    return float(np.linalg.norm(src[0] - src[1]))
+
+
+def ref_energy(feats, lab, wrap, penalty=None):
+    """Kwatra's seam cost over every right and lower neighbour pair (plus unary penalties)."""
+    ho, wo = lab.shape[:2]
+    e = 0.0 if penalty is None else float(penalty.sum())
+    for y in range(ho):
+        for x in range(wo):
+            for dy, dx in ((0, 1), (1, 0)):
+                qy, qx = y + dy, x + dx
+                if wrap:
+                    qy, qx = qy % ho, qx % wo
+                elif qy >= ho or qx >= wo:
+                    continue
+                a, b = tuple(lab[y, x]), tuple(lab[qy, qx])
+                if a != b:
+                    e += ref_term(feats, y, x, a, b, (ho, wo), wrap)
+                    e += ref_term(feats, qy, qx, a, b, (ho, wo), wrap)
+    return e
+
+
+def _solve(feats, lab, alpha, wrap):
+    """The kernel's move over the whole tile, solved by max flow: the new labels."""
+    ho, wo = lab.shape[:2]
+    zeros = np.zeros((ho, wo))
+    nodes, source, sink, ei, ej, ew = expansion_terms(
+        feats, lab, alpha[0], alpha[1], 0, 0, ho, wo, wrap, zeros, zeros, G.SCALE
+    )
+    out = lab.copy()
+    if nodes.shape[0]:
+        g = maxflow.Graph[int]()
+        ids = g.add_nodes(nodes.shape[0])
+        g.add_grid_tedges(ids, source, sink)
+        if ei.size:
+            g.add_edges(ei, ej, ew, np.zeros_like(ew))
+        g.maxflow()
+        took = nodes[g.get_grid_segments(ids)]
+        out[took[:, 0], took[:, 1]] = alpha
+    return out, nodes
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_an_expansion_move_is_the_best_move(wrap, seed):
+    """Against every assignment of the move's variables, by brute force."""
+    rng = np.random.default_rng(seed)
+    feats = rng.normal(size=(5, 5, 3)).astype(np.float32)
+    ho, wo = 3, 4
+    choices = np.array([(0, 0), (1, -1), (-1, 1), (0, 2)])
+    lab = choices[rng.integers(0, len(choices), (ho, wo))].astype(np.int64)
+    if wrap:
+        lab %= np.array([ho, wo])
+    alpha = choices[rng.integers(0, len(choices))].copy()
+    if wrap:
+        alpha %= np.array([ho, wo])
+    got, nodes = _solve(feats, lab, alpha, wrap)
+    best = np.inf
+    for bits in itertools.product([False, True], repeat=nodes.shape[0]):
+        trial = lab.copy()
+        for (y, x), b in zip(nodes, bits, strict=True):
+            if b:
+                trial[y, x] = alpha
+        best = min(best, ref_energy(feats, trial, wrap))
+    # capacities are rounded to 1 / SCALE: the cut is optimal up to that per term
+    assert ref_energy(feats, got, wrap) <= best + 4 * ho * wo / G.SCALE
+    # the variables: texels that can show alpha and do not yet
+    for y, x in nodes:
+        assert tuple(lab[y, x]) != tuple(alpha)
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_labels_and_sources_are_inverse(wrap):
+    rng = np.random.default_rng(3)
+    smap = np.stack([rng.integers(0, 16, (20, 24)), rng.integers(0, 12, (20, 24))], -1)
+    smap = smap.astype(np.int32)
+    lab = G.labels_of(smap, wrap)
+    np.testing.assert_array_equal(G.sources_of(lab, wrap), smap)
+    if wrap:
+        assert lab.min() >= 0 and (lab[..., 0] < 20).all() and (lab[..., 1] < 24).all()
+
+
+def _patch_map(rng, exemplar, tile, patch, step):
+    """Random exemplar patches laid on a grid of ``step`` (later ones over earlier)."""
+    h, w = exemplar
+    smap = np.zeros((*tile, 2), np.int32)
+    ys, xs = np.indices((patch, patch))
+    for y0 in range(0, tile[0], step):
+        for x0 in range(0, tile[1], step):
+            qy, qx = rng.integers(0, h - patch + 1), rng.integers(0, w - patch + 1)
+            yy, xx = ys + y0, xs + x0
+            ok = (yy < tile[0]) & (xx < tile[1])
+            smap[yy[ok], xx[ok], 0] = qy + ys[ok]
+            smap[yy[ok], xx[ok], 1] = qx + xs[ok]
+    return smap
+
+
+def test_relocated_seams_cost_no_more_and_stay_inside_the_exemplar():
+    rng = np.random.default_rng(5)
+    feats = rng.normal(size=(32, 32, 4)).astype(np.float32)
+    feats[..., 0] += np.linspace(-2, 2, 32)[:, None]  # something for the cuts to follow
+    smap = _patch_map(rng, (32, 32), (40, 40), 12, 9)
+    distinct = np.ones((32, 32), bool)
+    out = G.relocate_seams(feats, smap, distinct, 0.0, False)
+    assert out.dtype == np.int32 and out.shape == smap.shape
+    assert out[..., 0].min() >= 0 and out[..., 0].max() < 32
+    assert out[..., 1].min() >= 0 and out[..., 1].max() < 32
+    before = ref_energy(feats, G.labels_of(smap, False), False)
+    after = ref_energy(feats, G.labels_of(out, False), False)
+    assert after < 0.9 * before
+    # deterministic
+    np.testing.assert_array_equal(out, G.relocate_seams(feats, smap, distinct, 0.0, False))
+
+
+def test_a_tileable_map_is_relocated_across_its_edges():
+    """On a torus, copies crossing the tile's edge keep one label and the wrapped seams
+    count: the toroidal seam cost falls and every source stays in the exemplar."""
+    rng = np.random.default_rng(6)
+    feats = rng.normal(size=(24, 24, 3)).astype(np.float32)
+    smap = _patch_map(rng, (24, 24), (36, 36), 12, 9)
+    smap = np.roll(smap, (5, 7), axis=(0, 1))  # copies across the edges
+    out = G.relocate_seams(feats, smap, np.ones((24, 24), bool), 0.0, True)
+    assert 0 <= out.min() and out[..., 0].max() < 24 and out[..., 1].max() < 24
+    before = ref_energy(feats, G.labels_of(smap, True), True)
+    after = ref_energy(feats, G.labels_of(out, True), True)
+    assert after < 0.9 * before
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_repetition_penalty_keeps_copies_apart(seed):
+    """A small exemplar quilted into a large tile reuses its regions close together:
+    free seams keep (or merge) the repeated copies, the penalty parts more of them."""
+    rng = np.random.default_rng(seed)
+    feats = rng.normal(size=(32, 32, 4)).astype(np.float32)
+    smap = _patch_map(rng, (32, 32), (80, 80), 14, 10)
+    distinct = np.ones((32, 32), bool)
+    free = visible_repetition(G.relocate_seams(feats, smap, distinct, 0.0, False), distinct)
+    kept = visible_repetition(G.relocate_seams(feats, smap, distinct, 4.0, False), distinct)
+    assert kept.score < 0.9 * free.score
+    # nothing is distinctive: no penalty, the free result
+    plain = np.zeros((32, 32), bool)
+    np.testing.assert_array_equal(
+        G.relocate_seams(feats, smap, plain, 4.0, False),
+        G.relocate_seams(feats, smap, distinct, 0.0, False),
+    )
+
+
+def test_seam_errors_are_the_halved_squared_distance_at_the_seams():
+    rng = np.random.default_rng(8)
+    feats = rng.normal(size=(10, 10, 2)).astype(np.float32)
+    smap = np.zeros((6, 6, 2), np.int32)
+    ys, xs = np.indices((6, 6))
+    smap[..., 0], smap[..., 1] = ys, xs
+    smap[:, 3:, 0] += 2  # a vertical seam between columns 2 and 3
+    over = seam_errors(feats, G.labels_of(smap, False), False)
+    assert (over[:, [0, 1, 4, 5]] == 0).all()
+    for y in range(6):
+        a = feats[y, 2] - feats[y + 2 if y + 2 < 10 else 9, 2]
+        if y + 2 < 10:
+            assert over[y, 2] == pytest.approx(0.5 * float(a @ a), rel=1e-5)
+    assert (over[:, 2] > 0).all() and (over[:, 3] > 0).all()
