@@ -186,3 +186,24 @@ def test_seam_errors_are_the_halved_squared_distance_at_the_seams():
         if y + 2 < 10:
             assert over[y, 2] == pytest.approx(0.5 * float(a @ a), rel=1e-5)
     assert (over[:, 2] > 0).all() and (over[:, 3] > 0).all()
+
+
+def test_the_hybrid_s_graph_cut_seams_cost_less_than_its_strips_on_a_photograph():
+    """End to end on a real photograph (grass, 64 x 64 crop, 128 x 128 tile): the default
+    hybrid moves its seams, and they cost far less than quilting's strip cuts, the plain
+    placement and the re-synthesis being the same."""
+    from conftest import TEST_DATA
+
+    from hdt_pipeline.images import read_image
+    from hdt_pipeline.synthesis import SynthesisParams
+    from hdt_pipeline.synthesis.features import normalise
+    from hdt_pipeline.synthesis.synthesize import run_method
+
+    grey = read_image(TEST_DATA / "textures" / "skimage" / "grass.png")[:64, :64, :1]
+    feats = normalise(np.repeat(grey, 3, axis=2).astype(np.float32), 16)
+    job = dict(width=128, height=128, patch=16, overlap=4, reuse=0.0, polish=0, seed=1)
+    cut, _ = run_method(feats, SynthesisParams(**job))
+    strips, _ = run_method(feats, SynthesisParams(seams="strips", **job))
+    assert not np.array_equal(cut, strips)
+    cost = [ref_energy(feats, G.labels_of(m, False), False) for m in (cut, strips)]
+    assert cost[0] < 0.8 * cost[1]

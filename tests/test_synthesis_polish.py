@@ -116,7 +116,7 @@ def test_synthesize_cli_polishes_by_default_and_not_with_zero(hdt, store):
         assert proc.returncode == 0, proc.stderr
         arrays, attrs = read_group(store, f"synthesis/{name}")
         maps[name] = arrays["source_map"]
-        assert attrs["params"]["polish"] == (0 if extra else 2)
+        assert attrs["params"]["polish"] == (0 if extra else SynthesisParams().polish)
     assert np.any(maps["polished"] != maps["unpolished"])
 
 

@@ -36,7 +36,7 @@ MARGIN = 8
 #: Labels holding fewer texels than this are not expanded (they may still shrink).
 MIN_TEXELS = 64
 #: The copies the repetition penalty looks at are found again after this many moves.
-REFRESH = 64
+REFRESH = 128
 #: Costs are turned into integer capacities at this resolution.
 SCALE = 1000.0
 

@@ -107,7 +107,7 @@ class SynthesisParams:
         integer=True,
     )
     polish: int = param(
-        2,
+        1,
         "hybrid: iterations of the patch-coherence polish after the re-synthesis (0: none)",
         lo=0,
         hi=16,
@@ -115,7 +115,9 @@ class SynthesisParams:
         notes="Discrete texture optimization on the windows across the seams\n"
         "(:mod:`hdt_pipeline.synthesis.polish`): each texel near a seam takes, of the\n"
         "exemplar texels its windows' nearest exemplar windows propose, the one\n"
-        "nearest their mean, paying a little for each neighbour it does not continue.",
+        "nearest their mean, paying a little for each neighbour it does not continue.\n"
+        "One step since the graph-cut seams: a second lowered patch coherence by\n"
+        "1-3 % on the real photographs and cost 0.15 s of a 512 x 512 tile's 2 s.",
     )
     seams: str = param(
         "graphcut",
