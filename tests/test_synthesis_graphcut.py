@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 
-import maxflow
 import numpy as np
 import pytest
 
@@ -55,15 +54,8 @@ def _solve(feats, lab, alpha, wrap):
         feats, lab, alpha[0], alpha[1], 0, 0, ho, wo, wrap, zeros, zeros, G.SCALE
     )
     out = lab.copy()
-    if nodes.shape[0]:
-        g = maxflow.Graph[int]()
-        ids = g.add_nodes(nodes.shape[0])
-        g.add_grid_tedges(ids, source, sink)
-        if ei.size:
-            g.add_edges(ei, ej, ew, np.zeros_like(ew))
-        g.maxflow()
-        took = nodes[g.get_grid_segments(ids)]
-        out[took[:, 0], took[:, 1]] = alpha
+    took = G.taking_alpha(nodes, source, sink, ei, ej, ew)
+    out[took[:, 0], took[:, 1]] = alpha
     return out, nodes
 
 

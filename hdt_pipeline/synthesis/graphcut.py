@@ -95,8 +95,6 @@ def relocate_seams(
     -------
     (Ho, Wo, 2) int32 source map.
     """
-    import maxflow
-
     lab = labels_of(smap, wrap)
     reach = NEAR_FRACTION * max(distinct.shape)
     copies = None
@@ -115,17 +113,25 @@ def relocate_seams(
         nodes, source, sink, ei, ej, ew = expansion_terms(
             feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new, SCALE
         )
-        if nodes.shape[0] == 0:
-            continue
-        graph = maxflow.Graph[int](nodes.shape[0], ei.size)
-        ids = graph.add_nodes(nodes.shape[0])
-        graph.add_grid_tedges(ids, source, sink)
-        if ei.size:
-            graph.add_edges(ei, ej, ew, np.zeros_like(ew))
-        graph.maxflow()
-        took = nodes[graph.get_grid_segments(ids)]
+        took = taking_alpha(nodes, source, sink, ei, ej, ew)
         lab[took[:, 0], took[:, 1]] = (ay, ax)
     return sources_of(lab, wrap)
+
+
+def taking_alpha(nodes, source, sink, ei, ej, ew) -> np.ndarray:
+    """The minimum cut of one move's graph (:func:`~._graphcut_kernels.expansion_terms`'s
+    arrays), by PyMaxflow: the (k, 2) int64 texels of ``nodes`` that take alpha."""
+    import maxflow
+
+    if nodes.shape[0] == 0:
+        return nodes
+    graph = maxflow.Graph[int](nodes.shape[0], ei.size)
+    ids = graph.add_nodes(nodes.shape[0])
+    graph.add_grid_tedges(ids, source, sink)
+    if ei.size:
+        graph.add_edges(ei, ej, ew, np.zeros_like(ew))
+    graph.maxflow()
+    return nodes[graph.get_grid_segments(ids)]
 
 
 def seam_overlap_error(feats: np.ndarray, smap: np.ndarray, wrap: bool) -> np.ndarray:
