@@ -173,7 +173,7 @@ def _expanded_labels(lab: np.ndarray, exemplar: tuple[int, int], wrap: bool):
 def _box(lab: np.ndarray, ay: int, ax: int, first, wrap: bool):
     """(y0, x0, height, width): the bounding box of the label's texels now (inside
     ``first``), grown by :data:`MARGIN`; clipped to the tile, or on a torus at most
-    the tile. None when the label holds no texel any more."""
+    the tile. None when the label holds fewer than :data:`MIN_TEXELS` texels now."""
     ho, wo = lab.shape[:2]
     fy, fx, fh, fw = first
     rows = np.arange(fy, fy + fh) % ho

@@ -57,14 +57,19 @@ def hybrid(
     with one_blas_thread(), Prefetcher() as kcoh:
         kcoh.start(k_coherence, feats, params.k, params.radius)
 
-        distinct = []  # the exemplar's distinctive blocks, found once if needed
+        # the exemplar's distinctive blocks: the graph cut's penalty and the remedy share them
+        cut = params.seams == "graphcut"
+        distinct = (
+            distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
+            if cut and params.seam_repetition > 0
+            else None
+        )
 
         def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
-            if p.seams == "graphcut":
-                if not distinct:
-                    distinct.append(distinctive_blocks(feats, descriptor_stride(feats.shape[:2])))
-                weight = p.seam_repetition
-                smap[...] = relocate_seams(feats, smap, distinct[0], weight, p.tileable)
+            if cut:
+                # with no penalty the blocks are not looked at: none is distinctive
+                blocks = distinct if distinct is not None else np.zeros(feats.shape[:2], bool)
+                smap[...] = relocate_seams(feats, smap, blocks, p.seam_repetition, p.tileable)
                 over[...] = seam_overlap_error(feats, smap, p.tileable)
             near = near_seams(smap, SEAM_BAND, p.tileable)
             marked = np.argwhere((over > p.threshold) & near).astype(np.int32)
@@ -78,7 +83,7 @@ def hybrid(
                 refine_pixels(smap, feats, sets, marked, p.radius, p.tileable, False, 0.0, dirty)
                 report(progress, it + 1, p.passes, "re-synthesizing overlaps")
 
-        smap, _, as_run = patches_as_run(feats, params, progress, finish=resynthesize)
+        smap, _, as_run = patches_as_run(feats, params, progress, resynthesize, distinct)
     # after the remedy's choice: the polish reassigns only texels near the seams and leaves
     # the patches' interiors, the copies an eye sees repeated, as they are
     return polish(feats, smap, as_run.polish, as_run.tileable, as_run.seed), as_run

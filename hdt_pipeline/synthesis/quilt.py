@@ -186,6 +186,7 @@ def patches_as_run(
     params: SynthesisParams,
     progress: ProgressFn | None = None,
     finish: Callable[[np.ndarray, np.ndarray, SynthesisParams], None] | None = None,
+    distinct: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, SynthesisParams]:
     """:func:`place_patches`, and the parameters as run: ``reuse`` and ``jitter`` as
     :func:`~.remedy.remedied` chose them when ``reuse`` is None (running again with
@@ -193,11 +194,12 @@ def patches_as_run(
 
     ``finish(source_map, overlap_error, params)``, where given, completes a placed map
     in place (the hybrid's seam re-synthesis) before the remedy measures it: the rule
-    judges the map the method returns (:func:`~.remedy.remedied`).
+    judges the map the method returns (:func:`~.remedy.remedied`). ``distinct``: the
+    exemplar's distinctive blocks, where the caller has them already.
     """
     check_patch_fits(feats, params)
     if params.reuse is None:
-        smap, over, reuse = remedied(feats, params, _place, finish, progress)
+        smap, over, reuse = remedied(feats, params, _place, finish, progress, distinct)
         as_run = dataclasses.replace(params, reuse=reuse, jitter=params.jitter or reuse > 0)
         return smap, over, as_run
     smap, over = _place(feats, params, progress)

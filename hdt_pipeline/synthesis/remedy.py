@@ -153,7 +153,9 @@ def descriptor_stride(shape: tuple[int, int]) -> int:
     return max(DESCRIPTOR_STRIDE, math.ceil(max(shape) / MAX_DESCRIPTOR_GRID))
 
 
-def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, progress=None):
+def remedied(
+    feats: np.ndarray, params: SynthesisParams, place, finish=None, progress=None, distinct=None
+):
     """Patches placed by ``place`` with the reuse cost chosen by the module's rule.
 
     Parameters
@@ -169,6 +171,9 @@ def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, pro
         finished, but a map more than :data:`FINISH_REACH` times :data:`TARGET`
         repetitive before it is rejected unfinished (on the tuning photographs the
         finish never brought such a map below the target)
+    distinct : (H, W) bool, the features' distinctive blocks as the rule finds them
+        (:func:`~.repetition.distinctive_blocks` at :func:`descriptor_stride`), or None
+        to find them here
 
     Returns
     -------
@@ -185,7 +190,8 @@ def remedied(feats: np.ndarray, params: SynthesisParams, place, finish=None, pro
     # each rung's map is placed on a worker thread while the map before it is judged
     with Prefetcher() as ahead:
         ahead.start_reporting(place, feats, rungs[0], progress=progress)
-        distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
+        if distinct is None:
+            distinct = distinctive_blocks(feats, descriptor_stride(feats.shape[:2]))
         for i, rung in enumerate(rungs):
             score = visible_repetition(smap, distinct, params.tileable).score
             if finish is not None and score <= FINISH_REACH * TARGET:
