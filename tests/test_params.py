@@ -72,7 +72,7 @@ def test_options_take_defaults_from_the_dataclass():
     want = SynthesisParams(k=2, tileable=True, max_features=8)
     assert options.build(SynthesisParams, args) == want
     text = p.format_help()
-    assert "(default: 0.15; range [0, 2])" in text  # --threshold, from the field's metadata
+    assert "(default: 0.05; range [0, 2])" in text  # --threshold, from the field's metadata
     assert "hybrid: quilting" in text  # the registry's summaries
 
 

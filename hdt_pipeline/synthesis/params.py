@@ -77,13 +77,15 @@ class SynthesisParams:
         "them do not line up into a lattice.",
     )
     threshold: float = param(
-        0.15,
+        0.05,
         "hybrid: overlap error above which texels are re-synthesized",
         lo=0.0,
         hi=2.0,
         notes="Overlap texels whose error (squared feature distance between the two\n"
         "patches, relative to the mean over all texels, so 2 = unrelated) is above\n"
-        "it are re-synthesized pixel by pixel.",
+        "it are re-synthesized pixel by pixel. 0.05 since the graph-cut seams (0.15\n"
+        "before): their seams agree better, and re-synthesizing more of them lowered\n"
+        "coherence and seam error on all nine real photographs (3 seeds).",
     )
     k: int = param(
         4,
