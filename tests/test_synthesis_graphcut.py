@@ -162,6 +162,10 @@ def test_the_repetition_penalty_keeps_copies_apart(seed):
         G.relocate_seams(feats, smap, plain, 4.0, False),
         G.relocate_seams(feats, smap, distinct, 0.0, False),
     )
+    np.testing.assert_array_equal(
+        G.relocate_seams(feats, smap, None, 4.0, False),
+        G.relocate_seams(feats, smap, distinct, 0.0, False),
+    )
 
 
 def test_seam_errors_are_the_halved_squared_distance_at_the_seams():

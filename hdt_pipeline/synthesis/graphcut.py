@@ -77,7 +77,7 @@ def _copies(lab: np.ndarray, distinct: np.ndarray, wrap: bool) -> tuple[np.ndarr
 
 
 def relocate_seams(
-    feats: np.ndarray, smap: np.ndarray, distinct: np.ndarray, weight: float, wrap: bool
+    feats: np.ndarray, smap: np.ndarray, distinct: np.ndarray | None, weight: float, wrap: bool
 ) -> np.ndarray:
     """The source map with its seams moved by graph cuts (module docstring).
 
@@ -86,7 +86,7 @@ def relocate_seams(
     feats : (H, W, K) float32 normalised features
     smap : (Ho, Wo, 2) int32 source map (a patch map: large copies)
     distinct : (H, W) bool, the exemplar's distinctive blocks
-        (:func:`~.repetition.distinctive_blocks`)
+        (:func:`~.repetition.distinctive_blocks`); None with no penalty
     weight : the repetition penalty per texel (the features have unit energy: a seam
         between unrelated texels costs about 2.8); 0 = none
     wrap : the tile is a torus
@@ -96,15 +96,16 @@ def relocate_seams(
     (Ho, Wo, 2) int32 source map.
     """
     lab = labels_of(smap, wrap)
-    reach = NEAR_FRACTION * max(distinct.shape)
+    penalised = weight > 0 and distinct is not None
+    reach = NEAR_FRACTION * max(feats.shape[:2])
     copies = None
-    for moves, (ay, ax, first) in enumerate(_expanded_labels(lab, distinct.shape, wrap)):
+    for moves, (ay, ax, first) in enumerate(_expanded_labels(lab, feats.shape[:2], wrap)):
         box = _box(lab, ay, ax, first, wrap)
         if box is None:
             continue
         by0, bx0, bh, bw = box
         pen_cur = pen_new = np.zeros((bh, bw))
-        if weight > 0:
+        if penalised:
             if moves % REFRESH == 0:
                 copies = _copies(lab, distinct, wrap)
             pen_cur, pen_new = box_penalties(

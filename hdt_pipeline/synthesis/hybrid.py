@@ -67,9 +67,7 @@ def hybrid(
 
         def resynthesize(smap: np.ndarray, over: np.ndarray, p: SynthesisParams) -> None:
             if cut:
-                # with no penalty the blocks are not looked at: none is distinctive
-                blocks = distinct if distinct is not None else np.zeros(feats.shape[:2], bool)
-                smap[...] = relocate_seams(feats, smap, blocks, p.seam_repetition, p.tileable)
+                smap[...] = relocate_seams(feats, smap, distinct, p.seam_repetition, p.tileable)
                 over[...] = seam_overlap_error(feats, smap, p.tileable)
             near = near_seams(smap, SEAM_BAND, p.tileable)
             marked = np.argwhere((over > p.threshold) & near).astype(np.int32)
