@@ -27,8 +27,7 @@ def test_nearest_proposal_matches_a_plain_loop(rng, wrap):
     nnf = _centres(rng, (7, 9), (h, w), r)
     smap = _centres(rng, (7, 9), (h, w), 0)
     active = rng.uniform(size=(7, 9)) < 0.7
-    continuity = 0.3
-    got = nearest_proposal(feats, nnf, smap, active, r, wrap, continuity)
+    got = nearest_proposal(feats, nnf, smap, active, r, wrap)
     for y in range(7):
         for x in range(9):
             if not active[y, x]:
@@ -42,11 +41,6 @@ def test_nearest_proposal_matches_a_plain_loop(rng, wrap):
                         props.append(tuple(nnf[qy, qx] - (oy, ox)))
             vals = np.array([feats[p] for p in props], np.float64)
             dist = ((vals - vals.mean(axis=0)) ** 2).sum(axis=1)
-            for i, (py, px) in enumerate(props):  # each neighbour it does not continue
-                for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-                    ny, nx = _inside(y + dy, 7, wrap), _inside(x + dx, 9, wrap)
-                    if ny is not None and nx is not None:
-                        dist[i] += continuity * (tuple(smap[ny, nx]) != (py + dy, px + dx))
             assert tuple(got[y, x]) == props[int(np.argmin(dist))]
 
 

@@ -158,16 +158,13 @@ def vote(feats, nnf, weight, radius, wrap):
 
 
 @njit(cache=True, parallel=True)
-def nearest_proposal(feats, nnf, smap, active, radius, wrap, continuity):
+def nearest_proposal(feats, nnf, smap, active, radius, wrap):
     """Discrete E-step: each active texel takes the proposal nearest their mean.
 
     The patches over texel p propose the exemplar texels ``nnf[q] + (p - q)``
     (as in :func:`vote`); p takes the one whose features are nearest (squared
-    distance) the unweighted mean of all of them, plus ``continuity`` for each
-    of its 4 neighbours (in ``smap``) that the proposal would not continue (the
-    neighbour's source is not the proposal's exemplar neighbour), so that it
-    stays a texel of the exemplar and makes few new seams (the first in raster
-    order of the window keeps a tie).
+    distance) the unweighted mean of all of them, so that it stays a texel of
+    the exemplar (the first in raster order of the window keeps a tie).
 
     Parameters
     ----------
@@ -177,7 +174,6 @@ def nearest_proposal(feats, nnf, smap, active, radius, wrap, continuity):
     active : (Ho, Wo) bool
     radius : int >= 0, patch radius
     wrap : bool, toroidal output
-    continuity : float >= 0, the cost of each neighbour a proposal does not continue
 
     Returns
     -------
@@ -224,15 +220,6 @@ def nearest_proposal(feats, nnf, smap, active, radius, wrap, continuity):
                 for c in range(nf):
                     diff = feats[sy[i], sx[i], c] - mean[c]
                     d += diff * diff
-                for j in range(4):
-                    ny = _out_index(y + _STEP_Y[j], ho, wrap)
-                    nx = _out_index(x + _STEP_X[j], wo, wrap)
-                    if ny < 0 or nx < 0:
-                        continue
-                    ty = sy[i] + _STEP_Y[j]
-                    tx = sx[i] + _STEP_X[j]
-                    if smap[ny, nx, 0] != ty or smap[ny, nx, 1] != tx:
-                        d += continuity
                 if d < best:
                     best = d
                     pick = i

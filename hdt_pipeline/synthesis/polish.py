@@ -15,22 +15,30 @@ coherent. Each of ``iterations`` steps:
    the map says its centre came from);
 2. **choose** (:func:`~._optimize_kernels.nearest_proposal`): every texel under
    a window whose match moved takes, of the exemplar texels the windows over
-   it propose, the one nearest their mean, paying :data:`CONTINUITY` for each
-   neighbour it would not continue (fewer, better seams).
+   it propose, the one nearest their mean.
 
 A window inside one verbatim copy matches itself exactly and is not
 searched, so the work follows the seams: in each step, a texel farther than
-``2 r`` from every jump of the map keeps its source. On the real photographs
-of ``hdt bench synthesize`` it lowers the patch coherence metric by 7-18 % and,
-on all but one, the seam error too (BENCHMARKS.md). Deterministic: both
-steps are Jacobi steps, with random candidates from a counter-based hash
-keyed by ``seed`` and the step.
+``2 r`` from every jump of the map keeps its source.
+
+The steps choose texels by their windows alone and leave many small seams. A
+last sweep (:func:`~._closing_kernels.close_seams`) then gives each texel at a
+jump the continuation of one of its neighbours wherever that lowers the seam
+cost of its four edges. Choosing by windows and seam costs at once (a count of
+the neighbours a choice does not continue, or their seam costs, added to its
+distance, as the eleventh pass found) buys the seams with patch coherence; the
+sweep after the steps keeps the coherence the windows gave (BENCHMARKS.md).
+
+Deterministic: the steps are Jacobi steps, with random candidates from a
+counter-based hash keyed by ``seed`` and the step; the closing sweep is
+red-black.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ._closing_kernels import close_seams
 from ._optimize_kernels import nearest_proposal, search
 from .features import principal_components
 from .seams import grown, near_seams
@@ -43,25 +51,18 @@ SAMPLES = 4
 #: Principal components of the features the windows are compared on (as many as the
 #: patch coherence metric searches in, :data:`~.metrics.COHERENCE_DIMS`).
 DIMS = 8
-#: A texel's choice pays this much for each of its 4 neighbours it does not continue (the
-#: features have unit energy: two unrelated texels are 2 apart). Without it the polish made
-#: many small seams, raising the seam error 1.2-2.0x on the real photographs; with it the
-#: seam error falls below the unpolished map's on 8 of the 9 (text +5 %), and patch
-#: coherence keeps most of its gain (grass at reuse 0.3: coherence 0.0515 unpolished,
-#: 0.0411 at 0, 0.0444 at 0.05; seam error 0.0183, 0.0341, 0.0158; BENCHMARKS.md).
-CONTINUITY = 0.05
 
 
 def polish(
     feats: np.ndarray, smap: np.ndarray, iterations: int, wrap: bool, seed: int
 ) -> np.ndarray:
-    """The source map after ``iterations`` steps of the polish.
+    """The source map after ``iterations`` steps of the polish and the closing sweep.
 
     Parameters
     ----------
     feats : (H, W, D) float32 exemplar features (the ones the method matched on)
     smap : (Ho, Wo, 2) int32 source map, every entry inside the exemplar
-    iterations : int >= 0 (0 returns ``smap`` unchanged)
+    iterations : int >= 0 (0 returns ``smap`` unchanged, with no closing sweep)
     wrap : bool, toroidal tile
     seed : int >= 0, keys the random candidates
 
@@ -104,10 +105,10 @@ def polish(
         nnf = new
         if not voters.any():
             break
-        out = nearest_proposal(feats, nnf, smap, voters, r, wrap, CONTINUITY)
+        out = nearest_proposal(feats, nnf, smap, voters, r, wrap)
         moved = np.any(out != smap, axis=-1)
         smap = out
-    return smap
+    return close_seams(feats, smap, wrap) if iterations else smap
 
 
 def _centres(smap: np.ndarray, shape: tuple[int, int], r: int) -> np.ndarray:
