@@ -47,9 +47,10 @@ def _total(vals, smap, wrap):
     return out
 
 
-def _plain_sweep(vals, smap, wrap):
+def _plain_sweep(vals, smap, wrap, anchor):
     """The sweep one texel at a time: the even texels, the odd ones, then the last row and
-    column of an odd torus; each takes the candidate of least total seam cost."""
+    column of an odd torus; each takes the candidate of least total seam cost plus
+    ``anchor`` times its squared distance from the texel's own source."""
     ho, wo = smap.shape[:2]
     (h, w), out = vals.shape[:2], smap.copy()
     last_y, last_x = wrap and ho % 2 == 1, wrap and wo % 2 == 1
@@ -75,7 +76,7 @@ def _plain_sweep(vals, smap, wrap):
             if not (0 <= cand[0] < h and 0 <= cand[1] < w):
                 continue
             out[y, x] = cand
-            cost = _total(vals, out, wrap)
+            cost = _total(vals, out, wrap) + anchor * np.sum((vals[cand] - vals[own]) ** 2)
             if cost < best - 1e-9:
                 best, pick = cost, cand
             out[y, x] = own
@@ -96,13 +97,21 @@ def _blocky_map(rng, shape, exemplar, block):
 
 @pytest.mark.parametrize("wrap", [False, True])
 @pytest.mark.parametrize("shape", [(8, 10), (7, 9), (9, 6)])
-def test_close_seams_matches_a_plain_loop(rng, wrap, shape):
+@pytest.mark.parametrize("anchor", [0.0, 0.7])
+def test_close_seams_matches_a_plain_loop(rng, wrap, shape, anchor):
     vals = rng.standard_normal((12, 12, 3)).astype(np.float32)
     smap = _blocky_map(rng, shape, (12, 12), 3)
-    got = close_seams(vals, smap, wrap)
-    np.testing.assert_array_equal(got, _plain_sweep(vals, smap, wrap))
+    got = close_seams(vals, smap, wrap, anchor)
+    np.testing.assert_array_equal(got, _plain_sweep(vals, smap, wrap, anchor))
     assert np.any(got != smap)
     assert _total(vals, got, wrap) < _total(vals, smap, wrap)
+
+
+def test_the_anchor_keeps_texels_near_their_own_source(rng):
+    vals = rng.standard_normal((12, 12, 3)).astype(np.float32)
+    smap = _blocky_map(rng, (30, 30), (12, 12), 3)
+    moved = [np.sum(np.any(close_seams(vals, smap, False, a) != smap, axis=-1)) for a in (0, 1, 8)]
+    assert moved[0] > moved[1] > moved[2]
 
 
 def test_close_seams_is_the_same_at_any_thread_count(rng):
@@ -113,7 +122,7 @@ def test_close_seams_is_the_same_at_any_thread_count(rng):
         outs = []
         for n in sorted({1, threads}):
             numba.set_num_threads(n)
-            outs.append(close_seams(vals, smap, True))
+            outs.append(close_seams(vals, smap, True, 0.5))
     finally:
         numba.set_num_threads(threads)
     for out in outs[1:]:
@@ -127,6 +136,6 @@ def test_the_closing_sweep_lowers_the_polish_s_seam_error_on_a_real_photograph(m
     feats = normalise(exemplar, 16)
     params = SynthesisParams(width=160, height=160, patch=16, overlap=5, seed=3)
     closed, _ = run_method(feats, params)
-    monkeypatch.setattr(polish_module, "close_seams", lambda vals, smap, wrap: smap)
+    monkeypatch.setattr(polish_module, "close_seams", lambda vals, smap, wrap, anchor: smap)
     stepped, _ = run_method(feats, params)
     assert seam_error(exemplar, closed, False) < 0.5 * seam_error(exemplar, stepped, False)

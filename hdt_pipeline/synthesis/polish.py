@@ -24,10 +24,11 @@ searched, so the work follows the seams: in each step, a texel farther than
 The steps choose texels by their windows alone and leave many small seams. A
 last sweep (:func:`~._closing_kernels.close_seams`) then gives each texel at a
 jump the continuation of one of its neighbours wherever that lowers the seam
-cost of its four edges. Choosing by windows and seam costs at once (a count of
-the neighbours a choice does not continue, or their seam costs, added to its
-distance, as the eleventh pass found) buys the seams with patch coherence; the
-sweep after the steps keeps the coherence the windows gave (BENCHMARKS.md).
+cost of its four edges, held near the steps' choice by :data:`ANCHOR`. Choosing by
+windows and seam costs at once (a count of the neighbours a choice does not
+continue, or their seam costs, added to its distance) buys the seams with more
+patch coherence than the sweep after the steps does (BENCHMARKS.md, the
+eleventh #21 pass).
 
 Deterministic: the steps are Jacobi steps, with random candidates from a
 counter-based hash keyed by ``seed`` and the step; the closing sweep is
@@ -51,6 +52,12 @@ SAMPLES = 4
 #: Principal components of the features the windows are compared on (as many as the
 #: patch coherence metric searches in, :data:`~.metrics.COHERENCE_DIMS`).
 DIMS = 8
+#: The closing sweep's weight of a texel's squared feature distance from the source the
+#: steps chose (the features have unit energy: two unrelated texels are 2 apart). On the
+#: six tuning photographs (seeds 0-1), against no weight, 2 lowers patch coherence by
+#: 1-7 % (grass 0.0483 -> 0.0451) and raises the seam error by 5-13 %, which stays 22-88 %
+#: below the peer's on each; 4 raises it 23-35 % for 0-3 % more coherence (BENCHMARKS.md).
+ANCHOR = 2.0
 
 
 def polish(
@@ -108,7 +115,7 @@ def polish(
         out = nearest_proposal(feats, nnf, smap, voters, r, wrap)
         moved = np.any(out != smap, axis=-1)
         smap = out
-    return close_seams(feats, smap, wrap) if iterations else smap
+    return close_seams(feats, smap, wrap, ANCHOR) if iterations else smap
 
 
 def _centres(smap: np.ndarray, shape: tuple[int, int], r: int) -> np.ndarray:
