@@ -117,9 +117,10 @@ class SynthesisParams:
         notes="Discrete texture optimization on the windows across the seams\n"
         "(:mod:`hdt_pipeline.synthesis.polish`): each texel near a seam takes, of the\n"
         "exemplar texels its windows' nearest exemplar windows propose, the one\n"
-        "nearest their mean, paying a little for each neighbour it does not continue.\n"
-        "One step since the graph-cut seams: a second lowered patch coherence by\n"
-        "1-3 % on the real photographs and cost 0.15 s of a 512 x 512 tile's 2 s.",
+        "nearest their mean; then one sweep gives each texel at a seam a neighbour's\n"
+        "continuation wherever that lowers its seam cost (held near the steps' choice).\n"
+        "One step: a second lowered patch coherence by 0-3 % on the real photographs\n"
+        "and cost 0.15-0.3 s of a 512 x 512 tile's 2 s.",
     )
     seams: str = param(
         "graphcut",
