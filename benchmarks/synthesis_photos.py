@@ -26,12 +26,16 @@ The visible-repetition threshold was calibrated by looking at the seed-0 tiles
 of the tuning set: :data:`VERDICTS` records, per (photograph, synthesizer),
 whether the tile looked repetitive; the contact sheet of every photograph
 (exemplar, each method, peer) labels each tile with its score and that verdict,
-and a check counts the verdicts the threshold agrees with.
+and a check counts the verdicts the threshold agrees with. The default's tile changes
+with each change to the method, so its verdicts (:data:`JUDGED_TILES`) name the tile
+they judged by its fingerprint (:func:`tile_fingerprint`) and count only while the run
+draws that tile.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 import time
 from pathlib import Path
@@ -136,6 +140,34 @@ VERDICTS: dict[tuple[str, str], bool] = {
     ("text", "pixel"): False,
     ("text", PLAIN["quilt"]): True,  # "a function a function a function"
 }
+#: (photograph, synthesizer) -> (fingerprint of the seed-0 tile judged, visibly repetitive),
+#: for the default's tiles, which change with the method: judged at full size (512 x 512) in
+#: the eleventh #21 pass. A verdict counts only while the run draws the tile it judged.
+JUDGED_TILES: dict[tuple[str, str], tuple[str, bool]] = {
+    ("brick", "hybrid"): ("7d79d771b2afd184", False),  # a wall; no brick pattern recurs
+    ("grass", "hybrid"): ("7c337716ea308386", False),  # a diagonal grain, as the exemplar's;
+    # none of the plain hybrid's rows of blade fans
+    ("metal", "hybrid"): ("ce039625e234deaa", False),
+    ("nuts", "hybrid"): ("1ab40c2c15fc715a", False),  # no group of nuts shown twice
+    ("reptil_skin", "hybrid"): ("9645df327ec76eb6", False),
+    # its phrases recur ("seek a single"), as from seven lines of text they must, but never
+    # side by side or on a period, as the plain quilt's "a function a function"
+    ("text", "hybrid"): ("fb6b7bcf3e622dc2", False),
+}
+
+
+def tile_fingerprint(smap: np.ndarray) -> str:
+    """16 hex digits of the SHA-256 of a source map (Ho, Wo, 2), as int32: names one tile."""
+    return hashlib.sha256(np.ascontiguousarray(smap, np.int32).tobytes()).hexdigest()[:16]
+
+
+def verdict(name: str, who: str, tile: str | None) -> bool | None:
+    """Whether ``who``'s seed-0 tile of photograph ``name`` (fingerprint ``tile``) was judged
+    visibly repetitive by eye; None when it was not judged (or an earlier tile was)."""
+    if (name, who) in VERDICTS:
+        return VERDICTS[(name, who)]
+    judged_tile, judged = JUDGED_TILES.get((name, who), (None, None))
+    return judged if judged_tile == tile else None
 
 
 def photo_8bit(path: Path, crop: int | None = CROP) -> np.ndarray:
@@ -291,8 +323,9 @@ def run_photo(
             )
             rows.append({**stats, "time_s": dt})
             if seed == 0:
+                rows[0]["tile"] = tile_fingerprint(smap)
                 shown[method] = (image, rows[0])
-        results[method] = _mean(rows)
+        results[method] = {**_mean(rows), "tile": rows[0]["tile"]}
     if SYNTHESIS_METHODS.spec(default).can(PATCHES):
         results[default]["remedy"] = remedy_label(feats, reuse[default])
     peer_rows = []
@@ -362,8 +395,10 @@ def write_sheet(name: str, shown: dict, path: Path, crop: int) -> Path:
     """Exemplar then each synthesizer's tile, labelled with its repetition and the verdict."""
     images, labels = [shown.pop("exemplar")], [f"{name}: exemplar {crop}x{crop}"]
     for who, (tile, row) in shown.items():
-        judged = VERDICTS.get((name, who))
+        judged = verdict(name, who, row.get("tile"))
         eye = "" if judged is None else f", by eye: {'repetitive' if judged else 'not repetitive'}"
+        if judged is None and (name, who) in JUDGED_TILES:
+            eye = ", by eye: an earlier tile"
         images.append(tile)
         labels.append(f"{who}: repetition {row['repetition']:.3f}{eye}")
     return contact_sheet(images, labels, path, colorspace=SRGB_REC709, columns=3, cell_inches=5.2)
@@ -421,10 +456,11 @@ def photos_table(
             checks[f"{label} {name}: the default ({default}) not visibly repetitive (any seed)"] = (
                 res[default]["visible"] == 0
             )
-            for (photo, who), judged in VERDICTS.items():
-                if photo == name and who in res:
+            for who, r in res.items():
+                judged = verdict(name, who, r.get("tile"))
+                if judged is not None:
                     total += 1
-                    agree += (res[who]["repetition"] > VISIBLE) == judged
+                    agree += (r["repetition"] > VISIBLE) == judged
         tables.append(
             Table(
                 title=f"Real photographs, {label} set: {tile}x{tile} tiles from {crop}x{crop} "

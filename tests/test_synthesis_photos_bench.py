@@ -116,3 +116,18 @@ def test_photos_table_reports_every_synthesizer_and_checks(tmp_path, monkeypatch
     photo = tables[-1]
     assert "whole photograph" in photo.title
     assert [row[0] for row in photo.rows] == ["grass (tuning)"] * 2 + ["ihc (held-out)"] * 2
+
+
+def test_a_judged_tile_s_verdict_counts_only_for_that_tile(monkeypatch):
+    smap = np.zeros((4, 5, 2), np.int32)
+    smap[..., 1] = np.arange(5)
+    tile = sp.tile_fingerprint(smap)
+    assert len(tile) == 16 and tile == sp.tile_fingerprint(smap.astype(np.int64))
+    moved = smap.copy()
+    moved[0, 0] = 1
+    assert sp.tile_fingerprint(moved) != tile
+    monkeypatch.setattr(sp, "JUDGED_TILES", {("grass", "hybrid"): (tile, True)})
+    assert sp.verdict("grass", "hybrid", tile) is True
+    assert sp.verdict("grass", "hybrid", sp.tile_fingerprint(moved)) is None
+    assert sp.verdict("grass", "pixel", tile) is sp.VERDICTS[("grass", "pixel")]
+    assert sp.verdict("nuts", "hybrid", tile) is None
