@@ -24,11 +24,11 @@ searched, so the work follows the seams: in each step, a texel farther than
 The steps choose texels by their windows alone and leave many small seams. A
 last sweep (:func:`~._closing_kernels.close_seams`) then gives each texel at a
 jump the continuation of one of its neighbours wherever that lowers the seam
-cost of its four edges, held near the steps' choice by :data:`ANCHOR`. Choosing by
-windows and seam costs at once (a count of the neighbours a choice does not
-continue, or their seam costs, added to its distance) buys the seams with more
-patch coherence than the sweep after the steps does (BENCHMARKS.md, the
-eleventh #21 pass).
+cost of its four edges, held near the steps' choice by :data:`ANCHOR`.
+Choosing by windows and seam costs at once (a count of the neighbours a choice
+does not continue, or their seam costs, added to its distance) buys the seams
+with more patch coherence than the sweep after the steps does (BENCHMARKS.md,
+the eleventh #21 pass).
 
 Deterministic: the steps are Jacobi steps, with random candidates from a
 counter-based hash keyed by ``seed`` and the step; the closing sweep is
