@@ -62,11 +62,13 @@ def sources_of(lab: np.ndarray, wrap: bool) -> np.ndarray:
     return src.astype(np.int32)
 
 
-def _copies(lab: np.ndarray, distinct: np.ndarray, wrap: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The copy texels of a labelled map by source, for :func:`box_penalties`:
-    ``starts`` (H W + 1,) int64 and (c, 4) int64 rows (row, col, label row, label col)."""
+def _copies(
+    lab: np.ndarray, smap: np.ndarray, distinct: np.ndarray, wrap: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """The copy texels of a labelled map (``smap``: its sources, :func:`sources_of`) by
+    source, for :func:`box_penalties`: ``starts`` (H W + 1,) int64 and (c, 4) int64 rows
+    (row, col, label row, label col)."""
     h, w = distinct.shape
-    smap = sources_of(lab, wrap)
     ys, xs = np.nonzero(copy_texels(smap, copy_side((h, w)), wrap))
     keys = smap[ys, xs, 0].astype(np.int64) * w + smap[ys, xs, 1]
     order = np.argsort(keys, kind="stable")
@@ -96,6 +98,10 @@ def relocate_seams(
     (Ho, Wo, 2) int32 source map.
     """
     lab = labels_of(smap, wrap)
+    # the sources of ``lab``, kept up to date move by move (recomputing them over the whole
+    # tile at every refresh made the cut quadratic in the tile's area)
+    src = sources_of(lab, wrap)
+    tile = np.array(lab.shape[:2], np.int64)
     penalised = weight > 0 and distinct is not None
     reach = NEAR_FRACTION * max(feats.shape[:2])
     copies = None
@@ -107,7 +113,7 @@ def relocate_seams(
         pen_cur = pen_new = np.zeros((bh, bw))
         if penalised:
             if moves % REFRESH == 0:
-                copies = _copies(lab, distinct, wrap)
+                copies = _copies(lab, src, distinct, wrap)
             pen_cur, pen_new = box_penalties(
                 lab, ay, ax, by0, bx0, bh, bw, *copies, distinct, reach, wrap, weight
             )
@@ -116,7 +122,9 @@ def relocate_seams(
         )
         took = taking_alpha(nodes, source, sink, ei, ej, ew)
         lab[took[:, 0], took[:, 1]] = (ay, ax)
-    return sources_of(lab, wrap)
+        moved = took - np.array([ay, ax], np.int64)
+        src[took[:, 0], took[:, 1]] = moved % tile if wrap else moved
+    return src
 
 
 def taking_alpha(nodes, source, sink, ei, ej, ew) -> np.ndarray:
