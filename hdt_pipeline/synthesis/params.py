@@ -119,8 +119,8 @@ class SynthesisParams:
         "exemplar texels its windows' nearest exemplar windows propose, the one\n"
         "nearest their mean; then one sweep gives each texel at a seam a neighbour's\n"
         "continuation wherever that lowers its seam cost (held near the steps' choice).\n"
-        "One step: a second lowered patch coherence by 0-3 % on the real photographs\n"
-        "and cost 0.15-0.3 s of a 512 x 512 tile's 2 s.",
+        "One step: a second lowered patch coherence by 1-3 % on the real photographs\n"
+        "and cost about 0.2 s of a 512 x 512 tile's 2 s.",
     )
     seams: str = param(
         "graphcut",
