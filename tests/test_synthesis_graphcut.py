@@ -9,7 +9,17 @@ import numpy as np
 import pytest
 
 from hdt_pipeline.synthesis import graphcut as G
-from hdt_pipeline.synthesis._graphcut_kernels import OUTSIDE, expansion_terms, seam_errors
+from hdt_pipeline.synthesis._graphcut_kernels import (
+    OUTSIDE,
+    box_penalties,
+    copy_index,
+    expansion_terms,
+    index_bands,
+    mark_changed,
+    refresh_copy_keys,
+    seam_errors,
+)
+from hdt_pipeline.synthesis._remedy_kernels import copy_blocks, copy_blocks_in
 from hdt_pipeline.synthesis.repetition import visible_repetition
 
 
@@ -166,6 +176,107 @@ def test_the_repetition_penalty_keeps_copies_apart(seed):
         G.relocate_seams(feats, smap, None, 4.0, False),
         G.relocate_seams(feats, smap, distinct, 0.0, False),
     )
+
+
+def _copy_keys(smap, side, wrap, w):
+    """Each copy texel's source ``row w + col``, -1 elsewhere, over the whole tile."""
+    copy = copy_blocks(smap, side, wrap)
+    return np.where(copy, smap[..., 0] * w + smap[..., 1], -1).astype(np.int32)
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_copy_blocks_of_a_rectangle_are_those_of_the_whole_tile(wrap):
+    rng = np.random.default_rng(7)
+    smap = _patch_map(rng, (32, 32), (45, 38), 13, 8)
+    whole = copy_blocks(smap, 6, wrap)
+    for _ in range(20):
+        hh, ww = rng.integers(1, 46), rng.integers(1, 39)
+        if wrap:
+            y0, x0 = rng.integers(-45, 45), rng.integers(-38, 38)
+        else:
+            y0, x0 = rng.integers(0, 46 - hh), rng.integers(0, 39 - ww)
+        out = np.zeros(whole.shape, bool)
+        copy_blocks_in(smap, 6, wrap, y0, x0, hh, ww, out)
+        rows, cols = np.arange(y0, y0 + hh) % 45, np.arange(x0, x0 + ww) % 38
+        inside = np.zeros_like(out)
+        inside[np.ix_(rows, cols)] = True
+        np.testing.assert_array_equal(out[inside], whole[inside])
+        assert not out[~inside].any()
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_the_copies_found_again_where_moves_changed_the_map_are_those_of_the_map(wrap):
+    """After moves that each mark their box, refreshing the dirty cells gives the copy
+    texels of the whole changed map (a partial last cell included)."""
+    rng = np.random.default_rng(11)
+    tile, side, cell = (70, 61), 6, 16
+    smap = _patch_map(rng, (32, 32), tile, 14, 10)
+    keys = np.full(tile, -1, np.int32)
+    dirty = np.ones((-(-tile[0] // cell), -(-tile[1] // cell)), bool)
+    refresh_copy_keys(smap, side, wrap, dirty, cell, keys, 32)
+    np.testing.assert_array_equal(keys, _copy_keys(smap, side, wrap, 32))
+    assert not dirty.any()
+    for _ in range(6):
+        bh, bw = rng.integers(3, 20, 2)
+        y0, x0 = rng.integers(-10 if wrap else 0, tile[0] - bh), rng.integers(0, tile[1] - bw)
+        rows, cols = np.arange(y0, y0 + bh) % tile[0], np.arange(x0, x0 + bw) % tile[1]
+        qy, qx = rng.integers(0, 32 - bh), rng.integers(0, 32 - bw)
+        ys, xs = np.indices((bh, bw))
+        smap[np.ix_(rows, cols)] = np.stack([qy + ys, qx + xs], -1)  # a new copy there
+        mark_changed(dirty, cell, *tile, y0, x0, bh, bw, side // 2, wrap)
+    assert 0 < dirty.sum() < dirty.size  # only some cells are found again
+    refresh_copy_keys(smap, side, wrap, dirty, cell, keys, 32)
+    np.testing.assert_array_equal(keys, _copy_keys(smap, side, wrap, 32))
+
+
+def ref_box_penalties(lab, alpha, box, keys, distinct, reach, wrap, weight):
+    """A texel pays under a label when another copy texel within reach shows the
+    distinctive exemplar texel it would show (every copy texel visited)."""
+    ho, wo = lab.shape[:2]
+    h, w = distinct.shape
+    by0, bx0, bh, bw = box
+    qy, qx = np.nonzero(keys >= 0)
+    out = np.zeros((2, bh, bw))
+    for r, c, t in itertools.product(range(bh), range(bw), range(2)):
+        y, x = (by0 + r) % ho, (bx0 + c) % wo
+        ly, lx = lab[y, x] if t == 0 else alpha
+        sy, sx = y - ly, x - lx
+        if wrap:
+            sy, sx = sy % ho, sx % wo
+        if not (0 <= sy < h and 0 <= sx < w) or not distinct[sy, sx]:
+            continue
+        dy, dx = np.abs(qy - y), np.abs(qx - x)
+        if wrap:
+            dy, dx = np.minimum(dy, ho - dy), np.minimum(dx, wo - dx)
+        near = (keys[qy, qx] == sy * w + sx) & ((qy != y) | (qx != x))
+        near &= dy**2 + dx**2 <= reach**2
+        out[t, r, c] = weight if near.any() else 0.0
+    return out
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+@pytest.mark.parametrize(("reach", "bands"), [(7.5, 12), (30.0, 3), (200.0, 1)])
+def test_box_penalties_see_every_copy_within_reach(wrap, reach, bands):
+    """The index by source and band of rows visits only the rows near a texel, and
+    misses none of them (on a torus, across its edges too)."""
+    rng = np.random.default_rng(int(reach))
+    tile = (90, 64)
+    smap = _patch_map(rng, (24, 24), tile, 12, 8)
+    lab = G.labels_of(smap, wrap)
+    distinct = rng.random((24, 24)) < 0.8
+    keys = _copy_keys(G.sources_of(lab, wrap), 6, wrap, 24)
+    assert index_bands(tile[0], reach) == bands
+    starts, copies = copy_index(keys, bands, distinct.size)
+    assert copies.shape[0] == (keys >= 0).sum()
+    hits = 0
+    for by0 in (-8 if wrap else 0, 40, 78):
+        box = (by0, 5, 12, 30)
+        alpha = lab[(by0 + 20) % tile[0], 20]
+        got = box_penalties(lab, *alpha, *box, starts, copies, bands, distinct, reach, wrap, 1.5)
+        want = ref_box_penalties(lab, alpha, box, keys, distinct, reach, wrap, 1.5)
+        np.testing.assert_array_equal(np.stack(got), want)
+        hits += int((want > 0).sum())
+    assert hits > 0
 
 
 def test_seam_errors_are_the_halved_squared_distance_at_the_seams():

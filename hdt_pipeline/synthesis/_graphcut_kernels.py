@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ._remedy_kernels import copy_blocks_in
+
 #: Seam cost of a term whose texel falls outside the exemplar under one of the labels
 #: (the features have unit energy: two unrelated texels are about 1.4 apart).
 OUTSIDE = 2.0
@@ -166,20 +168,154 @@ def expansion_terms(feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new
 
 
 @njit(cache=True, nogil=True)
-def box_penalties(lab, ay, ax, by0, bx0, bh, bw, starts, copies, distinct, reach, wrap, weight):
+def refresh_copy_keys(src, side, wrap, dirty, cell, keys, w):
+    """Bring the copy texels of a map up to date where it changed, and mark it clean.
+
+    Parameters
+    ----------
+    src : (Ho, Wo, 2) int32 the map's sources
+    side, wrap : the copy blocks (:func:`~.repetition.copy_texels`)
+    dirty : (ceil(Ho / cell), ceil(Wo / cell)) bool, the cells where a texel's copy
+        block may have changed since the last refresh; all False on return
+    cell : the cells' side
+    keys : (Ho, Wo) int32, each copy texel's source ``row w + col``, -1 elsewhere;
+        rewritten in the dirty cells
+    w : the exemplar's width
+    """
+    ho, wo = keys.shape
+    copy = np.zeros((ho, wo), np.bool_)
+    for r in range(dirty.shape[0]):
+        c = 0
+        while c < dirty.shape[1]:  # each run of dirty cells along the row in one rectangle
+            if not dirty[r, c]:
+                c += 1
+                continue
+            c1 = c
+            while c1 < dirty.shape[1] and dirty[r, c1]:
+                c1 += 1
+            y0, x0 = r * cell, c * cell
+            hh, ww = min(cell, ho - y0), min(c1 * cell, wo) - x0
+            copy_blocks_in(src, side, wrap, y0, x0, hh, ww, copy)
+            for y in range(y0, y0 + hh):
+                for x in range(x0, x0 + ww):
+                    keys[y, x] = src[y, x, 0] * w + src[y, x, 1] if copy[y, x] else -1
+            dirty[r, c:c1] = False
+            c = c1
+
+
+@njit(cache=True, nogil=True)
+def mark_changed(dirty, cell, ho, wo, y0, x0, hh, ww, grow, wrap):
+    """Mark dirty the cells of a move's box (y0, x0, hh, ww) grown by ``grow`` (a texel's
+    copy block reaches that far).
+
+    Parameters
+    ----------
+    dirty : (ceil(Ho / cell), ceil(Wo / cell)) bool (:func:`refresh_copy_keys`)
+    cell : the cells' side; ho, wo : the tile's shape
+    y0, x0, hh, ww : the box, modulo the tile on a torus (``wrap``), else clipped to it
+    grow : texels the box is grown by on each side
+    """
+    rows = np.zeros(dirty.shape[0], np.bool_)
+    cols = np.zeros(dirty.shape[1], np.bool_)
+    for t in range(y0 - grow, y0 + hh + grow):
+        if wrap or 0 <= t < ho:
+            rows[(t % ho) // cell] = True
+    for u in range(x0 - grow, x0 + ww + grow):
+        if wrap or 0 <= u < wo:
+            cols[(u % wo) // cell] = True
+    for r in range(rows.size):
+        if rows[r]:
+            for c in range(cols.size):
+                if cols[c]:
+                    dirty[r, c] = True
+
+
+@njit(cache=True, nogil=True)
+def copy_index(keys, bands, n_sources):
+    """The copy texels grouped by the exemplar texel they show and by band of rows, for
+    :func:`box_penalties` (a counting sort: one pass to count, one to place).
+
+    Parameters
+    ----------
+    keys : (Ho, Wo) int32 the copy texels' sources (:func:`refresh_copy_keys`)
+    bands : how many bands of rows (row ``y`` is in band ``y bands // Ho``)
+    n_sources : the exemplar's texel count
+
+    Returns
+    -------
+    starts : (n_sources bands + 1,) int64, where the copy texels of source ``k`` in band
+        ``b`` start in ``copies`` (group ``k bands + b``)
+    copies : (c, 2) int32 (row, col), in raster order within a group
+    """
+    ho, wo = keys.shape
+    # counted and placed through a (bands, n_sources) table: a copy's texels show
+    # neighbouring sources, so they touch neighbouring counters (counting straight into
+    # ``starts`` took 4096 x 4096 tiles 3x as long)
+    count = np.zeros((bands, n_sources), np.int64)
+    for y in range(ho):
+        band = y * bands // ho
+        for x in range(wo):
+            if keys[y, x] >= 0:
+                count[band, keys[y, x]] += 1
+    starts = np.zeros(n_sources * bands + 1, np.int64)
+    for k in range(n_sources):
+        for b in range(bands):
+            g = k * bands + b
+            starts[g + 1] = starts[g] + count[b, k]
+            count[b, k] = starts[g]  # now where the group's next texel goes
+    copies = np.empty((starts[-1], 2), np.int32)
+    for y in range(ho):
+        band = y * bands // ho
+        for x in range(wo):
+            if keys[y, x] >= 0:
+                e = count[band, keys[y, x]]
+                copies[e, 0] = y
+                copies[e, 1] = x
+                count[band, keys[y, x]] = e + 1
+    return starts, copies
+
+
+def index_bands(rows: int, reach: float) -> int:
+    """Bands of rows for :func:`copy_index`: each at least ``reach`` rows tall, so the
+    rows within ``reach`` of a texel lie in its band and the two beside it."""
+    return max(1, rows // max(math.floor(reach), 1))
+
+
+@njit(cache=True, inline="always")
+def _near_copy(copies, e0, e1, y, x, reach, ho, wo, wrap):
+    """Whether a copy texel other than (y, x) among ``copies[e0:e1]`` lies within
+    ``reach`` of (y, x)."""
+    for e in range(e0, e1):
+        qy, qx = copies[e, 0], copies[e, 1]
+        if qy == y and qx == x:
+            continue
+        dy, dx = abs(qy - y), abs(qx - x)
+        if wrap:
+            dy, dx = min(dy, ho - dy), min(dx, wo - dx)
+        if dy * dy + dx * dx <= reach * reach:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def box_penalties(
+    lab, ay, ax, by0, bx0, bh, bw, starts, copies, bands, distinct, reach, wrap, weight
+):
     """The repetition penalties of a box's texels under their current labels and under alpha.
 
-    A texel pays ``weight`` under a label when it would then show a distinctive
-    exemplar texel that a copy texel of another label shows within ``reach``.
+    A texel ``p`` pays ``weight`` under a label when it would then show a distinctive
+    exemplar texel that another copy texel ``q`` shows within ``reach`` (``q`` shows
+    the same texel under another label exactly when ``q != p``). Only the bands of
+    rows beside ``p`` are visited, so a query costs what lies near it, not what the
+    tile holds.
 
     Parameters
     ----------
     lab : (Ho, Wo, 2) int64 labels
     ay, ax : the label alpha; by0, bx0, bh, bw : the box (as :func:`expansion_terms`)
-    starts : (H W + 1,) int64, where each exemplar texel's copy texels start in ``copies``
-    copies : (c, 4) int64 the copy texels (row, col, label row, label col), by source
+    starts, copies, bands : the copy texels by source and band (:func:`copy_index`)
     distinct : (H, W) bool, the exemplar's distinctive blocks
-    reach : float, the near distance of :mod:`.repetition`
+    reach : float, the near distance of :mod:`.repetition` (:func:`index_bands`)
     wrap : the tile is a torus (distances wrap)
 
     Returns
@@ -190,8 +326,16 @@ def box_penalties(lab, ay, ax, by0, bx0, bh, bw, starts, copies, distinct, reach
     h, w = distinct.shape
     out = np.zeros((2, bh, bw))
     for r in range(bh):
+        y = (by0 + r) % ho if wrap else by0 + r
+        # the bands within reach: this one and those beside it (contiguous in ``copies``),
+        # and on a torus the band across the edge
+        band = y * bands // ho
+        b0, b1, extra = max(band - 1, 0), min(band + 1, bands - 1), -1
+        if wrap and bands <= 3:
+            b0, b1 = 0, bands - 1
+        elif wrap:
+            extra = bands - 1 if band == 0 else (0 if band == bands - 1 else -1)
         for c in range(bw):
-            y = (by0 + r) % ho if wrap else by0 + r
             x = (bx0 + c) % wo if wrap else bx0 + c
             for t in range(2):
                 ly = lab[y, x, 0] if t == 0 else ay
@@ -199,18 +343,15 @@ def box_penalties(lab, ay, ax, by0, bx0, bh, bw, starts, copies, distinct, reach
                 sy, sx, ok = _source(y, x, ly, lx, h, w, ho, wo, wrap)
                 if not ok or not distinct[sy, sx]:
                     continue
-                k = sy * w + sx
-                for e in range(starts[k], starts[k + 1]):
-                    if copies[e, 2] == ly and copies[e, 3] == lx:
-                        continue
-                    dy = abs(copies[e, 0] - y)
-                    dx = abs(copies[e, 1] - x)
-                    if wrap:
-                        dy = min(dy, ho - dy)
-                        dx = min(dx, wo - dx)
-                    if dy * dy + dx * dx <= reach * reach:
-                        out[t, r, c] = weight
-                        break
+                g = (sy * w + sx) * bands
+                if _near_copy(
+                    copies, starts[g + b0], starts[g + b1 + 1], y, x, reach, ho, wo, wrap
+                ):
+                    out[t, r, c] = weight
+                elif extra >= 0 and _near_copy(
+                    copies, starts[g + extra], starts[g + extra + 1], y, x, reach, ho, wo, wrap
+                ):
+                    out[t, r, c] = weight
     return out[0], out[1]
 
 

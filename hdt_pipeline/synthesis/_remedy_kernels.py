@@ -112,43 +112,76 @@ def copy_blocks(smap, side, wrap):
 
     Returns
     -------
-    (Ho, Wo) bool. A run of equal displacements is followed along each row (the
-    windows of ``side`` in one run), then, at each window's centre column, down the
-    columns (``side`` rows of such windows with one displacement).
+    (Ho, Wo) bool (:func:`copy_blocks_in` over the whole tile).
+    """
+    out = np.zeros((smap.shape[0], smap.shape[1]), np.bool_)
+    copy_blocks_in(smap, side, wrap, 0, 0, smap.shape[0], smap.shape[1], out)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _same_displacement(smap, y, x, qy, qx):
+    """Whether texels (y, x) and (qy, qx) have one displacement ``smap - position``."""
+    return smap[y, x, 0] - y == smap[qy, qx, 0] - qy and smap[y, x, 1] - x == smap[qy, qx, 1] - qx
+
+
+@njit(cache=True, nogil=True)
+def copy_blocks_in(smap, side, wrap, y0, x0, hh, ww, out):
+    """:func:`copy_blocks` for the texels of one rectangle only, written into ``out``.
+
+    The rectangle's texels are ``(y0 + i, x0 + j)`` for ``i < hh``, ``j < ww``,
+    taken modulo the tile when ``wrap`` (then ``y0, x0`` may be negative); otherwise
+    it must lie inside the tile. Only the rectangle grown by ``side // 2`` is read,
+    so a map changed in a few places is brought up to date at the cost of those
+    places. A run of equal displacements is followed along each row of the grown
+    rectangle (the windows of ``side`` in one run), then, at each window's centre
+    column, down the columns (``side`` rows of such windows with one displacement).
+
+    Parameters
+    ----------
+    smap : (Ho, Wo, 2) int32 source map
+    side, wrap : as :func:`copy_blocks`
+    y0, x0, hh, ww : the rectangle
+    out : (Ho, Wo) bool, written in the rectangle only
     """
     ho, wo = smap.shape[0], smap.shape[1]
     a = side // 2
-    dy = np.empty((ho, wo), np.int64)
-    dx = np.empty((ho, wo), np.int64)
-    for y in range(ho):
-        for x in range(wo):
-            dy[y, x] = smap[y, x, 0] - y
-            dx[y, x] = smap[y, x, 1] - x
-    across = np.zeros((ho, wo), np.bool_)  # the row's window centred there is one run
-    for y in range(ho):
-        run = 0
-        for t in range(wo + side - 1 if wrap else wo):
-            x, before = t % wo, (t - 1) % wo
-            same = t > 0 and dy[y, x] == dy[y, before] and dx[y, x] == dx[y, before]
-            run = run + 1 if same else 1
-            start = t - side + 1
-            if 0 <= start < wo:
-                across[y, (start + a) % wo] = run >= side
-    out = np.zeros((ho, wo), np.bool_)
-    run = np.zeros(wo, np.int64)  # per column, rows of one-run windows with one displacement
-    for t in range(ho + side - 1 if wrap else ho):
-        y, before = t % ho, (t - 1) % ho
-        start = t - side + 1
-        for x in range(wo):
-            if not across[y, x]:
-                run[x] = 0
-            elif run[x] > 0 and dy[y, x] == dy[before, x] and dx[y, x] == dx[before, x]:
-                run[x] += 1
+    rows = hh + side - 1  # rows of the grown rectangle, from y0 - a
+    cols = np.empty(ww + side - 1, np.int64)  # its columns, from x0 - a; -1 outside the tile
+    for t in range(cols.size):
+        x = x0 - a + t
+        cols[t] = x % wo if wrap else (x if 0 <= x < wo else -1)
+    across = np.zeros(ww, np.bool_)  # this row's window centred at x0 + j is one run
+    run = np.zeros(ww, np.int64)  # per column, rows of one-run windows with one displacement
+    last = -1  # the row before, when it was inside the tile
+    for i in range(rows):
+        y = y0 - a + i
+        if wrap:
+            y %= ho
+        elif y < 0 or y >= ho:
+            run[:] = 0
+            last = -1
+            continue
+        n = 0
+        for t in range(cols.size):
+            x = cols[t]
+            if x < 0:
+                n = 0
+                continue
+            n = n + 1 if n > 0 and _same_displacement(smap, y, x, y, cols[t - 1]) else 1
+            if t >= side - 1:
+                across[t - side + 1] = n >= side
+        for j in range(ww):
+            x = cols[j + a]
+            if not across[j]:
+                run[j] = 0
+            elif run[j] > 0 and _same_displacement(smap, y, x, last, x):
+                run[j] += 1
             else:
-                run[x] = 1
-            if 0 <= start < ho:
-                out[(start + a) % ho, x] = run[x] >= side
-    return out
+                run[j] = 1
+            if i >= side - 1 and x >= 0:
+                out[(y0 + i - side + 1) % ho if wrap else y0 + i - side + 1, x] = run[j] >= side
+        last = y
 
 
 @njit(cache=True, inline="always")
@@ -166,14 +199,15 @@ def _displacement(ys, xs, a, b, ho, wo, wrap, period_bin, span):
 
 
 @njit(cache=True, nogil=True)
-def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_count):
+def repeats(sk, ys, xs, shape, wrap, partners, reach, period_bin, min_count):
     """The repeats of the repetition measure: pairs of copy texels showing the same block.
 
     Parameters
     ----------
     sk : (n,) int, the copy texels' keys (their source, flat) in stable sorted order
-    order : (n,) int64, the texels' indices in that order (a stable argsort)
-    ys, xs : (n,) int64, the copy texels' rows and columns
+    ys, xs : (n,) int64, the copy texels' rows and columns in that order (so that each
+        pass reads them in sequence: read through the sort instead, the passes took a
+        2048 x 2048 tile 5 s, most of it waiting for memory)
     shape : (Ho, Wo), the tile
     wrap : the tile is toroidal
     partners : each texel is paired with up to this many next texels of its key (the
@@ -206,7 +240,7 @@ def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_cou
             if sk[i] != sk[i + j]:
                 continue
             hit = True
-            a, b = order[i], order[i + j]
+            a, b = i, i + j  # a pair of texels showing one source
             dy, dx, c = _displacement(ys, xs, a, b, ho, wo, wrap, period_bin, span)
             if math.hypot(dy, dx) <= reach:
                 near[ys[a], xs[a]] = True
@@ -224,7 +258,7 @@ def repeats(sk, order, ys, xs, shape, wrap, partners, reach, period_bin, min_cou
         for i in range(n - j):
             if sk[i] != sk[i + j]:
                 continue
-            a, b = order[i], order[i + j]
+            a, b = i, i + j
             dy, dx, c = _displacement(ys, xs, a, b, ho, wo, wrap, period_bin, span)
             if counts[c] >= min_count:
                 periodic[ys[a], xs[a]] = True

@@ -17,6 +17,13 @@ each an exact minimum cut solved by PyMaxflow. The energy is
   together are what the repetition measure (and an eye) catches; the penalty
   keeps the seams that part them.
 
+The penalty reads the map's copy texels as they were at the last refresh (every
+:data:`REFRESH` moves). A refresh finds them again only in the :data:`CELL`
+cells the moves since the last one changed, and indexes them by source and by
+band of rows (:func:`~._graphcut_kernels.copy_index`), so that a query reads
+only the copies near it: the cost of a move does not grow with the tile
+(at 2048 x 2048, finding every copy again at each refresh was 17 of 55 s).
+
 The result is still a source map (every texel an exemplar texel, so every
 condition of the BTF stays coherent). Each label holding at least
 :data:`MIN_TEXELS` texels is expanded once, in order of decreasing size, inside
@@ -28,8 +35,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._graphcut_kernels import box_penalties, expansion_terms, seam_errors
-from .repetition import NEAR_FRACTION, copy_side, copy_texels
+from ._graphcut_kernels import (
+    box_penalties,
+    copy_index,
+    expansion_terms,
+    index_bands,
+    mark_changed,
+    refresh_copy_keys,
+    seam_errors,
+)
+from .repetition import NEAR_FRACTION, copy_side
 
 #: A label is expanded inside its bounding box grown by this many texels.
 MARGIN = 8
@@ -39,6 +54,8 @@ MIN_TEXELS = 64
 REFRESH = 128
 #: Costs are turned into integer capacities at this resolution.
 SCALE = 1000.0
+#: The copy texels are found again only in cells of this side that a move changed.
+CELL = 32
 
 
 def labels_of(smap: np.ndarray, wrap: bool) -> np.ndarray:
@@ -60,22 +77,6 @@ def sources_of(lab: np.ndarray, wrap: bool) -> np.ndarray:
     if wrap:
         src %= np.array([ho, wo], np.int64)
     return src.astype(np.int32)
-
-
-def _copies(
-    lab: np.ndarray, smap: np.ndarray, distinct: np.ndarray, wrap: bool
-) -> tuple[np.ndarray, np.ndarray]:
-    """The copy texels of a labelled map (``smap``: its sources, :func:`sources_of`) by
-    source, for :func:`box_penalties`: ``starts`` (H W + 1,) int64 and (c, 4) int64 rows
-    (row, col, label row, label col)."""
-    h, w = distinct.shape
-    ys, xs = np.nonzero(copy_texels(smap, copy_side((h, w)), wrap))
-    keys = smap[ys, xs, 0].astype(np.int64) * w + smap[ys, xs, 1]
-    order = np.argsort(keys, kind="stable")
-    starts = np.searchsorted(keys[order], np.arange(h * w + 1)).astype(np.int64)
-    ys, xs = ys[order], xs[order]
-    rows = np.stack([ys, xs, lab[ys, xs, 0], lab[ys, xs, 1]], axis=1).astype(np.int64)
-    return starts, rows
 
 
 def relocate_seams(
@@ -103,8 +104,12 @@ def relocate_seams(
     src = sources_of(lab, wrap)
     tile = np.array(lab.shape[:2], np.int64)
     penalised = weight > 0 and distinct is not None
-    reach = NEAR_FRACTION * max(feats.shape[:2])
-    copies = None
+    if penalised:  # the copies as of the last refresh, found again where moves changed the map
+        side = copy_side(distinct.shape)
+        keys = np.full(lab.shape[:2], -1, np.int32)
+        dirty = np.ones((-(-tile // CELL)).tolist(), bool)
+        reach = NEAR_FRACTION * max(feats.shape[:2])
+        bands = index_bands(lab.shape[0], reach)
     for moves, (ay, ax, first) in enumerate(_expanded_labels(lab, feats.shape[:2], wrap)):
         box = _box(lab, ay, ax, first, wrap)
         if box is None:
@@ -113,9 +118,10 @@ def relocate_seams(
         pen_cur = pen_new = np.zeros((bh, bw))
         if penalised:
             if moves % REFRESH == 0:
-                copies = _copies(lab, src, distinct, wrap)
+                refresh_copy_keys(src, side, wrap, dirty, CELL, keys, distinct.shape[1])
+                starts, copies = copy_index(keys, bands, distinct.size)
             pen_cur, pen_new = box_penalties(
-                lab, ay, ax, by0, bx0, bh, bw, *copies, distinct, reach, wrap, weight
+                lab, ay, ax, *box, starts, copies, bands, distinct, reach, wrap, weight
             )
         nodes, source, sink, ei, ej, ew = expansion_terms(
             feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new, SCALE
@@ -124,6 +130,8 @@ def relocate_seams(
         lab[took[:, 0], took[:, 1]] = (ay, ax)
         moved = took - np.array([ay, ax], np.int64)
         src[took[:, 0], took[:, 1]] = moved % tile if wrap else moved
+        if penalised and took.size:
+            mark_changed(dirty, CELL, *lab.shape[:2], *box, side // 2, wrap)
     return src
 
 

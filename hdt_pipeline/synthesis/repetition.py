@@ -231,9 +231,8 @@ def visible_repetition(smap: np.ndarray, distinct: np.ndarray, wrap: bool = Fals
     order = np.argsort(keys.astype(np.uint16) if small else keys, kind="stable")
     near, periodic, top_dy, top_dx = repeats(
         keys[order],
-        order,
-        ys,
-        xs,
+        ys[order],
+        xs[order],
         (ho, wo),
         wrap,
         MAX_PARTNERS,
