@@ -12,11 +12,10 @@ from hdt_pipeline.synthesis import graphcut as G
 from hdt_pipeline.synthesis._graphcut_kernels import (
     OUTSIDE,
     box_penalties,
-    copy_index,
     expansion_terms,
     index_bands,
     mark_changed,
-    refresh_copy_keys,
+    refresh_copies,
     seam_errors,
 )
 from hdt_pipeline.synthesis._remedy_kernels import copy_blocks, copy_blocks_in
@@ -204,18 +203,37 @@ def test_copy_blocks_of_a_rectangle_are_those_of_the_whole_tile(wrap):
         assert not out[~inside].any()
 
 
+def _index(smap, side, wrap, w, bands, cell=16, state=None):
+    """Refresh the copy index of ``smap`` from ``state`` (keys, dirty, starts, copies),
+    or from nothing (every cell dirty): the new state."""
+    if state is None:
+        keys = np.full(smap.shape[:2], -1, np.int32)
+        dirty = np.ones((-(-smap.shape[0] // cell), -(-smap.shape[1] // cell)), bool)
+        state = keys, dirty, np.zeros(w * w * bands + 1, np.int64), np.empty((0, 2), np.int32)
+    keys, dirty, starts, copies = state
+    scratch = np.zeros(smap.shape[:2], bool)
+    starts, copies = refresh_copies(
+        smap, side, wrap, dirty, cell, keys, scratch, w, bands, starts, copies
+    )
+    return keys, dirty, starts, copies
+
+
+def _groups(starts, copies):
+    """Each group's entries as a set of (row, col)."""
+    return [set(map(tuple, copies[a:b].tolist())) for a, b in itertools.pairwise(starts)]
+
+
 @pytest.mark.parametrize("wrap", [False, True])
 def test_the_copies_found_again_where_moves_changed_the_map_are_those_of_the_map(wrap):
     """After moves that each mark their box, refreshing the dirty cells gives the copy
-    texels of the whole changed map (a partial last cell included)."""
+    texels of the whole changed map (a partial last cell included), and the index
+    carried over and amended is the one built afresh."""
     rng = np.random.default_rng(11)
-    tile, side, cell = (70, 61), 6, 16
+    tile, side, cell, bands = (70, 61), 6, 16, 5
     smap = _patch_map(rng, (32, 32), tile, 14, 10)
-    keys = np.full(tile, -1, np.int32)
-    dirty = np.ones((-(-tile[0] // cell), -(-tile[1] // cell)), bool)
-    refresh_copy_keys(smap, side, wrap, dirty, cell, keys, 32)
-    np.testing.assert_array_equal(keys, _copy_keys(smap, side, wrap, 32))
-    assert not dirty.any()
+    state = _index(smap, side, wrap, 32, bands, cell)
+    np.testing.assert_array_equal(state[0], _copy_keys(smap, side, wrap, 32))
+    assert not state[1].any()
     for _ in range(6):
         bh, bw = rng.integers(3, 20, 2)
         y0, x0 = rng.integers(-10 if wrap else 0, tile[0] - bh), rng.integers(0, tile[1] - bw)
@@ -223,10 +241,17 @@ def test_the_copies_found_again_where_moves_changed_the_map_are_those_of_the_map
         qy, qx = rng.integers(0, 32 - bh), rng.integers(0, 32 - bw)
         ys, xs = np.indices((bh, bw))
         smap[np.ix_(rows, cols)] = np.stack([qy + ys, qx + xs], -1)  # a new copy there
-        mark_changed(dirty, cell, *tile, y0, x0, bh, bw, side // 2, wrap)
-    assert 0 < dirty.sum() < dirty.size  # only some cells are found again
-    refresh_copy_keys(smap, side, wrap, dirty, cell, keys, 32)
+        mark_changed(state[1], cell, *tile, y0, x0, bh, bw, side // 2, wrap)
+    assert 0 < state[1].sum() < state[1].size  # only some cells are found again
+    keys, _, starts, copies = _index(smap, side, wrap, 32, bands, cell, state)
     np.testing.assert_array_equal(keys, _copy_keys(smap, side, wrap, 32))
+    _, _, fresh_starts, fresh = _index(smap, side, wrap, 32, bands, cell)
+    np.testing.assert_array_equal(starts, fresh_starts)
+    assert _groups(starts, copies) == _groups(fresh_starts, fresh)
+    assert copies.shape[0] == (keys >= 0).sum()
+    ys, xs = copies[:, 0], copies[:, 1]  # each entry in the group of its source and band
+    group = np.repeat(np.arange(starts.size - 1), np.diff(starts))
+    np.testing.assert_array_equal(group, keys[ys, xs] * bands + ys * bands // tile[0])
 
 
 def ref_box_penalties(lab, alpha, box, keys, distinct, reach, wrap, weight):
@@ -264,10 +289,8 @@ def test_box_penalties_see_every_copy_within_reach(wrap, reach, bands):
     smap = _patch_map(rng, (24, 24), tile, 12, 8)
     lab = G.labels_of(smap, wrap)
     distinct = rng.random((24, 24)) < 0.8
-    keys = _copy_keys(G.sources_of(lab, wrap), 6, wrap, 24)
     assert index_bands(tile[0], reach) == bands
-    starts, copies = copy_index(keys, bands, distinct.size)
-    assert copies.shape[0] == (keys >= 0).sum()
+    keys, _, starts, copies = _index(G.sources_of(lab, wrap), 6, wrap, 24, bands)
     hits = 0
     for by0 in (-8 if wrap else 0, 40, 78):
         box = (by0, 5, 12, 30)

@@ -168,39 +168,97 @@ def expansion_terms(feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new
 
 
 @njit(cache=True, nogil=True)
-def refresh_copy_keys(src, side, wrap, dirty, cell, keys, w):
-    """Bring the copy texels of a map up to date where it changed, and mark it clean.
+def _dirty_runs(dirty):
+    """(n, 3) int64 (cell row, first cell, past the last cell): the runs of dirty cells
+    along each row of cells, in raster order."""
+    runs = np.empty((dirty.size, 3), np.int64)
+    n = 0
+    for r in range(dirty.shape[0]):
+        c = 0
+        while c < dirty.shape[1]:
+            if dirty[r, c]:
+                c1 = c
+                while c1 < dirty.shape[1] and dirty[r, c1]:
+                    c1 += 1
+                runs[n, 0], runs[n, 1], runs[n, 2] = r, c, c1
+                n += 1
+                c = c1
+            else:
+                c += 1
+    return runs[:n]
+
+
+@njit(cache=True, nogil=True)
+def refresh_copies(src, side, wrap, dirty, cell, keys, scratch, w, bands, starts, copies):
+    """Find the copy texels of a map again where it changed, and index them anew.
+
+    The copy texels are indexed by the exemplar texel they show and by band of rows
+    (row ``y`` is in band ``y bands // Ho``): group ``k bands + b`` holds the copies
+    of source ``k`` in band ``b``, so that the bands within reach of a texel are
+    contiguous (:func:`box_penalties`). Only the dirty cells are looked at again;
+    the entries of the other cells are carried over from the old index in order,
+    so a refresh costs the cells the moves changed plus a pass over the old index,
+    not the tile. From ``keys`` all -1, an empty index and every cell dirty, it
+    indexes the whole map.
 
     Parameters
     ----------
     src : (Ho, Wo, 2) int32 the map's sources
     side, wrap : the copy blocks (:func:`~.repetition.copy_texels`)
     dirty : (ceil(Ho / cell), ceil(Wo / cell)) bool, the cells where a texel's copy
-        block may have changed since the last refresh; all False on return
+        block may have changed since the last refresh (:func:`mark_changed`); all
+        False on return
     cell : the cells' side
-    keys : (Ho, Wo) int32, each copy texel's source ``row w + col``, -1 elsewhere;
-        rewritten in the dirty cells
+    keys : (Ho, Wo) int32, each copy texel's source ``row w + col``, -1 elsewhere, as
+        of the old index; rewritten in the dirty cells
+    scratch : (Ho, Wo) bool, working space
     w : the exemplar's width
+    bands : the bands of rows (:func:`index_bands`)
+    starts, copies : the old index: (H w bands + 1,) int64, where each group starts in
+        the (c, 2) int32 (row, col) ``copies``
+
+    Returns
+    -------
+    starts, copies : the new index
     """
     ho, wo = keys.shape
-    copy = np.zeros((ho, wo), np.bool_)
-    for r in range(dirty.shape[0]):
-        c = 0
-        while c < dirty.shape[1]:  # each run of dirty cells along the row in one rectangle
-            if not dirty[r, c]:
-                c += 1
-                continue
-            c1 = c
-            while c1 < dirty.shape[1] and dirty[r, c1]:
-                c1 += 1
-            y0, x0 = r * cell, c * cell
-            hh, ww = min(cell, ho - y0), min(c1 * cell, wo) - x0
-            copy_blocks_in(src, side, wrap, y0, x0, hh, ww, copy)
-            for y in range(y0, y0 + hh):
-                for x in range(x0, x0 + ww):
-                    keys[y, x] = src[y, x, 0] * w + src[y, x, 1] if copy[y, x] else -1
-            dirty[r, c:c1] = False
-            c = c1
+    groups = starts.size - 1
+    runs = _dirty_runs(dirty)
+    delta = np.zeros(groups, np.int64)  # entries each group gains (less those it loses)
+    for i in range(runs.shape[0]):
+        y0, x0 = runs[i, 0] * cell, runs[i, 1] * cell
+        hh, ww = min(cell, ho - y0), min(runs[i, 2] * cell, wo) - x0
+        copy_blocks_in(src, side, wrap, y0, x0, hh, ww, scratch)
+        for y in range(y0, y0 + hh):
+            band = y * bands // ho
+            for x in range(x0, x0 + ww):
+                if keys[y, x] >= 0:
+                    delta[keys[y, x] * bands + band] -= 1
+                keys[y, x] = src[y, x, 0] * w + src[y, x, 1] if scratch[y, x] else -1
+                if keys[y, x] >= 0:
+                    delta[keys[y, x] * bands + band] += 1
+    new_starts = np.zeros(groups + 1, np.int64)
+    for g in range(groups):
+        new_starts[g + 1] = new_starts[g] + starts[g + 1] - starts[g] + delta[g]
+    out = np.empty((new_starts[groups], 2), np.int32)
+    fill = new_starts[:-1].copy()
+    for g in range(groups):  # the entries outside the dirty cells, carried over
+        for e in range(starts[g], starts[g + 1]):
+            if not dirty[copies[e, 0] // cell, copies[e, 1] // cell]:
+                out[fill[g], 0], out[fill[g], 1] = copies[e, 0], copies[e, 1]
+                fill[g] += 1
+    for i in range(runs.shape[0]):  # and those of the dirty cells, found again
+        y0, x0 = runs[i, 0] * cell, runs[i, 1] * cell
+        hh, ww = min(cell, ho - y0), min(runs[i, 2] * cell, wo) - x0
+        for y in range(y0, y0 + hh):
+            band = y * bands // ho
+            for x in range(x0, x0 + ww):
+                if keys[y, x] >= 0:
+                    g = keys[y, x] * bands + band
+                    out[fill[g], 0], out[fill[g], 1] = y, x
+                    fill[g] += 1
+    dirty[:] = False
+    return new_starts, out
 
 
 @njit(cache=True, nogil=True)
@@ -210,7 +268,7 @@ def mark_changed(dirty, cell, ho, wo, y0, x0, hh, ww, grow, wrap):
 
     Parameters
     ----------
-    dirty : (ceil(Ho / cell), ceil(Wo / cell)) bool (:func:`refresh_copy_keys`)
+    dirty : (ceil(Ho / cell), ceil(Wo / cell)) bool (:func:`refresh_copies`)
     cell : the cells' side; ho, wo : the tile's shape
     y0, x0, hh, ww : the box, modulo the tile on a torus (``wrap``), else clipped to it
     grow : texels the box is grown by on each side
@@ -230,53 +288,8 @@ def mark_changed(dirty, cell, ho, wo, y0, x0, hh, ww, grow, wrap):
                     dirty[r, c] = True
 
 
-@njit(cache=True, nogil=True)
-def copy_index(keys, bands, n_sources):
-    """The copy texels grouped by the exemplar texel they show and by band of rows, for
-    :func:`box_penalties` (a counting sort: one pass to count, one to place).
-
-    Parameters
-    ----------
-    keys : (Ho, Wo) int32 the copy texels' sources (:func:`refresh_copy_keys`)
-    bands : how many bands of rows (row ``y`` is in band ``y bands // Ho``)
-    n_sources : the exemplar's texel count
-
-    Returns
-    -------
-    starts : (n_sources bands + 1,) int64, where the copy texels of source ``k`` in band
-        ``b`` start in ``copies`` (group ``k bands + b``)
-    copies : (c, 2) int32 (row, col), in raster order within a group
-    """
-    ho, wo = keys.shape
-    # counted and placed through a (bands, n_sources) table: a copy's texels show
-    # neighbouring sources, so they touch neighbouring counters (counting straight into
-    # ``starts`` took 4096 x 4096 tiles 3x as long)
-    count = np.zeros((bands, n_sources), np.int64)
-    for y in range(ho):
-        band = y * bands // ho
-        for x in range(wo):
-            if keys[y, x] >= 0:
-                count[band, keys[y, x]] += 1
-    starts = np.zeros(n_sources * bands + 1, np.int64)
-    for k in range(n_sources):
-        for b in range(bands):
-            g = k * bands + b
-            starts[g + 1] = starts[g] + count[b, k]
-            count[b, k] = starts[g]  # now where the group's next texel goes
-    copies = np.empty((starts[-1], 2), np.int32)
-    for y in range(ho):
-        band = y * bands // ho
-        for x in range(wo):
-            if keys[y, x] >= 0:
-                e = count[band, keys[y, x]]
-                copies[e, 0] = y
-                copies[e, 1] = x
-                count[band, keys[y, x]] = e + 1
-    return starts, copies
-
-
 def index_bands(rows: int, reach: float) -> int:
-    """Bands of rows for :func:`copy_index`: each at least ``reach`` rows tall, so the
+    """Bands of rows for :func:`refresh_copies`: each at least ``reach`` rows tall, so the
     rows within ``reach`` of a texel lie in its band and the two beside it."""
     return max(1, rows // max(math.floor(reach), 1))
 
@@ -313,7 +326,7 @@ def box_penalties(
     ----------
     lab : (Ho, Wo, 2) int64 labels
     ay, ax : the label alpha; by0, bx0, bh, bw : the box (as :func:`expansion_terms`)
-    starts, copies, bands : the copy texels by source and band (:func:`copy_index`)
+    starts, copies, bands : the copy texels by source and band (:func:`refresh_copies`)
     distinct : (H, W) bool, the exemplar's distinctive blocks
     reach : float, the near distance of :mod:`.repetition` (:func:`index_bands`)
     wrap : the tile is a torus (distances wrap)

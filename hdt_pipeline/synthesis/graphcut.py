@@ -20,7 +20,7 @@ each an exact minimum cut solved by PyMaxflow. The energy is
 The penalty reads the map's copy texels as they were at the last refresh (every
 :data:`REFRESH` moves). A refresh finds them again only in the :data:`CELL`
 cells the moves since the last one changed, and indexes them by source and by
-band of rows (:func:`~._graphcut_kernels.copy_index`), so that a query reads
+band of rows (:func:`~._graphcut_kernels.refresh_copies`), so that a query reads
 only the copies near it: the cost of a move does not grow with the tile
 (at 2048 x 2048, finding every copy again at each refresh was 17 of 55 s).
 
@@ -37,11 +37,10 @@ import numpy as np
 
 from ._graphcut_kernels import (
     box_penalties,
-    copy_index,
     expansion_terms,
     index_bands,
     mark_changed,
-    refresh_copy_keys,
+    refresh_copies,
     seam_errors,
 )
 from .repetition import NEAR_FRACTION, copy_side
@@ -106,10 +105,12 @@ def relocate_seams(
     penalised = weight > 0 and distinct is not None
     if penalised:  # the copies as of the last refresh, found again where moves changed the map
         side = copy_side(distinct.shape)
-        keys = np.full(lab.shape[:2], -1, np.int32)
+        keys, scratch = np.full(lab.shape[:2], -1, np.int32), np.zeros(lab.shape[:2], bool)
         dirty = np.ones((-(-tile // CELL)).tolist(), bool)
         reach = NEAR_FRACTION * max(feats.shape[:2])
         bands = index_bands(lab.shape[0], reach)
+        starts = np.zeros(distinct.size * bands + 1, np.int64)
+        copies = np.empty((0, 2), np.int32)
     for moves, (ay, ax, first) in enumerate(_expanded_labels(lab, feats.shape[:2], wrap)):
         box = _box(lab, ay, ax, first, wrap)
         if box is None:
@@ -118,8 +119,19 @@ def relocate_seams(
         pen_cur = pen_new = np.zeros((bh, bw))
         if penalised:
             if moves % REFRESH == 0:
-                refresh_copy_keys(src, side, wrap, dirty, CELL, keys, distinct.shape[1])
-                starts, copies = copy_index(keys, bands, distinct.size)
+                starts, copies = refresh_copies(
+                    src,
+                    side,
+                    wrap,
+                    dirty,
+                    CELL,
+                    keys,
+                    scratch,
+                    distinct.shape[1],
+                    bands,
+                    starts,
+                    copies,
+                )
             pen_cur, pen_new = box_penalties(
                 lab, ay, ax, *box, starts, copies, bands, distinct, reach, wrap, weight
             )
