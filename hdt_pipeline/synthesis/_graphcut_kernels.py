@@ -1,4 +1,5 @@
-"""Numba kernels of :mod:`.graphcut`: the terms of one alpha-expansion move, its penalty,
+"""Numba kernels of :mod:`.graphcut`: the terms of one alpha-expansion move, its penalty
+and the index of copy texels it reads (kept up to date where moves changed the map),
 and the seam errors of a labelled map.
 
 A source map is held as a *label* per output texel, its copy offset: the texel

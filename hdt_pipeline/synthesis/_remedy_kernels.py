@@ -206,8 +206,8 @@ def repeats(sk, ys, xs, shape, wrap, partners, reach, period_bin, min_count):
     ----------
     sk : (n,) int, the copy texels' keys (their source, flat) in stable sorted order
     ys, xs : (n,) int64, the copy texels' rows and columns in that order (so that each
-        pass reads them in sequence: read through the sort instead, the passes took a
-        2048 x 2048 tile 5 s, most of it waiting for memory)
+        pass reads them in sequence: read through the sort's permutation instead, the
+        passes took 5.2 s on a 2048 x 2048 tile of grass against 2.7 s)
     shape : (Ho, Wo), the tile
     wrap : the tile is toroidal
     partners : each texel is paired with up to this many next texels of its key (the
