@@ -14,6 +14,7 @@ from hdt_pipeline.synthesis._graphcut_kernels import (
     box_penalties,
     expansion_terms,
     index_bands,
+    label_boxes,
     mark_changed,
     refresh_copies,
     seam_errors,
@@ -175,6 +176,28 @@ def test_the_repetition_penalty_keeps_copies_apart(seed):
         G.relocate_seams(feats, smap, None, 4.0, False),
         G.relocate_seams(feats, smap, distinct, 0.0, False),
     )
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_label_boxes_are_those_of_each_label_s_texels(wrap):
+    """Counts and boxes in one pass match numpy's unique and per-label extremes (on a
+    torus, each texel taken nearest its label's first texel)."""
+    rng = np.random.default_rng(4)
+    ho, wo = 37, 29
+    keys = rng.integers(0, 9, ho * wo).astype(np.int64)
+    uniq, counts, lo_y, lo_x, hi_y, hi_x = label_boxes(
+        keys, np.argsort(keys, kind="stable"), ho, wo, wrap
+    )
+    want, first, want_counts = np.unique(keys, return_index=True, return_counts=True)
+    np.testing.assert_array_equal(uniq, want)
+    np.testing.assert_array_equal(counts, want_counts)
+    for u, k in enumerate(want):
+        ys, xs = np.divmod(np.nonzero(keys == k)[0], wo)
+        if wrap:
+            fy, fx = divmod(int(first[u]), wo)
+            ys = (ys - fy + ho // 2) % ho + fy - ho // 2
+            xs = (xs - fx + wo // 2) % wo + fx - wo // 2
+        assert (lo_y[u], lo_x[u], hi_y[u], hi_x[u]) == (ys.min(), xs.min(), ys.max(), xs.max())
 
 
 def _copy_keys(smap, side, wrap, w):

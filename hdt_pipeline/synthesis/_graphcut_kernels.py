@@ -169,6 +169,50 @@ def expansion_terms(feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new
 
 
 @njit(cache=True, nogil=True)
+def label_boxes(keys, order, ho, wo, wrap):
+    """Each label's texel count and bounding box, in one pass over its texels.
+
+    Parameters
+    ----------
+    keys : (Ho Wo,) int64, one integer per label for each texel in raster order
+    order : (Ho Wo,) int64, a stable argsort of ``keys`` (each label's texels
+        together, in raster order)
+    ho, wo : the tile's shape
+    wrap : on a torus, each texel's position is taken nearest the label's first
+        texel in raster order (a copy is far smaller than the tile)
+
+    Returns
+    -------
+    uniq, counts : (n,) int64 the labels' keys, ascending, and their texel counts
+    lo_y, lo_x, hi_y, hi_x : (n,) int64 the boxes' first and last row and column
+    """
+    n = 0
+    for i in range(order.size):
+        if i == 0 or keys[order[i]] != keys[order[i - 1]]:
+            n += 1
+    uniq = np.empty(n, np.int64)
+    counts = np.zeros(n, np.int64)
+    lo_y, lo_x = np.empty(n, np.int64), np.empty(n, np.int64)
+    hi_y, hi_x = np.empty(n, np.int64), np.empty(n, np.int64)
+    u = -1
+    fy = fx = 0
+    for i in range(order.size):
+        y, x = order[i] // wo, order[i] % wo
+        if i == 0 or keys[order[i]] != keys[order[i - 1]]:  # the label's first texel
+            u += 1
+            uniq[u] = keys[order[i]]
+            fy, fx = y, x
+            lo_y[u], lo_x[u], hi_y[u], hi_x[u] = y, x, y, x
+        if wrap:
+            y = (y - fy + ho // 2) % ho + fy - ho // 2
+            x = (x - fx + wo // 2) % wo + fx - wo // 2
+        counts[u] += 1
+        lo_y[u], lo_x[u] = min(lo_y[u], y), min(lo_x[u], x)
+        hi_y[u], hi_x[u] = max(hi_y[u], y), max(hi_x[u], x)
+    return uniq, counts, lo_y, lo_x, hi_y, hi_x
+
+
+@njit(cache=True, nogil=True)
 def _dirty_runs(dirty):
     """(n, 3) int64 (cell row, first cell, past the last cell): the runs of dirty cells
     along each row of cells, in raster order."""

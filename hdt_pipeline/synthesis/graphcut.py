@@ -39,6 +39,7 @@ from ._graphcut_kernels import (
     box_penalties,
     expansion_terms,
     index_bands,
+    label_boxes,
     mark_changed,
     refresh_copies,
     seam_errors,
@@ -59,10 +60,11 @@ CELL = 32
 
 def labels_of(smap: np.ndarray, wrap: bool) -> np.ndarray:
     """(Ho, Wo, 2) int64 copy offsets ``p - source`` of a (Ho, Wo, 2) source map (modulo
-    the tile when ``wrap``)."""
+    the tile when ``wrap``). Written in place: no temporary of the tile's size."""
     ho, wo = smap.shape[:2]
-    ys, xs = np.indices((ho, wo))
-    lab = np.stack([ys - smap[..., 0], xs - smap[..., 1]], axis=-1).astype(np.int64)
+    lab = np.empty((ho, wo, 2), np.int64)
+    np.subtract(np.arange(ho)[:, None], smap[..., 0], out=lab[..., 0])
+    np.subtract(np.arange(wo)[None, :], smap[..., 1], out=lab[..., 1])
     if wrap:
         lab %= np.array([ho, wo], np.int64)
     return lab
@@ -71,11 +73,12 @@ def labels_of(smap: np.ndarray, wrap: bool) -> np.ndarray:
 def sources_of(lab: np.ndarray, wrap: bool) -> np.ndarray:
     """The (Ho, Wo, 2) int32 source map of labels (the inverse of :func:`labels_of`)."""
     ho, wo = lab.shape[:2]
-    ys, xs = np.indices((ho, wo))
-    src = np.stack([ys - lab[..., 0], xs - lab[..., 1]], axis=-1)
+    src = np.empty((ho, wo, 2), np.int32)
+    np.subtract(np.arange(ho)[:, None], lab[..., 0], out=src[..., 0], casting="unsafe")
+    np.subtract(np.arange(wo)[None, :], lab[..., 1], out=src[..., 1], casting="unsafe")
     if wrap:
-        src %= np.array([ho, wo], np.int64)
-    return src.astype(np.int32)
+        src %= np.array([ho, wo], np.int32)
+    return src
 
 
 def relocate_seams(
@@ -98,6 +101,9 @@ def relocate_seams(
     (Ho, Wo, 2) int32 source map.
     """
     lab = labels_of(smap, wrap)
+    # listed before the arrays below are made: finding the labels takes the tile's keys
+    # and their sort (64 MB at 2048 x 2048) for a moment
+    expanded = list(_expanded_labels(lab, feats.shape[:2], wrap))
     # the sources of ``lab``, kept up to date move by move: recomputing them over the whole
     # tile at every refresh of the copies cost a 2048 x 2048 tile about 7 s of its 60
     src = sources_of(lab, wrap)
@@ -111,7 +117,7 @@ def relocate_seams(
         bands = index_bands(lab.shape[0], reach)
         starts = np.zeros(distinct.size * bands + 1, np.int64)
         copies = np.empty((0, 2), np.int32)
-    for moves, (ay, ax, first) in enumerate(_expanded_labels(lab, feats.shape[:2], wrap)):
+    for moves, (ay, ax, first) in enumerate(expanded):
         box = _box(lab, ay, ax, first, wrap)
         if box is None:
             continue
@@ -179,21 +185,11 @@ def _expanded_labels(lab: np.ndarray, exemplar: tuple[int, int], wrap: bool):
     h, w = exemplar
     # one integer per label, in the order of (ly, lx): ly in (-h, ho), lx in (-w, wo)
     keys = ((lab[..., 0] + h) * (wo + w) + lab[..., 1] + w).ravel()
-    uniq, firsts, inverse, counts = np.unique(
-        keys, return_index=True, return_inverse=True, return_counts=True
-    )
-    ys, xs = np.divmod(np.arange(keys.size), wo)
-    if wrap:  # unwrapped about the label's first texel
-        ys = (ys - ys[firsts][inverse] + ho // 2) % ho + ys[firsts][inverse] - ho // 2
-        xs = (xs - xs[firsts][inverse] + wo // 2) % wo + xs[firsts][inverse] - wo // 2
-    lo_y, lo_x = np.full(uniq.size, ho * 2), np.full(uniq.size, wo * 2)
-    hi_y, hi_x = np.full(uniq.size, -ho * 2), np.full(uniq.size, -wo * 2)
-    np.minimum.at(lo_y, inverse, ys)
-    np.minimum.at(lo_x, inverse, xs)
-    np.maximum.at(hi_y, inverse, ys)
-    np.maximum.at(hi_x, inverse, xs)
-    order = np.argsort(-counts, kind="stable")
-    for i in order[counts[order] >= MIN_TEXELS]:
+    order = np.argsort(keys, kind="stable")
+    uniq, counts, lo_y, lo_x, hi_y, hi_x = label_boxes(keys, order, ho, wo, wrap)
+    del keys, order
+    by_size = np.argsort(-counts, kind="stable")
+    for i in by_size[counts[by_size] >= MIN_TEXELS]:
         ly, lx = divmod(int(uniq[i]), wo + w)
         first = (int(lo_y[i]), int(lo_x[i]), int(hi_y[i] - lo_y[i]) + 1, int(hi_x[i] - lo_x[i]) + 1)
         yield ly - h, lx - w, first
