@@ -8,17 +8,8 @@ import itertools
 import numpy as np
 import pytest
 
+from hdt_pipeline.synthesis import _graphcut_kernels as K
 from hdt_pipeline.synthesis import graphcut as G
-from hdt_pipeline.synthesis._graphcut_kernels import (
-    OUTSIDE,
-    box_penalties,
-    expansion_terms,
-    index_bands,
-    label_boxes,
-    mark_changed,
-    refresh_copies,
-    seam_errors,
-)
 from hdt_pipeline.synthesis._remedy_kernels import copy_blocks, copy_blocks_in
 from hdt_pipeline.synthesis.repetition import visible_repetition
 
@@ -32,7 +23,7 @@ def ref_term(feats, y, x, a, b, tile, wrap):
         if wrap:
             sy, sx = sy % tile[0], sx % tile[1]
         if not (0 <= sy < h and 0 <= sx < w):
-            return OUTSIDE
+            return K.OUTSIDE
         src.append(feats[sy, sx].astype(np.float64))
     return float(np.linalg.norm(src[0] - src[1]))
 
@@ -60,7 +51,7 @@ def _solve(feats, lab, alpha, wrap):
     """The kernel's move over the whole tile, solved by max flow: the new labels."""
     ho, wo = lab.shape[:2]
     zeros = np.zeros((ho, wo))
-    nodes, source, sink, ei, ej, ew = expansion_terms(
+    nodes, source, sink, ei, ej, ew = K.expansion_terms(
         feats, lab, alpha[0], alpha[1], 0, 0, ho, wo, wrap, zeros, zeros, G.SCALE
     )
     out = lab.copy()
@@ -185,7 +176,7 @@ def test_label_boxes_are_those_of_each_label_s_texels(wrap):
     rng = np.random.default_rng(4)
     ho, wo = 37, 29
     keys = rng.integers(0, 9, ho * wo).astype(np.int64)
-    uniq, counts, lo_y, lo_x, hi_y, hi_x = label_boxes(
+    uniq, counts, lo_y, lo_x, hi_y, hi_x = K.label_boxes(
         keys, np.argsort(keys, kind="stable"), ho, wo, wrap
     )
     want, first, want_counts = np.unique(keys, return_index=True, return_counts=True)
@@ -235,7 +226,7 @@ def _index(smap, side, wrap, w, bands, cell=16, state=None):
         state = keys, dirty, np.zeros(w * w * bands + 1, np.int64), np.empty((0, 2), np.int32)
     keys, dirty, starts, copies = state
     scratch = np.zeros(smap.shape[:2], bool)
-    starts, copies = refresh_copies(
+    starts, copies = K.refresh_copies(
         smap, side, wrap, dirty, cell, keys, scratch, w, bands, starts, copies
     )
     return keys, dirty, starts, copies
@@ -264,7 +255,7 @@ def test_the_copies_found_again_where_moves_changed_the_map_are_those_of_the_map
         qy, qx = rng.integers(0, 32 - bh), rng.integers(0, 32 - bw)
         ys, xs = np.indices((bh, bw))
         smap[np.ix_(rows, cols)] = np.stack([qy + ys, qx + xs], -1)  # a new copy there
-        mark_changed(state[1], cell, *tile, y0, x0, bh, bw, side // 2, wrap)
+        K.mark_changed(state[1], cell, *tile, y0, x0, bh, bw, side // 2, wrap)
     assert 0 < state[1].sum() < state[1].size  # only some cells are found again
     keys, _, starts, copies = _index(smap, side, wrap, 32, bands, cell, state)
     np.testing.assert_array_equal(keys, _copy_keys(smap, side, wrap, 32))
@@ -312,13 +303,13 @@ def test_box_penalties_see_every_copy_within_reach(wrap, reach, bands):
     smap = _patch_map(rng, (24, 24), tile, 12, 8)
     lab = G.labels_of(smap, wrap)
     distinct = rng.random((24, 24)) < 0.8
-    assert index_bands(tile[0], reach) == bands
+    assert K.index_bands(tile[0], reach) == bands
     keys, _, starts, copies = _index(G.sources_of(lab, wrap), 6, wrap, 24, bands)
     hits = 0
     for by0 in (-8 if wrap else 0, 40, 78):
         box = (by0, 5, 12, 30)
         alpha = lab[(by0 + 20) % tile[0], 20]
-        got = box_penalties(lab, *alpha, *box, starts, copies, bands, distinct, reach, wrap, 1.5)
+        got = K.box_penalties(lab, *alpha, *box, starts, copies, bands, distinct, reach, wrap, 1.5)
         want = ref_box_penalties(lab, alpha, box, keys, distinct, reach, wrap, 1.5)
         np.testing.assert_array_equal(np.stack(got), want)
         hits += int((want > 0).sum())
@@ -332,7 +323,7 @@ def test_seam_errors_are_the_halved_squared_distance_at_the_seams():
     ys, xs = np.indices((6, 6))
     smap[..., 0], smap[..., 1] = ys, xs
     smap[:, 3:, 0] += 2  # a vertical seam between columns 2 and 3
-    over = seam_errors(feats, G.labels_of(smap, False), False)
+    over = K.seam_errors(feats, G.labels_of(smap, False), False)
     assert (over[:, [0, 1, 4, 5]] == 0).all()
     for y in range(6):
         a = feats[y, 2] - feats[y + 2 if y + 2 < 10 else 9, 2]
