@@ -21,8 +21,8 @@ The penalty reads the map's copy texels as they were at the last refresh (every
 :data:`REFRESH` moves). A refresh finds them again only in the :data:`CELL`
 cells the moves since the last one changed, and indexes them by source and by
 band of rows (:func:`~._graphcut_kernels.refresh_copies`), so that a query reads
-only the copies near it: the cost of a move does not grow with the tile
-(at 2048 x 2048, finding every copy again at each refresh was 17 of 55 s).
+only the bands near it (:class:`_CopyIndex`). Found again over the whole tile, the
+copies made the cut quadratic in the tile's side: 17 of 55 s at 2048 x 2048.
 
 The result is still a source map (every texel an exemplar texel, so every
 condition of the BTF stays coherent). Each label holding at least
@@ -109,14 +109,9 @@ def relocate_seams(
     src = sources_of(lab, wrap)
     tile = np.array(lab.shape[:2], np.int64)
     penalised = weight > 0 and distinct is not None
-    if penalised:  # the copies as of the last refresh, found again where moves changed the map
-        side = copy_side(distinct.shape)
-        keys, scratch = np.full(lab.shape[:2], -1, np.int32), np.zeros(lab.shape[:2], bool)
-        dirty = np.ones((-(-tile // CELL)).tolist(), bool)
+    if penalised:
+        index = _CopyIndex(lab.shape[:2], distinct.shape, wrap)
         reach = NEAR_FRACTION * max(feats.shape[:2])
-        bands = index_bands(lab.shape[0], reach)
-        starts = np.zeros(distinct.size * bands + 1, np.int64)
-        copies = np.empty((0, 2), np.int32)
     for moves, (ay, ax, first) in enumerate(expanded):
         box = _box(lab, ay, ax, first, wrap)
         if box is None:
@@ -125,21 +120,9 @@ def relocate_seams(
         pen_cur = pen_new = np.zeros((bh, bw))
         if penalised:
             if moves % REFRESH == 0:
-                starts, copies = refresh_copies(
-                    src,
-                    side,
-                    wrap,
-                    dirty,
-                    CELL,
-                    keys,
-                    scratch,
-                    distinct.shape[1],
-                    bands,
-                    starts,
-                    copies,
-                )
+                index.refresh(src)
             pen_cur, pen_new = box_penalties(
-                lab, ay, ax, *box, starts, copies, bands, distinct, reach, wrap, weight
+                lab, ay, ax, *box, *index.groups, distinct, reach, wrap, weight
             )
         nodes, source, sink, ei, ej, ew = expansion_terms(
             feats, lab, ay, ax, by0, bx0, bh, bw, wrap, pen_cur, pen_new, SCALE
@@ -149,8 +132,53 @@ def relocate_seams(
         moved = took - np.array([ay, ax], np.int64)
         src[took[:, 0], took[:, 1]] = moved % tile if wrap else moved
         if penalised and took.size:
-            mark_changed(dirty, CELL, *lab.shape[:2], *box, side // 2, wrap)
+            index.changed(box)
     return src
+
+
+class _CopyIndex:
+    """The copy texels of a map being cut, as of its last refresh, by source and band of
+    rows (:func:`~._graphcut_kernels.refresh_copies`), and where it changed since.
+
+    Parameters
+    ----------
+    tile : (Ho, Wo); exemplar : (H, W); wrap : the tile is a torus
+    """
+
+    def __init__(self, tile: tuple[int, int], exemplar: tuple[int, int], wrap: bool):
+        self.tile, self.exemplar, self.wrap = tile, exemplar, wrap
+        self.side = copy_side(exemplar)
+        self.keys = np.full(tile, -1, np.int32)
+        self.scratch = np.zeros(tile, bool)
+        self.dirty = np.ones((-(-tile[0] // CELL), -(-tile[1] // CELL)), bool)
+        self.bands = index_bands(tile[0], NEAR_FRACTION * max(exemplar))
+        self.starts = np.zeros(exemplar[0] * exemplar[1] * self.bands + 1, np.int64)
+        self.copies = np.empty((0, 2), np.int32)
+
+    @property
+    def groups(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """``starts, copies, bands`` as :func:`~._graphcut_kernels.box_penalties` reads them."""
+        return self.starts, self.copies, self.bands
+
+    def changed(self, box) -> None:
+        """A move changed labels inside its (y0, x0, height, width) box."""
+        mark_changed(self.dirty, CELL, *self.tile, *box, self.side // 2, self.wrap)
+
+    def refresh(self, src: np.ndarray) -> None:
+        """Find the copies of the (Ho, Wo, 2) int32 sources ``src`` again where they changed."""
+        self.starts, self.copies = refresh_copies(
+            src,
+            self.side,
+            self.wrap,
+            self.dirty,
+            CELL,
+            self.keys,
+            self.scratch,
+            self.exemplar[1],
+            self.bands,
+            self.starts,
+            self.copies,
+        )
 
 
 def taking_alpha(nodes, source, sink, ei, ej, ew) -> np.ndarray:
@@ -187,7 +215,6 @@ def _expanded_labels(lab: np.ndarray, exemplar: tuple[int, int], wrap: bool):
     keys = ((lab[..., 0] + h) * (wo + w) + lab[..., 1] + w).ravel()
     order = np.argsort(keys, kind="stable")
     uniq, counts, lo_y, lo_x, hi_y, hi_x = label_boxes(keys, order, ho, wo, wrap)
-    del keys, order
     by_size = np.argsort(-counts, kind="stable")
     for i in by_size[counts[by_size] >= MIN_TEXELS]:
         ly, lx = divmod(int(uniq[i]), wo + w)
