@@ -213,10 +213,10 @@ def label_boxes(keys, order, ho, wo, wrap):
 
 
 @njit(cache=True, nogil=True)
-def _dirty_runs(dirty):
-    """(n, 3) int64 (cell row, first cell, past the last cell): the runs of dirty cells
-    along each row of cells, in raster order."""
-    runs = np.empty((dirty.size, 3), np.int64)
+def _dirty_rectangles(dirty, cell, ho, wo):
+    """(n, 4) int64 (y0, x0, height, width): each run of dirty cells along a row of cells
+    as one rectangle of the (ho, wo) tile, in raster order."""
+    out = np.empty((dirty.size, 4), np.int64)
     n = 0
     for r in range(dirty.shape[0]):
         c = 0
@@ -225,12 +225,14 @@ def _dirty_runs(dirty):
                 c1 = c
                 while c1 < dirty.shape[1] and dirty[r, c1]:
                     c1 += 1
-                runs[n, 0], runs[n, 1], runs[n, 2] = r, c, c1
+                y0, x0 = r * cell, c * cell
+                out[n, 0], out[n, 1] = y0, x0
+                out[n, 2], out[n, 3] = min(cell, ho - y0), min(c1 * cell, wo) - x0
                 n += 1
                 c = c1
             else:
                 c += 1
-    return runs[:n]
+    return out[:n]
 
 
 @njit(cache=True, nogil=True)
@@ -268,11 +270,10 @@ def refresh_copies(src, side, wrap, dirty, cell, keys, scratch, w, bands, starts
     """
     ho, wo = keys.shape
     groups = starts.size - 1
-    runs = _dirty_runs(dirty)
+    rects = _dirty_rectangles(dirty, cell, ho, wo)
     delta = np.zeros(groups, np.int64)  # entries each group gains (less those it loses)
-    for i in range(runs.shape[0]):
-        y0, x0 = runs[i, 0] * cell, runs[i, 1] * cell
-        hh, ww = min(cell, ho - y0), min(runs[i, 2] * cell, wo) - x0
+    for i in range(rects.shape[0]):
+        y0, x0, hh, ww = rects[i]
         copy_blocks_in(src, side, wrap, y0, x0, hh, ww, scratch)
         for y in range(y0, y0 + hh):
             band = y * bands // ho
@@ -292,9 +293,8 @@ def refresh_copies(src, side, wrap, dirty, cell, keys, scratch, w, bands, starts
             if not dirty[copies[e, 0] // cell, copies[e, 1] // cell]:
                 out[fill[g], 0], out[fill[g], 1] = copies[e, 0], copies[e, 1]
                 fill[g] += 1
-    for i in range(runs.shape[0]):  # and those of the dirty cells, found again
-        y0, x0 = runs[i, 0] * cell, runs[i, 1] * cell
-        hh, ww = min(cell, ho - y0), min(runs[i, 2] * cell, wo) - x0
+    for i in range(rects.shape[0]):  # and those of the dirty cells, found again
+        y0, x0, hh, ww = rects[i]
         for y in range(y0, y0 + hh):
             band = y * bands // ho
             for x in range(x0, x0 + ww):

@@ -179,7 +179,7 @@ def copy_blocks_in(smap, side, wrap, y0, x0, hh, ww, out):
                 run[j] += 1
             else:
                 run[j] = 1
-            if i >= side - 1 and x >= 0:
+            if i >= side - 1:
                 out[(y0 + i - side + 1) % ho if wrap else y0 + i - side + 1, x] = run[j] >= side
         last = y
 
