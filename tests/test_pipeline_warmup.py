@@ -5,9 +5,11 @@ from __future__ import annotations
 import importlib
 import inspect
 import json
+import os
 import signal
 import sys
 import textwrap
+import threading
 import time
 
 import pytest
@@ -35,15 +37,13 @@ PROBE = textwrap.dedent(
 PROBE_SIG = [[["array", "float64", 1, "C", False], ["scalar", "int64"]]]
 
 
-@pytest.fixture
-def probe(tmp_path, monkeypatch):
-    """A one-kernel module on the path, an empty numba cache, and a manifest listing the kernel
-    under ``analyze``; returns (dispatcher, signature)."""
-    name = f"warmup_probe_{tmp_path.name.replace('-', '_')}"
-    (tmp_path / f"{name}.py").write_text(PROBE)
+def _install(tmp_path, monkeypatch, sources: dict[str, str], stages: dict[str, list]) -> None:
+    """Modules ``sources`` (name -> source) on the path, an empty numba cache, and a manifest
+    of ``stages`` (kind -> groups)."""
+    for name, source in sources.items():
+        (tmp_path / f"{name}.py").write_text(source)
     manifest = tmp_path / "kernels.json"
-    groups = [{"module": name, "functions": {"scaled_sum": PROBE_SIG}}]
-    manifest.write_text(json.dumps({"stages": {"analyze": groups}}))
+    manifest.write_text(json.dumps({"stages": stages}))
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv(warmup.MANIFEST_ENV, str(manifest))
@@ -51,7 +51,21 @@ def probe(tmp_path, monkeypatch):
     from numba.core import config
 
     monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "cache"))
-    importlib.import_module(name)
+    for name in sources:
+        importlib.import_module(name)
+
+
+def _module_name(tmp_path, stem: str) -> str:
+    return f"warmup_{stem}_{tmp_path.name.replace('-', '_')}"
+
+
+@pytest.fixture
+def probe(tmp_path, monkeypatch):
+    """A one-kernel module on the path, an empty numba cache, and a manifest listing the kernel
+    under ``analyze``; returns (dispatcher, signature)."""
+    name = _module_name(tmp_path, "probe")
+    groups = [{"module": name, "functions": {"scaled_sum": PROBE_SIG}}]
+    _install(tmp_path, monkeypatch, {name: PROBE}, {"analyze": groups})
     yield next(warmup.kernels(groups[0]))
     sys.modules.pop(name, None)
 
@@ -153,3 +167,105 @@ def test_a_starved_helper_is_ended_not_waited_for(probe, monkeypatch):
         reached("analyze")
         assert reached.__self__._proc.returncode == -signal.SIGTERM
     assert not warmup.is_cached(dispatcher, sig)
+
+
+CALLS = textwrap.dedent(
+    """
+    from numba import njit
+
+
+    @njit(cache=True)
+    def shared(x):
+        return x + 1
+
+
+    @njit(cache=True, inline="always")
+    def inlined(x):
+        return x * 2
+
+
+    @njit(cache=True)
+    def a(x):
+        return shared(x)
+
+
+    @njit(cache=True)
+    def b(x):
+        return shared(x) - 1
+
+
+    @njit(cache=True)
+    def c(x):
+        return inlined(x)
+
+
+    @njit(cache=True)
+    def d(x):
+        return inlined(x) - 1
+    """
+)
+INT_SIG = [[["scalar", "int64"]]]
+
+
+def test_kernels_writing_one_function_cache_are_one_unit(tmp_path, monkeypatch):
+    calls = _module_name(tmp_path, "calls")
+    later = _module_name(tmp_path, "later")
+    # a later stage's kernel reaching ``shared`` through the module (``C.shared``)
+    later_src = f"from numba import njit\nimport {calls} as C\n\n\n"
+    later_src += "@njit(cache=True)\ndef e(x):\n    return C.shared(x) * 3\n"
+    sigs = dict.fromkeys("abcd", INT_SIG)
+    stages = {
+        "analyze": [{"module": calls, "functions": sigs}],
+        "synthesize": [{"module": later, "functions": {"e": INT_SIG}}],
+    }
+    _install(tmp_path, monkeypatch, {calls: CALLS, later: later_src}, stages)
+    try:
+        assert warmup.cache_writes(sys.modules[calls].c) == {f"{calls}.c"}  # inlined: not its own
+        assert warmup.cache_writes(sys.modules[later].e) == {f"{later}.e", f"{calls}.shared"}
+        shares = warmup.units(["analyze", "synthesize"], warmup.load_manifest())
+        named = [(kind, [next(iter(g["functions"])) for g in groups]) for kind, groups in shares]
+        # a, b and e share ``shared``; the unit stands at its first kernel's kind
+        assert named == [("analyze", ["a", "b", "e"]), ("analyze", ["c"]), ("analyze", ["d"])]
+    finally:
+        sys.modules.pop(calls, None)
+        sys.modules.pop(later, None)
+
+
+def test_a_kind_reached_while_the_helper_compiles_it_is_shared(tmp_path, monkeypatch):
+    """The helper compiles the last unit; this process, reaching the kind meanwhile, compiles
+    the other itself, then waits for the helper's."""
+    name = _module_name(tmp_path, "pair")
+    source = PROBE + PROBE.split("\n\n\n", 1)[1].replace("scaled_sum", "scaled_sum_too")
+    functions = {"scaled_sum": PROBE_SIG, "scaled_sum_too": PROBE_SIG}
+    _install(
+        tmp_path,
+        monkeypatch,
+        {name: source},
+        {"analyze": [{"module": name, "functions": functions}]},
+    )
+    monkeypatch.setattr(warmup, "MIN_SHARE", 0.0)  # waited for, even while stopped
+    module = sys.modules[name]
+    sig = next(warmup.kernels({"module": name, "functions": {"scaled_sum": PROBE_SIG}}))[1]
+    try:
+        with warmup.ahead(["capture", "analyze"]) as reached:
+            reached("capture")
+            helper = reached.__self__
+            assert _granted(helper) and helper._granted == 1  # the last unit first
+            os.kill(helper._proc.pid, signal.SIGSTOP)  # held mid-unit
+            main = threading.Thread(target=reached, args=("analyze",), daemon=True)
+            try:
+                main.start()
+                end = time.monotonic() + 60
+                while not module.scaled_sum.signatures and time.monotonic() < end:
+                    time.sleep(0.01)
+                assert module.scaled_sum.signatures, "this process did not take the free unit"
+                assert main.is_alive()  # and now waits for the helper's
+            finally:
+                os.kill(helper._proc.pid, signal.SIGCONT)
+            main.join(60)
+            assert not main.is_alive()
+            assert warmup.is_cached(module.scaled_sum_too, sig)
+            assert helper._proc.wait(timeout=60) == 0  # refused the taken unit, it exited
+        assert module.scaled_sum_too.signatures == []  # the helper compiled it
+    finally:
+        sys.modules.pop(name, None)

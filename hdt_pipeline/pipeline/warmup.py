@@ -12,17 +12,22 @@ the cache whole or not at all.
 The kernels and signatures of each stage kind are those the demo pipeline
 compiles, recorded in ``hdt_pipeline/_data/jit_kernels.json`` by
 ``python -m hdt_pipeline.pipeline.warmup --record FILE`` (one group per kernel
-module, under the first stage kind that calls it). The two processes never
-compile a kernel of the same module at once: numba updates a function's cache
-index by read, modify, write, and two processes adding different signatures
-of one function at the same moment can pair an index entry with the other's
-code. So the helper asks before each stage kind and compiles only kinds this
-process has not reached. When this process reaches the kind the helper is
-compiling, it waits for the helper to finish that kind (its kernels then load
-from the cache) as long as the helper keeps at least :data:`MIN_SHARE` of a
-core; a helper starved by other work is ended instead (its unfinished kernels
-are simply compiled here). Waiting is never slower than compiling the kind here
-while the helper is that fast: it has already done part of the work.
+module, under the first stage kind that calls it). The work is shared out in
+*units* (:func:`units`): groups whose compiling may write the cache of one same
+function are one unit, because numba updates a function's cache index by read,
+modify, write, and two processes adding different signatures of one function at
+the same moment can pair an index entry with the other's code. The two
+processes never compile the same unit, and never two units that share a
+function. The helper asks for each unit before it compiles it (the last first)
+and is refused a unit this process has taken. When this process reaches a kind
+while the helper compiles a unit of it, it takes the kind's units the helper
+has not had, lowest first, and compiles them here meanwhile; then it waits for
+the helper to finish its unit (its kernels then load from the cache) as long
+as the helper keeps at least :data:`MIN_SHARE` of a core. A helper starved by
+other work is ended instead (its unfinished kernels are simply compiled here,
+on their first call). When the helper compiles nothing of the reached kind,
+this process compiles nothing ahead: a stage's first calls compile only the
+kernels it calls.
 
 A warm cache costs nothing: the index files are read (the stage modules are
 imported, as the run does anyway) and no process is started.
@@ -38,6 +43,7 @@ import subprocess
 import sys
 import threading
 import time
+import types
 from collections.abc import Callable, Iterator
 from importlib import resources
 from pathlib import Path
@@ -113,6 +119,86 @@ def is_cached(dispatcher: Any, sig: tuple) -> bool:
     return key in cache._cache_file._load_index()
 
 
+def compile_unit(groups: list[dict]) -> None:
+    """Compile (or load from the cache) every kernel of ``groups``."""
+    for group in groups:
+        for dispatcher, sig in kernels(group):
+            dispatcher.compile(sig)
+
+
+def _jit_callees(fn: Callable) -> Iterator[Any]:
+    """The numba dispatchers ``fn``'s code names: module globals, or attributes of a module
+    it names (``K.kernel``); nested functions' code included."""
+    from numba.core.dispatcher import Dispatcher
+
+    names: set[str] = set()
+    codes = [fn.__code__]
+    while codes:
+        code = codes.pop()
+        names.update(code.co_names)
+        codes.extend(c for c in code.co_consts if isinstance(c, types.CodeType))
+    for name in names:
+        obj = fn.__globals__.get(name)
+        module = isinstance(obj, types.ModuleType)
+        found = [getattr(obj, n, None) for n in names] if module else [obj]
+        yield from (d for d in found if isinstance(d, Dispatcher))
+
+
+def cache_writes(dispatcher: Any) -> set[str]:
+    """The functions (``module.qualname``) whose numba cache compiling ``dispatcher`` may
+    write: itself and every ``cache=True`` kernel it calls, transitively. A callee with
+    ``inline="always"`` is compiled into its caller, not on its own; its callees count."""
+    from numba.core.caching import NullCache
+
+    writes: set[str] = set()
+    seen: set[str] = set()
+    todo = [dispatcher]
+    while todo:
+        dispatcher = todo.pop()
+        fn = dispatcher.py_func
+        name = f"{fn.__module__}.{fn.__qualname__}"
+        if name in seen:
+            continue
+        seen.add(name)
+        inlined = dispatcher.targetoptions.get("inline") == "always"
+        if not inlined and not isinstance(dispatcher._cache, NullCache):
+            writes.add(name)
+        todo.extend(_jit_callees(fn))
+    return writes
+
+
+def units(kinds: list[str], manifest: dict) -> list[tuple[str, list[dict]]]:
+    """The kernels of ``kinds`` (in that order) as units of work for two processes:
+    ``[(kind, groups), ...]``, each unit's kernels as manifest groups.
+
+    Kernels whose :func:`cache_writes` meet are one unit (transitively), listed at
+    its first kernel, under that kernel's kind; every other kernel is a unit of its own.
+    """
+    items = [
+        (kind, group["module"], name, signatures)
+        for kind in kinds
+        for group in manifest.get(kind, [])
+        for name, signatures in group["functions"].items()
+    ]
+    writes = [cache_writes(getattr(importlib.import_module(m), n)) for _, m, n, _ in items]
+    root = list(range(len(items)))
+
+    def find(i: int) -> int:
+        while root[i] != i:
+            i = root[i]
+        return i
+
+    for i in range(len(items)):
+        for j in range(i):
+            if writes[i] & writes[j]:
+                root[find(i)] = find(j)
+    shares: dict[int, tuple[str, list[dict]]] = {}
+    for i, (kind, module, name, signatures) in enumerate(items):
+        groups = shares.setdefault(find(i), (kind, []))[1]
+        groups.append({"module": module, "functions": {name: signatures}})
+    return list(shares.values())
+
+
 def _cold_kinds(kinds: list[str], manifest: dict) -> list[str]:
     """The kinds among ``kinds`` with a recorded kernel missing from the cache."""
     cold = []
@@ -135,14 +221,17 @@ def _cpu_seconds(pid: int) -> float | None:
 
 
 class _Helper:
-    """This process's side of the helper: grants kinds, waits for (or ends) it at a reached one."""
+    """This process's side of the helper: grants units, shares a reached kind's units with it
+    and waits for (or ends) it there."""
 
     def __init__(self, kinds: list[str]) -> None:
         package_parent = str(Path(__file__).resolve().parents[2])
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_parent, env.get("PYTHONPATH")]))
+        self._units = units(kinds, load_manifest())
+        self._stage = [STAGE_KINDS.index(kind) for kind, _ in self._units]
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", __name__, *reversed(kinds)],
+            [sys.executable, "-m", __name__, *kinds],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -151,17 +240,22 @@ class _Helper:
         )
         self._changed = threading.Condition()
         self._reached = -1  # the highest stage index this process has started
-        self._granted: int | None = None  # the stage index the helper is compiling
+        self._granted: int | None = None  # the unit the helper is compiling
+        self._taken: set[int] = set()  # units granted to the helper or taken here
+        self._sharing = False  # whether this process is taking reached units beside the helper
         self._answering = threading.Thread(target=self._answer, daemon=True)
         self._answering.start()
 
     def _answer(self) -> None:
-        # a request for the next kind means the granted one is compiled
+        # a request for the next unit means the granted one is compiled
         for line in self._proc.stdout:
-            index = STAGE_KINDS.index(line.strip())
+            unit = int(line)
             with self._changed:
-                grant = index > self._reached
-                self._granted = index if grant else None
+                grant = unit not in self._taken and (
+                    self._sharing or self._stage[unit] > self._reached
+                )
+                self._granted = unit if grant else None
+                self._taken.add(unit)
                 with contextlib.suppress(OSError):
                     self._proc.stdin.write("yes\n" if grant else "no\n")
                     self._proc.stdin.flush()
@@ -171,10 +265,18 @@ class _Helper:
             self._changed.notify_all()
 
     def _compiling_reached(self) -> bool:
-        return self._granted is not None and self._granted <= self._reached
+        return self._granted is not None and self._stage[self._granted] <= self._reached
+
+    def _take(self) -> int | None:
+        """(Lock held) a reached unit nobody has had, lowest first, taken here; or None."""
+        for unit, stage in enumerate(self._stage):
+            if stage <= self._reached and unit not in self._taken:
+                self._taken.add(unit)
+                return unit
+        return None
 
     def _wait_while_progressing(self) -> bool:
-        """Wait (lock held) until the helper leaves the reached kind; False if it stops getting
+        """Wait (lock held) until the helper leaves the reached units; False if it stops getting
         :data:`MIN_SHARE` of a core first."""
         last_t, last_cpu = time.monotonic(), _cpu_seconds(self._proc.pid)
         while self._compiling_reached():
@@ -193,9 +295,19 @@ class _Helper:
         """This process starts a stage of ``kind``: the helper must not be compiling it."""
         with self._changed:
             self._reached = max(self._reached, STAGE_KINDS.index(kind))
+            self._sharing = self._compiling_reached()
+            if not self._sharing:  # this process's stages compile their own kernels
+                self._taken.update(u for u, st in enumerate(self._stage) if st <= self._reached)
+        while self._sharing:
+            with self._changed:
+                unit = self._take() if self._compiling_reached() else None
+                self._sharing = unit is not None
+            if unit is not None:
+                compile_unit(self._units[unit][1])
+        with self._changed:
             stop = self._compiling_reached() and not self._wait_while_progressing()
             if stop:
-                # ended here, under the lock, so that it cannot write that kind's cache
+                # ended here, under the lock, so that it cannot write that unit's cache
                 # files once this process compiles them
                 self._proc.terminate()
                 self._proc.wait()
@@ -234,20 +346,19 @@ def ahead(kinds: list[str]) -> Iterator[Callable[[str], None]]:
 
 
 def _compile_ahead(kinds: list[str]) -> None:
-    """The helper process: compile each kind's kernels, after this process's owner allows it."""
+    """The helper process: compile the units of ``kinds``, the last first, each once this
+    process's owner grants it."""
     # the lowest priority: on an otherwise idle machine the helper still gets the core the
     # run's compiling leaves free, but never parks one of the run's own parallel threads
     # (a parallel region waits at its barrier for its slowest thread)
     with contextlib.suppress(OSError):
         os.nice(19)
-    manifest = load_manifest()
-    for kind in kinds:
-        print(kind, flush=True)
+    shares = units(kinds, load_manifest())
+    for unit in reversed(range(len(shares))):
+        print(unit, flush=True)
         if sys.stdin.readline().strip() != "yes":
             return
-        for group in manifest.get(kind, []):
-            for dispatcher, sig in kernels(group):
-                dispatcher.compile(sig)
+        compile_unit(shares[unit][1])
 
 
 def record(out: Path) -> dict:

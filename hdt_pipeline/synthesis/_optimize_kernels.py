@@ -43,7 +43,7 @@ def hash_uniform(seed, a, b):
     return np.int64(z >> np.uint64(33))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _out_index(v, n, wrap):
     """Output coordinate ``v`` wrapped into [0, n) when ``wrap``; -1 when outside."""
     if wrap:
