@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import inspect
 import json
@@ -12,6 +13,7 @@ import textwrap
 import threading
 import time
 
+import numpy as np
 import pytest
 from numba.core import types
 from numba.core.caching import NullCache
@@ -127,11 +129,11 @@ def test_warm_cache_starts_no_process(probe, monkeypatch):
         reached("analyze")
 
 
-def test_reached_stage_is_not_compiled_by_the_helper(probe):
+def test_a_passed_kind_is_not_compiled_by_the_helper(probe):
     dispatcher, sig = probe
-    with warmup.ahead(["capture", "analyze"]) as reached:
-        reached("capture")
-        reached("analyze")  # before the helper asks: it is refused and exits by itself
+    with warmup.ahead(["analyze", "synthesize"]) as reached:
+        reached("analyze")
+        reached("synthesize")  # before the helper asks: it is refused and exits by itself
         assert reached.__self__._proc.wait(timeout=60) == 0
     assert not warmup.is_cached(dispatcher, sig)
 
@@ -145,28 +147,51 @@ def _granted(helper, seconds=60.0) -> bool:
     return False
 
 
-def test_reaching_the_kind_the_helper_compiles_waits_for_it(probe, monkeypatch):
-    dispatcher, sig = probe
-    monkeypatch.setattr(warmup, "MIN_SHARE", 0.0)  # waited for however busy the machine is
-    with warmup.ahead(["capture", "analyze"]) as reached:
-        reached("capture")
-        assert _granted(reached.__self__)
-        reached("analyze")  # returns once the helper has compiled the kind
-        assert warmup.is_cached(dispatcher, sig)
-        assert reached.__self__._proc.wait(timeout=60) == 0  # it finished, it was not ended
-    assert dispatcher.signatures == []
+@contextlib.contextmanager
+def _stopped(pid: int):
+    """The process ``pid`` held (SIGSTOP) for the block, then let go."""
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def _call_in_thread(kernel) -> threading.Thread:
+    call = threading.Thread(target=kernel, args=(np.ones(3), 2), daemon=True)
+    call.start()
+    return call
+
+
+def test_calling_a_kernel_the_helper_compiles_waits_and_loads_it(probe, monkeypatch):
+    dispatcher, _ = probe
+    monkeypatch.setattr(warmup, "MIN_SHARE", 0.0)  # waited for, even while stopped
+    with warmup.ahead(["analyze"]) as reached:  # a single stage gets a helper too
+        reached("analyze")
+        helper = reached.__self__
+        assert _granted(helper)
+        with _stopped(helper._proc.pid):
+            call = _call_in_thread(dispatcher)
+            call.join(1.0)
+            assert call.is_alive(), "the call did not wait for the helper's unit"
+        call.join(60)
+        assert not call.is_alive()
+        assert helper._proc.wait(timeout=60) == 0
+    assert sum(dispatcher._cache_hits.values()) == 1  # loaded what the helper compiled
+    assert sum(dispatcher._cache_misses.values()) == 0
 
 
 def test_a_starved_helper_is_ended_not_waited_for(probe, monkeypatch):
-    dispatcher, sig = probe
+    dispatcher, _ = probe
     monkeypatch.setattr(warmup, "WAIT_CHECK_S", 0.01)
     monkeypatch.setattr(warmup, "_cpu_seconds", lambda pid: 1.0)  # no CPU progress
-    with warmup.ahead(["capture", "analyze"]) as reached:
-        reached("capture")
-        assert _granted(reached.__self__)
+    with warmup.ahead(["analyze"]) as reached:
         reached("analyze")
-        assert reached.__self__._proc.returncode == -signal.SIGTERM
-    assert not warmup.is_cached(dispatcher, sig)
+        helper = reached.__self__
+        assert _granted(helper)
+        assert dispatcher(np.ones(3), 2) == 6.0
+        assert helper._proc.returncode == -signal.SIGTERM
+    assert sum(dispatcher._cache_misses.values()) == 1  # compiled here
 
 
 CALLS = textwrap.dedent(
@@ -220,10 +245,15 @@ def test_kernels_writing_one_function_cache_are_one_unit(tmp_path, monkeypatch):
     }
     _install(tmp_path, monkeypatch, {calls: CALLS, later: later_src}, stages)
     try:
-        assert warmup.cache_writes(sys.modules[calls].c) == {f"{calls}.c"}  # inlined: not its own
-        assert warmup.cache_writes(sys.modules[later].e) == {f"{later}.e", f"{calls}.shared"}
+        c_writes = warmup.cache_writes(sys.modules[calls].c)
+        assert c_writes.keys() == {f"{calls}.c"}  # inlined: not its own
+        e_writes = warmup.cache_writes(sys.modules[later].e)
+        assert e_writes == {
+            f"{later}.e": sys.modules[later].e,
+            f"{calls}.shared": sys.modules[calls].shared,
+        }
         shares = warmup.units(["analyze", "synthesize"], warmup.load_manifest())
-        named = [(kind, [next(iter(g["functions"])) for g in groups]) for kind, groups in shares]
+        named = [(u.kind, [next(iter(g["functions"])) for g in u.groups]) for u in shares]
         # a, b and e share ``shared``; the unit stands at its first kernel's kind
         assert named == [("analyze", ["a", "b", "e"]), ("analyze", ["c"]), ("analyze", ["d"])]
     finally:
@@ -231,41 +261,70 @@ def test_kernels_writing_one_function_cache_are_one_unit(tmp_path, monkeypatch):
         sys.modules.pop(later, None)
 
 
-def test_a_kind_reached_while_the_helper_compiles_it_is_shared(tmp_path, monkeypatch):
-    """The helper compiles the last unit; this process, reaching the kind meanwhile, compiles
-    the other itself, then waits for the helper's."""
+@pytest.fixture
+def pair(tmp_path, monkeypatch):
+    """Two one-kernel units (``scaled_sum``, ``scaled_sum_too``) of one module under
+    ``analyze``, on an empty cache; yields the module."""
     name = _module_name(tmp_path, "pair")
     source = PROBE + PROBE.split("\n\n\n", 1)[1].replace("scaled_sum", "scaled_sum_too")
     functions = {"scaled_sum": PROBE_SIG, "scaled_sum_too": PROBE_SIG}
-    _install(
-        tmp_path,
-        monkeypatch,
-        {name: source},
-        {"analyze": [{"module": name, "functions": functions}]},
-    )
-    monkeypatch.setattr(warmup, "MIN_SHARE", 0.0)  # waited for, even while stopped
-    module = sys.modules[name]
-    sig = next(warmup.kernels({"module": name, "functions": {"scaled_sum": PROBE_SIG}}))[1]
-    try:
-        with warmup.ahead(["capture", "analyze"]) as reached:
-            reached("capture")
-            helper = reached.__self__
-            assert _granted(helper) and helper._granted == 1  # the last unit first
-            os.kill(helper._proc.pid, signal.SIGSTOP)  # held mid-unit
-            main = threading.Thread(target=reached, args=("analyze",), daemon=True)
-            try:
-                main.start()
-                end = time.monotonic() + 60
-                while not module.scaled_sum.signatures and time.monotonic() < end:
-                    time.sleep(0.01)
-                assert module.scaled_sum.signatures, "this process did not take the free unit"
-                assert main.is_alive()  # and now waits for the helper's
-            finally:
-                os.kill(helper._proc.pid, signal.SIGCONT)
-            main.join(60)
-            assert not main.is_alive()
-            assert warmup.is_cached(module.scaled_sum_too, sig)
-            assert helper._proc.wait(timeout=60) == 0  # refused the taken unit, it exited
-        assert module.scaled_sum_too.signatures == []  # the helper compiled it
-    finally:
-        sys.modules.pop(name, None)
+    stages = {"analyze": [{"module": name, "functions": functions}]}
+    _install(tmp_path, monkeypatch, {name: source}, stages)
+    yield sys.modules[name]
+    sys.modules.pop(name, None)
+
+
+def test_the_run_compiles_what_it_calls_beside_the_helper(pair):
+    """The helper compiles the last unit; a call of the other's kernel meanwhile compiles it
+    here without waiting, and the helper is then refused it."""
+    module = pair
+    group = {"module": module.__name__, "functions": {"scaled_sum": PROBE_SIG}}
+    sig = next(warmup.kernels(group))[1]
+    with warmup.ahead(["analyze"]) as reached:
+        reached("analyze")
+        helper = reached.__self__
+        assert _granted(helper) and helper._granted == 1  # the last unit first
+        with _stopped(helper._proc.pid):
+            call = _call_in_thread(module.scaled_sum)
+            call.join(60)
+            assert not call.is_alive(), "the call waited for the helper's other unit"
+            assert helper._taken == {0, 1}  # its unit is this process's now
+        assert sum(module.scaled_sum._cache_misses.values()) == 1  # compiled here
+        assert helper._proc.wait(timeout=60) == 0  # refused the taken unit, it exited
+        assert warmup.is_cached(module.scaled_sum_too, sig)
+    assert module.scaled_sum_too.signatures == []  # the helper compiled it
+
+
+def test_a_stage_starting_while_the_helper_is_on_its_kind_compiles_the_rest(pair):
+    """Reaching the kind the helper is on compiles the kind's other units here, calls or not,
+    without waiting for the helper's."""
+    module = pair
+    with warmup.ahead(["capture", "analyze"]) as reached:
+        reached("capture")
+        helper = reached.__self__
+        assert _granted(helper) and helper._granted == 1
+        with _stopped(helper._proc.pid):
+            reached("analyze")  # returns with the helper held
+            assert module.scaled_sum.signatures  # compiled here, never called
+            assert module.scaled_sum_too.signatures == []
+        assert helper._proc.wait(timeout=60) == 0
+
+
+@pytest.mark.parametrize(
+    ("command", "helped"), [("synthesize", True), ("capture", True), ("ingest", False)]
+)
+def test_a_stage_command_compiles_its_kernels_beside_a_helper(monkeypatch, command, helped):
+    from hdt_pipeline.cli import main as cli_main
+
+    calls = []
+
+    @contextlib.contextmanager
+    def ahead(kinds):
+        calls.append(("ahead", kinds))
+        yield lambda kind: calls.append(("reached", kind))
+
+    monkeypatch.setattr(warmup, "ahead", ahead)
+    with cli_main._kernels_ahead(command):
+        calls.append(("run", command))
+    expected = [("ahead", [command]), ("reached", command)] if helped else []
+    assert calls == [*expected, ("run", command)]

@@ -23,7 +23,7 @@ import json
 import os
 import sys
 import traceback
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from types import ModuleType
 
 from .. import __version__
@@ -172,6 +172,25 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
+#: commands that run the stage kind of their name and compile numba kernels on a first run,
+#: with a helper process compiling them beside (:mod:`hdt_pipeline.pipeline.warmup`);
+#: ``ingest`` is not one: its fast path imports no numba, which the check would import
+_COMPILING_STAGES = frozenset({"capture", "analyze", "synthesize", "map"})
+
+
+@contextlib.contextmanager
+def _kernels_ahead(command: str) -> Iterator[None]:
+    """On a cold numba cache, compile the stage's recorded kernels in a helper process too."""
+    if command not in _COMPILING_STAGES:
+        yield
+        return
+    from ..pipeline import warmup
+
+    with warmup.ahead([command]) as reached:
+        reached(command)
+        yield
+
+
 def _command(argv: list[str]) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser([command] if command in COMMANDS else [])
@@ -184,7 +203,7 @@ def _command(argv: list[str]) -> int:
             raise NotImplementedStage(f"hdt {args.command}: this stage is not implemented yet")
         # held by this (the main) thread for the whole command, so that no worker
         # thread's limit can lift it while another computes (hdt_pipeline/threads.py)
-        with one_blas_thread_for_command():
+        with one_blas_thread_for_command(), _kernels_ahead(args.command):
             summary = mod.run(args, ctx)
         _print_summary(summary or {}, args.json)
         return 0

@@ -1,33 +1,35 @@
-"""Compile the numba kernels of a run's later stages ahead, in a second process.
+"""Compile the numba kernels of a run's stages in a second process while the run goes on.
 
 On a cold numba cache (the first run after install) every ``cache=True`` kernel
 compiles on its first call, on one core. :func:`ahead` starts a helper process
 (``python -m hdt_pipeline.pipeline.warmup``) that compiles, by
-``dispatcher.compile(signature)``, the kernels the run's later stages will call,
-last stage first, while this process runs the first ones: when the run reaches
-such a stage its kernels load from the cache. numba writes each cache file
-atomically (a temporary file, then ``os.replace``), so a kernel is either in
-the cache whole or not at all.
+``dispatcher.compile(signature)``, the kernels the run's stages will call, last
+stage first, while this process runs the stages from the first: when it calls a
+kernel the helper has compiled, the kernel loads from the cache. numba writes
+each cache file atomically (a temporary file, then ``os.replace``), so a kernel
+is either in the cache whole or not at all.
 
 The kernels and signatures of each stage kind are those the demo pipeline
 compiles, recorded in ``hdt_pipeline/_data/jit_kernels.json`` by
 ``python -m hdt_pipeline.pipeline.warmup --record FILE`` (one group per kernel
 module, under the first stage kind that calls it). The work is shared out in
-*units* (:func:`units`): groups whose compiling may write the cache of one same
+*units* (:func:`units`): kernels whose compiling may write the cache of one same
 function are one unit, because numba updates a function's cache index by read,
 modify, write, and two processes adding different signatures of one function at
-the same moment can pair an index entry with the other's code. The two
-processes never compile the same unit, and never two units that share a
-function. The helper asks for each unit before it compiles it (the last first)
-and is refused a unit this process has taken. When this process reaches a kind
-while the helper compiles a unit of it, it takes the kind's units the helper
-has not had, lowest first, and compiles them here meanwhile; then it waits for
-the helper to finish its unit (its kernels then load from the cache) as long
-as the helper keeps at least :data:`MIN_SHARE` of a core. A helper starved by
-other work is ended instead (its unfinished kernels are simply compiled here,
-on their first call). When the helper compiles nothing of the reached kind,
-this process compiles nothing ahead: a stage's first calls compile only the
-kernels it calls.
+the same moment can pair an index entry with the other's code. No unit is
+compiled by both processes. The helper asks for each unit before it compiles it
+and is refused a unit this process has taken, or one of a stage kind the run has
+passed. This process takes a unit when it first looks in the cache for one of
+the unit's functions (:class:`_Helper` routes numba's cache loads of those
+functions through itself), that is, on its first call of a kernel of the unit;
+so it compiles only what its stages call. If the helper is compiling that unit,
+it waits for the helper to finish (the kernel then loads from the cache) as long
+as the helper keeps at least :data:`MIN_SHARE` of a core; a helper starved by
+other work is ended instead, and the kernel compiles here. One exception, which
+the cold demo measured faster: when a stage starts while the helper compiles a
+unit of its kind, the run first compiles the kind's units the helper has not
+had, lowest first, instead of waiting wherever the stage's first calls meet the
+helper's units.
 
 A warm cache costs nothing: the index files are read (the stage modules are
 imported, as the run does anyway) and no process is started.
@@ -36,6 +38,8 @@ imported, as the run does anyway) and no process is started.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import functools
 import importlib
 import json
 import os
@@ -119,13 +123,6 @@ def is_cached(dispatcher: Any, sig: tuple) -> bool:
     return key in cache._cache_file._load_index()
 
 
-def compile_unit(groups: list[dict]) -> None:
-    """Compile (or load from the cache) every kernel of ``groups``."""
-    for group in groups:
-        for dispatcher, sig in kernels(group):
-            dispatcher.compile(sig)
-
-
 def _jit_callees(fn: Callable) -> Iterator[Any]:
     """The numba dispatchers ``fn``'s code names: module globals, or attributes of a module
     it names (``K.kernel``); nested functions' code included."""
@@ -144,13 +141,13 @@ def _jit_callees(fn: Callable) -> Iterator[Any]:
         yield from (d for d in found if isinstance(d, Dispatcher))
 
 
-def cache_writes(dispatcher: Any) -> set[str]:
-    """The functions (``module.qualname``) whose numba cache compiling ``dispatcher`` may
-    write: itself and every ``cache=True`` kernel it calls, transitively. A callee with
-    ``inline="always"`` is compiled into its caller, not on its own; its callees count."""
+def cache_writes(dispatcher: Any) -> dict[str, Any]:
+    """The functions whose numba cache compiling ``dispatcher`` may write, ``module.qualname``
+    -> dispatcher: itself and every ``cache=True`` kernel it calls, transitively. A callee
+    with ``inline="always"`` is compiled into its caller, not on its own; its callees count."""
     from numba.core.caching import NullCache
 
-    writes: set[str] = set()
+    writes: dict[str, Any] = {}
     seen: set[str] = set()
     todo = [dispatcher]
     while todo:
@@ -162,17 +159,25 @@ def cache_writes(dispatcher: Any) -> set[str]:
         seen.add(name)
         inlined = dispatcher.targetoptions.get("inline") == "always"
         if not inlined and not isinstance(dispatcher._cache, NullCache):
-            writes.add(name)
+            writes[name] = dispatcher
         todo.extend(_jit_callees(fn))
     return writes
 
 
-def units(kinds: list[str], manifest: dict) -> list[tuple[str, list[dict]]]:
-    """The kernels of ``kinds`` (in that order) as units of work for two processes:
-    ``[(kind, groups), ...]``, each unit's kernels as manifest groups.
+@dataclasses.dataclass
+class Unit:
+    """Kernels one process compiles while the other compiles none of them (:func:`units`)."""
+
+    kind: str  #: the stage kind of its first kernel
+    groups: list[dict]  #: its kernels, as manifest groups
+    writes: dict[str, Any]  #: every function whose cache compiling them may write
+
+
+def units(kinds: list[str], manifest: dict) -> list[Unit]:
+    """The kernels of ``kinds`` (in that order) as units of work for two processes.
 
     Kernels whose :func:`cache_writes` meet are one unit (transitively), listed at
-    its first kernel, under that kernel's kind; every other kernel is a unit of its own.
+    its first kernel; every other kernel is a unit of its own.
     """
     items = [
         (kind, group["module"], name, signatures)
@@ -190,12 +195,13 @@ def units(kinds: list[str], manifest: dict) -> list[tuple[str, list[dict]]]:
 
     for i in range(len(items)):
         for j in range(i):
-            if writes[i] & writes[j]:
+            if writes[i].keys() & writes[j].keys():
                 root[find(i)] = find(j)
-    shares: dict[int, tuple[str, list[dict]]] = {}
+    shares: dict[int, Unit] = {}
     for i, (kind, module, name, signatures) in enumerate(items):
-        groups = shares.setdefault(find(i), (kind, []))[1]
-        groups.append({"module": module, "functions": {name: signatures}})
+        unit = shares.setdefault(find(i), Unit(kind, [], {}))
+        unit.groups.append({"module": module, "functions": {name: signatures}})
+        unit.writes.update(writes[i])
     return list(shares.values())
 
 
@@ -221,15 +227,25 @@ def _cpu_seconds(pid: int) -> float | None:
 
 
 class _Helper:
-    """This process's side of the helper: grants units, shares a reached kind's units with it
-    and waits for (or ends) it there."""
+    """This process's side of the helper: grants it units, and makes this process's first
+    load of each unit's functions take the unit (or wait for the helper to finish it)."""
 
     def __init__(self, kinds: list[str]) -> None:
         package_parent = str(Path(__file__).resolve().parents[2])
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_parent, env.get("PYTHONPATH")]))
         self._units = units(kinds, load_manifest())
-        self._stage = [STAGE_KINDS.index(kind) for kind, _ in self._units]
+        self._stage = [STAGE_KINDS.index(unit.kind) for unit in self._units]
+        self._changed = threading.Condition()
+        self._reached = -1  # the highest stage index this process has started
+        self._granted: int | None = None  # the unit the helper is compiling
+        self._taken: set[int] = set()  # units granted to the helper or taken here
+        self._guarded: list[Any] = []  # the caches whose loads go through _load
+        for index, unit in enumerate(self._units):
+            for dispatcher in unit.writes.values():
+                cache = dispatcher._cache
+                cache.load_overload = functools.partial(self._load, index, cache.load_overload)
+                self._guarded.append(cache)
         self._proc = subprocess.Popen(
             [sys.executable, "-m", __name__, *kinds],
             stdin=subprocess.PIPE,
@@ -238,11 +254,6 @@ class _Helper:
             text=True,
             env=env,
         )
-        self._changed = threading.Condition()
-        self._reached = -1  # the highest stage index this process has started
-        self._granted: int | None = None  # the unit the helper is compiling
-        self._taken: set[int] = set()  # units granted to the helper or taken here
-        self._sharing = False  # whether this process is taking reached units beside the helper
         self._answering = threading.Thread(target=self._answer, daemon=True)
         self._answering.start()
 
@@ -251,9 +262,7 @@ class _Helper:
         for line in self._proc.stdout:
             unit = int(line)
             with self._changed:
-                grant = unit not in self._taken and (
-                    self._sharing or self._stage[unit] > self._reached
-                )
+                grant = unit not in self._taken and self._stage[unit] >= self._reached
                 self._granted = unit if grant else None
                 self._taken.add(unit)
                 with contextlib.suppress(OSError):
@@ -264,77 +273,88 @@ class _Helper:
             self._granted = None
             self._changed.notify_all()
 
-    def _compiling_reached(self) -> bool:
-        return self._granted is not None and self._stage[self._granted] <= self._reached
-
-    def _take(self) -> int | None:
-        """(Lock held) a reached unit nobody has had, lowest first, taken here; or None."""
-        for unit, stage in enumerate(self._stage):
-            if stage <= self._reached and unit not in self._taken:
-                self._taken.add(unit)
-                return unit
-        return None
-
-    def _wait_while_progressing(self) -> bool:
-        """Wait (lock held) until the helper leaves the reached units; False if it stops getting
+    def _wait_while_progressing(self, unit: int) -> bool:
+        """Wait (lock held) until the helper has compiled ``unit``; False if it stops getting
         :data:`MIN_SHARE` of a core first."""
         last_t, last_cpu = time.monotonic(), _cpu_seconds(self._proc.pid)
-        while self._compiling_reached():
+        while self._granted == unit:
             if last_cpu is None:
                 return False
             self._changed.wait(WAIT_CHECK_S)
             t, cpu = time.monotonic(), _cpu_seconds(self._proc.pid)
-            if t - last_t < WAIT_CHECK_S or not self._compiling_reached():
+            if t - last_t < WAIT_CHECK_S or self._granted != unit:
                 continue
             if cpu is None or cpu - last_cpu < MIN_SHARE * (t - last_t):
                 return False
             last_t, last_cpu = t, cpu
         return True
 
+    def _load(self, unit: int, load: Callable, *args: Any) -> Any:
+        """numba's cache load of a function of ``unit`` (it compiles on a miss): the unit is
+        this process's from now on; if the helper is compiling it, first wait for it."""
+        with self._changed:
+            self._taken.add(unit)
+            if self._granted == unit:
+                self._stop_unless_progressing(unit)
+        return load(*args)
+
+    def _stop_unless_progressing(self, unit: int) -> None:
+        """(Lock held) wait for the helper to finish ``unit``, or end it if it starves; ended
+        under the lock, so that it cannot write that unit's cache files once this process
+        compiles them."""
+        if not self._wait_while_progressing(unit):
+            self._proc.terminate()
+            self._proc.wait()
+
+    def _compiling_reached(self) -> bool:
+        return self._granted is not None and self._stage[self._granted] == self._reached
+
+    def _take(self) -> int | None:
+        """(Lock held) a unit of the reached kind nobody has had, lowest first, taken here;
+        or None."""
+        for unit, stage in enumerate(self._stage):
+            if stage == self._reached and unit not in self._taken:
+                self._taken.add(unit)
+                return unit
+        return None
+
     def reached(self, kind: str) -> None:
-        """This process starts a stage of ``kind``: the helper must not be compiling it."""
+        """This process starts a stage of ``kind``: units of earlier kinds are no longer
+        granted (what it still calls of them compiles on the first call). While the helper
+        is on a unit of ``kind``, compile here the kind's units it has not had, lowest
+        first: the stage needs them all before the helper could reach them (its first call
+        of the helper's unit then waits for it, in :meth:`_load`)."""
         with self._changed:
             self._reached = max(self._reached, STAGE_KINDS.index(kind))
-            self._sharing = self._compiling_reached()
-            if not self._sharing:  # this process's stages compile their own kernels
-                self._taken.update(u for u, st in enumerate(self._stage) if st <= self._reached)
-        while self._sharing:
+            unit = self._take() if self._compiling_reached() else None
+        while unit is not None:
+            for group in self._units[unit].groups:
+                for dispatcher, sig in kernels(group):
+                    dispatcher.compile(sig)
             with self._changed:
                 unit = self._take() if self._compiling_reached() else None
-                self._sharing = unit is not None
-            if unit is not None:
-                compile_unit(self._units[unit][1])
-        with self._changed:
-            stop = self._compiling_reached() and not self._wait_while_progressing()
-            if stop:
-                # ended here, under the lock, so that it cannot write that unit's cache
-                # files once this process compiles them
-                self._proc.terminate()
-                self._proc.wait()
-        if stop:
-            self.close()
 
     def close(self) -> None:
-        """End the helper (if it still runs) and release its pipes."""
+        """End the helper (if it still runs), release its pipes and the caches' loads."""
         if self._proc.poll() is None:
             self._proc.terminate()
         self._proc.wait()
         self._answering.join()
         self._proc.stdin.close()
         self._proc.stdout.close()
+        for cache in self._guarded:
+            del cache.load_overload
 
 
 @contextlib.contextmanager
 def ahead(kinds: list[str]) -> Iterator[Callable[[str], None]]:
-    """Compile the kernels of ``kinds[1:]`` ahead while the caller runs the stages in order.
+    """Compile the kernels of ``kinds`` in a helper process while the caller runs them.
 
     ``kinds`` are the kinds of the stages the caller will run, in order; the
     context yields ``reached(kind)``, to call as each stage starts. Nothing is
-    started (and numba is not imported) when there is no later kind or the
-    cache already holds their kernels.
+    started (and numba is not imported) when the cache already holds their kernels.
     """
-    later = list(dict.fromkeys(k for k in kinds[1:] if k != kinds[0]))
-    cold = _cold_kinds(later, load_manifest()) if later else []
+    cold = _cold_kinds(list(dict.fromkeys(kinds)), load_manifest()) if kinds else []
     if not cold:
         yield lambda kind: None
         return
@@ -358,7 +378,9 @@ def _compile_ahead(kinds: list[str]) -> None:
         print(unit, flush=True)
         if sys.stdin.readline().strip() != "yes":
             return
-        compile_unit(shares[unit][1])
+        for group in shares[unit].groups:
+            for dispatcher, sig in kernels(group):
+                dispatcher.compile(sig)
 
 
 def record(out: Path) -> dict:
