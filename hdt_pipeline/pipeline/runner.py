@@ -154,8 +154,8 @@ def run_plan(
     ----------
     adapters : stage kind -> :class:`~hdt_pipeline.pipeline.stages.StageAdapter`
     force : a stage kind; that kind and everything after it in pipeline order rerun
-    warm_ahead : on a cold numba cache, compile the later stages' kernels in a
-        second process meanwhile (:mod:`hdt_pipeline.pipeline.warmup`)
+    warm_ahead : on a cold numba cache, compile the stages' kernels in a second
+        process too, beside this one (:mod:`hdt_pipeline.pipeline.warmup`)
 
     Returns
     -------

@@ -172,6 +172,12 @@ class Unit:
     groups: list[dict]  #: its kernels, as manifest groups
     writes: dict[str, Any]  #: every function whose cache compiling them may write
 
+    def compile(self) -> None:
+        """Compile (or load from the cache) every kernel of the unit."""
+        for group in self.groups:
+            for dispatcher, sig in kernels(group):
+                dispatcher.compile(sig)
+
 
 def units(kinds: list[str], manifest: dict) -> list[Unit]:
     """The kernels of ``kinds`` (in that order) as units of work for two processes.
@@ -328,9 +334,7 @@ class _Helper:
             self._reached = max(self._reached, STAGE_KINDS.index(kind))
             unit = self._take() if self._compiling_reached() else None
         while unit is not None:
-            for group in self._units[unit].groups:
-                for dispatcher, sig in kernels(group):
-                    dispatcher.compile(sig)
+            self._units[unit].compile()
             with self._changed:
                 unit = self._take() if self._compiling_reached() else None
 
@@ -378,9 +382,7 @@ def _compile_ahead(kinds: list[str]) -> None:
         print(unit, flush=True)
         if sys.stdin.readline().strip() != "yes":
             return
-        for group in shares[unit].groups:
-            for dispatcher, sig in kernels(group):
-                dispatcher.compile(sig)
+        shares[unit].compile()
 
 
 def record(out: Path) -> dict:
