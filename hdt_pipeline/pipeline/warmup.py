@@ -246,12 +246,6 @@ class _Helper:
         self._reached = -1  # the highest stage index this process has started
         self._granted: int | None = None  # the unit the helper is compiling
         self._taken: set[int] = set()  # units granted to the helper or taken here
-        self._guarded: list[Any] = []  # the caches whose loads go through _load
-        for index, unit in enumerate(self._units):
-            for dispatcher in unit.writes.values():
-                cache = dispatcher._cache
-                cache.load_overload = functools.partial(self._load, index, cache.load_overload)
-                self._guarded.append(cache)
         self._proc = subprocess.Popen(
             [sys.executable, "-m", __name__, *kinds],
             stdin=subprocess.PIPE,
@@ -260,6 +254,13 @@ class _Helper:
             text=True,
             env=env,
         )
+        # before the first grant (only _answer grants)
+        self._guarded: list[Any] = []  # the caches whose loads go through _load
+        for index, unit in enumerate(self._units):
+            for dispatcher in unit.writes.values():
+                cache = dispatcher._cache
+                cache.load_overload = functools.partial(self._load, index, cache.load_overload)
+                self._guarded.append(cache)
         self._answering = threading.Thread(target=self._answer, daemon=True)
         self._answering.start()
 
