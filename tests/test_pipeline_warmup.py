@@ -311,9 +311,10 @@ def test_a_stage_starting_while_the_helper_is_on_its_kind_compiles_the_rest(pair
 
 
 @pytest.mark.parametrize(
-    ("command", "helped"), [("synthesize", True), ("capture", True), ("ingest", False)]
+    ("command", "kind"),
+    [("synthesize", "synthesize"), ("capture", "capture"), ("render", "map"), ("ingest", None)],
 )
-def test_a_stage_command_compiles_its_kernels_beside_a_helper(monkeypatch, command, helped):
+def test_a_stage_command_compiles_its_kernels_beside_a_helper(monkeypatch, command, kind):
     from hdt_pipeline.cli import main as cli_main
 
     calls = []
@@ -326,5 +327,5 @@ def test_a_stage_command_compiles_its_kernels_beside_a_helper(monkeypatch, comma
     monkeypatch.setattr(warmup, "ahead", ahead)
     with cli_main._kernels_ahead(command):
         calls.append(("run", command))
-    expected = [("ahead", [command]), ("reached", command)] if helped else []
+    expected = [("ahead", [kind]), ("reached", kind)] if kind else []
     assert calls == [*expected, ("run", command)]

@@ -172,22 +172,31 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-#: commands that run the stage kind of their name and compile numba kernels on a first run,
-#: with a helper process compiling them beside (:mod:`hdt_pipeline.pipeline.warmup`);
-#: ``ingest`` is not one: its fast path imports no numba, which the check would import
-_COMPILING_STAGES = frozenset({"capture", "analyze", "synthesize", "map"})
+#: command -> the stage kinds under which the jit manifest records the kernels it calls:
+#: on a first run a helper process compiles them beside it (:mod:`hdt_pipeline.pipeline.warmup`).
+#: ``render`` and ``bake`` call kernels the demo's ``map`` stage compiled first; ``ingest``
+#: is not here: its fast path imports no numba, which the check would import.
+_KERNEL_KINDS = {
+    "capture": ["capture"],
+    "analyze": ["analyze"],
+    "synthesize": ["synthesize"],
+    "map": ["map"],
+    "render": ["map"],
+    "bake": ["map"],
+}
 
 
 @contextlib.contextmanager
 def _kernels_ahead(command: str) -> Iterator[None]:
-    """On a cold numba cache, compile the stage's recorded kernels in a helper process too."""
-    if command not in _COMPILING_STAGES:
+    """On a cold numba cache, compile the command's recorded kernels in a helper process too."""
+    kinds = _KERNEL_KINDS.get(command)
+    if kinds is None:
         yield
         return
     from ..pipeline import warmup
 
-    with warmup.ahead([command]) as reached:
-        reached(command)
+    with warmup.ahead(kinds) as reached:
+        reached(kinds[0])
         yield
 
 
